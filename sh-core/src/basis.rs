@@ -1,0 +1,101 @@
+//! Evaluation of the real SH basis at unit directions.
+//!
+//! Two independent paths compute the same values: [`eval`] dispatches to generated
+//! straight-line polynomials (one per order, `generated/eval.rs`, Sloan 2013's scheme:
+//! associated Legendre recurrences in `z` with folded constants and `cos(m phi) sin^m(theta)`
+//! built from `x`, `y`), and [`eval_recurrence`] is the general recurrence for any order.
+//! Tests hold them to each other and to values computed outside the project.
+
+use crate::generated::eval as gen;
+use crate::index::{check_order, num_coeffs};
+use crate::{Real, ShError};
+
+/// Normalisation `K_lm = sqrt((2l+1)/(4 pi) (l-m)!/(l+m)!)`, `m >= 0`, in f64.
+pub fn normalization(l: usize, m: usize) -> f64 {
+    let mut ratio = 1.0;
+    for k in (l - m + 1)..=(l + m) {
+        ratio /= k as f64;
+    }
+    ((2 * l + 1) as f64 / (4.0 * std::f64::consts::PI) * ratio).sqrt()
+}
+
+/// Evaluates all `order*order` basis functions at the unit direction `dir` into `out`
+/// (generated code; `order` in `1..=8`). `dir` must have unit length.
+#[inline]
+pub fn eval<T: Real>(order: usize, dir: [T; 3], out: &mut [T]) {
+    let [x, y, z] = dir;
+    let out = &mut out[..num_coeffs(order)];
+    match order {
+        1 => out.copy_from_slice(&gen::eval_order1(x, y, z)),
+        2 => out.copy_from_slice(&gen::eval_order2(x, y, z)),
+        3 => out.copy_from_slice(&gen::eval_order3(x, y, z)),
+        4 => out.copy_from_slice(&gen::eval_order4(x, y, z)),
+        5 => out.copy_from_slice(&gen::eval_order5(x, y, z)),
+        6 => out.copy_from_slice(&gen::eval_order6(x, y, z)),
+        7 => out.copy_from_slice(&gen::eval_order7(x, y, z)),
+        8 => out.copy_from_slice(&gen::eval_order8(x, y, z)),
+        _ => eval_recurrence(order, dir, out),
+    }
+}
+
+/// Evaluates the basis at many unit directions; `out` holds `dirs.len()` rows of `order*order`.
+pub fn eval_batch<T: Real>(order: usize, dirs: &[[T; 3]], out: &mut [T]) {
+    let n = num_coeffs(order);
+    assert_eq!(out.len(), dirs.len() * n, "eval_batch: output length");
+    for (dir, row) in dirs.iter().zip(out.chunks_exact_mut(n)) {
+        eval(order, *dir, row);
+    }
+}
+
+/// Checked evaluation for user input: normalises `dir`, rejects zero, NaN and infinite vectors.
+pub fn eval_direction<T: Real>(order: usize, dir: [T; 3]) -> Result<Vec<T>, ShError> {
+    check_order(order)?;
+    let len2 = dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2];
+    if !(len2.is_finite() && len2 > T::ZERO) {
+        return Err(ShError::BadDirection { dir: dir.map(Real::to_f64) });
+    }
+    let inv = T::ONE / len2.sqrt();
+    let mut out = vec![T::ZERO; num_coeffs(order)];
+    eval(order, dir.map(|c| c * inv), &mut out);
+    Ok(out)
+}
+
+/// The general recurrence: associated Legendre functions divided by `sin^m(theta)` (so no
+/// square root is needed) times `Re/Im (x + i y)^m`. Any order; `dir` must have unit length.
+pub fn eval_recurrence<T: Real>(order: usize, dir: [T; 3], out: &mut [T]) {
+    let [x, y, z] = dir;
+    let out = &mut out[..num_coeffs(order)];
+    // (c, s) = Re, Im of (x + i y)^m.
+    let (mut c, mut s) = (T::ONE, T::ZERO);
+    // Q_m^m = (-1)^m (2m-1)!!, the Condon-Shortley phase included.
+    let mut q_mm = T::ONE;
+    for m in 0..order {
+        let mut q_prev = T::ZERO;
+        let mut q = q_mm;
+        for l in m..order {
+            if l > m {
+                let next = if l == m + 1 {
+                    T::from_f64((2 * m + 1) as f64) * z * q
+                } else {
+                    (T::from_f64((2 * l - 1) as f64) * z * q - T::from_f64((l + m - 1) as f64) * q_prev)
+                        / T::from_f64((l - m) as f64)
+                };
+                q_prev = q;
+                q = next;
+            }
+            let k = normalization(l, m);
+            let lm = l * (l + 1);
+            if m == 0 {
+                out[lm] = T::from_f64(k) * q;
+            } else {
+                let kq = T::from_f64(k * std::f64::consts::SQRT_2) * q;
+                out[lm + m] = kq * c;
+                out[lm - m] = kq * s;
+            }
+        }
+        let (c_next, s_next) = (x * c - y * s, x * s + y * c);
+        c = c_next;
+        s = s_next;
+        q_mm = -q_mm * T::from_f64((2 * m + 1) as f64);
+    }
+}

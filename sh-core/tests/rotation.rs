@@ -1,0 +1,116 @@
+mod common;
+
+use common::*;
+use sh_core::{num_coeffs, rotate_z, Rotation, MAX_ORDER};
+
+fn rotate(order: usize, m: [[f64; 3]; 3], f: &[f64]) -> Vec<f64> {
+    let r = Rotation::from_matrix(order, m).unwrap();
+    let mut out = vec![0.0; num_coeffs(order)];
+    r.apply(f, &mut out);
+    out
+}
+
+#[test]
+fn rotated_function_evaluated_at_r_w_equals_original_at_w() {
+    let mut rng = Rng::new(10);
+    for order in 1..=MAX_ORDER {
+        for _ in 0..10 {
+            let m = rng.rotation();
+            let f = rng.coeffs(num_coeffs(order));
+            let g = rotate(order, m, &f);
+            for _ in 0..10 {
+                let w = rng.direction();
+                let lhs = evaluate(order, &g, mat_vec(&m, w));
+                let rhs = evaluate(order, &f, w);
+                assert!((lhs - rhs).abs() < 1e-11, "order {order}: {lhs} vs {rhs}");
+            }
+        }
+    }
+}
+
+#[test]
+fn composition_and_inverse() {
+    let mut rng = Rng::new(11);
+    for order in 1..=MAX_ORDER {
+        let (a, b) = (rng.rotation(), rng.rotation());
+        let f = rng.coeffs(num_coeffs(order));
+        let two_steps = rotate(order, a, &rotate(order, b, &f));
+        let composed = rotate(order, mat_mul(&a, &b), &f);
+        assert!(max_abs_diff(&two_steps, &composed) < 1e-11, "order {order}");
+        let back = rotate(order, transpose(&a), &rotate(order, a, &f));
+        assert!(max_abs_diff(&back, &f) < 1e-11, "order {order}");
+    }
+}
+
+#[test]
+fn band_blocks_are_orthogonal() {
+    let mut rng = Rng::new(12);
+    let r = Rotation::from_matrix(8, rng.rotation()).unwrap();
+    for l in 0..8 {
+        let size = 2 * l + 1;
+        let b = r.band(l);
+        for i in 0..size {
+            for j in 0..size {
+                let dot: f64 = (0..size).map(|k| b[k * size + i] * b[k * size + j]).sum();
+                let expected = if i == j { 1.0 } else { 0.0 };
+                assert!((dot - expected).abs() < 1e-12, "band {l}");
+            }
+        }
+    }
+}
+
+#[test]
+fn matches_externally_computed_rotation() {
+    let reference = reference();
+    let r = &reference["rotate"];
+    let order = r["order"].as_u64().unwrap() as usize;
+    let rows: Vec<Vec<f64>> = r["matrix"].as_array().unwrap().iter().map(floats).collect();
+    let m = [0, 1, 2].map(|i| [rows[i][0], rows[i][1], rows[i][2]]);
+    let out = rotate(order, m, &floats(&r["coeffs"]));
+    assert!(max_abs_diff(&out, &floats(&r["result"])) < 1e-14, "{out:?}");
+}
+
+#[test]
+fn z_rotation_matches_general_rotation() {
+    let mut rng = Rng::new(13);
+    for order in 1..=MAX_ORDER {
+        let angle = rng.range(-3.0, 3.0);
+        let (c, s) = (angle.cos(), angle.sin());
+        let m = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let f = rng.coeffs(num_coeffs(order));
+        let mut fast = vec![0.0; num_coeffs(order)];
+        rotate_z(order, angle, &f, &mut fast);
+        assert!(max_abs_diff(&fast, &rotate(order, m, &f)) < 1e-12, "order {order}");
+    }
+}
+
+#[test]
+fn quaternion_matches_matrix_and_f32_matches_f64() {
+    let mut rng = Rng::new(14);
+    for order in 1..=MAX_ORDER {
+        let q = rng.quaternion();
+        let f = rng.coeffs(num_coeffs(order));
+        let from_q = Rotation::from_quaternion(order, q).unwrap();
+        let mut a = vec![0.0; num_coeffs(order)];
+        from_q.apply(&f, &mut a);
+        assert!(max_abs_diff(&a, &rotate(order, quaternion_matrix(q), &f)) < 1e-12);
+        let single = Rotation::<f32>::from_quaternion(order, q.map(|v| v as f32)).unwrap();
+        let f32s: Vec<f32> = f.iter().map(|&v| v as f32).collect();
+        let mut b = vec![0f32; num_coeffs(order)];
+        single.apply(&f32s, &mut b);
+        let b: Vec<f64> = b.iter().map(|&v| v as f64).collect();
+        assert!(max_abs_diff(&a, &b) < 1e-4, "order {order}");
+    }
+}
+
+#[test]
+fn rejects_matrices_that_are_not_rotations() {
+    let scale = [[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let mirror = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let nan = [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for m in [scale, mirror, nan] {
+        assert!(Rotation::from_matrix(4, m).is_err());
+    }
+    assert!(Rotation::from_quaternion(4, [0.0, 0.0, 0.0, 0.0]).is_err());
+    assert!(Rotation::from_matrix(9, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).is_err());
+}
