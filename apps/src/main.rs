@@ -1,1 +1,55 @@
-fn main() {}
+//! `prt`: the command line of the PRT toolkit.
+//!
+//! Exit codes: 0 success, 1 failure while working, 2 bad input (arguments, JSON, lengths).
+
+mod sh_cmd;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "prt",
+    version,
+    about = "Real-time soft shadows with precomputed radiance transfer"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Spherical-harmonic tools: JSON on stdin, JSON on stdout (f64 throughout).
+    Sh {
+        #[command(subcommand)]
+        command: sh_cmd::ShCommand,
+    },
+}
+
+/// An error caused by the user's input: reported with exit code 2.
+#[derive(Debug)]
+pub struct InputError(pub String);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sh { command } => sh_cmd::run(command),
+    };
+    if let Err(error) = result {
+        eprintln!("prt: error: {error:#}");
+        let code = if error.downcast_ref::<InputError>().is_some() {
+            2
+        } else {
+            1
+        };
+        std::process::exit(code);
+    }
+}

@@ -38,11 +38,14 @@ pub fn eval_source() -> String {
 fn eval_function(order: usize) -> String {
     let n = order * order;
     let mut s = String::new();
-    writeln!(s, "\n/// All {n} basis functions of order {order} at the unit direction `(x, y, z)`.").unwrap();
+    writeln!(
+        s,
+        "\n/// Writes all {n} basis functions of order {order} at the unit direction `(x, y, z)`."
+    )
+    .unwrap();
     writeln!(s, "#[inline]").unwrap();
     let unused = if order == 1 { "_" } else { "" };
-    writeln!(s, "pub fn eval_order{order}<T: Real>({unused}x: T, {unused}y: T, {unused}z: T) -> [T; {n}] {{").unwrap();
-    writeln!(s, "    let mut o = [T::ZERO; {n}];").unwrap();
+    writeln!(s, "pub fn eval_order{order}<T: Real>({unused}x: T, {unused}y: T, {unused}z: T, o: &mut [T; {n}]) {{").unwrap();
     if order >= 3 {
         writeln!(s, "    let z2 = z * z;").unwrap();
     }
@@ -62,7 +65,11 @@ fn eval_function(order: usize) -> String {
             } else {
                 // P~_l = ((2l-1) z P~_{l-1} - (l+m-1) P~_{l-2}) / (l-m), from the raw chain.
                 let prev = raw_poly(&polys, l - 1 - m, l - 1, m);
-                let prev2 = if l >= m + 2 { raw_poly(&polys, l - 2 - m, l - 2, m) } else { vec![] };
+                let prev2 = if l >= m + 2 {
+                    raw_poly(&polys, l - 2 - m, l - 2, m)
+                } else {
+                    vec![]
+                };
                 let mut p = vec![0.0; l - m + 1];
                 for (k, c) in prev.iter().enumerate() {
                     p[k + 1] += (2 * l - 1) as f64 * c / (l - m) as f64;
@@ -78,11 +85,17 @@ fn eval_function(order: usize) -> String {
             let expr = match degree {
                 0 => format!("T::from_f64({})", literal(normalized[0])),
                 1 => format!("T::from_f64({}) * z", literal(normalized[1])),
-                2 => format!("T::from_f64({}) * z2 + T::from_f64({})", literal(normalized[2]), literal(normalized[0])),
+                2 => format!(
+                    "T::from_f64({}) * z2 + T::from_f64({})",
+                    literal(normalized[2]),
+                    literal(normalized[0])
+                ),
                 _ => {
                     // Q_l = A z Q_{l-1} + B Q_{l-2} with the normalisations folded into A, B.
-                    let a = (2 * l - 1) as f64 / (l - m) as f64 * full_norm(l, m) / full_norm(l - 1, m);
-                    let b = -((l + m - 1) as f64) / (l - m) as f64 * full_norm(l, m) / full_norm(l - 2, m);
+                    let a =
+                        (2 * l - 1) as f64 / (l - m) as f64 * full_norm(l, m) / full_norm(l - 1, m);
+                    let b = -((l + m - 1) as f64) / (l - m) as f64 * full_norm(l, m)
+                        / full_norm(l - 2, m);
                     format!(
                         "T::from_f64({}) * z * q{}_{m} + T::from_f64({}) * q{}_{m}",
                         literal(a),
@@ -103,7 +116,6 @@ fn eval_function(order: usize) -> String {
             polys.push(normalized);
         }
     }
-    writeln!(s, "    o").unwrap();
     writeln!(s, "}}").unwrap();
     s
 }

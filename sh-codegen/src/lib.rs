@@ -7,12 +7,15 @@
 //!
 //! - [`eval_source`]: per-order basis polynomials in Sloan's 2013 scheme.
 //! - [`product_source`]: per-order products and squares, factored as in Snyder 2006.
+//! - [`rotation_source`]: per-order rotation band matrices (Ivanic-Ruedenberg, unrolled).
 
 mod eval;
 mod product;
+mod rotation;
 
 pub use eval::eval_source;
 pub use product::{plan_product, plan_square, product_source, ProductPlan};
+pub use rotation::rotation_source;
 
 /// The header every generated file starts with.
 pub(crate) fn header(what: &str) -> String {
@@ -35,3 +38,13 @@ pub(crate) fn literal(x: f64) -> String {
 /// Where the generated files live, relative to this crate.
 pub const EVAL_PATH: &str = "../sh-core/src/generated/eval.rs";
 pub const PRODUCT_PATH: &str = "../sh-core/src/generated/product.rs";
+pub const ROTATION_PATH: &str = "../sh-core/src/generated/rotation.rs";
+
+/// Every generated file with the function that writes it.
+pub fn generated_files() -> Vec<(&'static str, String)> {
+    vec![
+        (EVAL_PATH, eval_source()),
+        (PRODUCT_PATH, product_source()),
+        (ROTATION_PATH, rotation_source()),
+    ]
+}

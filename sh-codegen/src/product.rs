@@ -41,12 +41,21 @@ fn groups(order: usize) -> Vec<PairGroup> {
     let mut distinct: Vec<(usize, usize, usize, f64)> = Vec::new();
     for e in unique_entries(order) {
         let (i, j, k, v) = (e.i as usize, e.j as usize, e.k as usize, e.value);
-        let diag = |p: usize| PairGroup { p, q: p, members: vec![], cube: None };
+        let diag = |p: usize| PairGroup {
+            p,
+            q: p,
+            members: vec![],
+            cube: None,
+        };
         if i == j && j == k {
             diagonal.entry(i).or_insert_with(|| diag(i)).cube = Some(v);
         } else if i == j || j == k {
             let (p, other) = if i == j { (i, k) } else { (j, i) };
-            diagonal.entry(p).or_insert_with(|| diag(p)).members.push((other, v));
+            diagonal
+                .entry(p)
+                .or_insert_with(|| diag(p))
+                .members
+                .push((other, v));
         } else {
             distinct.push((i, j, k, v));
         }
@@ -79,7 +88,12 @@ fn groups(order: usize) -> Vec<PairGroup> {
             }
         }
         members.sort_by_key(|m| m.0);
-        pairs.push(PairGroup { p, q, members, cube: None });
+        pairs.push(PairGroup {
+            p,
+            q,
+            members,
+            cube: None,
+        });
     }
     pairs.sort_by_key(|g| (g.p, g.q));
     let mut all: Vec<PairGroup> = diagonal.into_values().collect();
@@ -103,7 +117,11 @@ pub fn plan_product(order: usize) -> ProductPlan {
             }
         })
         .sum();
-    ProductPlan { order, groups, multiplies }
+    ProductPlan {
+        order,
+        groups,
+        multiplies,
+    }
 }
 
 /// The plan for `f * f` at `order` (same groups; symmetric terms computed once).
@@ -121,7 +139,11 @@ pub fn plan_square(order: usize) -> ProductPlan {
             }
         })
         .sum();
-    ProductPlan { order, groups, multiplies }
+    ProductPlan {
+        order,
+        groups,
+        multiplies,
+    }
 }
 
 fn weighted_sum(members: &[(usize, f64)], scale: f64, var: &str) -> String {
@@ -132,70 +154,115 @@ fn weighted_sum(members: &[(usize, f64)], scale: f64, var: &str) -> String {
         .join(" + ")
 }
 
+/// Emits the function body in two phases: first every pair's temporaries (they depend only
+/// on the inputs), then each output once as a single sum. Writing each output once keeps
+/// the accumulation out of memory (no read-modify-write chains through store forwarding),
+/// which matters once the outputs no longer fit in registers.
+fn emit_body(plan: &ProductPlan, square: bool) -> String {
+    let n = num_coeffs(plan.order);
+    let mut s = String::new();
+    let mut terms: Vec<Vec<String>> = vec![Vec::new(); n];
+    for (g, group) in plan.groups.iter().enumerate() {
+        let (p, q) = (group.p, group.q);
+        // Off-diagonal pairs appear twice in the symmetric square: fold the 2 into constants.
+        let twice = if square && p != q { 2.0 } else { 1.0 };
+        let t = if square || p == q {
+            if square {
+                format!("f[{p}] * f[{q}]")
+            } else {
+                format!("a[{p}] * b[{p}]")
+            }
+        } else {
+            format!("a[{p}] * b[{q}] + a[{q}] * b[{p}]")
+        };
+        writeln!(s, "    let t{g} = {t};").unwrap();
+        if let Some(v) = group.cube {
+            terms[p].push(format!("T::from_f64({}) * t{g}", literal(v)));
+        }
+        for (i, v) in &group.members {
+            terms[*i].push(format!("T::from_f64({}) * t{g}", literal(v * twice)));
+        }
+        if group.members.is_empty() {
+            continue;
+        }
+        if square {
+            writeln!(
+                s,
+                "    let ta{g} = {};",
+                weighted_sum(&group.members, 2.0, "f")
+            )
+            .unwrap();
+            terms[p].push(format!("ta{g} * f[{q}]"));
+            if p != q {
+                terms[q].push(format!("ta{g} * f[{p}]"));
+            }
+        } else {
+            writeln!(
+                s,
+                "    let ta{g} = {};",
+                weighted_sum(&group.members, 1.0, "a")
+            )
+            .unwrap();
+            writeln!(
+                s,
+                "    let tb{g} = {};",
+                weighted_sum(&group.members, 1.0, "b")
+            )
+            .unwrap();
+            terms[p].push(format!("ta{g} * b[{q}] + tb{g} * a[{q}]"));
+            if p != q {
+                terms[q].push(format!("ta{g} * b[{p}] + tb{g} * a[{p}]"));
+            }
+        }
+    }
+    for (i, t) in terms.iter().enumerate() {
+        let sum = if t.is_empty() {
+            "T::ZERO".to_string()
+        } else {
+            t.join(" + ")
+        };
+        writeln!(s, "    c[{i}] = {sum};").unwrap();
+    }
+    s
+}
+
 fn product_function(plan: &ProductPlan) -> String {
     let (order, n) = (plan.order, num_coeffs(plan.order));
     let mut s = String::new();
-    writeln!(s, "\n/// `a * b` at order {order}: {} multiplies.", plan.multiplies).unwrap();
+    writeln!(
+        s,
+        "\n/// `c = a * b` at order {order}: {} multiplies.",
+        plan.multiplies
+    )
+    .unwrap();
     writeln!(s, "#[inline]").unwrap();
-    writeln!(s, "pub fn product_order{order}<T: Real>(a: &[T; {n}], b: &[T; {n}]) -> [T; {n}] {{").unwrap();
-    writeln!(s, "    let mut c = [T::ZERO; {n}];").unwrap();
-    for g in &plan.groups {
-        let (p, q) = (g.p, g.q);
-        writeln!(s, "    {{").unwrap();
-        if p == q {
-            writeln!(s, "        let t = a[{p}] * b[{p}];").unwrap();
-        } else {
-            writeln!(s, "        let t = a[{p}] * b[{q}] + a[{q}] * b[{p}];").unwrap();
-        }
-        if let Some(v) = g.cube {
-            writeln!(s, "        c[{p}] += T::from_f64({}) * t;", literal(v)).unwrap();
-        }
-        for (i, v) in &g.members {
-            writeln!(s, "        c[{i}] += T::from_f64({}) * t;", literal(*v)).unwrap();
-        }
-        if !g.members.is_empty() {
-            writeln!(s, "        let ta = {};", weighted_sum(&g.members, 1.0, "a")).unwrap();
-            writeln!(s, "        let tb = {};", weighted_sum(&g.members, 1.0, "b")).unwrap();
-            writeln!(s, "        c[{p}] += ta * b[{q}] + tb * a[{q}];").unwrap();
-            if p != q {
-                writeln!(s, "        c[{q}] += ta * b[{p}] + tb * a[{p}];").unwrap();
-            }
-        }
-        writeln!(s, "    }}").unwrap();
-    }
-    writeln!(s, "    c\n}}").unwrap();
+    writeln!(
+        s,
+        "pub fn product_order{order}<T: Real>(a: &[T; {n}], b: &[T; {n}], c: &mut [T; {n}]) {{"
+    )
+    .unwrap();
+    s.push_str(&emit_body(plan, false));
+    writeln!(s, "}}").unwrap();
     s
 }
 
 fn square_function(plan: &ProductPlan) -> String {
     let (order, n) = (plan.order, num_coeffs(plan.order));
     let mut s = String::new();
-    writeln!(s, "\n/// `f * f` at order {order}: {} multiplies.", plan.multiplies).unwrap();
+    writeln!(
+        s,
+        "\n/// `c = f * f` at order {order}: {} multiplies.",
+        plan.multiplies
+    )
+    .unwrap();
     writeln!(s, "#[inline]").unwrap();
-    writeln!(s, "pub fn square_order{order}<T: Real>(f: &[T; {n}]) -> [T; {n}] {{").unwrap();
-    writeln!(s, "    let mut c = [T::ZERO; {n}];").unwrap();
-    for g in &plan.groups {
-        let (p, q) = (g.p, g.q);
-        // Off-diagonal pairs appear twice in the symmetric sum: fold the 2 into the constants.
-        let twice = if p == q { 1.0 } else { 2.0 };
-        writeln!(s, "    {{").unwrap();
-        writeln!(s, "        let t = f[{p}] * f[{q}];").unwrap();
-        if let Some(v) = g.cube {
-            writeln!(s, "        c[{p}] += T::from_f64({}) * t;", literal(v)).unwrap();
-        }
-        for (i, v) in &g.members {
-            writeln!(s, "        c[{i}] += T::from_f64({}) * t;", literal(v * twice)).unwrap();
-        }
-        if !g.members.is_empty() {
-            writeln!(s, "        let ta = {};", weighted_sum(&g.members, 2.0, "f")).unwrap();
-            writeln!(s, "        c[{p}] += ta * f[{q}];").unwrap();
-            if p != q {
-                writeln!(s, "        c[{q}] += ta * f[{p}];").unwrap();
-            }
-        }
-        writeln!(s, "    }}").unwrap();
-    }
-    writeln!(s, "    c\n}}").unwrap();
+    writeln!(
+        s,
+        "pub fn square_order{order}<T: Real>(f: &[T; {n}], c: &mut [T; {n}]) {{"
+    )
+    .unwrap();
+    s.push_str(&emit_body(plan, true));
+    writeln!(s, "}}").unwrap();
     s
 }
 

@@ -6,11 +6,11 @@ fn checked_in(path: &str) -> String {
 
 #[test]
 fn checked_in_files_are_fresh() {
-    for (path, source) in [
-        (sh_codegen::EVAL_PATH, sh_codegen::eval_source()),
-        (sh_codegen::PRODUCT_PATH, sh_codegen::product_source()),
-    ] {
-        assert!(checked_in(path) == source, "{path} is stale: run `cargo run -p sh-codegen` and commit the result");
+    for (path, source) in sh_codegen::generated_files() {
+        assert!(
+            checked_in(path) == source,
+            "{path} is stale: run `cargo run -p sh-codegen` and commit the result"
+        );
     }
 }
 
@@ -19,7 +19,11 @@ fn product_multiply_counts_are_within_snyders() {
     let limits = [(3, 120), (4, 399), (5, 1135), (6, 2527)];
     for (order, limit) in limits {
         let plan = sh_codegen::plan_product(order);
-        assert!(plan.multiplies <= limit, "order {order}: {} multiplies > {limit}", plan.multiplies);
+        assert!(
+            plan.multiplies <= limit,
+            "order {order}: {} multiplies > {limit}",
+            plan.multiplies
+        );
         assert!(sh_codegen::plan_square(order).multiplies < plan.multiplies);
     }
 }
@@ -29,8 +33,13 @@ fn product_multiply_counts_are_within_snyders() {
 fn counted_multiplies_match_the_emitted_code() {
     let source = sh_codegen::product_source();
     for order in 2..=6 {
-        for (name, plan) in [("product", sh_codegen::plan_product(order)), ("square", sh_codegen::plan_square(order))] {
-            let start = source.find(&format!("pub fn {name}_order{order}<")).unwrap();
+        for (name, plan) in [
+            ("product", sh_codegen::plan_product(order)),
+            ("square", sh_codegen::plan_square(order)),
+        ] {
+            let start = source
+                .find(&format!("pub fn {name}_order{order}<"))
+                .unwrap();
             let body_start = start + source[start..].find('{').unwrap();
             let end = body_start + source[body_start..].find("\n}\n").unwrap();
             let stars = source[body_start..end].matches(" * ").count();

@@ -1,1 +1,172 @@
-fn main() {}
+//! criterion benches of sh-core's kernels (f32, the runtime precision), one group per kernel
+//! and one id per variant and order.
+//!
+//! `cargo bench -p sh-core --bench sh`
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use sh_core::{eval, eval_recurrence, num_coeffs, product, product_sparse, square, Rotation};
+use std::hint::black_box;
+use std::time::Duration;
+
+fn coeffs(n: usize, seed: f32) -> Vec<f32> {
+    (0..n).map(|i| ((i as f32 + seed) * 0.7).sin()).collect()
+}
+
+fn bench_eval(c: &mut Criterion) {
+    let mut group = c.benchmark_group("eval");
+    let dir = [0.48f32, -0.6, 0.64];
+    for order in 1..=8 {
+        let mut out = vec![0f32; num_coeffs(order)];
+        group.bench_with_input(BenchmarkId::new("generated", order), &order, |b, &order| {
+            b.iter(|| eval(order, black_box(dir), black_box(&mut out)))
+        });
+        let dirs: Vec<[f32; 3]> = (0..256)
+            .map(|i| {
+                let (t, z) = (i as f32 * 0.37, (i as f32 * 0.11).sin());
+                let s = (1.0 - z * z).sqrt();
+                [s * t.cos(), s * t.sin(), z]
+            })
+            .collect();
+        let mut rows = vec![0f32; 256 * num_coeffs(order)];
+        group.bench_with_input(
+            BenchmarkId::new("batch-per-direction", order),
+            &order,
+            |b, &order| {
+                // One criterion iteration = one direction: time `iters` batches, divide by 256.
+                b.iter_custom(|iters| {
+                    let start = std::time::Instant::now();
+                    for _ in 0..iters {
+                        sh_core::eval_batch(order, black_box(&dirs), black_box(&mut rows));
+                    }
+                    start.elapsed() / 256
+                })
+            },
+        );
+        group.bench_with_input(
+            BenchmarkId::new("recurrence", order),
+            &order,
+            |b, &order| b.iter(|| eval_recurrence(order, black_box(dir), black_box(&mut out))),
+        );
+    }
+    group.finish();
+}
+
+fn rotation_matrix([x, y, z, w]: [f32; 4]) -> [[f32; 3]; 3] {
+    [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ]
+}
+
+fn bench_rotate(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rotate");
+    let q = [0.3f32, -0.5, 0.2, 0.787];
+    let len = q.iter().map(|v| v * v).sum::<f32>().sqrt();
+    let q = q.map(|v| v / len);
+    for order in 2..=8 {
+        let f = coeffs(num_coeffs(order), 1.0);
+        let mut out = vec![0f32; num_coeffs(order)];
+        let r = Rotation::from_quaternion(order, q).unwrap();
+        let matrix = rotation_matrix(q);
+        // Build the band matrices from a 3x3 matrix and apply once: what XMSHRotate does.
+        group.bench_with_input(
+            BenchmarkId::new("build+apply", order),
+            &order,
+            |b, &order| {
+                b.iter(|| {
+                    let r = Rotation::from_matrix_unchecked(order, black_box(matrix));
+                    r.apply(black_box(&f), black_box(&mut out));
+                })
+            },
+        );
+        let mut reused = r.clone();
+        group.bench_with_input(BenchmarkId::new("rebuild+apply", order), &order, |b, _| {
+            b.iter(|| {
+                reused.rebuild_unchecked(black_box(matrix));
+                reused.apply(black_box(&f), black_box(&mut out));
+            })
+        });
+        group.bench_with_input(BenchmarkId::new("apply", order), &order, |b, _| {
+            b.iter(|| r.apply(black_box(&f), black_box(&mut out)))
+        });
+        group.bench_with_input(BenchmarkId::new("z-axis", order), &order, |b, &order| {
+            b.iter(|| {
+                sh_core::rotate_z(order, black_box(0.7f32), black_box(&f), black_box(&mut out))
+            })
+        });
+    }
+    group.finish();
+}
+
+fn bench_product(c: &mut Criterion) {
+    let mut group = c.benchmark_group("product");
+    for order in 2..=8 {
+        let (a, b) = (
+            coeffs(num_coeffs(order), 1.0),
+            coeffs(num_coeffs(order), 2.0),
+        );
+        let mut out = vec![0f32; num_coeffs(order)];
+        group.bench_with_input(
+            BenchmarkId::new("dispatch", order),
+            &order,
+            |bench, &order| {
+                bench.iter(|| product(order, black_box(&a), black_box(&b), black_box(&mut out)))
+            },
+        );
+        group.bench_with_input(
+            BenchmarkId::new("sparse", order),
+            &order,
+            |bench, &order| {
+                bench.iter(|| {
+                    product_sparse(order, black_box(&a), black_box(&b), black_box(&mut out))
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+fn bench_square(c: &mut Criterion) {
+    let mut group = c.benchmark_group("square");
+    for order in 2..=8 {
+        let a = coeffs(num_coeffs(order), 1.0);
+        let mut out = vec![0f32; num_coeffs(order)];
+        group.bench_with_input(
+            BenchmarkId::new("dispatch", order),
+            &order,
+            |bench, &order| bench.iter(|| square(order, black_box(&a), black_box(&mut out))),
+        );
+        group.bench_with_input(
+            BenchmarkId::new("sparse", order),
+            &order,
+            |bench, &order| {
+                bench.iter(|| {
+                    product_sparse(order, black_box(&a), black_box(&a), black_box(&mut out))
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+fn config() -> Criterion {
+    Criterion::default()
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1))
+}
+
+criterion_group! { name = benches; config = config(); targets = bench_eval, bench_rotate, bench_product, bench_square }
+criterion_main!(benches);

@@ -7,6 +7,10 @@
 //! Tests hold them to each other and to values computed outside the project.
 
 use crate::generated::eval as gen;
+pub use crate::generated::eval::{
+    eval_order1, eval_order2, eval_order3, eval_order4, eval_order5, eval_order6, eval_order7,
+    eval_order8,
+};
 use crate::index::{check_order, num_coeffs};
 use crate::{Real, ShError};
 
@@ -20,30 +24,71 @@ pub fn normalization(l: usize, m: usize) -> f64 {
 }
 
 /// Evaluates all `order*order` basis functions at the unit direction `dir` into `out`
-/// (generated code; `order` in `1..=8`). `dir` must have unit length.
-#[inline]
+/// (generated code; `order` in `1..=8`, the recurrence above). `dir` must have unit length.
+///
+/// Each order runs out of line: with all eight generated bodies inlined into one function,
+/// LLVM's code for the dispatch was three times slower than the body alone. When the order
+/// is known, call [`eval_order3`] and friends directly (they inline), or use [`eval_batch`].
 pub fn eval<T: Real>(order: usize, dir: [T; 3], out: &mut [T]) {
     let [x, y, z] = dir;
     let out = &mut out[..num_coeffs(order)];
     match order {
-        1 => out.copy_from_slice(&gen::eval_order1(x, y, z)),
-        2 => out.copy_from_slice(&gen::eval_order2(x, y, z)),
-        3 => out.copy_from_slice(&gen::eval_order3(x, y, z)),
-        4 => out.copy_from_slice(&gen::eval_order4(x, y, z)),
-        5 => out.copy_from_slice(&gen::eval_order5(x, y, z)),
-        6 => out.copy_from_slice(&gen::eval_order6(x, y, z)),
-        7 => out.copy_from_slice(&gen::eval_order7(x, y, z)),
-        8 => out.copy_from_slice(&gen::eval_order8(x, y, z)),
+        1 => outlined::eval1(x, y, z, out.try_into().unwrap()),
+        2 => outlined::eval2(x, y, z, out.try_into().unwrap()),
+        3 => outlined::eval3(x, y, z, out.try_into().unwrap()),
+        4 => outlined::eval4(x, y, z, out.try_into().unwrap()),
+        5 => outlined::eval5(x, y, z, out.try_into().unwrap()),
+        6 => outlined::eval6(x, y, z, out.try_into().unwrap()),
+        7 => outlined::eval7(x, y, z, out.try_into().unwrap()),
+        8 => outlined::eval8(x, y, z, out.try_into().unwrap()),
         _ => eval_recurrence(order, dir, out),
     }
 }
 
+mod outlined {
+    use super::gen;
+    use crate::Real;
+    macro_rules! outlined {
+        ($($name:ident => $f:ident, $n:literal;)*) => {$(
+            #[inline(never)]
+            pub fn $name<T: Real>(x: T, y: T, z: T, out: &mut [T; $n]) {
+                gen::$f(x, y, z, out)
+            }
+        )*};
+    }
+    outlined! {
+        eval1 => eval_order1, 1; eval2 => eval_order2, 4; eval3 => eval_order3, 9;
+        eval4 => eval_order4, 16; eval5 => eval_order5, 25; eval6 => eval_order6, 36;
+        eval7 => eval_order7, 49; eval8 => eval_order8, 64;
+    }
+}
+
 /// Evaluates the basis at many unit directions; `out` holds `dirs.len()` rows of `order*order`.
+/// The order is dispatched once, outside the loop.
 pub fn eval_batch<T: Real>(order: usize, dirs: &[[T; 3]], out: &mut [T]) {
     let n = num_coeffs(order);
     assert_eq!(out.len(), dirs.len() * n, "eval_batch: output length");
-    for (dir, row) in dirs.iter().zip(out.chunks_exact_mut(n)) {
-        eval(order, *dir, row);
+    macro_rules! rows {
+        ($f:path) => {
+            for (d, row) in dirs.iter().zip(out.chunks_exact_mut(n)) {
+                $f(d[0], d[1], d[2], row.try_into().unwrap());
+            }
+        };
+    }
+    match order {
+        1 => rows!(gen::eval_order1),
+        2 => rows!(gen::eval_order2),
+        3 => rows!(gen::eval_order3),
+        4 => rows!(gen::eval_order4),
+        5 => rows!(gen::eval_order5),
+        6 => rows!(gen::eval_order6),
+        7 => rows!(gen::eval_order7),
+        8 => rows!(gen::eval_order8),
+        _ => {
+            for (d, row) in dirs.iter().zip(out.chunks_exact_mut(n)) {
+                eval_recurrence(order, *d, row);
+            }
+        }
     }
 }
 
@@ -52,7 +97,9 @@ pub fn eval_direction<T: Real>(order: usize, dir: [T; 3]) -> Result<Vec<T>, ShEr
     check_order(order)?;
     let len2 = dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2];
     if !(len2.is_finite() && len2 > T::ZERO) {
-        return Err(ShError::BadDirection { dir: dir.map(Real::to_f64) });
+        return Err(ShError::BadDirection {
+            dir: dir.map(Real::to_f64),
+        });
     }
     let inv = T::ONE / len2.sqrt();
     let mut out = vec![T::ZERO; num_coeffs(order)];
@@ -77,7 +124,8 @@ pub fn eval_recurrence<T: Real>(order: usize, dir: [T; 3], out: &mut [T]) {
                 let next = if l == m + 1 {
                     T::from_f64((2 * m + 1) as f64) * z * q
                 } else {
-                    (T::from_f64((2 * l - 1) as f64) * z * q - T::from_f64((l + m - 1) as f64) * q_prev)
+                    (T::from_f64((2 * l - 1) as f64) * z * q
+                        - T::from_f64((l + m - 1) as f64) * q_prev)
                         / T::from_f64((l - m) as f64)
                 };
                 q_prev = q;

@@ -28,7 +28,10 @@ pub struct LatLongImage {
 }
 
 fn image_error(path: &Path, reason: impl ToString) -> ShError {
-    ShError::Image { path: path.display().to_string(), reason: reason.to_string() }
+    ShError::Image {
+        path: path.display().to_string(),
+        reason: reason.to_string(),
+    }
 }
 
 impl LatLongImage {
@@ -40,32 +43,58 @@ impl LatLongImage {
                 pixels.push(f(latlong_direction(i, j, width, height)));
             }
         }
-        Self { width, height, pixels }
+        Self {
+            width,
+            height,
+            pixels,
+        }
     }
 
     /// Reads a `.hdr`, `.exr` or `.pfm` file (chosen by extension, case-insensitive).
     pub fn load(path: &Path) -> Result<Self, ShError> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
         let image = match ext.as_deref() {
             Some("pfm") => {
                 let bytes = std::fs::read(path).map_err(|e| image_error(path, e))?;
                 read_pfm(&bytes).map_err(|reason| image_error(path, reason))?
             }
             Some("hdr") | Some("exr") => {
-                let decoded = image::open(path).map_err(|e| image_error(path, e))?.to_rgb32f();
+                let decoded = image::open(path)
+                    .map_err(|e| image_error(path, e))?
+                    .to_rgb32f();
                 let (width, height) = (decoded.width() as usize, decoded.height() as usize);
                 let pixels = decoded.pixels().map(|p| p.0).collect();
-                Self { width, height, pixels }
+                Self {
+                    width,
+                    height,
+                    pixels,
+                }
             }
-            _ => return Err(image_error(path, "unsupported extension (expected .hdr, .exr or .pfm)")),
+            _ => {
+                return Err(image_error(
+                    path,
+                    "unsupported extension (expected .hdr, .exr or .pfm)",
+                ))
+            }
         };
         if image.width == 0 || image.height == 0 {
             return Err(image_error(path, "image is empty"));
         }
-        if let Some(bad) = image.pixels.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+        if let Some(bad) = image
+            .pixels
+            .iter()
+            .position(|p| p.iter().any(|c| !c.is_finite()))
+        {
             return Err(image_error(
                 path,
-                format!("pixel ({}, {}) is not finite", bad % image.width, bad / image.width),
+                format!(
+                    "pixel ({}, {}) is not finite",
+                    bad % image.width,
+                    bad / image.width
+                ),
             ));
         }
         Ok(image)
@@ -73,16 +102,25 @@ impl LatLongImage {
 
     /// Writes a `.hdr`, `.exr` or `.pfm` file (by extension).
     pub fn save(&self, path: &Path) -> Result<(), ShError> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
         match ext.as_deref() {
             Some("pfm") => std::fs::write(path, write_pfm(self)).map_err(|e| image_error(path, e)),
             Some("hdr") | Some("exr") => {
                 let raw: Vec<f32> = self.pixels.iter().flatten().copied().collect();
-                let buffer = image::Rgb32FImage::from_raw(self.width as u32, self.height as u32, raw)
-                    .ok_or_else(|| image_error(path, "pixel count does not match size"))?;
-                image::DynamicImage::ImageRgb32F(buffer).save(path).map_err(|e| image_error(path, e))
+                let buffer =
+                    image::Rgb32FImage::from_raw(self.width as u32, self.height as u32, raw)
+                        .ok_or_else(|| image_error(path, "pixel count does not match size"))?;
+                image::DynamicImage::ImageRgb32F(buffer)
+                    .save(path)
+                    .map_err(|e| image_error(path, e))
             }
-            _ => Err(image_error(path, "unsupported extension (expected .hdr, .exr or .pfm)")),
+            _ => Err(image_error(
+                path,
+                "unsupported extension (expected .hdr, .exr or .pfm)",
+            )),
         }
     }
 
@@ -99,7 +137,11 @@ impl LatLongImage {
             let weight = dphi * (top.cos() - bottom.cos());
             for i in 0..self.width {
                 let p = self.pixels[j * self.width + i];
-                eval(order, latlong_direction(i, j, self.width, self.height), &mut basis);
+                eval(
+                    order,
+                    latlong_direction(i, j, self.width, self.height),
+                    &mut basis,
+                );
                 for (c, y) in coeffs.iter_mut().zip(&basis) {
                     for ch in 0..3 {
                         c[ch] += weight * y * p[ch] as f64;
@@ -130,7 +172,11 @@ impl LatLongImage {
 pub fn latlong_direction(i: usize, j: usize, width: usize, height: usize) -> [f64; 3] {
     let theta = PI * (j as f64 + 0.5) / height as f64;
     let phi = 2.0 * PI * (i as f64 + 0.5) / width as f64;
-    [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()]
+    [
+        theta.sin() * phi.cos(),
+        theta.sin() * phi.sin(),
+        theta.cos(),
+    ]
 }
 
 fn read_pfm(bytes: &[u8]) -> Result<LatLongImage, String> {
@@ -149,7 +195,8 @@ fn read_pfm(bytes: &[u8]) -> Result<LatLongImage, String> {
         if start == pos {
             return Err("truncated PFM header".into());
         }
-        tokens.push(std::str::from_utf8(&bytes[start..pos]).map_err(|_| "PFM header is not ASCII")?);
+        tokens
+            .push(std::str::from_utf8(&bytes[start..pos]).map_err(|_| "PFM header is not ASCII")?);
     }
     pos += 1;
     let channels = match tokens[0] {
@@ -157,17 +204,35 @@ fn read_pfm(bytes: &[u8]) -> Result<LatLongImage, String> {
         "Pf" => 1,
         other => return Err(format!("not a PFM file (magic '{other}')")),
     };
-    let width: usize = tokens[1].parse().map_err(|_| format!("bad PFM width '{}'", tokens[1]))?;
-    let height: usize = tokens[2].parse().map_err(|_| format!("bad PFM height '{}'", tokens[2]))?;
-    let scale: f32 = tokens[3].parse().map_err(|_| format!("bad PFM scale '{}'", tokens[3]))?;
-    let count = width.checked_mul(height).and_then(|p| p.checked_mul(channels)).ok_or("PFM size overflows")?;
+    let width: usize = tokens[1]
+        .parse()
+        .map_err(|_| format!("bad PFM width '{}'", tokens[1]))?;
+    let height: usize = tokens[2]
+        .parse()
+        .map_err(|_| format!("bad PFM height '{}'", tokens[2]))?;
+    let scale: f32 = tokens[3]
+        .parse()
+        .map_err(|_| format!("bad PFM scale '{}'", tokens[3]))?;
+    let count = width
+        .checked_mul(height)
+        .and_then(|p| p.checked_mul(channels))
+        .ok_or("PFM size overflows")?;
     let data = bytes.get(pos..).unwrap_or(&[]);
     if data.len() < count * 4 {
-        return Err(format!("PFM data truncated: {} bytes, {} needed", data.len(), count * 4));
+        return Err(format!(
+            "PFM data truncated: {} bytes, {} needed",
+            data.len(),
+            count * 4
+        ));
     }
     let little = scale < 0.0;
     let value = |k: usize| {
-        let b = [data[4 * k], data[4 * k + 1], data[4 * k + 2], data[4 * k + 3]];
+        let b = [
+            data[4 * k],
+            data[4 * k + 1],
+            data[4 * k + 2],
+            data[4 * k + 3],
+        ];
         if little {
             f32::from_le_bytes(b)
         } else {
@@ -179,11 +244,19 @@ fn read_pfm(bytes: &[u8]) -> Result<LatLongImage, String> {
     for row in 0..height {
         for i in 0..width {
             let k = (row * width + i) * channels;
-            let px = if channels == 3 { [value(k), value(k + 1), value(k + 2)] } else { [value(k); 3] };
+            let px = if channels == 3 {
+                [value(k), value(k + 1), value(k + 2)]
+            } else {
+                [value(k); 3]
+            };
             pixels[(height - 1 - row) * width + i] = px;
         }
     }
-    Ok(LatLongImage { width, height, pixels })
+    Ok(LatLongImage {
+        width,
+        height,
+        pixels,
+    })
 }
 
 fn write_pfm(image: &LatLongImage) -> Vec<u8> {
@@ -255,7 +328,12 @@ impl CubeMap {
             for j in 0..self.size {
                 for i in 0..self.size {
                     let (s, t) = texel_center(i, j, self.size);
-                    let weight = cube_texel_solid_angle(s - step / 2.0, s + step / 2.0, t - step / 2.0, t + step / 2.0);
+                    let weight = cube_texel_solid_angle(
+                        s - step / 2.0,
+                        s + step / 2.0,
+                        t - step / 2.0,
+                        t + step / 2.0,
+                    );
                     eval(order, normalize(cube_direction(face, s, t)), &mut basis);
                     let p = texels[j * self.size + i];
                     for (c, y) in coeffs.iter_mut().zip(&basis) {
@@ -272,5 +350,8 @@ impl CubeMap {
 
 fn texel_center(i: usize, j: usize, size: usize) -> (f64, f64) {
     let step = 2.0 / size as f64;
-    (-1.0 + (i as f64 + 0.5) * step, -1.0 + (j as f64 + 0.5) * step)
+    (
+        -1.0 + (i as f64 + 0.5) * step,
+        -1.0 + (j as f64 + 0.5) * step,
+    )
 }

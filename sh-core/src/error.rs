@@ -6,7 +6,12 @@ pub enum ShError {
     #[error("SH order {order} is not supported (1..={max})")]
     UnsupportedOrder { order: usize, max: usize },
     #[error("{what} has {got} coefficients, order {order} needs {expected}")]
-    WrongLength { what: &'static str, expected: usize, got: usize, order: usize },
+    WrongLength {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+        order: usize,
+    },
     #[error("{len} coefficients is not n*n for an order n in 1..=8")]
     NotASquare { len: usize },
     #[error("not a rotation matrix: {reason}")]

@@ -49,7 +49,11 @@ pub fn wigner_3j(j1: i64, j2: i64, j3: i64, m1: i64, m2: i64, m3: i64) -> f64 {
         let sign = if t % 2 == 0 { 1.0 } else { -1.0 };
         sum += sign / denominator;
     }
-    let phase = if (j1 - j2 - m3).rem_euclid(2) == 0 { 1.0 } else { -1.0 };
+    let phase = if (j1 - j2 - m3).rem_euclid(2) == 0 {
+        1.0
+    } else {
+        -1.0
+    };
     phase * prefactor * sum
 }
 
@@ -131,7 +135,12 @@ pub fn unique_entries(order: usize) -> &'static [GauntEntry] {
                 for k in j..n {
                     let value = real_gaunt(i, j, k);
                     if value != 0.0 {
-                        all.push(GauntEntry { i: i as u16, j: j as u16, k: k as u16, value });
+                        all.push(GauntEntry {
+                            i: i as u16,
+                            j: j as u16,
+                            k: k as u16,
+                            value,
+                        });
                     }
                 }
             }
@@ -156,11 +165,23 @@ pub fn expanded_entries(order: usize) -> &'static [GauntEntry] {
                 let mut out = Vec::new();
                 for e in unique_entries(order) {
                     let (i, j, k) = (e.i, e.j, e.k);
-                    let mut perms = vec![(i, j, k), (i, k, j), (j, i, k), (j, k, i), (k, i, j), (k, j, i)];
+                    let mut perms = vec![
+                        (i, j, k),
+                        (i, k, j),
+                        (j, i, k),
+                        (j, k, i),
+                        (k, i, j),
+                        (k, j, i),
+                    ];
                     perms.sort_unstable();
                     perms.dedup();
                     for (i, j, k) in perms {
-                        out.push(GauntEntry { i, j, k, value: e.value });
+                        out.push(GauntEntry {
+                            i,
+                            j,
+                            k,
+                            value: e.value,
+                        });
                     }
                 }
                 out.sort_by_key(|e| (e.i, e.j, e.k));

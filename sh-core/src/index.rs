@@ -14,7 +14,7 @@ pub const fn num_coeffs(order: usize) -> usize {
 /// Flat index of band `l`, degree `m` (`-l <= m <= l`).
 #[inline]
 pub const fn index(l: usize, m: i32) -> usize {
-    (l * (l + 1)) as usize + m as isize as usize
+    (l * (l + 1)).wrapping_add_signed(m as isize)
 }
 
 /// Band `l` and degree `m` of a flat index.
@@ -22,7 +22,13 @@ pub const fn index(l: usize, m: i32) -> usize {
 pub fn band_and_degree(i: usize) -> (usize, i32) {
     let l = (i as f64).sqrt() as usize;
     // Guard against rounding of the square root near perfect squares.
-    let l = if (l + 1) * (l + 1) <= i { l + 1 } else if l * l > i { l - 1 } else { l };
+    let l = if (l + 1) * (l + 1) <= i {
+        l + 1
+    } else if l * l > i {
+        l - 1
+    } else {
+        l
+    };
     (l, i as i32 - (l * (l + 1)) as i32)
 }
 
@@ -31,7 +37,10 @@ pub fn check_order(order: usize) -> Result<(), ShError> {
     if (1..=MAX_ORDER).contains(&order) {
         Ok(())
     } else {
-        Err(ShError::UnsupportedOrder { order, max: MAX_ORDER })
+        Err(ShError::UnsupportedOrder {
+            order,
+            max: MAX_ORDER,
+        })
     }
 }
 
@@ -41,7 +50,12 @@ pub fn check_len(order: usize, len: usize, what: &'static str) -> Result<(), ShE
     if len == num_coeffs(order) {
         Ok(())
     } else {
-        Err(ShError::WrongLength { what, expected: num_coeffs(order), got: len, order })
+        Err(ShError::WrongLength {
+            what,
+            expected: num_coeffs(order),
+            got: len,
+            order,
+        })
     }
 }
 

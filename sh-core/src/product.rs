@@ -25,11 +25,11 @@ pub fn product<T: Real>(order: usize, a: &[T], b: &[T], out: &mut [T]) {
     let n = num_coeffs(order);
     let (a, b, out) = (&a[..n], &b[..n], &mut out[..n]);
     dispatch_generated!(order, product_sparse(order, a, b, out),
-        2 => out.copy_from_slice(&gen::product_order2(a.try_into().unwrap(), b.try_into().unwrap())),
-        3 => out.copy_from_slice(&gen::product_order3(a.try_into().unwrap(), b.try_into().unwrap())),
-        4 => out.copy_from_slice(&gen::product_order4(a.try_into().unwrap(), b.try_into().unwrap())),
-        5 => out.copy_from_slice(&gen::product_order5(a.try_into().unwrap(), b.try_into().unwrap())),
-        6 => out.copy_from_slice(&gen::product_order6(a.try_into().unwrap(), b.try_into().unwrap()))
+        2 => gen::product_order2(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        3 => gen::product_order3(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        4 => gen::product_order4(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        5 => gen::product_order5(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        6 => gen::product_order6(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap())
     )
 }
 
@@ -39,11 +39,11 @@ pub fn square<T: Real>(order: usize, f: &[T], out: &mut [T]) {
     let n = num_coeffs(order);
     let (f, out) = (&f[..n], &mut out[..n]);
     dispatch_generated!(order, product_sparse(order, f, f, out),
-        2 => out.copy_from_slice(&gen::square_order2(f.try_into().unwrap())),
-        3 => out.copy_from_slice(&gen::square_order3(f.try_into().unwrap())),
-        4 => out.copy_from_slice(&gen::square_order4(f.try_into().unwrap())),
-        5 => out.copy_from_slice(&gen::square_order5(f.try_into().unwrap())),
-        6 => out.copy_from_slice(&gen::square_order6(f.try_into().unwrap()))
+        2 => gen::square_order2(f.try_into().unwrap(), out.try_into().unwrap()),
+        3 => gen::square_order3(f.try_into().unwrap(), out.try_into().unwrap()),
+        4 => gen::square_order4(f.try_into().unwrap(), out.try_into().unwrap()),
+        5 => gen::square_order5(f.try_into().unwrap(), out.try_into().unwrap()),
+        6 => gen::square_order6(f.try_into().unwrap(), out.try_into().unwrap())
     )
 }
 

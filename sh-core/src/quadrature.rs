@@ -76,7 +76,10 @@ impl SphereQuadrature {
                 weights.push(w * dphi);
             }
         }
-        Self { directions, weights }
+        Self {
+            directions,
+            weights,
+        }
     }
 
     /// The smallest product rule that is exact for polynomials of total degree `<= degree`.
@@ -94,7 +97,11 @@ impl SphereQuadrature {
 
     /// Integral of `f` over the sphere.
     pub fn integrate(&self, mut f: impl FnMut([f64; 3]) -> f64) -> f64 {
-        self.directions.iter().zip(&self.weights).map(|(d, w)| w * f(*d)).sum()
+        self.directions
+            .iter()
+            .zip(&self.weights)
+            .map(|(d, w)| w * f(*d))
+            .sum()
     }
 
     /// Coefficients `c_i = integral f(w) y_i(w) dw` of order `order`.

@@ -10,8 +10,12 @@
 //! it in that basis and conjugates each band by `diag((-1)^m)` to reach ours.
 //! [`rotate_z`] is the cheap path for rotations about `z` (each band mixes `m` with `-m`).
 
+use crate::generated::rotation as gen;
 use crate::index::{check_order, num_coeffs};
 use crate::{Real, ShError};
+
+/// Band 1 without the Condon-Shortley phase is `(y, z, x)`: `D1 = P R P^T` with this `P`.
+pub const BAND1_PERMUTATION: [usize; 3] = [1, 2, 0];
 
 /// Precomputed block-diagonal rotation of SH vectors of one order.
 #[derive(Clone, Debug)]
@@ -21,8 +25,8 @@ pub struct Rotation<T> {
     blocks: Vec<T>,
 }
 
-/// Offset of band `l`'s block: `sum_{k<l} (2k+1)^2`.
-const fn block_offset(l: usize) -> usize {
+/// Offset of band `l`'s block in the packed band matrices: `sum_{k<l} (2k+1)^2`.
+pub const fn block_offset(l: usize) -> usize {
     if l == 0 {
         0
     } else {
@@ -36,7 +40,9 @@ impl<T: Real> Rotation<T> {
         check_order(order)?;
         let md = m.map(|row| row.map(Real::to_f64));
         if md.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(ShError::NotARotation { reason: "non-finite entry".into() });
+            return Err(ShError::NotARotation {
+                reason: "non-finite entry".into(),
+            });
         }
         for i in 0..3 {
             for j in 0..3 {
@@ -44,7 +50,9 @@ impl<T: Real> Rotation<T> {
                 let expected = if i == j { 1.0 } else { 0.0 };
                 if (dot - expected).abs() > 1e-4 {
                     return Err(ShError::NotARotation {
-                        reason: format!("columns {i} and {j} have dot product {dot:.6}, expected {expected}"),
+                        reason: format!(
+                            "columns {i} and {j} have dot product {dot:.6}, expected {expected}"
+                        ),
                     });
                 }
             }
@@ -53,7 +61,9 @@ impl<T: Real> Rotation<T> {
             - md[0][1] * (md[1][0] * md[2][2] - md[1][2] * md[2][0])
             + md[0][2] * (md[1][0] * md[2][1] - md[1][1] * md[2][0]);
         if det < 0.0 {
-            return Err(ShError::NotARotation { reason: format!("determinant {det:.6} (a reflection)") });
+            return Err(ShError::NotARotation {
+                reason: format!("determinant {det:.6} (a reflection)"),
+            });
         }
         Ok(Self::from_matrix_unchecked(order, m))
     }
@@ -62,33 +72,74 @@ impl<T: Real> Rotation<T> {
     pub fn from_quaternion(order: usize, q: [T; 4]) -> Result<Self, ShError> {
         let len2 = q.iter().fold(T::ZERO, |acc, &c| acc + c * c);
         if !(len2.is_finite() && len2 > T::ZERO) {
-            return Err(ShError::NotARotation { reason: "zero or non-finite quaternion".into() });
+            return Err(ShError::NotARotation {
+                reason: "zero or non-finite quaternion".into(),
+            });
         }
         let inv = T::ONE / len2.sqrt();
         let [x, y, z, w] = q.map(|c| c * inv);
         let two = T::from_f64(2.0);
         let m = [
-            [T::ONE - two * (y * y + z * z), two * (x * y - w * z), two * (x * z + w * y)],
-            [two * (x * y + w * z), T::ONE - two * (x * x + z * z), two * (y * z - w * x)],
-            [two * (x * z - w * y), two * (y * z + w * x), T::ONE - two * (x * x + y * y)],
+            [
+                T::ONE - two * (y * y + z * z),
+                two * (x * y - w * z),
+                two * (x * z + w * y),
+            ],
+            [
+                two * (x * y + w * z),
+                T::ONE - two * (x * x + z * z),
+                two * (y * z - w * x),
+            ],
+            [
+                two * (x * z - w * y),
+                two * (y * z + w * x),
+                T::ONE - two * (x * x + y * y),
+            ],
         ];
         Self::from_matrix(order, m)
     }
 
     /// Builds the band matrices without checking `m`: the per-frame runtime path, for
-    /// matrices that are rotations by construction. `order` must be in `1..=8`.
+    /// matrices that are rotations by construction. `order` must be in `1..=8`. Runs the
+    /// generated straight-line recurrence (`generated/rotation.rs`).
     pub fn from_matrix_unchecked(order: usize, m: [[T; 3]; 3]) -> Self {
+        let mut rotation = Self {
+            order,
+            blocks: vec![T::ZERO; block_offset(order)],
+        };
+        rotation.rebuild_unchecked(m);
+        rotation
+    }
+
+    /// Rebuilds the band matrices in place for a new rotation of the same order (no
+    /// allocation: the per-frame path of a moving blocker).
+    pub fn rebuild_unchecked(&mut self, m: [[T; 3]; 3]) {
+        let blocks = &mut self.blocks[..];
+        match self.order {
+            1 => blocks[0] = T::ONE,
+            2 => gen::rotation_blocks_order2(&m, blocks.try_into().unwrap()),
+            3 => gen::rotation_blocks_order3(&m, blocks.try_into().unwrap()),
+            4 => gen::rotation_blocks_order4(&m, blocks.try_into().unwrap()),
+            5 => gen::rotation_blocks_order5(&m, blocks.try_into().unwrap()),
+            6 => gen::rotation_blocks_order6(&m, blocks.try_into().unwrap()),
+            7 => gen::rotation_blocks_order7(&m, blocks.try_into().unwrap()),
+            _ => gen::rotation_blocks_order8(&m, blocks.try_into().unwrap()),
+        }
+    }
+
+    /// The same band matrices by running the recurrence in a loop (any order up to 8): the
+    /// reference the generated code is tested against.
+    pub fn from_matrix_recurrence(order: usize, m: [[T; 3]; 3]) -> Self {
         let mut blocks = vec![T::ZERO; block_offset(order)];
         blocks[0] = T::ONE;
         if order == 1 {
             return Self { order, blocks };
         }
         // Band 1 in the basis (y, z, x) (no Condon-Shortley phase): D1 = P R P^T.
-        const PERM: [usize; 3] = [1, 2, 0];
         let mut r1 = [T::ZERO; 9];
         for a in 0..3 {
             for b in 0..3 {
-                r1[a * 3 + b] = m[PERM[a]][PERM[b]];
+                r1[a * 3 + b] = m[BAND1_PERMUTATION[a]][BAND1_PERMUTATION[b]];
             }
         }
         blocks[1..10].copy_from_slice(&r1);
@@ -116,6 +167,12 @@ impl<T: Real> Rotation<T> {
         self.order
     }
 
+    /// All band matrices packed one after another (band `l` at [`block_offset`]`(l)`): the
+    /// layout the GPU backends upload.
+    pub fn packed_blocks(&self) -> &[T] {
+        &self.blocks
+    }
+
     /// Band `l`'s `(2l+1) x (2l+1)` matrix, row-major, rows and columns ordered `m = -l..=l`.
     pub fn band(&self, l: usize) -> &[T] {
         &self.blocks[block_offset(l)..block_offset(l + 1)]
@@ -124,21 +181,15 @@ impl<T: Real> Rotation<T> {
     /// `out = D f` for `f` of this rotation's order.
     #[inline]
     pub fn apply(&self, f: &[T], out: &mut [T]) {
-        let n = num_coeffs(self.order);
-        let (f, out) = (&f[..n], &mut out[..n]);
-        out[0] = f[0];
-        for l in 1..self.order {
-            let size = 2 * l + 1;
-            let start = l * l;
-            let block = &self.blocks[block_offset(l)..block_offset(l) + size * size];
-            let input = &f[start..start + size];
-            for (row, o) in block.chunks_exact(size).zip(&mut out[start..start + size]) {
-                let mut acc = T::ZERO;
-                for (r, x) in row.iter().zip(input) {
-                    acc += *r * *x;
-                }
-                *o = acc;
-            }
+        match self.order {
+            1 => out[0] = f[0],
+            2 => apply_blocks::<T, 2, 4>(&self.blocks, f, out),
+            3 => apply_blocks::<T, 3, 9>(&self.blocks, f, out),
+            4 => apply_blocks::<T, 4, 16>(&self.blocks, f, out),
+            5 => apply_blocks::<T, 5, 25>(&self.blocks, f, out),
+            6 => apply_blocks::<T, 6, 36>(&self.blocks, f, out),
+            7 => apply_blocks::<T, 7, 49>(&self.blocks, f, out),
+            _ => apply_blocks::<T, 8, 64>(&self.blocks, f, out),
         }
     }
 
@@ -151,55 +202,129 @@ impl<T: Real> Rotation<T> {
     }
 }
 
+/// The block-diagonal product with the order fixed at compile time, so every band loop has a
+/// constant trip count and unrolls.
+#[inline]
+fn apply_blocks<T: Real, const ORDER: usize, const N: usize>(blocks: &[T], f: &[T], out: &mut [T]) {
+    let f: &[T; N] = f[..N].try_into().unwrap();
+    let out: &mut [T; N] = (&mut out[..N]).try_into().unwrap();
+    let blocks = &blocks[..block_offset(ORDER)];
+    out[0] = f[0];
+    for l in 1..ORDER {
+        let size = 2 * l + 1;
+        let start = l * l;
+        let block = &blocks[block_offset(l)..block_offset(l) + size * size];
+        for (r, row) in block.chunks_exact(size).enumerate() {
+            let mut acc = T::ZERO;
+            for c in 0..size {
+                acc += row[c] * f[start + c];
+            }
+            out[start + r] = acc;
+        }
+    }
+}
+
+/// The weights `u, v, w` of the Ivanic-Ruedenberg recurrence for entry `(m, n)` of band `l`
+/// (`l >= 2`), with the `sqrt(2)` of the `V` term at `|m| = 1` folded into `v`. Shared by the
+/// runtime recurrence and by sh-codegen's straight-line rotation code.
+pub fn recurrence_weights(l: usize, m: i32, n: i32) -> [f64; 3] {
+    let li = l as i32;
+    let am = m.abs();
+    let d0 = if m == 0 { 1.0 } else { 0.0 };
+    let denom = if n.abs() == li {
+        (2 * li * (2 * li - 1)) as f64
+    } else {
+        ((li + n) * (li - n)) as f64
+    };
+    let u = (((li + m) * (li - m)) as f64 / denom).sqrt();
+    let v =
+        0.5 * ((1.0 + d0) * ((li + am - 1) * (li + am)) as f64 / denom).sqrt() * (1.0 - 2.0 * d0);
+    let w = -0.5 * (((li - am - 1) * (li - am)) as f64 / denom).sqrt() * (1.0 - d0);
+    let v = if am == 1 {
+        v * std::f64::consts::SQRT_2
+    } else {
+        v
+    };
+    [u, v, w]
+}
+
+/// [`recurrence_weights`] for every `(l, m, n)`, laid out like the blocks.
+fn uvw_table() -> &'static [[f64; 3]] {
+    static TABLE: std::sync::OnceLock<Vec<[f64; 3]>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut table = vec![[0.0; 3]; block_offset(crate::MAX_ORDER)];
+        for l in 2..crate::MAX_ORDER {
+            let li = l as i32;
+            let size = 2 * l + 1;
+            for m in -li..=li {
+                for n in -li..=li {
+                    table[block_offset(l) + (m + li) as usize * size + (n + li) as usize] =
+                        recurrence_weights(l, m, n);
+                }
+            }
+        }
+        table
+    })
+}
+
 /// One band of the Ivanic-Ruedenberg recurrence (real basis without Condon-Shortley phase).
+///
+/// Column by column: for output column `n`, the helper `P(i, a, n)` of the paper depends on
+/// `n` only through which entries of the previous band it reads, so the three vectors
+/// `P(-1, ., n)`, `P(0, ., n)`, `P(1, ., n)` are built first and every row `m` of the column
+/// is then a few multiply-adds with the precomputed `u, v, w`.
 fn build_band<T: Real>(l: usize, r1: &[T; 9], prev: &[T], out: &mut [T]) {
     let li = l as i32;
     let prev_size = 2 * l - 1;
-    let r1_at = |i: i32, j: i32| r1[((i + 1) * 3 + (j + 1)) as usize];
-    let prev_at = |a: i32, b: i32| prev[((a + li - 1) as usize) * prev_size + (b + li - 1) as usize];
-    let p = |i: i32, a: i32, b: i32| -> T {
-        if b == li {
-            r1_at(i, 1) * prev_at(a, li - 1) - r1_at(i, -1) * prev_at(a, -li + 1)
-        } else if b == -li {
-            r1_at(i, 1) * prev_at(a, -li + 1) + r1_at(i, -1) * prev_at(a, li - 1)
-        } else {
-            r1_at(i, 0) * prev_at(a, b)
-        }
-    };
     let size = 2 * l + 1;
-    for m in -li..=li {
-        for n in -li..=li {
-            let am = m.abs();
-            let d0 = if m == 0 { 1.0 } else { 0.0 };
-            let denom = if n.abs() == li { (2 * li * (2 * li - 1)) as f64 } else { ((li + n) * (li - n)) as f64 };
-            let u = (((li + m) * (li - m)) as f64 / denom).sqrt();
-            let v = 0.5 * ((1.0 + d0) * ((li + am - 1) * (li + am)) as f64 / denom).sqrt() * (1.0 - 2.0 * d0);
-            let w = -0.5 * (((li - am - 1) * (li - am)) as f64 / denom).sqrt() * (1.0 - d0);
+    let r1_at = |i: i32, j: i32| r1[((i + 1) * 3 + (j + 1)) as usize];
+    let table = &uvw_table()[block_offset(l)..block_offset(l) + size * size];
+    // cols[i + 1][a + l - 1] = P(i, a, n), a in -(l-1)..=(l-1).
+    let mut cols = [[T::ZERO; 2 * crate::MAX_ORDER - 1]; 3];
+    for n in -li..=li {
+        for i in -1..=1 {
+            let col = &mut cols[(i + 1) as usize];
+            let (r_plus, r_zero, r_minus) = (r1_at(i, 1), r1_at(i, 0), r1_at(i, -1));
+            for (a, slot) in col[..prev_size].iter_mut().enumerate() {
+                let row = &prev[a * prev_size..(a + 1) * prev_size];
+                *slot = if n == li {
+                    r_plus * row[prev_size - 1] - r_minus * row[0]
+                } else if n == -li {
+                    r_plus * row[0] + r_minus * row[prev_size - 1]
+                } else {
+                    r_zero * row[(n + li - 1) as usize]
+                };
+            }
+        }
+        let [minus, zero, plus] = &cols;
+        // Reads P(i, a, n) for a in range.
+        let at = |c: &[T], a: i32| c[(a + li - 1) as usize];
+        for m in -li..=li {
+            let slot = (m + li) as usize * size + (n + li) as usize;
+            let [u, v, w] = table[slot];
             let mut value = T::ZERO;
-            if u != 0.0 {
-                value += T::from_f64(u) * p(0, m, n);
+            if m.abs() < li {
+                value += T::from_f64(u) * at(zero, m);
             }
-            if v != 0.0 {
-                let term = if m == 0 {
-                    p(1, 1, n) + p(-1, -1, n)
-                } else if m > 0 {
-                    let d1 = if m == 1 { 1.0 } else { 0.0 };
-                    p(1, m - 1, n) * T::from_f64((1.0 + d1).sqrt()) - p(-1, -m + 1, n) * T::from_f64(1.0 - d1)
+            // |m| = 1 drops the second P term (its factor 1 - delta vanishes); the sqrt(2)
+            // of the first is folded into v.
+            let v_term = match m {
+                0 => at(plus, 1) + at(minus, -1),
+                1 => at(plus, 0),
+                -1 => at(minus, 0),
+                m if m > 0 => at(plus, m - 1) - at(minus, -m + 1),
+                m => at(plus, m + 1) + at(minus, -m - 1),
+            };
+            value += T::from_f64(v) * v_term;
+            if m != 0 && m.abs() < li - 1 {
+                let w_term = if m > 0 {
+                    at(plus, m + 1) + at(minus, -m - 1)
                 } else {
-                    let d1 = if m == -1 { 1.0 } else { 0.0 };
-                    p(1, m + 1, n) * T::from_f64(1.0 - d1) + p(-1, -m - 1, n) * T::from_f64((1.0 + d1).sqrt())
+                    at(plus, m - 1) - at(minus, -m + 1)
                 };
-                value += T::from_f64(v) * term;
+                value += T::from_f64(w) * w_term;
             }
-            if w != 0.0 {
-                let term = if m > 0 {
-                    p(1, m + 1, n) + p(-1, -m - 1, n)
-                } else {
-                    p(1, m - 1, n) - p(-1, -m + 1, n)
-                };
-                value += T::from_f64(w) * term;
-            }
-            out[(m + li) as usize * size + (n + li) as usize] = value;
+            out[slot] = value;
         }
     }
 }

@@ -56,7 +56,9 @@ impl std::str::FromStr for Window {
             "hanning" => Ok(Window::Hanning),
             "lanczos" => Ok(Window::Lanczos),
             "cosine" => Ok(Window::Cosine),
-            other => Err(format!("unknown window '{other}' (hanning, lanczos, cosine)")),
+            other => Err(format!(
+                "unknown window '{other}' (hanning, lanczos, cosine)"
+            )),
         }
     }
 }

@@ -32,7 +32,11 @@ pub fn cap_indicator(order: usize, half_angle: f64) -> Vec<f64> {
     let c = half_angle.clamp(0.0, PI).cos();
     (0..order)
         .map(|l| {
-            let integral = if l == 0 { 1.0 - c } else { (legendre(l - 1, c) - legendre(l + 1, c)) / (2 * l + 1) as f64 };
+            let integral = if l == 0 {
+                1.0 - c
+            } else {
+                (legendre(l - 1, c) - legendre(l + 1, c)) / (2 * l + 1) as f64
+            };
             2.0 * PI * band_norm(l) * integral
         })
         .collect()
@@ -98,8 +102,8 @@ pub fn zonal_to_full<T: Real>(order: usize, zonal: &[T]) -> Vec<T> {
 /// Convolution with a zonal kernel `h` (Funk-Hecke): `(h * f)_lm = sqrt(4 pi/(2l+1)) h_l f_lm`.
 /// With `h` = [`clamped_cosine`] / pi, turns radiance into irradiance / pi.
 pub fn convolve<T: Real>(order: usize, kernel: &[T], f: &[T], out: &mut [T]) {
-    for l in 0..order {
-        let scale = kernel[l] * T::from_f64(1.0 / band_norm(l));
+    for (l, &h) in kernel.iter().enumerate().take(order) {
+        let scale = h * T::from_f64(1.0 / band_norm(l));
         for i in l * l..(l + 1) * (l + 1) {
             out[i] = scale * f[i];
         }

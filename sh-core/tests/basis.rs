@@ -29,7 +29,12 @@ fn matches_externally_computed_values() {
     let reference = reference();
     let eval_ref = &reference["eval"];
     let order = eval_ref["order"].as_u64().unwrap() as usize;
-    for (dir, values) in eval_ref["dirs"].as_array().unwrap().iter().zip(eval_ref["values"].as_array().unwrap()) {
+    for (dir, values) in eval_ref["dirs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(eval_ref["values"].as_array().unwrap())
+    {
         let d = floats(dir);
         let mut y = vec![0.0; num_coeffs(order)];
         eval(order, [d[0], d[1], d[2]], &mut y);
@@ -75,7 +80,11 @@ fn basis_is_orthonormal_at_every_order() {
         for i in 0..n {
             for j in 0..n {
                 let expected = if i == j { 1.0 } else { 0.0 };
-                assert!((gram[i * n + j] - expected).abs() < 1e-13, "order {order} <{i},{j}> = {}", gram[i * n + j]);
+                assert!(
+                    (gram[i * n + j] - expected).abs() < 1e-13,
+                    "order {order} <{i},{j}> = {}",
+                    gram[i * n + j]
+                );
             }
         }
     }

@@ -6,7 +6,15 @@ use sh_core::num_coeffs;
 use std::f64::consts::PI;
 
 fn rgb_function(order: usize, rng: &mut Rng) -> Vec<[f64; 3]> {
-    (0..num_coeffs(order)).map(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)]).collect()
+    (0..num_coeffs(order))
+        .map(|_| {
+            [
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            ]
+        })
+        .collect()
 }
 
 fn eval_rgb(order: usize, coeffs: &[[f64; 3]], d: [f64; 3]) -> [f32; 3] {
@@ -17,7 +25,10 @@ fn eval_rgb(order: usize, coeffs: &[[f64; 3]], d: [f64; 3]) -> [f32; 3] {
 }
 
 fn max_rgb_diff(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
-    a.iter().zip(b).flat_map(|(x, y)| (0..3).map(move |c| (x[c] - y[c]).abs())).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |c| (x[c] - y[c]).abs()))
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -28,7 +39,11 @@ fn latlong_projection_recovers_band_limited_coefficients() {
     let image = LatLongImage::from_fn(512, 256, |d| eval_rgb(order, &coeffs, d));
     let projected = image.project(order);
     // Midpoint rule in theta: O(1/H^2) error; f32 pixels: ~1e-7.
-    assert!(max_rgb_diff(&projected, &coeffs) < 2e-4, "{}", max_rgb_diff(&projected, &coeffs));
+    assert!(
+        max_rgb_diff(&projected, &coeffs) < 2e-4,
+        "{}",
+        max_rgb_diff(&projected, &coeffs)
+    );
 }
 
 #[test]
@@ -38,7 +53,11 @@ fn cube_map_projection_recovers_band_limited_coefficients() {
     let coeffs = rgb_function(order, &mut rng);
     let cube = CubeMap::from_fn(128, |d| eval_rgb(order, &coeffs, d));
     let projected = cube.project(order);
-    assert!(max_rgb_diff(&projected, &coeffs) < 2e-4, "{}", max_rgb_diff(&projected, &coeffs));
+    assert!(
+        max_rgb_diff(&projected, &coeffs) < 2e-4,
+        "{}",
+        max_rgb_diff(&projected, &coeffs)
+    );
     // Texel solid angles of a face sum to 4 pi / 6.
     let step = 2.0 / 16.0;
     let mut face = 0.0;
@@ -54,7 +73,9 @@ fn cube_map_projection_recovers_band_limited_coefficients() {
 #[test]
 fn latlong_convention_puts_plus_z_at_the_top_row() {
     // A lobe toward +z is brightest in row 0; toward +x at phi = 0 (column 0 and W-1).
-    let image = LatLongImage::from_fn(64, 32, |d| [d[2].max(0.0) as f32, d[0].max(0.0) as f32, 0.0]);
+    let image = LatLongImage::from_fn(64, 32, |d| {
+        [d[2].max(0.0) as f32, d[0].max(0.0) as f32, 0.0]
+    });
     assert!(image.pixels[0][0] > 0.99);
     assert!(image.pixels[16 * 64][1] > 0.99 && image.pixels[16 * 64 + 32][1] == 0.0);
 }
@@ -72,7 +93,13 @@ fn reconstruction_round_trips() {
 fn file_formats_round_trip() {
     let dir = std::env::temp_dir().join(format!("sh-core-env-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let image = LatLongImage::from_fn(16, 8, |d| [(d[0] + 1.5) as f32, (d[1] + 1.5) as f32, (d[2] + 1.5) as f32 * 10.0]);
+    let image = LatLongImage::from_fn(16, 8, |d| {
+        [
+            (d[0] + 1.5) as f32,
+            (d[1] + 1.5) as f32,
+            (d[2] + 1.5) as f32 * 10.0,
+        ]
+    });
     // RGBE shares one exponent per pixel: 8 mantissa bits relative to the largest channel.
     for (ext, tolerance) in [("pfm", 0.0), ("exr", 0.0), ("hdr", 1.0 / 128.0)] {
         let path = dir.join(format!("round-trip.{ext}"));
@@ -82,7 +109,10 @@ fn file_formats_round_trip() {
         for (a, b) in image.pixels.iter().zip(&back.pixels) {
             let largest = a.iter().fold(0f32, |m, v| m.max(v.abs()));
             for c in 0..3 {
-                assert!((a[c] - b[c]).abs() <= tolerance * largest, "{ext}: {a:?} vs {b:?}");
+                assert!(
+                    (a[c] - b[c]).abs() <= tolerance * largest,
+                    "{ext}: {a:?} vs {b:?}"
+                );
             }
         }
     }
@@ -112,7 +142,10 @@ fn bad_files_give_errors_naming_the_file() {
         bytes.extend_from_slice(&v.to_le_bytes());
     }
     std::fs::write(&nan, bytes).unwrap();
-    assert!(LatLongImage::load(&nan).unwrap_err().to_string().contains("not finite"));
+    assert!(LatLongImage::load(&nan)
+        .unwrap_err()
+        .to_string()
+        .contains("not finite"));
     assert!(LatLongImage::load(&dir.join("missing.hdr")).is_err());
     assert!(LatLongImage::load(&dir.join("image.png")).is_err());
     std::fs::remove_dir_all(&dir).ok();

@@ -32,7 +32,11 @@ fn gaunt_tensor_matches_quadrature_to_1e_12() {
     for i in 0..n {
         for j in i..n {
             for k in j..n {
-                let quad: f64 = basis.iter().zip(&q.weights).map(|(y, w)| w * y[i] * y[j] * y[k]).sum();
+                let quad: f64 = basis
+                    .iter()
+                    .zip(&q.weights)
+                    .map(|(y, w)| w * y[i] * y[j] * y[k])
+                    .sum();
                 worst = worst.max((quad - real_gaunt(i, j, k)).abs());
             }
         }
@@ -70,7 +74,10 @@ fn generated_products_and_squares_match_the_sparse_tensor() {
             let (mut fast, mut sparse) = (vec![0.0; n], vec![0.0; n]);
             product(order, &a, &b, &mut fast);
             product_sparse(order, &a, &b, &mut sparse);
-            assert!(max_abs_diff(&fast, &sparse) < 1e-13, "product order {order}");
+            assert!(
+                max_abs_diff(&fast, &sparse) < 1e-13,
+                "product order {order}"
+            );
             square(order, &a, &mut fast);
             product_sparse(order, &a, &a, &mut sparse);
             assert!(max_abs_diff(&fast, &sparse) < 1e-13, "square order {order}");
@@ -93,7 +100,9 @@ fn product_matrix_applies_the_product_and_is_symmetric() {
         let n = num_coeffs(order);
         let (f, g) = (rng.coeffs(n), rng.coeffs(n));
         let m = product_matrix(order, &f);
-        let mg: Vec<f64> = (0..n).map(|i| (0..n).map(|j| m[i * n + j] * g[j]).sum()).collect();
+        let mg: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| m[i * n + j] * g[j]).sum())
+            .collect();
         let mut fg = vec![0.0; n];
         product(order, &f, &g, &mut fg);
         assert!(max_abs_diff(&mg, &fg) < 1e-13);

@@ -80,7 +80,10 @@ fn z_rotation_matches_general_rotation() {
         let f = rng.coeffs(num_coeffs(order));
         let mut fast = vec![0.0; num_coeffs(order)];
         rotate_z(order, angle, &f, &mut fast);
-        assert!(max_abs_diff(&fast, &rotate(order, m, &f)) < 1e-12, "order {order}");
+        assert!(
+            max_abs_diff(&fast, &rotate(order, m, &f)) < 1e-12,
+            "order {order}"
+        );
     }
 }
 
@@ -113,4 +116,18 @@ fn rejects_matrices_that_are_not_rotations() {
     }
     assert!(Rotation::from_quaternion(4, [0.0, 0.0, 0.0, 0.0]).is_err());
     assert!(Rotation::from_matrix(9, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).is_err());
+}
+
+#[test]
+fn generated_band_matrices_match_the_recurrence() {
+    let mut rng = Rng::new(15);
+    for order in 1..=MAX_ORDER {
+        let m = rng.rotation();
+        let generated = Rotation::from_matrix_unchecked(order, m);
+        let looped = Rotation::from_matrix_recurrence(order, m);
+        assert!(
+            max_abs_diff(generated.packed_blocks(), looped.packed_blocks()) < 1e-13,
+            "order {order}"
+        );
+    }
 }

@@ -3,7 +3,9 @@ mod common;
 use common::*;
 use sh_core::quadrature::SphereQuadrature;
 use sh_core::window::Window;
-use sh_core::zonal::{cap_indicator, cap_visibility, clamped_cosine, convolve, rotate_zonal_to, zonal_to_full};
+use sh_core::zonal::{
+    cap_indicator, cap_visibility, clamped_cosine, convolve, rotate_zonal_to, zonal_to_full,
+};
 use sh_core::{num_coeffs, Rotation, MAX_ORDER};
 use std::f64::consts::PI;
 
@@ -34,7 +36,10 @@ fn cap_closed_form_matches_quadrature_and_reference() {
     let reference = reference();
     let cap = &reference["cap"];
     let order = cap["order"].as_u64().unwrap() as usize;
-    let ours = zonal_to_full(order, &cap_indicator(order, cap["half_angle"].as_f64().unwrap()));
+    let ours = zonal_to_full(
+        order,
+        &cap_indicator(order, cap["half_angle"].as_f64().unwrap()),
+    );
     assert!(max_abs_diff(&ours, &floats(&cap["coeffs"])) < 1e-14);
 }
 
@@ -70,7 +75,9 @@ fn rotating_a_zonal_function_matches_the_general_rotation() {
         let mut fast = vec![0.0; num_coeffs(order)];
         rotate_zonal_to(order, &zonal, axis, &mut fast);
         let mut general = vec![0.0; num_coeffs(order)];
-        Rotation::from_matrix(order, m).unwrap().apply(&zonal_to_full(order, &zonal), &mut general);
+        Rotation::from_matrix(order, m)
+            .unwrap()
+            .apply(&zonal_to_full(order, &zonal), &mut general);
         assert!(max_abs_diff(&fast, &general) < 1e-12, "order {order}");
     }
 }
@@ -87,17 +94,32 @@ fn convolution_with_the_cosine_lobe_gives_irradiance() {
     let q = SphereQuadrature::gauss_product(1000, 64);
     for _ in 0..5 {
         let n = rng.direction();
-        let quad = q.integrate(|w| evaluate(order, &f, w) * (n[0] * w[0] + n[1] * w[1] + n[2] * w[2]).max(0.0));
+        let quad = q.integrate(|w| {
+            evaluate(order, &f, w) * (n[0] * w[0] + n[1] * w[1] + n[2] * w[2]).max(0.0)
+        });
         // Bands >= order of the cosine lobe are dropped by the projection of f, so the
         // convolution is exact for band-limited f.
-        assert!((evaluate(order, &irradiance, n) - quad).abs() < 1e-4, "{} vs {quad}", evaluate(order, &irradiance, n));
+        assert!(
+            (evaluate(order, &irradiance, n) - quad).abs() < 1e-4,
+            "{} vs {quad}",
+            evaluate(order, &irradiance, n)
+        );
     }
 }
 
 #[test]
 fn windows() {
     let h = 4.0;
-    assert_eq!(Window::Hanning.band_factors(5, h), vec![1.0, 0.5 * (1.0 + (PI / 4.0).cos()), 0.5, 0.5 * (1.0 + (3.0 * PI / 4.0).cos()), 0.0]);
+    assert_eq!(
+        Window::Hanning.band_factors(5, h),
+        vec![
+            1.0,
+            0.5 * (1.0 + (PI / 4.0).cos()),
+            0.5,
+            0.5 * (1.0 + (3.0 * PI / 4.0).cos()),
+            0.0
+        ]
+    );
     let lanczos = Window::Lanczos.band_factors(3, h);
     assert_eq!(lanczos[0], 1.0);
     assert!((lanczos[2] - 2.0 / PI).abs() < 1e-15);

@@ -3,19 +3,16 @@
 
 use crate::Real;
 
-/// All 1 basis functions of order 1 at the unit direction `(x, y, z)`.
+/// Writes all 1 basis functions of order 1 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order1<T: Real>(_x: T, _y: T, _z: T) -> [T; 1] {
-    let mut o = [T::ZERO; 1];
+pub fn eval_order1<T: Real>(_x: T, _y: T, _z: T, o: &mut [T; 1]) {
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
-    o
 }
 
-/// All 4 basis functions of order 2 at the unit direction `(x, y, z)`.
+/// Writes all 4 basis functions of order 2 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order2<T: Real>(x: T, y: T, z: T) -> [T; 4] {
-    let mut o = [T::ZERO; 4];
+pub fn eval_order2<T: Real>(x: T, y: T, z: T, o: &mut [T; 4]) {
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
     let q1_0 = T::from_f64(0.4886025119029199) * z;
@@ -24,13 +21,11 @@ pub fn eval_order2<T: Real>(x: T, y: T, z: T) -> [T; 4] {
     let q1_1 = T::from_f64(-0.48860251190292);
     o[3] = q1_1 * c1;
     o[1] = q1_1 * s1;
-    o
 }
 
-/// All 9 basis functions of order 3 at the unit direction `(x, y, z)`.
+/// Writes all 9 basis functions of order 3 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order3<T: Real>(x: T, y: T, z: T) -> [T; 9] {
-    let mut o = [T::ZERO; 9];
+pub fn eval_order3<T: Real>(x: T, y: T, z: T, o: &mut [T; 9]) {
     let z2 = z * z;
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
@@ -50,13 +45,11 @@ pub fn eval_order3<T: Real>(x: T, y: T, z: T) -> [T; 9] {
     let q2_2 = T::from_f64(0.5462742152960396);
     o[8] = q2_2 * c2;
     o[4] = q2_2 * s2;
-    o
 }
 
-/// All 16 basis functions of order 4 at the unit direction `(x, y, z)`.
+/// Writes all 16 basis functions of order 4 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order4<T: Real>(x: T, y: T, z: T) -> [T; 16] {
-    let mut o = [T::ZERO; 16];
+pub fn eval_order4<T: Real>(x: T, y: T, z: T, o: &mut [T; 16]) {
     let z2 = z * z;
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
@@ -89,13 +82,11 @@ pub fn eval_order4<T: Real>(x: T, y: T, z: T) -> [T; 16] {
     let q3_3 = T::from_f64(-0.5900435899266436);
     o[15] = q3_3 * c3;
     o[9] = q3_3 * s3;
-    o
 }
 
-/// All 25 basis functions of order 5 at the unit direction `(x, y, z)`.
+/// Writes all 25 basis functions of order 5 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order5<T: Real>(x: T, y: T, z: T) -> [T; 25] {
-    let mut o = [T::ZERO; 25];
+pub fn eval_order5<T: Real>(x: T, y: T, z: T, o: &mut [T; 25]) {
     let z2 = z * z;
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
@@ -144,13 +135,11 @@ pub fn eval_order5<T: Real>(x: T, y: T, z: T) -> [T; 25] {
     let q4_4 = T::from_f64(0.6258357354491763);
     o[24] = q4_4 * c4;
     o[16] = q4_4 * s4;
-    o
 }
 
-/// All 36 basis functions of order 6 at the unit direction `(x, y, z)`.
+/// Writes all 36 basis functions of order 6 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order6<T: Real>(x: T, y: T, z: T) -> [T; 36] {
-    let mut o = [T::ZERO; 36];
+pub fn eval_order6<T: Real>(x: T, y: T, z: T, o: &mut [T; 36]) {
     let z2 = z * z;
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
@@ -218,13 +207,11 @@ pub fn eval_order6<T: Real>(x: T, y: T, z: T) -> [T; 36] {
     let q5_5 = T::from_f64(-0.6563820568401701);
     o[35] = q5_5 * c5;
     o[25] = q5_5 * s5;
-    o
 }
 
-/// All 49 basis functions of order 7 at the unit direction `(x, y, z)`.
+/// Writes all 49 basis functions of order 7 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order7<T: Real>(x: T, y: T, z: T) -> [T; 49] {
-    let mut o = [T::ZERO; 49];
+pub fn eval_order7<T: Real>(x: T, y: T, z: T, o: &mut [T; 49]) {
     let z2 = z * z;
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
@@ -314,13 +301,11 @@ pub fn eval_order7<T: Real>(x: T, y: T, z: T) -> [T; 49] {
     let q6_6 = T::from_f64(0.6831841051919143);
     o[48] = q6_6 * c6;
     o[36] = q6_6 * s6;
-    o
 }
 
-/// All 64 basis functions of order 8 at the unit direction `(x, y, z)`.
+/// Writes all 64 basis functions of order 8 at the unit direction `(x, y, z)`.
 #[inline]
-pub fn eval_order8<T: Real>(x: T, y: T, z: T) -> [T; 64] {
-    let mut o = [T::ZERO; 64];
+pub fn eval_order8<T: Real>(x: T, y: T, z: T, o: &mut [T; 64]) {
     let z2 = z * z;
     let q0_0 = T::from_f64(0.28209479177387814);
     o[0] = q0_0;
@@ -435,5 +420,4 @@ pub fn eval_order8<T: Real>(x: T, y: T, z: T) -> [T; 64] {
     let q7_7 = T::from_f64(-0.7071627325245964);
     o[63] = q7_7 * c7;
     o[49] = q7_7 * s7;
-    o
 }

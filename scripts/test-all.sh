@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The whole test suite, as README.md gives it and .ci/run calls it.
+# Installs what the tests need on a fresh Debian machine (run as root), then runs every test.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# The GPU backends run on Mesa's lavapipe when the machine has no GPU: install a Vulkan
+# driver only when none is present.
+if ! ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1; then
+    echo "test-all: no Vulkan driver found; installing mesa-vulkan-drivers libvulkan1"
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
+    else
+        echo "test-all: cannot install (need root and apt-get); GPU tests will fail" >&2
+    fi
+fi
+
+cargo fmt --all --check
+# Test profile is optimised (Cargo.toml), so numerical tests run at release speed.
+cargo test --workspace --all-targets
+cargo test --workspace --doc
