@@ -48,11 +48,23 @@ pub fn square<T: Real>(order: usize, f: &[T], out: &mut [T]) {
 }
 
 /// The plain sparse loop `c_i = sum G_ijk a_j b_k` over every nonzero entry (any order).
+/// Entries are grouped by `i` and summed with four independent accumulators, so the loop is
+/// bound by arithmetic rather than by one long chain of dependent additions.
 pub fn product_sparse<T: Real>(order: usize, a: &[T], b: &[T], out: &mut [T]) {
     let n = num_coeffs(order);
     out[..n].fill(T::ZERO);
-    for e in expanded_entries(order) {
-        out[e.i as usize] += T::from_f64(e.value) * a[e.j as usize] * b[e.k as usize];
+    for row in expanded_entries(order).chunk_by(|x, y| x.i == y.i) {
+        let mut acc = [T::ZERO; 4];
+        let mut quads = row.chunks_exact(4);
+        for quad in &mut quads {
+            for (acc, e) in acc.iter_mut().zip(quad) {
+                *acc += T::from_f64(e.value) * a[e.j as usize] * b[e.k as usize];
+            }
+        }
+        for e in quads.remainder() {
+            acc[0] += T::from_f64(e.value) * a[e.j as usize] * b[e.k as usize];
+        }
+        out[row[0].i as usize] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
     }
 }
 
