@@ -34,6 +34,7 @@ pub mod product;
 pub mod quadrature;
 mod real;
 pub mod rotation;
+pub mod sampling;
 pub mod window;
 pub mod zonal;
 

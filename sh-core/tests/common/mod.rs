@@ -3,56 +3,28 @@
 
 use std::path::PathBuf;
 
-/// A small deterministic generator (splitmix64) so tests are reproducible.
-pub struct Rng(u64);
+/// Test randomness on top of sh-core's deterministic generator.
+pub struct Rng(sh_core::sampling::SplitMix64);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        Self(sh_core::sampling::SplitMix64::new(seed))
     }
     pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
+        self.0.range(lo, hi)
     }
     pub fn direction(&mut self) -> [f64; 3] {
-        let z = self.range(-1.0, 1.0);
-        let phi = self.range(0.0, 2.0 * std::f64::consts::PI);
-        let s = (1.0 - z * z).sqrt();
-        [s * phi.cos(), s * phi.sin(), z]
+        self.0.direction()
+    }
+    pub fn quaternion(&mut self) -> [f64; 4] {
+        self.0.quaternion()
     }
     pub fn coeffs(&mut self, n: usize) -> Vec<f64> {
         (0..n).map(|_| self.range(-1.0, 1.0)).collect()
     }
-    /// A uniformly random rotation matrix (row-major), from a random unit quaternion.
+    /// A uniformly random rotation matrix (row-major).
     pub fn rotation(&mut self) -> [[f64; 3]; 3] {
-        let q = self.quaternion();
-        quaternion_matrix(q)
-    }
-    /// `[x, y, z, w]`, unit.
-    pub fn quaternion(&mut self) -> [f64; 4] {
-        loop {
-            let q = [
-                self.range(-1.0, 1.0),
-                self.range(-1.0, 1.0),
-                self.range(-1.0, 1.0),
-                self.range(-1.0, 1.0),
-            ];
-            let n2: f64 = q.iter().map(|c| c * c).sum();
-            if n2 > 0.01 && n2 <= 1.0 {
-                let inv = 1.0 / n2.sqrt();
-                return q.map(|c| c * inv);
-            }
-        }
+        quaternion_matrix(self.quaternion())
     }
 }
 
