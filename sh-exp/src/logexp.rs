@@ -11,7 +11,9 @@
 //! Every eigenvalue is clamped to at least [`EIGEN_FLOOR`] before the log, so the log of a
 //! totally occluded point is the finite `ln(EIGEN_FLOOR) / (EIGEN_FLOOR - 1) * (0 - 1)`, i.e.
 //! a constant function of value `ln(1e-4) ~ -9.21`, and `exp` of it gives back visibility
-//! `1e-4`, not zero. Bounded, and below anything a shaded pixel can show.
+//! `1e-4`, not zero. Bounded, and below anything a shaded pixel can show. Eigenvalues above 1
+//! (ringing of a truncated visibility above full visibility) are clamped to 1 for the same
+//! reason: a visibility's log is never positive.
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use sh_core::gaunt::real_gaunt;
@@ -66,7 +68,9 @@ pub fn log(order: usize, g: &[f64]) -> Vec<f64> {
     let e = eigen(n, product_matrix(order, &g[..n]));
     let mut centered = g[..n].to_vec();
     centered[0] -= SQRT_4PI;
-    apply_spectral(&e, &centered, |lambda| log_ratio(lambda.max(EIGEN_FLOOR)))
+    apply_spectral(&e, &centered, |lambda| {
+        log_ratio(lambda.clamp(EIGEN_FLOOR, 1.0))
+    })
 }
 
 /// The accurate SH exp of `f` (f64), with DC isolation:
@@ -104,5 +108,7 @@ pub fn log_zonal(order: usize, g: &[f64]) -> Vec<f64> {
     let e = eigen(order, zonal_product_matrix(order, g));
     let mut centered = g[..order].to_vec();
     centered[0] -= SQRT_4PI;
-    apply_spectral(&e, &centered, |lambda| log_ratio(lambda.max(EIGEN_FLOOR)))
+    apply_spectral(&e, &centered, |lambda| {
+        log_ratio(lambda.clamp(EIGEN_FLOOR, 1.0))
+    })
 }

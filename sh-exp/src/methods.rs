@@ -29,8 +29,8 @@ pub enum ExpMethod {
 impl ExpMethod {
     /// PS with 8 terms (error below `1/9! ~ 2.8e-6` before squarings).
     pub const PS: ExpMethod = ExpMethod::Ps { terms: 8 };
-    /// HYB with `|f^| <= 1` before OL.
-    pub const HYB: ExpMethod = ExpMethod::Hyb { threshold: 1.0 };
+    /// HYB with `|f^| <= 1/4` before OL.
+    pub const HYB: ExpMethod = ExpMethod::Hyb { threshold: 0.25 };
     /// Every method with its default parameters, in report order.
     pub const ALL: [ExpMethod; 4] = [
         ExpMethod::Accurate,

@@ -98,7 +98,7 @@ pub struct OlTable<T> {
 /// `OL_FIT_CONFIGURATIONS` configurations; each has `k = round(2^(6u))` spheres (`u` uniform,
 /// so 1 to 64 spheres, log-uniform), each sphere at a uniform direction with `sin(theta_s)`
 /// uniform in `[0.02, 0.98]`; `f` is the sum of their tabulated logs, `f^` its non-DC part.
-pub const OL_FIT_CONFIGURATIONS: usize = 3000;
+pub const OL_FIT_CONFIGURATIONS: usize = 20000;
 
 impl OlTable<f64> {
     pub fn build(order: usize, spheres: &SphereLogTable<f64>) -> Self {
