@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 1 failure while working, 2 bad input (arguments, JSON, lengths).
 
+mod report_exp;
 mod sh_cmd;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,18 @@ enum Command {
         #[command(subcommand)]
         command: sh_cmd::ShCommand,
     },
+    /// Reports that measure error against run time.
+    Report {
+        #[command(subcommand)]
+        command: ReportCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum ReportCommand {
+    /// SH exp methods: error against ground truth and the accurate method, ns per exp; stiff
+    /// cases. Writes CSV and an SVG plot.
+    Exp(report_exp::ExpReportArgs),
 }
 
 /// An error caused by the user's input: reported with exit code 2.
@@ -42,6 +55,9 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sh { command } => sh_cmd::run(command),
+        Command::Report {
+            command: ReportCommand::Exp(args),
+        } => report_exp::run(args),
     };
     if let Err(error) = result {
         eprintln!("prt: error: {error:#}");

@@ -42,6 +42,13 @@ pub enum ShCommand {
         #[arg(long)]
         reconstruct: Option<PathBuf>,
     },
+    /// {"order":n,"coeffs":[...],"method":"accurate|ps|ol|hyb"} -> {"coeffs":[...]}: SH exp.
+    Exp,
+    /// {"order":n,"coeffs":[...]} -> {"coeffs":[...]}: SH log (eigen-decomposition).
+    Log,
+    /// {"order":n,"point":[x,y,z],"spheres":[[cx,cy,cz,r],...],"method":...} ->
+    /// {"log":[...],"visibility":[...],"ground_truth":[...]}.
+    Spheres,
     /// {"coeffs":[...]} -> {"coeffs":[...]} between the Condon-Shortley basis (ours) and the
     /// basis without the phase.
     Convert {
@@ -122,6 +129,43 @@ struct CoeffsInput {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
+struct ExpInput {
+    order: usize,
+    coeffs: Vec<f64>,
+    method: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpheresInput {
+    order: usize,
+    point: [f64; 3],
+    spheres: Vec<[f64; 4]>,
+    method: Option<String>,
+}
+
+/// SHEXP needs at least two bands (order 1 has nothing to exponentiate but the mean).
+fn check_exp_order(order: usize) -> Result<()> {
+    input(sh_core::index::check_order(order))?;
+    if order < 2 {
+        return Err(InputError(format!(
+            "SH exp and log need order 2..={MAX_ORDER}, got {order}"
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+fn parse_method(method: Option<String>) -> Result<sh_exp::ExpMethod> {
+    method
+        .as_deref()
+        .unwrap_or("hyb")
+        .parse()
+        .map_err(|e: String| InputError(e).into())
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct ConvertInput {
     coeffs: Vec<f64>,
 }
@@ -163,6 +207,53 @@ pub fn run(command: ShCommand) -> Result<()> {
             let mut out = vec![0.0; num_coeffs(order)];
             sh_core::square(order, &coeffs, &mut out);
             print(json!({ "coeffs": finite(out)? }));
+        }
+        ShCommand::Exp => {
+            let ExpInput {
+                order,
+                coeffs,
+                method,
+            } = read_stdin()?;
+            check_exp_order(order)?;
+            input(check_len(order, coeffs.len(), "coeffs"))?;
+            let method = parse_method(method)?;
+            let mut out = vec![0.0; num_coeffs(order)];
+            sh_exp::exp(order, &coeffs, method, &mut out);
+            print(json!({ "coeffs": finite(out)? }));
+        }
+        ShCommand::Log => {
+            let ExpInput {
+                order,
+                coeffs,
+                method,
+            } = read_stdin()?;
+            check_exp_order(order)?;
+            input(check_len(order, coeffs.len(), "coeffs"))?;
+            if method.as_deref().is_some_and(|m| m != "accurate") {
+                return Err(InputError(
+                    "SH log has one method: accurate (eigen-decomposition)".into(),
+                )
+                .into());
+            }
+            print(json!({ "coeffs": finite(sh_exp::log(order, &coeffs))? }));
+        }
+        ShCommand::Spheres => {
+            let SpheresInput {
+                order,
+                point,
+                spheres,
+                method,
+            } = read_stdin()?;
+            check_exp_order(order)?;
+            let method = parse_method(method)?;
+            if let Some((i, s)) = spheres.iter().enumerate().find(|(_, s)| s[3] < 0.0) {
+                return Err(InputError(format!("sphere {i} has negative radius {}", s[3])).into());
+            }
+            let (log, visibility) = sh_exp::sphere_visibility(order, point, &spheres, method);
+            let truth = sh_exp::union_visibility(order, point, &spheres);
+            print(
+                json!({ "log": finite(log)?, "visibility": finite(visibility)?, "ground_truth": truth }),
+            );
         }
         ShCommand::Convert { to: _ } => {
             // The map (-1)^m is its own inverse, so both directions are the same operation.

@@ -186,3 +186,30 @@ fn info_lists_every_order() {
     assert_eq!(out["orders"].as_array().unwrap().len(), 8);
     assert_eq!(out["orders"][2]["gaunt_unique_nonzero"], 25);
 }
+
+#[test]
+fn exp_log_and_spheres() {
+    let (code, out, _) = prt(
+        &["sh", "exp"],
+        r#"{"order":2,"coeffs":[-3.544907701811032,0,0,0],"method":"accurate"}"#,
+    );
+    assert_eq!(code, 0);
+    // exp of the constant -1 is the constant 1/e.
+    assert!((floats(&out["coeffs"])[0] - 3.544907701811032 / std::f64::consts::E).abs() < 1e-12);
+    let (code, log, _) = prt(
+        &["sh", "log"],
+        &format!(r#"{{"order":2,"coeffs":{}}}"#, out["coeffs"]),
+    );
+    assert_eq!(code, 0);
+    assert!((floats(&log["coeffs"])[0] + 3.544907701811032).abs() < 1e-9);
+
+    let (code, out, stderr) = prt(
+        &["sh", "spheres"],
+        r#"{"order":4,"point":[0,0,0],"spheres":[[0,0,2,1]],"method":"hyb"}"#,
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let (vis, truth) = (floats(&out["visibility"]), floats(&out["ground_truth"]));
+    // The shared reference's "one sphere overhead": 3.3074439 in the DC term.
+    assert!((truth[0] - 3.307443912825338).abs() < 1e-9);
+    assert!((vis[0] - truth[0]).abs() < 0.01, "{vis:?}");
+}

@@ -13,6 +13,7 @@
 //! - [`spheres`]: a point and its spheres: accumulated log and visibility (the CPU reference
 //!   of the runtime kernels).
 //! - [`truth`]: the exact visibility of the union of the caps, projected (the ground truth).
+//! - [`stiff`]: the stiff and extreme configurations the tests and the report share.
 //!
 //! A separate crate from sh-core because it needs a dense eigen solver (nalgebra) and
 //! parallel table fitting (rayon), which sh-core and its shader generator do not.
@@ -20,6 +21,7 @@
 pub mod logexp;
 pub mod methods;
 pub mod spheres;
+pub mod stiff;
 pub mod tables;
 pub mod truth;
 

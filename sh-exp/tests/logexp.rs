@@ -5,12 +5,18 @@ use sh_exp::truth::union_visibility;
 use sh_exp::{exp, sphere_visibility, ExpMethod};
 
 fn l2(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
 }
 
 fn random(order: usize, seed: u64, scale: f64) -> Vec<f64> {
     let mut rng = sh_core::sampling::SplitMix64::new(seed);
-    (0..order * order).map(|_| rng.range(-scale, scale)).collect()
+    (0..order * order)
+        .map(|_| rng.range(-scale, scale))
+        .collect()
 }
 
 #[test]
@@ -47,7 +53,11 @@ fn accurate_exp_matches_the_series_and_the_dc_factor() {
         let accurate = exp_accurate(order, &f);
         let mut ps = vec![0.0; order * order];
         exp(order, &f, ExpMethod::Ps { terms: 20 }, &mut ps);
-        assert!(l2(&accurate, &ps) < 1e-10, "order {order}: {}", l2(&accurate, &ps));
+        assert!(
+            l2(&accurate, &ps) < 1e-10,
+            "order {order}: {}",
+            l2(&accurate, &ps)
+        );
         // DC isolation: exp(c 1) = e^c 1 with c = f_0 / sqrt(4 pi), not sqrt(4/pi) anything.
         let mut constant = vec![0.0; order * order];
         constant[0] = -2.0 * SQRT_4PI;
@@ -71,10 +81,17 @@ fn total_occlusion_has_a_finite_bounded_log() {
     for order in 2..=6 {
         let f = log(order, &vec![0.0; order * order]);
         assert!(f.iter().all(|v| v.is_finite()));
-        assert!((f[0] - EIGEN_FLOOR.ln() / (EIGEN_FLOOR - 1.0) * -SQRT_4PI).abs() < 1e-9, "{f:?}");
+        assert!(
+            (f[0] - EIGEN_FLOOR.ln() / (EIGEN_FLOOR - 1.0) * -SQRT_4PI).abs() < 1e-9,
+            "{f:?}"
+        );
         let g = exp_accurate(order, &f);
         // e^(ln(floor) / (1 - floor)): the floor itself, to 1e-4 relative.
-        assert!((g[0] / SQRT_4PI - EIGEN_FLOOR).abs() < 1e-7, "{}", g[0] / SQRT_4PI);
+        assert!(
+            (g[0] / SQRT_4PI - EIGEN_FLOOR).abs() < 1e-7,
+            "{}",
+            g[0] / SQRT_4PI
+        );
     }
 }
 
@@ -83,10 +100,17 @@ fn tables_have_their_stated_shape_and_limits() {
     for order in 2..=6 {
         let t = <f64 as HasTables>::tables(order);
         assert_eq!(t.spheres.values.len(), (THETA_INTERVALS + 1) * order);
-        assert!(t.spheres.values[..order].iter().all(|v| v.abs() < 1e-12), "theta_s = 0 blocks nothing");
+        assert!(
+            t.spheres.values[..order].iter().all(|v| v.abs() < 1e-12),
+            "theta_s = 0 blocks nothing"
+        );
         assert_eq!((t.ol.a.len(), t.ol.b.len()), (OL_ENTRIES, OL_ENTRIES));
         assert_eq!((t.ol.a[0], t.ol.b[0]), (1.0, 1.0));
-        assert!(t.ol.samples > 1000, "order {order}: {} fitting samples", t.ol.samples);
+        assert!(
+            t.ol.samples > 1000,
+            "order {order}: {} fitting samples",
+            t.ol.samples
+        );
         assert!(t.ol.a.iter().chain(&t.ol.b).all(|v| v.is_finite()));
     }
 }
@@ -101,7 +125,12 @@ fn one_sphere_matches_the_ground_truth() {
         for method in ExpMethod::ALL {
             let (_, g) = sphere_visibility(order, [0.0; 3], &spheres, method);
             let bound = if method == ExpMethod::Ol { 0.05 } else { 0.01 };
-            assert!(l2(&g, &truth) < bound, "order {order} {}: {}", method.name(), l2(&g, &truth));
+            assert!(
+                l2(&g, &truth) < bound,
+                "order {order} {}: {}",
+                method.name(),
+                l2(&g, &truth)
+            );
         }
     }
 }

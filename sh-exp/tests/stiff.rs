@@ -95,8 +95,21 @@ fn check(name: &str, spheres: &[[f64; 4]], bounds: Bounds) {
     assert!(failures.is_empty(), "{name}:\n{}", failures.join("\n"));
 }
 
-fn seeded(seed: u64) -> sh_core::sampling::SplitMix64 {
-    sh_core::sampling::SplitMix64::new(seed)
+fn case(name: &str, bounds: Bounds) {
+    let case = sh_exp::stiff::stiff_cases()
+        .into_iter()
+        .find(|c| c.name == name)
+        .unwrap();
+    check(case.what, &case.spheres, bounds);
+}
+
+fn bounds(low: f64, high: f64, error: f64, ol_error: f64) -> Bounds {
+    Bounds {
+        low,
+        high,
+        error,
+        ol_error,
+    }
 }
 
 /// theta_s = 90 degrees: the sphere covers the upper hemisphere exactly. The truncated
@@ -104,52 +117,20 @@ fn seeded(seed: u64) -> sh_core::sampling::SplitMix64 {
 /// OL is beyond its table (|f^| up to 12) and undershoots to -0.62 at order 3.
 #[test]
 fn point_on_a_sphere_surface() {
-    check(
-        "on surface",
-        &[[0.0, 0.0, 1.0, 1.0]],
-        Bounds {
-            low: -0.7,
-            high: 1.75,
-            error: 0.8,
-            ol_error: 2.5,
-        },
-    );
+    case("on_surface", bounds(-0.7, 1.75, 0.8, 2.5));
 }
 
 /// A point inside a sphere is totally occluded: the floored log gives visibility 1e-4.
 #[test]
 fn point_inside_a_sphere() {
-    check(
-        "inside",
-        &[[0.0, 0.0, 0.5, 1.0]],
-        Bounds {
-            low: -1e-3,
-            high: 1e-3,
-            error: 1e-3,
-            ol_error: 1e-3,
-        },
-    );
+    case("inside", bounds(-1e-3, 1e-3, 1e-3, 1e-3));
 }
 
 /// theta_s -> 0: visibility 1 to within the caps' solid angle (the table's linear
 /// interpolation near theta_s = 0 bounds the error).
 #[test]
 fn tiny_and_distant_spheres() {
-    let spheres = [
-        [0.0, 0.0, 1.0, 1e-4],
-        [0.0, 1e4, 0.0, 1.0],
-        [1e-3, 0.0, -1e5, 1e-2],
-    ];
-    check(
-        "tiny and distant",
-        &spheres,
-        Bounds {
-            low: 0.999,
-            high: 1.001,
-            error: 1e-4,
-            ol_error: 1e-4,
-        },
-    );
+    case("tiny_and_distant", bounds(0.999, 1.001, 1e-4, 1e-4));
 }
 
 /// 300 nearly coincident spheres: SHEXP multiplies their truncated visibilities, so the
@@ -157,101 +138,51 @@ fn tiny_and_distant_spheres() {
 /// method (the union is one small cap). OL stays bounded because it clamps beyond its table.
 #[test]
 fn hundreds_of_overlapping_spheres() {
-    let mut rng = seeded(3);
-    let spheres: Vec<[f64; 4]> = (0..300)
-        .map(|_| {
-            [
-                rng.range(-0.3, 0.3),
-                rng.range(-0.3, 0.3),
-                3.0 + rng.range(-0.3, 0.3),
-                0.5,
-            ]
-        })
-        .collect();
-    check(
-        "300 overlapping",
-        &spheres,
-        Bounds {
-            low: -15.0,
-            high: 45.0,
-            error: 60.0,
-            ol_error: 6.0,
-        },
-    );
+    case("overlapping_300", bounds(-15.0, 45.0, 60.0, 6.0));
 }
 
 /// A sphere of radius 100 at distance 101: theta_s = 82 degrees. OL, clamped beyond its
-/// table, undershoots to -0.8 at order 3.
+/// table, undershoots to -0.9.
 #[test]
 fn one_sphere_covering_a_hemisphere() {
-    check(
-        "hemisphere",
-        &[[0.0, 0.0, 101.0, 100.0]],
-        Bounds {
-            low: -1.0,
-            high: 1.5,
-            error: 0.8,
-            ol_error: 2.5,
-        },
-    );
+    case("hemisphere", bounds(-1.0, 1.5, 0.8, 2.5));
 }
 
 /// 200 spheres around the point cover every direction: g ~ 0, f_0 ~ -120 at order 6.
 #[test]
 fn near_total_occlusion() {
-    let mut rng = seeded(4);
-    let spheres: Vec<[f64; 4]> = (0..200)
-        .map(|_| {
-            let d = rng.direction();
-            [d[0] * 1.2, d[1] * 1.2, d[2] * 1.2, 0.6]
-        })
-        .collect();
-    check(
-        "near total",
-        &spheres,
-        Bounds {
-            low: -1e-3,
-            high: 1e-3,
-            error: 1e-3,
-            ol_error: 1e-3,
-        },
-    );
+    case("near_total", bounds(-1e-3, 1e-3, 1e-3, 1e-3));
 }
 
-/// A wall of 40 spheres overhead with `|f^|` well beyond the OL table at high orders:
-/// HYB's scaling must keep it as accurate as the accurate method.
+/// A wall of 40 spheres overhead, `|f^|` beyond what OL fits well: HYB's scaling keeps it
+/// close to the accurate method where OL is not.
 #[test]
 fn f_hat_beyond_the_ol_table() {
-    let spheres: Vec<[f64; 4]> = (0..40)
-        .map(|i| [(i as f64 - 20.0) * 0.15, 0.0, 1.5, 0.4])
-        .collect();
-    check(
-        "beyond OL",
-        &spheres,
-        Bounds {
-            low: -0.5,
-            high: 1.8,
-            error: 1.2,
-            ol_error: 1.2,
-        },
-    );
-    // HYB against the accurate method: close, where OL is not.
+    case("beyond_ol", bounds(-0.5, 1.8, 1.2, 1.2));
+    let spheres = sh_exp::stiff::stiff_cases()
+        .into_iter()
+        .find(|c| c.name == "beyond_ol")
+        .unwrap()
+        .spheres;
     for order in [4, 6] {
         let n = order * order;
         let mut log = vec![0.0; n];
         accumulate_log(order, [0.0; 3], &spheres, &mut log);
-        let (mut accurate, mut hyb) = (vec![0.0; n], vec![0.0; n]);
+        let (mut accurate, mut hyb, mut ol) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         exp(order, &log, ExpMethod::Accurate, &mut accurate);
         exp(order, &log, ExpMethod::HYB, &mut hyb);
-        let diff = accurate
-            .iter()
-            .zip(&hyb)
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum::<f64>()
-            .sqrt();
+        exp(order, &log, ExpMethod::Ol, &mut ol);
+        let l2 = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let (hyb_gap, ol_gap) = (l2(&accurate, &hyb), l2(&accurate, &ol));
         assert!(
-            diff < 0.1,
-            "order {order}: HYB differs from accurate by {diff}"
+            hyb_gap < 0.1 && hyb_gap < ol_gap,
+            "order {order}: HYB {hyb_gap}, OL {ol_gap}"
         );
     }
 }
@@ -260,30 +191,11 @@ fn f_hat_beyond_the_ol_table() {
 /// the truncated self-product's (g^2 != g); bounded by that.
 #[test]
 fn coincident_spheres() {
-    let spheres = [[0.0, 0.0, 2.0, 1.0], [0.0, 0.0, 2.0, 1.0]];
-    check(
-        "coincident",
-        &spheres,
-        Bounds {
-            low: -0.9,
-            high: 1.3,
-            error: 0.5,
-            ol_error: 0.6,
-        },
-    );
+    case("coincident", bounds(-0.9, 1.3, 0.5, 0.6));
 }
 
 /// Radius 0 blocks nothing: exactly the constant 1.
 #[test]
 fn zero_radius() {
-    check(
-        "zero radius",
-        &[[0.0, 0.0, 2.0, 0.0]],
-        Bounds {
-            low: 1.0 - 1e-6,
-            high: 1.0 + 1e-6,
-            error: 1e-6,
-            ol_error: 1e-6,
-        },
-    );
+    case("zero_radius", bounds(1.0 - 1e-6, 1.0 + 1e-6, 1e-6, 1e-6));
 }
