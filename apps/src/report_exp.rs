@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
+use sh_core::num_coeffs;
 use sh_core::sampling::SplitMix64;
-use sh_core::{num_coeffs, quadrature::SphereQuadrature};
+use sh_exp::stiff::{l2_distance, value_range};
 use sh_exp::{accumulate_log, exp, union_visibility, ExpMethod, HasTables};
 
 use crate::InputError;
@@ -72,14 +73,6 @@ fn configuration(rng: &mut SplitMix64, count: usize) -> Vec<[f64; 4]> {
         .collect()
 }
 
-fn l2(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f64>()
-        .sqrt()
-}
-
 /// One cell of the table.
 struct Cell {
     order: usize,
@@ -90,6 +83,29 @@ struct Cell {
     mean_accurate: f64,
     max_accurate: f64,
     ns_per_exp: f64,
+}
+
+impl Cell {
+    /// Summarises the errors against the truth and the accurate method of one cell.
+    fn new(
+        order: usize,
+        spheres: Option<usize>,
+        method: ExpMethod,
+        truth: &[f64],
+        accurate: &[f64],
+        ns: f64,
+    ) -> Self {
+        Self {
+            order,
+            spheres,
+            method,
+            mean_truth: mean(truth),
+            max_truth: max(truth),
+            mean_accurate: mean(accurate),
+            max_accurate: max(accurate),
+            ns_per_exp: ns,
+        }
+    }
 }
 
 /// ns per `exp` of one f32 log vector, over at least 30 ms.
@@ -151,23 +167,15 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
                     let mut g = vec![0f32; n];
                     exp(order, &log32, *method, &mut g);
                     let g: Vec<f64> = g.iter().map(|&v| v as f64).collect();
-                    errors[k].0.push(l2(&g, &truth));
-                    errors[k].1.push(l2(&g, &accurate));
+                    errors[k].0.push(l2_distance(&g, &truth));
+                    errors[k].1.push(l2_distance(&g, &accurate));
                 }
                 logs32.push(log32);
             }
             for (k, method) in ExpMethod::ALL.iter().enumerate() {
                 let (t, a) = &errors[k];
-                cells.push(Cell {
-                    order,
-                    spheres: Some(count),
-                    method: *method,
-                    mean_truth: mean(t),
-                    max_truth: max(t),
-                    mean_accurate: mean(a),
-                    max_accurate: max(a),
-                    ns_per_exp: time_exp(order, &logs32, *method),
-                });
+                let ns = time_exp(order, &logs32, *method);
+                cells.push(Cell::new(order, Some(count), *method, t, a, ns));
                 all[k].0.extend(t);
                 all[k].1.extend(a);
             }
@@ -175,16 +183,8 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
         }
         for (k, method) in ExpMethod::ALL.iter().enumerate() {
             let (t, a) = &all[k];
-            summary.push(Cell {
-                order,
-                spheres: None,
-                method: *method,
-                mean_truth: mean(t),
-                max_truth: max(t),
-                mean_accurate: mean(a),
-                max_accurate: max(a),
-                ns_per_exp: time_exp(order, &all_logs, *method),
-            });
+            let ns = time_exp(order, &all_logs, *method);
+            summary.push(Cell::new(order, None, *method, t, a, ns));
         }
     }
 
@@ -341,7 +341,6 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// The stiff cases: what each method measures on them (f64), the bounds live in the tests.
 fn stiff_report(orders: &[usize], path: &Path) -> Result<()> {
-    let q = SphereQuadrature::gauss_product(32, 64);
     let mut csv = String::from("case,order,method,min_visibility,max_visibility,l2_truth\n");
     println!(
         "\nstiff cases (f64): visibility range on a 32x64 grid and L2 error against the truth"
@@ -359,15 +358,8 @@ fn stiff_report(orders: &[usize], path: &Path) -> Result<()> {
             for method in ExpMethod::ALL {
                 let mut g = vec![0.0; n];
                 exp(order, &log, method, &mut g);
-                let mut y = vec![0.0; n];
-                let (mut lo, mut hi) = (f64::MAX, f64::MIN);
-                for d in &q.directions {
-                    sh_core::eval(order, *d, &mut y);
-                    let v: f64 = y.iter().zip(&g).map(|(a, b)| a * b).sum();
-                    lo = lo.min(v);
-                    hi = hi.max(v);
-                }
-                let err = l2(&g, &truth);
+                let (lo, hi) = value_range(order, &g);
+                let err = l2_distance(&g, &truth);
                 writeln!(
                     csv,
                     "{},{order},{},{lo:.6},{hi:.6},{err:.6e}",

@@ -226,42 +226,28 @@ fn emit_body(plan: &ProductPlan, square: bool) -> String {
     s
 }
 
-fn product_function(plan: &ProductPlan) -> String {
+/// The whole function: `product_order{n}(a, b, c)` or, for `square`, `square_order{n}(f, c)`.
+fn function(plan: &ProductPlan, square: bool) -> String {
     let (order, n) = (plan.order, num_coeffs(plan.order));
+    let (name, what, inputs) = if square {
+        ("square", "f * f", format!("f: &[T; {n}]"))
+    } else {
+        ("product", "a * b", format!("a: &[T; {n}], b: &[T; {n}]"))
+    };
     let mut s = String::new();
     writeln!(
         s,
-        "\n/// `c = a * b` at order {order}: {} multiplies.",
+        "\n/// `c = {what}` at order {order}: {} multiplies.",
         plan.multiplies
     )
     .unwrap();
     writeln!(s, "#[inline]").unwrap();
     writeln!(
         s,
-        "pub fn product_order{order}<T: Real>(a: &[T; {n}], b: &[T; {n}], c: &mut [T; {n}]) {{"
+        "pub fn {name}_order{order}<T: Real>({inputs}, c: &mut [T; {n}]) {{"
     )
     .unwrap();
-    s.push_str(&emit_body(plan, false));
-    writeln!(s, "}}").unwrap();
-    s
-}
-
-fn square_function(plan: &ProductPlan) -> String {
-    let (order, n) = (plan.order, num_coeffs(plan.order));
-    let mut s = String::new();
-    writeln!(
-        s,
-        "\n/// `c = f * f` at order {order}: {} multiplies.",
-        plan.multiplies
-    )
-    .unwrap();
-    writeln!(s, "#[inline]").unwrap();
-    writeln!(
-        s,
-        "pub fn square_order{order}<T: Real>(f: &[T; {n}], c: &mut [T; {n}]) {{"
-    )
-    .unwrap();
-    s.push_str(&emit_body(plan, true));
+    s.push_str(&emit_body(plan, square));
     writeln!(s, "}}").unwrap();
     s
 }
@@ -271,8 +257,8 @@ pub fn product_source() -> String {
     let mut out = header("product: projected SH products and squares, orders 2..=6");
     out.push_str("use crate::Real;\n");
     for order in 2..=6 {
-        out.push_str(&product_function(&plan_product(order)));
-        out.push_str(&square_function(&plan_square(order)));
+        out.push_str(&function(&plan_product(order), false));
+        out.push_str(&function(&plan_square(order), true));
     }
     out
 }

@@ -51,26 +51,6 @@ fn bench_eval(c: &mut Criterion) {
     group.finish();
 }
 
-fn rotation_matrix([x, y, z, w]: [f32; 4]) -> [[f32; 3]; 3] {
-    [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - w * z),
-            2.0 * (x * z + w * y),
-        ],
-        [
-            2.0 * (x * y + w * z),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - w * x),
-        ],
-        [
-            2.0 * (x * z - w * y),
-            2.0 * (y * z + w * x),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ]
-}
-
 fn bench_rotate(c: &mut Criterion) {
     let mut group = c.benchmark_group("rotate");
     let q = [0.3f32, -0.5, 0.2, 0.787];
@@ -80,7 +60,7 @@ fn bench_rotate(c: &mut Criterion) {
         let f = coeffs(num_coeffs(order), 1.0);
         let mut out = vec![0f32; num_coeffs(order)];
         let r = Rotation::from_quaternion(order, q).unwrap();
-        let matrix = rotation_matrix(q);
+        let matrix = sh_core::rotation::quaternion_matrix(q);
         // Build the band matrices from a 3x3 matrix and apply once: what XMSHRotate does.
         group.bench_with_input(
             BenchmarkId::new("build+apply", order),

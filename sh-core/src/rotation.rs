@@ -14,6 +14,28 @@ use crate::generated::rotation as gen;
 use crate::index::{check_order, num_coeffs};
 use crate::{Real, ShError};
 
+/// The row-major rotation matrix of the unit quaternion `[x, y, z, w]`.
+pub fn quaternion_matrix<T: Real>([x, y, z, w]: [T; 4]) -> [[T; 3]; 3] {
+    let two = T::from_f64(2.0);
+    [
+        [
+            T::ONE - two * (y * y + z * z),
+            two * (x * y - w * z),
+            two * (x * z + w * y),
+        ],
+        [
+            two * (x * y + w * z),
+            T::ONE - two * (x * x + z * z),
+            two * (y * z - w * x),
+        ],
+        [
+            two * (x * z - w * y),
+            two * (y * z + w * x),
+            T::ONE - two * (x * x + y * y),
+        ],
+    ]
+}
+
 /// Band 1 without the Condon-Shortley phase is `(y, z, x)`: `D1 = P R P^T` with this `P`.
 pub const BAND1_PERMUTATION: [usize; 3] = [1, 2, 0];
 
@@ -77,25 +99,7 @@ impl<T: Real> Rotation<T> {
             });
         }
         let inv = T::ONE / len2.sqrt();
-        let [x, y, z, w] = q.map(|c| c * inv);
-        let two = T::from_f64(2.0);
-        let m = [
-            [
-                T::ONE - two * (y * y + z * z),
-                two * (x * y - w * z),
-                two * (x * z + w * y),
-            ],
-            [
-                two * (x * y + w * z),
-                T::ONE - two * (x * x + z * z),
-                two * (y * z - w * x),
-            ],
-            [
-                two * (x * z - w * y),
-                two * (y * z + w * x),
-                T::ONE - two * (x * x + y * y),
-            ],
-        ];
+        let m = quaternion_matrix(q.map(|c| c * inv));
         Self::from_matrix(order, m)
     }
 

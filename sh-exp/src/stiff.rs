@@ -2,6 +2,7 @@
 //! to stated bounds) and `prt report exp` (which prints what they measure). The receiver is at
 //! the origin.
 
+use sh_core::quadrature::SphereQuadrature;
 use sh_core::sampling::SplitMix64;
 
 /// One named configuration of sphere blockers.
@@ -85,4 +86,29 @@ pub fn stiff_cases() -> Vec<StiffCase> {
             spheres: vec![[0.0, 0.0, 2.0, 0.0]],
         },
     ]
+}
+
+/// The L2 distance of two SH vectors: the L2 norm of the difference of the functions over the
+/// sphere (the constant 1 has norm `sqrt(4 pi) = 3.545`).
+pub fn l2_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The smallest and largest value of the SH function `coeffs` on a 32 x 64 Gauss grid of
+/// directions: how far a reconstructed visibility leaves `[0, 1]`.
+pub fn value_range(order: usize, coeffs: &[f64]) -> (f64, f64) {
+    let q = SphereQuadrature::gauss_product(32, 64);
+    let mut y = vec![0.0; order * order];
+    let (mut low, mut high) = (f64::MAX, f64::MIN);
+    for d in &q.directions {
+        sh_core::eval(order, *d, &mut y);
+        let v: f64 = y.iter().zip(coeffs).map(|(a, b)| a * b).sum();
+        low = low.min(v);
+        high = high.max(v);
+    }
+    (low, high)
 }

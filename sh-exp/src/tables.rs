@@ -107,7 +107,7 @@ impl OlTable<f64> {
         let samples: Vec<(f64, f64, f64, f64)> = (0..OL_FIT_CONFIGURATIONS)
             .into_par_iter()
             .filter_map(|s| {
-                let mut rng = SplitMix64::new(0x0A11_F17 ^ ((order as u64) << 32) ^ s as u64);
+                let mut rng = SplitMix64::new(0x00A1_1F17 ^ ((order as u64) << 32) ^ s as u64);
                 let count = (2f64.powf(6.0 * rng.uniform())).round().max(1.0) as usize;
                 let mut f = vec![0.0; n];
                 let mut zonal = vec![0.0; order];

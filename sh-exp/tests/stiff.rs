@@ -5,7 +5,7 @@
 //! difference (the L2 error of the visibility function over the sphere); the constant
 //! visibility 1 has norm `sqrt(4 pi) = 3.54`.
 
-use sh_core::quadrature::SphereQuadrature;
+use sh_exp::stiff::{l2_distance, value_range};
 use sh_exp::truth::union_visibility;
 use sh_exp::{accumulate_log, exp, ExpMethod};
 
@@ -20,7 +20,6 @@ pub struct Bounds {
 }
 
 fn check(name: &str, spheres: &[[f64; 4]], bounds: Bounds) {
-    let q = SphereQuadrature::gauss_product(32, 64);
     let mut failures = Vec::new();
     // Measured extremes over every order and method: low, high, error, OL error, f32 gap.
     let mut seen = [f64::MAX, f64::MIN, 0.0, 0.0, 0.0f64];
@@ -42,23 +41,11 @@ fn check(name: &str, spheres: &[[f64; 4]], bounds: Bounds) {
                 failures.push(format!("{what}: not finite: {g:?} / {g32:?}"));
                 continue;
             }
-            let mut y = vec![0.0; n];
-            let (mut low, mut high) = (f64::MAX, f64::MIN);
-            for d in &q.directions {
-                sh_core::eval(order, *d, &mut y);
-                let v: f64 = y.iter().zip(&g).map(|(a, b)| a * b).sum();
-                low = low.min(v);
-                high = high.max(v);
-            }
+            let (low, high) = value_range(order, &g);
             if low < bounds.low || high > bounds.high {
                 failures.push(format!("{what}: visibility in [{low:.3}, {high:.3}]"));
             }
-            let error = g
-                .iter()
-                .zip(&truth)
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f64>()
-                .sqrt();
+            let error = l2_distance(&g, &truth);
             let limit = if method == ExpMethod::Ol {
                 bounds.ol_error
             } else {
@@ -172,14 +159,7 @@ fn f_hat_beyond_the_ol_table() {
         exp(order, &log, ExpMethod::Accurate, &mut accurate);
         exp(order, &log, ExpMethod::HYB, &mut hyb);
         exp(order, &log, ExpMethod::Ol, &mut ol);
-        let l2 = |a: &[f64], b: &[f64]| {
-            a.iter()
-                .zip(b)
-                .map(|(x, y)| (x - y) * (x - y))
-                .sum::<f64>()
-                .sqrt()
-        };
-        let (hyb_gap, ol_gap) = (l2(&accurate, &hyb), l2(&accurate, &ol));
+        let (hyb_gap, ol_gap) = (l2_distance(&accurate, &hyb), l2_distance(&accurate, &ol));
         assert!(
             hyb_gap < 0.1 && hyb_gap < ol_gap,
             "order {order}: HYB {hyb_gap}, OL {ol_gap}"

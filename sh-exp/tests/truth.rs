@@ -71,7 +71,7 @@ fn a_single_sphere_matches_the_closed_form_cap() {
     let axis = [0.6, 0.0, 0.8];
     let (d, r) = (3.0, 1.2);
     let truth = union_visibility(6, [0.0; 3], &[[axis[0] * d, axis[1] * d, axis[2] * d, r]]);
-    let zonal = sh_core::zonal::cap_visibility(6, (r / d as f64).asin());
+    let zonal = sh_core::zonal::cap_visibility(6, (r / d).asin());
     let mut expected = vec![0.0; 36];
     sh_core::zonal::rotate_zonal_to(6, &zonal, axis, &mut expected);
     let err = truth
