@@ -283,25 +283,34 @@ fn write_svg(path: &Path, cells: &[Cell]) -> Result<()> {
         h / 2.0,
         h / 2.0
     );
-    for decade in (x0.floor() as i32)..=(x1.ceil() as i32) {
-        let x = margin + (decade as f64 - x0) / (x1 - x0) * (w - 2.0 * margin);
-        if x >= margin - 0.5 && x <= w - margin + 0.5 {
-            writeln!(
-                svg,
-                "<text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">1e{decade}</text>",
-                h - margin + 16.0
-            )?;
+    // Ticks at 1, 2 and 5 times each power of ten inside the (log10) ranges.
+    let ticks = |lo: f64, hi: f64| -> Vec<(f64, String)> {
+        let mut out = Vec::new();
+        for decade in (lo.floor() as i32)..=(hi.ceil() as i32) {
+            for m in [1.0, 2.0, 5.0] {
+                let v: f64 = m * 10f64.powi(decade);
+                if v.log10() >= lo && v.log10() <= hi {
+                    out.push((v, format!("{v}")));
+                }
+            }
         }
+        out
+    };
+    for (v, label) in ticks(x0, x1) {
+        let x = px(v);
+        writeln!(
+            svg,
+            "<text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{label}</text>",
+            h - margin + 16.0
+        )?;
     }
-    for decade in (y0.floor() as i32)..=(y1.ceil() as i32) {
-        let y = h - margin - (decade as f64 - y0) / (y1 - y0) * (h - 2.0 * margin);
-        if y >= margin - 0.5 && y <= h - margin + 0.5 {
-            writeln!(
-                svg,
-                "<text x=\"{}\" y=\"{y:.1}\" text-anchor=\"end\">1e{decade}</text>",
-                margin - 6.0
-            )?;
-        }
+    for (v, label) in ticks(y0, y1) {
+        let y = py(v);
+        writeln!(
+            svg,
+            "<text x=\"{}\" y=\"{y:.1}\" text-anchor=\"end\">{label}</text>",
+            margin - 6.0
+        )?;
     }
     let colors = ["#444444", "#1f77b4", "#d62728", "#2ca02c"];
     for (k, method) in ExpMethod::ALL.iter().enumerate() {
