@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 1 failure while working, 2 bad input (arguments, JSON, lengths).
 
+mod fit_cmd;
 mod report_exp;
 mod sh_cmd;
 
@@ -25,6 +26,8 @@ enum Command {
         #[command(subcommand)]
         command: sh_cmd::ShCommand,
     },
+    /// Fits a sphere set to a mesh (for SHEXP blockers).
+    Fit(fit_cmd::FitArgs),
     /// Reports that measure error against run time.
     Report {
         #[command(subcommand)]
@@ -55,6 +58,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sh { command } => sh_cmd::run(command),
+        Command::Fit(args) => fit_cmd::run(args),
         Command::Report {
             command: ReportCommand::Exp(args),
         } => report_exp::run(args),

@@ -1,0 +1,120 @@
+//! `prt fit`: sphere sets from a mesh, written as versioned JSON.
+//!
+//! Schema (`"format": "prt-spheres"`, `"version": 1`):
+//! `{"format", "version", "source": {"path", "fnv1a64"}, "method", "resolution", "seed",
+//!   "spheres": [[cx, cy, cz, r], ...], "metrics": {"outside", "uncovered", "standard_error",
+//!   "hausdorff"} | null, "warnings": [...]}`; lengths in the mesh's units, metric fractions of
+//! the mesh volume (Hausdorff: of the bounding-box diagonal).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+use sphere_fit::{fit, quality, FitParams, Mesh, Method, SurfaceQuery};
+
+use crate::InputError;
+
+#[derive(Args)]
+pub struct FitArgs {
+    /// The mesh (OBJ).
+    mesh: PathBuf,
+    /// Exactly this many spheres.
+    #[arg(long)]
+    spheres: usize,
+    #[arg(long, default_value = "variational")]
+    method: String,
+    /// Sample grid cells along the longest side of the bounding box.
+    #[arg(long, default_value_t = FitParams::default().resolution)]
+    resolution: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Where the sphere set goes (JSON).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also measure the quality (outside, uncovered, Hausdorff) and print it.
+    #[arg(long)]
+    report: bool,
+}
+
+/// FNV-1a, 64 bits: a stable fingerprint of the source mesh file.
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Writes `text` to a temporary file beside `path`, then renames it into place.
+fn write_atomically(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+pub fn run(args: FitArgs) -> Result<()> {
+    let method: Method = args.method.parse().map_err(InputError)?;
+    if args.spheres == 0 || args.spheres > 4096 {
+        return Err(InputError(format!("--spheres {} outside 1..=4096", args.spheres)).into());
+    }
+    let bytes = std::fs::read(&args.mesh)
+        .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?;
+    let (mesh, report) = Mesh::load_obj(&args.mesh).map_err(|e| InputError(e.to_string()))?;
+    let warnings = report.warnings();
+    for w in &warnings {
+        eprintln!("prt: warning: {}: {w}", args.mesh.display());
+    }
+    let params = FitParams {
+        resolution: args.resolution,
+        seed: args.seed,
+        ..FitParams::default()
+    };
+    let bar = indicatif::ProgressBar::new_spinner().with_message(format!(
+        "fitting {} spheres ({:?}) to {} triangles",
+        args.spheres,
+        method,
+        mesh.triangles.len()
+    ));
+    bar.enable_steady_tick(std::time::Duration::from_millis(120));
+    let started = Instant::now();
+    let spheres =
+        fit(&mesh, args.spheres, method, params).map_err(|e| InputError(e.to_string()))?;
+    let fit_seconds = started.elapsed().as_secs_f64();
+    let metrics = if args.report {
+        bar.set_message("measuring quality");
+        let query = SurfaceQuery::new(&mesh);
+        Some(quality(&mesh, &query, &spheres, 400_000, args.seed))
+    } else {
+        None
+    };
+    bar.finish_and_clear();
+    let document = json!({
+        "format": "prt-spheres",
+        "version": 1,
+        "source": { "path": args.mesh.display().to_string(), "fnv1a64": format!("{:016x}", fnv1a64(&bytes)) },
+        "method": args.method,
+        "resolution": args.resolution,
+        "seed": args.seed,
+        "spheres": spheres.iter().map(|s| [s.center.x, s.center.y, s.center.z, s.radius]).collect::<Vec<_>>(),
+        "metrics": metrics.map(|q| json!({
+            "outside": q.outside, "uncovered": q.uncovered,
+            "standard_error": q.standard_error, "hausdorff": q.hausdorff,
+        })),
+        "warnings": warnings,
+    });
+    write_atomically(&args.out, &serde_json::to_string_pretty(&document)?)?;
+    println!(
+        "{} spheres ({:?}) in {fit_seconds:.2} s -> {}",
+        spheres.len(),
+        method,
+        args.out.display()
+    );
+    if let Some(q) = metrics {
+        println!(
+            "outside {:.4}, uncovered {:.4} of the mesh volume (+-{:.4}), Hausdorff {:.4} of the diagonal",
+            q.outside, q.uncovered, q.standard_error, q.hausdorff
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,99 @@
+//! `prt fit` end to end.
+
+use std::process::Command;
+
+fn prt(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_prt"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn temp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("prt-fit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// An octahedron-ish closed mesh as OBJ text: a cube.
+const CUBE: &str =
+    "v -1 -1 -1\nv 1 -1 -1\nv -1 1 -1\nv 1 1 -1\nv -1 -1 1\nv 1 -1 1\nv -1 1 1\nv 1 1 1\n\
+f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n";
+
+#[test]
+fn fits_a_cube_and_writes_versioned_json() {
+    let mesh = temp("cube.obj");
+    std::fs::write(&mesh, CUBE).unwrap();
+    let out = temp("cube.json");
+    let (code, stdout, stderr) = prt(&[
+        "fit",
+        mesh.to_str().unwrap(),
+        "--spheres",
+        "8",
+        "--out",
+        out.to_str().unwrap(),
+        "--report",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("outside"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(json["format"], "prt-spheres");
+    assert_eq!(json["version"], 1);
+    assert_eq!(json["spheres"].as_array().unwrap().len(), 8);
+    assert!(json["metrics"]["outside"].as_f64().unwrap() < 0.5);
+    assert_eq!(json["source"]["fnv1a64"].as_str().unwrap().len(), 16);
+}
+
+#[test]
+fn bad_input_exits_with_2() {
+    let nan = temp("nan.obj");
+    std::fs::write(&nan, "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n").unwrap();
+    let out = temp("never.json");
+    for args in [
+        vec![
+            "fit",
+            nan.to_str().unwrap(),
+            "--spheres",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        vec![
+            "fit",
+            "/nonexistent.obj",
+            "--spheres",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        vec![
+            "fit",
+            nan.to_str().unwrap(),
+            "--spheres",
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        vec![
+            "fit",
+            nan.to_str().unwrap(),
+            "--spheres",
+            "4",
+            "--method",
+            "magic",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    ] {
+        let (code, _, stderr) = prt(&args);
+        assert_eq!(code, 2, "{args:?}: {stderr}");
+        assert!(stderr.contains("error"), "{stderr}");
+    }
+    assert!(!out.exists());
+}

@@ -1,0 +1,418 @@
+//! Fitting `N` spheres to a mesh: the medial method (greedy cover by inscribed balls, then
+//! grown to cover, in the spirit of Bradshaw and O'Sullivan 2004) and the variational method
+//! (Lloyd-like refinement in the spirit of Wang et al. 2006, started from the medial result).
+//!
+//! Both work on the same seeded interior samples: points of a jittered grid over the
+//! bounding box that the winding number puts inside, each with its distance to the surface.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use sh_core::sampling::SplitMix64;
+
+use crate::query::SurfaceQuery;
+use crate::{FitError, Mesh};
+
+/// A sphere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sphere {
+    pub center: DVec3,
+    pub radius: f64,
+}
+
+impl Sphere {
+    pub fn contains(&self, p: DVec3) -> bool {
+        (p - self.center).length_squared() <= self.radius * self.radius
+    }
+}
+
+/// Which fitting method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    Medial,
+    Variational,
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "medial" => Ok(Method::Medial),
+            "variational" => Ok(Method::Variational),
+            other => Err(format!(
+                "unknown fitting method '{other}' (medial, variational)"
+            )),
+        }
+    }
+}
+
+/// Fitting parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct FitParams {
+    /// Grid cells along the longest side of the (padded) bounding box for the samples.
+    pub resolution: usize,
+    /// Sweeps of the variational refinement.
+    pub iterations: usize,
+    pub seed: u64,
+}
+
+impl Default for FitParams {
+    fn default() -> Self {
+        Self {
+            resolution: 80,
+            iterations: 40,
+            seed: 1,
+        }
+    }
+}
+
+/// One jittered sample per cell of a grid over the padded bounding box, classified inside or
+/// outside by the winding number; inside samples carry their depth (distance to the surface).
+pub struct SampleGrid {
+    lo: DVec3,
+    step: f64,
+    dims: [usize; 3],
+    pub points: Vec<DVec3>,
+    pub inside: Vec<bool>,
+    pub depth: Vec<f64>,
+}
+
+impl SampleGrid {
+    pub fn new(mesh: &Mesh, query: &SurfaceQuery, resolution: usize, seed: u64) -> Self {
+        let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
+        let pad = (hi - lo) * 0.1;
+        let (lo, hi) = (lo - pad, hi + pad);
+        let step = (hi - lo).max_element() / resolution as f64;
+        let d = ((hi - lo) / step).ceil().max(DVec3::ONE);
+        let dims = [d.x as usize, d.y as usize, d.z as usize];
+        let mut rng = SplitMix64::new(seed);
+        let mut points = Vec::with_capacity(dims[0] * dims[1] * dims[2]);
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let jitter = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform());
+                    points.push(lo + (DVec3::new(i as f64, j as f64, k as f64) + jitter) * step);
+                }
+            }
+        }
+        let inside = query.inside_many(&points);
+        let depth = points
+            .par_iter()
+            .zip(&inside)
+            .map(|(p, &i)| if i { query.distance(*p) } else { 0.0 })
+            .collect();
+        Self {
+            lo,
+            step,
+            dims,
+            points,
+            inside,
+            depth,
+        }
+    }
+
+    /// Cell indices whose cells overlap the box `[lo, hi]`.
+    fn cells_in(&self, lo: DVec3, hi: DVec3) -> impl Iterator<Item = usize> + '_ {
+        let index = |v: f64, axis: usize| {
+            (((v - self.lo[axis]) / self.step).floor().max(0.0) as usize).min(self.dims[axis] - 1)
+        };
+        let (i0, i1) = (index(lo.x, 0), index(hi.x, 0));
+        let (j0, j1) = (index(lo.y, 1), index(hi.y, 1));
+        let (k0, k1) = (index(lo.z, 2), index(hi.z, 2));
+        let dims = self.dims;
+        (k0..=k1).flat_map(move |k| {
+            (j0..=j1).flat_map(move |j| (i0..=i1).map(move |i| (k * dims[1] + j) * dims[0] + i))
+        })
+    }
+
+    fn cells_of(&self, s: &Sphere) -> impl Iterator<Item = usize> + '_ {
+        let r = DVec3::splat(s.radius);
+        self.cells_in(s.center - r, s.center + r)
+    }
+
+    pub fn inside_count(&self) -> usize {
+        self.inside.iter().filter(|&&i| i).count()
+    }
+}
+
+/// Fits exactly `count` spheres.
+pub fn fit(
+    mesh: &Mesh,
+    count: usize,
+    method: Method,
+    params: FitParams,
+) -> Result<Vec<Sphere>, FitError> {
+    if count == 0 {
+        return Err(FitError::Parameters(
+            "the sphere count must be at least 1".into(),
+        ));
+    }
+    if !(4..=400).contains(&params.resolution) {
+        return Err(FitError::Parameters(format!(
+            "resolution {} outside 4..=400",
+            params.resolution
+        )));
+    }
+    let query = SurfaceQuery::new(mesh);
+    let grid = SampleGrid::new(mesh, &query, params.resolution, params.seed);
+    if grid.inside_count() < count {
+        return Err(FitError::Parameters(format!(
+            "only {} interior samples for {count} spheres: is the mesh closed? raise the resolution",
+            grid.inside_count()
+        )));
+    }
+    let spheres = medial(&grid, count, params.seed);
+    Ok(match method {
+        Method::Medial => spheres,
+        Method::Variational => variational(&grid, spheres, params.iterations),
+    })
+}
+
+/// At most this many inside samples are candidate ball centers (a seeded subset).
+const MAX_CANDIDATES: usize = 3000;
+
+/// Greedy cover of the inside samples by inscribed balls (center at a sample, radius its
+/// depth), then one common radius scale chosen to minimise outside plus uncovered samples.
+/// The gain of a ball only shrinks as others are chosen, so the greedy is lazy: stale gains
+/// are recomputed only when they reach the top of the queue.
+fn medial(grid: &SampleGrid, count: usize, seed: u64) -> Vec<Sphere> {
+    let inside: Vec<usize> = (0..grid.points.len()).filter(|&c| grid.inside[c]).collect();
+    let mut rng = SplitMix64::new(seed ^ 0x3ED1_A100);
+    let candidates: Vec<usize> = if inside.len() <= MAX_CANDIDATES {
+        inside.clone()
+    } else {
+        (0..MAX_CANDIDATES)
+            .map(|_| inside[(rng.uniform() * inside.len() as f64) as usize % inside.len()])
+            .collect()
+    };
+    let ball = |c: usize| Sphere {
+        center: grid.points[c],
+        radius: grid.depth[c],
+    };
+    let mut covered = vec![false; grid.points.len()];
+    let gain = |c: usize, covered: &[bool]| {
+        let b = ball(c);
+        grid.cells_of(&b)
+            .filter(|&s| grid.inside[s] && !covered[s] && b.contains(grid.points[s]))
+            .count()
+    };
+    let initial: Vec<usize> = candidates.par_iter().map(|&c| gain(c, &covered)).collect();
+    let mut queue: std::collections::BinaryHeap<(usize, std::cmp::Reverse<usize>)> = candidates
+        .iter()
+        .zip(initial)
+        .map(|(&c, g)| (g, std::cmp::Reverse(c)))
+        .collect();
+    let mut chosen: Vec<Sphere> = Vec::with_capacity(count);
+    while chosen.len() < count {
+        let Some((stale, std::cmp::Reverse(c))) = queue.pop() else {
+            break;
+        };
+        let fresh = gain(c, &covered);
+        if fresh < stale {
+            queue.push((fresh, std::cmp::Reverse(c)));
+            continue;
+        }
+        let b = ball(c);
+        for s in grid.cells_of(&b).collect::<Vec<_>>() {
+            covered[s] |= b.contains(grid.points[s]);
+        }
+        chosen.push(b);
+    }
+    // Fewer distinct candidates than spheres: split the largest until there are `count`.
+    while chosen.len() < count {
+        let largest = (0..chosen.len())
+            .max_by(|&a, &b| chosen[a].radius.total_cmp(&chosen[b].radius))
+            .unwrap();
+        let s = chosen[largest];
+        chosen[largest].radius *= 0.5;
+        chosen.push(Sphere {
+            center: s.center + DVec3::X * s.radius * 0.5,
+            radius: s.radius * 0.5,
+        });
+    }
+    // Inscribed balls leave the thin parts uncovered; a common inflation trades that against
+    // volume outside.
+    let cost = |scale: f64| {
+        let scaled: Vec<Sphere> = chosen
+            .iter()
+            .map(|s| Sphere {
+                radius: s.radius * scale,
+                ..*s
+            })
+            .collect();
+        let (outside, uncovered) = Coverage::new(grid, &scaled).counts();
+        outside + uncovered
+    };
+    let scale = (0..=12)
+        .map(|k| 1.0 + 0.05 * k as f64)
+        .min_by(|a, b| cost(*a).cmp(&cost(*b)))
+        .unwrap();
+    chosen
+        .iter()
+        .map(|s| Sphere {
+            radius: s.radius * scale,
+            ..*s
+        })
+        .collect()
+}
+
+/// How many spheres contain each sample, and the counts the objective needs.
+struct Coverage {
+    hits: Vec<u32>,
+    outside_covered: usize,
+    inside_uncovered: usize,
+}
+
+impl Coverage {
+    fn new(grid: &SampleGrid, spheres: &[Sphere]) -> Self {
+        let mut hits = vec![0u32; grid.points.len()];
+        for s in spheres {
+            for c in grid.cells_of(s).collect::<Vec<_>>() {
+                hits[c] += u32::from(s.contains(grid.points[c]));
+            }
+        }
+        let outside_covered = (0..hits.len())
+            .filter(|&c| !grid.inside[c] && hits[c] > 0)
+            .count();
+        let inside_uncovered = (0..hits.len())
+            .filter(|&c| grid.inside[c] && hits[c] == 0)
+            .count();
+        Self {
+            hits,
+            outside_covered,
+            inside_uncovered,
+        }
+    }
+
+    fn counts(&self) -> (usize, usize) {
+        (self.outside_covered, self.inside_uncovered)
+    }
+
+    /// Change of (outside covered, inside uncovered) if `old` became `new`, without applying.
+    fn delta(&self, grid: &SampleGrid, old: &Sphere, new: &Sphere) -> (i64, i64) {
+        let lo = (old.center - DVec3::splat(old.radius)).min(new.center - DVec3::splat(new.radius));
+        let hi = (old.center + DVec3::splat(old.radius)).max(new.center + DVec3::splat(new.radius));
+        let (mut outside, mut uncovered) = (0i64, 0i64);
+        for c in grid.cells_in(lo, hi) {
+            let p = grid.points[c];
+            let (was, now) = (old.contains(p), new.contains(p));
+            if was == now {
+                continue;
+            }
+            let after = self.hits[c] as i64 + if now { 1 } else { -1 };
+            let (before_hit, after_hit) = (self.hits[c] > 0, after > 0);
+            if before_hit == after_hit {
+                continue;
+            }
+            let change = if after_hit { 1 } else { -1 };
+            if grid.inside[c] {
+                uncovered -= change;
+            } else {
+                outside += change;
+            }
+        }
+        (outside, uncovered)
+    }
+
+    fn apply(&mut self, grid: &SampleGrid, old: &Sphere, new: &Sphere) {
+        let (outside, uncovered) = self.delta(grid, old, new);
+        self.outside_covered = (self.outside_covered as i64 + outside) as usize;
+        self.inside_uncovered = (self.inside_uncovered as i64 + uncovered) as usize;
+        for c in grid.cells_of(old).collect::<Vec<_>>() {
+            self.hits[c] -= u32::from(old.contains(grid.points[c]));
+        }
+        for c in grid.cells_of(new).collect::<Vec<_>>() {
+            self.hits[c] += u32::from(new.contains(grid.points[c]));
+        }
+    }
+}
+
+/// Variational refinement by coordinate descent on every sphere's center and radius, in two
+/// phases, never letting the outside or uncovered volume exceed the medial start:
+/// 1. lower outside plus uncovered volume together;
+/// 2. then spend the coverage gained in phase 1 on less outside volume: lower the outside
+///    volume while the uncovered volume stays within the medial start's (Wang et al.'s
+///    objective: least volume outside while the mesh stays covered).
+///
+/// Step sizes start at two grid cells and halve when a sweep finds no improvement.
+fn variational(grid: &SampleGrid, start: Vec<Sphere>, sweeps: usize) -> Vec<Sphere> {
+    let mut spheres = start;
+    let mut coverage = Coverage::new(grid, &spheres);
+    let uncovered_limit = coverage.inside_uncovered as i64;
+    let outside_limit = coverage.outside_covered as i64;
+    for phase in [Phase::Both, Phase::Outside] {
+        let mut h = grid.step * 2.0;
+        for _ in 0..sweeps {
+            let mut improved = false;
+            for sphere in spheres.iter_mut() {
+                let old = *sphere;
+                let shifts = [
+                    DVec3::X,
+                    -DVec3::X,
+                    DVec3::Y,
+                    -DVec3::Y,
+                    DVec3::Z,
+                    -DVec3::Z,
+                ];
+                let candidates = shifts
+                    .map(|d| Sphere {
+                        center: old.center + d * h,
+                        radius: old.radius,
+                    })
+                    .into_iter()
+                    .chain([old.radius - h, old.radius + h].map(|r| Sphere {
+                        center: old.center,
+                        radius: r.max(grid.step * 0.25),
+                    }));
+                let best = candidates
+                    .map(|new| (coverage.delta(grid, &old, &new), new))
+                    .filter(|((dout, du), _)| {
+                        coverage.inside_uncovered as i64 + du
+                            <= phase.uncovered_limit(uncovered_limit)
+                            && coverage.outside_covered as i64 + dout <= outside_limit
+                    })
+                    .map(|((dout, du), new)| (phase.gain(dout, du), new))
+                    .min_by_key(|(gain, _)| *gain);
+                if let Some((gain, new)) = best {
+                    if gain < (0, 0) {
+                        coverage.apply(grid, &old, &new);
+                        *sphere = new;
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                h *= 0.5;
+                if h < grid.step * 0.5 {
+                    break;
+                }
+            }
+        }
+    }
+    spheres
+}
+
+#[derive(Clone, Copy)]
+enum Phase {
+    Both,
+    Outside,
+}
+
+impl Phase {
+    /// Phase 2 keeps 5% of the medial start's uncovered samples in reserve: moves chosen for
+    /// what the grid samples show are biased toward growth the samples miss, and coverage must
+    /// not be lost to that.
+    fn uncovered_limit(self, medial: i64) -> i64 {
+        match self {
+            Phase::Both => medial,
+            Phase::Outside => medial * 95 / 100,
+        }
+    }
+
+    /// The key a move is ranked by; a move is taken when its key is below `(0, 0)`.
+    fn gain(self, outside: i64, uncovered: i64) -> (i64, i64) {
+        match self {
+            Phase::Both => (outside + uncovered, 0),
+            Phase::Outside => (outside, uncovered),
+        }
+    }
+}

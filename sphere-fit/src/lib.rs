@@ -1,0 +1,30 @@
+//! # sphere-fit: sphere sets that hug real meshes, for SHEXP blockers
+//!
+//! - [`mesh`]: OBJ input with validation (non-finite positions are errors; degenerate
+//!   triangles, open, non-manifold and inconsistently wound meshes are reported and fitting
+//!   proceeds).
+//! - [`query`]: distance to the surface (obvhs BVH) and the generalized winding number, so
+//!   inside/outside survives open and non-manifold input.
+//! - [`fit`]: exactly `N` spheres by the medial method (greedy cover with inscribed balls,
+//!   grown to cover) or the variational method (Lloyd-like refinement of the medial result).
+//! - [`metrics`]: outside and uncovered volume fractions and the one-sided Hausdorff distance,
+//!   by sampling with a stated standard error.
+
+pub mod fit;
+pub mod mesh;
+pub mod metrics;
+pub mod query;
+
+pub use fit::{fit, FitParams, Method, Sphere};
+pub use mesh::{Mesh, MeshReport};
+pub use metrics::{quality, Quality};
+pub use query::SurfaceQuery;
+
+/// Errors at sphere-fit's boundary.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error("{path}: {reason}")]
+    Mesh { path: String, reason: String },
+    #[error("{0}")]
+    Parameters(String),
+}

@@ -1,0 +1,303 @@
+//! Triangle meshes: OBJ input (tobj), validation, and procedural shapes for tests.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use glam::DVec3;
+
+use crate::FitError;
+
+/// An indexed triangle mesh in f64.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    pub positions: Vec<DVec3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// What validation found that fitting can live with.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MeshReport {
+    /// Triangles with (near) zero area, dropped.
+    pub degenerate_triangles: usize,
+    /// Edges used by one triangle only (the mesh is open).
+    pub boundary_edges: usize,
+    /// Edges used by more than two triangles.
+    pub non_manifold_edges: usize,
+    /// Edges whose two triangles traverse them in the same direction (inconsistent winding).
+    pub inconsistent_edges: usize,
+}
+
+impl MeshReport {
+    /// Human-readable warnings, one per problem found.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut warn = |count: usize, what: &str| {
+            if count > 0 {
+                out.push(format!("{count} {what}"));
+            }
+        };
+        warn(self.degenerate_triangles, "degenerate triangles dropped");
+        warn(
+            self.boundary_edges,
+            "boundary edges: the mesh is open (inside tests use winding numbers)",
+        );
+        warn(self.non_manifold_edges, "non-manifold edges");
+        warn(self.inconsistent_edges, "edges with inconsistent winding");
+        out
+    }
+}
+
+impl Mesh {
+    /// Reads an OBJ file (all models merged, faces triangulated) and validates it.
+    pub fn load_obj(path: &Path) -> Result<(Mesh, MeshReport), FitError> {
+        let bad = |reason: String| FitError::Mesh {
+            path: path.display().to_string(),
+            reason,
+        };
+        let options = tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ..Default::default()
+        };
+        let (models, _) = tobj::load_obj(path, &options).map_err(|e| bad(e.to_string()))?;
+        let mut mesh = Mesh::default();
+        for model in models {
+            let m = model.mesh;
+            if m.indices.len() % 3 != 0 {
+                return Err(bad(format!(
+                    "model '{}' has {} indices, not triangles",
+                    model.name,
+                    m.indices.len()
+                )));
+            }
+            let base = mesh.positions.len() as u32;
+            for p in m.positions.chunks_exact(3) {
+                mesh.positions
+                    .push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+            }
+            let count = m.positions.len() / 3;
+            for t in m.indices.chunks_exact(3) {
+                if t.iter().any(|&i| i as usize >= count) {
+                    return Err(bad(format!(
+                        "model '{}' indexes a vertex that does not exist",
+                        model.name
+                    )));
+                }
+                mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
+            }
+        }
+        mesh.validate().map_err(bad)
+    }
+
+    /// Checks positions, drops degenerate triangles, and reports topology problems. Errors
+    /// (as text) for non-finite positions or an empty mesh.
+    pub fn validate(mut self) -> Result<(Mesh, MeshReport), String> {
+        if let Some(i) = self.positions.iter().position(|p| !p.is_finite()) {
+            return Err(format!("vertex {i} is not finite: {:?}", self.positions[i]));
+        }
+        let scale = self
+            .bounds()
+            .map_or(1.0, |(lo, hi)| (hi - lo).length())
+            .max(f64::MIN_POSITIVE);
+        let mut report = MeshReport::default();
+        let positions = &self.positions;
+        self.triangles.retain(|t| {
+            let [a, b, c] = t.map(|i| positions[i as usize]);
+            let keep = (b - a).cross(c - a).length() > 1e-12 * scale * scale;
+            if !keep {
+                report.degenerate_triangles += 1;
+            }
+            keep
+        });
+        if self.triangles.is_empty() {
+            return Err("no triangles (after dropping degenerate ones)".into());
+        }
+        // Weld by position so that duplicated seam vertices count as one for topology.
+        let mut weld: HashMap<[u64; 3], u32> = HashMap::new();
+        let ids: Vec<u32> = self
+            .positions
+            .iter()
+            .map(|p| {
+                let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+                let next = weld.len() as u32;
+                *weld.entry(key).or_insert(next)
+            })
+            .collect();
+        // Directed edge counts per undirected edge.
+        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (ids[t[k] as usize], ids[t[(k + 1) % 3] as usize]);
+                let entry = edges.entry((a.min(b), a.max(b))).or_default();
+                if a < b {
+                    entry.0 += 1;
+                } else {
+                    entry.1 += 1;
+                }
+            }
+        }
+        for &(forward, backward) in edges.values() {
+            match forward + backward {
+                1 => report.boundary_edges += 1,
+                2 if forward != 1 => report.inconsistent_edges += 1,
+                2 => {}
+                _ => report.non_manifold_edges += 1,
+            }
+        }
+        Ok((self, report))
+    }
+
+    /// Axis-aligned bounds, `None` for an empty mesh.
+    pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
+        let first = *self.positions.first()?;
+        Some(
+            self.positions
+                .iter()
+                .fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))),
+        )
+    }
+
+    /// The three corners of triangle `t`.
+    pub fn corners(&self, t: usize) -> [DVec3; 3] {
+        self.triangles[t].map(|i| self.positions[i as usize])
+    }
+
+    /// Signed enclosed volume by the divergence theorem: positive for outward winding
+    /// (meaningful for closed, consistently wound meshes).
+    pub fn signed_volume(&self) -> f64 {
+        (0..self.triangles.len())
+            .map(|t| {
+                let [a, b, c] = self.corners(t);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum::<f64>()
+    }
+
+    /// A UV sphere of `radius` at `center`, outward winding.
+    pub fn uv_sphere(center: DVec3, radius: f64, rings: usize, segments: usize) -> Mesh {
+        Mesh::revolve(rings, segments, |u, v| {
+            let (theta, phi) = (std::f64::consts::PI * u, std::f64::consts::TAU * v);
+            center
+                + radius
+                    * DVec3::new(
+                        theta.sin() * phi.cos(),
+                        theta.sin() * phi.sin(),
+                        theta.cos(),
+                    )
+        })
+    }
+
+    /// A torus about `z` with major radius `big` and tube radius `small`.
+    pub fn torus(big: f64, small: f64, rings: usize, segments: usize) -> Mesh {
+        let mut mesh = Mesh::torus_grid(rings, segments, |u, v| {
+            let (a, b) = (std::f64::consts::TAU * u, std::f64::consts::TAU * v);
+            DVec3::new(
+                (big + small * a.cos()) * b.cos(),
+                (big + small * a.cos()) * b.sin(),
+                small * a.sin(),
+            )
+        });
+        mesh.flip();
+        mesh
+    }
+
+    /// A capsule along `z`: a cylinder of `radius` and `length` with hemispherical caps.
+    pub fn capsule(radius: f64, length: f64, rings: usize, segments: usize) -> Mesh {
+        Mesh::revolve(rings, segments, |u, v| {
+            let theta = std::f64::consts::PI * u;
+            let phi = std::f64::consts::TAU * v;
+            let offset = if u < 0.5 { length / 2.0 } else { -length / 2.0 };
+            DVec3::new(
+                radius * theta.sin() * phi.cos(),
+                radius * theta.sin() * phi.sin(),
+                radius * theta.cos() + offset,
+            )
+        })
+    }
+
+    /// A box with half-extents `half`, 12 triangles, outward winding.
+    pub fn cuboid(half: DVec3) -> Mesh {
+        let positions = (0..8)
+            .map(|i| {
+                DVec3::new(
+                    if i & 1 == 0 { -half.x } else { half.x },
+                    if i & 2 == 0 { -half.y } else { half.y },
+                    if i & 4 == 0 { -half.z } else { half.z },
+                )
+            })
+            .collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let triangles = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        Mesh {
+            positions,
+            triangles,
+        }
+    }
+
+    /// A closed surface of revolution: `point(u, v)` with `u` in `[0, 1]` from pole to pole.
+    fn revolve(rings: usize, segments: usize, point: impl Fn(f64, f64) -> DVec3) -> Mesh {
+        let mut positions = vec![point(0.0, 0.0)];
+        for r in 1..rings {
+            for s in 0..segments {
+                positions.push(point(r as f64 / rings as f64, s as f64 / segments as f64));
+            }
+        }
+        positions.push(point(1.0, 0.0));
+        let ring = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as u32;
+        let last = (positions.len() - 1) as u32;
+        let mut triangles = Vec::new();
+        for s in 0..segments {
+            triangles.push([0, ring(1, s), ring(1, s + 1)]);
+            triangles.push([last, ring(rings - 1, s + 1), ring(rings - 1, s)]);
+        }
+        for r in 1..rings - 1 {
+            for s in 0..segments {
+                triangles.push([ring(r, s), ring(r + 1, s), ring(r + 1, s + 1)]);
+                triangles.push([ring(r, s), ring(r + 1, s + 1), ring(r, s + 1)]);
+            }
+        }
+        Mesh {
+            positions,
+            triangles,
+        }
+    }
+
+    /// A closed grid surface periodic in both parameters (a torus).
+    fn torus_grid(rows: usize, cols: usize, point: impl Fn(f64, f64) -> DVec3) -> Mesh {
+        let mut positions = Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                positions.push(point(r as f64 / rows as f64, c as f64 / cols as f64));
+            }
+        }
+        let at = |r: usize, c: usize| ((r % rows) * cols + c % cols) as u32;
+        let mut triangles = Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                triangles.push([at(r, c), at(r + 1, c), at(r + 1, c + 1)]);
+                triangles.push([at(r, c), at(r + 1, c + 1), at(r, c + 1)]);
+            }
+        }
+        Mesh {
+            positions,
+            triangles,
+        }
+    }
+
+    /// Reverses the winding of every triangle.
+    pub fn flip(&mut self) {
+        for t in &mut self.triangles {
+            t.swap(1, 2);
+        }
+    }
+}

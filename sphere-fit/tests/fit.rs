@@ -1,0 +1,169 @@
+//! Mesh validation, queries, and fitting on analytic shapes (and the bunny when present).
+
+use glam::DVec3;
+use sphere_fit::{fit, quality, FitParams, Mesh, Method, SurfaceQuery};
+use std::path::Path;
+
+fn write(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("sphere-fit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn closed_shapes_validate_cleanly_with_outward_winding() {
+    for (name, mesh) in [
+        ("sphere", Mesh::uv_sphere(DVec3::ZERO, 1.0, 16, 32)),
+        ("box", Mesh::cuboid(DVec3::new(1.0, 0.5, 0.25))),
+        ("capsule", Mesh::capsule(0.5, 2.0, 16, 32)),
+        ("torus", Mesh::torus(1.0, 0.3, 24, 48)),
+    ] {
+        let (mesh, report) = mesh.validate().unwrap();
+        assert_eq!(report.warnings(), Vec::<String>::new(), "{name}");
+        assert!(mesh.signed_volume() > 0.0, "{name}: inward winding");
+    }
+    let (cube, _) = Mesh::cuboid(DVec3::ONE).validate().unwrap();
+    assert!((cube.signed_volume() - 8.0).abs() < 1e-12);
+}
+
+#[test]
+fn bad_meshes_are_reported_or_rejected() {
+    // Non-finite vertex: an error naming the file.
+    let nan = write("nan.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n");
+    let err = Mesh::load_obj(&nan).unwrap_err().to_string();
+    assert!(
+        err.contains("nan.obj") && err.contains("not finite"),
+        "{err}"
+    );
+    // Garbage and missing files: errors, not panics.
+    assert!(Mesh::load_obj(&write("garbage.obj", "v 1 2\nf 1 2 3 4 5\n")).is_err());
+    assert!(Mesh::load_obj(Path::new("/nonexistent/mesh.obj")).is_err());
+    assert!(Mesh::load_obj(&write("empty.obj", "# nothing\n")).is_err());
+    // An open mesh with a degenerate and a flipped triangle: warnings, fitting can go on.
+    let mut open = Mesh::uv_sphere(DVec3::ZERO, 1.0, 8, 16);
+    open.triangles.truncate(open.triangles.len() - 16);
+    open.triangles.push([0, 0, 1]);
+    open.triangles[5].swap(1, 2);
+    let (_, report) = open.validate().unwrap();
+    assert_eq!(report.degenerate_triangles, 1);
+    assert!(
+        report.boundary_edges > 0 && report.inconsistent_edges > 0,
+        "{report:?}"
+    );
+}
+
+#[test]
+fn winding_numbers_and_distances() {
+    let (mesh, _) = Mesh::uv_sphere(DVec3::ZERO, 1.0, 24, 48)
+        .validate()
+        .unwrap();
+    let query = SurfaceQuery::new(&mesh);
+    assert!((query.winding_number_exact(DVec3::ZERO) - 1.0).abs() < 1e-9);
+    assert!(query.winding_number_exact(DVec3::new(3.0, 0.0, 0.0)).abs() < 1e-9);
+    let center = query.winding_number(DVec3::ZERO);
+    assert!(
+        (center - 1.0).abs() < 0.02,
+        "fast winding number at the center: {center}"
+    );
+    // The fast winding number agrees with the exact sum near and far from the surface.
+    let mut rng = sh_core::sampling::SplitMix64::new(5);
+    for _ in 0..200 {
+        let p = DVec3::new(
+            rng.range(-2.0, 2.0),
+            rng.range(-2.0, 2.0),
+            rng.range(-2.0, 2.0),
+        );
+        let (fast, exact) = (query.winding_number(p), query.winding_number_exact(p));
+        assert!((fast - exact).abs() < 0.02, "{p:?}: {fast} vs {exact}");
+        // Distance to a tessellated unit sphere: within its chord error of |1 - |p||.
+        assert!(
+            (query.distance(p) - (1.0 - p.length()).abs()).abs() < 0.01,
+            "{p:?}"
+        );
+    }
+    // Half a sphere (open): the center sees half the solid angle.
+    let mut half = mesh.clone();
+    half.triangles
+        .retain(|t| t.iter().all(|&i| half.positions[i as usize].z >= -1e-9));
+    let half_query = SurfaceQuery::new(&half);
+    let w = half_query.winding_number_exact(DVec3::ZERO);
+    assert!((w - 0.5).abs() < 0.05, "{w}");
+}
+
+#[test]
+fn a_sphere_fits_to_one_sphere() {
+    let (mesh, _) = Mesh::uv_sphere(DVec3::new(1.0, -2.0, 0.5), 1.5, 24, 48)
+        .validate()
+        .unwrap();
+    // The grid cell is 3.6 * 1.2 / 80 = 0.054: medial centers sit on a sample (within about
+    // two cells of the true center), the variational refinement moves to within a cell.
+    for (method, tolerance) in [(Method::Medial, 0.11), (Method::Variational, 0.055)] {
+        let spheres = fit(&mesh, 1, method, FitParams::default()).unwrap();
+        let s = spheres[0];
+        let off = (s.center - DVec3::new(1.0, -2.0, 0.5)).length();
+        println!("{method:?}: center off by {off:.4}, radius {:.4}", s.radius);
+        assert!(off < tolerance, "{method:?}: {s:?}");
+        assert!((s.radius - 1.5).abs() < tolerance, "{method:?}: {s:?}");
+    }
+}
+
+/// Outside plus uncovered volume, as fractions of the mesh volume, on analytic shapes.
+#[test]
+fn analytic_shapes_fit_within_stated_bounds() {
+    let cases = [
+        ("capsule", Mesh::capsule(0.5, 2.0, 16, 32), 8, 0.10),
+        ("box", Mesh::cuboid(DVec3::new(1.0, 0.5, 0.25)), 16, 0.35),
+        ("torus", Mesh::torus(1.0, 0.3, 24, 48), 16, 0.25),
+    ];
+    for (name, mesh, count, bound) in cases {
+        let (mesh, _) = mesh.validate().unwrap();
+        let query = SurfaceQuery::new(&mesh);
+        let medial = fit(&mesh, count, Method::Medial, FitParams::default()).unwrap();
+        let variational = fit(&mesh, count, Method::Variational, FitParams::default()).unwrap();
+        assert_eq!((medial.len(), variational.len()), (count, count));
+        let qm = quality(&mesh, &query, &medial, 200_000, 3);
+        let qv = quality(&mesh, &query, &variational, 200_000, 3);
+        println!("{name}: medial {qm:?}\n{name}: variational {qv:?}");
+        assert!(qv.outside + qv.uncovered < bound, "{name}: {qv:?}");
+        assert!(
+            qv.outside <= qm.outside + 3.0 * qm.standard_error,
+            "{name}: {qv:?} vs {qm:?}"
+        );
+        assert!(
+            qv.uncovered <= qm.uncovered + 3.0 * qm.standard_error,
+            "{name}: {qv:?} vs {qm:?}"
+        );
+    }
+}
+
+/// The bunny at N = 32 when the shared data is there; otherwise the same checks on a torus
+/// knot-like blob of our own (and a loud note).
+#[test]
+fn bunny_at_32_spheres() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/bunny.obj");
+    let mesh = if path.exists() {
+        Mesh::load_obj(&path).unwrap().0
+    } else {
+        eprintln!(
+            "NOTE: {} is absent; fitting a generated torus instead",
+            path.display()
+        );
+        Mesh::torus(1.0, 0.4, 24, 48).validate().unwrap().0
+    };
+    let query = SurfaceQuery::new(&mesh);
+    let medial = fit(&mesh, 32, Method::Medial, FitParams::default()).unwrap();
+    let variational = fit(&mesh, 32, Method::Variational, FitParams::default()).unwrap();
+    let qm = quality(&mesh, &query, &medial, 200_000, 4);
+    let qv = quality(&mesh, &query, &variational, 200_000, 4);
+    assert!(qv.outside + qv.uncovered < 0.15, "{qv:?}");
+    assert!(
+        qv.outside < qm.outside,
+        "variational {qv:?} vs medial {qm:?}"
+    );
+    assert!(
+        qv.uncovered <= qm.uncovered + 3.0 * qm.standard_error,
+        "{qv:?} vs {qm:?}"
+    );
+}
