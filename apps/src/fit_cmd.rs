@@ -2,9 +2,15 @@
 //!
 //! Schema (`"format": "prt-spheres"`, `"version": 1`):
 //! `{"format", "version", "source": {"path", "fnv1a64"}, "method", "resolution", "seed",
-//!   "spheres": [[cx, cy, cz, r], ...], "metrics": {"outside", "uncovered", "standard_error",
-//!   "hausdorff"} | null, "warnings": [...]}`; lengths in the mesh's units, metric fractions of
-//! the mesh volume (Hausdorff: of the bounding-box diagonal).
+//!   "spheres": [[cx, cy, cz, r], ...],
+//!   "tree": [{"sphere": [cx, cy, cz, r], "leaf": i | null, "children": [a, b] | null}, ...]
+//!           (root last),
+//!   "bindings": [[[bone, weight], ...] per sphere] | null,
+//!   "metrics": {"outside", "uncovered", "standard_error", "hausdorff"} | null,
+//!   "warnings": [...]}`;
+//! lengths in the mesh's units, metric fractions of the mesh volume (Hausdorff: of the
+//! bounding-box diagonal). `--weights FILE` reads `{"weights": [[[bone, weight], ...], ...]}`,
+//! one list per OBJ vertex in file order.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -36,6 +42,15 @@ pub struct FitArgs {
     /// Also measure the quality (outside, uncovered, Hausdorff) and print it.
     #[arg(long)]
     report: bool,
+    /// Per-vertex bone weights (JSON) to bind the spheres to a skeleton.
+    #[arg(long)]
+    weights: Option<PathBuf>,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WeightsFile {
+    weights: Vec<Vec<(u32, f64)>>,
 }
 
 /// FNV-1a, 64 bits: a stable fingerprint of the source mesh file.
@@ -81,6 +96,19 @@ pub fn run(args: FitArgs) -> Result<()> {
     let spheres =
         fit(&mesh, args.spheres, method, params).map_err(|e| InputError(e.to_string()))?;
     let fit_seconds = started.elapsed().as_secs_f64();
+    let tree = sphere_fit::SphereTree::build(&spheres);
+    let bindings = match &args.weights {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+            let file: WeightsFile = serde_json::from_str(&text)
+                .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+            let bindings = sphere_fit::bind(&mesh, &file.weights, &spheres)
+                .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+            Some(bindings)
+        }
+        None => None,
+    };
     let metrics = if args.report {
         bar.set_message("measuring quality");
         let query = SurfaceQuery::new(&mesh);
@@ -97,6 +125,12 @@ pub fn run(args: FitArgs) -> Result<()> {
         "resolution": args.resolution,
         "seed": args.seed,
         "spheres": spheres.iter().map(|s| [s.center.x, s.center.y, s.center.z, s.radius]).collect::<Vec<_>>(),
+        "tree": tree.nodes.iter().map(|n| json!({
+            "sphere": [n.sphere.center.x, n.sphere.center.y, n.sphere.center.z, n.sphere.radius],
+            "leaf": n.leaf,
+            "children": n.children,
+        })).collect::<Vec<_>>(),
+        "bindings": bindings.map(|b| b.iter().map(|b| b.bones.clone()).collect::<Vec<_>>()),
         "metrics": metrics.map(|q| json!({
             "outside": q.outside, "uncovered": q.uncovered,
             "standard_error": q.standard_error, "hausdorff": q.hausdorff,

@@ -30,6 +30,22 @@ fn fits_a_cube_and_writes_versioned_json() {
     let mesh = temp("cube.obj");
     std::fs::write(&mesh, CUBE).unwrap();
     let out = temp("cube.json");
+    // Bone 0 for z < 0, bone 1 above.
+    let weights = temp("weights.json");
+    let per_vertex: Vec<String> = (0..8)
+        .map(|v| {
+            if v < 4 {
+                "[[0, 1.0]]".to_string()
+            } else {
+                "[[1, 1.0]]".to_string()
+            }
+        })
+        .collect();
+    std::fs::write(
+        &weights,
+        format!("{{\"weights\": [{}]}}", per_vertex.join(",")),
+    )
+    .unwrap();
     let (code, stdout, stderr) = prt(&[
         "fit",
         mesh.to_str().unwrap(),
@@ -38,6 +54,8 @@ fn fits_a_cube_and_writes_versioned_json() {
         "--out",
         out.to_str().unwrap(),
         "--report",
+        "--weights",
+        weights.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("outside"), "{stdout}");
@@ -48,6 +66,28 @@ fn fits_a_cube_and_writes_versioned_json() {
     assert_eq!(json["spheres"].as_array().unwrap().len(), 8);
     assert!(json["metrics"]["outside"].as_f64().unwrap() < 0.5);
     assert_eq!(json["source"]["fnv1a64"].as_str().unwrap().len(), 16);
+    assert_eq!(json["tree"].as_array().unwrap().len(), 15);
+    let bindings = json["bindings"].as_array().unwrap();
+    assert_eq!(bindings.len(), 8);
+    for (sphere, binding) in json["spheres"].as_array().unwrap().iter().zip(bindings) {
+        let z = sphere[2].as_f64().unwrap();
+        let top = binding
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|b| b[0] == 1)
+            .map_or(0.0, |b| b[1].as_f64().unwrap());
+        assert!(
+            if z > 0.3 {
+                top > 0.5
+            } else if z < -0.3 {
+                top < 0.5
+            } else {
+                true
+            },
+            "{sphere} {binding}"
+        );
+    }
 }
 
 #[test]

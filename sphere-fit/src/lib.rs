@@ -9,16 +9,22 @@
 //!   grown to cover) or the variational method (Lloyd-like refinement of the medial result).
 //! - [`metrics`]: outside and uncovered volume fractions and the one-sided Hausdorff distance,
 //!   by sampling with a stated standard error.
+//! - [`tree`]: a bounding-sphere hierarchy over the set, for culling.
+//! - [`skin`]: binding spheres to bones from per-vertex weights, and posing them (LBS).
 
 pub mod fit;
 pub mod mesh;
 pub mod metrics;
 pub mod query;
+pub mod skin;
+pub mod tree;
 
 pub use fit::{fit, FitParams, Method, Sphere};
 pub use mesh::{Mesh, MeshReport};
 pub use metrics::{quality, Quality};
 pub use query::SurfaceQuery;
+pub use skin::{bind, pose, Binding};
+pub use tree::{SphereTree, TreeNode};
 
 /// Errors at sphere-fit's boundary.
 #[derive(Debug, thiserror::Error)]

@@ -54,9 +54,11 @@ impl Mesh {
             path: path.display().to_string(),
             reason,
         };
+        // Position indices as in the file (no single index): per-vertex data such as bone
+        // weights keeps lining up with the file's vertices.
         let options = tobj::LoadOptions {
             triangulate: true,
-            single_index: true,
+            single_index: false,
             ..Default::default()
         };
         let (models, _) = tobj::load_obj(path, &options).map_err(|e| bad(e.to_string()))?;

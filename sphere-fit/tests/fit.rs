@@ -167,3 +167,77 @@ fn bunny_at_32_spheres() {
         "{qv:?} vs {qm:?}"
     );
 }
+
+#[test]
+fn sphere_tree_bounds_every_child() {
+    let (mesh, _) = Mesh::torus(1.0, 0.3, 24, 48).validate().unwrap();
+    let spheres = fit(&mesh, 16, Method::Variational, FitParams::default()).unwrap();
+    let tree = sphere_fit::SphereTree::build(&spheres);
+    assert_eq!(tree.nodes.len(), 2 * 16 - 1);
+    assert_eq!(tree.nodes.iter().filter(|n| n.leaf.is_some()).count(), 16);
+    for node in &tree.nodes {
+        if let Some([a, b]) = node.children {
+            for child in [a, b] {
+                let c = &tree.nodes[child].sphere;
+                let reach = (c.center - node.sphere.center).length() + c.radius;
+                assert!(
+                    reach <= node.sphere.radius * (1.0 + 1e-12),
+                    "{node:?} does not bound {c:?}"
+                );
+            }
+        }
+    }
+    let root = tree.root().unwrap().sphere;
+    assert!(spheres
+        .iter()
+        .all(|s| (s.center - root.center).length() + s.radius <= root.radius * (1.0 + 1e-12)));
+}
+
+#[test]
+fn spheres_follow_their_bones() {
+    // A capsule along z with two bones: the lower half on bone 0, the upper on bone 1,
+    // blended in the middle.
+    let (mesh, _) = Mesh::capsule(0.4, 2.0, 16, 32).validate().unwrap();
+    let weights: Vec<Vec<(u32, f64)>> = mesh
+        .positions
+        .iter()
+        .map(|p| {
+            let t = ((p.z + 0.5) / 1.0).clamp(0.0, 1.0);
+            vec![(0, 1.0 - t), (1, t)]
+        })
+        .collect();
+    let spheres = fit(&mesh, 8, Method::Variational, FitParams::default()).unwrap();
+    let bindings = sphere_fit::bind(&mesh, &weights, &spheres).unwrap();
+    for (s, b) in spheres.iter().zip(&bindings) {
+        let total: f64 = b.bones.iter().map(|(_, w)| w).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+        let top = b
+            .bones
+            .iter()
+            .find(|(bone, _)| *bone == 1)
+            .map_or(0.0, |(_, w)| *w);
+        if s.center.z > 1.0 {
+            assert!(top > 0.9, "{s:?} {b:?}");
+        }
+        if s.center.z < -1.0 {
+            assert!(top < 0.1, "{s:?} {b:?}");
+        }
+    }
+    // Move bone 1 up by 1: top spheres follow, bottom ones stay.
+    let bones = [
+        glam::DMat4::IDENTITY,
+        glam::DMat4::from_translation(DVec3::Z),
+    ];
+    let posed = sphere_fit::pose(&spheres, &bindings, &bones);
+    for (rest, moved) in spheres.iter().zip(&posed) {
+        let lift = moved.center.z - rest.center.z;
+        if rest.center.z > 1.0 {
+            assert!(lift > 0.9, "{rest:?} -> {moved:?}");
+        }
+        if rest.center.z < -1.0 {
+            assert!(lift < 0.1, "{rest:?} -> {moved:?}");
+        }
+        assert!((moved.radius - rest.radius).abs() < 1e-12);
+    }
+    assert!(sphere_fit::bind(&mesh, &weights[1..], &spheres).is_err());
+}
