@@ -1,0 +1,90 @@
+use field_bake::transfer::{bake_transfer, unshadowed_closed_form, vertex_normals, TransferKind};
+use glam::DVec3;
+use sphere_fit::Mesh;
+use std::f64::consts::PI;
+
+fn l2(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+#[test]
+fn unshadowed_transfer_equals_the_cosine_lobe_projection() {
+    let (mesh, _) = Mesh::uv_sphere(DVec3::ZERO, 1.0, 12, 24)
+        .validate()
+        .unwrap();
+    for order in [2, 4, 6] {
+        let bake = bake_transfer(&mesh, order, TransferKind::Unshadowed, 4096, 1);
+        let n = order * order;
+        for (v, normal) in bake.normals.iter().enumerate() {
+            let exact = unshadowed_closed_form(order, *normal);
+            let err = l2(&bake.transfer[v * n..(v + 1) * n], &exact);
+            assert!(err < 5e-3, "order {order}, vertex {v}: {err}");
+        }
+        assert!(
+            bake.error_estimate < 3e-3,
+            "order {order}: {}",
+            bake.error_estimate
+        );
+        assert_eq!(bake.rays, 0);
+    }
+}
+
+#[test]
+fn error_estimate_shrinks_with_more_directions() {
+    let (mesh, _) = Mesh::uv_sphere(DVec3::ZERO, 1.0, 6, 12).validate().unwrap();
+    let coarse = bake_transfer(&mesh, 4, TransferKind::Unshadowed, 256, 1).error_estimate;
+    let fine = bake_transfer(&mesh, 4, TransferKind::Unshadowed, 4096, 1).error_estimate;
+    assert!(fine < coarse / 4.0, "{coarse} -> {fine}");
+}
+
+/// A plane with a vertex at the origin under a sphere of radius r at height h: the shadowed
+/// transfer at that vertex is the unshadowed lobe minus the cosine-weighted cap,
+/// `(1/pi) 2 pi K_l integral_{cos a}^1 P_l(t) t dt` per band (exact by Gauss-Legendre).
+#[test]
+fn shadowed_transfer_on_a_plane_under_a_sphere_matches_the_cap() {
+    let (r, h) = (0.5, 2.0);
+    let mut mesh = Mesh::uv_sphere(DVec3::new(0.0, 0.0, h), r, 48, 96);
+    // A square of side 20 around the origin, facing +z, with a vertex at the origin.
+    let base = mesh.positions.len() as u32;
+    mesh.positions.extend([
+        DVec3::new(0.0, 0.0, 0.0),
+        DVec3::new(10.0, -10.0, 0.0),
+        DVec3::new(10.0, 10.0, 0.0),
+        DVec3::new(-10.0, 10.0, 0.0),
+        DVec3::new(-10.0, -10.0, 0.0),
+    ]);
+    for k in 0..4u32 {
+        mesh.triangles
+            .push([base, base + 1 + k, base + 1 + (k + 1) % 4]);
+    }
+    let (mesh, _) = mesh.validate().unwrap();
+    let order = 4;
+    let bake = bake_transfer(&mesh, order, TransferKind::Shadowed, 16384, 2);
+    let origin = mesh
+        .positions
+        .iter()
+        .position(|p| *p == DVec3::ZERO)
+        .unwrap();
+    assert!((vertex_normals(&mesh)[origin] - DVec3::Z).length() < 1e-12);
+    let ours = &bake.transfer[origin * 16..origin * 16 + 16];
+    let cos_a = (1.0 - (r / h) * (r / h)).sqrt();
+    let (nodes, weights) = sh_core::quadrature::gauss_legendre(16);
+    let mut expected = unshadowed_closed_form(order, DVec3::Z);
+    for l in 0..order {
+        let mut integral = 0.0;
+        for (t, w) in nodes.iter().zip(&weights) {
+            let z = cos_a + (1.0 - cos_a) * (t + 1.0) / 2.0;
+            let mut y = vec![0.0; 16];
+            sh_core::eval(order, [(1.0 - z * z).sqrt(), 0.0, z], &mut y);
+            integral += w * (1.0 - cos_a) / 2.0 * y[l * (l + 1)] * z;
+        }
+        expected[l * (l + 1)] -= 2.0 * PI * integral / PI;
+    }
+    let err = l2(ours, &expected);
+    assert!(err < 5e-3, "{err}: {ours:?} vs {expected:?}");
+    assert!(bake.rays > 0);
+}
