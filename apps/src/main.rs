@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 1 failure while working, 2 bad input (arguments, JSON, lengths).
 
+mod bake_cmd;
 mod fit_cmd;
 mod report_exp;
 mod sh_cmd;
@@ -25,6 +26,11 @@ enum Command {
     Sh {
         #[command(subcommand)]
         command: sh_cmd::ShCommand,
+    },
+    /// Ray-traced baking (transfer vectors) and inspection of baked files.
+    Bake {
+        #[command(subcommand)]
+        command: bake_cmd::BakeCommand,
     },
     /// Fits a sphere set to a mesh (for SHEXP blockers).
     Fit(fit_cmd::FitArgs),
@@ -59,6 +65,7 @@ fn main() {
     let result = match cli.command {
         Command::Sh { command } => sh_cmd::run(command),
         Command::Fit(args) => fit_cmd::run(args),
+        Command::Bake { command } => bake_cmd::run(command),
         Command::Report {
             command: ReportCommand::Exp(args),
         } => report_exp::run(args),

@@ -247,7 +247,7 @@ impl BakeFile {
             };
             let data = take(
                 &mut at,
-                count.checked_mul(width).unwrap_or(usize::MAX),
+                count.saturating_mul(width),
                 &format!("section '{name}'"),
             )?;
             let array = if width == 4 {

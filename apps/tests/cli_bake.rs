@@ -1,0 +1,73 @@
+//! `prt bake transfer` and `prt bake info` end to end.
+
+use std::process::Command;
+
+fn prt(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_prt"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+#[test]
+fn bakes_transfer_and_reports_what_is_inside() {
+    let dir = std::env::temp_dir().join(format!("prt-bake-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh = dir.join("tetra.obj");
+    std::fs::write(
+        &mesh,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
+    let out = dir.join("tetra.prtbake");
+    let (code, stdout, stderr) = prt(&[
+        "bake",
+        "transfer",
+        mesh.to_str().unwrap(),
+        "--order",
+        "3",
+        "--samples",
+        "256",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("million rays/s"), "{stdout}");
+    let (code, info, _) = prt(&["bake", "info", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(
+        info.contains("Transfer, SH order 3, dimensions [4, 0, 0, 0]"),
+        "{info}"
+    );
+    assert!(
+        info.contains("transfer") && info.contains("36 x f32"),
+        "{info}"
+    );
+    // A damaged file: non-zero exit with the reason.
+    let mut bytes = std::fs::read(&out).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    let bad = dir.join("bad.prtbake");
+    std::fs::write(&bad, &bytes).unwrap();
+    let (code, _, stderr) = prt(&["bake", "info", bad.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("checksum") && stderr.contains("bad.prtbake"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = prt(&[
+        "bake",
+        "transfer",
+        mesh.to_str().unwrap(),
+        "--order",
+        "9",
+        "-o",
+        "x",
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+}

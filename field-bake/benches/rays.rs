@@ -1,0 +1,61 @@
+//! Occlusion rays per second (`cargo bench -p field-bake --bench rays`): the bunny from
+//! `../shared/data` when present, else a generated sphere; rays from every vertex along 256
+//! Fibonacci directions, on all cores.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use field_bake::rays::{fibonacci_sphere, RayScene};
+use rayon::prelude::*;
+use sphere_fit::Mesh;
+use std::path::Path;
+use std::time::Duration;
+
+fn bench_occlusion(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/bunny.obj");
+    let (name, mesh) = match Mesh::load_obj(&path) {
+        Ok((mesh, _)) => ("bunny", mesh),
+        Err(_) => (
+            "sphere",
+            Mesh::uv_sphere(glam::DVec3::ZERO, 1.0, 32, 64)
+                .validate()
+                .unwrap()
+                .0,
+        ),
+    };
+    let scene = RayScene::new(&mesh);
+    let normals = field_bake::transfer::vertex_normals(&mesh);
+    let directions = fibonacci_sphere(256);
+    let diagonal = mesh.bounds().map(|(lo, hi)| (hi - lo).length()).unwrap();
+    let origins: Vec<_> = mesh
+        .positions
+        .iter()
+        .zip(&normals)
+        .map(|(p, n)| *p + *n * 1e-4 * diagonal)
+        .collect();
+    let rays = (origins.len() * directions.len()) as u64;
+    let mut group = c.benchmark_group("occlusion_rays");
+    group.throughput(Throughput::Elements(rays));
+    group.bench_with_input(BenchmarkId::new("cwbvh", name), &(), |b, _| {
+        b.iter(|| {
+            origins
+                .par_iter()
+                .map(|o| {
+                    directions
+                        .iter()
+                        .filter(|d| scene.occluded(*o, **d, f64::INFINITY))
+                        .count()
+                })
+                .sum::<usize>()
+        })
+    });
+    group.finish();
+}
+
+fn config() -> Criterion {
+    Criterion::default()
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(20)
+}
+
+criterion_group! { name = benches; config = config(); targets = bench_occlusion }
+criterion_main!(benches);
