@@ -14,8 +14,34 @@ use crate::InputError;
 pub enum BakeCommand {
     /// Static PRT transfer per vertex, in the OBJ's vertex order.
     Transfer(TransferArgs),
+    /// An object occlusion field (OCVs on concentric shells around the mesh).
+    Oof(OofArgs),
     /// What a baked file holds, its size and its error estimate.
     Info { file: PathBuf },
+    /// Writes every array of a baked file as a .npy file (for numpy).
+    Dump {
+        file: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Args)]
+pub struct OofArgs {
+    mesh: PathBuf,
+    #[arg(long, default_value_t = 4)]
+    order: usize,
+    /// Concentric shells from 0.2 to 8 bounding radii.
+    #[arg(long, default_value_t = 16)]
+    shells: usize,
+    /// Texels along each cube-face edge of a shell.
+    #[arg(long, default_value_t = 16)]
+    face: usize,
+    /// Rays per sample point.
+    #[arg(long, default_value_t = 512)]
+    rays: usize,
+    #[arg(short = 'o', long = "out")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -48,8 +74,115 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
 pub fn run(command: BakeCommand) -> Result<()> {
     match command {
         BakeCommand::Transfer(args) => transfer(args),
+        BakeCommand::Oof(args) => oof(args),
         BakeCommand::Info { file } => info(&file),
+        BakeCommand::Dump { file, out } => dump(&file, &out),
     }
+}
+
+fn read_mesh(path: &PathBuf) -> Result<(Mesh, u64)> {
+    let bytes = std::fs::read(path).map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+    let (mesh, report) = Mesh::load_obj(path).map_err(|e| InputError(e.to_string()))?;
+    for w in report.warnings() {
+        eprintln!("prt: warning: {}: {w}", path.display());
+    }
+    Ok((mesh, fnv1a64(&bytes)))
+}
+
+fn oof(args: OofArgs) -> Result<()> {
+    if !(2..=6).contains(&args.order) {
+        return Err(InputError(format!("--order {} outside 2..=6", args.order)).into());
+    }
+    if !(2..=128).contains(&args.shells)
+        || !(1..=128).contains(&args.face)
+        || !(16..=1 << 16).contains(&args.rays)
+    {
+        return Err(
+            InputError("--shells 2..=128, --face 1..=128, --rays 16..=65536".into()).into(),
+        );
+    }
+    let (mesh, hash) = read_mesh(&args.mesh)?;
+    let params = field_bake::oof::OofParams {
+        shells: args.shells,
+        face: args.face,
+        rays: args.rays,
+        ..Default::default()
+    };
+    let bar = indicatif::ProgressBar::new_spinner().with_message(format!(
+        "baking an occlusion field: {} shells x 6 x {}^2 points x {} rays",
+        args.shells, args.face, args.rays
+    ));
+    bar.enable_steady_tick(std::time::Duration::from_millis(120));
+    let (field, stats) = field_bake::oof::OcclusionField::bake(&mesh, args.order, params);
+    bar.set_message("measuring the interpolation error at 256 off-grid points");
+    let error = field_bake::oof::interpolation_error(&field, &mesh, 256, args.rays, 1);
+    bar.finish_and_clear();
+    field
+        .to_file(hash, error)
+        .write(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    println!(
+        "occlusion field, order {}: {:.2} s, {} rays ({:.2} million rays/s), {:.2} MiB, interpolation error (RMS L2 vs direct rays) {:.3e} -> {}",
+        args.order,
+        stats.seconds,
+        stats.rays,
+        stats.rays as f64 / stats.seconds / 1e6,
+        field.memory() as f64 / (1 << 20) as f64,
+        error,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// The shape of a section for numpy: by kind and name, from the file's dimensions.
+fn shape(file: &BakeFile, name: &str, len: usize) -> Vec<usize> {
+    let n = (file.order * file.order) as usize;
+    let [a, b, _, _] = file.dims.map(|d| d as usize);
+    match (file.kind, name) {
+        (Kind::Transfer, "positions" | "normals") => vec![a, 3],
+        (Kind::Transfer, "transfer") => vec![a, n],
+        (Kind::OcclusionField | Kind::RadianceField, "ocv") => vec![a, 6, b, b, n],
+        _ => vec![len],
+    }
+}
+
+/// A version 1.0 .npy file of little-endian f32 or f64 values.
+fn npy(shape: &[usize], array: &field_bake::Array) -> Vec<u8> {
+    let (descr, data): (&str, Vec<u8>) = match array {
+        field_bake::Array::F32(v) => ("<f4", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+        field_bake::Array::F64(v) => ("<f8", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+    };
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+    // Magic (6) + version (2) + length (2) + header + newline, padded to 64 bytes.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(&data);
+    out
+}
+
+fn dump(path: &PathBuf, out: &PathBuf) -> Result<()> {
+    let bytes = std::fs::read(path).map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+    let file =
+        BakeFile::from_bytes(&bytes).map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for (name, array) in &file.sections {
+        let target = out.join(format!("{name}.npy"));
+        std::fs::write(&target, npy(&shape(&file, name, array.len()), array))
+            .with_context(|| format!("writing {}", target.display()))?;
+        println!("{}", target.display());
+    }
+    Ok(())
 }
 
 fn transfer(args: TransferArgs) -> Result<()> {

@@ -71,3 +71,55 @@ fn bakes_transfer_and_reports_what_is_inside() {
     ]);
     assert_eq!(code, 2, "{stderr}");
 }
+
+#[test]
+fn bakes_an_occlusion_field_and_dumps_npy() {
+    let dir = std::env::temp_dir().join(format!("prt-oof-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh = dir.join("tetra.obj");
+    std::fs::write(
+        &mesh,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
+    let out = dir.join("tetra.oof");
+    let (code, stdout, stderr) = prt(&[
+        "bake",
+        "oof",
+        mesh.to_str().unwrap(),
+        "--order",
+        "2",
+        "--shells",
+        "3",
+        "--face",
+        "2",
+        "--rays",
+        "64",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("MiB") && stdout.contains("interpolation error"),
+        "{stdout}"
+    );
+    let npy = dir.join("npy");
+    let (code, _, stderr) = prt(&[
+        "bake",
+        "dump",
+        out.to_str().unwrap(),
+        "--out",
+        npy.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let bytes = std::fs::read(npy.join("ocv.npy")).unwrap();
+    assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00");
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    assert_eq!((10 + header_len) % 64, 0);
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+    assert!(
+        header.contains("'descr': '<f4'") && header.contains("'shape': (3, 6, 2, 2, 4)"),
+        "{header}"
+    );
+    assert_eq!(bytes.len(), 10 + header_len + 3 * 6 * 2 * 2 * 4 * 4);
+}

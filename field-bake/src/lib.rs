@@ -7,9 +7,12 @@
 //! - [`transfer`]: static PRT transfer per vertex (Sloan 2002), unshadowed and shadowed,
 //!   `T_i = (1/pi) integral y_i(w) V(w) max(0, n.w) dw`.
 //!
+//! - [`oof`]: object occlusion fields on concentric shells (Zhou 2005), with interpolation.
+//!
 //! Meshes come from sphere-fit's validated [`sphere_fit::Mesh`].
 
 pub mod format;
+pub mod oof;
 pub mod rays;
 pub mod transfer;
 

@@ -1,0 +1,335 @@
+//! Object occlusion fields (Zhou et al. 2005): for points around a rigid object, the SH
+//! projection of its visibility `V(w)` (1 where the object does not block), sampled on
+//! concentric shells around its bounding sphere, each shell a cube-map grid of directions, in
+//! the object's own frame.
+//!
+//! - Shell radii run geometrically from `0.2 R` to `8 R` (`R` the bounding radius), so the
+//!   relative change of the field between shells, and with it the interpolation error, is
+//!   even across the range.
+//! - Lookup interpolates linearly in `ln r` between shells and bilinearly between the texel
+//!   centers of the cube face the direction falls on (clamped at face edges).
+//! - Defined everywhere: inside the innermost shell the innermost shell's value is used (the
+//!   innermost shell already lies mostly inside the object, where everything is blocked);
+//!   beyond the outermost shell, the outermost shell's.
+
+use std::time::Instant;
+
+use glam::DVec3;
+use rayon::prelude::*;
+use sh_core::env::cube_direction;
+use sh_core::{eval, num_coeffs};
+use sphere_fit::Mesh;
+
+use crate::format::{Array, BakeFile, FormatError, Kind};
+use crate::rays::{fibonacci_sphere, RayScene};
+
+/// How finely a field is sampled.
+#[derive(Clone, Copy, Debug)]
+pub struct OofParams {
+    pub shells: usize,
+    /// Texels along a cube face edge.
+    pub face: usize,
+    /// Rays per sample point.
+    pub rays: usize,
+    pub inner: f64,
+    pub outer: f64,
+}
+
+impl Default for OofParams {
+    fn default() -> Self {
+        Self {
+            shells: 16,
+            face: 16,
+            rays: 512,
+            inner: 0.2,
+            outer: 8.0,
+        }
+    }
+}
+
+/// A baked occlusion field.
+#[derive(Clone, Debug)]
+pub struct OcclusionField {
+    pub order: usize,
+    pub center: DVec3,
+    pub radius: f64,
+    pub shell_radii: Vec<f64>,
+    pub face: usize,
+    /// `shells x 6 x face x face` OCVs of `order^2` coefficients.
+    pub ocv: Vec<f32>,
+}
+
+/// The projection of the object's visibility seen from `p`, with `directions` rays.
+pub fn direct_ocv(scene: &RayScene, order: usize, p: DVec3, directions: &[DVec3]) -> Vec<f64> {
+    let n = num_coeffs(order);
+    let mut out = vec![0.0; n];
+    let mut basis = vec![0.0; n];
+    let weight = 4.0 * std::f64::consts::PI / directions.len() as f64;
+    for d in directions {
+        if scene.occluded(p, *d, f64::INFINITY) {
+            continue;
+        }
+        eval(order, [d.x, d.y, d.z], &mut basis);
+        out.iter_mut()
+            .zip(&basis)
+            .for_each(|(o, y)| *o += weight * y);
+    }
+    out
+}
+
+/// Unit direction of texel `(i, j)` of cube `face`.
+fn texel_direction(face: usize, i: usize, j: usize, size: usize) -> DVec3 {
+    let s = -1.0 + (i as f64 + 0.5) * 2.0 / size as f64;
+    let t = -1.0 + (j as f64 + 0.5) * 2.0 / size as f64;
+    DVec3::from_array(cube_direction(face, s, t)).normalize()
+}
+
+/// Face and continuous texel coordinates of a direction (inverse of the cube convention).
+fn direction_texel(d: DVec3, size: usize) -> (usize, f64, f64) {
+    let a = d.abs();
+    let (face, s, t) = if a.x >= a.y && a.x >= a.z {
+        if d.x > 0.0 {
+            (0, -d.z / a.x, -d.y / a.x)
+        } else {
+            (1, d.z / a.x, -d.y / a.x)
+        }
+    } else if a.y >= a.z {
+        if d.y > 0.0 {
+            (2, d.x / a.y, d.z / a.y)
+        } else {
+            (3, d.x / a.y, -d.z / a.y)
+        }
+    } else if d.z > 0.0 {
+        (4, d.x / a.z, -d.y / a.z)
+    } else {
+        (5, -d.x / a.z, -d.y / a.z)
+    };
+    let to_texel = |u: f64| ((u + 1.0) / 2.0 * size as f64 - 0.5).clamp(0.0, size as f64 - 1.0);
+    (face, to_texel(s), to_texel(t))
+}
+
+impl OcclusionField {
+    /// Bakes the field of `mesh` (in its own frame).
+    pub fn bake(mesh: &Mesh, order: usize, params: OofParams) -> (OcclusionField, BakeStats) {
+        let started = Instant::now();
+        let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
+        let center = (lo + hi) / 2.0;
+        let radius = mesh
+            .positions
+            .iter()
+            .map(|p| (*p - center).length())
+            .fold(0.0, f64::max);
+        let shells = params.shells.max(2);
+        let shell_radii: Vec<f64> = (0..shells)
+            .map(|k| {
+                radius
+                    * params.inner
+                    * (params.outer / params.inner).powf(k as f64 / (shells - 1) as f64)
+            })
+            .collect();
+        let scene = RayScene::new(mesh);
+        let directions = fibonacci_sphere(params.rays);
+        let f = params.face;
+        let points: Vec<DVec3> = shell_radii
+            .iter()
+            .flat_map(|r| {
+                (0..6).flat_map(move |face| {
+                    (0..f).flat_map(move |j| {
+                        (0..f).map(move |i| center + *r * texel_direction(face, i, j, f))
+                    })
+                })
+            })
+            .collect();
+        let ocv: Vec<f32> = points
+            .par_iter()
+            .flat_map_iter(|p| {
+                direct_ocv(&scene, order, *p, &directions)
+                    .into_iter()
+                    .map(|v| v as f32)
+            })
+            .collect();
+        let field = OcclusionField {
+            order,
+            center,
+            radius,
+            shell_radii,
+            face: f,
+            ocv,
+        };
+        let rays = (points.len() * directions.len()) as u64;
+        (
+            field,
+            BakeStats {
+                rays,
+                seconds: started.elapsed().as_secs_f64(),
+            },
+        )
+    }
+
+    /// Bytes of the OCV array.
+    pub fn memory(&self) -> usize {
+        self.ocv.len() * std::mem::size_of::<f32>()
+    }
+
+    /// The interpolated OCV at `p` (object frame).
+    pub fn lookup(&self, p: DVec3) -> Vec<f64> {
+        let n = num_coeffs(self.order);
+        let offset = p - self.center;
+        let r = offset.length();
+        let dir = offset.try_normalize().unwrap_or(DVec3::Z);
+        let shells = self.shell_radii.len();
+        let (first, last) = (self.shell_radii[0], self.shell_radii[shells - 1]);
+        let x = if r <= first {
+            0.0
+        } else if r >= last {
+            (shells - 1) as f64
+        } else {
+            (r / first).ln() / (last / first).ln() * (shells - 1) as f64
+        };
+        let k = (x as usize).min(shells - 2);
+        let wk = x - k as f64;
+        let (face, u, v) = direction_texel(dir, self.face);
+        let (i, j) = (
+            (u as usize).min(self.face - 1),
+            (v as usize).min(self.face - 1),
+        );
+        let (i1, j1) = ((i + 1).min(self.face - 1), (j + 1).min(self.face - 1));
+        let (fu, fv) = (u - i as f64, v - j as f64);
+        let mut out = vec![0.0; n];
+        for (shell, ws) in [(k, 1.0 - wk), (k + 1, wk)] {
+            for (ii, jj, w) in [
+                (i, j, (1.0 - fu) * (1.0 - fv)),
+                (i1, j, fu * (1.0 - fv)),
+                (i, j1, (1.0 - fu) * fv),
+                (i1, j1, fu * fv),
+            ] {
+                let weight = ws * w;
+                if weight == 0.0 {
+                    continue;
+                }
+                let texel = ((shell * 6 + face) * self.face + jj) * self.face + ii;
+                let ocv = &self.ocv[texel * n..(texel + 1) * n];
+                out.iter_mut()
+                    .zip(ocv)
+                    .for_each(|(o, c)| *o += weight * *c as f64);
+            }
+        }
+        out
+    }
+
+    pub fn to_file(&self, source_hash: u64, error_estimate: f64) -> BakeFile {
+        BakeFile {
+            kind: Kind::OcclusionField,
+            order: self.order as u32,
+            dims: [self.shell_radii.len() as u32, self.face as u32, 6, 0],
+            source_hash,
+            sections: vec![
+                (
+                    "center_radius".into(),
+                    Array::F64(vec![
+                        self.center.x,
+                        self.center.y,
+                        self.center.z,
+                        self.radius,
+                    ]),
+                ),
+                ("shell_radii".into(), Array::F64(self.shell_radii.clone())),
+                ("ocv".into(), Array::F32(self.ocv.clone())),
+                ("error_estimate".into(), Array::F64(vec![error_estimate])),
+            ],
+        }
+    }
+
+    pub fn from_file(file: &BakeFile) -> Result<OcclusionField, FormatError> {
+        let missing = |name: &str| FormatError::Malformed(format!("no '{name}' section"));
+        let [shells, face, six, _] = file.dims.map(|d| d as usize);
+        let order = file.order as usize;
+        let cr = file
+            .section("center_radius")
+            .ok_or_else(|| missing("center_radius"))?
+            .to_f64();
+        let shell_radii = file
+            .section("shell_radii")
+            .ok_or_else(|| missing("shell_radii"))?
+            .to_f64();
+        let ocv = match file.section("ocv").ok_or_else(|| missing("ocv"))? {
+            Array::F32(v) => v.clone(),
+            Array::F64(v) => v.iter().map(|&x| x as f32).collect(),
+        };
+        let expected = shells * 6 * face * face * num_coeffs(order);
+        if six != 6
+            || shells < 2
+            || face == 0
+            || cr.len() != 4
+            || shell_radii.len() != shells
+            || ocv.len() != expected
+        {
+            return Err(FormatError::Malformed(format!(
+                "dimensions {:?} do not match the sections ({} radii, {} OCV values, {expected} expected)",
+                file.dims,
+                shell_radii.len(),
+                ocv.len()
+            )));
+        }
+        if shell_radii.windows(2).any(|w| !(w[0] > 0.0 && w[1] > w[0])) {
+            return Err(FormatError::Malformed(
+                "shell radii are not positive and increasing".into(),
+            ));
+        }
+        Ok(OcclusionField {
+            order,
+            center: DVec3::new(cr[0], cr[1], cr[2]),
+            radius: cr[3],
+            shell_radii,
+            face,
+            ocv,
+        })
+    }
+}
+
+/// Rays cast and time taken by a bake.
+#[derive(Clone, Copy, Debug)]
+pub struct BakeStats {
+    pub rays: u64,
+    pub seconds: f64,
+}
+
+/// RMS L2 distance between the interpolated field and direct ray-cast OCVs at `count` seeded
+/// off-grid points between the innermost and outermost shells.
+pub fn interpolation_error(
+    field: &OcclusionField,
+    mesh: &Mesh,
+    count: usize,
+    rays: usize,
+    seed: u64,
+) -> f64 {
+    let scene = RayScene::new(mesh);
+    let directions = fibonacci_sphere(rays);
+    let mut rng = sh_core::sampling::SplitMix64::new(seed);
+    let (first, last) = (
+        field.shell_radii[0],
+        field.shell_radii[field.shell_radii.len() - 1],
+    );
+    let points: Vec<DVec3> = (0..count)
+        .map(|_| {
+            let d = rng.direction();
+            // Radii between 1.1 R and the outermost shell, log-uniform.
+            let lo = (1.1 * field.radius).max(first);
+            let r = lo * (last / lo).powf(rng.uniform());
+            field.center + r * DVec3::from_array(d)
+        })
+        .collect();
+    let total: f64 = points
+        .par_iter()
+        .map(|p| {
+            let direct = direct_ocv(&scene, field.order, *p, &directions);
+            field
+                .lookup(*p)
+                .iter()
+                .zip(&direct)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+        })
+        .sum();
+    (total / count.max(1) as f64).sqrt()
+}
