@@ -55,6 +55,12 @@ pub struct TransferArgs {
     /// Visibility by ray casting against the mesh (the default).
     #[arg(long)]
     shadowed: bool,
+    /// Diffuse interreflection bounces on top of the shadowed transfer.
+    #[arg(long, conflicts_with = "unshadowed")]
+    bounces: Option<usize>,
+    /// Albedo of the mesh for interreflection.
+    #[arg(long, default_value_t = 0.8)]
+    albedo: f64,
     /// Directions over the sphere per vertex (about half are in the vertex's hemisphere).
     #[arg(long, default_value_t = 2048)]
     samples: usize,

@@ -2,7 +2,8 @@
 //! `T_i = (1/pi) integral y_i(w) V(w) max(0, n.w) dw`, so a diffuse vertex shades as
 //! `albedo * sum_i L_i T_i` under light coefficients `L`.
 //!
-//! The integral is a quasi-Monte-Carlo sum over a Fibonacci set of directions, turned by a
+//! Unshadowed, shadowed (visibility by ray casts against the mesh itself) and interreflected
+//! (plus `k` diffuse bounces) transfer. The integral is a quasi-Monte-Carlo sum over a Fibonacci set of directions, turned by a
 //! seeded random rotation per vertex so that neighbouring vertices do not share their
 //! sampling pattern. Unshadowed transfer is computed the same way (V = 1), so comparing it
 //! with the closed form (the clamped cosine lobe rotated to the normal) measures the
@@ -21,12 +22,16 @@ use crate::format::{Array, BakeFile, Kind};
 use crate::rays::{fibonacci_sphere, RayScene};
 
 /// Which transfer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TransferKind {
     /// Cosine only, no visibility.
     Unshadowed,
     /// With visibility by ray casting against the mesh itself.
     Shadowed,
+    /// Shadowed plus `bounces` diffuse interreflections off the mesh with `albedo`: each
+    /// blocked direction brings the previous bounce's transfer, interpolated at the hit,
+    /// times the albedo (Sloan 2002); back faces reflect nothing.
+    Interreflected { bounces: usize, albedo: f64 },
 }
 
 /// A finished bake with its statistics.
@@ -41,6 +46,27 @@ pub struct TransferBake {
     pub error_estimate: f64,
     pub rays: u64,
     pub seconds: f64,
+}
+
+/// A blocked direction of a vertex: where it hit and its quadrature weight.
+struct Hit {
+    triangle: usize,
+    bary: [f64; 3],
+    weight: f64,
+}
+
+/// Barycentric coordinates of `p` (on or near the triangle's plane).
+fn barycentric(p: DVec3, [a, b, c]: [DVec3; 3]) -> [f64; 3] {
+    let (v0, v1, v2) = (b - a, c - a, p - a);
+    let (d00, d01, d11) = (v0.dot(v0), v0.dot(v1), v1.dot(v1));
+    let (d20, d21) = (v2.dot(v0), v2.dot(v1));
+    let denom = d00 * d11 - d01 * d01;
+    if denom.abs() < f64::MIN_POSITIVE {
+        return [1.0 / 3.0; 3];
+    }
+    let v = ((d11 * d20 - d01 * d21) / denom).clamp(0.0, 1.0);
+    let w = ((d00 * d21 - d01 * d20) / denom).clamp(0.0, 1.0 - v);
+    [1.0 - v - w, v, w]
 }
 
 /// Area-weighted vertex normals; a vertex on no triangle of non-zero area gets `+z`.
@@ -83,11 +109,12 @@ pub fn bake_transfer(
     let n = num_coeffs(order);
     let normals = vertex_normals(mesh);
     let base = fibonacci_sphere(directions);
-    let scene = (kind == TransferKind::Shadowed).then(|| RayScene::new(mesh));
+    let scene = (kind != TransferKind::Unshadowed).then(|| RayScene::new(mesh));
+    let collect_hits = matches!(kind, TransferKind::Interreflected { .. });
     let diagonal = mesh.bounds().map_or(1.0, |(lo, hi)| (hi - lo).length());
     let offset = 1e-4 * diagonal;
     let weight = 4.0 * std::f64::consts::PI / directions as f64 / std::f64::consts::PI;
-    let per_vertex: Vec<(Vec<f64>, f64, u64)> = (0..mesh.positions.len())
+    let per_vertex: Vec<(Vec<f64>, f64, u64, Vec<Hit>)> = (0..mesh.positions.len())
         .into_par_iter()
         .map(|v| {
             let mut rng = SplitMix64::new(seed ^ (v as u64).wrapping_mul(0x9E37_79B9));
@@ -98,6 +125,7 @@ pub fn bake_transfer(
             let mut basis = vec![0.0; n];
             let (mut shadowed, mut unshadowed) = (vec![0.0; n], vec![0.0; n]);
             let mut rays = 0u64;
+            let mut hits = Vec::new();
             for d in &base {
                 let w = turn * *d;
                 let cosine = normal.dot(w);
@@ -106,6 +134,28 @@ pub fn bake_transfer(
                 }
                 eval(order, [w.x, w.y, w.z], &mut basis);
                 let visible = match &scene {
+                    Some(scene) if collect_hits => {
+                        rays += 1;
+                        match scene.closest_hit(origin, w) {
+                            Some((t, triangle)) => {
+                                let corners = mesh.corners(triangle);
+                                let facing = (corners[1] - corners[0])
+                                    .cross(corners[2] - corners[0])
+                                    .dot(w)
+                                    < 0.0;
+                                if facing {
+                                    let q = origin + w * t;
+                                    hits.push(Hit {
+                                        triangle,
+                                        bary: barycentric(q, corners),
+                                        weight: weight * cosine,
+                                    });
+                                }
+                                false
+                            }
+                            None => true,
+                        }
+                    }
                     Some(scene) => {
                         rays += 1;
                         !scene.occluded(origin, w, f64::INFINITY)
@@ -126,13 +176,40 @@ pub fn bake_transfer(
                 .zip(&exact)
                 .map(|(a, b)| (a - b) * (a - b))
                 .sum();
-            (shadowed, error2, rays)
+            (shadowed, error2, rays, hits)
         })
         .collect();
     let vertices = per_vertex.len().max(1) as f64;
-    let error_estimate = (per_vertex.iter().map(|(_, e, _)| e).sum::<f64>() / vertices).sqrt();
-    let rays = per_vertex.iter().map(|(_, _, r)| r).sum();
-    let transfer = per_vertex.into_iter().flat_map(|(t, _, _)| t).collect();
+    let error_estimate = (per_vertex.iter().map(|(_, e, _, _)| e).sum::<f64>() / vertices).sqrt();
+    let rays = per_vertex.iter().map(|(_, _, r, _)| r).sum();
+    let (direct, hits): (Vec<Vec<f64>>, Vec<Vec<Hit>>) =
+        per_vertex.into_iter().map(|(t, _, _, h)| (t, h)).unzip();
+    let mut transfer: Vec<f64> = direct.into_iter().flatten().collect();
+    if let TransferKind::Interreflected { bounces, albedo } = kind {
+        let mut previous = transfer.clone();
+        for _ in 0..bounces {
+            let bounce: Vec<f64> = hits
+                .par_iter()
+                .flat_map_iter(|vertex_hits| {
+                    let mut out = vec![0.0; n];
+                    for h in vertex_hits {
+                        let tri = mesh.triangles[h.triangle];
+                        for (corner, b) in tri.iter().zip(h.bary) {
+                            let source =
+                                &previous[*corner as usize * n..(*corner as usize + 1) * n];
+                            let scale = albedo * h.weight * b;
+                            out.iter_mut()
+                                .zip(source)
+                                .for_each(|(o, s)| *o += scale * s);
+                        }
+                    }
+                    out
+                })
+                .collect();
+            transfer.iter_mut().zip(&bounce).for_each(|(t, b)| *t += b);
+            previous = bounce;
+        }
+    }
     TransferBake {
         order,
         kind,

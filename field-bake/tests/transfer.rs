@@ -88,3 +88,90 @@ fn shadowed_transfer_on_a_plane_under_a_sphere_matches_the_cap() {
     assert!(err < 5e-3, "{err}: {ours:?} vs {expected:?}");
     assert!(bake.rays > 0);
 }
+
+/// A floor (facing +z, with a vertex at (1, 0, 0)) meeting a wall (facing +x) at x = 0.
+fn corner() -> Mesh {
+    let mut mesh = Mesh::default();
+    mesh.positions.extend([
+        DVec3::new(1.0, 0.0, 0.0),
+        DVec3::new(0.0, -4.0, 0.0),
+        DVec3::new(4.0, -4.0, 0.0),
+        DVec3::new(4.0, 4.0, 0.0),
+        DVec3::new(0.0, 4.0, 0.0),
+    ]);
+    for k in 1..=4u32 {
+        mesh.triangles.push([0, k, k % 4 + 1]);
+    }
+    mesh.positions.extend([
+        DVec3::new(0.0, -4.0, 0.0),
+        DVec3::new(0.0, 4.0, 0.0),
+        DVec3::new(0.0, 4.0, 4.0),
+        DVec3::new(0.0, -4.0, 4.0),
+    ]);
+    mesh.triangles.push([5, 6, 7]);
+    mesh.triangles.push([5, 7, 8]);
+    mesh.validate().unwrap().0
+}
+
+#[test]
+fn interreflection_adds_bounded_energy_bounce_by_bounce() {
+    let mesh = corner();
+    let order = 3;
+    let shadowed = bake_transfer(&mesh, order, TransferKind::Shadowed, 4096, 3);
+    let none = bake_transfer(
+        &mesh,
+        order,
+        TransferKind::Interreflected {
+            bounces: 0,
+            albedo: 0.8,
+        },
+        4096,
+        3,
+    );
+    assert_eq!(
+        shadowed.transfer, none.transfer,
+        "zero bounces is the shadowed transfer"
+    );
+    let black = bake_transfer(
+        &mesh,
+        order,
+        TransferKind::Interreflected {
+            bounces: 3,
+            albedo: 0.0,
+        },
+        4096,
+        3,
+    );
+    assert_eq!(
+        shadowed.transfer, black.transfer,
+        "albedo 0 reflects nothing"
+    );
+    let unshadowed = bake_transfer(&mesh, order, TransferKind::Unshadowed, 4096, 3);
+    let dc = |b: &field_bake::transfer::TransferBake| b.transfer[0];
+    let mut last = dc(&shadowed);
+    for bounces in 1..=3 {
+        let bake = bake_transfer(
+            &mesh,
+            order,
+            TransferKind::Interreflected {
+                bounces,
+                albedo: 0.8,
+            },
+            4096,
+            3,
+        );
+        assert!(
+            dc(&bake) > last,
+            "bounce {bounces}: {} <= {last}",
+            dc(&bake)
+        );
+        assert!(
+            dc(&bake) < dc(&unshadowed),
+            "bounce {bounces}: more than the unshadowed lobe"
+        );
+        last = dc(&bake);
+    }
+    // The wall blocks a quarter-ish of the floor vertex's sky: the first bounce brings back
+    // some of it (the wall is lit by the same sky).
+    assert!(last - dc(&shadowed) > 0.01 * dc(&unshadowed));
+}
