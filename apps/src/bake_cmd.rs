@@ -198,17 +198,21 @@ fn transfer(args: TransferArgs) -> Result<()> {
     if !(16..=1 << 20).contains(&args.samples) {
         return Err(InputError(format!("--samples {} outside 16..=1048576", args.samples)).into());
     }
-    let bytes = std::fs::read(&args.mesh)
-        .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?;
-    let (mesh, report) = Mesh::load_obj(&args.mesh).map_err(|e| InputError(e.to_string()))?;
-    for w in report.warnings() {
-        eprintln!("prt: warning: {}: {w}", args.mesh.display());
+    if !(0.0..=1.0).contains(&args.albedo) {
+        return Err(InputError(format!("--albedo {} outside [0, 1]", args.albedo)).into());
     }
-    let kind = if args.unshadowed {
-        TransferKind::Unshadowed
-    } else {
-        TransferKind::Shadowed
+    let kind = match (args.unshadowed, args.bounces) {
+        (true, _) => TransferKind::Unshadowed,
+        (false, Some(bounces)) if bounces > 16 => {
+            return Err(InputError(format!("--bounces {bounces} above 16")).into());
+        }
+        (false, Some(bounces)) => TransferKind::Interreflected {
+            bounces,
+            albedo: args.albedo,
+        },
+        (false, None) => TransferKind::Shadowed,
     };
+    let (mesh, hash) = read_mesh(&args.mesh)?;
     let bar = indicatif::ProgressBar::new_spinner().with_message(format!(
         "baking {kind:?} transfer, order {}, {} vertices x {} directions",
         args.order,
@@ -218,7 +222,7 @@ fn transfer(args: TransferArgs) -> Result<()> {
     bar.enable_steady_tick(std::time::Duration::from_millis(120));
     let bake = bake_transfer(&mesh, args.order, kind, args.samples, args.seed);
     bar.finish_and_clear();
-    bake.to_file(&mesh, fnv1a64(&bytes))
+    bake.to_file(&mesh, hash)
         .write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     println!(
