@@ -16,6 +16,14 @@ pub enum BakeCommand {
     Transfer(TransferArgs),
     /// An object occlusion field (OCVs on concentric shells around the mesh).
     Oof(OofArgs),
+    /// A source radiance field of a local light whose shape is the mesh.
+    Srf {
+        #[command(flatten)]
+        field: OofArgs,
+        /// The light's radiance, R,G,B.
+        #[arg(long, value_delimiter = ',', default_value = "1,1,1")]
+        radiance: Vec<f64>,
+    },
     /// What a baked file holds, its size and its error estimate.
     Info { file: PathBuf },
     /// Writes every array of a baked file as a .npy file (for numpy).
@@ -80,7 +88,16 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
 pub fn run(command: BakeCommand) -> Result<()> {
     match command {
         BakeCommand::Transfer(args) => transfer(args),
-        BakeCommand::Oof(args) => oof(args),
+        BakeCommand::Oof(args) => oof(args, None),
+        BakeCommand::Srf { field, radiance } => {
+            if radiance.len() != 3 || radiance.iter().any(|v| !v.is_finite() || *v < 0.0) {
+                return Err(InputError(
+                    "--radiance needs three finite non-negative values: R,G,B".into(),
+                )
+                .into());
+            }
+            oof(field, Some([radiance[0], radiance[1], radiance[2]]))
+        }
         BakeCommand::Info { file } => info(&file),
         BakeCommand::Dump { file, out } => dump(&file, &out),
     }
@@ -95,7 +112,8 @@ fn read_mesh(path: &PathBuf) -> Result<(Mesh, u64)> {
     Ok((mesh, fnv1a64(&bytes)))
 }
 
-fn oof(args: OofArgs) -> Result<()> {
+/// Bakes a shell field: an occlusion field, or with `radiance` a light's radiance field.
+fn oof(args: OofArgs, radiance: Option<[f64; 3]>) -> Result<()> {
     if !(2..=6).contains(&args.order) {
         return Err(InputError(format!("--order {} outside 2..=6", args.order)).into());
     }
@@ -115,11 +133,21 @@ fn oof(args: OofArgs) -> Result<()> {
         ..Default::default()
     };
     let bar = indicatif::ProgressBar::new_spinner().with_message(format!(
-        "baking an occlusion field: {} shells x 6 x {}^2 points x {} rays",
-        args.shells, args.face, args.rays
+        "baking a {} field: {} shells x 6 x {}^2 points x {} rays",
+        if radiance.is_some() {
+            "radiance"
+        } else {
+            "occlusion"
+        },
+        args.shells,
+        args.face,
+        args.rays
     ));
     bar.enable_steady_tick(std::time::Duration::from_millis(120));
-    let (field, stats) = field_bake::oof::OcclusionField::bake(&mesh, args.order, params);
+    let (field, stats) = match radiance {
+        None => field_bake::oof::ShellField::bake(&mesh, args.order, params),
+        Some(rgb) => field_bake::oof::ShellField::bake_radiance(&mesh, args.order, params, rgb),
+    };
     bar.set_message("measuring the interpolation error at 256 off-grid points");
     let error = field_bake::oof::interpolation_error(&field, &mesh, 256, args.rays, 1);
     bar.finish_and_clear();
@@ -128,7 +156,8 @@ fn oof(args: OofArgs) -> Result<()> {
         .write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     println!(
-        "occlusion field, order {}: {:.2} s, {} rays ({:.2} million rays/s), {:.2} MiB, interpolation error (RMS L2 vs direct rays) {:.3e} -> {}",
+        "{} field, order {}: {:.2} s, {} rays ({:.2} million rays/s), {:.2} MiB, interpolation error (RMS L2 vs direct rays) {:.3e} -> {}",
+        if radiance.is_some() { "radiance" } else { "occlusion" },
         args.order,
         stats.seconds,
         stats.rays,

@@ -11,6 +11,10 @@
 //! - Defined everywhere: inside the innermost shell the innermost shell's value is used (the
 //!   innermost shell already lies mostly inside the object, where everything is blocked);
 //!   beyond the outermost shell, the outermost shell's.
+//!
+//! Source radiance fields of local lights use the same shells: the stored field is the
+//! projection of the directions in which rays reach the light's shape (per unit radiance),
+//! and the file keeps the light's RGB radiance beside it.
 
 use std::time::Instant;
 
@@ -47,9 +51,13 @@ impl Default for OofParams {
     }
 }
 
-/// A baked occlusion field.
+/// A field sampled on shells: an object occlusion field (OCVs) or a source radiance field
+/// (the SH radiance of a light source seen from each point, per unit radiance).
 #[derive(Clone, Debug)]
-pub struct OcclusionField {
+pub struct ShellField {
+    pub kind: Kind,
+    /// For radiance fields: the light's RGB radiance (the stored field is per unit radiance).
+    pub radiance: [f64; 3],
     pub order: usize,
     pub center: DVec3,
     pub radius: f64,
@@ -75,6 +83,23 @@ pub fn direct_ocv(scene: &RayScene, order: usize, p: DVec3, directions: &[DVec3]
             .for_each(|(o, y)| *o += weight * y);
     }
     out
+}
+
+/// What a field stores at `p`: the OCV, or for radiance fields its complement (light arrives
+/// where the light's shape is hit).
+fn field_sample(
+    scene: &RayScene,
+    kind: Kind,
+    order: usize,
+    p: DVec3,
+    directions: &[DVec3],
+) -> Vec<f64> {
+    let mut v = direct_ocv(scene, order, p, directions);
+    if kind == Kind::RadianceField {
+        v.iter_mut().for_each(|c| *c = -*c);
+        v[0] += (4.0 * std::f64::consts::PI).sqrt();
+    }
+    v
 }
 
 /// Unit direction of texel `(i, j)` of cube `face`.
@@ -108,9 +133,31 @@ fn direction_texel(d: DVec3, size: usize) -> (usize, f64, f64) {
     (face, to_texel(s), to_texel(t))
 }
 
-impl OcclusionField {
-    /// Bakes the field of `mesh` (in its own frame).
-    pub fn bake(mesh: &Mesh, order: usize, params: OofParams) -> (OcclusionField, BakeStats) {
+impl ShellField {
+    /// Bakes the occlusion field of `mesh` (in its own frame).
+    pub fn bake(mesh: &Mesh, order: usize, params: OofParams) -> (ShellField, BakeStats) {
+        Self::bake_kind(mesh, order, params, Kind::OcclusionField, [0.0; 3])
+    }
+
+    /// Bakes the source radiance field of a light source whose shape is `mesh` and whose
+    /// radiance is `radiance` (RGB): at each point, the projection of the directions whose
+    /// rays reach the light, per unit radiance.
+    pub fn bake_radiance(
+        mesh: &Mesh,
+        order: usize,
+        params: OofParams,
+        radiance: [f64; 3],
+    ) -> (ShellField, BakeStats) {
+        Self::bake_kind(mesh, order, params, Kind::RadianceField, radiance)
+    }
+
+    fn bake_kind(
+        mesh: &Mesh,
+        order: usize,
+        params: OofParams,
+        kind: Kind,
+        radiance: [f64; 3],
+    ) -> (ShellField, BakeStats) {
         let started = Instant::now();
         let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
         let center = (lo + hi) / 2.0;
@@ -143,12 +190,14 @@ impl OcclusionField {
         let ocv: Vec<f32> = points
             .par_iter()
             .flat_map_iter(|p| {
-                direct_ocv(&scene, order, *p, &directions)
+                field_sample(&scene, kind, order, *p, &directions)
                     .into_iter()
-                    .map(|v| v as f32)
+                    .map(|c| c as f32)
             })
             .collect();
-        let field = OcclusionField {
+        let field = ShellField {
+            kind,
+            radiance,
             order,
             center,
             radius,
@@ -219,7 +268,7 @@ impl OcclusionField {
 
     pub fn to_file(&self, source_hash: u64, error_estimate: f64) -> BakeFile {
         BakeFile {
-            kind: Kind::OcclusionField,
+            kind: self.kind,
             order: self.order as u32,
             dims: [self.shell_radii.len() as u32, self.face as u32, 6, 0],
             source_hash,
@@ -236,11 +285,12 @@ impl OcclusionField {
                 ("shell_radii".into(), Array::F64(self.shell_radii.clone())),
                 ("ocv".into(), Array::F32(self.ocv.clone())),
                 ("error_estimate".into(), Array::F64(vec![error_estimate])),
+                ("radiance".into(), Array::F64(self.radiance.to_vec())),
             ],
         }
     }
 
-    pub fn from_file(file: &BakeFile) -> Result<OcclusionField, FormatError> {
+    pub fn from_file(file: &BakeFile) -> Result<ShellField, FormatError> {
         let missing = |name: &str| FormatError::Malformed(format!("no '{name}' section"));
         let [shells, face, six, _] = file.dims.map(|d| d as usize);
         let order = file.order as usize;
@@ -276,7 +326,14 @@ impl OcclusionField {
                 "shell radii are not positive and increasing".into(),
             ));
         }
-        Ok(OcclusionField {
+        let radiance = match file.section("radiance").map(|a| a.to_f64()) {
+            Some(r) if r.len() == 3 => [r[0], r[1], r[2]],
+            Some(_) => return Err(FormatError::Malformed("'radiance' needs 3 values".into())),
+            None => [0.0; 3],
+        };
+        Ok(ShellField {
+            kind: file.kind,
+            radiance,
             order,
             center: DVec3::new(cr[0], cr[1], cr[2]),
             radius: cr[3],
@@ -294,10 +351,10 @@ pub struct BakeStats {
     pub seconds: f64,
 }
 
-/// RMS L2 distance between the interpolated field and direct ray-cast OCVs at `count` seeded
+/// RMS L2 distance between the interpolated field and direct ray casts at `count` seeded
 /// off-grid points between the innermost and outermost shells.
 pub fn interpolation_error(
-    field: &OcclusionField,
+    field: &ShellField,
     mesh: &Mesh,
     count: usize,
     rays: usize,
@@ -322,7 +379,7 @@ pub fn interpolation_error(
     let total: f64 = points
         .par_iter()
         .map(|p| {
-            let direct = direct_ocv(&scene, field.order, *p, &directions);
+            let direct = field_sample(&scene, field.kind, field.order, *p, &directions);
             field
                 .lookup(*p)
                 .iter()

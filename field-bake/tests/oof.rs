@@ -1,4 +1,4 @@
-use field_bake::oof::{direct_ocv, interpolation_error, OcclusionField, OofParams};
+use field_bake::oof::{direct_ocv, interpolation_error, OofParams, ShellField};
 use field_bake::rays::{fibonacci_sphere, RayScene};
 use field_bake::BakeFile;
 use glam::DVec3;
@@ -20,7 +20,7 @@ fn lookup_at_grid_points_returns_the_samples_and_far_away_is_unblocked() {
         rays: 256,
         ..OofParams::default()
     };
-    let (field, stats) = OcclusionField::bake(&mesh, 3, params);
+    let (field, stats) = ShellField::bake(&mesh, 3, params);
     assert_eq!(stats.rays, 4 * 6 * 16 * 256);
     assert_eq!(field.memory(), 4 * 6 * 16 * 9 * 4);
     // A texel center of the +Z face (i = j = 1 of 4) on the second shell.
@@ -63,8 +63,8 @@ fn interpolation_matches_direct_ray_casts_and_improves_when_refined() {
         rays: 512,
         ..OofParams::default()
     };
-    let (coarse_field, _) = OcclusionField::bake(&mesh, 4, coarse);
-    let (fine_field, _) = OcclusionField::bake(&mesh, 4, fine);
+    let (coarse_field, _) = ShellField::bake(&mesh, 4, coarse);
+    let (fine_field, _) = ShellField::bake(&mesh, 4, fine);
     let coarse_error = interpolation_error(&coarse_field, &mesh, 200, 512, 7);
     let fine_error = interpolation_error(&fine_field, &mesh, 200, 512, 7);
     println!("RMS L2 interpolation error: coarse {coarse_error:.4}, fine {fine_error:.4}");
@@ -78,7 +78,7 @@ fn interpolation_matches_direct_ray_casts_and_improves_when_refined() {
 #[test]
 fn fields_round_trip_through_files_and_bad_dimensions_are_rejected() {
     let mesh = boxy();
-    let (field, _) = OcclusionField::bake(
+    let (field, _) = ShellField::bake(
         &mesh,
         2,
         OofParams {
@@ -89,14 +89,55 @@ fn fields_round_trip_through_files_and_bad_dimensions_are_rejected() {
         },
     );
     let file = field.to_file(42, 0.1);
-    let back = OcclusionField::from_file(&BakeFile::from_bytes(&file.to_bytes()).unwrap()).unwrap();
+    let back = ShellField::from_file(&BakeFile::from_bytes(&file.to_bytes()).unwrap()).unwrap();
     assert_eq!(back.ocv, field.ocv);
     assert_eq!(back.shell_radii, field.shell_radii);
     let mut wrong = file.clone();
     wrong.dims[1] = 3;
-    assert!(OcclusionField::from_file(&wrong).is_err());
+    assert!(ShellField::from_file(&wrong).is_err());
     // And the direct OCV of an empty view is the constant 1.
     let scene = RayScene::new(&mesh);
     let free = direct_ocv(&scene, 2, DVec3::new(0.0, 0.0, 1e6), &fibonacci_sphere(128));
     assert!((free[0] - (4.0 * std::f64::consts::PI).sqrt()).abs() < 1e-9);
+}
+
+/// A spherical light of radius 0.5 seen from off-grid points: the stored per-unit field is the
+/// closed-form cap toward the light (tessellation and interpolation bound the difference).
+#[test]
+fn radiance_field_of_a_sphere_light_matches_the_cap() {
+    let (light, _) = Mesh::uv_sphere(DVec3::ZERO, 0.5, 24, 48)
+        .validate()
+        .unwrap();
+    let params = OofParams {
+        shells: 16,
+        face: 12,
+        rays: 2048,
+        ..OofParams::default()
+    };
+    let (field, _) = ShellField::bake_radiance(&light, 3, params, [2.0, 1.0, 0.5]);
+    assert_eq!(field.kind, field_bake::Kind::RadianceField);
+    let mut rng = sh_core::sampling::SplitMix64::new(3);
+    for _ in 0..20 {
+        let d = DVec3::from_array(rng.direction());
+        let distance = rng.range(0.8, 3.5);
+        let p = d * distance;
+        let ours = field.lookup(p);
+        let zonal = sh_core::zonal::cap_indicator(3, (0.5f64 / distance).asin());
+        let mut exact = vec![0.0; 9];
+        sh_core::zonal::rotate_zonal_to(3, &zonal, (-d).to_array(), &mut exact);
+        let err = ours
+            .iter()
+            .zip(&exact)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            err < 0.05,
+            "distance {distance}: {err}: {ours:?} vs {exact:?}"
+        );
+    }
+    let file = field.to_file(1, 0.0);
+    let back = ShellField::from_file(&BakeFile::from_bytes(&file.to_bytes()).unwrap()).unwrap();
+    assert_eq!(back.radiance, [2.0, 1.0, 0.5]);
+    assert_eq!(back.kind, field_bake::Kind::RadianceField);
 }
