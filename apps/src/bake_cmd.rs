@@ -48,6 +48,9 @@ pub struct OofArgs {
     /// Rays per sample point.
     #[arg(long, default_value_t = 512)]
     rays: usize,
+    /// Store the field as f16 (half the size).
+    #[arg(long)]
+    f16: bool,
     #[arg(short = 'o', long = "out")]
     out: PathBuf,
 }
@@ -152,7 +155,7 @@ fn oof(args: OofArgs, radiance: Option<[f64; 3]>) -> Result<()> {
     let error = field_bake::oof::interpolation_error(&field, &mesh, 256, args.rays, 1);
     bar.finish_and_clear();
     field
-        .to_file(hash, error)
+        .to_file(hash, error, args.f16)
         .write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     println!(
@@ -162,7 +165,7 @@ fn oof(args: OofArgs, radiance: Option<[f64; 3]>) -> Result<()> {
         stats.seconds,
         stats.rays,
         stats.rays as f64 / stats.seconds / 1e6,
-        field.memory() as f64 / (1 << 20) as f64,
+        field.memory() as f64 / if args.f16 { 2.0 } else { 1.0 } / (1 << 20) as f64,
         error,
         args.out.display()
     );
@@ -186,6 +189,7 @@ fn npy(shape: &[usize], array: &field_bake::Array) -> Vec<u8> {
     let (descr, data): (&str, Vec<u8>) = match array {
         field_bake::Array::F32(v) => ("<f4", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
         field_bake::Array::F64(v) => ("<f8", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+        field_bake::Array::F16(v) => ("<f2", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
     };
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
     let shape = if dims.len() == 1 {
@@ -286,6 +290,7 @@ fn info(path: &PathBuf) -> Result<()> {
     for (name, array) in &file.sections {
         let (kind, width) = match array {
             field_bake::Array::F32(_) => ("f32", 4),
+            field_bake::Array::F16(_) => ("f16", 2),
             field_bake::Array::F64(_) => ("f64", 8),
         };
         println!(

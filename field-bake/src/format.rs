@@ -13,7 +13,7 @@
 //! 56     4     CRC-32 of everything else: header bytes 0..56 and 60..64, then the payload
 //! 60     4     reserved, zero
 //! 64     ..    payload: sections, each: name length (u32), name (UTF-8), element count (u64),
-//!              element type (u32: 1 f32, 2 f64), then the elements
+//!              element type (u32: 1 f32, 2 f64, 3 f16), then the elements
 //! ```
 //!
 //! Reading validates every field and returns a [`FormatError`] naming what is wrong; writing
@@ -51,13 +51,38 @@ impl Kind {
 pub enum Array {
     F32(Vec<f32>),
     F64(Vec<f64>),
+    /// IEEE binary16 bit patterns (optional compact storage of fields).
+    F16(Vec<u16>),
 }
 
 impl Array {
+    /// f32 values stored as f16 (round to nearest).
+    pub fn f16_from(values: &[f32]) -> Array {
+        Array::F16(
+            values
+                .iter()
+                .map(|&v| half::f16::from_f32(v).to_bits())
+                .collect(),
+        )
+    }
+
+    /// The values as f32, whatever the stored type.
+    pub fn to_f32(&self) -> Vec<f32> {
+        match self {
+            Array::F32(v) => v.clone(),
+            Array::F64(v) => v.iter().map(|&x| x as f32).collect(),
+            Array::F16(v) => v
+                .iter()
+                .map(|&b| half::f16::from_bits(b).to_f32())
+                .collect(),
+        }
+    }
+
     pub fn len(&self) -> usize {
         match self {
             Array::F32(v) => v.len(),
             Array::F64(v) => v.len(),
+            Array::F16(v) => v.len(),
         }
     }
 
@@ -70,6 +95,10 @@ impl Array {
         match self {
             Array::F32(v) => v.iter().map(|&x| x as f64).collect(),
             Array::F64(v) => v.clone(),
+            Array::F16(v) => v
+                .iter()
+                .map(|&b| half::f16::from_bits(b).to_f64())
+                .collect(),
         }
     }
 }
@@ -139,6 +168,11 @@ impl BakeFile {
                 }
                 Array::F64(v) => {
                     payload.extend_from_slice(&2u32.to_le_bytes());
+                    v.iter()
+                        .for_each(|x| payload.extend_from_slice(&x.to_le_bytes()));
+                }
+                Array::F16(v) => {
+                    payload.extend_from_slice(&3u32.to_le_bytes());
                     v.iter()
                         .for_each(|x| payload.extend_from_slice(&x.to_le_bytes()));
                 }
@@ -239,6 +273,7 @@ impl BakeFile {
             let width = match element {
                 1 => 4,
                 2 => 8,
+                3 => 2,
                 other => {
                     return Err(FormatError::Malformed(format!(
                         "section '{name}': element type {other}"
@@ -250,7 +285,13 @@ impl BakeFile {
                 count.saturating_mul(width),
                 &format!("section '{name}'"),
             )?;
-            let array = if width == 4 {
+            let array = if width == 2 {
+                Array::F16(
+                    data.chunks_exact(2)
+                        .map(|c| u16::from_le_bytes([c[0], c[1]]))
+                        .collect(),
+                )
+            } else if width == 4 {
                 Array::F32(
                     data.chunks_exact(4)
                         .map(|c| f32::from_le_bytes(c.try_into().unwrap()))

@@ -266,7 +266,14 @@ impl ShellField {
         out
     }
 
-    pub fn to_file(&self, source_hash: u64, error_estimate: f64) -> BakeFile {
+    /// The field as a file; `compact` stores the OCVs as f16 (half the size, about 3 decimal
+    /// digits, well below the interpolation error).
+    pub fn to_file(&self, source_hash: u64, error_estimate: f64, compact: bool) -> BakeFile {
+        let ocv = if compact {
+            Array::f16_from(&self.ocv)
+        } else {
+            Array::F32(self.ocv.clone())
+        };
         BakeFile {
             kind: self.kind,
             order: self.order as u32,
@@ -283,7 +290,7 @@ impl ShellField {
                     ]),
                 ),
                 ("shell_radii".into(), Array::F64(self.shell_radii.clone())),
-                ("ocv".into(), Array::F32(self.ocv.clone())),
+                ("ocv".into(), ocv),
                 ("error_estimate".into(), Array::F64(vec![error_estimate])),
                 ("radiance".into(), Array::F64(self.radiance.to_vec())),
             ],
@@ -302,10 +309,7 @@ impl ShellField {
             .section("shell_radii")
             .ok_or_else(|| missing("shell_radii"))?
             .to_f64();
-        let ocv = match file.section("ocv").ok_or_else(|| missing("ocv"))? {
-            Array::F32(v) => v.clone(),
-            Array::F64(v) => v.iter().map(|&x| x as f32).collect(),
-        };
+        let ocv = file.section("ocv").ok_or_else(|| missing("ocv"))?.to_f32();
         let expected = shells * 6 * face * face * num_coeffs(order);
         if six != 6
             || shells < 2

@@ -88,10 +88,17 @@ fn fields_round_trip_through_files_and_bad_dimensions_are_rejected() {
             ..OofParams::default()
         },
     );
-    let file = field.to_file(42, 0.1);
+    let file = field.to_file(42, 0.1, false);
     let back = ShellField::from_file(&BakeFile::from_bytes(&file.to_bytes()).unwrap()).unwrap();
     assert_eq!(back.ocv, field.ocv);
     assert_eq!(back.shell_radii, field.shell_radii);
+    // f16 storage: half the bytes, values to about 1e-3 relative.
+    let compact = field.to_file(42, 0.1, true);
+    assert!(compact.to_bytes().len() < file.to_bytes().len() * 6 / 10);
+    let small = ShellField::from_file(&BakeFile::from_bytes(&compact.to_bytes()).unwrap()).unwrap();
+    for (a, b) in small.ocv.iter().zip(&field.ocv) {
+        assert!((a - b).abs() <= 2e-3 * b.abs().max(1.0), "{a} vs {b}");
+    }
     let mut wrong = file.clone();
     wrong.dims[1] = 3;
     assert!(ShellField::from_file(&wrong).is_err());
@@ -136,7 +143,7 @@ fn radiance_field_of_a_sphere_light_matches_the_cap() {
             "distance {distance}: {err}: {ours:?} vs {exact:?}"
         );
     }
-    let file = field.to_file(1, 0.0);
+    let file = field.to_file(1, 0.0, false);
     let back = ShellField::from_file(&BakeFile::from_bytes(&file.to_bytes()).unwrap()).unwrap();
     assert_eq!(back.radiance, [2.0, 1.0, 0.5]);
     assert_eq!(back.kind, field_bake::Kind::RadianceField);
