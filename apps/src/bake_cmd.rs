@@ -81,13 +81,6 @@ pub struct TransferArgs {
     out: PathBuf,
 }
 
-/// FNV-1a, 64 bits: the fingerprint of the source mesh stored in every bake.
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    })
-}
-
 pub fn run(command: BakeCommand) -> Result<()> {
     match command {
         BakeCommand::Transfer(args) => transfer(args),
@@ -107,12 +100,8 @@ pub fn run(command: BakeCommand) -> Result<()> {
 }
 
 fn read_mesh(path: &PathBuf) -> Result<(Mesh, u64)> {
-    let bytes = std::fs::read(path).map_err(|e| InputError(format!("{}: {e}", path.display())))?;
-    let (mesh, report) = Mesh::load_obj(path).map_err(|e| InputError(e.to_string()))?;
-    for w in report.warnings() {
-        eprintln!("prt: warning: {}: {w}", path.display());
-    }
-    Ok((mesh, fnv1a64(&bytes)))
+    let input = crate::mesh_input::read_mesh(path)?;
+    Ok((input.mesh, input.fingerprint))
 }
 
 /// Bakes a shell field: an occlusion field, or with `radiance` a light's radiance field.

@@ -18,7 +18,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
-use sphere_fit::{fit, quality, FitParams, Mesh, Method, SurfaceQuery};
+use sphere_fit::{fit, quality, FitParams, Method, SurfaceQuery};
 
 use crate::InputError;
 
@@ -53,13 +53,6 @@ struct WeightsFile {
     weights: Vec<Vec<(u32, f64)>>,
 }
 
-/// FNV-1a, 64 bits: a stable fingerprint of the source mesh file.
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    })
-}
-
 /// Writes `text` to a temporary file beside `path`, then renames it into place.
 fn write_atomically(path: &Path, text: &str) -> Result<()> {
     let tmp = path.with_extension("json.tmp");
@@ -73,13 +66,11 @@ pub fn run(args: FitArgs) -> Result<()> {
     if args.spheres == 0 || args.spheres > 4096 {
         return Err(InputError(format!("--spheres {} outside 1..=4096", args.spheres)).into());
     }
-    let bytes = std::fs::read(&args.mesh)
-        .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?;
-    let (mesh, report) = Mesh::load_obj(&args.mesh).map_err(|e| InputError(e.to_string()))?;
-    let warnings = report.warnings();
-    for w in &warnings {
-        eprintln!("prt: warning: {}: {w}", args.mesh.display());
-    }
+    let crate::mesh_input::MeshInput {
+        mesh,
+        warnings,
+        fingerprint,
+    } = crate::mesh_input::read_mesh(&args.mesh)?;
     let params = FitParams {
         resolution: args.resolution,
         seed: args.seed,
@@ -120,7 +111,7 @@ pub fn run(args: FitArgs) -> Result<()> {
     let document = json!({
         "format": "prt-spheres",
         "version": 1,
-        "source": { "path": args.mesh.display().to_string(), "fnv1a64": format!("{:016x}", fnv1a64(&bytes)) },
+        "source": { "path": args.mesh.display().to_string(), "fnv1a64": format!("{fingerprint:016x}") },
         "method": args.method,
         "resolution": args.resolution,
         "seed": args.seed,

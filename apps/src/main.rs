@@ -4,6 +4,7 @@
 
 mod bake_cmd;
 mod fit_cmd;
+mod mesh_input;
 mod report_exp;
 mod sh_cmd;
 

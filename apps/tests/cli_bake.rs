@@ -1,29 +1,14 @@
 //! `prt bake transfer` and `prt bake info` end to end.
 
-use std::process::Command;
+mod common;
 
-fn prt(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_prt"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap(),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
-}
+use common::{prt, temp_dir, TETRAHEDRON};
 
 #[test]
 fn bakes_transfer_and_reports_what_is_inside() {
-    let dir = std::env::temp_dir().join(format!("prt-bake-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_dir("bake");
     let mesh = dir.join("tetra.obj");
-    std::fs::write(
-        &mesh,
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
-    )
-    .unwrap();
+    std::fs::write(&mesh, TETRAHEDRON).unwrap();
     let out = dir.join("tetra.prtbake");
     let (code, stdout, stderr) = prt(&[
         "bake",
@@ -74,14 +59,9 @@ fn bakes_transfer_and_reports_what_is_inside() {
 
 #[test]
 fn bakes_an_occlusion_field_and_dumps_npy() {
-    let dir = std::env::temp_dir().join(format!("prt-oof-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_dir("oof");
     let mesh = dir.join("tetra.obj");
-    std::fs::write(
-        &mesh,
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
-    )
-    .unwrap();
+    std::fs::write(&mesh, TETRAHEDRON).unwrap();
     let out = dir.join("tetra.oof");
     let (code, stdout, stderr) = prt(&[
         "bake",

@@ -1,29 +1,14 @@
 //! `prt sh ...` end to end: JSON in, JSON out, exit code 2 on bad input.
 
-use std::io::Write;
-use std::process::{Command, Stdio};
+mod common;
 
+/// `prt` with JSON on stdin: (exit code, stdout parsed as JSON or null, stderr).
 fn prt(args: &[&str], stdin: &str) -> (i32, serde_json::Value, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_prt"))
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(stdin.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8(out.stdout).unwrap();
-    let json = serde_json::from_str(&stdout).unwrap_or(serde_json::Value::Null);
+    let (code, stdout, stderr) = common::prt_with_stdin(args, stdin);
     (
-        out.status.code().unwrap(),
-        json,
-        String::from_utf8(out.stderr).unwrap(),
+        code,
+        serde_json::from_str(&stdout).unwrap_or(serde_json::Value::Null),
+        stderr,
     )
 }
 
@@ -137,8 +122,7 @@ fn bad_input_exits_with_2_and_says_why() {
 
 #[test]
 fn project_env_of_a_constant_image() {
-    let dir = std::env::temp_dir().join(format!("prt-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("sh");
     let path = dir.join("white.pfm");
     let image = sh_core::env::LatLongImage::from_fn(32, 16, |_| [1.0, 2.0, 0.5]);
     image.save(&path).unwrap();
