@@ -1,6 +1,6 @@
 //! `prt bake ...`: ray-traced precomputation into versioned files.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
@@ -99,7 +99,7 @@ pub fn run(command: BakeCommand) -> Result<()> {
     }
 }
 
-fn read_mesh(path: &PathBuf) -> Result<(Mesh, u64)> {
+fn read_mesh(path: &Path) -> Result<(Mesh, u64)> {
     let input = crate::mesh_input::read_mesh(path)?;
     Ok((input.mesh, input.fingerprint))
 }

@@ -23,16 +23,7 @@ fn v3a(p: DVec3) -> Vec3A {
 
 impl RayScene {
     pub fn new(mesh: &Mesh) -> Self {
-        let triangles: Vec<Triangle> = (0..mesh.triangles.len())
-            .map(|t| {
-                let [a, b, c] = mesh.corners(t).map(v3a);
-                Triangle {
-                    v0: a,
-                    v1: b,
-                    v2: c,
-                }
-            })
-            .collect();
+        let triangles = mesh.bvh_triangles();
         let bvh = build_cwbvh_from_tris(
             &triangles,
             BvhBuildParams::medium_build(),

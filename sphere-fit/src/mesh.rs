@@ -159,6 +159,17 @@ impl Mesh {
         )
     }
 
+    /// The triangles in f32 for obvhs's BVH builders and ray tests.
+    pub fn bvh_triangles(&self) -> Vec<obvhs::triangle::Triangle> {
+        let f32x3 = |p: DVec3| glam::Vec3A::new(p.x as f32, p.y as f32, p.z as f32);
+        (0..self.triangles.len())
+            .map(|t| {
+                let [v0, v1, v2] = self.corners(t).map(f32x3);
+                obvhs::triangle::Triangle { v0, v1, v2 }
+            })
+            .collect()
+    }
+
     /// The three corners of triangle `t`.
     pub fn corners(&self, t: usize) -> [DVec3; 3] {
         self.triangles[t].map(|i| self.positions[i as usize])

@@ -12,7 +12,6 @@ use std::time::Duration;
 use glam::{DVec3, Vec3A};
 use obvhs::bvh2::builder::build_bvh2_from_tris;
 use obvhs::bvh2::Bvh2;
-use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 
@@ -43,18 +42,7 @@ pub struct SurfaceQuery<'a> {
 
 impl<'a> SurfaceQuery<'a> {
     pub fn new(mesh: &'a Mesh) -> Self {
-        let triangles: Vec<Triangle> = (0..mesh.triangles.len())
-            .map(|t| {
-                let [a, b, c] = mesh
-                    .corners(t)
-                    .map(|p| Vec3A::new(p.x as f32, p.y as f32, p.z as f32));
-                Triangle {
-                    v0: a,
-                    v1: b,
-                    v2: c,
-                }
-            })
-            .collect();
+        let triangles = mesh.bvh_triangles();
         let bvh = build_bvh2_from_tris(
             &triangles,
             BvhBuildParams::medium_build(),
