@@ -14,7 +14,8 @@ use sphere_fit::Mesh;
 /// A static mesh ready for ray queries (f32, like every GPU ray tracer).
 pub struct RayScene {
     bvh: CwBvh,
-    triangles: Vec<Triangle>,
+    /// Triangles in the BVH's primitive order, so traversal reads them without indirection.
+    ordered: Vec<Triangle>,
 }
 
 fn v3a(p: DVec3) -> Vec3A {
@@ -29,25 +30,30 @@ impl RayScene {
             BvhBuildParams::medium_build(),
             &mut Duration::default(),
         );
-        Self { bvh, triangles }
+        let ordered = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| triangles[i as usize])
+            .collect();
+        Self { bvh, ordered }
     }
 
     /// Whether the segment from `origin` along the unit `direction` hits anything before `tmax`.
     #[inline]
     pub fn occluded(&self, origin: DVec3, direction: DVec3, tmax: f64) -> bool {
         let ray = Ray::new(v3a(origin), v3a(direction), 0.0, tmax as f32);
-        !self.bvh.ray_traverse_miss(ray, |ray, id| {
-            self.triangles[self.bvh.primitive_indices[id] as usize].intersect(ray)
-        })
+        !self
+            .bvh
+            .ray_traverse_miss(ray, |ray, id| self.ordered[id].intersect(ray))
     }
 
     /// The closest hit `(distance, triangle)` along the ray, if any.
     pub fn closest_hit(&self, origin: DVec3, direction: DVec3) -> Option<(f64, usize)> {
         let ray = Ray::new_inf(v3a(origin), v3a(direction));
         let mut hit = RayHit::none();
-        let found = self.bvh.ray_traverse(ray, &mut hit, |ray, id| {
-            self.triangles[self.bvh.primitive_indices[id] as usize].intersect(ray)
-        });
+        let found = self
+            .bvh
+            .ray_traverse(ray, &mut hit, |ray, id| self.ordered[id].intersect(ray));
         found.then(|| {
             (
                 hit.t as f64,
