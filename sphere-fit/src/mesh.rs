@@ -7,6 +7,9 @@ use glam::DVec3;
 
 use crate::FitError;
 
+/// The largest coordinate magnitude a mesh may have (f32 ray queries square distances).
+pub const MAX_COORDINATE: f64 = 1e15;
+
 /// An indexed triangle mesh in f64.
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
@@ -96,6 +99,18 @@ impl Mesh {
     pub fn validate(mut self) -> Result<(Mesh, MeshReport), String> {
         if let Some(i) = self.positions.iter().position(|p| !p.is_finite()) {
             return Err(format!("vertex {i} is not finite: {:?}", self.positions[i]));
+        }
+        // Ray queries and GPU buffers are f32: coordinates must survive the conversion with
+        // room for squared distances.
+        if let Some(i) = self
+            .positions
+            .iter()
+            .position(|p| p.abs().max_element() > MAX_COORDINATE)
+        {
+            return Err(format!(
+                "vertex {i} at {:?} is beyond +-{MAX_COORDINATE:e}, the range f32 queries allow",
+                self.positions[i]
+            ));
         }
         let scale = self
             .bounds()

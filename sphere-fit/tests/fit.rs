@@ -41,6 +41,12 @@ fn bad_meshes_are_reported_or_rejected() {
     assert!(Mesh::load_obj(&write("garbage.obj", "v 1 2\nf 1 2 3 4 5\n")).is_err());
     assert!(Mesh::load_obj(Path::new("/nonexistent/mesh.obj")).is_err());
     assert!(Mesh::load_obj(&write("empty.obj", "# nothing\n")).is_err());
+    let huge = Mesh::load_obj(&write(
+        "huge.obj",
+        "v 0 0 0\nv 1e20 0 0\nv 0 1 0\nf 1 2 3\n",
+    ))
+    .unwrap_err();
+    assert!(huge.to_string().contains("beyond"), "{huge}");
     // An open mesh with a degenerate and a flipped triangle: warnings, fitting can go on.
     let mut open = Mesh::uv_sphere(DVec3::ZERO, 1.0, 8, 16);
     open.triangles.truncate(open.triangles.len() - 16);
@@ -240,4 +246,59 @@ fn spheres_follow_their_bones() {
         assert!((moved.radius - rest.radius).abs() < 1e-12);
     }
     assert!(sphere_fit::bind(&mesh, &weights[1..], &spheres).is_err());
+}
+
+/// Property: OBJ text assembled from random fragments loads or fails with an error, never a
+/// panic, and whatever loads has only finite positions and valid indices.
+#[test]
+fn random_obj_text_never_panics() {
+    let fragments = [
+        "v 0 0 0\n",
+        "v 1 0 0\n",
+        "v 0 1 0\n",
+        "v 1e308 1e308 0\n",
+        "v nan 0 0\n",
+        "v inf 1 2\n",
+        "v 1 2\n",
+        "f 1 2 3\n",
+        "f 1 2 3 4\n",
+        "f 3 2 1\n",
+        "f 1 1 1\n",
+        "f -1 -2 -3\n",
+        "f 0 1 2\n",
+        "f 99 1 2\n",
+        "f 1/1/1 2/2/2 3/3/3\n",
+        "vt 0 0\n",
+        "vn 0 0 1\n",
+        "o thing\n",
+        "g\n",
+        "# c\n",
+        "mtllib none.mtl\n",
+        "usemtl x\n",
+        "garbage\n",
+        "f\n",
+        "v\n",
+        "\n",
+    ];
+    let dir = std::env::temp_dir().join(format!("sphere-fit-fuzz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut rng = sh_core::sampling::SplitMix64::new(17);
+    for case in 0..300 {
+        let text: String = (0..(rng.next_u64() % 12))
+            .map(|_| fragments[(rng.next_u64() % fragments.len() as u64) as usize])
+            .collect();
+        let path = dir.join(format!("case{case}.obj"));
+        std::fs::write(&path, &text).unwrap();
+        let loaded = std::panic::catch_unwind(|| Mesh::load_obj(&path));
+        let result = loaded.unwrap_or_else(|_| panic!("load_obj panicked on:\n{text}"));
+        if let Ok((mesh, _)) = result {
+            assert!(
+                mesh.positions.iter().all(|p| p.abs().max_element() <= 1e15),
+                "{text}"
+            );
+            let n = mesh.positions.len() as u32;
+            assert!(mesh.triangles.iter().flatten().all(|&i| i < n), "{text}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }
