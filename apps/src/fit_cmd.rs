@@ -12,10 +12,10 @@
 //! bounding-box diagonal). `--weights FILE` reads `{"weights": [[[bone, weight], ...], ...]}`,
 //! one list per OBJ vertex in file order.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use serde_json::json;
 use sphere_fit::{fit, quality, FitParams, Method, SurfaceQuery};
@@ -51,14 +51,6 @@ pub struct FitArgs {
 #[serde(deny_unknown_fields)]
 struct WeightsFile {
     weights: Vec<Vec<(u32, f64)>>,
-}
-
-/// Writes `text` to a temporary file beside `path`, then renames it into place.
-fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
 pub fn run(args: FitArgs) -> Result<()> {
@@ -128,7 +120,11 @@ pub fn run(args: FitArgs) -> Result<()> {
         })),
         "warnings": warnings,
     });
-    write_atomically(&args.out, &serde_json::to_string_pretty(&document)?)?;
+    field_bake::format::write_atomically(
+        &args.out,
+        serde_json::to_string_pretty(&document)?.as_bytes(),
+    )
+    .map_err(anyhow::Error::msg)?;
     println!(
         "{} spheres ({:?}) in {fit_seconds:.2} s -> {}",
         spheres.len(),

@@ -86,6 +86,17 @@ struct Cell {
 }
 
 impl Cell {
+    /// The measured columns, in table order.
+    fn measures(&self) -> [f64; 5] {
+        [
+            self.mean_truth,
+            self.max_truth,
+            self.mean_accurate,
+            self.max_accurate,
+            self.ns_per_exp,
+        ]
+    }
+
     /// Summarises the errors against the truth and the accurate method of one cell.
     fn new(
         order: usize,
@@ -206,15 +217,11 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
         "ns per exp"
     );
     for c in &summary {
+        let [mean_truth, max_truth, mean_accurate, max_accurate, ns] = c.measures();
         println!(
-            "{:<9} {:>5} {:>12.4} {:>12.4} {:>14.2e} {:>14.2e} {:>12.1}",
+            "{:<9} {:>5} {mean_truth:>12.4} {max_truth:>12.4} {mean_accurate:>14.2e} {max_accurate:>14.2e} {ns:>12.1}",
             c.method.name(),
             c.order,
-            c.mean_truth,
-            c.max_truth,
-            c.mean_accurate,
-            c.max_accurate,
-            c.ns_per_exp
         );
     }
     write_csv(&args.out.join("exp_report.csv"), &cells)?;
@@ -242,16 +249,12 @@ fn write_csv(path: &Path, cells: &[Cell]) -> Result<()> {
     );
     for c in cells {
         let spheres = c.spheres.map_or("all".to_string(), |s| s.to_string());
+        let [mean_truth, max_truth, mean_accurate, max_accurate, ns] = c.measures();
         writeln!(
             text,
-            "{},{},{spheres},{:.6e},{:.6e},{:.6e},{:.6e},{:.1}",
+            "{},{},{spheres},{mean_truth:.6e},{max_truth:.6e},{mean_accurate:.6e},{max_accurate:.6e},{ns:.1}",
             c.method.name(),
             c.order,
-            c.mean_truth,
-            c.max_truth,
-            c.mean_accurate,
-            c.max_accurate,
-            c.ns_per_exp
         )?;
     }
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))

@@ -88,6 +88,12 @@ fn print(value: serde_json::Value) {
     println!("{value}");
 }
 
+/// Prints `{"coeffs": out}`, refusing results that overflowed.
+fn respond(out: Vec<f64>) -> Result<()> {
+    print(json!({ "coeffs": finite(out)? }));
+    Ok(())
+}
+
 /// Coefficients as output, refusing results that overflowed (JSON has no Inf or NaN).
 fn finite(coeffs: Vec<f64>) -> Result<Vec<f64>> {
     if coeffs.iter().all(|c| c.is_finite()) {
@@ -191,7 +197,7 @@ pub fn run(command: ShCommand) -> Result<()> {
             let rotation = input(Rotation::from_matrix(order, matrix))?;
             let mut out = vec![0.0; num_coeffs(order)];
             rotation.apply(&coeffs, &mut out);
-            print(json!({ "coeffs": finite(out)? }));
+            respond(out)?;
         }
         ShCommand::Product => {
             let ProductInput { order, a, b } = read_stdin()?;
@@ -199,14 +205,14 @@ pub fn run(command: ShCommand) -> Result<()> {
             input(check_len(order, b.len(), "b"))?;
             let mut out = vec![0.0; num_coeffs(order)];
             sh_core::product(order, &a, &b, &mut out);
-            print(json!({ "coeffs": finite(out)? }));
+            respond(out)?;
         }
         ShCommand::Square => {
             let CoeffsInput { order, coeffs } = read_stdin()?;
             input(check_len(order, coeffs.len(), "coeffs"))?;
             let mut out = vec![0.0; num_coeffs(order)];
             sh_core::square(order, &coeffs, &mut out);
-            print(json!({ "coeffs": finite(out)? }));
+            respond(out)?;
         }
         ShCommand::Exp => {
             let ExpInput {
@@ -219,7 +225,7 @@ pub fn run(command: ShCommand) -> Result<()> {
             let method = parse_method(method)?;
             let mut out = vec![0.0; num_coeffs(order)];
             sh_exp::exp(order, &coeffs, method, &mut out);
-            print(json!({ "coeffs": finite(out)? }));
+            respond(out)?;
         }
         ShCommand::Log => {
             let ExpInput {

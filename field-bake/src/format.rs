@@ -136,6 +136,16 @@ pub enum FormatError {
     Io(String),
 }
 
+/// Writes `bytes` to `PATH.tmp` beside `path`, then renames it into place, so a reader never
+/// sees a half-written file. The error names the file.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = std::path::PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// CRC-32 over a whole file except its checksum field (bytes 56..60), so header damage is
 /// caught as well as payload damage.
 fn checksum(bytes: &[u8]) -> u32 {
@@ -344,11 +354,6 @@ impl BakeFile {
 
     /// Writes atomically: a temporary file beside `path`, then a rename.
     pub fn write(&self, path: &Path) -> Result<(), FormatError> {
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = std::path::PathBuf::from(tmp);
-        std::fs::write(&tmp, self.to_bytes())
-            .map_err(|e| FormatError::Io(format!("{}: {e}", tmp.display())))?;
-        std::fs::rename(&tmp, path).map_err(|e| FormatError::Io(format!("{}: {e}", path.display())))
+        write_atomically(path, &self.to_bytes()).map_err(FormatError::Io)
     }
 }

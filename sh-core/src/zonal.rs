@@ -78,14 +78,36 @@ pub fn clamped_cosine(order: usize) -> Vec<f64> {
         .collect()
 }
 
+/// `sqrt(4 pi / (2l + 1))` for `l = 0..8`: the factor between a zonal coefficient and the
+/// rotated full vector (a test checks these digits against the formula).
+pub const ZONAL_TO_FULL: [f64; 8] = [
+    3.5449077018110318,
+    2.046653415892977,
+    1.5853309190424043,
+    1.3398491713813576,
+    1.1816359006036774,
+    1.0688298875771143,
+    0.9831804988974527,
+    0.9152912328637689,
+];
+
 /// The full order-`order` vector of the zonal function `zonal` turned to point along the unit
 /// vector `axis`: `f_lm = sqrt(4 pi / (2l+1)) z_l y_lm(axis)`.
 pub fn rotate_zonal_to<T: Real>(order: usize, zonal: &[T], axis: [T; 3], out: &mut [T]) {
-    eval(order, axis, out);
+    out[..num_coeffs(order)].fill(T::ZERO);
+    add_rotated_zonal(order, zonal, axis, out);
+}
+
+/// Adds the zonal function `zonal` turned to the unit vector `axis` into `out` (the per-blocker
+/// step of SHEXP: one basis evaluation and `n^2` multiply-adds).
+#[inline]
+pub fn add_rotated_zonal<T: Real>(order: usize, zonal: &[T], axis: [T; 3], out: &mut [T]) {
+    let mut basis = [T::ZERO; 64];
+    eval(order, axis, &mut basis);
     for l in 0..order {
-        let scale = zonal[l] * T::from_f64(1.0 / band_norm(l));
-        for v in &mut out[l * l..(l + 1) * (l + 1)] {
-            *v *= scale;
+        let scale = zonal[l] * T::from_f64(ZONAL_TO_FULL[l]);
+        for i in l * l..(l + 1) * (l + 1) {
+            out[i] += scale * basis[i];
         }
     }
 }
@@ -103,7 +125,7 @@ pub fn zonal_to_full<T: Real>(order: usize, zonal: &[T]) -> Vec<T> {
 /// With `h` = [`clamped_cosine`] / pi, turns radiance into irradiance / pi.
 pub fn convolve<T: Real>(order: usize, kernel: &[T], f: &[T], out: &mut [T]) {
     for (l, &h) in kernel.iter().enumerate().take(order) {
-        let scale = h * T::from_f64(1.0 / band_norm(l));
+        let scale = h * T::from_f64(ZONAL_TO_FULL[l]);
         for i in l * l..(l + 1) * (l + 1) {
             out[i] = scale * f[i];
         }

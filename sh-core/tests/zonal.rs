@@ -131,3 +131,10 @@ fn windows() {
     assert!((c[8] - (PI / 3.0).cos() as f32).abs() < 1e-7);
     assert!("lanczos".parse::<Window>().is_ok() && "box".parse::<Window>().is_err());
 }
+
+#[test]
+fn zonal_to_full_constants_match_their_formula() {
+    for (l, v) in sh_core::zonal::ZONAL_TO_FULL.iter().enumerate() {
+        assert!((v - (4.0 * PI / (2 * l + 1) as f64).sqrt()).abs() < 1e-15);
+    }
+}

@@ -1,8 +1,8 @@
 //! A receiver point and its sphere blockers: accumulated log visibility and its exp. The CPU
 //! reference of what the runtime kernels do per vertex.
 
-use sh_core::basis::eval;
 use sh_core::num_coeffs;
+use sh_core::zonal::add_rotated_zonal;
 
 use crate::methods::{exp, ExpMethod};
 use crate::tables::HasTables;
@@ -22,10 +22,6 @@ pub fn accumulate_log<T: HasTables>(
     out.fill(T::ZERO);
     let table = &T::tables(order).spheres;
     let mut zonal = [T::ZERO; 8];
-    let mut basis = [T::ZERO; 64];
-    let band_scale: [T; 8] = std::array::from_fn(|l| {
-        T::from_f64((4.0 * std::f64::consts::PI / (2 * l + 1) as f64).sqrt())
-    });
     for s in spheres {
         let r = s[3];
         if r <= T::ZERO {
@@ -42,13 +38,7 @@ pub fn accumulate_log<T: HasTables>(
         let theta = T::from_f64(std::f64::consts::FRAC_PI_2) - theta;
         table.lookup(theta, &mut zonal);
         let inv = T::ONE / dist;
-        eval(order, [d[0] * inv, d[1] * inv, d[2] * inv], &mut basis);
-        for l in 0..order {
-            let scale = zonal[l] * band_scale[l];
-            for i in l * l..(l + 1) * (l + 1) {
-                out[i] += scale * basis[i];
-            }
-        }
+        add_rotated_zonal(order, &zonal, [d[0] * inv, d[1] * inv, d[2] * inv], out);
     }
 }
 

@@ -212,7 +212,7 @@ fn medial(grid: &SampleGrid, count: usize, seed: u64) -> Vec<Sphere> {
             continue;
         }
         let b = ball(c);
-        for s in grid.cells_of(&b).collect::<Vec<_>>() {
+        for s in grid.cells_of(&b) {
             covered[s] |= b.contains(grid.points[s]);
         }
         chosen.push(b);
@@ -266,7 +266,7 @@ impl Coverage {
     fn new(grid: &SampleGrid, spheres: &[Sphere]) -> Self {
         let mut hits = vec![0u32; grid.points.len()];
         for s in spheres {
-            for c in grid.cells_of(s).collect::<Vec<_>>() {
+            for c in grid.cells_of(s) {
                 hits[c] += u32::from(s.contains(grid.points[c]));
             }
         }
@@ -313,14 +313,20 @@ impl Coverage {
         (outside, uncovered)
     }
 
-    fn apply(&mut self, grid: &SampleGrid, old: &Sphere, new: &Sphere) {
-        let (outside, uncovered) = self.delta(grid, old, new);
+    /// Moves `old` to `new`; `(outside, uncovered)` is their [`Coverage::delta`].
+    fn apply(
+        &mut self,
+        grid: &SampleGrid,
+        old: &Sphere,
+        new: &Sphere,
+        (outside, uncovered): (i64, i64),
+    ) {
         self.outside_covered = (self.outside_covered as i64 + outside) as usize;
         self.inside_uncovered = (self.inside_uncovered as i64 + uncovered) as usize;
-        for c in grid.cells_of(old).collect::<Vec<_>>() {
+        for c in grid.cells_of(old) {
             self.hits[c] -= u32::from(old.contains(grid.points[c]));
         }
-        for c in grid.cells_of(new).collect::<Vec<_>>() {
+        for c in grid.cells_of(new) {
             self.hits[c] += u32::from(new.contains(grid.points[c]));
         }
     }
@@ -370,11 +376,11 @@ fn variational(grid: &SampleGrid, start: Vec<Sphere>, sweeps: usize) -> Vec<Sphe
                             <= phase.uncovered_limit(uncovered_limit)
                             && coverage.outside_covered as i64 + dout <= outside_limit
                     })
-                    .map(|((dout, du), new)| (phase.gain(dout, du), new))
-                    .min_by_key(|(gain, _)| *gain);
-                if let Some((gain, new)) = best {
+                    .map(|(delta, new)| (phase.gain(delta.0, delta.1), delta, new))
+                    .min_by_key(|(gain, _, _)| *gain);
+                if let Some((gain, delta, new)) = best {
                     if gain < (0, 0) {
-                        coverage.apply(grid, &old, &new);
+                        coverage.apply(grid, &old, &new, delta);
                         *sphere = new;
                         improved = true;
                     }
