@@ -3,9 +3,13 @@
 //! Exit codes: 0 success, 1 failure while working, 2 bad input (arguments, JSON, lengths).
 
 mod bake_cmd;
+mod export_cmd;
 mod fit_cmd;
 mod mesh_input;
+mod npz;
+mod render_cmd;
 mod report_exp;
+mod scene_input;
 mod sh_cmd;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +27,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Renders a scene's animation with soft shadows (the embedded default scene without
+    /// --scene): one PNG per frame and a table of time per stage.
+    Render(render_cmd::RenderArgs),
+    /// Writes one frame of a scene for outside tools: posed geometry, light, camera, spheres.
+    Export(export_cmd::ExportArgs),
     /// Spherical-harmonic tools: JSON on stdin, JSON on stdout (f64 throughout).
     Sh {
         #[command(subcommand)]
@@ -64,6 +73,8 @@ impl std::error::Error for InputError {}
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Render(args) => render_cmd::run(args),
+        Command::Export(args) => export_cmd::run(args),
         Command::Sh { command } => sh_cmd::run(command),
         Command::Fit(args) => fit_cmd::run(args),
         Command::Bake { command } => bake_cmd::run(command),

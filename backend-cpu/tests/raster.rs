@@ -1,4 +1,4 @@
-use backend_cpu::raster::{draw, tone_map, Frame};
+use backend_cpu::raster::{draw, Frame};
 
 /// Screen pixel (i, j) center in NDC for a `w x h` frame.
 fn ndc(i: usize, j: usize, w: usize, h: usize) -> (f32, f32) {
@@ -130,44 +130,4 @@ fn nearer_triangles_win_whatever_the_order_and_the_near_plane_clips() {
     assert!(frame.depth.iter().all(|d| (0.0..=1.0).contains(d)));
     let lit = frame.color.iter().filter(|c| c[0] > 0.0).count();
     assert!(lit > 0 && lit < w * h / 2, "{lit}");
-}
-
-#[test]
-fn tone_mapping_is_reinhard_then_srgb() {
-    let mut frame = Frame::new(3, 1, [0.0; 3]);
-    frame.color = vec![[0.0; 3], [1.0; 3], [1e6; 3]];
-    let bytes = tone_map(&frame, 1.0);
-    assert_eq!(&bytes[0..3], &[0, 0, 0]);
-    // 1 / (1 + 1) = 0.5 -> sRGB 0.7354 -> 188.
-    assert_eq!(bytes[3], 188);
-    assert_eq!(bytes[6], 255);
-}
-
-#[test]
-fn frames_write_png_and_exr() {
-    let mut frame = Frame::new(4, 2, [0.0; 3]);
-    frame.color[5] = [1.0, 0.25, 4.0];
-    let dir = std::env::temp_dir().join(format!("backend-cpu-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (png, exr) = (dir.join("frame.png"), dir.join("frame.exr"));
-    frame.write_png(&png, 1.0).unwrap();
-    frame.write_exr(&exr).unwrap();
-    let back = image::open(&png).unwrap().to_rgb8();
-    assert_eq!(back.dimensions(), (4, 2));
-    assert_eq!(
-        back.get_pixel(1, 1).0,
-        [
-            tone_map(&frame, 1.0)[15],
-            tone_map(&frame, 1.0)[16],
-            tone_map(&frame, 1.0)[17]
-        ]
-    );
-    let linear = image::open(&exr).unwrap().to_rgb32f();
-    assert_eq!(linear.get_pixel(1, 1).0, [1.0, 0.25, 4.0]);
-    assert!(frame
-        .write_png(&dir.join("no/such/dir/frame.png"), 1.0)
-        .unwrap_err()
-        .to_string()
-        .contains("frame.png"));
-    std::fs::remove_dir_all(&dir).ok();
 }

@@ -243,6 +243,33 @@ impl Mesh {
         })
     }
 
+    /// A flat rectangle in the `z = 0` plane, `size_x` by `size_y`, centered at the origin,
+    /// split into `cells_x` by `cells_y` quads of two triangles, facing `+z` (an open mesh).
+    pub fn grid_plane(size_x: f64, size_y: f64, cells_x: usize, cells_y: usize) -> Mesh {
+        let mut positions = Vec::with_capacity((cells_x + 1) * (cells_y + 1));
+        for j in 0..=cells_y {
+            for i in 0..=cells_x {
+                positions.push(DVec3::new(
+                    size_x * (i as f64 / cells_x as f64 - 0.5),
+                    size_y * (j as f64 / cells_y as f64 - 0.5),
+                    0.0,
+                ));
+            }
+        }
+        let at = |i: usize, j: usize| (j * (cells_x + 1) + i) as u32;
+        let mut triangles = Vec::with_capacity(2 * cells_x * cells_y);
+        for j in 0..cells_y {
+            for i in 0..cells_x {
+                triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        Mesh {
+            positions,
+            triangles,
+        }
+    }
+
     /// A box with half-extents `half`, 12 triangles, outward winding.
     pub fn cuboid(half: DVec3) -> Mesh {
         let positions = (0..8)

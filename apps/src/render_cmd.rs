@@ -1,0 +1,277 @@
+//! `prt render`: renders a scene's frames on a backend, prints time per stage, and with
+//! `--reference` the error against ray-traced ground truth per frame.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use runtime::reference::{compare, reference_frame, ErrorStats};
+use runtime::timing::{Stage, StageTimes};
+use runtime::{Backend, PairStats, ShexpPipeline};
+use scene::Scene;
+
+use crate::scene_input::{load_scene, SceneArgs};
+use crate::InputError;
+
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Backend (compiled in: cpu).
+    #[arg(long, default_value = "cpu")]
+    pub backend: String,
+    /// Exp method: ol, hyb, ps or accurate (default: the scene's).
+    #[arg(long)]
+    pub method: Option<String>,
+    /// SH order 2..=8 (default: the scene's).
+    #[arg(long)]
+    pub order: Option<usize>,
+    /// Render frames 0..N-1 (default: all of the scene's).
+    #[arg(long, conflicts_with = "frame")]
+    pub frames: Option<usize>,
+    /// Render only frame K.
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// A folder (one PNG per frame), or a .png or .exr file for a single frame.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Also ray trace the same frames and print RMSE and max error per frame.
+    #[arg(long)]
+    pub reference: bool,
+    /// Rays per vertex of the reference.
+    #[arg(long, default_value_t = 1024)]
+    pub reference_rays: usize,
+    /// Write the last frame's receiver vertices (positions, normals, albedo, radiance) here.
+    #[arg(long)]
+    pub dump_vertices: Option<PathBuf>,
+}
+
+enum Output {
+    Folder(PathBuf),
+    File(PathBuf),
+}
+
+pub fn run(args: RenderArgs) -> Result<()> {
+    let mut scene = load_scene(&args.scene)?;
+    if let Some(order) = args.order {
+        if !(2..=sh_core::MAX_ORDER).contains(&order) {
+            return Err(InputError(format!("--order {order} is not in 2..=8")).into());
+        }
+        scene.order = order;
+    }
+    if let Some(method) = &args.method {
+        scene.method = method.parse().map_err(InputError)?;
+    }
+    let frames: Vec<usize> = match (args.frame, args.frames) {
+        (Some(k), _) if k < scene.frames => vec![k],
+        (Some(k), _) => {
+            return Err(InputError(format!(
+                "--frame {k}: the scene has frames 0..{}",
+                scene.frames
+            ))
+            .into())
+        }
+        (None, Some(0)) => return Err(InputError("--frames must be at least 1".into()).into()),
+        (None, Some(n)) => (0..n).collect(),
+        (None, None) => (0..scene.frames).collect(),
+    };
+    if args.reference_rays == 0 || args.reference_rays > 1 << 20 {
+        return Err(InputError("--reference-rays must be in 1..=1048576".into()).into());
+    }
+    let extension = args
+        .out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let output = match extension.as_deref() {
+        Some("png") | Some("exr") if frames.len() == 1 => Output::File(args.out.clone()),
+        Some("png") | Some("exr") => {
+            return Err(InputError(format!(
+                "--out {}: a single file needs a single frame (--frame K)",
+                args.out.display()
+            ))
+            .into())
+        }
+        _ => {
+            std::fs::create_dir_all(&args.out)
+                .with_context(|| format!("creating {}", args.out.display()))?;
+            Output::Folder(args.out.clone())
+        }
+    };
+    match args.backend.as_str() {
+        "cpu" => render(
+            &backend_cpu::CpuBackend::new(),
+            &scene,
+            &frames,
+            &output,
+            &args,
+        ),
+        other => Err(InputError(format!(
+            "--backend {other}: not compiled in (available: cpu)"
+        ))
+        .into()),
+    }
+}
+
+fn render<B: Backend>(
+    backend: &B,
+    scene: &Scene,
+    frames: &[usize],
+    output: &Output,
+    args: &RenderArgs,
+) -> Result<()> {
+    let info = backend.adapter_info();
+    let setup = Instant::now();
+    let pipeline = ShexpPipeline::new(backend, scene).context("setting up the pipeline")?;
+    let layout = &pipeline.layout;
+    println!(
+        "scene {}: {} vertices, {} triangles, {} spheres in {} clusters, {} bones",
+        scene.source,
+        layout.vertices,
+        layout.triangles,
+        layout.spheres,
+        layout.clusters,
+        layout.bones
+    );
+    println!(
+        "backend {} ({}), order {}, method {}, {} frame(s), setup {:.1} ms",
+        info.backend,
+        info.device,
+        scene.order,
+        scene.method.name(),
+        frames.len(),
+        setup.elapsed().as_secs_f64() * 1e3
+    );
+    let progress = if args.reference || frames.len() < 2 {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(frames.len() as u64)
+    };
+    let (mut times, mut pairs, mut write_seconds) =
+        (StageTimes::default(), PairStats::default(), 0.0);
+    let mut errors: Vec<(ErrorStats, f64, f64)> = Vec::new();
+    if args.reference {
+        println!("frame  rmse       max        mean ref   ref s.e.   visible  buried  pipeline ms  reference ms");
+    }
+    for &frame in frames {
+        let result = pipeline.render(backend, scene, frame)?;
+        let write = Instant::now();
+        match output {
+            Output::File(path) => write_image(&result.image, path, scene)?,
+            Output::Folder(dir) => write_image(
+                &result.image,
+                &dir.join(format!("frame_{frame:04}.png")),
+                scene,
+            )?,
+        }
+        write_seconds += write.elapsed().as_secs_f64();
+        if args.reference {
+            let vertices = pipeline.vertices(backend)?;
+            let reference =
+                reference_frame(scene, frame, args.reference_rays, 0x5EED + frame as u64);
+            let stats = compare(&vertices.radiance, &reference);
+            let shading = result.times.shading();
+            println!(
+                "{frame:5}  {:.3e}  {:.3e}  {:.3e}  {:.3e}  {:7}  {:6}  {:11.2}  {:12.1}",
+                stats.rmse,
+                stats.max,
+                stats.mean_reference,
+                stats.mean_standard_error,
+                stats.vertices,
+                stats.buried,
+                shading * 1e3,
+                reference.seconds * 1e3
+            );
+            if let Output::Folder(dir) = output {
+                let colors: Vec<[f32; 3]> = reference
+                    .radiance
+                    .iter()
+                    .map(|c| c.map(|v| v as f32))
+                    .collect();
+                let image = pipeline.raster_colors(backend, scene, &colors)?;
+                write_image(
+                    &image,
+                    &dir.join(format!("frame_{frame:04}_reference.png")),
+                    scene,
+                )?;
+            }
+            errors.push((stats, shading, reference.seconds));
+        }
+        times.accumulate(&result.times);
+        pairs.accumulated += result.pairs.accumulated;
+        pairs.culled += result.pairs.culled;
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    let count = frames.len() as f64;
+    println!("\nstage            ms/frame   share");
+    for (stage, seconds) in Stage::ALL.iter().zip(times.seconds) {
+        println!(
+            "{:<15} {:9.3}  {:5.1}%",
+            stage.name(),
+            seconds / count * 1e3,
+            100.0 * seconds / times.total().max(1e-12)
+        );
+    }
+    println!("{:<15} {:9.3}", "total", times.total() / count * 1e3);
+    println!(
+        "{:<15} {:9.3}  (not in total)",
+        "write image",
+        write_seconds / count * 1e3
+    );
+    let all = pairs.accumulated + pairs.culled;
+    println!(
+        "vertex-sphere pairs per frame: {:.0} accumulated, {:.0} culled ({:.1}% culled)",
+        pairs.accumulated as f64 / count,
+        pairs.culled as f64 / count,
+        100.0 * pairs.culled as f64 / all.max(1) as f64
+    );
+    if !errors.is_empty() {
+        let n = errors.len() as f64;
+        let rmse = (errors.iter().map(|e| e.0.rmse * e.0.rmse).sum::<f64>() / n).sqrt();
+        let max = errors.iter().map(|e| e.0.max).fold(0.0, f64::max);
+        let mean_ref = errors.iter().map(|e| e.0.mean_reference).sum::<f64>() / n;
+        let shading = errors.iter().map(|e| e.1).sum::<f64>();
+        let traced = errors.iter().map(|e| e.2).sum::<f64>();
+        println!(
+            "reference ({} rays): rmse {:.3e} ({:.2}% of mean radiance {:.3e}), max {:.3e}; \
+             ray tracing {:.1} ms/frame vs pipeline shading {:.2} ms/frame: {:.0}x",
+            args.reference_rays,
+            rmse,
+            100.0 * rmse / mean_ref.max(1e-300),
+            mean_ref,
+            max,
+            traced / n * 1e3,
+            shading / n * 1e3,
+            traced / shading.max(1e-12)
+        );
+    }
+    if let Some(path) = &args.dump_vertices {
+        let vertices = pipeline.vertices(backend)?;
+        let receivers = pipeline.receivers();
+        crate::npz::write_vertices(path, &vertices, &receivers)?;
+        println!(
+            "wrote {} receiver vertices to {}",
+            receivers.iter().filter(|r| **r).count(),
+            path.display()
+        );
+    }
+    match output {
+        Output::File(path) => println!("wrote {}", path.display()),
+        Output::Folder(dir) => println!("wrote {} frame(s) to {}", frames.len(), dir.display()),
+    }
+    Ok(())
+}
+
+fn write_image(image: &runtime::image::Image, path: &Path, scene: &Scene) -> Result<()> {
+    let is_exr = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if is_exr {
+        image.write_exr(path)?;
+    } else {
+        image.write_png(path, scene.exposure as f32)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,175 @@
+//! Buffers and dispatch of the CPU backend.
+
+use std::sync::RwLock;
+
+use runtime::image::Image;
+use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
+
+use crate::kernels;
+use crate::raster::{draw, Frame};
+
+/// The CPU backend (rayon's global thread pool).
+#[derive(Clone, Debug, Default)]
+pub struct CpuBackend;
+
+/// A buffer of 32-bit words in host memory.
+#[derive(Debug)]
+pub struct CpuBuffer {
+    label: &'static str,
+    words: RwLock<Vec<u32>>,
+}
+
+impl CpuBackend {
+    pub fn new() -> Self {
+        Self
+    }
+}
+
+fn check_len(kernel: &Kernel, name: &str, words: usize, need: usize) -> Result<(), BackendError> {
+    if words < need {
+        return Err(BackendError::Bindings {
+            kernel: kernel.name(),
+            reason: format!("{name} holds {words} words, {need} needed"),
+        });
+    }
+    Ok(())
+}
+
+impl Backend for CpuBackend {
+    type Buffer = CpuBuffer;
+
+    fn adapter_info(&self) -> AdapterInfo {
+        AdapterInfo {
+            backend: "cpu",
+            device: format!("CPU, {} rayon threads", rayon::current_num_threads()),
+            driver: "backend-cpu".into(),
+        }
+    }
+
+    fn create_buffer(&self, label: &'static str, words: usize) -> Result<CpuBuffer, BackendError> {
+        Ok(CpuBuffer {
+            label,
+            words: RwLock::new(vec![0; words.max(1)]),
+        })
+    }
+
+    fn write_buffer(&self, buffer: &CpuBuffer, data: &[u32]) -> Result<(), BackendError> {
+        let mut words = buffer.words.write().expect("buffer lock");
+        if data.len() > words.len() {
+            return Err(BackendError::Device(format!(
+                "writing {} words into {} of {}",
+                data.len(),
+                buffer.label,
+                words.len()
+            )));
+        }
+        words[..data.len()].copy_from_slice(data);
+        Ok(())
+    }
+
+    fn read_buffer(&self, buffer: &CpuBuffer) -> Result<Vec<u32>, BackendError> {
+        Ok(buffer.words.read().expect("buffer lock").clone())
+    }
+
+    fn dispatch(
+        &self,
+        kernel: &Kernel,
+        bindings: &[&CpuBuffer],
+        items: u32,
+    ) -> Result<(), BackendError> {
+        let names = kernel.bindings();
+        if bindings.len() != names.len() {
+            return Err(BackendError::Bindings {
+                kernel: kernel.name(),
+                reason: format!(
+                    "{} bindings given, {} expected",
+                    bindings.len(),
+                    names.len()
+                ),
+            });
+        }
+        // Outputs are the trailing `out_*` bindings; they may alias nothing.
+        let outputs = names.iter().filter(|n| n.starts_with("out_")).count();
+        let (inputs, outs) = bindings.split_at(bindings.len() - outputs);
+        for (k, out) in outs.iter().enumerate() {
+            if bindings
+                .iter()
+                .enumerate()
+                .any(|(j, b)| j != inputs.len() + k && std::ptr::eq(*b, *out))
+            {
+                return Err(BackendError::Bindings {
+                    kernel: kernel.name(),
+                    reason: format!("output {} is also bound elsewhere", out.label),
+                });
+            }
+        }
+        let read: Vec<_> = inputs
+            .iter()
+            .map(|b| b.words.read().expect("lock"))
+            .collect();
+        let mut write: Vec<_> = outs
+            .iter()
+            .map(|b| b.words.write().expect("lock"))
+            .collect();
+        let n = items as usize;
+        let per_item: Vec<usize> = kernels::words_per_item(kernel);
+        for (k, name) in names.iter().enumerate() {
+            let len = if k < inputs.len() {
+                read[k].len()
+            } else {
+                write[k - inputs.len()].len()
+            };
+            let need = match per_item[k] {
+                0 => 0,
+                w => w * n,
+            };
+            check_len(kernel, name, len, need)?;
+        }
+        let ins: Vec<&[u32]> = read.iter().map(|g| g.as_slice()).collect();
+        let mut outs: Vec<&mut [u32]> = write.iter_mut().map(|g| g.as_mut_slice()).collect();
+        kernels::run(kernel, &ins, &mut outs, n)
+    }
+
+    fn raster(
+        &self,
+        pass: &RasterPass,
+        positions: &CpuBuffer,
+        colors: &CpuBuffer,
+        indices: &CpuBuffer,
+        triangles: u32,
+    ) -> Result<Image, BackendError> {
+        let positions = positions.words.read().expect("lock");
+        let colors = colors.words.read().expect("lock");
+        let indices = indices.words.read().expect("lock");
+        let positions: &[[f32; 4]] = bytemuck::cast_slice(&positions);
+        let colors: &[[f32; 4]] = bytemuck::cast_slice(&colors);
+        let triangles = triangles as usize;
+        if indices.len() < 3 * triangles {
+            return Err(BackendError::Bindings {
+                kernel: "raster",
+                reason: format!("{} index words for {triangles} triangles", indices.len()),
+            });
+        }
+        let indices: &[[u32; 3]] = bytemuck::cast_slice(&indices[..3 * triangles]);
+        let limit = positions.len().min(colors.len());
+        if let Some(bad) = indices.iter().flatten().find(|&&i| i as usize >= limit) {
+            return Err(BackendError::Bindings {
+                kernel: "raster",
+                reason: format!("index {bad} beyond the {limit} vertices"),
+            });
+        }
+        let clip = kernels::to_clip(&pass.view_projection, positions);
+        let rgb: Vec<[f32; 3]> = colors.iter().map(|c| [c[0], c[1], c[2]]).collect();
+        let mut frame = Frame::new(pass.width as usize, pass.height as usize, pass.clear);
+        draw(&mut frame, &clip, &rgb, indices);
+        Ok(Image {
+            width: frame.width,
+            height: frame.height,
+            color: frame.color,
+        })
+    }
+
+    fn sync(&self) -> Result<(), BackendError> {
+        Ok(())
+    }
+}

@@ -1,0 +1,392 @@
+//! The pipelines' kernels in f32 (semantics: `runtime::kernels`).
+
+use rayon::prelude::*;
+use runtime::kernels::{AccumulateParams, Kernel, FLAG_RECEIVER, FLAG_SELF_SHADOW};
+use runtime::BackendError;
+use sh_core::zonal::{clamped_cosine, rotate_zonal_to};
+use sh_core::{num_coeffs, product};
+use sh_exp::methods::{exp, ExpMethod};
+use sh_exp::spheres::add_sphere_log;
+use sh_exp::tables::HasTables;
+
+/// Words per item of each binding (0: indexed by the data, checked by the kernel).
+pub fn words_per_item(kernel: &Kernel) -> Vec<usize> {
+    match *kernel {
+        Kernel::SkinVertices => vec![4, 4, 8, 0, 4, 4],
+        Kernel::SkinSpheres => vec![4, 8, 0, 4],
+        Kernel::BoundClusters => vec![0, 4, 4],
+        Kernel::AccumulateLog(p) => {
+            let n = (p.order * p.order) as usize;
+            vec![4, 4, 2, 0, 0, 0, n, 2]
+        }
+        Kernel::Exp { order, .. } => vec![(order * order) as usize; 2],
+        Kernel::Shade { order } => vec![(order * order) as usize, 4, 4, 0, 4],
+    }
+}
+
+fn floats(words: &[u32]) -> &[f32] {
+    bytemuck::cast_slice(words)
+}
+
+fn floats_mut(words: &mut [u32]) -> &mut [f32] {
+    bytemuck::cast_slice_mut(words)
+}
+
+fn invalid(kernel: &Kernel, reason: String) -> BackendError {
+    BackendError::Bindings {
+        kernel: kernel.name(),
+        reason,
+    }
+}
+
+fn check_order(kernel: &Kernel, order: u32) -> Result<usize, BackendError> {
+    if (2..=sh_core::MAX_ORDER as u32).contains(&order) {
+        Ok(order as usize)
+    } else {
+        Err(invalid(kernel, format!("order {order} is not in 2..=8")))
+    }
+}
+
+/// Checks that every influence names an existing bone.
+fn check_bones(
+    kernel: &Kernel,
+    influences: &[u32],
+    bones: &[u32],
+    items: usize,
+) -> Result<(), BackendError> {
+    let count = bones.len() / 16;
+    for record in influences[..8 * items].chunks_exact(8) {
+        for k in 0..4 {
+            if f32::from_bits(record[4 + k]) != 0.0 && record[k] as usize >= count {
+                return Err(invalid(
+                    kernel,
+                    format!("bone {} beyond the {count} bones", record[k]),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Runs `kernel` on `items` items; `ins` and `outs` follow the kernel's binding order.
+pub fn run(
+    kernel: &Kernel,
+    ins: &[&[u32]],
+    outs: &mut [&mut [u32]],
+    items: usize,
+) -> Result<(), BackendError> {
+    match *kernel {
+        Kernel::SkinVertices => {
+            check_bones(kernel, ins[2], ins[3], items)?;
+            let (points, normals) = outs.split_at_mut(1);
+            skin_vertices(
+                floats(ins[0]),
+                floats(ins[1]),
+                ins[2],
+                floats(ins[3]),
+                &mut floats_mut(points[0])[..4 * items],
+                &mut floats_mut(normals[0])[..4 * items],
+            );
+        }
+        Kernel::SkinSpheres => {
+            check_bones(kernel, ins[1], ins[2], items)?;
+            skin_spheres(
+                floats(ins[0]),
+                ins[1],
+                floats(ins[2]),
+                &mut floats_mut(outs[0])[..4 * items],
+            );
+        }
+        Kernel::BoundClusters => {
+            check_clusters(kernel, ins[1], ins[0].len() / 4, items)?;
+            bound_clusters(
+                floats(ins[0]),
+                ins[1],
+                &mut floats_mut(outs[0])[..4 * items],
+            );
+        }
+        Kernel::AccumulateLog(params) => {
+            let order = check_order(kernel, params.order)?;
+            let clusters = params.clusters as usize;
+            if ins[4].len() < 4 * clusters || ins[5].len() < 4 * clusters {
+                return Err(invalid(
+                    kernel,
+                    format!("fewer than {clusters} clusters bound"),
+                ));
+            }
+            check_clusters(kernel, ins[4], ins[3].len() / 4, clusters)?;
+            let n = num_coeffs(order);
+            let (log, stats) = outs.split_at_mut(1);
+            accumulate_log(
+                &params,
+                order,
+                [floats(ins[0]), floats(ins[1])],
+                ins[2],
+                floats(ins[3]),
+                &ins[4][..4 * clusters],
+                floats(&ins[5][..4 * clusters]),
+                &mut floats_mut(log[0])[..n * items],
+                &mut stats[0][..2 * items],
+            );
+        }
+        Kernel::Exp { order, method } => {
+            let order = check_order(kernel, order)?;
+            let n = num_coeffs(order);
+            exp_all(
+                order,
+                method,
+                &floats(ins[0])[..n * items],
+                &mut floats_mut(outs[0])[..n * items],
+            );
+        }
+        Kernel::Shade { order } => {
+            let order = check_order(kernel, order)?;
+            let n = num_coeffs(order);
+            if ins[3].len() < 3 * n {
+                return Err(invalid(
+                    kernel,
+                    format!("light holds {} words, {} needed", ins[3].len(), 3 * n),
+                ));
+            }
+            shade(
+                order,
+                &floats(ins[0])[..n * items],
+                floats(ins[1]),
+                floats(ins[2]),
+                floats(&ins[3][..3 * n]),
+                &mut floats_mut(outs[0])[..4 * items],
+            );
+        }
+    }
+    Ok(())
+}
+
+fn check_clusters(
+    kernel: &Kernel,
+    clusters: &[u32],
+    spheres: usize,
+    count: usize,
+) -> Result<(), BackendError> {
+    for c in clusters[..4 * count].chunks_exact(4) {
+        if c[0] as usize + c[1] as usize > spheres {
+            return Err(invalid(
+                kernel,
+                format!(
+                    "cluster spheres {}..{} beyond the {spheres} spheres",
+                    c[0],
+                    c[0] + c[1]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `m * (x, y, z, w)` for a column-major 4x4 matrix, as a shader writes it.
+#[inline]
+fn transform(m: &[f32], v: [f32; 4]) -> [f32; 4] {
+    std::array::from_fn(|r| m[r] * v[0] + m[4 + r] * v[1] + m[8 + r] * v[2] + m[12 + r] * v[3])
+}
+
+fn blend(
+    influence: &[u32],
+    bones: &[f32],
+    v: [f32; 4],
+    mut each: impl FnMut(f32, &[f32], [f32; 4]),
+) {
+    for k in 0..4 {
+        let w = f32::from_bits(influence[4 + k]);
+        if w != 0.0 {
+            let m = &bones[16 * influence[k] as usize..][..16];
+            each(w, m, transform(m, v));
+        }
+    }
+}
+
+fn skin_vertices(
+    rest_points: &[f32],
+    rest_normals: &[f32],
+    influences: &[u32],
+    bones: &[f32],
+    points: &mut [f32],
+    normals: &mut [f32],
+) {
+    points
+        .par_chunks_mut(4)
+        .zip(normals.par_chunks_mut(4))
+        .enumerate()
+        .for_each(|(i, (p, n))| {
+            let influence = &influences[8 * i..][..8];
+            let rp = &rest_points[4 * i..][..4];
+            let rn = &rest_normals[4 * i..][..4];
+            let (mut sp, mut sn) = ([0.0f32; 3], [0.0f32; 3]);
+            blend(influence, bones, [rp[0], rp[1], rp[2], 1.0], |w, _, t| {
+                (0..3).for_each(|c| sp[c] += w * t[c]);
+            });
+            blend(influence, bones, [rn[0], rn[1], rn[2], 0.0], |w, _, t| {
+                (0..3).for_each(|c| sn[c] += w * t[c]);
+            });
+            let length = (sn[0] * sn[0] + sn[1] * sn[1] + sn[2] * sn[2]).sqrt();
+            let sn = if length > 0.0 {
+                sn.map(|c| c / length)
+            } else {
+                [rn[0], rn[1], rn[2]]
+            };
+            p.copy_from_slice(&[sp[0], sp[1], sp[2], 0.0]);
+            n.copy_from_slice(&[sn[0], sn[1], sn[2], 0.0]);
+        });
+}
+
+fn column_scale(m: &[f32]) -> f32 {
+    let length = |c: usize| (m[c] * m[c] + m[c + 1] * m[c + 1] + m[c + 2] * m[c + 2]).sqrt();
+    (length(0) + length(4) + length(8)) / 3.0
+}
+
+fn skin_spheres(rest: &[f32], influences: &[u32], bones: &[f32], out: &mut [f32]) {
+    out.par_chunks_mut(4).enumerate().for_each(|(i, s)| {
+        let r = &rest[4 * i..][..4];
+        let (mut center, mut scale) = ([0.0f32; 3], 0.0f32);
+        blend(
+            &influences[8 * i..][..8],
+            bones,
+            [r[0], r[1], r[2], 1.0],
+            |w, m, t| {
+                (0..3).for_each(|c| center[c] += w * t[c]);
+                scale += w * column_scale(m);
+            },
+        );
+        s.copy_from_slice(&[center[0], center[1], center[2], r[3] * scale]);
+    });
+}
+
+fn bound_clusters(spheres: &[f32], clusters: &[u32], out: &mut [f32]) {
+    out.par_chunks_mut(4).enumerate().for_each(|(k, b)| {
+        let (first, count) = (clusters[4 * k] as usize, clusters[4 * k + 1] as usize);
+        let members = &spheres[4 * first..4 * (first + count)];
+        let mut center = [0.0f32; 3];
+        for s in members.chunks_exact(4) {
+            (0..3).for_each(|c| center[c] += s[c]);
+        }
+        let center = center.map(|c| c / count.max(1) as f32);
+        let mut radius = 0.0f32;
+        for s in members.chunks_exact(4) {
+            let d = [s[0] - center[0], s[1] - center[1], s[2] - center[2]];
+            radius = radius.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + s[3]);
+        }
+        b.copy_from_slice(&[center[0], center[1], center[2], radius]);
+    });
+}
+
+/// Whether a sphere (or bound) `(c, r)` seen from `p` with normal `n` is culled: too small
+/// (`r < d sin(min_angle)`) or wholly below the tangent plane.
+#[inline]
+fn culled(offset: [f32; 3], dist: f32, r: f32, n: &[f32], min_sin: f32) -> bool {
+    r < dist * min_sin || offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2] < -r
+}
+
+#[allow(clippy::too_many_arguments)]
+fn accumulate_log(
+    params: &AccumulateParams,
+    order: usize,
+    [points, normals]: [&[f32]; 2],
+    info: &[u32],
+    spheres: &[f32],
+    clusters: &[u32],
+    bounds: &[f32],
+    log: &mut [f32],
+    stats: &mut [u32],
+) {
+    let n = num_coeffs(order);
+    let table = &f32::tables(order).spheres;
+    log.par_chunks_mut(n)
+        .zip(stats.par_chunks_mut(2))
+        .enumerate()
+        .for_each(|(i, (out, stat))| {
+            out.fill(0.0);
+            stat.fill(0);
+            let (object, flags) = (info[2 * i], info[2 * i + 1]);
+            if flags & FLAG_RECEIVER == 0 {
+                return;
+            }
+            let p = &points[4 * i..][..3];
+            let normal = &normals[4 * i..][..3];
+            let (mut accumulated, mut skipped) = (0u32, 0u32);
+            for (c, bound) in clusters.chunks_exact(4).zip(bounds.chunks_exact(4)) {
+                let (first, count, owner) = (c[0] as usize, c[1], c[2]);
+                let own = owner == object;
+                if own && flags & FLAG_SELF_SHADOW == 0 {
+                    skipped += count;
+                    continue;
+                }
+                let offset = [bound[0] - p[0], bound[1] - p[1], bound[2] - p[2]];
+                let dist =
+                    (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
+                if dist > bound[3] && culled(offset, dist, bound[3], normal, params.min_sin) {
+                    skipped += count;
+                    continue;
+                }
+                for s in spheres[4 * first..4 * (first + count as usize)].chunks_exact(4) {
+                    let offset = [s[0] - p[0], s[1] - p[1], s[2] - p[2]];
+                    let dist =
+                        (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2])
+                            .sqrt();
+                    let r = s[3];
+                    if culled(offset, dist, r, normal, params.min_sin)
+                        || (own && dist < (1.0 + params.self_margin) * r)
+                    {
+                        skipped += 1;
+                        continue;
+                    }
+                    add_sphere_log(order, table, offset, dist, r, out);
+                    accumulated += 1;
+                }
+            }
+            stat.copy_from_slice(&[accumulated, skipped]);
+        });
+}
+
+fn exp_all(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
+    let n = num_coeffs(order);
+    out.par_chunks_mut(n)
+        .zip(log.par_chunks(n))
+        .for_each(|(v, f)| exp(order, f, method, v));
+}
+
+fn shade(
+    order: usize,
+    visibility: &[f32],
+    normals: &[f32],
+    albedo: &[f32],
+    light: &[f32],
+    out: &mut [f32],
+) {
+    let n = num_coeffs(order);
+    let lobe: Vec<f32> = clamped_cosine(order).iter().map(|&c| c as f32).collect();
+    let inv_pi = std::f32::consts::FRAC_1_PI;
+    out.par_chunks_mut(4).enumerate().for_each(|(i, rgb)| {
+        let normal = &normals[4 * i..][..3];
+        let (mut cosine, mut weighted) = ([0.0f32; 64], [0.0f32; 64]);
+        rotate_zonal_to(order, &lobe, [normal[0], normal[1], normal[2]], &mut cosine);
+        product(
+            order,
+            &visibility[n * i..][..n],
+            &cosine[..n],
+            &mut weighted[..n],
+        );
+        let a = &albedo[4 * i..][..3];
+        for c in 0..3 {
+            let l = &light[c * n..][..n];
+            let dot: f32 = l.iter().zip(&weighted[..n]).map(|(x, y)| x * y).sum();
+            rgb[c] = a[c] * inv_pi * dot;
+        }
+        rgb[3] = 0.0;
+    });
+}
+
+/// Clip-space positions of `positions` (`w` ignored) under the column-major `m`.
+pub fn to_clip(m: &[f32; 16], positions: &[[f32; 4]]) -> Vec<[f32; 4]> {
+    positions
+        .iter()
+        .map(|p| transform(m, [p[0], p[1], p[2], 1.0]))
+        .collect()
+}

@@ -1,0 +1,94 @@
+//! The Backend trait: what a device must do for the pipelines, at the level of their named
+//! kernels (see [`crate::kernels`]) rather than of a graphics API, so the CPU can implement
+//! it with plain functions and the GPU backends with compute shaders.
+//!
+//! Buffers are arrays of 32-bit words (f32 or u32 as each kernel's bindings state).
+//! `dispatch` and `raster` may run asynchronously; `read_buffer` and `sync` wait for all
+//! work submitted before them.
+
+use crate::image::Image;
+use crate::kernels::Kernel;
+
+/// What runs the kernels.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct AdapterInfo {
+    /// The backend's name as `--backend` spells it (`cpu`, `wgpu`, `vulkan`).
+    pub backend: &'static str,
+    /// The device (`llvmpipe (LLVM ...)`, a GPU's name, or the CPU's thread count).
+    pub device: String,
+    /// Driver name and version where the API reports them.
+    pub driver: String,
+}
+
+/// Why a backend call failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    #[error("no adapter: {0}")]
+    NoAdapter(String),
+    #[error("kernel {kernel} is not supported here: {reason}")]
+    Unsupported {
+        kernel: &'static str,
+        reason: String,
+    },
+    #[error("kernel {kernel}: {reason}")]
+    Bindings {
+        kernel: &'static str,
+        reason: String,
+    },
+    #[error("device: {0}")]
+    Device(String),
+}
+
+/// The raster pass: indexed triangles with per-vertex linear RGB, depth-tested, into a
+/// `width x height` image cleared to `clear` (rules: `backend-cpu`'s `raster` module).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RasterPass {
+    pub width: u32,
+    pub height: u32,
+    /// World to clip space, column-major.
+    pub view_projection: [f32; 16],
+    pub clear: [f32; 3],
+}
+
+/// A device that runs the pipelines' kernels.
+pub trait Backend {
+    type Buffer;
+
+    fn adapter_info(&self) -> AdapterInfo;
+
+    /// A zeroed buffer of `words` 32-bit words (at least one).
+    fn create_buffer(
+        &self,
+        label: &'static str,
+        words: usize,
+    ) -> Result<Self::Buffer, BackendError>;
+
+    /// Replaces the buffer's leading `data.len()` words.
+    fn write_buffer(&self, buffer: &Self::Buffer, data: &[u32]) -> Result<(), BackendError>;
+
+    /// The buffer's words, after all submitted work.
+    fn read_buffer(&self, buffer: &Self::Buffer) -> Result<Vec<u32>, BackendError>;
+
+    /// Runs `kernel` over `items` work items with `bindings` in the order
+    /// [`Kernel::bindings`] lists.
+    fn dispatch(
+        &self,
+        kernel: &Kernel,
+        bindings: &[&Self::Buffer],
+        items: u32,
+    ) -> Result<(), BackendError>;
+
+    /// Rasterises `indices` (three `u32` per triangle) over `positions` (four f32 per
+    /// vertex, `w` ignored) with `colors` (four f32 per vertex, RGB used).
+    fn raster(
+        &self,
+        pass: &RasterPass,
+        positions: &Self::Buffer,
+        colors: &Self::Buffer,
+        indices: &Self::Buffer,
+        triangles: u32,
+    ) -> Result<Image, BackendError>;
+
+    /// Waits for all submitted work.
+    fn sync(&self) -> Result<(), BackendError>;
+}

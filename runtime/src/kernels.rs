@@ -1,0 +1,104 @@
+//! The kernels of the pipelines: their names, parameters and bindings. Every backend
+//! implements each kernel with these semantics; `backend-cpu` is the reference.
+//!
+//! Per-vertex and per-sphere records are four words so a GPU can read them as `vec4`.
+//! SH vectors are `order^2` consecutive f32 per item.
+//!
+//! | kernel | items | bindings (words per item) |
+//! | --- | --- | --- |
+//! | `skin_vertices` | vertices | rest points (4), rest normals (4), influences (8), bones (16 per bone), out points (4), out normals (4) |
+//! | `skin_spheres` | spheres | rest spheres (4), influences (8), bones (16 per bone), out spheres (4) |
+//! | `bound_clusters` | clusters | spheres (4), clusters (4), out bounds (4) |
+//! | `accumulate_log` | vertices | points (4), normals (4), vertex info (2), spheres (4), clusters (4), bounds (4), out log (n²), out stats (2) |
+//! | `exp` | vertices | log (n²), out visibility (n²) |
+//! | `shade` | vertices | visibility (n²), normals (4), albedo (4), light (3 n² in all), out radiance (4) |
+//!
+//! - *influences*: four bone indices (u32) then four weights (f32); unused slots weigh 0.
+//! - *bones*: rest-to-world matrices, column-major.
+//! - `skin_vertices`: LBS of the point; the normal by the blended linear part, normalised.
+//!   `skin_spheres`: LBS of the center; radius times the weighted mean column length.
+//! - *clusters*: first sphere, sphere count, object index (u32), unused. *bounds*: center
+//!   (the mean of the cluster's centers) and radius `max |c_i - center| + r_i`.
+//! - *vertex info*: object index (u32) and flags (bit 0 receiver, bit 1 self-shadowed).
+//! - `accumulate_log` per vertex `p` with normal `n` (non-receivers get a zero log):
+//!   for every cluster, then each of its spheres `(c, r)` at distance `d = |c - p|`, the
+//!   pair is culled when `r < d sin(min_angle)` (too small), when `(c - p).n < -r` (below
+//!   the horizon), or when the sphere is the receiver's own and `d < (1 + self_margin) r`
+//!   (own spheres of an object without self-shadowing are always culled). A cluster culled
+//!   by its bound culls its spheres. Otherwise a point inside (`d < r`) adds the log of total
+//!   occlusion to the DC term, and a point outside adds sh-exp's sphere log table at
+//!   `asin(r/d)` rotated to `(c - p)/d`. Stats: pairs accumulated, pairs culled.
+//! - `exp`: sh-exp's `exp` by the method (DC isolated; OL, HYB, PS; `accurate` only on the
+//!   CPU backend, which says so).
+//! - `shade`: `radiance_c = albedo_c / pi * L_c . (V * H_n)`, `H_n` the clamped cosine lobe
+//!   rotated to `n` and `*` the SH product; *light* is the R, G and B vectors one after the
+//!   other.
+
+use sh_exp::methods::ExpMethod;
+
+/// The parameters of `accumulate_log`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AccumulateParams {
+    pub order: u32,
+    pub clusters: u32,
+    /// `sin` of the culling half-angle.
+    pub min_sin: f32,
+    pub self_margin: f32,
+}
+
+/// A kernel with its parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kernel {
+    SkinVertices,
+    SkinSpheres,
+    BoundClusters,
+    AccumulateLog(AccumulateParams),
+    Exp { order: u32, method: ExpMethod },
+    Shade { order: u32 },
+}
+
+/// Vertex flag: shaded with shadows.
+pub const FLAG_RECEIVER: u32 = 1;
+/// Vertex flag: its own object's spheres may shadow it.
+pub const FLAG_SELF_SHADOW: u32 = 2;
+
+impl Kernel {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Kernel::SkinVertices => "skin_vertices",
+            Kernel::SkinSpheres => "skin_spheres",
+            Kernel::BoundClusters => "bound_clusters",
+            Kernel::AccumulateLog(_) => "accumulate_log",
+            Kernel::Exp { .. } => "exp",
+            Kernel::Shade { .. } => "shade",
+        }
+    }
+
+    /// The bindings in dispatch order.
+    pub fn bindings(&self) -> &'static [&'static str] {
+        match self {
+            Kernel::SkinVertices => &[
+                "rest_points",
+                "rest_normals",
+                "influences",
+                "bones",
+                "out_points",
+                "out_normals",
+            ],
+            Kernel::SkinSpheres => &["rest_spheres", "influences", "bones", "out_spheres"],
+            Kernel::BoundClusters => &["spheres", "clusters", "out_bounds"],
+            Kernel::AccumulateLog(_) => &[
+                "points",
+                "normals",
+                "vertex_info",
+                "spheres",
+                "clusters",
+                "bounds",
+                "out_log",
+                "out_stats",
+            ],
+            Kernel::Exp { .. } => &["log", "out_visibility"],
+            Kernel::Shade { .. } => &["visibility", "normals", "albedo", "light", "out_radiance"],
+        }
+    }
+}

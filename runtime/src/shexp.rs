@@ -1,0 +1,483 @@
+//! The SHEXP pipeline, written once over [`Backend`]: per frame the bones are evaluated on
+//! the host, then on the backend the vertices and spheres are skinned, the sphere-tree
+//! clusters bounded, log visibility accumulated per receiver vertex with culling, `exp`
+//! taken by the scene's method, the vertices shaded against the light and rasterised.
+
+use std::time::Instant;
+
+use scene::Scene;
+use sh_exp::methods::ExpMethod;
+use sphere_fit::{Sphere, SphereTree};
+
+use crate::backend::{Backend, RasterPass};
+use crate::image::Image;
+use crate::kernels::{AccumulateParams, Kernel, FLAG_RECEIVER, FLAG_SELF_SHADOW};
+use crate::timing::{Stage, StageTimes};
+use crate::RuntimeError;
+
+/// Where each object's data sits in the flat buffers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    pub vertices: usize,
+    pub triangles: usize,
+    pub spheres: usize,
+    pub clusters: usize,
+    pub bones: usize,
+    /// First vertex of each object (and the total at the end).
+    pub vertex_offsets: Vec<usize>,
+    /// First bone of each object in the bone palette.
+    pub bone_offsets: Vec<usize>,
+    /// Per buffer slot, the `(object, sphere index in its set)` it holds (clusters keep
+    /// their spheres contiguous).
+    pub sphere_slots: Vec<(usize, usize)>,
+}
+
+/// Vertex and sphere records of a scene in the kernels' layouts.
+struct HostData {
+    layout: Layout,
+    rest_points: Vec<[f32; 4]>,
+    rest_normals: Vec<[f32; 4]>,
+    influences: Vec<[u32; 8]>,
+    vertex_info: Vec<[u32; 2]>,
+    albedo: Vec<[f32; 4]>,
+    indices: Vec<[u32; 3]>,
+    rest_spheres: Vec<[f32; 4]>,
+    sphere_influences: Vec<[u32; 8]>,
+    clusters: Vec<[u32; 4]>,
+}
+
+fn influence_record(list: &[(u32, f64)], bone_offset: usize) -> [u32; 8] {
+    let mut record = [0u32; 8];
+    for (k, &(bone, weight)) in list.iter().take(4).enumerate() {
+        record[k] = bone + bone_offset as u32;
+        record[4 + k] = (weight as f32).to_bits();
+    }
+    record
+}
+
+/// The leaves under each node of a cut of `tree` into subtrees of at most `size` leaves.
+fn cut(tree: &SphereTree, size: usize) -> Vec<Vec<usize>> {
+    fn leaves(tree: &SphereTree, node: usize, out: &mut Vec<usize>) {
+        match (tree.nodes[node].leaf, tree.nodes[node].children) {
+            (Some(i), _) => out.push(i),
+            (None, Some([a, b])) => {
+                leaves(tree, a, out);
+                leaves(tree, b, out);
+            }
+            (None, None) => {}
+        }
+    }
+    fn visit(tree: &SphereTree, node: usize, size: usize, out: &mut Vec<Vec<usize>>) {
+        let mut under = Vec::new();
+        leaves(tree, node, &mut under);
+        match tree.nodes[node].children {
+            Some([a, b]) if under.len() > size => {
+                visit(tree, a, size, out);
+                visit(tree, b, size, out);
+            }
+            _ => out.push(under),
+        }
+    }
+    let mut out = Vec::new();
+    if !tree.nodes.is_empty() {
+        visit(tree, tree.nodes.len() - 1, size, &mut out);
+    }
+    out
+}
+
+impl HostData {
+    fn new(scene: &Scene) -> Self {
+        let mut data = HostData {
+            layout: Layout {
+                vertices: 0,
+                triangles: 0,
+                spheres: 0,
+                clusters: 0,
+                bones: 0,
+                vertex_offsets: Vec::new(),
+                bone_offsets: Vec::new(),
+                sphere_slots: Vec::new(),
+            },
+            rest_points: Vec::new(),
+            rest_normals: Vec::new(),
+            influences: Vec::new(),
+            vertex_info: Vec::new(),
+            albedo: Vec::new(),
+            indices: Vec::new(),
+            rest_spheres: Vec::new(),
+            sphere_influences: Vec::new(),
+            clusters: Vec::new(),
+        };
+        let layout = &mut data.layout;
+        for (o, object) in scene.objects.iter().enumerate() {
+            let base = data.rest_points.len();
+            layout.vertex_offsets.push(base);
+            layout.bone_offsets.push(layout.bones);
+            let flags = if object.receiver { FLAG_RECEIVER } else { 0 }
+                | if object.self_shadow {
+                    FLAG_SELF_SHADOW
+                } else {
+                    0
+                };
+            let influences = object.vertex_influences();
+            for ((p, n), w) in object
+                .mesh
+                .positions
+                .iter()
+                .zip(&object.normals)
+                .zip(&influences)
+            {
+                data.rest_points
+                    .push([p.x as f32, p.y as f32, p.z as f32, 0.0]);
+                data.rest_normals
+                    .push([n.x as f32, n.y as f32, n.z as f32, 0.0]);
+                data.influences.push(influence_record(w, layout.bones));
+                data.vertex_info.push([o as u32, flags]);
+                let a = object.albedo.map(|v| v as f32);
+                data.albedo.push([a[0], a[1], a[2], 0.0]);
+            }
+            data.indices.extend(
+                object
+                    .mesh
+                    .triangles
+                    .iter()
+                    .map(|t| t.map(|i| i + base as u32)),
+            );
+            if let Some(blocker) = &object.blocker {
+                let tree = SphereTree::build(&blocker.spheres);
+                for members in cut(&tree, scene.culling.cluster_size) {
+                    data.clusters.push([
+                        data.rest_spheres.len() as u32,
+                        members.len() as u32,
+                        o as u32,
+                        0,
+                    ]);
+                    for i in members {
+                        let Sphere { center: c, radius } = blocker.spheres[i];
+                        data.rest_spheres
+                            .push([c.x as f32, c.y as f32, c.z as f32, radius as f32]);
+                        data.sphere_influences
+                            .push(influence_record(&blocker.bindings[i].bones, layout.bones));
+                        layout.sphere_slots.push((o, i));
+                    }
+                }
+            }
+            layout.bones += object.bone_count();
+        }
+        layout.vertices = data.rest_points.len();
+        layout.vertex_offsets.push(layout.vertices);
+        layout.triangles = data.indices.len();
+        layout.spheres = data.rest_spheres.len();
+        layout.clusters = data.clusters.len();
+        data
+    }
+}
+
+fn words<T: bytemuck::Pod>(data: &[T]) -> &[u32] {
+    bytemuck::cast_slice(data)
+}
+
+/// Culling counts of one frame, over receiver vertices.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PairStats {
+    /// Vertex-sphere pairs whose log was accumulated.
+    pub accumulated: u64,
+    /// Pairs skipped (too small, below the horizon, own sphere), clusters counted by size.
+    pub culled: u64,
+}
+
+/// One rendered frame.
+pub struct FrameResult {
+    pub image: Image,
+    pub times: StageTimes,
+    pub pairs: PairStats,
+}
+
+/// Per-vertex results read back from the backend, world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VertexData {
+    pub positions: Vec<[f32; 3]>,
+    pub normals: Vec<[f32; 3]>,
+    pub albedo: Vec<[f32; 3]>,
+    pub radiance: Vec<[f32; 3]>,
+}
+
+/// The SHEXP pipeline's buffers on a backend.
+pub struct ShexpPipeline<B: Backend> {
+    pub layout: Layout,
+    order: usize,
+    method: ExpMethod,
+    accumulate: AccumulateParams,
+    vertex_info: Vec<[u32; 2]>,
+    albedo_host: Vec<[f32; 4]>,
+    rest_points: B::Buffer,
+    rest_normals: B::Buffer,
+    influences: B::Buffer,
+    vertex_info_buffer: B::Buffer,
+    albedo: B::Buffer,
+    indices: B::Buffer,
+    rest_spheres: B::Buffer,
+    sphere_influences: B::Buffer,
+    clusters: B::Buffer,
+    light: B::Buffer,
+    bones: B::Buffer,
+    points: B::Buffer,
+    normals: B::Buffer,
+    spheres: B::Buffer,
+    bounds: B::Buffer,
+    log: B::Buffer,
+    visibility: B::Buffer,
+    radiance: B::Buffer,
+    stats: B::Buffer,
+    colors: B::Buffer,
+}
+
+impl<B: Backend> ShexpPipeline<B> {
+    /// Uploads the scene's static data at the scene's order and method.
+    pub fn new(backend: &B, scene: &Scene) -> Result<Self, RuntimeError> {
+        let order = scene.order;
+        let n = order * order;
+        let data = HostData::new(scene);
+        let layout = data.layout.clone();
+        let (v, s, c) = (
+            layout.vertices,
+            layout.spheres.max(1),
+            layout.clusters.max(1),
+        );
+        let upload = |label: &'static str, words: &[u32]| -> Result<B::Buffer, RuntimeError> {
+            let buffer = backend.create_buffer(label, words.len().max(1))?;
+            if !words.is_empty() {
+                backend.write_buffer(&buffer, words)?;
+            }
+            Ok(buffer)
+        };
+        let mut light = Vec::with_capacity(3 * n);
+        for channel in 0..3 {
+            light.extend(scene.light.coeffs(order).iter().map(|l| l[channel] as f32));
+        }
+        let accumulate = AccumulateParams {
+            order: order as u32,
+            clusters: layout.clusters as u32,
+            min_sin: scene.culling.min_angle_deg.to_radians().sin() as f32,
+            self_margin: scene.culling.self_margin as f32,
+        };
+        Ok(Self {
+            order,
+            method: scene.method,
+            accumulate,
+            rest_points: upload("rest_points", words(&data.rest_points))?,
+            rest_normals: upload("rest_normals", words(&data.rest_normals))?,
+            influences: upload("influences", words(&data.influences))?,
+            vertex_info_buffer: upload("vertex_info", words(&data.vertex_info))?,
+            albedo: upload("albedo", words(&data.albedo))?,
+            indices: upload("indices", words(&data.indices))?,
+            rest_spheres: upload("rest_spheres", words(&data.rest_spheres))?,
+            sphere_influences: upload("sphere_influences", words(&data.sphere_influences))?,
+            clusters: upload("clusters", words(&data.clusters))?,
+            light: upload("light", words(&light))?,
+            bones: backend.create_buffer("bones", 16 * layout.bones)?,
+            points: backend.create_buffer("points", 4 * v)?,
+            normals: backend.create_buffer("normals", 4 * v)?,
+            spheres: backend.create_buffer("spheres", 4 * s)?,
+            bounds: backend.create_buffer("bounds", 4 * c)?,
+            log: backend.create_buffer("log", n * v)?,
+            visibility: backend.create_buffer("visibility", n * v)?,
+            radiance: backend.create_buffer("radiance", 4 * v)?,
+            stats: backend.create_buffer("stats", 2 * v)?,
+            colors: backend.create_buffer("colors", 4 * v)?,
+            vertex_info: data.vertex_info,
+            albedo_host: data.albedo,
+            layout,
+        })
+    }
+
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// Renders frame `frame` of `scene` (the scene the pipeline was built from).
+    pub fn render(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        frame: usize,
+    ) -> Result<FrameResult, RuntimeError> {
+        let mut times = StageTimes::default();
+        let (v, s, c) = (
+            self.layout.vertices as u32,
+            self.layout.spheres as u32,
+            self.layout.clusters as u32,
+        );
+        let mut stage = |stage: Stage, work: &mut dyn FnMut() -> Result<(), RuntimeError>| {
+            let start = Instant::now();
+            work()?;
+            backend.sync()?;
+            times.add(stage, start.elapsed());
+            Ok::<(), RuntimeError>(())
+        };
+        stage(Stage::Animate, &mut || {
+            let t = scene.time(frame);
+            let mut palette: Vec<f32> = Vec::with_capacity(16 * self.layout.bones);
+            for object in &scene.objects {
+                for m in object.bones_at(t) {
+                    palette.extend(m.to_cols_array().iter().map(|x| *x as f32));
+                }
+            }
+            Ok(backend.write_buffer(&self.bones, words(&palette))?)
+        })?;
+        stage(Stage::Skin, &mut || {
+            backend.dispatch(
+                &Kernel::SkinVertices,
+                &[
+                    &self.rest_points,
+                    &self.rest_normals,
+                    &self.influences,
+                    &self.bones,
+                    &self.points,
+                    &self.normals,
+                ],
+                v,
+            )?;
+            if s > 0 {
+                backend.dispatch(
+                    &Kernel::SkinSpheres,
+                    &[
+                        &self.rest_spheres,
+                        &self.sphere_influences,
+                        &self.bones,
+                        &self.spheres,
+                    ],
+                    s,
+                )?;
+                backend.dispatch(
+                    &Kernel::BoundClusters,
+                    &[&self.spheres, &self.clusters, &self.bounds],
+                    c,
+                )?;
+            }
+            Ok(())
+        })?;
+        stage(Stage::Accumulate, &mut || {
+            Ok(backend.dispatch(
+                &Kernel::AccumulateLog(self.accumulate),
+                &[
+                    &self.points,
+                    &self.normals,
+                    &self.vertex_info_buffer,
+                    &self.spheres,
+                    &self.clusters,
+                    &self.bounds,
+                    &self.log,
+                    &self.stats,
+                ],
+                v,
+            )?)
+        })?;
+        stage(Stage::Exp, &mut || {
+            Ok(backend.dispatch(
+                &Kernel::Exp {
+                    order: self.order as u32,
+                    method: self.method,
+                },
+                &[&self.log, &self.visibility],
+                v,
+            )?)
+        })?;
+        stage(Stage::Shade, &mut || {
+            Ok(backend.dispatch(
+                &Kernel::Shade {
+                    order: self.order as u32,
+                },
+                &[
+                    &self.visibility,
+                    &self.normals,
+                    &self.albedo,
+                    &self.light,
+                    &self.radiance,
+                ],
+                v,
+            )?)
+        })?;
+        let mut image = None;
+        stage(Stage::Raster, &mut || {
+            image = Some(backend.raster(
+                &raster_pass(scene),
+                &self.points,
+                &self.radiance,
+                &self.indices,
+                self.layout.triangles as u32,
+            )?);
+            Ok(())
+        })?;
+        let stats = backend.read_buffer(&self.stats)?;
+        let mut pairs = PairStats::default();
+        for (k, info) in self.vertex_info.iter().enumerate() {
+            if info[1] & FLAG_RECEIVER != 0 {
+                pairs.accumulated += stats[2 * k] as u64;
+                pairs.culled += stats[2 * k + 1] as u64;
+            }
+        }
+        Ok(FrameResult {
+            image: image.expect("the raster stage ran"),
+            times,
+            pairs,
+        })
+    }
+
+    /// The last rendered frame's vertices (all objects, in object order).
+    pub fn vertices(&self, backend: &B) -> Result<VertexData, RuntimeError> {
+        let xyz = |words: Vec<u32>| -> Vec<[f32; 3]> {
+            bytemuck::cast_slice::<u32, [f32; 4]>(&words)
+                .iter()
+                .map(|p| [p[0], p[1], p[2]])
+                .collect()
+        };
+        Ok(VertexData {
+            positions: xyz(backend.read_buffer(&self.points)?),
+            normals: xyz(backend.read_buffer(&self.normals)?),
+            albedo: self
+                .albedo_host
+                .iter()
+                .map(|a| [a[0], a[1], a[2]])
+                .collect(),
+            radiance: xyz(backend.read_buffer(&self.radiance)?),
+        })
+    }
+
+    /// Which vertices receive shadows.
+    pub fn receivers(&self) -> Vec<bool> {
+        self.vertex_info
+            .iter()
+            .map(|i| i[1] & FLAG_RECEIVER != 0)
+            .collect()
+    }
+
+    /// The last frame's geometry rasterised with other per-vertex colors (a reference).
+    pub fn raster_colors(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        colors: &[[f32; 3]],
+    ) -> Result<Image, RuntimeError> {
+        let padded: Vec<[f32; 4]> = colors.iter().map(|c| [c[0], c[1], c[2], 0.0]).collect();
+        backend.write_buffer(&self.colors, words(&padded))?;
+        Ok(backend.raster(
+            &raster_pass(scene),
+            &self.points,
+            &self.colors,
+            &self.indices,
+            self.layout.triangles as u32,
+        )?)
+    }
+}
+
+/// The scene camera's raster pass (black background).
+pub fn raster_pass(scene: &Scene) -> RasterPass {
+    let m = scene.camera.view_projection().to_cols_array();
+    RasterPass {
+        width: scene.camera.width as u32,
+        height: scene.camera.height as u32,
+        view_projection: m.map(|x| x as f32),
+        clear: [0.0; 3],
+    }
+}

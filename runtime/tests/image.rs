@@ -1,0 +1,51 @@
+//! Tone mapping and frame output.
+
+use runtime::image::{tone_map, Image};
+
+fn blank(width: usize, height: usize) -> Image {
+    Image {
+        width,
+        height,
+        color: vec![[0.0; 3]; width * height],
+    }
+}
+
+#[test]
+fn tone_mapping_is_reinhard_then_srgb() {
+    let mut frame = blank(3, 1);
+    frame.color = vec![[0.0; 3], [1.0; 3], [1e6; 3]];
+    let bytes = tone_map(&frame, 1.0);
+    assert_eq!(&bytes[0..3], &[0, 0, 0]);
+    // 1 / (1 + 1) = 0.5 -> sRGB 0.7354 -> 188.
+    assert_eq!(bytes[3], 188);
+    assert_eq!(bytes[6], 255);
+}
+
+#[test]
+fn frames_write_png_and_exr() {
+    let mut frame = blank(4, 2);
+    frame.color[5] = [1.0, 0.25, 4.0];
+    let dir = std::env::temp_dir().join(format!("runtime-image-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (png, exr) = (dir.join("frame.png"), dir.join("frame.exr"));
+    frame.write_png(&png, 1.0).unwrap();
+    frame.write_exr(&exr).unwrap();
+    let back = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(back.dimensions(), (4, 2));
+    assert_eq!(
+        back.get_pixel(1, 1).0,
+        [
+            tone_map(&frame, 1.0)[15],
+            tone_map(&frame, 1.0)[16],
+            tone_map(&frame, 1.0)[17]
+        ]
+    );
+    let linear = image::open(&exr).unwrap().to_rgb32f();
+    assert_eq!(linear.get_pixel(1, 1).0, [1.0, 0.25, 4.0]);
+    assert!(frame
+        .write_png(&dir.join("no/such/dir/frame.png"), 1.0)
+        .unwrap_err()
+        .to_string()
+        .contains("frame.png"));
+    std::fs::remove_dir_all(&dir).ok();
+}

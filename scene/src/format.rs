@@ -1,0 +1,703 @@
+//! The TOML scene format.
+//!
+//! ```toml
+//! order = 4            # SH order n (2..=8): n*n coefficients per vector      (default 4)
+//! method = "hyb"       # exp method: ol | hyb | ps | accurate                 (default hyb)
+//! frames = 72          # animation frames 0..frames-1                          (default 60)
+//! fps = 24             # frames per second                                     (default 24)
+//! exposure = 1.0       # tone-mapping exposure                                 (default 1)
+//!
+//! [camera]             # required
+//! eye = [3.2, -4.2, 2.6]
+//! target = [0.0, 0.0, 0.8]
+//! up = [0.0, 0.0, 1.0]  # (default +z)
+//! fov_deg = 40          # vertical field of view, degrees, in (0, 180)
+//! width = 640           # pixels, 1..=8192
+//! height = 360
+//! near = 0.05           # clip planes (defaults 0.05 and 100)
+//! far = 100.0
+//!
+//! [light]              # required: exactly one of `sky` and `file`
+//! sky = "default"      # the built-in sky (scene::builtin::sky)
+//! # file = "env.hdr"   # a lat-long .hdr, .exr or .pfm (z up, row 0 at the zenith)
+//! intensity = 1.0      # radiance scale (default 1)
+//! rotate_deg = 0.0     # turn the light about z (default 0)
+//!
+//! [culling]            # optional
+//! min_angle_deg = 1.0  # skip spheres subtending a smaller half-angle
+//! self_margin = 0.1    # skip an own sphere within (1 + margin) r of the receiver point
+//! cluster_size = 8     # spheres per cluster of the sphere-tree cut
+//!
+//! [[object]]           # one or more
+//! name = "walker"      # unique
+//! mesh = "humanoid"    # plane | sphere | cuboid | capsule | torus | humanoid | path/to.obj
+//! size = [6.0, 6.0]    # plane: [x, y]; cuboid: [x, y, z] (full extents)
+//! cells = 64           # plane: cells per side (default 32)
+//! radius = 0.5         # sphere, capsule; torus: tube radius
+//! length = 1.0         # capsule: cylinder length
+//! major_radius = 1.0   # torus
+//! albedo = [0.8, 0.8, 0.8]  # diffuse albedo in [0, 1] (default 0.8)
+//! receiver = true      # shaded with shadows (default true)
+//! blocker = "spheres"  # none | spheres (default none)
+//! spheres = 32         # sphere count of the fitted set (default 16)
+//! fit = "medial"       # medial | variational (default medial)
+//! fit_resolution = 48  # sample grid of the fit (default 48)
+//! self_shadow = true   # its own spheres shadow it (needs blocker = "spheres")
+//! rig = "humanoid"     # the built-in skeleton; weights are computed from bone distance
+//! clip = "walk"        # walk | rest, or give `[[object.pose]]` keys instead
+//! clip_period = 1.0    # seconds per cycle (default 1)
+//! circle = { radius = 0.7, keys = 36 }  # walk a circle once over the animation, or:
+//! # [[object.key]]     # keyframes of the object's placement
+//! # time = 0.0
+//! # translate = [0, 0, 0]
+//! # rotate = [0, 0, 1, 90]   # axis x, y, z and angle in degrees
+//! # scale = 1.0
+//! # [[object.pose]]    # keyframes of one bone of the rig (rotation about its head)
+//! # time = 0.0
+//! # bone = "thigh.l"
+//! # rotate = [1, 0, 0, 30]
+//! # translate = [0, 0, 0]
+//! ```
+//!
+//! Relative OBJ and light paths are relative to the scene file's folder. Errors name the
+//! file and the key (or the line, for TOML syntax errors).
+
+use std::path::Path;
+
+use glam::{DQuat, DVec3};
+use serde::Deserialize;
+use sh_core::env::LatLongImage;
+use sphere_fit::{FitParams, Mesh, Method};
+
+use crate::animation::{BoneKey, Clip, Track, TransformKey};
+use crate::builtin::{self, degrees_to_quat};
+use crate::{circle_walk, Camera, Culling, Light, Object, Rig, Scene, SceneError, SphereBlocker};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneToml {
+    order: Option<usize>,
+    method: Option<String>,
+    frames: Option<usize>,
+    fps: Option<f64>,
+    exposure: Option<f64>,
+    camera: CameraToml,
+    light: LightToml,
+    culling: Option<CullingToml>,
+    #[serde(default)]
+    object: Vec<ObjectToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraToml {
+    eye: [f64; 3],
+    target: [f64; 3],
+    up: Option<[f64; 3]>,
+    fov_deg: f64,
+    width: usize,
+    height: usize,
+    near: Option<f64>,
+    far: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LightToml {
+    sky: Option<String>,
+    file: Option<String>,
+    intensity: Option<f64>,
+    rotate_deg: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CullingToml {
+    min_angle_deg: Option<f64>,
+    self_margin: Option<f64>,
+    cluster_size: Option<usize>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CircleToml {
+    radius: f64,
+    keys: Option<usize>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct KeyToml {
+    time: f64,
+    translate: Option<[f64; 3]>,
+    rotate: Option<[f64; 4]>,
+    scale: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PoseToml {
+    time: f64,
+    bone: String,
+    rotate: Option<[f64; 4]>,
+    translate: Option<[f64; 3]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectToml {
+    name: String,
+    mesh: String,
+    size: Option<Vec<f64>>,
+    cells: Option<usize>,
+    radius: Option<f64>,
+    length: Option<f64>,
+    major_radius: Option<f64>,
+    albedo: Option<[f64; 3]>,
+    receiver: Option<bool>,
+    blocker: Option<String>,
+    spheres: Option<usize>,
+    fit: Option<String>,
+    fit_resolution: Option<usize>,
+    self_shadow: Option<bool>,
+    rig: Option<String>,
+    clip: Option<String>,
+    clip_period: Option<f64>,
+    circle: Option<CircleToml>,
+    #[serde(default)]
+    key: Vec<KeyToml>,
+    #[serde(default)]
+    pose: Vec<PoseToml>,
+}
+
+/// Reads and checks a scene file.
+pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        file: path.display().to_string(),
+        key: "(file)".into(),
+        reason: e.to_string(),
+    })?;
+    let folder = path.parent().unwrap_or(Path::new("."));
+    parse(&text, &path.display().to_string(), folder)
+}
+
+/// Parses and checks scene text; `file` names it in errors, `folder` resolves relative paths.
+pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError> {
+    let fail = |key: &str, reason: String| SceneError {
+        file: file.into(),
+        key: key.into(),
+        reason,
+    };
+    let raw: SceneToml = toml::from_str(text).map_err(|e| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+        let key = line.map_or("(syntax)".to_string(), |l| format!("line {l}"));
+        fail(&key, e.message().to_string())
+    })?;
+    let order = raw.order.unwrap_or(4);
+    if !(2..=sh_core::MAX_ORDER).contains(&order) {
+        return Err(fail(
+            "order",
+            format!("{order} is not in 2..={}", sh_core::MAX_ORDER),
+        ));
+    }
+    let method = raw
+        .method
+        .as_deref()
+        .unwrap_or("hyb")
+        .parse()
+        .map_err(|e: String| fail("method", e))?;
+    let frames = raw.frames.unwrap_or(60);
+    if !(1..=100_000).contains(&frames) {
+        return Err(fail("frames", format!("{frames} is not in 1..=100000")));
+    }
+    let fps = positive(raw.fps.unwrap_or(24.0), "fps", file)?;
+    let exposure = positive(raw.exposure.unwrap_or(1.0), "exposure", file)?;
+    let camera = camera(&raw.camera, file)?;
+    let light = light(&raw.light, file, folder)?;
+    let culling = match &raw.culling {
+        None => Culling::default(),
+        Some(c) => {
+            let d = Culling::default();
+            let min_angle_deg = c.min_angle_deg.unwrap_or(d.min_angle_deg);
+            if !(0.0..90.0).contains(&min_angle_deg) {
+                return Err(fail(
+                    "culling.min_angle_deg",
+                    format!("{min_angle_deg} is not in [0, 90)"),
+                ));
+            }
+            let self_margin = c.self_margin.unwrap_or(d.self_margin);
+            if !(0.0..=10.0).contains(&self_margin) {
+                return Err(fail(
+                    "culling.self_margin",
+                    format!("{self_margin} is not in [0, 10]"),
+                ));
+            }
+            let cluster_size = c.cluster_size.unwrap_or(d.cluster_size);
+            if !(1..=256).contains(&cluster_size) {
+                return Err(fail(
+                    "culling.cluster_size",
+                    format!("{cluster_size} is not in 1..=256"),
+                ));
+            }
+            Culling {
+                min_angle_deg,
+                self_margin,
+                cluster_size,
+            }
+        }
+    };
+    if raw.object.is_empty() {
+        return Err(fail(
+            "object",
+            "a scene needs at least one [[object]]".into(),
+        ));
+    }
+    let duration = frames as f64 / fps;
+    let mut objects: Vec<Object> = Vec::new();
+    for (k, o) in raw.object.iter().enumerate() {
+        let object = object(o, k, file, folder, duration)?;
+        if objects.iter().any(|p| p.name == object.name) {
+            return Err(fail(
+                &format!("object[{k}].name"),
+                format!("'{}' is used twice", object.name),
+            ));
+        }
+        objects.push(object);
+    }
+    Ok(Scene {
+        source: file.into(),
+        order,
+        method,
+        frames,
+        fps,
+        exposure,
+        camera,
+        light,
+        culling,
+        objects,
+    })
+}
+
+fn positive(v: f64, key: &str, file: &str) -> Result<f64, SceneError> {
+    if v.is_finite() && v > 0.0 && v < 1e12 {
+        Ok(v)
+    } else {
+        Err(SceneError {
+            file: file.into(),
+            key: key.into(),
+            reason: format!("{v} must be a positive finite number"),
+        })
+    }
+}
+
+fn finite3(v: [f64; 3], key: &str, file: &str) -> Result<DVec3, SceneError> {
+    if v.iter().all(|x| x.is_finite() && x.abs() < 1e12) {
+        Ok(DVec3::from(v))
+    } else {
+        Err(SceneError {
+            file: file.into(),
+            key: key.into(),
+            reason: format!("{v:?} must be finite"),
+        })
+    }
+}
+
+fn camera(c: &CameraToml, file: &str) -> Result<Camera, SceneError> {
+    let fail = |key: &str, reason: String| SceneError {
+        file: file.into(),
+        key: format!("camera.{key}"),
+        reason,
+    };
+    let eye = finite3(c.eye, "camera.eye", file)?;
+    let target = finite3(c.target, "camera.target", file)?;
+    let up = finite3(c.up.unwrap_or([0.0, 0.0, 1.0]), "camera.up", file)?;
+    let view = target - eye;
+    if view.length() < 1e-9 {
+        return Err(fail("target", "coincides with the eye".into()));
+    }
+    if up.cross(view).length() < 1e-9 * view.length() * up.length().max(1e-300) {
+        return Err(fail(
+            "up",
+            "is zero or parallel to the view direction".into(),
+        ));
+    }
+    if !(c.fov_deg > 0.0 && c.fov_deg < 180.0) {
+        return Err(fail("fov_deg", format!("{} is not in (0, 180)", c.fov_deg)));
+    }
+    for (key, v) in [("width", c.width), ("height", c.height)] {
+        if !(1..=8192).contains(&v) {
+            return Err(fail(key, format!("{v} is not in 1..=8192")));
+        }
+    }
+    let near = c.near.unwrap_or(0.05);
+    let far = c.far.unwrap_or(100.0);
+    if !(near.is_finite() && far.is_finite() && near > 0.0 && far > near) {
+        return Err(fail(
+            "near",
+            format!("near {near} and far {far} need 0 < near < far"),
+        ));
+    }
+    Ok(Camera {
+        eye,
+        target,
+        up,
+        fov_deg: c.fov_deg,
+        width: c.width,
+        height: c.height,
+        near,
+        far,
+    })
+}
+
+fn light(l: &LightToml, file: &str, folder: &Path) -> Result<Light, SceneError> {
+    let fail = |key: &str, reason: String| SceneError {
+        file: file.into(),
+        key: format!("light.{key}"),
+        reason,
+    };
+    let intensity = l.intensity.unwrap_or(1.0);
+    if !(intensity.is_finite() && (0.0..1e9).contains(&intensity)) {
+        return Err(fail("intensity", format!("{intensity} is not in [0, 1e9)")));
+    }
+    let rotate = l.rotate_deg.unwrap_or(0.0);
+    if !rotate.is_finite() {
+        return Err(fail("rotate_deg", format!("{rotate} is not finite")));
+    }
+    match (&l.sky, &l.file) {
+        (Some(sky), None) if sky == "default" => Ok(Light::from_image(
+            "builtin sky".into(),
+            &builtin::sky_image(),
+            intensity,
+            rotate,
+        )),
+        (Some(sky), None) => Err(fail("sky", format!("unknown sky '{sky}' (default)"))),
+        (None, Some(path)) => {
+            let path = folder.join(path);
+            let image = LatLongImage::load(&path).map_err(|e| fail("file", e.to_string()))?;
+            if image.width < 4 || image.height < 2 {
+                return Err(fail(
+                    "file",
+                    format!(
+                        "{}: {}x{} is too small",
+                        path.display(),
+                        image.width,
+                        image.height
+                    ),
+                ));
+            }
+            Ok(Light::from_image(
+                path.display().to_string(),
+                &image,
+                intensity,
+                rotate,
+            ))
+        }
+        _ => Err(fail("sky", "give exactly one of `sky` and `file`".into())),
+    }
+}
+
+fn object(
+    o: &ObjectToml,
+    k: usize,
+    file: &str,
+    folder: &Path,
+    duration: f64,
+) -> Result<Object, SceneError> {
+    let prefix = format!("object[{k}] '{}'", o.name);
+    let fail = |key: &str, reason: String| SceneError {
+        file: file.into(),
+        key: format!("{prefix}.{key}"),
+        reason,
+    };
+    let positive_or = |v: Option<f64>, default: f64, key: &str| -> Result<f64, SceneError> {
+        let v = v.unwrap_or(default);
+        if v.is_finite() && v > 0.0 && v < 1e9 {
+            Ok(v)
+        } else {
+            Err(fail(key, format!("{v} must be positive and finite")))
+        }
+    };
+    let mesh = match o.mesh.as_str() {
+        "plane" => {
+            let size = o.size.clone().unwrap_or(vec![4.0, 4.0]);
+            if size.len() != 2
+                || size
+                    .iter()
+                    .any(|v| !(v.is_finite() && *v > 0.0 && *v < 1e9))
+            {
+                return Err(fail("size", format!("{size:?}: a plane needs [x, y] > 0")));
+            }
+            let cells = o.cells.unwrap_or(32);
+            if !(1..=1024).contains(&cells) {
+                return Err(fail("cells", format!("{cells} is not in 1..=1024")));
+            }
+            Mesh::grid_plane(size[0], size[1], cells, cells)
+        }
+        "sphere" => Mesh::uv_sphere(DVec3::ZERO, positive_or(o.radius, 0.5, "radius")?, 16, 24),
+        "cuboid" => {
+            let size = o.size.clone().unwrap_or(vec![1.0, 1.0, 1.0]);
+            if size.len() != 3
+                || size
+                    .iter()
+                    .any(|v| !(v.is_finite() && *v > 0.0 && *v < 1e9))
+            {
+                return Err(fail(
+                    "size",
+                    format!("{size:?}: a cuboid needs [x, y, z] > 0"),
+                ));
+            }
+            Mesh::cuboid(DVec3::new(size[0], size[1], size[2]) / 2.0)
+        }
+        "capsule" => Mesh::capsule(
+            positive_or(o.radius, 0.25, "radius")?,
+            positive_or(o.length, 1.0, "length")?,
+            12,
+            20,
+        ),
+        "torus" => {
+            let major = positive_or(o.major_radius, 1.0, "major_radius")?;
+            let tube = positive_or(o.radius, 0.25, "radius")?;
+            if tube >= major {
+                return Err(fail(
+                    "radius",
+                    format!("tube {tube} >= major radius {major}"),
+                ));
+            }
+            Mesh::torus(major, tube, 32, 16)
+        }
+        "humanoid" => builtin::humanoid_mesh(),
+        path if path.ends_with(".obj") => {
+            let path = folder.join(path);
+            Mesh::load_obj(&path)
+                .map_err(|e| fail("mesh", e.to_string()))?
+                .0
+        }
+        other => {
+            return Err(fail(
+                "mesh",
+                format!(
+                    "'{other}' is neither a built-in shape (plane, sphere, cuboid, capsule, \
+                     torus, humanoid) nor an .obj file"
+                ),
+            ))
+        }
+    };
+    let mesh = if o.mesh.ends_with(".obj") {
+        mesh
+    } else {
+        mesh.validate().map_err(|e| fail("mesh", e))?.0
+    };
+    if mesh.triangles.is_empty() {
+        return Err(fail("mesh", "has no triangles".into()));
+    }
+    let albedo = o.albedo.unwrap_or([0.8; 3]);
+    if albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
+        return Err(fail("albedo", format!("{albedo:?} is not in [0, 1]")));
+    }
+    let track = track(o, &fail, duration)?;
+    let rig = match (o.rig.as_deref(), o.clip.as_deref(), o.pose.is_empty()) {
+        (None, None, true) => None,
+        (None, _, _) => {
+            return Err(fail("rig", "`clip` and `pose` need a `rig`".into()));
+        }
+        (Some("humanoid"), clip, no_pose) => {
+            let skeleton = builtin::humanoid_skeleton();
+            let period = positive_or(o.clip_period, 1.0, "clip_period")?;
+            let clip = match (clip, no_pose) {
+                (Some(_), false) => {
+                    return Err(fail(
+                        "clip",
+                        "give `clip` or `[[object.pose]]`, not both".into(),
+                    ))
+                }
+                (Some("walk"), true) => builtin::walk_clip(period),
+                (Some("rest") | None, true) => Clip {
+                    period,
+                    tracks: vec![Vec::new(); skeleton.bones.len()],
+                },
+                (Some(other), true) => {
+                    return Err(fail("clip", format!("unknown clip '{other}' (walk, rest)")))
+                }
+                (None, false) => {
+                    let mut tracks = vec![Vec::new(); skeleton.bones.len()];
+                    for (p, key) in o.pose.iter().enumerate() {
+                        let b = skeleton.index_of(&key.bone).ok_or_else(|| {
+                            fail(
+                                &format!("pose[{p}].bone"),
+                                format!("no bone '{}' in the humanoid rig", key.bone),
+                            )
+                        })?;
+                        let rotate = match key.rotate {
+                            None => DQuat::IDENTITY,
+                            Some(r) => axis_angle(r)
+                                .ok_or_else(|| fail(&format!("pose[{p}].rotate"), bad_rotate(r)))?,
+                        };
+                        let translate = finite3(
+                            key.translate.unwrap_or([0.0; 3]),
+                            &format!("{prefix}.pose[{p}].translate"),
+                            file,
+                        )?;
+                        if !key.time.is_finite()
+                            || tracks[b]
+                                .last()
+                                .is_some_and(|l: &BoneKey| l.time >= key.time)
+                        {
+                            return Err(fail(
+                                &format!("pose[{p}].time"),
+                                "times must be finite and increase per bone".into(),
+                            ));
+                        }
+                        tracks[b].push(BoneKey {
+                            time: key.time,
+                            rotate,
+                            translate,
+                        });
+                    }
+                    Clip { period, tracks }
+                }
+            };
+            let weights = skeleton.automatic_weights(&mesh.positions, 0.06);
+            Some(Rig {
+                skeleton,
+                clip,
+                weights,
+            })
+        }
+        (Some(other), _, _) => {
+            return Err(fail("rig", format!("unknown rig '{other}' (humanoid)")))
+        }
+    };
+    let self_shadow = o.self_shadow.unwrap_or(false);
+    let blocker = match o.blocker.as_deref().unwrap_or("none") {
+        "none" => None,
+        "spheres" => {
+            let count = o.spheres.unwrap_or(16);
+            if !(1..=256).contains(&count) {
+                return Err(fail("spheres", format!("{count} is not in 1..=256")));
+            }
+            let method = match o.fit.as_deref().unwrap_or("medial") {
+                "medial" => Method::Medial,
+                "variational" => Method::Variational,
+                other => {
+                    return Err(fail(
+                        "fit",
+                        format!("unknown fit '{other}' (medial, variational)"),
+                    ))
+                }
+            };
+            let resolution = o.fit_resolution.unwrap_or(48);
+            let params = FitParams {
+                resolution,
+                ..FitParams::default()
+            };
+            let spheres = sphere_fit::fit(&mesh, count, method, params)
+                .map_err(|e| fail("spheres", e.to_string()))?;
+            let weights = match &rig {
+                Some(r) => r.weights.clone(),
+                None => vec![vec![(0, 1.0)]; mesh.positions.len()],
+            };
+            let bindings = sphere_fit::bind(&mesh, &weights, &spheres)
+                .map_err(|e| fail("spheres", e.to_string()))?;
+            Some(SphereBlocker { spheres, bindings })
+        }
+        other => {
+            return Err(fail(
+                "blocker",
+                format!("unknown blocker '{other}' (none, spheres)"),
+            ))
+        }
+    };
+    if self_shadow && blocker.is_none() {
+        return Err(fail(
+            "self_shadow",
+            "needs blocker = \"spheres\" (its own spheres cast the shadow)".into(),
+        ));
+    }
+    let normals = field_bake::transfer::vertex_normals(&mesh);
+    Ok(Object {
+        name: o.name.clone(),
+        mesh,
+        normals,
+        albedo,
+        receiver: o.receiver.unwrap_or(true),
+        self_shadow,
+        blocker,
+        track,
+        rig,
+    })
+}
+
+fn axis_angle(r: [f64; 4]) -> Option<DQuat> {
+    if r.iter().all(|v| v.is_finite()) {
+        degrees_to_quat(DVec3::new(r[0], r[1], r[2]), r[3])
+    } else {
+        None
+    }
+}
+
+fn bad_rotate(r: [f64; 4]) -> String {
+    format!("{r:?} is not [axis x, y, z, degrees] with a non-zero finite axis")
+}
+
+fn track(
+    o: &ObjectToml,
+    fail: &dyn Fn(&str, String) -> SceneError,
+    duration: f64,
+) -> Result<Track, SceneError> {
+    match (&o.circle, o.key.is_empty()) {
+        (Some(_), false) => Err(fail(
+            "circle",
+            "give `circle` or `[[object.key]]`, not both".into(),
+        )),
+        (Some(c), true) => {
+            if !(c.radius.is_finite() && c.radius >= 0.0 && c.radius < 1e9) {
+                return Err(fail(
+                    "circle.radius",
+                    format!("{} is not >= 0 and finite", c.radius),
+                ));
+            }
+            let keys = c.keys.unwrap_or(36);
+            if !(3..=10_000).contains(&keys) {
+                return Err(fail("circle.keys", format!("{keys} is not in 3..=10000")));
+            }
+            Ok(circle_walk(c.radius, duration, keys))
+        }
+        (None, true) => Ok(Track::fixed()),
+        (None, false) => {
+            let mut keys: Vec<TransformKey> = Vec::new();
+            for (k, key) in o.key.iter().enumerate() {
+                let at = |field: &str| format!("key[{k}].{field}");
+                if !key.time.is_finite() || keys.last().is_some_and(|l| l.time >= key.time) {
+                    return Err(fail(
+                        &at("time"),
+                        "times must be finite and increase".into(),
+                    ));
+                }
+                let translate = key.translate.unwrap_or([0.0; 3]);
+                if translate.iter().any(|v| !(v.is_finite() && v.abs() < 1e9)) {
+                    return Err(fail(
+                        &at("translate"),
+                        format!("{translate:?} must be finite"),
+                    ));
+                }
+                let rotate = match key.rotate {
+                    None => DQuat::IDENTITY,
+                    Some(r) => axis_angle(r).ok_or_else(|| fail(&at("rotate"), bad_rotate(r)))?,
+                };
+                let scale = key.scale.unwrap_or(1.0);
+                if !(scale.is_finite() && scale > 1e-6 && scale < 1e6) {
+                    return Err(fail(&at("scale"), format!("{scale} is not in (1e-6, 1e6)")));
+                }
+                keys.push(TransformKey {
+                    time: key.time,
+                    translate: DVec3::from(translate),
+                    rotate,
+                    scale,
+                });
+            }
+            Ok(Track { keys })
+        }
+    }
+}

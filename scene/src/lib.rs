@@ -1,0 +1,322 @@
+//! # scene: what the runtime renders
+//!
+//! A [`Scene`] is objects (rest meshes in object space with albedo, a keyframed rigid
+//! [`Track`](animation::Track), optionally a skeleton and clip), which of them receive
+//! shadows and which block light as sphere sets, an environment light in SH, a camera, and
+//! the frame range. Scenes come from a TOML file ([`format`], documented there) or from
+//! [`default_scene`], which needs no files.
+//!
+//! Everything here is f64 and host-side: the runtime turns a scene into f32 buffers and
+//! poses it per frame on a backend; [`Object::posed`] and [`Object::posed_spheres`] are the
+//! f64 posing the ray-traced reference and `prt export` use.
+//!
+//! Design decisions:
+//! - Every object is skinned: a rigid object is one bone (its track), so the runtime has one
+//!   skinning path. A rigged object's bones are its track times the clip's pose.
+//! - Sphere sets are fitted to the rest mesh with sphere-fit at load time and bound to the
+//!   bones with [`sphere_fit::bind`], so they deform with the character.
+//! - The light is projected once at order [`sh_core::MAX_ORDER`]; a lower runtime order
+//!   truncates it (projection onto a smaller basis is truncation).
+
+pub mod animation;
+pub mod builtin;
+pub mod format;
+
+use glam::{DMat4, DQuat, DVec3, DVec4};
+use sh_core::env::LatLongImage;
+use sh_exp::methods::ExpMethod;
+use sphere_fit::{Binding, Mesh, Sphere};
+
+use animation::{Clip, Skeleton, Track, TransformKey};
+
+pub use format::{load, parse};
+
+/// A scene that could not be read or makes no sense; names the file and the key.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {key}: {reason}")]
+pub struct SceneError {
+    pub file: String,
+    pub key: String,
+    pub reason: String,
+}
+
+/// A perspective camera; `fov_deg` is the vertical field of view.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: DVec3,
+    pub target: DVec3,
+    pub up: DVec3,
+    pub fov_deg: f64,
+    pub width: usize,
+    pub height: usize,
+    pub near: f64,
+    pub far: f64,
+}
+
+impl Camera {
+    /// World to clip space with depth in `[0, 1]` (wgpu and Vulkan), NDC y up.
+    pub fn view_projection(&self) -> DMat4 {
+        // glam's right-handed look-at and [0, 1]-depth perspective, written out in f64.
+        let f = (self.target - self.eye).normalize();
+        let s = f.cross(self.up).normalize();
+        let u = s.cross(f);
+        let view = DMat4::from_cols(
+            DVec4::new(s.x, u.x, -f.x, 0.0),
+            DVec4::new(s.y, u.y, -f.y, 0.0),
+            DVec4::new(s.z, u.z, -f.z, 0.0),
+            DVec4::new(-self.eye.dot(s), -self.eye.dot(u), self.eye.dot(f), 1.0),
+        );
+        let h = 1.0 / (0.5 * self.fov_deg.to_radians()).tan();
+        let w = h * self.height as f64 / self.width as f64;
+        let r = self.far / (self.near - self.far);
+        let projection = DMat4::from_cols(
+            DVec4::new(w, 0.0, 0.0, 0.0),
+            DVec4::new(0.0, h, 0.0, 0.0),
+            DVec4::new(0.0, 0.0, r, -1.0),
+            DVec4::new(0.0, 0.0, r * self.near, 0.0),
+        );
+        projection * view
+    }
+}
+
+/// The distant environment light.
+#[derive(Clone, Debug)]
+pub struct Light {
+    /// Where it came from (`builtin sky` or the file).
+    pub source: String,
+    /// The lat-long image it was projected from (z up, row 0 at the zenith, see sh-core's
+    /// `env` module), already scaled by the intensity and rotated.
+    pub image: LatLongImage,
+    /// RGB SH coefficients at order [`sh_core::MAX_ORDER`].
+    pub coeffs: Vec<[f64; 3]>,
+}
+
+impl Light {
+    /// From a lat-long image: `intensity` times the image, rotated by `rotate_deg` about `z`.
+    pub fn from_image(
+        source: String,
+        image: &LatLongImage,
+        intensity: f64,
+        rotate_deg: f64,
+    ) -> Self {
+        let (w, h) = (image.width, image.height);
+        let shift = rotate_deg / 360.0 * w as f64;
+        // Turning the light by +phi moves the pixel at phi to phi + rotate: sample back.
+        let turned = LatLongImage {
+            width: w,
+            height: h,
+            pixels: (0..w * h)
+                .map(|k| {
+                    let (i, j) = (k % w, k / w);
+                    let source_i = ((i as f64 - shift).round() as i64).rem_euclid(w as i64);
+                    image.pixels[j * w + source_i as usize].map(|v| v * intensity as f32)
+                })
+                .collect(),
+        };
+        let coeffs = turned.project(sh_core::MAX_ORDER);
+        Self {
+            source,
+            image: turned,
+            coeffs,
+        }
+    }
+
+    /// The first `order^2` coefficients.
+    pub fn coeffs(&self, order: usize) -> &[[f64; 3]] {
+        &self.coeffs[..order * order]
+    }
+}
+
+/// A sphere set that blocks light, bound to the object's bones.
+#[derive(Clone, Debug)]
+pub struct SphereBlocker {
+    /// Rest pose, object space.
+    pub spheres: Vec<Sphere>,
+    pub bindings: Vec<Binding>,
+}
+
+/// A skeleton with its clip and per-vertex weights.
+#[derive(Clone, Debug)]
+pub struct Rig {
+    pub skeleton: Skeleton,
+    pub clip: Clip,
+    /// Per vertex `(bone, weight)`, weights summing to one.
+    pub weights: Vec<Vec<(u32, f64)>>,
+}
+
+/// One object of the scene.
+#[derive(Clone, Debug)]
+pub struct Object {
+    pub name: String,
+    /// Rest pose, object space, validated.
+    pub mesh: Mesh,
+    /// Area-weighted rest normals.
+    pub normals: Vec<DVec3>,
+    pub albedo: [f64; 3],
+    /// Shaded with shadows (false: unshadowed diffuse).
+    pub receiver: bool,
+    /// Whether its own spheres shadow it (a deforming receiver's self-shadowing).
+    pub self_shadow: bool,
+    pub blocker: Option<SphereBlocker>,
+    pub track: Track,
+    pub rig: Option<Rig>,
+}
+
+impl Object {
+    /// Bones (one for a rigid object).
+    pub fn bone_count(&self) -> usize {
+        self.rig.as_ref().map_or(1, |r| r.skeleton.bones.len())
+    }
+
+    /// Rest-to-world bone matrices at time `t`.
+    pub fn bones_at(&self, t: f64) -> Vec<DMat4> {
+        let placement = self.track.at(t);
+        match &self.rig {
+            None => vec![placement],
+            Some(rig) => rig
+                .skeleton
+                .pose(&rig.clip, t)
+                .into_iter()
+                .map(|m| placement * m)
+                .collect(),
+        }
+    }
+
+    /// Per vertex `(bone, weight)` lists (all bone 0 for a rigid object).
+    pub fn vertex_influences(&self) -> Vec<Vec<(u32, f64)>> {
+        match &self.rig {
+            None => vec![vec![(0, 1.0)]; self.mesh.positions.len()],
+            Some(rig) => rig.weights.clone(),
+        }
+    }
+
+    /// World-space positions and normals at time `t` (f64 linear-blend skinning).
+    pub fn posed(&self, t: f64) -> (Vec<DVec3>, Vec<DVec3>) {
+        let bones = self.bones_at(t);
+        let influences = self.vertex_influences();
+        let positions = self
+            .mesh
+            .positions
+            .iter()
+            .zip(&influences)
+            .map(|(p, w)| animation::skin_point(&bones, w, *p))
+            .collect();
+        let normals = self
+            .normals
+            .iter()
+            .zip(&influences)
+            .map(|(n, w)| animation::skin_normal(&bones, w, *n))
+            .collect();
+        (positions, normals)
+    }
+
+    /// The posed mesh at time `t`.
+    pub fn posed_mesh(&self, t: f64) -> Mesh {
+        Mesh {
+            positions: self.posed(t).0,
+            triangles: self.mesh.triangles.clone(),
+        }
+    }
+
+    /// World-space blocker spheres at time `t` (none if the object blocks nothing).
+    pub fn posed_spheres(&self, t: f64) -> Vec<Sphere> {
+        match &self.blocker {
+            None => Vec::new(),
+            Some(b) => sphere_fit::pose(&b.spheres, &b.bindings, &self.bones_at(t)),
+        }
+    }
+}
+
+/// Per-pair culling of sphere blockers at receiver points.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Culling {
+    /// Spheres (and sphere-tree clusters) subtending less than this half-angle are skipped.
+    pub min_angle_deg: f64,
+    /// A receiver's own sphere is skipped when the point lies within `(1 + self_margin) r`
+    /// of its center: that sphere stands for the surface the point lies on, which the cosine
+    /// term already accounts for.
+    pub self_margin: f64,
+    /// Spheres per cluster of the sphere-tree cut (clusters are culled as a whole).
+    pub cluster_size: usize,
+}
+
+impl Default for Culling {
+    fn default() -> Self {
+        Self {
+            min_angle_deg: 1.0,
+            self_margin: 0.1,
+            cluster_size: 8,
+        }
+    }
+}
+
+/// A scene ready for the runtime.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// The file it came from, or `<default scene>`.
+    pub source: String,
+    pub order: usize,
+    pub method: ExpMethod,
+    pub frames: usize,
+    pub fps: f64,
+    pub exposure: f64,
+    pub camera: Camera,
+    pub light: Light,
+    pub culling: Culling,
+    pub objects: Vec<Object>,
+}
+
+impl Scene {
+    /// The time of frame `k` in seconds.
+    pub fn time(&self, frame: usize) -> f64 {
+        frame as f64 / self.fps
+    }
+
+    /// Total vertices and blocker spheres.
+    pub fn counts(&self) -> (usize, usize) {
+        let vertices = self.objects.iter().map(|o| o.mesh.positions.len()).sum();
+        let spheres = self
+            .objects
+            .iter()
+            .filter_map(|o| o.blocker.as_ref())
+            .map(|b| b.spheres.len())
+            .sum();
+        (vertices, spheres)
+    }
+}
+
+/// The embedded default scene (what `prt render` shows with no `--scene`): a 6 m ground grid
+/// (64 x 64 cells), the humanoid walking a circle of radius 0.7 m (72 frames at 24 fps, three
+/// walk cycles, one lap) as a skinned receiver with 32 fitted spheres and self-shadowing,
+/// under the built-in sky, at order 4 with HYB.
+pub fn default_scene() -> Scene {
+    format::parse(
+        DEFAULT_SCENE_TOML,
+        "<default scene>",
+        std::path::Path::new("."),
+    )
+    .expect("the embedded default scene is valid")
+}
+
+/// The default scene in the scene format (also a worked example of it).
+pub const DEFAULT_SCENE_TOML: &str = include_str!("default_scene.toml");
+
+/// Keys of a walk around a circle: one turn of `radius` over `duration` seconds, facing
+/// the direction of travel (the humanoid faces `+y`).
+pub fn circle_walk(radius: f64, duration: f64, keys: usize) -> Track {
+    Track {
+        keys: (0..=keys)
+            .map(|k| {
+                let s = k as f64 / keys as f64;
+                let angle = std::f64::consts::TAU * s;
+                TransformKey {
+                    time: duration * s,
+                    translate: DVec3::new(radius * angle.cos(), radius * angle.sin(), 0.0),
+                    // Tangent of a counter-clockwise circle is angle + 90 degrees; +y is at 90.
+                    rotate: DQuat::from_rotation_z(angle),
+                    scale: 1.0,
+                }
+            })
+            .collect(),
+    }
+}

@@ -1,0 +1,125 @@
+//! The scene format: the default scene loads, and bad scenes give errors naming the key.
+
+use std::path::Path;
+
+use scene::{default_scene, parse};
+
+const MINIMAL: &str = r#"
+[camera]
+eye = [0, -3, 1]
+target = [0, 0, 0]
+fov_deg = 45
+width = 64
+height = 48
+[light]
+sky = "default"
+[[object]]
+name = "ground"
+mesh = "plane"
+"#;
+
+fn error_of(text: &str) -> String {
+    match parse(text, "bad.toml", Path::new(".")) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn default_scene_has_a_rigged_self_shadowing_walker_on_a_ground() {
+    let scene = default_scene();
+    assert!(scene.frames >= 60);
+    let walker = scene.objects.iter().find(|o| o.name == "walker").unwrap();
+    assert!(walker.rig.is_some() && walker.self_shadow);
+    let blocker = walker.blocker.as_ref().unwrap();
+    assert_eq!(blocker.spheres.len(), 32);
+    // Skinning moves the spheres with the bones: the walk changes them between frames.
+    let (a, b) = (walker.posed_spheres(0.0), walker.posed_spheres(0.3));
+    assert!(a
+        .iter()
+        .zip(&b)
+        .any(|(x, y)| (x.center - y.center).length() > 0.05));
+    // The walker stays on the ground: its lowest vertex near z = 0 at every frame.
+    for frame in 0..scene.frames {
+        let (positions, _) = walker.posed(scene.time(frame));
+        let lowest = positions.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        assert!(
+            (-0.05..0.15).contains(&lowest),
+            "frame {frame}: lowest z {lowest}"
+        );
+    }
+}
+
+#[test]
+fn minimal_scene_uses_defaults() {
+    let scene = parse(MINIMAL, "minimal.toml", Path::new(".")).unwrap();
+    assert_eq!(scene.order, 4);
+    assert_eq!(scene.objects.len(), 1);
+    assert!(scene.objects[0].blocker.is_none());
+}
+
+#[test]
+fn bad_scenes_name_the_file_and_key() {
+    let cases: Vec<(String, &str)> = vec![
+        (
+            MINIMAL.replace("fov_deg = 45", "fov_deg = 200"),
+            "camera.fov_deg",
+        ),
+        (format!("order = 12\n{MINIMAL}"), "order"),
+        (format!("method = \"fast\"\n{MINIMAL}"), "method"),
+        (format!("frames = 0\n{MINIMAL}"), "frames"),
+        (
+            MINIMAL.replace("sky = \"default\"", "sky = \"mars\""),
+            "light.sky",
+        ),
+        (
+            MINIMAL.replace("sky = \"default\"", "file = \"missing.hdr\""),
+            "light.file",
+        ),
+        (
+            MINIMAL.replace("mesh = \"plane\"", "mesh = \"teapot\""),
+            "object[0] 'ground'.mesh",
+        ),
+        (
+            MINIMAL.replace("mesh = \"plane\"", "mesh = \"missing.obj\""),
+            "missing.obj",
+        ),
+        (
+            format!("{MINIMAL}albedo = [2, 0, 0]\n"),
+            "object[0] 'ground'.albedo",
+        ),
+        (
+            format!("{MINIMAL}self_shadow = true\n"),
+            "object[0] 'ground'.self_shadow",
+        ),
+        (
+            format!("{MINIMAL}clip = \"walk\"\n"),
+            "object[0] 'ground'.rig",
+        ),
+        (
+            format!("{MINIMAL}[[object]]\nname = \"ground\"\nmesh = \"sphere\"\n"),
+            "used twice",
+        ),
+        (format!("{MINIMAL}colour = 3\n"), "line"),
+        (
+            MINIMAL.replace("eye = [0, -3, 1]", "eye = [0, 0, 0]"),
+            "camera.target",
+        ),
+        (
+            format!("{MINIMAL}[[object.key]]\ntime = 1\n[[object.key]]\ntime = 0.5\n"),
+            "key[1].time",
+        ),
+        (
+            format!("{MINIMAL}[[object.key]]\ntime = 0\nrotate = [0, 0, 0, 90]\n"),
+            "key[0].rotate",
+        ),
+    ];
+    for (text, expected) in cases {
+        let message = error_of(&text);
+        assert!(message.starts_with("bad.toml: "), "{message}");
+        assert!(
+            message.contains(expected),
+            "wanted '{expected}' in: {message}"
+        );
+    }
+}
