@@ -96,7 +96,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
         "time_s": t,
         "units": {
             "length": "meters (scene units), z up",
-            "radiance": "linear RGB, the scene light's units (built-in sky: sun peak 8, zenith sky ~0.4)",
+            "radiance": "linear RGB in the scene light's units (built-in sky: sun lobe peak 10, zenith sky 0.15 to 0.5)",
         },
         "files": {"geometry": "scene.obj", "environment": env_name, "camera": "camera.json", "spheres": "spheres.json"},
         "environment": {

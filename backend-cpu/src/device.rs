@@ -71,6 +71,10 @@ impl Backend for CpuBackend {
         Ok(buffer.words.read().expect("buffer lock").clone())
     }
 
+    fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {
+        kernels::prepare(kernel)
+    }
+
     fn dispatch(
         &self,
         kernel: &Kernel,

@@ -68,6 +68,20 @@ fn check_bones(
     Ok(())
 }
 
+/// Builds the sh-exp tables the kernel reads (cached for the process).
+pub fn prepare(kernel: &Kernel) -> Result<(), BackendError> {
+    match *kernel {
+        Kernel::AccumulateLog(AccumulateParams { order, .. }) | Kernel::Exp { order, .. } => {
+            f32::tables(check_order(kernel, order)?);
+        }
+        Kernel::Shade { order } => {
+            check_order(kernel, order)?;
+        }
+        Kernel::SkinVertices | Kernel::SkinSpheres | Kernel::BoundClusters => {}
+    }
+    Ok(())
+}
+
 /// Runs `kernel` on `items` items; `ins` and `outs` follow the kernel's binding order.
 pub fn run(
     kernel: &Kernel,

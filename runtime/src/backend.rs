@@ -69,6 +69,10 @@ pub trait Backend {
     /// The buffer's words, after all submitted work.
     fn read_buffer(&self, buffer: &Self::Buffer) -> Result<Vec<u32>, BackendError>;
 
+    /// Gets `kernel` ready to run (compiles its shader, builds its constant tables), so the
+    /// first dispatch is not slower than the rest. Dispatch prepares on demand otherwise.
+    fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError>;
+
     /// Runs `kernel` over `items` work items with `bindings` in the order
     /// [`Kernel::bindings`] lists.
     fn dispatch(

@@ -261,6 +261,21 @@ impl<B: Backend> ShexpPipeline<B> {
             min_sin: scene.culling.min_angle_deg.to_radians().sin() as f32,
             self_margin: scene.culling.self_margin as f32,
         };
+        for kernel in [
+            Kernel::SkinVertices,
+            Kernel::SkinSpheres,
+            Kernel::BoundClusters,
+            Kernel::AccumulateLog(accumulate),
+            Kernel::Exp {
+                order: order as u32,
+                method: scene.method,
+            },
+            Kernel::Shade {
+                order: order as u32,
+            },
+        ] {
+            backend.prepare(&kernel)?;
+        }
         Ok(Self {
             order,
             method: scene.method,
@@ -442,6 +457,11 @@ impl<B: Backend> ShexpPipeline<B> {
                 .collect(),
             radiance: xyz(backend.read_buffer(&self.radiance)?),
         })
+    }
+
+    /// The last frame's visibility vectors, `order^2` per vertex.
+    pub fn visibility(&self, backend: &B) -> Result<Vec<f32>, RuntimeError> {
+        Ok(bytemuck::cast_slice(&backend.read_buffer(&self.visibility)?).to_vec())
     }
 
     /// Which vertices receive shadows.

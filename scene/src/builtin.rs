@@ -137,17 +137,17 @@ pub fn walk_clip(period: f64) -> Clip {
 }
 
 /// The default sky as radiance per direction (z up): a blue gradient above the horizon, a
-/// dim warm ground below, and a bright sun lobe `8 exp(24 (cos - 1))` toward
+/// dim warm ground below, and a bright sun lobe `10 exp(16 (cos - 1))` toward
 /// `normalize(0.5, -0.35, 0.8)`.
 pub fn sky(direction: [f64; 3]) -> [f32; 3] {
     let sun = DVec3::new(0.5, -0.35, 0.8).normalize();
     let d = DVec3::from(direction);
-    let lobe = 8.0 * (24.0 * (d.dot(sun) - 1.0)).exp();
+    let lobe = 10.0 * (16.0 * (d.dot(sun) - 1.0)).exp();
     let base = if d.z >= 0.0 {
         let t = d.z.sqrt();
-        DVec3::new(0.75, 0.82, 0.95).lerp(DVec3::new(0.25, 0.42, 0.85), t)
+        DVec3::new(0.45, 0.5, 0.58).lerp(DVec3::new(0.15, 0.25, 0.5), t)
     } else {
-        DVec3::new(0.22, 0.2, 0.18)
+        DVec3::new(0.12, 0.11, 0.1)
     };
     let c = base + DVec3::new(1.0, 0.92, 0.8) * lobe;
     [c.x as f32, c.y as f32, c.z as f32]

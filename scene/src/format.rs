@@ -504,7 +504,10 @@ fn object(
         }
         (Some("humanoid"), clip, no_pose) => {
             let skeleton = builtin::humanoid_skeleton();
-            let period = positive_or(o.clip_period, 1.0, "clip_period")?;
+            // A clip repeats every `clip_period`; explicit pose keys play once over the
+            // animation unless a period is given.
+            let default_period = if o.pose.is_empty() { 1.0 } else { duration };
+            let period = positive_or(o.clip_period, default_period, "clip_period")?;
             let clip = match (clip, no_pose) {
                 (Some(_), false) => {
                     return Err(fail(
@@ -592,12 +595,22 @@ fn object(
                 resolution,
                 ..FitParams::default()
             };
-            let spheres = sphere_fit::fit(&mesh, count, method, params)
-                .map_err(|e| fail("spheres", e.to_string()))?;
             let weights = match &rig {
                 Some(r) => r.weights.clone(),
                 None => vec![vec![(0, 1.0)]; mesh.positions.len()],
             };
+            let spheres = match &rig {
+                None => sphere_fit::fit(&mesh, count, method, params),
+                Some(r) => fit_per_bone(
+                    &mesh,
+                    &r.weights,
+                    r.skeleton.bones.len(),
+                    count,
+                    method,
+                    params,
+                ),
+            }
+            .map_err(|e| fail("spheres", e.to_string()))?;
             let bindings = sphere_fit::bind(&mesh, &weights, &spheres)
                 .map_err(|e| fail("spheres", e.to_string()))?;
             Some(SphereBlocker { spheres, bindings })
@@ -700,4 +713,88 @@ fn track(
             Ok(Track { keys })
         }
     }
+}
+
+/// Fits a rigged mesh part by part: triangles go to the bone with most weight over their
+/// corners, and each part gets spheres in proportion to its elongation (longest over
+/// shortest side of its bounding box; at least one). A single fit over the whole body puts
+/// its spheres where the volume is (the torso) and leaves thin limbs uncovered, so their
+/// shadows would not follow their bones.
+fn fit_per_bone(
+    mesh: &Mesh,
+    weights: &[Vec<(u32, f64)>],
+    bones: usize,
+    count: usize,
+    method: Method,
+    params: FitParams,
+) -> Result<Vec<sphere_fit::Sphere>, sphere_fit::FitError> {
+    let mut parts: Vec<Vec<[u32; 3]>> = vec![Vec::new(); bones];
+    for t in &mesh.triangles {
+        let mut totals = vec![0.0; bones];
+        for &v in t {
+            for &(b, w) in &weights[v as usize] {
+                totals[b as usize] += w;
+            }
+        }
+        let best = (0..bones)
+            .max_by(|&a, &b| totals[a].total_cmp(&totals[b]))
+            .unwrap_or(0);
+        parts[best].push(*t);
+    }
+    let parts: Vec<Mesh> = parts
+        .into_iter()
+        .filter(|p| p.len() >= 4)
+        .map(|triangles| {
+            let mut remap = std::collections::HashMap::new();
+            let mut positions = Vec::new();
+            let triangles = triangles
+                .iter()
+                .map(|t| {
+                    t.map(|v| {
+                        *remap.entry(v).or_insert_with(|| {
+                            positions.push(mesh.positions[v as usize]);
+                            positions.len() as u32 - 1
+                        })
+                    })
+                })
+                .collect();
+            Mesh {
+                positions,
+                triangles,
+            }
+        })
+        .collect();
+    if parts.is_empty() || count < parts.len() {
+        return sphere_fit::fit(mesh, count, method, params);
+    }
+    let elongation: Vec<f64> = parts
+        .iter()
+        .map(|p| {
+            let (lo, hi) = p.bounds().expect("a part has vertices");
+            let side = hi - lo;
+            side.max_element()
+                / side
+                    .min_element()
+                    .max(1e-9 * side.max_element())
+                    .max(1e-300)
+        })
+        .collect();
+    let total: f64 = elongation.iter().sum();
+    // Largest remainder, at least one sphere per part.
+    let spare = (count - parts.len()) as f64;
+    let shares: Vec<f64> = elongation.iter().map(|e| spare * e / total).collect();
+    let mut counts: Vec<usize> = shares.iter().map(|s| 1 + s.floor() as usize).collect();
+    let mut order: Vec<usize> = (0..parts.len()).collect();
+    order.sort_by(|&a, &b| {
+        (shares[b] - shares[b].floor()).total_cmp(&(shares[a] - shares[a].floor()))
+    });
+    let assigned: usize = counts.iter().sum();
+    for &k in order.iter().take(count - assigned) {
+        counts[k] += 1;
+    }
+    let mut spheres = Vec::with_capacity(count);
+    for (part, n) in parts.iter().zip(counts) {
+        spheres.extend(sphere_fit::fit(part, n, method, params)?);
+    }
+    Ok(spheres)
 }

@@ -1,0 +1,46 @@
+//! Small scenes for the conformance tests, in the scene format.
+
+use std::path::Path;
+
+use scene::Scene;
+
+/// A camera looking down at the origin from `(0, -4, 3)`, 96 x 64 pixels.
+const CAMERA: &str = r#"
+[camera]
+eye = [0.0, -4.0, 3.0]
+target = [0.0, 0.0, 0.0]
+fov_deg = 45
+width = 96
+height = 64
+[light]
+sky = "default"
+"#;
+
+pub fn parse(header: &str, objects: &str) -> Scene {
+    let text = format!("{header}\n{CAMERA}\n{objects}");
+    scene::parse(&text, "<test scene>", Path::new(".")).expect("a valid test scene")
+}
+
+/// A 4 m ground (48 x 48 cells) alone.
+pub const GROUND: &str = r#"
+[[object]]
+name = "ground"
+mesh = "plane"
+size = [4.0, 4.0]
+cells = 48
+albedo = [0.7, 0.7, 0.7]
+"#;
+
+/// A sphere of radius 0.5 centered 1 m above the ground, one fitted sphere.
+pub const BALL: &str = r#"
+[[object]]
+name = "ball"
+mesh = "sphere"
+radius = 0.5
+receiver = false
+blocker = "spheres"
+spheres = 1
+[[object.key]]
+time = 0.0
+translate = [0.0, 0.0, 1.0]
+"#;

@@ -1,0 +1,205 @@
+//! Test bodies of the SHEXP pipeline, generic over the backend.
+
+use field_bake::transfer::unshadowed_closed_form;
+use glam::DVec3;
+use runtime::reference::{compare, reference_frame};
+use runtime::{Backend, ShexpPipeline, VertexData};
+use scene::Scene;
+use sh_exp::methods::ExpMethod;
+
+use crate::scenes::{parse, BALL, GROUND};
+
+fn render<B: Backend>(backend: &B, scene: &Scene, frame: usize) -> (ShexpPipeline<B>, VertexData) {
+    let pipeline = ShexpPipeline::new(backend, scene).expect("pipeline");
+    pipeline.render(backend, scene, frame).expect("frame");
+    let vertices = pipeline.vertices(backend).expect("readback");
+    (pipeline, vertices)
+}
+
+/// Closed-form unshadowed radiance at a vertex: `albedo L . T(n)`.
+fn unshadowed(scene: &Scene, normal: [f32; 3], albedo: [f32; 3]) -> [f64; 3] {
+    let n = DVec3::new(normal[0] as f64, normal[1] as f64, normal[2] as f64);
+    let transfer = unshadowed_closed_form(scene.order, n);
+    let light = scene.light.coeffs(scene.order);
+    [0, 1, 2].map(|c| {
+        albedo[c] as f64
+            * light
+                .iter()
+                .zip(&transfer)
+                .map(|(l, t)| l[c] * t)
+                .sum::<f64>()
+    })
+}
+
+/// With its only blocker below the horizon of every ground vertex, the ground is shaded
+/// exactly as unshadowed transfer, by every exp method and order; every pair is culled.
+pub fn unoccluded_receiver_is_unshadowed<B: Backend>(backend: &B) {
+    let below = BALL.replace(
+        "translate = [0.0, 0.0, 1.0]",
+        "translate = [0.0, 0.0, -2.0]",
+    );
+    for order in [2, 4, 6, 8] {
+        for method in ["ol", "hyb", "ps", "accurate"] {
+            let header = format!("order = {order}\nmethod = \"{method}\"\nframes = 1");
+            let scene = parse(&header, &format!("{GROUND}{below}"));
+            let pipeline = ShexpPipeline::new(backend, &scene).unwrap();
+            let result = pipeline.render(backend, &scene, 0).unwrap();
+            let v = pipeline.vertices(backend).unwrap();
+            let ground = scene.objects[0].mesh.positions.len();
+            assert_eq!(result.pairs.accumulated, 0, "order {order} {method}");
+            assert_eq!(result.pairs.culled, ground as u64);
+            for k in 0..ground {
+                let expected = unshadowed(&scene, v.normals[k], v.albedo[k]);
+                for c in 0..3 {
+                    let got = v.radiance[k][c] as f64;
+                    assert!(
+                        (got - expected[c]).abs() <= 2e-5 * expected[c].abs().max(1.0),
+                        "order {order} {method} vertex {k}: {got} vs {}",
+                        expected[c]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Bounds of the one-sphere test at order 4, relative to the mean reference radiance.
+pub const BALL_RMSE_BOUND: f64 = 0.02;
+pub const BALL_MAX_BOUND: f64 = 0.12;
+
+/// One sphere above a plane at order 4 against the ray-traced reference (2048 rays per
+/// vertex against the sphere's mesh) for OL and HYB: the order-4 band limit of a sphere's
+/// shadow is what remains.
+pub fn sphere_above_plane_matches_reference<B: Backend>(backend: &B) {
+    for method in [ExpMethod::Ol, ExpMethod::HYB] {
+        let header = format!("order = 4\nmethod = \"{}\"\nframes = 1", method.name());
+        let scene = parse(&header, &format!("{GROUND}{BALL}"));
+        let (_, v) = render(backend, &scene, 0);
+        let reference = reference_frame(&scene, 0, 2048, 7);
+        let stats = compare(&v.radiance, &reference);
+        let (rmse, max) = (
+            stats.rmse / stats.mean_reference,
+            stats.max / stats.mean_reference,
+        );
+        assert!(
+            rmse < BALL_RMSE_BOUND && max < BALL_MAX_BOUND,
+            "{}: relative rmse {rmse:.4}, max {max:.4} ({stats:?})",
+            method.name()
+        );
+        // The shadow is there: some ground vertices lose over a quarter of their light.
+        let darkest = (0..v.radiance.len())
+            .filter(|&k| reference.receiver[k])
+            .map(|k| v.radiance[k][0] as f64 / unshadowed(&scene, v.normals[k], v.albedo[k])[0])
+            .fold(f64::INFINITY, f64::min);
+        assert!(darkest < 0.75, "darkest ratio {darkest}");
+    }
+}
+
+/// A scene with the humanoid standing still, its left arm turned about x by `degrees`
+/// at t = 1 (frame 1).
+fn arm_scene(degrees: f64) -> Scene {
+    let walker = format!(
+        r#"
+[[object]]
+name = "walker"
+mesh = "humanoid"
+receiver = false
+rig = "humanoid"
+blocker = "spheres"
+spheres = 32
+[[object.pose]]
+time = 0.0
+bone = "arm.l"
+[[object.pose]]
+time = 1.0
+bone = "arm.l"
+rotate = [1, 0, 0, {degrees}]
+"#
+    );
+    parse(
+        "order = 4\nmethod = \"hyb\"\nframes = 2\nfps = 1",
+        &format!("{GROUND}{walker}"),
+    )
+}
+
+/// Where the ground got darker from frame 0 to frame 1: the deficit-weighted mean `y`.
+fn darkening_centroid_y<B: Backend>(backend: &B, scene: &Scene) -> (f64, f64) {
+    let pipeline = ShexpPipeline::new(backend, scene).unwrap();
+    let mut frames = Vec::new();
+    for frame in 0..2 {
+        pipeline.render(backend, scene, frame).unwrap();
+        frames.push(pipeline.vertices(backend).unwrap());
+    }
+    let ground = scene.objects[0].mesh.positions.len();
+    let (mut weight, mut moment) = (0.0, 0.0);
+    for k in 0..ground {
+        let deficit = (frames[0].radiance[k][1] - frames[1].radiance[k][1]).max(0.0) as f64;
+        weight += deficit;
+        moment += deficit * frames[1].positions[k][1] as f64;
+    }
+    (moment / weight.max(1e-300), weight)
+}
+
+/// Raising the left arm forward (+y) or back (-y) moves the new shadow on the ground the
+/// same way, and the arm's spheres follow the bone.
+pub fn skinned_limb_shadow_follows_its_bone<B: Backend>(backend: &B) {
+    let (forward, back) = (arm_scene(90.0), arm_scene(-90.0));
+    let walker = &forward.objects[1];
+    let (rest, raised) = (walker.posed_spheres(0.0), walker.posed_spheres(1.0));
+    let moved = rest
+        .iter()
+        .zip(&raised)
+        .map(|(a, b)| b.center.y - a.center.y)
+        .fold(0.0, f64::max);
+    assert!(moved > 0.25, "the arm's spheres moved {moved} m forward");
+    let (y_forward, w_forward) = darkening_centroid_y(backend, &forward);
+    let (y_back, w_back) = darkening_centroid_y(backend, &back);
+    assert!(
+        w_forward > 0.5 && w_back > 0.5,
+        "deficits {w_forward}, {w_back}"
+    );
+    assert!(
+        y_forward - y_back > 0.5,
+        "shadow centroids: forward {y_forward}, back {y_back}"
+    );
+}
+
+/// Visibility is never more than one: the mean visibility (DC / sqrt(4 pi)) of every
+/// receiver vertex is at most 1, for the one-sphere scene with every method and for the
+/// default scene's first frames with HYB and PS.
+///
+/// OL is left out of the default scene on purpose: where a character's spheres crowd a
+/// vertex, `|f^|` leaves OL's fitted range and its mean visibility exceeds one (measured and
+/// reported by `prt render --method ol --reference`); that is what HYB's scaling is for.
+/// Pointwise, a truncated visibility rings above one near shadow edges, and so does the
+/// shading it gives, by a few percent: band-limiting, not a fault of the pipeline.
+pub fn visibility_never_exceeds_one<B: Backend>(backend: &B) {
+    let ball = parse("order = 4\nframes = 1", &format!("{GROUND}{BALL}"));
+    let mut walker = scene::default_scene();
+    walker.frames = 3;
+    let cases = [
+        (ball, vec![ExpMethod::Ol, ExpMethod::HYB, ExpMethod::PS]),
+        (walker, vec![ExpMethod::HYB, ExpMethod::PS]),
+    ];
+    for (base, methods) in cases {
+        for method in methods {
+            let mut scene = base.clone();
+            scene.method = method;
+            let pipeline = ShexpPipeline::new(backend, &scene).unwrap();
+            let n = scene.order * scene.order;
+            for frame in 0..scene.frames {
+                pipeline.render(backend, &scene, frame).unwrap();
+                let visibility = pipeline.visibility(backend).unwrap();
+                for (k, receiver) in pipeline.receivers().iter().enumerate() {
+                    let mean = visibility[n * k] as f64 / sh_exp::logexp::SQRT_4PI;
+                    assert!(
+                        !receiver || mean <= 1.0 + 1e-5,
+                        "{} {} frame {frame} vertex {k}: mean visibility {mean}",
+                        scene.source,
+                        method.name()
+                    );
+                }
+            }
+        }
+    }
+}
