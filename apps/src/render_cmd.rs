@@ -18,7 +18,7 @@ use crate::InputError;
 pub struct RenderArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Backend (compiled in: cpu).
+    /// Backend: one of those compiled in (cargo features; default build: cpu).
     #[arg(long, default_value = "cpu")]
     pub backend: String,
     /// Exp method: ol, hyb, ps or accurate (default: the scene's).
@@ -46,6 +46,12 @@ pub struct RenderArgs {
     #[arg(long)]
     pub dump_vertices: Option<PathBuf>,
 }
+
+/// The backends this build of `prt` has (cargo features).
+const COMPILED_BACKENDS: &[&str] = &[
+    #[cfg(feature = "cpu")]
+    "cpu",
+];
 
 enum Output {
     Folder(PathBuf),
@@ -100,6 +106,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         }
     };
     match args.backend.as_str() {
+        #[cfg(feature = "cpu")]
         "cpu" => render(
             &backend_cpu::CpuBackend::new(),
             &scene,
@@ -108,7 +115,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
             &args,
         ),
         other => Err(InputError(format!(
-            "--backend {other}: not compiled in (available: cpu)"
+            "--backend {other}: not compiled in (compiled in: {})",
+            COMPILED_BACKENDS.join(", ")
         ))
         .into()),
     }

@@ -106,7 +106,7 @@ pub struct ErrorStats {
 pub fn compare(radiance: &[[f32; 3]], reference: &ReferenceFrame) -> ErrorStats {
     let (mut sum2, mut max, mut sum_ref, mut sum_se, mut count, mut buried) =
         (0.0, 0.0f64, 0.0, 0.0, 0usize, 0usize);
-    for k in 0..radiance.len() {
+    for (k, (rgb, truth)) in radiance.iter().zip(&reference.radiance).enumerate() {
         if !reference.receiver[k] {
             continue;
         }
@@ -115,12 +115,12 @@ pub fn compare(radiance: &[[f32; 3]], reference: &ReferenceFrame) -> ErrorStats 
             continue;
         }
         count += 1;
-        for c in 0..3 {
-            let e = radiance[k][c] as f64 - reference.radiance[k][c];
+        for ((value, truth), se) in rgb.iter().zip(truth).zip(&reference.standard_error[k]) {
+            let e = *value as f64 - truth;
             sum2 += e * e;
             max = max.max(e.abs());
-            sum_ref += reference.radiance[k][c];
-            sum_se += reference.standard_error[k][c];
+            sum_ref += truth;
+            sum_se += se;
         }
     }
     let samples = (3 * count).max(1) as f64;

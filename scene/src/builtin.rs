@@ -10,7 +10,8 @@ use sphere_fit::Mesh;
 use crate::animation::{Bone, BoneKey, Clip, Skeleton};
 
 /// Bone name, parent, head, tail, capsule radius (meters, z up, facing +y).
-const HUMANOID: [(&str, Option<usize>, [f64; 3], [f64; 3], f64); 11] = [
+type BoneRow = (&'static str, Option<usize>, [f64; 3], [f64; 3], f64);
+const HUMANOID: [BoneRow; 11] = [
     ("pelvis", None, [0.0, 0.0, 0.92], [0.0, 0.0, 1.04], 0.14),
     ("spine", Some(0), [0.0, 0.0, 1.06], [0.0, 0.0, 1.40], 0.15),
     ("head", Some(1), [0.0, 0.0, 1.56], [0.0, 0.0, 1.70], 0.11),

@@ -50,12 +50,11 @@ pub fn unoccluded_receiver_is_unshadowed<B: Backend>(backend: &B) {
             assert_eq!(result.pairs.culled, ground as u64);
             for k in 0..ground {
                 let expected = unshadowed(&scene, v.normals[k], v.albedo[k]);
-                for c in 0..3 {
-                    let got = v.radiance[k][c] as f64;
+                for (got, expected) in v.radiance[k].iter().zip(expected) {
+                    let got = *got as f64;
                     assert!(
-                        (got - expected[c]).abs() <= 2e-5 * expected[c].abs().max(1.0),
-                        "order {order} {method} vertex {k}: {got} vs {}",
-                        expected[c]
+                        (got - expected).abs() <= 2e-5 * expected.abs().max(1.0),
+                        "order {order} {method} vertex {k}: {got} vs {expected}"
                     );
                 }
             }

@@ -1,0 +1,169 @@
+//! `prt render` and `prt export` end to end on the embedded default scene.
+
+mod common;
+
+use common::{prt, temp_dir};
+
+#[test]
+fn render_writes_frames_and_a_stage_table() {
+    let dir = temp_dir("render-frames");
+    let (code, out, err) = prt(&["render", "--frames", "2", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    for k in 0..2 {
+        let frame = image::open(dir.join(format!("frame_{k:04}.png"))).unwrap();
+        assert_eq!((frame.width(), frame.height()), (640, 360));
+    }
+    assert!(!dir.join("frame_0002.png").exists());
+    for stage in [
+        "animate",
+        "skin",
+        "accumulate log",
+        "exp",
+        "shade",
+        "raster",
+        "total",
+    ] {
+        assert!(out.contains(stage), "no '{stage}' in:\n{out}");
+    }
+    assert!(out.contains("32 spheres"), "{out}");
+    assert!(out.contains("culled"), "{out}");
+}
+
+#[test]
+fn render_one_frame_to_a_file_with_reference_and_vertex_dump() {
+    let dir = temp_dir("render-one");
+    let png = dir.join("frame.png");
+    let npz = dir.join("vertices.npz");
+    let (code, out, err) = prt(&[
+        "render",
+        "--frame",
+        "5",
+        "--method",
+        "ol",
+        "--order",
+        "3",
+        "--reference",
+        "--reference-rays",
+        "64",
+        "--out",
+        png.to_str().unwrap(),
+        "--dump-vertices",
+        npz.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(png.exists());
+    assert!(out.contains("order 3, method ol"), "{out}");
+    assert!(out.contains("rmse"), "{out}");
+    let mut archive = zip::ZipArchive::new(std::fs::File::open(&npz).unwrap()).unwrap();
+    for name in ["positions", "normals", "albedo", "radiance"] {
+        let mut entry = archive.by_name(&format!("{name}.npy")).unwrap();
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut entry, &mut bytes).unwrap();
+        assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00");
+        let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+        assert_eq!((10 + header_len) % 64, 0);
+        let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+        assert!(
+            header.contains("'descr': '<f4'") && header.contains("(5633, 3)"),
+            "{header}"
+        );
+        let data = &bytes[10 + header_len..];
+        assert_eq!(data.len(), 5633 * 3 * 4);
+        let values: Vec<f32> = data
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        assert!(values.iter().all(|v| v.is_finite()), "{name}");
+        if name == "normals" {
+            for n in values.chunks_exact(3) {
+                let length = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                assert!((length - 1.0).abs() < 1e-4);
+            }
+        }
+    }
+    let exr = dir.join("frame.exr");
+    let (code, _, err) = prt(&["render", "--frame", "0", "--out", exr.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let linear = image::open(&exr).unwrap().to_rgb32f();
+    assert!(linear.pixels().any(|p| p.0[0] > 0.0));
+}
+
+#[test]
+fn render_rejects_bad_arguments_and_scenes_with_exit_code_2() {
+    let dir = temp_dir("render-bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "order = 4\n[camera]\neye = [0, -3, 1]\ntarget = [0, 0, 0]\nfov_deg = 45\nwidth = 64\n\
+         height = 48\n[light]\nsky = \"default\"\n[[object]]\nname = \"g\"\nmesh = \"plane\"\n\
+         albedo = [0.5, 0.5, 7]\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["--scene", bad.to_str().unwrap()],
+            "object[0] 'g'.albedo",
+        ),
+        (
+            vec!["--scene", "/no/such/scene.toml"],
+            "/no/such/scene.toml",
+        ),
+        (vec!["--backend", "vulkan"], "not compiled in"),
+        (vec!["--order", "9"], "--order 9"),
+        (vec!["--method", "magic"], "unknown exp method"),
+        (vec!["--frame", "500"], "--frame 500"),
+        (vec!["--frames", "3", "--out", "x.png"], "single frame"),
+    ];
+    for (args, expected) in cases {
+        let mut all = vec!["render"];
+        if !args.contains(&"--out") {
+            all.extend(["--out", out]);
+        }
+        all.extend(&args);
+        let (code, _, err) = prt(&all);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains(expected),
+            "{args:?}: wanted '{expected}' in {err}"
+        );
+    }
+}
+
+#[test]
+fn export_writes_geometry_light_camera_and_spheres() {
+    let dir = temp_dir("export");
+    let (code, _, err) = prt(&["export", "--frame", "7", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let obj = std::fs::read_to_string(dir.join("scene.obj")).unwrap();
+    assert!(obj.contains("o ground") && obj.contains("o walker"));
+    assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 5633);
+    let env = sh_core::env::LatLongImage::load(&dir.join("env.pfm")).unwrap();
+    assert_eq!((env.width, env.height), (512, 256));
+    // Row 0 is the zenith: the sky there is brighter than the ground at the bottom row.
+    let luminance = |p: [f32; 3]| p[0] + p[1] + p[2];
+    assert!(luminance(env.pixels[0]) > luminance(env.pixels[env.pixels.len() - 1]));
+    let camera: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("camera.json")).unwrap()).unwrap();
+    assert_eq!(camera["width"], 640);
+    assert_eq!(camera["fov_deg"], 40.0);
+    let spheres: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("spheres.json")).unwrap()).unwrap();
+    let walker = spheres["objects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|o| o["object"] == "walker")
+        .unwrap();
+    assert_eq!(walker["spheres"].as_array().unwrap().len(), 32);
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("export.json")).unwrap()).unwrap();
+    assert_eq!(manifest["frame"], 7);
+    assert!(manifest["environment"]["top_row"]
+        .as_str()
+        .unwrap()
+        .contains("+z"));
+    let (code, _, err) = prt(&["export", "--frame", "72", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+}
