@@ -151,6 +151,13 @@ fn render<B: Backend>(
         frames.len(),
         setup.elapsed().as_secs_f64() * 1e3
     );
+    println!(
+        "plan: shexp {} ({} spheres), psf {} ({:.2} MB of occlusion fields)",
+        if pipeline.plan.spheres { "on" } else { "off" },
+        layout.spheres,
+        if pipeline.plan.fields { "on" } else { "off" },
+        pipeline.field_bytes as f64 / 1e6
+    );
     let progress = if args.reference || frames.len() < 2 {
         indicatif::ProgressBar::hidden()
     } else {

@@ -1,8 +1,12 @@
 //! The pipelines' kernels in f32 (semantics: `runtime::kernels`).
 
+use field_bake::oof::{shell_lookup, ShellLayout};
 use rayon::prelude::*;
-use runtime::kernels::{AccumulateParams, Kernel, FLAG_RECEIVER, FLAG_SELF_SHADOW};
+use runtime::kernels::{
+    AccumulateParams, Kernel, FIELD_RECORD_WORDS, FLAG_RECEIVER, FLAG_SELF_SHADOW,
+};
 use runtime::BackendError;
+use sh_core::rotation::{apply_packed, block_offset};
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to};
 use sh_core::{num_coeffs, product};
 use sh_exp::methods::{exp, ExpMethod};
@@ -20,6 +24,10 @@ pub fn words_per_item(kernel: &Kernel) -> Vec<usize> {
             vec![4, 4, 2, 0, 0, 0, n, 2]
         }
         Kernel::Exp { order, .. } => vec![(order * order) as usize; 2],
+        Kernel::MultiplyFields { order, .. } => {
+            let n = (order * order) as usize;
+            vec![4, 4, 2, n, 0, 0, 0, n]
+        }
         Kernel::Shade { order } => vec![(order * order) as usize, 4, 4, 0, 4],
     }
 }
@@ -74,7 +82,7 @@ pub fn prepare(kernel: &Kernel) -> Result<(), BackendError> {
         Kernel::AccumulateLog(AccumulateParams { order, .. }) | Kernel::Exp { order, .. } => {
             f32::tables(check_order(kernel, order)?);
         }
-        Kernel::Shade { order } => {
+        Kernel::Shade { order } | Kernel::MultiplyFields { order, .. } => {
             check_order(kernel, order)?;
         }
         Kernel::SkinVertices | Kernel::SkinSpheres | Kernel::BoundClusters => {}
@@ -150,6 +158,42 @@ pub fn run(
                 order,
                 method,
                 &floats(ins[0])[..n * items],
+                &mut floats_mut(outs[0])[..n * items],
+            );
+        }
+        Kernel::MultiplyFields { order, blockers } => {
+            let order = check_order(kernel, order)?;
+            let n = num_coeffs(order);
+            let blockers = blockers as usize;
+            let records = ins[4];
+            if records.len() < FIELD_RECORD_WORDS * blockers {
+                return Err(invalid(
+                    kernel,
+                    format!("fewer than {blockers} field blocker records"),
+                ));
+            }
+            for b in records[..FIELD_RECORD_WORDS * blockers].chunks_exact(FIELD_RECORD_WORDS) {
+                let record = FieldRecord::read(b, order);
+                let texels = record.layout.shells * 6 * record.layout.face * record.layout.face;
+                if record.ocv_offset + texels * n > ins[5].len()
+                    || record.rotation_offset + block_offset(order) > ins[6].len()
+                    || record.layout.shells < 2
+                    || record.layout.face < 1
+                {
+                    return Err(invalid(
+                        kernel,
+                        "a field blocker record points outside its buffers".into(),
+                    ));
+                }
+            }
+            multiply_fields(
+                order,
+                [floats(ins[0]), floats(ins[1])],
+                ins[2],
+                &floats(ins[3])[..n * items],
+                &records[..FIELD_RECORD_WORDS * blockers],
+                floats(ins[5]),
+                floats(ins[6]),
                 &mut floats_mut(outs[0])[..n * items],
             );
         }
@@ -357,6 +401,97 @@ fn accumulate_log(
             }
             stat.copy_from_slice(&[accumulated, skipped]);
         });
+}
+
+/// A field blocker record of `multiply_fields`, decoded.
+struct FieldRecord {
+    world_to_object: [f32; 12],
+    bound: [f32; 4],
+    layout: ShellLayout,
+    scale: f32,
+    ocv_offset: usize,
+    rotation_offset: usize,
+    object: u32,
+}
+
+impl FieldRecord {
+    fn read(words: &[u32], order: usize) -> Self {
+        let f = |k: usize| f32::from_bits(words[k]);
+        FieldRecord {
+            world_to_object: std::array::from_fn(f),
+            bound: [f(12), f(13), f(14), f(15)],
+            layout: ShellLayout {
+                order,
+                center: [f(16) as f64, f(17) as f64, f(18) as f64],
+                first: f(19) as f64,
+                last: f(20) as f64,
+                shells: words[22] as usize,
+                face: words[23] as usize,
+            },
+            scale: f(21),
+            ocv_offset: words[24] as usize,
+            rotation_offset: words[25] as usize,
+            object: words[26],
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn multiply_fields(
+    order: usize,
+    [points, normals]: [&[f32]; 2],
+    info: &[u32],
+    visibility: &[f32],
+    records: &[u32],
+    fields: &[f32],
+    rotations: &[f32],
+    out: &mut [f32],
+) {
+    let n = num_coeffs(order);
+    let records: Vec<FieldRecord> = records
+        .chunks_exact(FIELD_RECORD_WORDS)
+        .map(|r| FieldRecord::read(r, order))
+        .collect();
+    let texels = |r: &FieldRecord| r.layout.shells * 6 * r.layout.face * r.layout.face * n;
+    out.par_chunks_mut(n).enumerate().for_each(|(i, v)| {
+        v.copy_from_slice(&visibility[n * i..][..n]);
+        let (object, flags) = (info[2 * i], info[2 * i + 1]);
+        if flags & FLAG_RECEIVER == 0 {
+            return;
+        }
+        let p = &points[4 * i..][..3];
+        let normal = &normals[4 * i..][..3];
+        let (mut local, mut world, mut product_out) = ([0.0f32; 64], [0.0f32; 64], [0.0f32; 64]);
+        for r in &records {
+            if r.object == object {
+                continue;
+            }
+            let d = [r.bound[0] - p[0], r.bound[1] - p[1], r.bound[2] - p[2]];
+            let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let below = d[0] * normal[0] + d[1] * normal[1] + d[2] * normal[2] < -r.bound[3];
+            if dist > r.layout.last as f32 * r.scale || below {
+                continue;
+            }
+            let m = &r.world_to_object;
+            let q: [f32; 3] = std::array::from_fn(|k| {
+                m[4 * k] * p[0] + m[4 * k + 1] * p[1] + m[4 * k + 2] * p[2] + m[4 * k + 3]
+            });
+            shell_lookup(
+                &r.layout,
+                &fields[r.ocv_offset..r.ocv_offset + texels(r)],
+                q,
+                &mut local,
+            );
+            apply_packed(
+                order,
+                &rotations[r.rotation_offset..],
+                &local[..n],
+                &mut world[..n],
+            );
+            product(order, v, &world[..n], &mut product_out[..n]);
+            v.copy_from_slice(&product_out[..n]);
+        }
+    });
 }
 
 fn exp_all(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {

@@ -21,7 +21,7 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 use sh_core::env::cube_direction;
-use sh_core::{eval, num_coeffs};
+use sh_core::{eval, num_coeffs, Real};
 use sphere_fit::Mesh;
 
 use crate::format::{Array, BakeFile, FormatError, Kind};
@@ -65,6 +65,63 @@ pub struct ShellField {
     pub face: usize,
     /// `shells x 6 x face x face` OCVs of `order^2` coefficients.
     pub ocv: Vec<f32>,
+}
+
+/// The geometry of a shell field's samples: geometric shells from `first` to `last` about
+/// `center`, each `6 x face x face` texels of `order^2` coefficients.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShellLayout {
+    pub order: usize,
+    pub center: [f64; 3],
+    pub first: f64,
+    pub last: f64,
+    pub shells: usize,
+    pub face: usize,
+}
+
+/// The interpolated field at `p` (object frame) into `out[..order^2]`: linear in `ln r`
+/// between shells (clamped to the first and last), bilinear between texel centers of the
+/// face `p`'s direction falls on. Generic so the runtime's f32 kernels run this same code.
+pub fn shell_lookup<T: Real>(layout: &ShellLayout, ocv: &[f32], p: [T; 3], out: &mut [T]) {
+    let n = num_coeffs(layout.order);
+    let offset = [0, 1, 2].map(|k| p[k].to_f64() - layout.center[k]);
+    let d = DVec3::from_array(offset);
+    let r = d.length();
+    let dir = d.try_normalize().unwrap_or(DVec3::Z);
+    let (shells, first, last) = (layout.shells, layout.first, layout.last);
+    let x = if r <= first {
+        0.0
+    } else if r >= last {
+        (shells - 1) as f64
+    } else {
+        (r / first).ln() / (last / first).ln() * (shells - 1) as f64
+    };
+    let k = (x as usize).min(shells - 2);
+    let wk = x - k as f64;
+    let size = layout.face;
+    let (face, u, v) = direction_texel(dir, size);
+    let (i, j) = ((u as usize).min(size - 1), (v as usize).min(size - 1));
+    let (i1, j1) = ((i + 1).min(size - 1), (j + 1).min(size - 1));
+    let (fu, fv) = (u - i as f64, v - j as f64);
+    out[..n].fill(T::ZERO);
+    for (shell, ws) in [(k, 1.0 - wk), (k + 1, wk)] {
+        for (ii, jj, w) in [
+            (i, j, (1.0 - fu) * (1.0 - fv)),
+            (i1, j, fu * (1.0 - fv)),
+            (i, j1, (1.0 - fu) * fv),
+            (i1, j1, fu * fv),
+        ] {
+            let weight = ws * w;
+            if weight == 0.0 {
+                continue;
+            }
+            let texel = ((shell * 6 + face) * size + jj) * size + ii;
+            let weight = T::from_f64(weight);
+            for (o, c) in out[..n].iter_mut().zip(&ocv[texel * n..(texel + 1) * n]) {
+                *o += weight * T::from_f64(*c as f64);
+            }
+        }
+    }
 }
 
 /// The projection of the object's visibility seen from `p`, with `directions` rays.
@@ -222,48 +279,21 @@ impl ShellField {
 
     /// The interpolated OCV at `p` (object frame).
     pub fn lookup(&self, p: DVec3) -> Vec<f64> {
-        let n = num_coeffs(self.order);
-        let offset = p - self.center;
-        let r = offset.length();
-        let dir = offset.try_normalize().unwrap_or(DVec3::Z);
-        let shells = self.shell_radii.len();
-        let (first, last) = (self.shell_radii[0], self.shell_radii[shells - 1]);
-        let x = if r <= first {
-            0.0
-        } else if r >= last {
-            (shells - 1) as f64
-        } else {
-            (r / first).ln() / (last / first).ln() * (shells - 1) as f64
-        };
-        let k = (x as usize).min(shells - 2);
-        let wk = x - k as f64;
-        let (face, u, v) = direction_texel(dir, self.face);
-        let (i, j) = (
-            (u as usize).min(self.face - 1),
-            (v as usize).min(self.face - 1),
-        );
-        let (i1, j1) = ((i + 1).min(self.face - 1), (j + 1).min(self.face - 1));
-        let (fu, fv) = (u - i as f64, v - j as f64);
-        let mut out = vec![0.0; n];
-        for (shell, ws) in [(k, 1.0 - wk), (k + 1, wk)] {
-            for (ii, jj, w) in [
-                (i, j, (1.0 - fu) * (1.0 - fv)),
-                (i1, j, fu * (1.0 - fv)),
-                (i, j1, (1.0 - fu) * fv),
-                (i1, j1, fu * fv),
-            ] {
-                let weight = ws * w;
-                if weight == 0.0 {
-                    continue;
-                }
-                let texel = ((shell * 6 + face) * self.face + jj) * self.face + ii;
-                let ocv = &self.ocv[texel * n..(texel + 1) * n];
-                out.iter_mut()
-                    .zip(ocv)
-                    .for_each(|(o, c)| *o += weight * *c as f64);
-            }
-        }
+        let mut out = vec![0.0; num_coeffs(self.order)];
+        shell_lookup(&self.layout(), &self.ocv, p.to_array(), &mut out);
         out
+    }
+
+    /// Where the samples sit, for [`shell_lookup`].
+    pub fn layout(&self) -> ShellLayout {
+        ShellLayout {
+            order: self.order,
+            center: self.center.to_array(),
+            first: self.shell_radii[0],
+            last: self.shell_radii[self.shell_radii.len() - 1],
+            shells: self.shell_radii.len(),
+            face: self.face,
+        }
     }
 
     /// The field as a file; `compact` stores the OCVs as f16 (half the size, about 3 decimal

@@ -11,6 +11,7 @@
 //! | `bound_clusters` | clusters | spheres (4), clusters (4), out bounds (4) |
 //! | `accumulate_log` | vertices | points (4), normals (4), vertex info (2), spheres (4), clusters (4), bounds (4), out log (n²), out stats (2) |
 //! | `exp` | vertices | log (n²), out visibility (n²) |
+//! | `multiply_fields` | vertices | points (4), normals (4), vertex info (2), visibility (n²), field blockers (32 per blocker), fields (all OCVs), rotations (packed bands per blocker), out visibility (n²) |
 //! | `shade` | vertices | visibility (n²), normals (4), albedo (4), light (3 n² in all), out radiance (4) |
 //!
 //! - *influences*: four bone indices (u32) then four weights (f32); unused slots weigh 0.
@@ -30,6 +31,15 @@
 //!   `asin(r/d)` rotated to `(c - p)/d`. Stats: pairs accumulated, pairs culled.
 //! - `exp`: sh-exp's `exp` by the method (DC isolated; OL, HYB, PS; `accurate` only on the
 //!   CPU backend, which says so).
+//! - `multiply_fields` (PSF): per receiver vertex, the visibility times every field blocker's
+//!   occlusion vector, looked up at the vertex in the blocker's frame (field-bake's
+//!   `shell_lookup`), turned to the world by the blocker's SH rotation and multiplied in (SH
+//!   product). A blocker is skipped for its own vertices, beyond its outermost shell, and
+//!   when its bounding sphere lies below the horizon. Non-receivers copy their visibility.
+//!   A *field blocker* record: world-to-object affine rows (12 f32), world bound center and
+//!   radius (4), field center in the object frame and first shell radius (4), last shell
+//!   radius, world scale (f32), shells, face, OCV offset, rotation offset, object (u32), 5
+//!   unused words.
 //! - `shade`: `radiance_c = albedo_c / pi * L_c . (V * H_n)`, `H_n` the clamped cosine lobe
 //!   rotated to `n` and `*` the SH product; *light* is the R, G and B vectors one after the
 //!   other.
@@ -54,8 +64,12 @@ pub enum Kernel {
     BoundClusters,
     AccumulateLog(AccumulateParams),
     Exp { order: u32, method: ExpMethod },
+    MultiplyFields { order: u32, blockers: u32 },
     Shade { order: u32 },
 }
+
+/// Words per field blocker record of `multiply_fields`.
+pub const FIELD_RECORD_WORDS: usize = 32;
 
 /// Vertex flag: shaded with shadows.
 pub const FLAG_RECEIVER: u32 = 1;
@@ -70,6 +84,7 @@ impl Kernel {
             Kernel::BoundClusters => "bound_clusters",
             Kernel::AccumulateLog(_) => "accumulate_log",
             Kernel::Exp { .. } => "exp",
+            Kernel::MultiplyFields { .. } => "multiply_fields",
             Kernel::Shade { .. } => "shade",
         }
     }
@@ -98,6 +113,16 @@ impl Kernel {
                 "out_stats",
             ],
             Kernel::Exp { .. } => &["log", "out_visibility"],
+            Kernel::MultiplyFields { .. } => &[
+                "points",
+                "normals",
+                "vertex_info",
+                "visibility",
+                "field_blockers",
+                "fields",
+                "rotations",
+                "out_visibility",
+            ],
             Kernel::Shade { .. } => &["visibility", "normals", "albedo", "light", "out_radiance"],
         }
     }

@@ -29,11 +29,13 @@ pub mod timing;
 
 pub use backend::{AdapterInfo, Backend, BackendError, RasterPass};
 pub use kernels::Kernel;
-pub use shexp::{FrameResult, PairStats, ShexpPipeline, VertexData};
+pub use shexp::{FrameResult, PairStats, Plan, ShexpPipeline, VertexData};
 
 /// Why the runtime failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     #[error(transparent)]
     Backend(#[from] BackendError),
+    #[error("{0}")]
+    Scene(String),
 }

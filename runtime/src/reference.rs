@@ -2,7 +2,7 @@
 //! field-bake's reference (rays against the blockers' true meshes, not their spheres) under
 //! the same SH light, so the error measures visibility alone.
 //!
-//! Blocking geometry is every object with a blocker; objects without one cast no shadow in
+//! Blocking geometry is every object with a blocker (spheres or a field); objects without one cast no shadow in
 //! the pipeline and none here. Non-receivers get the closed-form unshadowed value. Receiver
 //! vertices buried inside a blocker's closed mesh (where a character's parts overlap) are
 //! invisible and totally occluded for rays, so error statistics leave them out and count them.
@@ -33,7 +33,7 @@ pub fn reference_frame(scene: &Scene, frame: usize, rays: usize, seed: u64) -> R
     let blockers: Vec<sphere_fit::Mesh> = scene
         .objects
         .iter()
-        .filter(|o| o.blocker.is_some())
+        .filter(|o| o.blocks())
         .map(|o| o.posed_mesh(t))
         .collect();
     let (mut points, mut receiver, mut albedo) = (Vec::new(), Vec::new(), Vec::new());

@@ -1,7 +1,9 @@
-//! The SHEXP pipeline, written once over [`Backend`]: per frame the bones are evaluated on
-//! the host, then on the backend the vertices and spheres are skinned, the sphere-tree
-//! clusters bounded, log visibility accumulated per receiver vertex with culling, `exp`
-//! taken by the scene's method, the vertices shaded against the light and rasterised.
+//! The pipeline, written once over [`Backend`]: per frame the bones are evaluated on the
+//! host, then on the backend the vertices and spheres are skinned, the sphere-tree clusters
+//! bounded, log visibility accumulated per receiver vertex with culling, `exp` taken by the
+//! scene's method (SHEXP), rigid blockers' occlusion fields multiplied in (PSF), the
+//! vertices shaded against the light and rasterised. A [`Plan`] made at set-up leaves out
+//! the stages a scene does not need.
 
 use std::time::Instant;
 
@@ -202,9 +204,35 @@ pub struct VertexData {
     pub radiance: Vec<[f32; 3]>,
 }
 
-/// The SHEXP pipeline's buffers on a backend.
+/// The stages a scene needs, decided at set-up: no sphere stages without sphere blockers,
+/// no field stage without field blockers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Plan {
+    /// Accumulate log and exp (SHEXP) run.
+    pub spheres: bool,
+    /// Multiply fields (PSF) runs.
+    pub fields: bool,
+}
+
+/// A field blocker's static part: its object and where its samples sit.
+struct FieldBlocker {
+    object: usize,
+    layout: field_bake::oof::ShellLayout,
+    radius: f64,
+    ocv_offset: usize,
+}
+
+/// The pipeline's buffers on a backend.
 pub struct ShexpPipeline<B: Backend> {
     pub layout: Layout,
+    pub plan: Plan,
+    field_blockers: Vec<FieldBlocker>,
+    field_records: B::Buffer,
+    fields: B::Buffer,
+    rotations: B::Buffer,
+    shadowed: B::Buffer,
+    /// Bytes of baked occlusion fields on the device.
+    pub field_bytes: usize,
     order: usize,
     method: ExpMethod,
     accumulate: AccumulateParams,
@@ -276,7 +304,55 @@ impl<B: Backend> ShexpPipeline<B> {
         ] {
             backend.prepare(&kernel)?;
         }
+        let mut field_blockers = Vec::new();
+        let mut ocv: Vec<f32> = Vec::new();
+        for (o, object) in scene.objects.iter().enumerate() {
+            if let Some(params) = object.field {
+                let (field, _) = field_bake::oof::ShellField::bake(&object.mesh, order, params);
+                field_blockers.push(FieldBlocker {
+                    object: o,
+                    layout: field.layout(),
+                    radius: field.radius,
+                    ocv_offset: ocv.len(),
+                });
+                ocv.extend_from_slice(&field.ocv);
+            }
+        }
+        let plan = Plan {
+            spheres: layout.spheres > 0,
+            fields: !field_blockers.is_empty(),
+        };
+        if plan.fields {
+            backend.prepare(&Kernel::MultiplyFields {
+                order: order as u32,
+                blockers: field_blockers.len() as u32,
+            })?;
+        }
+        let visibility = backend.create_buffer("visibility", n * v)?;
+        if !plan.spheres {
+            // Without sphere blockers the SHEXP stages do not run: visibility stays one.
+            let mut unit = vec![0.0f32; n * v];
+            unit.iter_mut()
+                .step_by(n)
+                .for_each(|x| *x = sh_exp::logexp::SQRT_4PI as f32);
+            backend.write_buffer(&visibility, words(&unit))?;
+        }
+        let blockers = field_blockers.len().max(1);
         Ok(Self {
+            plan,
+            field_records: backend.create_buffer(
+                "field_blockers",
+                crate::kernels::FIELD_RECORD_WORDS * blockers,
+            )?,
+            field_bytes: 4 * ocv.len(),
+            fields: upload("fields", words(&ocv))?,
+            rotations: backend.create_buffer(
+                "rotations",
+                sh_core::rotation::block_offset(order) * blockers,
+            )?,
+            shadowed: backend.create_buffer("shadowed", n * v)?,
+            field_blockers,
+            visibility,
             order,
             method: scene.method,
             accumulate,
@@ -296,7 +372,6 @@ impl<B: Backend> ShexpPipeline<B> {
             spheres: backend.create_buffer("spheres", 4 * s)?,
             bounds: backend.create_buffer("bounds", 4 * c)?,
             log: backend.create_buffer("log", n * v)?,
-            visibility: backend.create_buffer("visibility", n * v)?,
             radiance: backend.create_buffer("radiance", 4 * v)?,
             stats: backend.create_buffer("stats", 2 * v)?,
             colors: backend.create_buffer("colors", 4 * v)?,
@@ -308,6 +383,65 @@ impl<B: Backend> ShexpPipeline<B> {
 
     pub fn order(&self) -> usize {
         self.order
+    }
+
+    /// Per field blocker, the frame's record and SH rotation (object frame to world).
+    fn upload_field_blockers(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        frame: usize,
+    ) -> Result<(), RuntimeError> {
+        let t = scene.time(frame);
+        let mut records: Vec<u32> = Vec::new();
+        let mut rotations: Vec<f32> = Vec::new();
+        let block = sh_core::rotation::block_offset(self.order);
+        for f in &self.field_blockers {
+            let placement = scene.objects[f.object].track.at(t);
+            let scale = placement.x_axis.truncate().length();
+            let linear = glam::DMat3::from_mat4(placement) * (1.0 / scale);
+            let rows = [0, 1, 2].map(|r| [0, 1, 2].map(|c| linear.col(c)[r]));
+            let rotation = sh_core::Rotation::from_matrix(self.order, rows).map_err(|e| {
+                RuntimeError::Scene(format!(
+                    "object '{}': its placement is not a rotation and uniform scale: {e}",
+                    scene.objects[f.object].name
+                ))
+            })?;
+            let inverse = placement.inverse();
+            let center = placement.transform_point3(glam::DVec3::from_array(f.layout.center));
+            let mut record = [0u32; crate::kernels::FIELD_RECORD_WORDS];
+            for r in 0..3 {
+                for c in 0..4 {
+                    record[4 * r + c] = (inverse.col(c)[r] as f32).to_bits();
+                }
+            }
+            let floats = [
+                center.x,
+                center.y,
+                center.z,
+                f.radius * scale,
+                f.layout.center[0],
+                f.layout.center[1],
+                f.layout.center[2],
+                f.layout.first,
+                f.layout.last,
+                scale,
+            ];
+            for (k, x) in floats.iter().enumerate() {
+                record[12 + k] = (*x as f32).to_bits();
+            }
+            record[22] = f.layout.shells as u32;
+            record[23] = f.layout.face as u32;
+            record[24] = f.ocv_offset as u32;
+            record[25] = (rotations.len()) as u32;
+            record[26] = f.object as u32;
+            records.extend_from_slice(&record);
+            rotations.extend(rotation.packed_blocks().iter().map(|x| *x as f32));
+            debug_assert_eq!(rotation.packed_blocks().len(), block);
+        }
+        backend.write_buffer(&self.field_records, &records)?;
+        backend.write_buffer(&self.rotations, words(&rotations))?;
+        Ok(())
     }
 
     /// Renders frame `frame` of `scene` (the scene the pipeline was built from).
@@ -372,7 +506,11 @@ impl<B: Backend> ShexpPipeline<B> {
             }
             Ok(())
         })?;
+        let spheres = self.plan.spheres;
         stage(Stage::Accumulate, &mut || {
+            if !spheres {
+                return Ok(());
+            }
             Ok(backend.dispatch(
                 &Kernel::AccumulateLog(self.accumulate),
                 &[
@@ -389,6 +527,9 @@ impl<B: Backend> ShexpPipeline<B> {
             )?)
         })?;
         stage(Stage::Exp, &mut || {
+            if !spheres {
+                return Ok(());
+            }
             Ok(backend.dispatch(
                 &Kernel::Exp {
                     order: self.order as u32,
@@ -398,13 +539,41 @@ impl<B: Backend> ShexpPipeline<B> {
                 v,
             )?)
         })?;
+        stage(Stage::Fields, &mut || {
+            if !self.plan.fields {
+                return Ok(());
+            }
+            self.upload_field_blockers(backend, scene, frame)?;
+            Ok(backend.dispatch(
+                &Kernel::MultiplyFields {
+                    order: self.order as u32,
+                    blockers: self.field_blockers.len() as u32,
+                },
+                &[
+                    &self.points,
+                    &self.normals,
+                    &self.vertex_info_buffer,
+                    &self.visibility,
+                    &self.field_records,
+                    &self.fields,
+                    &self.rotations,
+                    &self.shadowed,
+                ],
+                v,
+            )?)
+        })?;
+        let visibility = if self.plan.fields {
+            &self.shadowed
+        } else {
+            &self.visibility
+        };
         stage(Stage::Shade, &mut || {
             Ok(backend.dispatch(
                 &Kernel::Shade {
                     order: self.order as u32,
                 },
                 &[
-                    &self.visibility,
+                    visibility,
                     &self.normals,
                     &self.albedo,
                     &self.light,

@@ -12,16 +12,19 @@ pub enum Stage {
     /// Log visibility per receiver vertex, with culling.
     Accumulate,
     Exp,
+    /// Occlusion fields of rigid blockers multiplied in (PSF).
+    Fields,
     Shade,
     Raster,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 6] = [
+    pub const ALL: [Stage; 7] = [
         Stage::Animate,
         Stage::Skin,
         Stage::Accumulate,
         Stage::Exp,
+        Stage::Fields,
         Stage::Shade,
         Stage::Raster,
     ];
@@ -32,6 +35,7 @@ impl Stage {
             Stage::Skin => "skin",
             Stage::Accumulate => "accumulate log",
             Stage::Exp => "exp",
+            Stage::Fields => "fields (psf)",
             Stage::Shade => "shade",
             Stage::Raster => "raster",
         }
@@ -41,7 +45,7 @@ impl Stage {
 /// Time per stage (each stage ends with a backend sync, so GPU work is counted).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StageTimes {
-    pub seconds: [f64; 6],
+    pub seconds: [f64; 7],
 }
 
 impl StageTimes {
@@ -62,6 +66,6 @@ impl StageTimes {
 
     /// Everything but the raster pass: the shadow and shading work per frame.
     pub fn shading(&self) -> f64 {
-        self.total() - self.seconds[5]
+        self.total() - self.seconds[6]
     }
 }

@@ -38,7 +38,10 @@
 //! major_radius = 1.0   # torus
 //! albedo = [0.8, 0.8, 0.8]  # diffuse albedo in [0, 1] (default 0.8)
 //! receiver = true      # shaded with shadows (default true)
-//! blocker = "spheres"  # none | spheres (default none)
+//! blocker = "spheres"  # none | spheres | field (default none); field: rigid, PSF
+//! field_face = 16      # field: texels per cube-face edge per shell (default 16)
+//! field_rays = 512     # field: rays per sample (default 512)
+//! field_shells = 16    # field: shells from 0.2 R to 8 R (default 16)
 //! spheres = 32         # sphere count of the fitted set (default 16)
 //! fit = "medial"       # medial | variational (default medial)
 //! fit_resolution = 48  # sample grid of the fit (default 48)
@@ -160,6 +163,9 @@ struct ObjectToml {
     fit: Option<String>,
     fit_resolution: Option<usize>,
     self_shadow: Option<bool>,
+    field_face: Option<usize>,
+    field_rays: Option<usize>,
+    field_shells: Option<usize>,
     rig: Option<String>,
     clip: Option<String>,
     clip_period: Option<f64>,
@@ -573,8 +579,37 @@ fn object(
         }
     };
     let self_shadow = o.self_shadow.unwrap_or(false);
+    let mut field = None;
     let blocker = match o.blocker.as_deref().unwrap_or("none") {
         "none" => None,
+        "field" => {
+            if rig.is_some() {
+                return Err(fail(
+                    "blocker",
+                    "an occlusion field is rigid; a rigged object blocks as \"spheres\"".into(),
+                ));
+            }
+            let d = field_bake::oof::OofParams::default();
+            let face = o.field_face.unwrap_or(d.face);
+            let rays = o.field_rays.unwrap_or(d.rays);
+            let shells = o.field_shells.unwrap_or(d.shells);
+            if !(2..=64).contains(&face) {
+                return Err(fail("field_face", format!("{face} is not in 2..=64")));
+            }
+            if !(16..=65536).contains(&rays) {
+                return Err(fail("field_rays", format!("{rays} is not in 16..=65536")));
+            }
+            if !(2..=64).contains(&shells) {
+                return Err(fail("field_shells", format!("{shells} is not in 2..=64")));
+            }
+            field = Some(field_bake::oof::OofParams {
+                face,
+                rays,
+                shells,
+                ..d
+            });
+            None
+        }
         "spheres" => {
             let count = o.spheres.unwrap_or(16);
             if !(1..=256).contains(&count) {
@@ -618,7 +653,7 @@ fn object(
         other => {
             return Err(fail(
                 "blocker",
-                format!("unknown blocker '{other}' (none, spheres)"),
+                format!("unknown blocker '{other}' (none, spheres, field)"),
             ))
         }
     };
@@ -637,6 +672,7 @@ fn object(
         receiver: o.receiver.unwrap_or(true),
         self_shadow,
         blocker,
+        field,
         track,
         rig,
     })

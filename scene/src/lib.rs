@@ -158,11 +158,19 @@ pub struct Object {
     /// Whether its own spheres shadow it (a deforming receiver's self-shadowing).
     pub self_shadow: bool,
     pub blocker: Option<SphereBlocker>,
+    /// A rigid blocker with a baked object occlusion field (PSF): how to bake it. The
+    /// runtime bakes it at the scene's order when it sets up.
+    pub field: Option<field_bake::oof::OofParams>,
     pub track: Track,
     pub rig: Option<Rig>,
 }
 
 impl Object {
+    /// Whether the object blocks light (sphere set or occlusion field).
+    pub fn blocks(&self) -> bool {
+        self.blocker.is_some() || self.field.is_some()
+    }
+
     /// Bones (one for a rigid object).
     pub fn bone_count(&self) -> usize {
         self.rig.as_ref().map_or(1, |r| r.skeleton.bones.len())

@@ -228,6 +228,21 @@ fn apply_blocks<T: Real, const ORDER: usize, const N: usize>(blocks: &[T], f: &[
     }
 }
 
+/// Applies packed band matrices (as [`Rotation::packed_blocks`] lays them out, e.g. copied
+/// into a runtime buffer) to `f` of order `order`: `out = R f`.
+pub fn apply_packed<T: Real>(order: usize, blocks: &[T], f: &[T], out: &mut [T]) {
+    match order {
+        1 => out[0] = f[0],
+        2 => apply_blocks::<T, 2, 4>(blocks, f, out),
+        3 => apply_blocks::<T, 3, 9>(blocks, f, out),
+        4 => apply_blocks::<T, 4, 16>(blocks, f, out),
+        5 => apply_blocks::<T, 5, 25>(blocks, f, out),
+        6 => apply_blocks::<T, 6, 36>(blocks, f, out),
+        7 => apply_blocks::<T, 7, 49>(blocks, f, out),
+        _ => apply_blocks::<T, 8, 64>(blocks, f, out),
+    }
+}
+
 /// The weights `u, v, w` of the Ivanic-Ruedenberg recurrence for entry `(m, n)` of band `l`
 /// (`l >= 2`), with the `sqrt(2)` of the `V` term at `|m| = 1` folded into `v`. Shared by the
 /// runtime recurrence and by sh-codegen's straight-line rotation code.

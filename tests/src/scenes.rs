@@ -44,3 +44,24 @@ spheres = 1
 time = 0.0
 translate = [0.0, 0.0, 1.0]
 "#;
+
+/// A 0.8 x 0.4 x 0.2 m box 0.9 m above the ground, a rigid blocker with a baked occlusion
+/// field (coarse: 8 texels per face edge, 256 rays), turned `degrees` about z.
+pub fn slab(degrees: f64) -> String {
+    format!(
+        r#"
+[[object]]
+name = "slab"
+mesh = "cuboid"
+size = [0.8, 0.4, 0.2]
+receiver = false
+blocker = "field"
+field_face = 8
+field_rays = 256
+[[object.key]]
+time = 0.0
+translate = [0.0, 0.0, 0.9]
+rotate = [0, 0, 1, {degrees}]
+"#
+    )
+}

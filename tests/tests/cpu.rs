@@ -9,5 +9,9 @@ conformance::backend_tests!(
         sphere_above_plane_matches_reference,
         skinned_limb_shadow_follows_its_bone,
         visibility_never_exceeds_one,
+        rigid_box_above_plane_matches_reference,
+        rotating_a_blocker_rotates_its_shadow,
+        sphere_and_field_blockers_multiply,
+        plan_leaves_out_unneeded_stages,
     ]
 );

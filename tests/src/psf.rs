@@ -1,0 +1,121 @@
+//! Test bodies of the PSF stage (rigid blockers with occlusion fields), generic over the
+//! backend.
+
+use runtime::reference::{compare, reference_frame};
+use runtime::{Backend, ShexpPipeline, VertexData};
+use scene::Scene;
+
+use crate::scenes::{parse, slab, BALL, GROUND};
+
+fn frame<B: Backend>(backend: &B, scene: &Scene) -> (ShexpPipeline<B>, VertexData) {
+    let pipeline = ShexpPipeline::new(backend, scene).expect("pipeline");
+    pipeline.render(backend, scene, 0).expect("frame");
+    let vertices = pipeline.vertices(backend).expect("readback");
+    (pipeline, vertices)
+}
+
+/// Bounds of the box test at order 4, relative to the mean reference radiance.
+pub const SLAB_RMSE_BOUND: f64 = 0.03;
+pub const SLAB_MAX_BOUND: f64 = 0.15;
+
+/// A rigid box above a plane at order 4 against the ray-traced reference (2048 rays per
+/// vertex against the box's mesh); the plan runs the field stage and no sphere stage.
+pub fn rigid_box_above_plane_matches_reference<B: Backend>(backend: &B) {
+    let scene = parse("order = 4\nframes = 1", &format!("{GROUND}{}", slab(0.0)));
+    let (pipeline, v) = frame(backend, &scene);
+    assert!(
+        pipeline.plan.fields && !pipeline.plan.spheres,
+        "{:?}",
+        pipeline.plan
+    );
+    let reference = reference_frame(&scene, 0, 2048, 11);
+    let stats = compare(&v.radiance, &reference);
+    let (rmse, max) = (
+        stats.rmse / stats.mean_reference,
+        stats.max / stats.mean_reference,
+    );
+    assert!(
+        rmse < SLAB_RMSE_BOUND && max < SLAB_MAX_BOUND,
+        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
+    );
+}
+
+/// The core of the ground's shadow (deficit against the unoccluded ground above half its
+/// peak): its second moments in x and y.
+fn shadow_spread<B: Backend>(backend: &B, scene: &Scene) -> (f64, f64) {
+    let open = parse("order = 4\nframes = 1", GROUND);
+    let (_, lit) = frame(backend, &open);
+    let (_, shadowed) = frame(backend, scene);
+    let ground = open.objects[0].mesh.positions.len();
+    let deficit = |k: usize| (lit.radiance[k][1] - shadowed.radiance[k][1]).max(0.0) as f64;
+    let peak = (0..ground).map(deficit).fold(0.0, f64::max);
+    let (mut w, mut mx, mut my, mut xx, mut yy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for k in 0..ground {
+        // The core of the shadow: the soft skirt of sky occlusion is nearly round.
+        let d = deficit(k);
+        if d < 0.5 * peak {
+            continue;
+        }
+        let [x, y, _] = shadowed.positions[k].map(|c| c as f64);
+        w += d;
+        mx += d * x;
+        my += d * y;
+        xx += d * x * x;
+        yy += d * y * y;
+    }
+    let (mx, my) = (mx / w, my / w);
+    (xx / w - mx * mx, yy / w - my * my)
+}
+
+/// Turning the box a quarter about z turns its shadow: the long axis of the shadow moves
+/// from x to y.
+pub fn rotating_a_blocker_rotates_its_shadow<B: Backend>(backend: &B) {
+    let header = "order = 4\nframes = 1";
+    let straight = shadow_spread(backend, &parse(header, &format!("{GROUND}{}", slab(0.0))));
+    let turned = shadow_spread(backend, &parse(header, &format!("{GROUND}{}", slab(90.0))));
+    assert!(
+        straight.0 > 1.1 * straight.1,
+        "unturned spread {straight:?}"
+    );
+    assert!(turned.1 > 1.1 * turned.0, "turned spread {turned:?}");
+}
+
+/// A sphere blocker and a field blocker together: SHEXP's exp times the field, against a
+/// ray-traced reference of both meshes; the plan runs both stages.
+pub fn sphere_and_field_blockers_multiply<B: Backend>(backend: &B) {
+    let ball = BALL.replace("translate = [0.0, 0.0, 1.0]", "translate = [0.3, 0.2, 1.6]");
+    let scene = parse(
+        "order = 4\nframes = 1",
+        &format!("{GROUND}{}{ball}", slab(30.0)),
+    );
+    let (pipeline, v) = frame(backend, &scene);
+    assert!(
+        pipeline.plan.fields && pipeline.plan.spheres,
+        "{:?}",
+        pipeline.plan
+    );
+    let reference = reference_frame(&scene, 0, 2048, 13);
+    let stats = compare(&v.radiance, &reference);
+    let (rmse, max) = (
+        stats.rmse / stats.mean_reference,
+        stats.max / stats.mean_reference,
+    );
+    assert!(
+        rmse < SLAB_RMSE_BOUND && max < SLAB_MAX_BOUND,
+        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
+    );
+}
+
+/// A scene with only sphere blockers plans no field stage, and one with no blockers plans
+/// neither (decided from the plan, not from timing).
+pub fn plan_leaves_out_unneeded_stages<B: Backend>(backend: &B) {
+    let spheres_only = parse("order = 4\nframes = 1", &format!("{GROUND}{BALL}"));
+    let pipeline = ShexpPipeline::new(backend, &spheres_only).unwrap();
+    assert!(pipeline.plan.spheres && !pipeline.plan.fields);
+    assert_eq!(pipeline.field_bytes, 0);
+    let empty = parse("order = 4\nframes = 1", GROUND);
+    let pipeline = ShexpPipeline::new(backend, &empty).unwrap();
+    assert!(!pipeline.plan.spheres && !pipeline.plan.fields);
+    let result = pipeline.render(backend, &empty, 0).unwrap();
+    assert_eq!(result.pairs.accumulated + result.pairs.culled, 0);
+}
