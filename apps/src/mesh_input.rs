@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use anyhow::Result;
+use field_bake::format::fnv1a64;
 use sphere_fit::Mesh;
 
 use crate::InputError;
@@ -13,13 +14,6 @@ pub struct MeshInput {
     pub mesh: Mesh,
     pub warnings: Vec<String>,
     pub fingerprint: u64,
-}
-
-/// FNV-1a, 64 bits: a stable fingerprint of a source file.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    })
 }
 
 pub fn read_mesh(path: &Path) -> Result<MeshInput> {

@@ -21,7 +21,9 @@ pub struct RenderArgs {
     /// Backend: one of those compiled in (cargo features; default build: cpu).
     #[arg(long, default_value = "cpu")]
     pub backend: String,
-    /// Exp method: ol, hyb, ps or accurate (default: the scene's).
+    /// ol, hyb, ps or accurate: every blocker as its sphere set (SHEXP) with that exp
+    /// method; psf: rigid blockers by their occlusion fields (PSF), deforming ones by SHEXP
+    /// with the scene's exp method. Default: each object as the scene file says.
     #[arg(long)]
     pub method: Option<String>,
     /// SH order 2..=8 (default: the scene's).
@@ -66,8 +68,15 @@ pub fn run(args: RenderArgs) -> Result<()> {
         }
         scene.order = order;
     }
-    if let Some(method) = &args.method {
-        scene.method = method.parse().map_err(InputError)?;
+    match args.method.as_deref() {
+        None => {}
+        Some("psf") => scene.use_psf(),
+        Some(method) => {
+            scene.method = method
+                .parse()
+                .map_err(|e: String| InputError(format!("{e}, or psf")))?;
+            scene.use_spheres();
+        }
     }
     let frames: Vec<usize> = match (args.frame, args.frames) {
         (Some(k), _) if k < scene.frames => vec![k],
@@ -158,6 +167,19 @@ fn render<B: Backend>(
         if pipeline.plan.fields { "on" } else { "off" },
         pipeline.field_bytes as f64 / 1e6
     );
+    for (name, provenance) in &pipeline.field_sources {
+        match provenance {
+            runtime::fields::Provenance::Cached(path) => {
+                println!("field '{name}': cached {}", path.display())
+            }
+            runtime::fields::Provenance::Baked { rejected: None } => {
+                println!("field '{name}': baked")
+            }
+            runtime::fields::Provenance::Baked {
+                rejected: Some(reason),
+            } => println!("field '{name}': baked again (cached file rejected: {reason})"),
+        }
+    }
     let progress = if args.reference || frames.len() < 2 {
         indicatif::ProgressBar::hidden()
     } else {

@@ -139,11 +139,20 @@ pub enum FormatError {
 /// Writes `bytes` to `PATH.tmp` beside `path`, then renames it into place, so a reader never
 /// sees a half-written file. The error names the file.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    // One temporary name per process, so concurrent writers of one cache file never share it.
     let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
+    tmp.push(format!(".tmp.{}", std::process::id()));
     let tmp = std::path::PathBuf::from(tmp);
     std::fs::write(&tmp, bytes).map_err(|e| format!("{}: {e}", tmp.display()))?;
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// FNV-1a, 64 bits: the stable fingerprint of a bake's source (a mesh file, or the mesh and
+/// parameters of a cached field).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// CRC-32 over a whole file except its checksum field (bytes 56..60), so header damage is

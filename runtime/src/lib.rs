@@ -5,6 +5,8 @@
 //!   backend implements; `backend-cpu` is the reference implementation).
 //! - [`shexp`]: the SHEXP pipeline (skin, bound clusters, accumulate log with culling, exp,
 //!   shade, raster), generic over the backend.
+//! - [`fields`]: baked occlusion and radiance fields, cached on disk with stale and
+//!   corrupt files detected and rebuilt.
 //! - [`reference`]: ray-traced ground truth for the same frame and its error statistics.
 //! - [`image`]: frames and their PNG/EXR output; [`timing`]: time per stage.
 //!
@@ -21,6 +23,7 @@
 //!   one source feeds CPU and GPU alike.
 
 pub mod backend;
+pub mod fields;
 pub mod image;
 pub mod kernels;
 pub mod reference;

@@ -7,11 +7,12 @@
 
 use std::time::Instant;
 
-use scene::Scene;
+use scene::{BlockerKind, Scene};
 use sh_exp::methods::ExpMethod;
 use sphere_fit::{Sphere, SphereTree};
 
 use crate::backend::{Backend, RasterPass};
+use crate::fields::{FieldCache, Provenance};
 use crate::image::Image;
 use crate::kernels::{AccumulateParams, Kernel, FLAG_RECEIVER, FLAG_SELF_SHADOW};
 use crate::timing::{Stage, StageTimes};
@@ -29,9 +30,6 @@ pub struct Layout {
     pub vertex_offsets: Vec<usize>,
     /// First bone of each object in the bone palette.
     pub bone_offsets: Vec<usize>,
-    /// Per buffer slot, the `(object, sphere index in its set)` it holds (clusters keep
-    /// their spheres contiguous).
-    pub sphere_slots: Vec<(usize, usize)>,
 }
 
 /// Vertex and sphere records of a scene in the kernels' layouts.
@@ -98,7 +96,6 @@ impl HostData {
                 bones: 0,
                 vertex_offsets: Vec::new(),
                 bone_offsets: Vec::new(),
-                sphere_slots: Vec::new(),
             },
             rest_points: Vec::new(),
             rest_normals: Vec::new(),
@@ -145,7 +142,7 @@ impl HostData {
                     .iter()
                     .map(|t| t.map(|i| i + base as u32)),
             );
-            if let Some(blocker) = &object.blocker {
+            if let (BlockerKind::Spheres, Some(blocker)) = (object.kind, &object.blocker) {
                 let tree = SphereTree::build(&blocker.spheres);
                 for members in cut(&tree, scene.culling.cluster_size) {
                     data.clusters.push([
@@ -160,7 +157,6 @@ impl HostData {
                             .push([c.x as f32, c.y as f32, c.z as f32, radius as f32]);
                         data.sphere_influences
                             .push(influence_record(&blocker.bindings[i].bones, layout.bones));
-                        layout.sphere_slots.push((o, i));
                     }
                 }
             }
@@ -233,6 +229,8 @@ pub struct ShexpPipeline<B: Backend> {
     shadowed: B::Buffer,
     /// Bytes of baked occlusion fields on the device.
     pub field_bytes: usize,
+    /// Per field, its object's name and whether it came from the cache.
+    pub field_sources: Vec<(String, Provenance)>,
     order: usize,
     method: ExpMethod,
     accumulate: AccumulateParams,
@@ -261,8 +259,18 @@ pub struct ShexpPipeline<B: Backend> {
 }
 
 impl<B: Backend> ShexpPipeline<B> {
-    /// Uploads the scene's static data at the scene's order and method.
+    /// Uploads the scene's static data at the scene's order and method; fields come from
+    /// the cache the environment names ([`FieldCache::from_env`]).
     pub fn new(backend: &B, scene: &Scene) -> Result<Self, RuntimeError> {
+        Self::with_cache(backend, scene, &FieldCache::from_env())
+    }
+
+    /// [`Self::new`] with an explicit field cache.
+    pub fn with_cache(
+        backend: &B,
+        scene: &Scene,
+        cache: &FieldCache,
+    ) -> Result<Self, RuntimeError> {
         let order = scene.order;
         let n = order * order;
         let data = HostData::new(scene);
@@ -305,10 +313,12 @@ impl<B: Backend> ShexpPipeline<B> {
             backend.prepare(&kernel)?;
         }
         let mut field_blockers = Vec::new();
+        let mut field_sources = Vec::new();
         let mut ocv: Vec<f32> = Vec::new();
         for (o, object) in scene.objects.iter().enumerate() {
-            if let Some(params) = object.field {
-                let (field, _) = field_bake::oof::ShellField::bake(&object.mesh, order, params);
+            if let (BlockerKind::Field, Some(params)) = (object.kind, object.field) {
+                let (field, provenance) = cache.field(&object.mesh, order, params, None);
+                field_sources.push((object.name.clone(), provenance));
                 field_blockers.push(FieldBlocker {
                     object: o,
                     layout: field.layout(),
@@ -345,6 +355,7 @@ impl<B: Backend> ShexpPipeline<B> {
                 crate::kernels::FIELD_RECORD_WORDS * blockers,
             )?,
             field_bytes: 4 * ocv.len(),
+            field_sources,
             fields: upload("fields", words(&ocv))?,
             rotations: backend.create_buffer(
                 "rotations",

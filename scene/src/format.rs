@@ -38,7 +38,9 @@
 //! major_radius = 1.0   # torus
 //! albedo = [0.8, 0.8, 0.8]  # diffuse albedo in [0, 1] (default 0.8)
 //! receiver = true      # shaded with shadows (default true)
-//! blocker = "spheres"  # none | spheres | field (default none); field: rigid, PSF
+//! blocker = "spheres"  # none | spheres (SHEXP) | field (PSF; rigid objects) (default none);
+//!                      # every blocker gets a sphere set, rigid ones a field too, so
+//!                      # `prt render --method` can switch all of them
 //! field_face = 16      # field: texels per cube-face edge per shell (default 16)
 //! field_rays = 512     # field: rays per sample (default 512)
 //! field_shells = 16    # field: shells from 0.2 R to 8 R (default 16)
@@ -74,7 +76,9 @@ use sphere_fit::{FitParams, Mesh, Method};
 
 use crate::animation::{BoneKey, Clip, Track, TransformKey};
 use crate::builtin::{self, degrees_to_quat};
-use crate::{circle_walk, Camera, Culling, Light, Object, Rig, Scene, SceneError, SphereBlocker};
+use crate::{
+    circle_walk, BlockerKind, Camera, Culling, Light, Object, Rig, Scene, SceneError, SphereBlocker,
+};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -579,77 +583,16 @@ fn object(
         }
     };
     let self_shadow = o.self_shadow.unwrap_or(false);
-    let mut field = None;
-    let blocker = match o.blocker.as_deref().unwrap_or("none") {
-        "none" => None,
-        "field" => {
-            if rig.is_some() {
-                return Err(fail(
-                    "blocker",
-                    "an occlusion field is rigid; a rigged object blocks as \"spheres\"".into(),
-                ));
-            }
-            let d = field_bake::oof::OofParams::default();
-            let face = o.field_face.unwrap_or(d.face);
-            let rays = o.field_rays.unwrap_or(d.rays);
-            let shells = o.field_shells.unwrap_or(d.shells);
-            if !(2..=64).contains(&face) {
-                return Err(fail("field_face", format!("{face} is not in 2..=64")));
-            }
-            if !(16..=65536).contains(&rays) {
-                return Err(fail("field_rays", format!("{rays} is not in 16..=65536")));
-            }
-            if !(2..=64).contains(&shells) {
-                return Err(fail("field_shells", format!("{shells} is not in 2..=64")));
-            }
-            field = Some(field_bake::oof::OofParams {
-                face,
-                rays,
-                shells,
-                ..d
-            });
-            None
+    let kind = match o.blocker.as_deref().unwrap_or("none") {
+        "none" => BlockerKind::None,
+        "spheres" => BlockerKind::Spheres,
+        "field" if rig.is_some() => {
+            return Err(fail(
+                "blocker",
+                "an occlusion field is rigid; a rigged object blocks as \"spheres\"".into(),
+            ))
         }
-        "spheres" => {
-            let count = o.spheres.unwrap_or(16);
-            if !(1..=256).contains(&count) {
-                return Err(fail("spheres", format!("{count} is not in 1..=256")));
-            }
-            let method = match o.fit.as_deref().unwrap_or("medial") {
-                "medial" => Method::Medial,
-                "variational" => Method::Variational,
-                other => {
-                    return Err(fail(
-                        "fit",
-                        format!("unknown fit '{other}' (medial, variational)"),
-                    ))
-                }
-            };
-            let resolution = o.fit_resolution.unwrap_or(48);
-            let params = FitParams {
-                resolution,
-                ..FitParams::default()
-            };
-            let weights = match &rig {
-                Some(r) => r.weights.clone(),
-                None => vec![vec![(0, 1.0)]; mesh.positions.len()],
-            };
-            let spheres = match &rig {
-                None => sphere_fit::fit(&mesh, count, method, params),
-                Some(r) => fit_per_bone(
-                    &mesh,
-                    &r.weights,
-                    r.skeleton.bones.len(),
-                    count,
-                    method,
-                    params,
-                ),
-            }
-            .map_err(|e| fail("spheres", e.to_string()))?;
-            let bindings = sphere_fit::bind(&mesh, &weights, &spheres)
-                .map_err(|e| fail("spheres", e.to_string()))?;
-            Some(SphereBlocker { spheres, bindings })
-        }
+        "field" => BlockerKind::Field,
         other => {
             return Err(fail(
                 "blocker",
@@ -657,10 +600,74 @@ fn object(
             ))
         }
     };
+    let field = if kind != BlockerKind::None && rig.is_none() {
+        let d = field_bake::oof::OofParams::default();
+        let face = o.field_face.unwrap_or(d.face);
+        let rays = o.field_rays.unwrap_or(d.rays);
+        let shells = o.field_shells.unwrap_or(d.shells);
+        if !(2..=64).contains(&face) {
+            return Err(fail("field_face", format!("{face} is not in 2..=64")));
+        }
+        if !(16..=65536).contains(&rays) {
+            return Err(fail("field_rays", format!("{rays} is not in 16..=65536")));
+        }
+        if !(2..=64).contains(&shells) {
+            return Err(fail("field_shells", format!("{shells} is not in 2..=64")));
+        }
+        Some(field_bake::oof::OofParams {
+            face,
+            rays,
+            shells,
+            ..d
+        })
+    } else {
+        None
+    };
+    let blocker = if kind == BlockerKind::None {
+        None
+    } else {
+        let count = o.spheres.unwrap_or(16);
+        if !(1..=256).contains(&count) {
+            return Err(fail("spheres", format!("{count} is not in 1..=256")));
+        }
+        let method = match o.fit.as_deref().unwrap_or("medial") {
+            "medial" => Method::Medial,
+            "variational" => Method::Variational,
+            other => {
+                return Err(fail(
+                    "fit",
+                    format!("unknown fit '{other}' (medial, variational)"),
+                ))
+            }
+        };
+        let params = FitParams {
+            resolution: o.fit_resolution.unwrap_or(48),
+            ..FitParams::default()
+        };
+        let weights = match &rig {
+            Some(r) => r.weights.clone(),
+            None => vec![vec![(0, 1.0)]; mesh.positions.len()],
+        };
+        let spheres = match &rig {
+            None => sphere_fit::fit(&mesh, count, method, params),
+            Some(r) => fit_per_bone(
+                &mesh,
+                &r.weights,
+                r.skeleton.bones.len(),
+                count,
+                method,
+                params,
+            ),
+        }
+        .map_err(|e| fail("spheres", e.to_string()))?;
+        let bindings = sphere_fit::bind(&mesh, &weights, &spheres)
+            .map_err(|e| fail("spheres", e.to_string()))?;
+        Some(SphereBlocker { spheres, bindings })
+    };
     if self_shadow && blocker.is_none() {
         return Err(fail(
             "self_shadow",
-            "needs blocker = \"spheres\" (its own spheres cast the shadow)".into(),
+            "needs blocker = \"spheres\" or \"field\" (its own spheres cast the shadow)".into(),
         ));
     }
     let normals = field_bake::transfer::vertex_normals(&mesh);
@@ -671,6 +678,7 @@ fn object(
         albedo,
         receiver: o.receiver.unwrap_or(true),
         self_shadow,
+        kind,
         blocker,
         field,
         track,

@@ -127,6 +127,16 @@ impl Light {
     }
 }
 
+/// How an object blocks light in the pipeline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BlockerKind {
+    None,
+    /// Its sphere set (SHEXP).
+    Spheres,
+    /// Its occlusion field (PSF); rigid objects only.
+    Field,
+}
+
 /// A sphere set that blocks light, bound to the object's bones.
 #[derive(Clone, Debug)]
 pub struct SphereBlocker {
@@ -157,9 +167,12 @@ pub struct Object {
     pub receiver: bool,
     /// Whether its own spheres shadow it (a deforming receiver's self-shadowing).
     pub self_shadow: bool,
+    /// How the object blocks light now (see [`Scene::use_psf`], [`Scene::use_spheres`]).
+    pub kind: BlockerKind,
+    /// The fitted sphere set of every blocker (the SHEXP representation).
     pub blocker: Option<SphereBlocker>,
-    /// A rigid blocker with a baked object occlusion field (PSF): how to bake it. The
-    /// runtime bakes it at the scene's order when it sets up.
+    /// For rigid blockers, how to bake the object occlusion field (the PSF
+    /// representation); the runtime bakes it at its order when it sets up.
     pub field: Option<field_bake::oof::OofParams>,
     pub track: Track,
     pub rig: Option<Rig>,
@@ -168,7 +181,7 @@ pub struct Object {
 impl Object {
     /// Whether the object blocks light (sphere set or occlusion field).
     pub fn blocks(&self) -> bool {
-        self.blocker.is_some() || self.field.is_some()
+        self.kind != BlockerKind::None
     }
 
     /// Bones (one for a rigid object).
@@ -280,12 +293,31 @@ impl Scene {
         frame as f64 / self.fps
     }
 
+    /// PSF for every rigid blocker (its occlusion field); deforming blockers keep spheres.
+    pub fn use_psf(&mut self) {
+        for o in &mut self.objects {
+            if o.kind != BlockerKind::None && o.field.is_some() {
+                o.kind = BlockerKind::Field;
+            }
+        }
+    }
+
+    /// SHEXP for every blocker (rigid ones by their fitted spheres).
+    pub fn use_spheres(&mut self) {
+        for o in &mut self.objects {
+            if o.kind != BlockerKind::None {
+                o.kind = BlockerKind::Spheres;
+            }
+        }
+    }
+
     /// Total vertices and blocker spheres.
     pub fn counts(&self) -> (usize, usize) {
         let vertices = self.objects.iter().map(|o| o.mesh.positions.len()).sum();
         let spheres = self
             .objects
             .iter()
+            .filter(|o| o.kind == BlockerKind::Spheres)
             .filter_map(|o| o.blocker.as_ref())
             .map(|b| b.spheres.len())
             .sum();
