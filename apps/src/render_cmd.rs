@@ -161,23 +161,32 @@ fn render<B: Backend>(
         setup.elapsed().as_secs_f64() * 1e3
     );
     println!(
-        "plan: shexp {} ({} spheres), psf {} ({:.2} MB of occlusion fields)",
+        "plan: shexp {} ({} spheres), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
         if pipeline.plan.spheres { "on" } else { "off" },
         layout.spheres,
         if pipeline.plan.fields { "on" } else { "off" },
-        pipeline.field_bytes as f64 / 1e6
+        pipeline.fields.len(),
+        pipeline.fields.bytes as f64 / 1e6,
+        if pipeline.plan.sources { "on" } else { "off" },
+        pipeline.sources.len(),
+        pipeline.sources.bytes as f64 / 1e6,
     );
-    for (name, provenance) in &pipeline.field_sources {
+    let provenance = pipeline
+        .fields
+        .provenance
+        .iter()
+        .chain(&pipeline.sources.provenance);
+    for (name, provenance) in provenance {
         match provenance {
             runtime::fields::Provenance::Cached(path) => {
-                println!("field '{name}': cached {}", path.display())
+                println!("field of '{name}': cached {}", path.display())
             }
             runtime::fields::Provenance::Baked { rejected: None } => {
-                println!("field '{name}': baked")
+                println!("field of '{name}': baked")
             }
             runtime::fields::Provenance::Baked {
                 rejected: Some(reason),
-            } => println!("field '{name}': baked again (cached file rejected: {reason})"),
+            } => println!("field of '{name}': baked again (cached file rejected: {reason})"),
         }
     }
     let progress = if args.reference || frames.len() < 2 {

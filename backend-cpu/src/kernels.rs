@@ -3,7 +3,7 @@
 use field_bake::oof::{shell_lookup, ShellLayout};
 use rayon::prelude::*;
 use runtime::kernels::{
-    AccumulateParams, Kernel, FIELD_RECORD_WORDS, FLAG_RECEIVER, FLAG_SELF_SHADOW,
+    AccumulateParams, Kernel, FIELD_RECORD_WORDS, FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW,
 };
 use runtime::BackendError;
 use sh_core::rotation::{apply_packed, block_offset};
@@ -28,7 +28,21 @@ pub fn words_per_item(kernel: &Kernel) -> Vec<usize> {
             let n = (order * order) as usize;
             vec![4, 4, 2, n, 0, 0, 0, n]
         }
-        Kernel::Shade { order } => vec![(order * order) as usize, 4, 4, 0, 4],
+        Kernel::GatherSources { order, .. } => {
+            let n = (order * order) as usize;
+            vec![4, 4, 2, 0, 0, 0, 3 * n]
+        }
+        Kernel::Shade {
+            order,
+            local_lights: false,
+        } => vec![(order * order) as usize, 4, 4, 0, 4],
+        Kernel::Shade {
+            order,
+            local_lights: true,
+        } => {
+            let n = (order * order) as usize;
+            vec![n, 4, 4, 0, 3 * n, 4, 4]
+        }
     }
 }
 
@@ -82,7 +96,9 @@ pub fn prepare(kernel: &Kernel) -> Result<(), BackendError> {
         Kernel::AccumulateLog(AccumulateParams { order, .. }) | Kernel::Exp { order, .. } => {
             f32::tables(check_order(kernel, order)?);
         }
-        Kernel::Shade { order } | Kernel::MultiplyFields { order, .. } => {
+        Kernel::Shade { order, .. }
+        | Kernel::MultiplyFields { order, .. }
+        | Kernel::GatherSources { order, .. } => {
             check_order(kernel, order)?;
         }
         Kernel::SkinVertices | Kernel::SkinSpheres | Kernel::BoundClusters => {}
@@ -164,40 +180,36 @@ pub fn run(
         Kernel::MultiplyFields { order, blockers } => {
             let order = check_order(kernel, order)?;
             let n = num_coeffs(order);
-            let blockers = blockers as usize;
-            let records = ins[4];
-            if records.len() < FIELD_RECORD_WORDS * blockers {
-                return Err(invalid(
-                    kernel,
-                    format!("fewer than {blockers} field blocker records"),
-                ));
-            }
-            for b in records[..FIELD_RECORD_WORDS * blockers].chunks_exact(FIELD_RECORD_WORDS) {
-                let record = FieldRecord::read(b, order);
-                let texels = record.layout.shells * 6 * record.layout.face * record.layout.face;
-                if record.ocv_offset + texels * n > ins[5].len()
-                    || record.rotation_offset + block_offset(order) > ins[6].len()
-                    || record.layout.shells < 2
-                    || record.layout.face < 1
-                {
-                    return Err(invalid(
-                        kernel,
-                        "a field blocker record points outside its buffers".into(),
-                    ));
-                }
-            }
+            let records = check_records(kernel, order, blockers as usize, ins[4], ins[5], ins[6])?;
             multiply_fields(
                 order,
                 [floats(ins[0]), floats(ins[1])],
                 ins[2],
                 &floats(ins[3])[..n * items],
-                &records[..FIELD_RECORD_WORDS * blockers],
+                &records,
                 floats(ins[5]),
                 floats(ins[6]),
                 &mut floats_mut(outs[0])[..n * items],
             );
         }
-        Kernel::Shade { order } => {
+        Kernel::GatherSources { order, sources } => {
+            let order = check_order(kernel, order)?;
+            let n = num_coeffs(order);
+            let records = check_records(kernel, order, sources as usize, ins[3], ins[4], ins[5])?;
+            gather_sources(
+                order,
+                [floats(ins[0]), floats(ins[1])],
+                ins[2],
+                &records,
+                floats(ins[4]),
+                floats(ins[5]),
+                &mut floats_mut(outs[0])[..3 * n * items],
+            );
+        }
+        Kernel::Shade {
+            order,
+            local_lights,
+        } => {
             let order = check_order(kernel, order)?;
             let n = num_coeffs(order);
             if ins[3].len() < 3 * n {
@@ -206,12 +218,14 @@ pub fn run(
                     format!("light holds {} words, {} needed", ins[3].len(), 3 * n),
                 ));
             }
+            let local = local_lights.then(|| (floats(ins[4]), floats(ins[5])));
             shade(
                 order,
                 &floats(ins[0])[..n * items],
                 floats(ins[1]),
                 floats(ins[2]),
                 floats(&ins[3][..3 * n]),
+                local,
                 &mut floats_mut(outs[0])[..4 * items],
             );
         }
@@ -403,7 +417,39 @@ fn accumulate_log(
         });
 }
 
-/// A field blocker record of `multiply_fields`, decoded.
+/// Decodes and checks `count` field records against their sample and rotation buffers.
+fn check_records(
+    kernel: &Kernel,
+    order: usize,
+    count: usize,
+    records: &[u32],
+    samples: &[u32],
+    rotations: &[u32],
+) -> Result<Vec<FieldRecord>, BackendError> {
+    if records.len() < FIELD_RECORD_WORDS * count {
+        return Err(invalid(kernel, format!("fewer than {count} field records")));
+    }
+    let n = num_coeffs(order);
+    let decoded: Vec<FieldRecord> = records[..FIELD_RECORD_WORDS * count]
+        .chunks_exact(FIELD_RECORD_WORDS)
+        .map(|r| FieldRecord::read(r, order))
+        .collect();
+    for r in &decoded {
+        if r.layout.shells < 2
+            || r.layout.face < 1
+            || r.ocv_offset + r.texels(n) > samples.len()
+            || r.rotation_offset + block_offset(order) > rotations.len()
+        {
+            return Err(invalid(
+                kernel,
+                "a field record points outside its buffers".into(),
+            ));
+        }
+    }
+    Ok(decoded)
+}
+
+/// A field record of `multiply_fields` and `gather_sources`, decoded.
 struct FieldRecord {
     world_to_object: [f32; 12],
     bound: [f32; 4],
@@ -412,6 +458,7 @@ struct FieldRecord {
     ocv_offset: usize,
     rotation_offset: usize,
     object: u32,
+    radiance: [f32; 3],
 }
 
 impl FieldRecord {
@@ -432,7 +479,53 @@ impl FieldRecord {
             ocv_offset: words[24] as usize,
             rotation_offset: words[25] as usize,
             object: words[26],
+            radiance: [f(27), f(28), f(29)],
         }
+    }
+
+    fn texels(&self, n: usize) -> usize {
+        self.layout.shells * 6 * self.layout.face * self.layout.face * n
+    }
+
+    /// Distance from `p` to the bound's center, and whether the bound is below the horizon.
+    fn reach(&self, p: &[f32], normal: &[f32]) -> (f32, bool) {
+        let d = [
+            self.bound[0] - p[0],
+            self.bound[1] - p[1],
+            self.bound[2] - p[2],
+        ];
+        let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let below = d[0] * normal[0] + d[1] * normal[1] + d[2] * normal[2] < -self.bound[3];
+        (dist, below)
+    }
+
+    /// The field at world point `p`, turned into the world frame, into `world[..n]`.
+    fn world_value(
+        &self,
+        order: usize,
+        p: &[f32],
+        samples: &[f32],
+        rotations: &[f32],
+        world: &mut [f32],
+    ) {
+        let n = num_coeffs(order);
+        let m = &self.world_to_object;
+        let q: [f32; 3] = std::array::from_fn(|k| {
+            m[4 * k] * p[0] + m[4 * k + 1] * p[1] + m[4 * k + 2] * p[2] + m[4 * k + 3]
+        });
+        let mut local = [0.0f32; 64];
+        shell_lookup(
+            &self.layout,
+            &samples[self.ocv_offset..self.ocv_offset + self.texels(n)],
+            q,
+            &mut local,
+        );
+        apply_packed(
+            order,
+            &rotations[self.rotation_offset..],
+            &local[..n],
+            &mut world[..n],
+        );
     }
 }
 
@@ -442,17 +535,12 @@ fn multiply_fields(
     [points, normals]: [&[f32]; 2],
     info: &[u32],
     visibility: &[f32],
-    records: &[u32],
+    records: &[FieldRecord],
     fields: &[f32],
     rotations: &[f32],
     out: &mut [f32],
 ) {
     let n = num_coeffs(order);
-    let records: Vec<FieldRecord> = records
-        .chunks_exact(FIELD_RECORD_WORDS)
-        .map(|r| FieldRecord::read(r, order))
-        .collect();
-    let texels = |r: &FieldRecord| r.layout.shells * 6 * r.layout.face * r.layout.face * n;
     out.par_chunks_mut(n).enumerate().for_each(|(i, v)| {
         v.copy_from_slice(&visibility[n * i..][..n]);
         let (object, flags) = (info[2 * i], info[2 * i + 1]);
@@ -461,37 +549,60 @@ fn multiply_fields(
         }
         let p = &points[4 * i..][..3];
         let normal = &normals[4 * i..][..3];
-        let (mut local, mut world, mut product_out) = ([0.0f32; 64], [0.0f32; 64], [0.0f32; 64]);
-        for r in &records {
-            if r.object == object {
+        let (mut world, mut product_out) = ([0.0f32; 64], [0.0f32; 64]);
+        for r in records {
+            let (dist, below) = r.reach(p, normal);
+            if r.object == object || dist > r.layout.last as f32 * r.scale || below {
                 continue;
             }
-            let d = [r.bound[0] - p[0], r.bound[1] - p[1], r.bound[2] - p[2]];
-            let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            let below = d[0] * normal[0] + d[1] * normal[1] + d[2] * normal[2] < -r.bound[3];
-            if dist > r.layout.last as f32 * r.scale || below {
-                continue;
-            }
-            let m = &r.world_to_object;
-            let q: [f32; 3] = std::array::from_fn(|k| {
-                m[4 * k] * p[0] + m[4 * k + 1] * p[1] + m[4 * k + 2] * p[2] + m[4 * k + 3]
-            });
-            shell_lookup(
-                &r.layout,
-                &fields[r.ocv_offset..r.ocv_offset + texels(r)],
-                q,
-                &mut local,
-            );
-            apply_packed(
-                order,
-                &rotations[r.rotation_offset..],
-                &local[..n],
-                &mut world[..n],
-            );
+            r.world_value(order, p, fields, rotations, &mut world);
             product(order, v, &world[..n], &mut product_out[..n]);
             v.copy_from_slice(&product_out[..n]);
         }
     });
+}
+
+fn gather_sources(
+    order: usize,
+    [points, normals]: [&[f32]; 2],
+    info: &[u32],
+    records: &[FieldRecord],
+    fields: &[f32],
+    rotations: &[f32],
+    out: &mut [f32],
+) {
+    let n = num_coeffs(order);
+    out.par_chunks_mut(3 * n)
+        .enumerate()
+        .for_each(|(i, light)| {
+            light.fill(0.0);
+            let (object, flags) = (info[2 * i], info[2 * i + 1]);
+            if flags & FLAG_EMISSIVE != 0 {
+                return;
+            }
+            let p = &points[4 * i..][..3];
+            let normal = &normals[4 * i..][..3];
+            let mut world = [0.0f32; 64];
+            for r in records {
+                let (dist, below) = r.reach(p, normal);
+                if r.object == object || below {
+                    continue;
+                }
+                r.world_value(order, p, fields, rotations, &mut world);
+                let outer = r.layout.last as f32 * r.scale;
+                let falloff = if dist > outer {
+                    (outer / dist).powi(2)
+                } else {
+                    1.0
+                };
+                for c in 0..3 {
+                    let scale = falloff * r.radiance[c];
+                    for (o, w) in light[c * n..(c + 1) * n].iter_mut().zip(&world[..n]) {
+                        *o += scale * w;
+                    }
+                }
+            }
+        });
 }
 
 fn exp_all(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
@@ -507,6 +618,7 @@ fn shade(
     normals: &[f32],
     albedo: &[f32],
     light: &[f32],
+    local: Option<(&[f32], &[f32])>,
     out: &mut [f32],
 ) {
     let n = num_coeffs(order);
@@ -523,10 +635,19 @@ fn shade(
             &mut weighted[..n],
         );
         let a = &albedo[4 * i..][..3];
+        let dot = |l: &[f32]| -> f32 { l.iter().zip(&weighted[..n]).map(|(x, y)| x * y).sum() };
         for c in 0..3 {
-            let l = &light[c * n..][..n];
-            let dot: f32 = l.iter().zip(&weighted[..n]).map(|(x, y)| x * y).sum();
-            rgb[c] = a[c] * inv_pi * dot;
+            let mut incident = dot(&light[c * n..][..n]);
+            if let Some((vertex_light, _)) = local {
+                incident += dot(&vertex_light[(3 * i + c) * n..][..n]);
+            }
+            rgb[c] = a[c] * inv_pi * incident;
+        }
+        if let Some((_, emission)) = local {
+            let e = &emission[4 * i..][..3];
+            if e.iter().any(|x| *x > 0.0) {
+                rgb[..3].copy_from_slice(e);
+            }
         }
         rgb[3] = 0.0;
     });

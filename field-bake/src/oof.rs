@@ -27,6 +27,10 @@ use sphere_fit::Mesh;
 use crate::format::{Array, BakeFile, FormatError, Kind};
 use crate::rays::{fibonacci_sphere, RayScene};
 
+/// Revision of the sampling method; caches key on it, so a changed bake is never mistaken
+/// for an old one (2: radiance fields sample the light's cone).
+pub const BAKE_REVISION: u32 = 2;
+
 /// How finely a field is sampled.
 #[derive(Clone, Copy, Debug)]
 pub struct OofParams {
@@ -142,21 +146,57 @@ pub fn direct_ocv(scene: &RayScene, order: usize, p: DVec3, directions: &[DVec3]
     out
 }
 
-/// What a field stores at `p`: the OCV, or for radiance fields its complement (light arrives
-/// where the light's shape is hit).
+/// What a field stores at `p`: the OCV, or for radiance fields the projection of the
+/// directions whose rays hit the light's shape. Radiance fields sample only the cone that
+/// holds the light's bounding sphere (`center`, `radius`) when `p` is outside it: a small
+/// light covers few of a whole sphere's directions, and the cone puts every ray where the
+/// light can be.
 fn field_sample(
     scene: &RayScene,
     kind: Kind,
     order: usize,
     p: DVec3,
     directions: &[DVec3],
+    bound: (DVec3, f64),
 ) -> Vec<f64> {
-    let mut v = direct_ocv(scene, order, p, directions);
-    if kind == Kind::RadianceField {
+    if kind != Kind::RadianceField {
+        return direct_ocv(scene, order, p, directions);
+    }
+    let (center, radius) = bound;
+    let axis = center - p;
+    let distance = axis.length();
+    if distance <= radius * (1.0 + 1e-9) {
+        let mut v = direct_ocv(scene, order, p, directions);
         v.iter_mut().for_each(|c| *c = -*c);
         v[0] += (4.0 * std::f64::consts::PI).sqrt();
+        return v;
     }
-    v
+    let cos_cone = (1.0 - (radius / distance).powi(2)).max(0.0).sqrt();
+    let solid_angle = 2.0 * std::f64::consts::PI * (1.0 - cos_cone);
+    let turn = glam::DQuat::from_rotation_arc(DVec3::Z, axis / distance);
+    let n = num_coeffs(order);
+    let (mut out, mut basis) = (vec![0.0; n], vec![0.0; n]);
+    let weight = solid_angle / directions.len() as f64;
+    for d in directions {
+        // The Fibonacci set's z in [-1, 1] mapped onto the cone's cos theta in [cos_cone, 1].
+        let z = 1.0 - (1.0 - d.z) / 2.0 * (1.0 - cos_cone);
+        let ring = (d.x * d.x + d.y * d.y).sqrt();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        let (x, y) = if ring > 0.0 {
+            (d.x / ring * r, d.y / ring * r)
+        } else {
+            (r, 0.0)
+        };
+        let w = turn * DVec3::new(x, y, z);
+        if !scene.occluded(p, w, f64::INFINITY) {
+            continue;
+        }
+        eval(order, [w.x, w.y, w.z], &mut basis);
+        out.iter_mut()
+            .zip(&basis)
+            .for_each(|(o, y)| *o += weight * y);
+    }
+    out
 }
 
 /// Unit direction of texel `(i, j)` of cube `face`.
@@ -247,7 +287,7 @@ impl ShellField {
         let ocv: Vec<f32> = points
             .par_iter()
             .flat_map_iter(|p| {
-                field_sample(&scene, kind, order, *p, &directions)
+                field_sample(&scene, kind, order, *p, &directions, (center, radius))
                     .into_iter()
                     .map(|c| c as f32)
             })
@@ -413,7 +453,14 @@ pub fn interpolation_error(
     let total: f64 = points
         .par_iter()
         .map(|p| {
-            let direct = field_sample(&scene, field.kind, field.order, *p, &directions);
+            let direct = field_sample(
+                &scene,
+                field.kind,
+                field.order,
+                *p,
+                &directions,
+                (field.center, field.radius),
+            );
             field
                 .lookup(*p)
                 .iter()

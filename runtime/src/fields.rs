@@ -1,7 +1,7 @@
 //! Baked fields for the runtime, produced on first use and cached on disk.
 //!
 //! A cached field is a field-bake file named by a key: the FNV-1a hash of the mesh, the bake
-//! parameters, the order and the kind. It is used only if it reads back whole (field-bake's
+//! parameters, the order, the kind and field-bake's `BAKE_REVISION`. It is used only if it reads back whole (field-bake's
 //! CRC over header and payload), has the expected kind and order, carries the key as its
 //! source hash, and has the expected shells and face size; otherwise it is baked again and
 //! rewritten atomically. The folder is `$PRT_CACHE_DIR`, else `$XDG_CACHE_HOME/prt`, else
@@ -75,6 +75,7 @@ impl FieldCache {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
         bytes.push(kind as u8);
+        bytes.extend_from_slice(&field_bake::oof::BAKE_REVISION.to_le_bytes());
         fnv1a64(&bytes)
     }
 

@@ -12,7 +12,8 @@
 //! | `accumulate_log` | vertices | points (4), normals (4), vertex info (2), spheres (4), clusters (4), bounds (4), out log (n²), out stats (2) |
 //! | `exp` | vertices | log (n²), out visibility (n²) |
 //! | `multiply_fields` | vertices | points (4), normals (4), vertex info (2), visibility (n²), field blockers (32 per blocker), fields (all OCVs), rotations (packed bands per blocker), out visibility (n²) |
-//! | `shade` | vertices | visibility (n²), normals (4), albedo (4), light (3 n² in all), out radiance (4) |
+//! | `gather_sources` | vertices | points (4), normals (4), vertex info (2), source records (32 per source), source fields, rotations, out vertex light (3 n²) |
+//! | `shade` | vertices | visibility (n²), normals (4), albedo (4), light (3 n² in all), [vertex light (3 n²), emission (4),] out radiance (4) |
 //!
 //! - *influences*: four bone indices (u32) then four weights (f32); unused slots weigh 0.
 //! - *bones*: rest-to-world matrices, column-major.
@@ -38,11 +39,17 @@
 //!   when its bounding sphere lies below the horizon. Non-receivers copy their visibility.
 //!   A *field blocker* record: world-to-object affine rows (12 f32), world bound center and
 //!   radius (4), field center in the object frame and first shell radius (4), last shell
-//!   radius, world scale (f32), shells, face, OCV offset, rotation offset, object (u32), 5
-//!   unused words.
+//!   radius, world scale (f32), shells, face, OCV offset, rotation offset, object (u32), the
+//!   light's RGB radiance for sources (3 f32), 2 unused words.
+//! - `gather_sources` (SRF): per vertex (emitters excepted), the sum over local lights of
+//!   their RGB radiance times their source radiance field, looked up and turned like an
+//!   occlusion field; skipped for the light's own vertices and when the light's bound lies
+//!   below the horizon. Beyond the outermost shell the outermost value is scaled by
+//!   `(r_last / r)^2` (a distant light's solid angle). Out: R, G, B vectors per vertex.
 //! - `shade`: `radiance_c = albedo_c / pi * L_c . (V * H_n)`, `H_n` the clamped cosine lobe
 //!   rotated to `n` and `*` the SH product; *light* is the R, G and B vectors one after the
-//!   other.
+//!   other. With local lights, `+ albedo_c / pi * S_c . (V * H_n)` with the gathered vertex
+//!   light `S` (so the same blockers shadow them), and emitters show their emission.
 
 use sh_exp::methods::ExpMethod;
 
@@ -65,7 +72,8 @@ pub enum Kernel {
     AccumulateLog(AccumulateParams),
     Exp { order: u32, method: ExpMethod },
     MultiplyFields { order: u32, blockers: u32 },
-    Shade { order: u32 },
+    GatherSources { order: u32, sources: u32 },
+    Shade { order: u32, local_lights: bool },
 }
 
 /// Words per field blocker record of `multiply_fields`.
@@ -75,6 +83,8 @@ pub const FIELD_RECORD_WORDS: usize = 32;
 pub const FLAG_RECEIVER: u32 = 1;
 /// Vertex flag: its own object's spheres may shadow it.
 pub const FLAG_SELF_SHADOW: u32 = 2;
+/// Vertex flag: part of a local light (gathers no light, shows its emission).
+pub const FLAG_EMISSIVE: u32 = 4;
 
 impl Kernel {
     pub fn name(&self) -> &'static str {
@@ -85,6 +95,7 @@ impl Kernel {
             Kernel::AccumulateLog(_) => "accumulate_log",
             Kernel::Exp { .. } => "exp",
             Kernel::MultiplyFields { .. } => "multiply_fields",
+            Kernel::GatherSources { .. } => "gather_sources",
             Kernel::Shade { .. } => "shade",
         }
     }
@@ -123,7 +134,30 @@ impl Kernel {
                 "rotations",
                 "out_visibility",
             ],
-            Kernel::Shade { .. } => &["visibility", "normals", "albedo", "light", "out_radiance"],
+            Kernel::GatherSources { .. } => &[
+                "points",
+                "normals",
+                "vertex_info",
+                "source_records",
+                "source_fields",
+                "rotations",
+                "out_vertex_light",
+            ],
+            Kernel::Shade {
+                local_lights: false,
+                ..
+            } => &["visibility", "normals", "albedo", "light", "out_radiance"],
+            Kernel::Shade {
+                local_lights: true, ..
+            } => &[
+                "visibility",
+                "normals",
+                "albedo",
+                "light",
+                "vertex_light",
+                "emission",
+                "out_radiance",
+            ],
         }
     }
 }

@@ -27,6 +27,7 @@ pub mod fields;
 pub mod image;
 pub mod kernels;
 pub mod reference;
+pub mod shells;
 pub mod shexp;
 pub mod timing;
 

@@ -6,11 +6,18 @@
 //! the pipeline and none here. Non-receivers get the closed-form unshadowed value. Receiver
 //! vertices buried inside a blocker's closed mesh (where a character's parts overlap) are
 //! invisible and totally occluded for rays, so error statistics leave them out and count them.
+//!
+//! Local lights: each ray from a receiver that first hits a light's mesh (blockers and
+//! lights traced together) adds that light's radiance; for non-receivers only the lights are
+//! traced (they are unshadowed in the pipeline too). Lights' own vertices show their emission.
 
 use std::time::Instant;
 
-use glam::DVec3;
+use field_bake::rays::{fibonacci_sphere, RayScene};
+use glam::{DMat3, DQuat, DVec3};
+use rayon::prelude::*;
 use scene::Scene;
+use sh_core::sampling::SplitMix64;
 use sphere_fit::SurfaceQuery;
 
 /// Reference radiance per vertex (all objects, object order).
@@ -54,6 +61,7 @@ pub fn reference_frame(scene: &Scene, frame: usize, rays: usize, seed: u64) -> R
         [0, 1, 2].map(|c| light.iter().zip(&transfer).map(|(l, t)| l[c] * t).sum())
     };
     let mut radiance: Vec<[f64; 3]> = points.iter().map(|(_, n)| unshadowed(*n)).collect();
+    let local = local_lights(scene, t, &points, &receiver, rays, seed);
     let mut standard_error = vec![[0.0; 3]; points.len()];
     let mut buried = vec![false; points.len()];
     if !blockers.is_empty() {
@@ -74,11 +82,28 @@ pub fn reference_frame(scene: &Scene, frame: usize, rays: usize, seed: u64) -> R
             buried[k] = queries.iter().any(|q| q.inside(probe));
         }
     }
+    if let Some(local) = local {
+        for ((r, e), (l, le)) in radiance.iter_mut().zip(&mut standard_error).zip(local) {
+            for c in 0..3 {
+                r[c] += l[c];
+                e[c] = (e[c] * e[c] + le[c] * le[c]).sqrt();
+            }
+        }
+    }
     for (r, a) in radiance.iter_mut().zip(&albedo) {
         *r = [r[0] * a[0], r[1] * a[1], r[2] * a[2]];
     }
     for (e, a) in standard_error.iter_mut().zip(&albedo) {
         *e = [e[0] * a[0], e[1] * a[1], e[2] * a[2]];
+    }
+    let mut k = 0;
+    for object in &scene.objects {
+        let count = object.mesh.positions.len();
+        if let Some(emission) = object.emission {
+            radiance[k..k + count].fill(emission);
+            standard_error[k..k + count].fill([0.0; 3]);
+        }
+        k += count;
     }
     ReferenceFrame {
         radiance,
@@ -132,4 +157,88 @@ pub fn compare(radiance: &[[f32; 3]], reference: &ReferenceFrame) -> ErrorStats 
         vertices: count,
         buried,
     }
+}
+
+/// Per vertex, the local lights' contribution `(1/pi) integral L_light V max(0, n.w) dw`
+/// (before albedo) and its standard error; `None` without local lights.
+fn local_lights(
+    scene: &Scene,
+    t: f64,
+    points: &[(DVec3, DVec3)],
+    receiver: &[bool],
+    rays: usize,
+    seed: u64,
+) -> Option<Vec<([f64; 3], [f64; 3])>> {
+    let lights: Vec<(&scene::Object, [f64; 3])> = scene
+        .objects
+        .iter()
+        .filter_map(|o| o.emission.map(|e| (o, e)))
+        .collect();
+    if lights.is_empty() {
+        return None;
+    }
+    // Lights first, so a triangle index below `light_triangles` is a light's.
+    let mut merged = sphere_fit::Mesh::default();
+    let mut owners: Vec<(usize, [f64; 3])> = Vec::new();
+    let append = |merged: &mut sphere_fit::Mesh, mesh: sphere_fit::Mesh| {
+        let base = merged.positions.len() as u32;
+        merged.positions.extend(mesh.positions);
+        merged
+            .triangles
+            .extend(mesh.triangles.iter().map(|tri| tri.map(|i| i + base)));
+    };
+    for (object, emission) in &lights {
+        append(&mut merged, object.posed_mesh(t));
+        owners.push((merged.triangles.len(), *emission));
+    }
+    let lights_only = RayScene::new(&merged);
+    for object in scene.objects.iter().filter(|o| o.blocks()) {
+        append(&mut merged, object.posed_mesh(t));
+    }
+    let with_blockers = RayScene::new(&merged);
+    let diagonal = merged.bounds().map_or(1.0, |(lo, hi)| (hi - lo).length());
+    let base = fibonacci_sphere(rays);
+    let emission_of = |triangle: usize| owners.iter().find(|(end, _)| triangle < *end).map(|o| o.1);
+    Some(
+        points
+            .par_iter()
+            .enumerate()
+            .map(|(k, (p, n))| {
+                let traced = if receiver[k] {
+                    &with_blockers
+                } else {
+                    &lights_only
+                };
+                let mut rng =
+                    SplitMix64::new(seed ^ 0x11_6417 ^ (k as u64).wrapping_mul(0x9E37_79B9));
+                let q = rng.quaternion();
+                let turn = DMat3::from_quat(DQuat::from_xyzw(q[0], q[1], q[2], q[3]));
+                let origin = *p + *n * (1e-4 * diagonal);
+                let (mut sum, mut sum2) = ([0.0; 3], [0.0; 3]);
+                for d in &base {
+                    let w = turn * *d;
+                    let cosine = n.dot(w);
+                    if cosine <= 0.0 {
+                        continue;
+                    }
+                    let Some(emission) = traced
+                        .closest_hit(origin, w)
+                        .and_then(|(_, tri)| emission_of(tri))
+                    else {
+                        continue;
+                    };
+                    for c in 0..3 {
+                        let value = 4.0 * emission[c] * cosine;
+                        sum[c] += value;
+                        sum2[c] += value * value;
+                    }
+                }
+                let count = rays as f64;
+                let mean = sum.map(|s| s / count);
+                let error = [0, 1, 2]
+                    .map(|c| ((sum2[c] / count - mean[c] * mean[c]).max(0.0) / count).sqrt());
+                (mean, error)
+            })
+            .collect(),
+    )
 }

@@ -12,9 +12,10 @@ use sh_exp::methods::ExpMethod;
 use sphere_fit::{Sphere, SphereTree};
 
 use crate::backend::{Backend, RasterPass};
-use crate::fields::{FieldCache, Provenance};
+use crate::fields::FieldCache;
 use crate::image::Image;
-use crate::kernels::{AccumulateParams, Kernel, FLAG_RECEIVER, FLAG_SELF_SHADOW};
+use crate::kernels::{AccumulateParams, Kernel, FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW};
+use crate::shells::ShellSet;
 use crate::timing::{Stage, StageTimes};
 use crate::RuntimeError;
 
@@ -117,6 +118,11 @@ impl HostData {
                     FLAG_SELF_SHADOW
                 } else {
                     0
+                }
+                | if object.emission.is_some() {
+                    FLAG_EMISSIVE
+                } else {
+                    0
                 };
             let influences = object.vertex_influences();
             for ((p, n), w) in object
@@ -208,29 +214,21 @@ pub struct Plan {
     pub spheres: bool,
     /// Multiply fields (PSF) runs.
     pub fields: bool,
-}
-
-/// A field blocker's static part: its object and where its samples sit.
-struct FieldBlocker {
-    object: usize,
-    layout: field_bake::oof::ShellLayout,
-    radius: f64,
-    ocv_offset: usize,
+    /// Gather sources (local lights' SRFs) runs, and shading adds their light.
+    pub sources: bool,
 }
 
 /// The pipeline's buffers on a backend.
 pub struct ShexpPipeline<B: Backend> {
     pub layout: Layout,
     pub plan: Plan,
-    field_blockers: Vec<FieldBlocker>,
-    field_records: B::Buffer,
-    fields: B::Buffer,
-    rotations: B::Buffer,
+    /// Occlusion fields of the rigid blockers (PSF).
+    pub fields: ShellSet<B>,
+    /// Source radiance fields of the local lights (SRF).
+    pub sources: ShellSet<B>,
     shadowed: B::Buffer,
-    /// Bytes of baked occlusion fields on the device.
-    pub field_bytes: usize,
-    /// Per field, its object's name and whether it came from the cache.
-    pub field_sources: Vec<(String, Provenance)>,
+    vertex_light: B::Buffer,
+    emission: B::Buffer,
     order: usize,
     method: ExpMethod,
     accumulate: AccumulateParams,
@@ -308,34 +306,32 @@ impl<B: Backend> ShexpPipeline<B> {
             },
             Kernel::Shade {
                 order: order as u32,
+                local_lights: false,
             },
         ] {
             backend.prepare(&kernel)?;
         }
-        let mut field_blockers = Vec::new();
-        let mut field_sources = Vec::new();
-        let mut ocv: Vec<f32> = Vec::new();
-        for (o, object) in scene.objects.iter().enumerate() {
-            if let (BlockerKind::Field, Some(params)) = (object.kind, object.field) {
-                let (field, provenance) = cache.field(&object.mesh, order, params, None);
-                field_sources.push((object.name.clone(), provenance));
-                field_blockers.push(FieldBlocker {
-                    object: o,
-                    layout: field.layout(),
-                    radius: field.radius,
-                    ocv_offset: ocv.len(),
-                });
-                ocv.extend_from_slice(&field.ocv);
-            }
-        }
+        let fields = ShellSet::new(backend, scene, cache, order, "fields", |o| {
+            (o.kind == BlockerKind::Field).then_some(None)
+        })?;
+        let sources = ShellSet::new(backend, scene, cache, order, "source_fields", |o| {
+            o.emission.map(Some)
+        })?;
         let plan = Plan {
             spheres: layout.spheres > 0,
-            fields: !field_blockers.is_empty(),
+            fields: !fields.is_empty(),
+            sources: !sources.is_empty(),
         };
         if plan.fields {
             backend.prepare(&Kernel::MultiplyFields {
                 order: order as u32,
-                blockers: field_blockers.len() as u32,
+                blockers: fields.len() as u32,
+            })?;
+        }
+        if plan.sources {
+            backend.prepare(&Kernel::GatherSources {
+                order: order as u32,
+                sources: sources.len() as u32,
             })?;
         }
         let visibility = backend.create_buffer("visibility", n * v)?;
@@ -347,22 +343,22 @@ impl<B: Backend> ShexpPipeline<B> {
                 .for_each(|x| *x = sh_exp::logexp::SQRT_4PI as f32);
             backend.write_buffer(&visibility, words(&unit))?;
         }
-        let blockers = field_blockers.len().max(1);
+        let emission: Vec<[f32; 4]> = scene
+            .objects
+            .iter()
+            .flat_map(|o| {
+                let e = o.emission.unwrap_or([0.0; 3]).map(|c| c as f32);
+                std::iter::repeat_n([e[0], e[1], e[2], 0.0], o.mesh.positions.len())
+            })
+            .collect();
         Ok(Self {
             plan,
-            field_records: backend.create_buffer(
-                "field_blockers",
-                crate::kernels::FIELD_RECORD_WORDS * blockers,
-            )?,
-            field_bytes: 4 * ocv.len(),
-            field_sources,
-            fields: upload("fields", words(&ocv))?,
-            rotations: backend.create_buffer(
-                "rotations",
-                sh_core::rotation::block_offset(order) * blockers,
-            )?,
+            fields,
+            sources,
             shadowed: backend.create_buffer("shadowed", n * v)?,
-            field_blockers,
+            vertex_light: backend
+                .create_buffer("vertex_light", if plan.sources { 3 * n * v } else { 1 })?,
+            emission: upload("emission", words(&emission))?,
             visibility,
             order,
             method: scene.method,
@@ -394,65 +390,6 @@ impl<B: Backend> ShexpPipeline<B> {
 
     pub fn order(&self) -> usize {
         self.order
-    }
-
-    /// Per field blocker, the frame's record and SH rotation (object frame to world).
-    fn upload_field_blockers(
-        &self,
-        backend: &B,
-        scene: &Scene,
-        frame: usize,
-    ) -> Result<(), RuntimeError> {
-        let t = scene.time(frame);
-        let mut records: Vec<u32> = Vec::new();
-        let mut rotations: Vec<f32> = Vec::new();
-        let block = sh_core::rotation::block_offset(self.order);
-        for f in &self.field_blockers {
-            let placement = scene.objects[f.object].track.at(t);
-            let scale = placement.x_axis.truncate().length();
-            let linear = glam::DMat3::from_mat4(placement) * (1.0 / scale);
-            let rows = [0, 1, 2].map(|r| [0, 1, 2].map(|c| linear.col(c)[r]));
-            let rotation = sh_core::Rotation::from_matrix(self.order, rows).map_err(|e| {
-                RuntimeError::Scene(format!(
-                    "object '{}': its placement is not a rotation and uniform scale: {e}",
-                    scene.objects[f.object].name
-                ))
-            })?;
-            let inverse = placement.inverse();
-            let center = placement.transform_point3(glam::DVec3::from_array(f.layout.center));
-            let mut record = [0u32; crate::kernels::FIELD_RECORD_WORDS];
-            for r in 0..3 {
-                for c in 0..4 {
-                    record[4 * r + c] = (inverse.col(c)[r] as f32).to_bits();
-                }
-            }
-            let floats = [
-                center.x,
-                center.y,
-                center.z,
-                f.radius * scale,
-                f.layout.center[0],
-                f.layout.center[1],
-                f.layout.center[2],
-                f.layout.first,
-                f.layout.last,
-                scale,
-            ];
-            for (k, x) in floats.iter().enumerate() {
-                record[12 + k] = (*x as f32).to_bits();
-            }
-            record[22] = f.layout.shells as u32;
-            record[23] = f.layout.face as u32;
-            record[24] = f.ocv_offset as u32;
-            record[25] = (rotations.len()) as u32;
-            record[26] = f.object as u32;
-            records.extend_from_slice(&record);
-            rotations.extend(rotation.packed_blocks().iter().map(|x| *x as f32));
-            debug_assert_eq!(rotation.packed_blocks().len(), block);
-        }
-        backend.write_buffer(&self.field_records, &records)?;
-        backend.write_buffer(&self.rotations, words(&rotations))?;
-        Ok(())
     }
 
     /// Renders frame `frame` of `scene` (the scene the pipeline was built from).
@@ -554,21 +491,45 @@ impl<B: Backend> ShexpPipeline<B> {
             if !self.plan.fields {
                 return Ok(());
             }
-            self.upload_field_blockers(backend, scene, frame)?;
+            self.fields
+                .upload(backend, scene, self.order, scene.time(frame))?;
             Ok(backend.dispatch(
                 &Kernel::MultiplyFields {
                     order: self.order as u32,
-                    blockers: self.field_blockers.len() as u32,
+                    blockers: self.fields.len() as u32,
                 },
                 &[
                     &self.points,
                     &self.normals,
                     &self.vertex_info_buffer,
                     &self.visibility,
-                    &self.field_records,
-                    &self.fields,
-                    &self.rotations,
+                    &self.fields.records,
+                    &self.fields.data,
+                    &self.fields.rotations,
                     &self.shadowed,
+                ],
+                v,
+            )?)
+        })?;
+        stage(Stage::Sources, &mut || {
+            if !self.plan.sources {
+                return Ok(());
+            }
+            self.sources
+                .upload(backend, scene, self.order, scene.time(frame))?;
+            Ok(backend.dispatch(
+                &Kernel::GatherSources {
+                    order: self.order as u32,
+                    sources: self.sources.len() as u32,
+                },
+                &[
+                    &self.points,
+                    &self.normals,
+                    &self.vertex_info_buffer,
+                    &self.sources.records,
+                    &self.sources.data,
+                    &self.sources.rotations,
+                    &self.vertex_light,
                 ],
                 v,
             )?)
@@ -579,19 +540,16 @@ impl<B: Backend> ShexpPipeline<B> {
             &self.visibility
         };
         stage(Stage::Shade, &mut || {
-            Ok(backend.dispatch(
-                &Kernel::Shade {
-                    order: self.order as u32,
-                },
-                &[
-                    visibility,
-                    &self.normals,
-                    &self.albedo,
-                    &self.light,
-                    &self.radiance,
-                ],
-                v,
-            )?)
+            let shade = Kernel::Shade {
+                order: self.order as u32,
+                local_lights: self.plan.sources,
+            };
+            let mut bindings = vec![visibility, &self.normals, &self.albedo, &self.light];
+            if self.plan.sources {
+                bindings.extend([&self.vertex_light, &self.emission]);
+            }
+            bindings.push(&self.radiance);
+            Ok(backend.dispatch(&shade, &bindings, v)?)
         })?;
         let mut image = None;
         stage(Stage::Raster, &mut || {

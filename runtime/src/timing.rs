@@ -14,17 +14,20 @@ pub enum Stage {
     Exp,
     /// Occlusion fields of rigid blockers multiplied in (PSF).
     Fields,
+    /// Local lights' source radiance fields gathered (SRF).
+    Sources,
     Shade,
     Raster,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 7] = [
+    pub const ALL: [Stage; 8] = [
         Stage::Animate,
         Stage::Skin,
         Stage::Accumulate,
         Stage::Exp,
         Stage::Fields,
+        Stage::Sources,
         Stage::Shade,
         Stage::Raster,
     ];
@@ -36,6 +39,7 @@ impl Stage {
             Stage::Accumulate => "accumulate log",
             Stage::Exp => "exp",
             Stage::Fields => "fields (psf)",
+            Stage::Sources => "sources (srf)",
             Stage::Shade => "shade",
             Stage::Raster => "raster",
         }
@@ -45,7 +49,7 @@ impl Stage {
 /// Time per stage (each stage ends with a backend sync, so GPU work is counted).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StageTimes {
-    pub seconds: [f64; 7],
+    pub seconds: [f64; 8],
 }
 
 impl StageTimes {
@@ -66,6 +70,6 @@ impl StageTimes {
 
     /// Everything but the raster pass: the shadow and shading work per frame.
     pub fn shading(&self) -> f64 {
-        self.total() - self.seconds[6]
+        self.total() - self.seconds[7]
     }
 }

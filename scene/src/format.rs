@@ -37,7 +37,10 @@
 //! length = 1.0         # capsule: cylinder length
 //! major_radius = 1.0   # torus
 //! albedo = [0.8, 0.8, 0.8]  # diffuse albedo in [0, 1] (default 0.8)
-//! receiver = true      # shaded with shadows (default true)
+//! receiver = true      # shaded with shadows (default true; false for lights)
+//! emit = [4.0, 3.5, 3.0]  # a local light of this radiance: its mesh is the light's shape,
+//!                      # its source radiance field is baked like an occlusion field
+//!                      # (field_* keys); it moves by its keys and blocks nothing
 //! blocker = "spheres"  # none | spheres (SHEXP) | field (PSF; rigid objects) (default none);
 //!                      # every blocker gets a sphere set, rigid ones a field too, so
 //!                      # `prt render --method` can switch all of them
@@ -161,6 +164,7 @@ struct ObjectToml {
     length: Option<f64>,
     major_radius: Option<f64>,
     albedo: Option<[f64; 3]>,
+    emit: Option<[f64; 3]>,
     receiver: Option<bool>,
     blocker: Option<String>,
     spheres: Option<usize>,
@@ -600,7 +604,22 @@ fn object(
             ))
         }
     };
-    let field = if kind != BlockerKind::None && rig.is_none() {
+    let emission = match o.emit {
+        None => None,
+        Some(rgb) if rgb.iter().all(|v| v.is_finite() && (0.0..1e9).contains(v)) => {
+            if rig.is_some() || kind != BlockerKind::None || o.receiver == Some(true) {
+                return Err(fail(
+                    "emit",
+                    "a local light is rigid, blocks nothing and receives nothing (no rig, \
+                     blocker or receiver)"
+                        .into(),
+                ));
+            }
+            Some(rgb)
+        }
+        Some(rgb) => return Err(fail("emit", format!("{rgb:?} is not in [0, 1e9)"))),
+    };
+    let field = if (kind != BlockerKind::None || emission.is_some()) && rig.is_none() {
         let d = field_bake::oof::OofParams::default();
         let face = o.field_face.unwrap_or(d.face);
         let rays = o.field_rays.unwrap_or(d.rays);
@@ -676,7 +695,8 @@ fn object(
         mesh,
         normals,
         albedo,
-        receiver: o.receiver.unwrap_or(true),
+        receiver: o.receiver.unwrap_or(emission.is_none()),
+        emission,
         self_shadow,
         kind,
         blocker,

@@ -165,6 +165,8 @@ pub struct Object {
     pub albedo: [f64; 3],
     /// Shaded with shadows (false: unshadowed diffuse).
     pub receiver: bool,
+    /// A local light's RGB radiance (its mesh is the light's shape; it blocks nothing).
+    pub emission: Option<[f64; 3]>,
     /// Whether its own spheres shadow it (a deforming receiver's self-shadowing).
     pub self_shadow: bool,
     /// How the object blocks light now (see [`Scene::use_psf`], [`Scene::use_spheres`]).
@@ -172,7 +174,8 @@ pub struct Object {
     /// The fitted sphere set of every blocker (the SHEXP representation).
     pub blocker: Option<SphereBlocker>,
     /// For rigid blockers, how to bake the object occlusion field (the PSF
-    /// representation); the runtime bakes it at its order when it sets up.
+    /// representation); for local lights, their source radiance field. The runtime bakes
+    /// it at its order when it sets up.
     pub field: Option<field_bake::oof::OofParams>,
     pub track: Track,
     pub rig: Option<Rig>,

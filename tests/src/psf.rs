@@ -5,7 +5,7 @@ use runtime::reference::{compare, reference_frame};
 use runtime::{Backend, ShexpPipeline, VertexData};
 use scene::Scene;
 
-use crate::scenes::{parse, slab, BALL, GROUND};
+use crate::scenes::{parse, parse_lit, slab, BALL, GROUND, LAMP};
 
 fn frame<B: Backend>(backend: &B, scene: &Scene) -> (ShexpPipeline<B>, VertexData) {
     let pipeline = ShexpPipeline::new(backend, scene).expect("pipeline");
@@ -112,10 +112,63 @@ pub fn plan_leaves_out_unneeded_stages<B: Backend>(backend: &B) {
     let spheres_only = parse("order = 4\nframes = 1", &format!("{GROUND}{BALL}"));
     let pipeline = ShexpPipeline::new(backend, &spheres_only).unwrap();
     assert!(pipeline.plan.spheres && !pipeline.plan.fields);
-    assert_eq!(pipeline.field_bytes, 0);
+    assert_eq!(pipeline.fields.bytes, 0);
+    assert!(!pipeline.plan.sources);
     let empty = parse("order = 4\nframes = 1", GROUND);
     let pipeline = ShexpPipeline::new(backend, &empty).unwrap();
     assert!(!pipeline.plan.spheres && !pipeline.plan.fields);
     let result = pipeline.render(backend, &empty, 0).unwrap();
     assert_eq!(result.pairs.accumulated + result.pairs.culled, 0);
+}
+
+/// Bounds of the local-light test, relative to the brightest reference vertex of the
+/// unshadowed case (the lit spot is small, so the mean over the ground says little): the
+/// unshadowed lamp at order 4, and the lamp shadowed by a tile at order 8. A small light
+/// seen past a near blocker is the hard case of SH shadowing (the product of two truncated
+/// functions): at order 4 the shadowed case's max error is 57% of the peak, at 8 it is 25%.
+pub const LAMP_BOUNDS: [(usize, f64, f64); 2] = [(4, 0.03, 0.15), (8, 0.04, 0.30)];
+
+/// A local light's source radiance field lights the ground as ray tracing does (no sky), and
+/// a tile between them shadows it: both against ray-traced local-light references.
+pub fn local_light_matches_reference<B: Backend>(backend: &B) {
+    // The tile's receivers lie outside its bounding sphere, where a field is meant for.
+    let tile = slab(0.0)
+        .replace("size = [0.8, 0.4, 0.2]", "size = [0.3, 0.3, 0.06]")
+        .replace(
+            "translate = [0.0, 0.0, 0.9]",
+            "translate = [0.3, 0.0, 0.35]",
+        );
+    let cases = [format!("{GROUND}{LAMP}"), format!("{GROUND}{LAMP}{tile}")];
+    let (mut open_peak, mut peaks) = (0.0, Vec::new());
+    for (objects, (order, rmse_bound, max_bound)) in cases.iter().zip(LAMP_BOUNDS) {
+        let scene = parse_lit(&format!("order = {order}\nframes = 1"), 0.0, objects);
+        let (pipeline, v) = frame(backend, &scene);
+        assert!(pipeline.plan.sources, "{:?}", pipeline.plan);
+        let reference = reference_frame(&scene, 0, 4096, 17);
+        let stats = compare(&v.radiance, &reference);
+        let ground = scene.objects[0].mesh.positions.len();
+        let peak = reference.radiance[..ground]
+            .iter()
+            .map(|c| c[1])
+            .fold(0.0, f64::max);
+        if peaks.is_empty() {
+            open_peak = peak;
+        }
+        let (rmse, max) = (stats.rmse / open_peak, stats.max / open_peak);
+        assert!(
+            rmse < rmse_bound && max < max_bound,
+            "order {order}, relative to the peak {open_peak:.4}: rmse {rmse:.4}, max {max:.4} \
+             ({stats:?})"
+        );
+        // The lamp's own vertices show its emission.
+        assert_eq!(v.radiance[ground], [6.0; 3]);
+        peaks.push(
+            v.radiance[..ground]
+                .iter()
+                .map(|c| c[1])
+                .fold(0.0, f32::max),
+        );
+    }
+    // The tile takes the brightest spot away.
+    assert!(peaks[1] < 0.8 * peaks[0], "peaks {peaks:?}");
 }

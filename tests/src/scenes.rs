@@ -12,12 +12,17 @@ target = [0.0, 0.0, 0.0]
 fov_deg = 45
 width = 96
 height = 64
-[light]
-sky = "default"
 "#;
 
+/// A test scene under the built-in sky.
 pub fn parse(header: &str, objects: &str) -> Scene {
-    let text = format!("{header}\n{CAMERA}\n{objects}");
+    parse_lit(header, 1.0, objects)
+}
+
+/// A test scene under the built-in sky scaled by `sky` (0: local lights only).
+pub fn parse_lit(header: &str, sky: f64, objects: &str) -> Scene {
+    let text =
+        format!("{header}\n{CAMERA}\n[light]\nsky = \"default\"\nintensity = {sky}\n{objects}");
     scene::parse(&text, "<test scene>", Path::new(".")).expect("a valid test scene")
 }
 
@@ -65,3 +70,17 @@ rotate = [0, 0, 1, {degrees}]
 "#
     )
 }
+
+/// A small spherical light (radius 0.15 m, radiance 6) 0.7 m above the ground's center.
+pub const LAMP: &str = r#"
+[[object]]
+name = "lamp"
+mesh = "sphere"
+radius = 0.15
+emit = [6.0, 6.0, 6.0]
+field_face = 8
+field_rays = 256
+[[object.key]]
+time = 0.0
+translate = [0.3, 0.0, 0.7]
+"#;

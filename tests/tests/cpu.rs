@@ -13,5 +13,6 @@ conformance::backend_tests!(
         rotating_a_blocker_rotates_its_shadow,
         sphere_and_field_blockers_multiply,
         plan_leaves_out_unneeded_stages,
+        local_light_matches_reference,
     ]
 );

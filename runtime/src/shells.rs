@@ -1,0 +1,149 @@
+//! Sets of shell fields on a backend: the occlusion fields of rigid blockers (PSF) and the
+//! source radiance fields of local lights (SRF), with their per-frame records and SH
+//! rotations (layout: `kernels::FIELD_RECORD_WORDS`).
+
+use scene::{Object, Scene};
+
+use crate::backend::Backend;
+use crate::fields::{FieldCache, Provenance};
+use crate::kernels::FIELD_RECORD_WORDS;
+use crate::RuntimeError;
+
+/// One member's static part: its object, where its samples sit, its light's radiance.
+struct Member {
+    object: usize,
+    layout: field_bake::oof::ShellLayout,
+    radius: f64,
+    offset: usize,
+    radiance: [f64; 3],
+}
+
+/// The fields of one kind, uploaded.
+pub struct ShellSet<B: Backend> {
+    members: Vec<Member>,
+    pub records: B::Buffer,
+    pub data: B::Buffer,
+    pub rotations: B::Buffer,
+    /// Bytes of field samples on the device.
+    pub bytes: usize,
+    /// Per member, its object's name and whether its field came from the cache.
+    pub provenance: Vec<(String, Provenance)>,
+}
+
+impl<B: Backend> ShellSet<B> {
+    /// Bakes (or reads from `cache`) the fields of the objects `select` picks: `Some(None)`
+    /// for an occlusion field, `Some(Some(rgb))` for a source radiance field.
+    pub fn new(
+        backend: &B,
+        scene: &Scene,
+        cache: &FieldCache,
+        order: usize,
+        label: &'static str,
+        select: impl Fn(&Object) -> Option<Option<[f64; 3]>>,
+    ) -> Result<Self, RuntimeError> {
+        let (mut members, mut provenance, mut samples) =
+            (Vec::new(), Vec::new(), Vec::<f32>::new());
+        for (o, object) in scene.objects.iter().enumerate() {
+            let (Some(radiance), Some(params)) = (select(object), object.field) else {
+                continue;
+            };
+            let (field, source) = cache.field(&object.mesh, order, params, radiance);
+            provenance.push((object.name.clone(), source));
+            members.push(Member {
+                object: o,
+                layout: field.layout(),
+                radius: field.radius,
+                offset: samples.len(),
+                radiance: radiance.unwrap_or([0.0; 3]),
+            });
+            samples.extend_from_slice(&field.ocv);
+        }
+        let count = members.len().max(1);
+        let data = backend.create_buffer(label, samples.len().max(1))?;
+        if !samples.is_empty() {
+            backend.write_buffer(&data, bytemuck::cast_slice(&samples))?;
+        }
+        Ok(Self {
+            records: backend.create_buffer("field_records", FIELD_RECORD_WORDS * count)?,
+            rotations: backend.create_buffer(
+                "field_rotations",
+                sh_core::rotation::block_offset(order) * count,
+            )?,
+            data,
+            bytes: 4 * samples.len(),
+            provenance,
+            members,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.members.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.members.is_empty()
+    }
+
+    /// Uploads each member's record and SH rotation (object frame to world) at time `t`.
+    pub fn upload(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        order: usize,
+        t: f64,
+    ) -> Result<(), RuntimeError> {
+        let mut records: Vec<u32> = Vec::new();
+        let mut rotations: Vec<f32> = Vec::new();
+        for f in &self.members {
+            let object = &scene.objects[f.object];
+            let placement = object.track.at(t);
+            let scale = placement.x_axis.truncate().length();
+            let linear = glam::DMat3::from_mat4(placement) * (1.0 / scale);
+            let rows = [0, 1, 2].map(|r| [0, 1, 2].map(|c| linear.col(c)[r]));
+            let rotation = sh_core::Rotation::from_matrix(order, rows).map_err(|e| {
+                RuntimeError::Scene(format!(
+                    "object '{}': its placement is not a rotation and uniform scale: {e}",
+                    object.name
+                ))
+            })?;
+            let inverse = placement.inverse();
+            let center = placement.transform_point3(glam::DVec3::from_array(f.layout.center));
+            let mut record = [0u32; FIELD_RECORD_WORDS];
+            for r in 0..3 {
+                for c in 0..4 {
+                    record[4 * r + c] = (inverse.col(c)[r] as f32).to_bits();
+                }
+            }
+            let floats = [
+                center.x,
+                center.y,
+                center.z,
+                f.radius * scale,
+                f.layout.center[0],
+                f.layout.center[1],
+                f.layout.center[2],
+                f.layout.first,
+                f.layout.last,
+                scale,
+            ];
+            for (k, x) in floats.iter().enumerate() {
+                record[12 + k] = (*x as f32).to_bits();
+            }
+            record[22] = f.layout.shells as u32;
+            record[23] = f.layout.face as u32;
+            record[24] = f.offset as u32;
+            record[25] = rotations.len() as u32;
+            record[26] = f.object as u32;
+            for (k, c) in f.radiance.iter().enumerate() {
+                record[27 + k] = (*c as f32).to_bits();
+            }
+            records.extend_from_slice(&record);
+            rotations.extend(rotation.packed_blocks().iter().map(|x| *x as f32));
+        }
+        if !records.is_empty() {
+            backend.write_buffer(&self.records, &records)?;
+            backend.write_buffer(&self.rotations, bytemuck::cast_slice(&rotations))?;
+        }
+        Ok(())
+    }
+}
