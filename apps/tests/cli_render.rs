@@ -26,6 +26,14 @@ fn render_writes_frames_and_a_stage_table() {
         assert!(out.contains(stage), "no '{stage}' in:\n{out}");
     }
     assert!(out.contains("32 spheres"), "{out}");
+    assert!(
+        out.contains("psf on (2 fields") && out.contains("srf on (1 local lights"),
+        "{out}"
+    );
+    assert!(
+        out.contains("fields (psf)") && out.contains("sources (srf)"),
+        "{out}"
+    );
     assert!(out.contains("culled"), "{out}");
 }
 
@@ -64,11 +72,12 @@ fn render_one_frame_to_a_file_with_reference_and_vertex_dump() {
         assert_eq!((10 + header_len) % 64, 0);
         let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
         assert!(
-            header.contains("'descr': '<f4'") && header.contains("(5633, 3)"),
+            header.contains("'descr': '<f4'") && header.contains("(6153, 3)"),
             "{header}"
         );
         let data = &bytes[10 + header_len..];
-        assert_eq!(data.len(), 5633 * 3 * 4);
+        // Every vertex but the lamp's receives light.
+        assert_eq!(data.len(), 6153 * 3 * 4);
         let values: Vec<f32> = data
             .chunks_exact(4)
             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
@@ -138,7 +147,8 @@ fn export_writes_geometry_light_camera_and_spheres() {
     assert_eq!(code, 0, "{err}");
     let obj = std::fs::read_to_string(dir.join("scene.obj")).unwrap();
     assert!(obj.contains("o ground") && obj.contains("o walker"));
-    assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 5633);
+    assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 6515);
+    assert!(obj.contains("o crate") && obj.contains("o ring") && obj.contains("o lamp"));
     let env = sh_core::env::LatLongImage::load(&dir.join("env.pfm")).unwrap();
     assert_eq!((env.width, env.height), (512, 256));
     // Row 0 is the zenith: the sky there is brighter than the ground at the bottom row.

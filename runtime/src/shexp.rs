@@ -597,9 +597,15 @@ impl<B: Backend> ShexpPipeline<B> {
         })
     }
 
-    /// The last frame's visibility vectors, `order^2` per vertex.
+    /// The last frame's visibility vectors (sphere and field blockers together), `order^2`
+    /// per vertex.
     pub fn visibility(&self, backend: &B) -> Result<Vec<f32>, RuntimeError> {
-        Ok(bytemuck::cast_slice(&backend.read_buffer(&self.visibility)?).to_vec())
+        let buffer = if self.plan.fields {
+            &self.shadowed
+        } else {
+            &self.visibility
+        };
+        Ok(bytemuck::cast_slice(&backend.read_buffer(buffer)?).to_vec())
     }
 
     /// Which vertices receive shadows.

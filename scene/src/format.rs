@@ -54,7 +54,8 @@
 //! rig = "humanoid"     # the built-in skeleton; weights are computed from bone distance
 //! clip = "walk"        # walk | rest, or give `[[object.pose]]` keys instead
 //! clip_period = 1.0    # seconds per cycle (default 1)
-//! circle = { radius = 0.7, keys = 36 }  # walk a circle once over the animation, or:
+//! circle = { radius = 0.7, keys = 36, height = 0.0 }  # go round once over the animation
+//!                      # (facing the way it goes), or:
 //! # [[object.key]]     # keyframes of the object's placement
 //! # time = 0.0
 //! # translate = [0, 0, 0]
@@ -133,6 +134,7 @@ struct CullingToml {
 struct CircleToml {
     radius: f64,
     keys: Option<usize>,
+    height: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -739,7 +741,13 @@ fn track(
             if !(3..=10_000).contains(&keys) {
                 return Err(fail("circle.keys", format!("{keys} is not in 3..=10000")));
             }
-            Ok(circle_walk(c.radius, duration, keys))
+            let height = c.height.unwrap_or(0.0);
+            if !(height.is_finite() && height.abs() < 1e9) {
+                return Err(fail("circle.height", format!("{height} is not finite")));
+            }
+            let mut track = circle_walk(c.radius, duration, keys);
+            track.keys.iter_mut().for_each(|k| k.translate.z = height);
+            Ok(track)
         }
         (None, true) => Ok(Track::fixed()),
         (None, false) => {

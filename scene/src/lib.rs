@@ -330,8 +330,9 @@ impl Scene {
 
 /// The embedded default scene (what `prt render` shows with no `--scene`): a 6 m ground grid
 /// (64 x 64 cells), the humanoid walking a circle of radius 0.7 m (72 frames at 24 fps, three
-/// walk cycles, one lap) as a skinned receiver with 32 fitted spheres and self-shadowing,
-/// under the built-in sky, at order 4 with HYB.
+/// walk cycles, one lap) as a skinned receiver with 32 fitted spheres and self-shadowing, a
+/// sliding crate and a tumbling ring as rigid blockers with occlusion fields, and a warm
+/// local light circling at knee height, under the built-in sky, at order 4 with HYB.
 pub fn default_scene() -> Scene {
     format::parse(
         DEFAULT_SCENE_TOML,

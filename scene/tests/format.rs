@@ -51,6 +51,23 @@ fn default_scene_has_a_rigged_self_shadowing_walker_on_a_ground() {
 }
 
 #[test]
+fn default_scene_has_moving_rigid_blockers_and_a_local_light() {
+    let scene = default_scene();
+    for name in ["crate", "ring"] {
+        let object = scene.objects.iter().find(|o| o.name == name).unwrap();
+        assert_eq!(object.kind, scene::BlockerKind::Field, "{name}");
+        assert!(object.field.is_some() && object.rig.is_none());
+        let (a, b) = (object.track.at(0.0), object.track.at(1.0));
+        assert!((a.w_axis - b.w_axis).length() > 0.3, "{name} moves");
+    }
+    let lamp = scene.objects.iter().find(|o| o.name == "lamp").unwrap();
+    assert!(lamp.emission.is_some() && !lamp.receiver && !lamp.blocks());
+    // It circles at knee height.
+    let p = lamp.track.at(0.7).w_axis;
+    assert!((p.z - 0.45).abs() < 1e-9 && (p.truncate().truncate().length() - 1.3).abs() < 0.05);
+}
+
+#[test]
 fn minimal_scene_uses_defaults() {
     let scene = parse(MINIMAL, "minimal.toml", Path::new(".")).unwrap();
     assert_eq!(scene.order, 4);
