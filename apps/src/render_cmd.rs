@@ -247,6 +247,8 @@ fn render<B: Backend>(
         times.accumulate(&result.times);
         pairs.accumulated += result.pairs.accumulated;
         pairs.culled += result.pairs.culled;
+        pairs.fields_multiplied += result.pairs.fields_multiplied;
+        pairs.fields_culled += result.pairs.fields_culled;
         progress.inc(1);
     }
     progress.finish_and_clear();
@@ -272,6 +274,13 @@ fn render<B: Backend>(
         pairs.accumulated as f64 / count,
         pairs.culled as f64 / count,
         100.0 * pairs.culled as f64 / all.max(1) as f64
+    );
+    let all_fields = pairs.fields_multiplied + pairs.fields_culled;
+    println!(
+        "vertex-field pairs per frame: {:.0} multiplied, {:.0} culled ({:.1}% culled)",
+        pairs.fields_multiplied as f64 / count,
+        pairs.fields_culled as f64 / count,
+        100.0 * pairs.fields_culled as f64 / all_fields.max(1) as f64
     );
     if !errors.is_empty() {
         let n = errors.len() as f64;

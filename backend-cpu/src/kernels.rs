@@ -26,7 +26,7 @@ pub fn words_per_item(kernel: &Kernel) -> Vec<usize> {
         Kernel::Exp { order, .. } => vec![(order * order) as usize; 2],
         Kernel::MultiplyFields { order, .. } => {
             let n = (order * order) as usize;
-            vec![4, 4, 2, n, 0, 0, 0, n]
+            vec![4, 4, 2, n, 0, 0, 0, n, 2]
         }
         Kernel::GatherSources { order, .. } => {
             let n = (order * order) as usize;
@@ -181,6 +181,7 @@ pub fn run(
             let order = check_order(kernel, order)?;
             let n = num_coeffs(order);
             let records = check_records(kernel, order, blockers as usize, ins[4], ins[5], ins[6])?;
+            let (visibility, stats) = outs.split_at_mut(1);
             multiply_fields(
                 order,
                 [floats(ins[0]), floats(ins[1])],
@@ -189,7 +190,8 @@ pub fn run(
                 &records,
                 floats(ins[5]),
                 floats(ins[6]),
-                &mut floats_mut(outs[0])[..n * items],
+                &mut floats_mut(visibility[0])[..n * items],
+                &mut stats[0][..2 * items],
             );
         }
         Kernel::GatherSources { order, sources } => {
@@ -539,27 +541,37 @@ fn multiply_fields(
     fields: &[f32],
     rotations: &[f32],
     out: &mut [f32],
+    stats: &mut [u32],
 ) {
     let n = num_coeffs(order);
-    out.par_chunks_mut(n).enumerate().for_each(|(i, v)| {
-        v.copy_from_slice(&visibility[n * i..][..n]);
-        let (object, flags) = (info[2 * i], info[2 * i + 1]);
-        if flags & FLAG_RECEIVER == 0 {
-            return;
-        }
-        let p = &points[4 * i..][..3];
-        let normal = &normals[4 * i..][..3];
-        let (mut world, mut product_out) = ([0.0f32; 64], [0.0f32; 64]);
-        for r in records {
-            let (dist, below) = r.reach(p, normal);
-            if r.object == object || dist > r.layout.last as f32 * r.scale || below {
-                continue;
+    out.par_chunks_mut(n)
+        .zip(stats.par_chunks_mut(2))
+        .enumerate()
+        .for_each(|(i, (v, stat))| {
+            v.copy_from_slice(&visibility[n * i..][..n]);
+            stat.fill(0);
+            let (object, flags) = (info[2 * i], info[2 * i + 1]);
+            if flags & FLAG_RECEIVER == 0 {
+                return;
             }
-            r.world_value(order, p, fields, rotations, &mut world);
-            product(order, v, &world[..n], &mut product_out[..n]);
-            v.copy_from_slice(&product_out[..n]);
-        }
-    });
+            let p = &points[4 * i..][..3];
+            let normal = &normals[4 * i..][..3];
+            let (mut world, mut product_out) = ([0.0f32; 64], [0.0f32; 64]);
+            for r in records {
+                if r.object == object {
+                    continue;
+                }
+                let (dist, below) = r.reach(p, normal);
+                if dist > r.layout.last as f32 * r.scale || below {
+                    stat[1] += 1;
+                    continue;
+                }
+                r.world_value(order, p, fields, rotations, &mut world);
+                product(order, v, &world[..n], &mut product_out[..n]);
+                v.copy_from_slice(&product_out[..n]);
+                stat[0] += 1;
+            }
+        });
 }
 
 fn gather_sources(

@@ -11,7 +11,7 @@
 //! | `bound_clusters` | clusters | spheres (4), clusters (4), out bounds (4) |
 //! | `accumulate_log` | vertices | points (4), normals (4), vertex info (2), spheres (4), clusters (4), bounds (4), out log (n²), out stats (2) |
 //! | `exp` | vertices | log (n²), out visibility (n²) |
-//! | `multiply_fields` | vertices | points (4), normals (4), vertex info (2), visibility (n²), field blockers (32 per blocker), fields (all OCVs), rotations (packed bands per blocker), out visibility (n²) |
+//! | `multiply_fields` | vertices | points (4), normals (4), vertex info (2), visibility (n²), field blockers (32 per blocker), fields (all OCVs), rotations (packed bands per blocker), out visibility (n²), out stats (2) |
 //! | `gather_sources` | vertices | points (4), normals (4), vertex info (2), source records (32 per source), source fields, rotations, out vertex light (3 n²) |
 //! | `shade` | vertices | visibility (n²), normals (4), albedo (4), light (3 n² in all), [vertex light (3 n²), emission (4),] out radiance (4) |
 //!
@@ -37,6 +37,7 @@
 //!   `shell_lookup`), turned to the world by the blocker's SH rotation and multiplied in (SH
 //!   product). A blocker is skipped for its own vertices, beyond its outermost shell, and
 //!   when its bounding sphere lies below the horizon. Non-receivers copy their visibility.
+//!   Stats: blockers multiplied in, blockers culled (own objects not counted).
 //!   A *field blocker* record: world-to-object affine rows (12 f32), world bound center and
 //!   radius (4), field center in the object frame and first shell radius (4), last shell
 //!   radius, world scale (f32), shells, face, OCV offset, rotation offset, object (u32), the
@@ -133,6 +134,7 @@ impl Kernel {
                 "fields",
                 "rotations",
                 "out_visibility",
+                "out_stats",
             ],
             Kernel::GatherSources { .. } => &[
                 "points",

@@ -188,6 +188,10 @@ pub struct PairStats {
     pub accumulated: u64,
     /// Pairs skipped (too small, below the horizon, own sphere), clusters counted by size.
     pub culled: u64,
+    /// Vertex-field pairs multiplied in (PSF).
+    pub fields_multiplied: u64,
+    /// Vertex-field pairs culled (out of range, below the horizon).
+    pub fields_culled: u64,
 }
 
 /// One rendered frame.
@@ -227,6 +231,7 @@ pub struct ShexpPipeline<B: Backend> {
     /// Source radiance fields of the local lights (SRF).
     pub sources: ShellSet<B>,
     shadowed: B::Buffer,
+    field_stats: B::Buffer,
     vertex_light: B::Buffer,
     emission: B::Buffer,
     order: usize,
@@ -356,6 +361,7 @@ impl<B: Backend> ShexpPipeline<B> {
             fields,
             sources,
             shadowed: backend.create_buffer("shadowed", n * v)?,
+            field_stats: backend.create_buffer("field_stats", 2 * v)?,
             vertex_light: backend
                 .create_buffer("vertex_light", if plan.sources { 3 * n * v } else { 1 })?,
             emission: upload("emission", words(&emission))?,
@@ -507,6 +513,7 @@ impl<B: Backend> ShexpPipeline<B> {
                     &self.fields.data,
                     &self.fields.rotations,
                     &self.shadowed,
+                    &self.field_stats,
                 ],
                 v,
             )?)
@@ -562,12 +569,21 @@ impl<B: Backend> ShexpPipeline<B> {
             )?);
             Ok(())
         })?;
-        let stats = backend.read_buffer(&self.stats)?;
         let mut pairs = PairStats::default();
+        let spheres = backend.read_buffer(&self.stats)?;
+        let fields = if self.plan.fields {
+            backend.read_buffer(&self.field_stats)?
+        } else {
+            Vec::new()
+        };
         for (k, info) in self.vertex_info.iter().enumerate() {
             if info[1] & FLAG_RECEIVER != 0 {
-                pairs.accumulated += stats[2 * k] as u64;
-                pairs.culled += stats[2 * k + 1] as u64;
+                pairs.accumulated += spheres[2 * k] as u64;
+                pairs.culled += spheres[2 * k + 1] as u64;
+                if let Some(f) = fields.get(2 * k..2 * k + 2) {
+                    pairs.fields_multiplied += f[0] as u64;
+                    pairs.fields_culled += f[1] as u64;
+                }
             }
         }
         Ok(FrameResult {
