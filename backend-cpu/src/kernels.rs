@@ -3,7 +3,8 @@
 use field_bake::oof::{shell_lookup, ShellLayout};
 use rayon::prelude::*;
 use runtime::kernels::{
-    AccumulateParams, Kernel, FIELD_RECORD_WORDS, FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW,
+    AccumulateParams, Kernel, FIELD_RECORD_WORDS, FLAG_BAKED_TRANSFER, FLAG_EMISSIVE,
+    FLAG_RECEIVER, FLAG_SELF_SHADOW,
 };
 use runtime::BackendError;
 use sh_core::rotation::{apply_packed, block_offset};
@@ -32,16 +33,25 @@ pub fn words_per_item(kernel: &Kernel) -> Vec<usize> {
             let n = (order * order) as usize;
             vec![4, 4, 2, 0, 0, 0, 3 * n]
         }
+        Kernel::TurnTransfer { order } => {
+            let n = (order * order) as usize;
+            vec![n, 1, 0, n]
+        }
         Kernel::Shade {
             order,
-            local_lights: false,
-        } => vec![(order * order) as usize, 4, 4, 0, 4],
-        Kernel::Shade {
-            order,
-            local_lights: true,
+            local_lights,
+            transfer,
         } => {
             let n = (order * order) as usize;
-            vec![n, 4, 4, 0, 3 * n, 4, 4]
+            let mut words = vec![n, 4, 4, 0];
+            if local_lights {
+                words.extend([3 * n, 4]);
+            }
+            if transfer {
+                words.extend([2, n]);
+            }
+            words.push(4);
+            words
         }
     }
 }
@@ -98,7 +108,8 @@ pub fn prepare(kernel: &Kernel) -> Result<(), BackendError> {
         }
         Kernel::Shade { order, .. }
         | Kernel::MultiplyFields { order, .. }
-        | Kernel::GatherSources { order, .. } => {
+        | Kernel::GatherSources { order, .. }
+        | Kernel::TurnTransfer { order } => {
             check_order(kernel, order)?;
         }
         Kernel::SkinVertices | Kernel::SkinSpheres | Kernel::BoundClusters => {}
@@ -208,9 +219,31 @@ pub fn run(
                 &mut floats_mut(outs[0])[..3 * n * items],
             );
         }
+        Kernel::TurnTransfer { order } => {
+            let order = check_order(kernel, order)?;
+            let n = num_coeffs(order);
+            let rotations = floats(ins[2]);
+            if let Some(bad) = ins[1][..items]
+                .iter()
+                .find(|&&r| r != u32::MAX && r as usize + block_offset(order) > rotations.len())
+            {
+                return Err(invalid(
+                    kernel,
+                    format!("transfer rotation {bad} beyond the rotations"),
+                ));
+            }
+            turn_transfer(
+                order,
+                &floats(ins[0])[..n * items],
+                &ins[1][..items],
+                rotations,
+                &mut floats_mut(outs[0])[..n * items],
+            );
+        }
         Kernel::Shade {
             order,
             local_lights,
+            transfer,
         } => {
             let order = check_order(kernel, order)?;
             let n = num_coeffs(order);
@@ -221,6 +254,8 @@ pub fn run(
                 ));
             }
             let local = local_lights.then(|| (floats(ins[4]), floats(ins[5])));
+            let at = if local_lights { 6 } else { 4 };
+            let baked = transfer.then(|| (ins[at], floats(ins[at + 1])));
             shade(
                 order,
                 &floats(ins[0])[..n * items],
@@ -228,6 +263,7 @@ pub fn run(
                 floats(ins[2]),
                 floats(&ins[3][..3 * n]),
                 local,
+                baked,
                 &mut floats_mut(outs[0])[..4 * items],
             );
         }
@@ -624,6 +660,28 @@ fn exp_all(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
         .for_each(|(v, f)| exp(order, f, method, v));
 }
 
+fn turn_transfer(
+    order: usize,
+    transfer: &[f32],
+    slots: &[u32],
+    rotations: &[f32],
+    out: &mut [f32],
+) {
+    let n = num_coeffs(order);
+    out.par_chunks_mut(n)
+        .enumerate()
+        .for_each(|(i, world)| match slots[i] {
+            u32::MAX => world.fill(0.0),
+            slot => apply_packed(
+                order,
+                &rotations[slot as usize..],
+                &transfer[n * i..][..n],
+                world,
+            ),
+        });
+}
+
+#[allow(clippy::too_many_arguments)]
 fn shade(
     order: usize,
     visibility: &[f32],
@@ -631,6 +689,7 @@ fn shade(
     albedo: &[f32],
     light: &[f32],
     local: Option<(&[f32], &[f32])>,
+    baked: Option<(&[u32], &[f32])>,
     out: &mut [f32],
 ) {
     let n = num_coeffs(order);
@@ -639,7 +698,12 @@ fn shade(
     out.par_chunks_mut(4).enumerate().for_each(|(i, rgb)| {
         let normal = &normals[4 * i..][..3];
         let (mut cosine, mut weighted) = ([0.0f32; 64], [0.0f32; 64]);
-        rotate_zonal_to(order, &lobe, [normal[0], normal[1], normal[2]], &mut cosine);
+        match baked {
+            Some((info, transfer)) if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 => {
+                cosine[..n].copy_from_slice(&transfer[n * i..][..n]);
+            }
+            _ => rotate_zonal_to(order, &lobe, [normal[0], normal[1], normal[2]], &mut cosine),
+        }
         product(
             order,
             &visibility[n * i..][..n],

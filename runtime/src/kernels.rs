@@ -13,7 +13,8 @@
 //! | `exp` | vertices | log (n²), out visibility (n²) |
 //! | `multiply_fields` | vertices | points (4), normals (4), vertex info (2), visibility (n²), field blockers (32 per blocker), fields (all OCVs), rotations (packed bands per blocker), out visibility (n²), out stats (2) |
 //! | `gather_sources` | vertices | points (4), normals (4), vertex info (2), source records (32 per source), source fields, rotations, out vertex light (3 n²) |
-//! | `shade` | vertices | visibility (n²), normals (4), albedo (4), light (3 n² in all), [vertex light (3 n²), emission (4),] out radiance (4) |
+//! | `turn_transfer` | vertices | transfer (n²), transfer rotation (1), rotations (packed bands), out world transfer (n²) |
+//! | `shade` | vertices | visibility (n²), normals (4), albedo (4), light (3 n² in all), [vertex light (3 n²), emission (4),] [vertex info (2), world transfer (n²),] out radiance (4) |
 //!
 //! - *influences*: four bone indices (u32) then four weights (f32); unused slots weigh 0.
 //! - *bones*: rest-to-world matrices, column-major.
@@ -47,10 +48,15 @@
 //!   occlusion field; skipped for the light's own vertices and when the light's bound lies
 //!   below the horizon. Beyond the outermost shell the outermost value is scaled by
 //!   `(r_last / r)^2` (a distant light's solid angle). Out: R, G, B vectors per vertex.
+//! - `turn_transfer`: a vertex whose *transfer rotation* is an offset into *rotations* (not
+//!   `u32::MAX`) gets its baked transfer (object frame) turned to the world by those packed
+//!   band matrices; others get zeros.
 //! - `shade`: `radiance_c = albedo_c / pi * L_c . (V * H_n)`, `H_n` the clamped cosine lobe
 //!   rotated to `n` and `*` the SH product; *light* is the R, G and B vectors one after the
 //!   other. With local lights, `+ albedo_c / pi * S_c . (V * H_n)` with the gathered vertex
-//!   light `S` (so the same blockers shadow them), and emitters show their emission.
+//!   light `S` (so the same blockers shadow them), and emitters show their emission. With
+//!   transfer, a vertex flagged `FLAG_BAKED_TRANSFER` uses its world transfer in place of
+//!   `H_n` (its own object's occlusion is baked in it).
 
 use sh_exp::methods::ExpMethod;
 
@@ -71,10 +77,27 @@ pub enum Kernel {
     SkinSpheres,
     BoundClusters,
     AccumulateLog(AccumulateParams),
-    Exp { order: u32, method: ExpMethod },
-    MultiplyFields { order: u32, blockers: u32 },
-    GatherSources { order: u32, sources: u32 },
-    Shade { order: u32, local_lights: bool },
+    Exp {
+        order: u32,
+        method: ExpMethod,
+    },
+    MultiplyFields {
+        order: u32,
+        blockers: u32,
+    },
+    GatherSources {
+        order: u32,
+        sources: u32,
+    },
+    /// Baked transfer turned into the world frame (rigid self-shadowing receivers).
+    TurnTransfer {
+        order: u32,
+    },
+    Shade {
+        order: u32,
+        local_lights: bool,
+        transfer: bool,
+    },
 }
 
 /// Words per field blocker record of `multiply_fields`.
@@ -86,6 +109,8 @@ pub const FLAG_RECEIVER: u32 = 1;
 pub const FLAG_SELF_SHADOW: u32 = 2;
 /// Vertex flag: part of a local light (gathers no light, shows its emission).
 pub const FLAG_EMISSIVE: u32 = 4;
+/// Vertex flag: shaded with its baked (self-shadowed) transfer instead of the cosine lobe.
+pub const FLAG_BAKED_TRANSFER: u32 = 8;
 
 impl Kernel {
     pub fn name(&self) -> &'static str {
@@ -97,13 +122,14 @@ impl Kernel {
             Kernel::Exp { .. } => "exp",
             Kernel::MultiplyFields { .. } => "multiply_fields",
             Kernel::GatherSources { .. } => "gather_sources",
+            Kernel::TurnTransfer { .. } => "turn_transfer",
             Kernel::Shade { .. } => "shade",
         }
     }
 
     /// The bindings in dispatch order.
-    pub fn bindings(&self) -> &'static [&'static str] {
-        match self {
+    pub fn bindings(&self) -> Vec<&'static str> {
+        let names: &[&str] = match self {
             Kernel::SkinVertices => &[
                 "rest_points",
                 "rest_normals",
@@ -145,21 +171,28 @@ impl Kernel {
                 "rotations",
                 "out_vertex_light",
             ],
-            Kernel::Shade {
-                local_lights: false,
-                ..
-            } => &["visibility", "normals", "albedo", "light", "out_radiance"],
-            Kernel::Shade {
-                local_lights: true, ..
-            } => &[
-                "visibility",
-                "normals",
-                "albedo",
-                "light",
-                "vertex_light",
-                "emission",
-                "out_radiance",
+            Kernel::TurnTransfer { .. } => &[
+                "transfer",
+                "transfer_rotation",
+                "rotations",
+                "out_world_transfer",
             ],
-        }
+            Kernel::Shade {
+                local_lights,
+                transfer,
+                ..
+            } => {
+                let mut names = vec!["visibility", "normals", "albedo", "light"];
+                if *local_lights {
+                    names.extend(["vertex_light", "emission"]);
+                }
+                if *transfer {
+                    names.extend(["vertex_info", "world_transfer"]);
+                }
+                names.push("out_radiance");
+                return names;
+            }
+        };
+        names.to_vec()
     }
 }

@@ -76,6 +76,11 @@ impl<B: Backend> ShellSet<B> {
         })
     }
 
+    /// The member index of `object`'s field, if it has one here.
+    pub fn member_of(&self, object: usize) -> Option<usize> {
+        self.members.iter().position(|m| m.object == object)
+    }
+
     pub fn len(&self) -> usize {
         self.members.len()
     }

@@ -14,7 +14,9 @@ use sphere_fit::{Sphere, SphereTree};
 use crate::backend::{Backend, RasterPass};
 use crate::fields::FieldCache;
 use crate::image::Image;
-use crate::kernels::{AccumulateParams, Kernel, FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW};
+use crate::kernels::{
+    AccumulateParams, Kernel, FLAG_BAKED_TRANSFER, FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW,
+};
 use crate::shells::ShellSet;
 use crate::timing::{Stage, StageTimes};
 use crate::RuntimeError;
@@ -123,6 +125,11 @@ impl HostData {
                     FLAG_EMISSIVE
                 } else {
                     0
+                }
+                | if bakes_transfer(object) {
+                    FLAG_BAKED_TRANSFER
+                } else {
+                    0
                 };
             let influences = object.vertex_influences();
             for ((p, n), w) in object
@@ -177,6 +184,15 @@ impl HostData {
     }
 }
 
+/// Whether a receiver is shaded with its baked transfer: a self-shadowing receiver blocking
+/// by its occlusion field (whose own field is left out, so its self-occlusion is baked).
+fn bakes_transfer(object: &scene::Object) -> bool {
+    object.kind == BlockerKind::Field && object.self_shadow && object.receiver
+}
+
+/// Rays per vertex of the baked transfer of rigid self-shadowing receivers.
+pub const TRANSFER_RAYS: usize = 1024;
+
 fn words<T: bytemuck::Pod>(data: &[T]) -> &[u32] {
     bytemuck::cast_slice(data)
 }
@@ -220,6 +236,8 @@ pub struct Plan {
     pub fields: bool,
     /// Gather sources (local lights' SRFs) runs, and shading adds their light.
     pub sources: bool,
+    /// Rigid self-shadowing receivers are shaded with their baked transfer.
+    pub transfer: bool,
 }
 
 /// The pipeline's buffers on a backend.
@@ -231,6 +249,9 @@ pub struct ShexpPipeline<B: Backend> {
     /// Source radiance fields of the local lights (SRF).
     pub sources: ShellSet<B>,
     shadowed: B::Buffer,
+    transfer: B::Buffer,
+    transfer_rotation: B::Buffer,
+    world_transfer: B::Buffer,
     field_stats: B::Buffer,
     vertex_light: B::Buffer,
     emission: B::Buffer,
@@ -312,6 +333,7 @@ impl<B: Backend> ShexpPipeline<B> {
             Kernel::Shade {
                 order: order as u32,
                 local_lights: false,
+                transfer: false,
             },
         ] {
             backend.prepare(&kernel)?;
@@ -326,7 +348,32 @@ impl<B: Backend> ShexpPipeline<B> {
             spheres: layout.spheres > 0,
             fields: !fields.is_empty(),
             sources: !sources.is_empty(),
+            transfer: scene.objects.iter().any(bakes_transfer),
         };
+        // Per vertex, its transfer (object frame) and the offset of its object's rotation
+        // among the field rotations (`u32::MAX`: none).
+        let mut transfer = vec![0.0f32; if plan.transfer { n * v } else { 1 }];
+        let mut transfer_rotation = vec![u32::MAX; v];
+        for (o, object) in scene.objects.iter().enumerate() {
+            if !bakes_transfer(object) {
+                continue;
+            }
+            let member = fields.member_of(o).expect("a field blocker has a field");
+            let bake = field_bake::transfer::bake_transfer(
+                &object.mesh,
+                order,
+                field_bake::transfer::TransferKind::Shadowed,
+                TRANSFER_RAYS,
+                o as u64,
+            );
+            let first = layout.vertex_offsets[o];
+            // Baked with the diffuse 1/pi, which shading applies itself.
+            for (k, value) in bake.transfer.iter().enumerate() {
+                transfer[first * n + k] = (*value * std::f64::consts::PI) as f32;
+            }
+            let slot = (member * sh_core::rotation::block_offset(order)) as u32;
+            transfer_rotation[first..layout.vertex_offsets[o + 1]].fill(slot);
+        }
         if plan.fields {
             backend.prepare(&Kernel::MultiplyFields {
                 order: order as u32,
@@ -361,6 +408,10 @@ impl<B: Backend> ShexpPipeline<B> {
             fields,
             sources,
             shadowed: backend.create_buffer("shadowed", n * v)?,
+            transfer: upload("transfer", words(&transfer))?,
+            transfer_rotation: upload("transfer_rotation", &transfer_rotation)?,
+            world_transfer: backend
+                .create_buffer("world_transfer", if plan.transfer { n * v } else { 1 })?,
             field_stats: backend.create_buffer("field_stats", 2 * v)?,
             vertex_light: backend
                 .create_buffer("vertex_light", if plan.sources { 3 * n * v } else { 1 })?,
@@ -499,7 +550,7 @@ impl<B: Backend> ShexpPipeline<B> {
             }
             self.fields
                 .upload(backend, scene, self.order, scene.time(frame))?;
-            Ok(backend.dispatch(
+            backend.dispatch(
                 &Kernel::MultiplyFields {
                     order: self.order as u32,
                     blockers: self.fields.len() as u32,
@@ -516,7 +567,22 @@ impl<B: Backend> ShexpPipeline<B> {
                     &self.field_stats,
                 ],
                 v,
-            )?)
+            )?;
+            if self.plan.transfer {
+                backend.dispatch(
+                    &Kernel::TurnTransfer {
+                        order: self.order as u32,
+                    },
+                    &[
+                        &self.transfer,
+                        &self.transfer_rotation,
+                        &self.fields.rotations,
+                        &self.world_transfer,
+                    ],
+                    v,
+                )?;
+            }
+            Ok(())
         })?;
         stage(Stage::Sources, &mut || {
             if !self.plan.sources {
@@ -550,10 +616,14 @@ impl<B: Backend> ShexpPipeline<B> {
             let shade = Kernel::Shade {
                 order: self.order as u32,
                 local_lights: self.plan.sources,
+                transfer: self.plan.transfer,
             };
             let mut bindings = vec![visibility, &self.normals, &self.albedo, &self.light];
             if self.plan.sources {
                 bindings.extend([&self.vertex_light, &self.emission]);
+            }
+            if self.plan.transfer {
+                bindings.extend([&self.vertex_info_buffer, &self.world_transfer]);
             }
             bindings.push(&self.radiance);
             Ok(backend.dispatch(&shade, &bindings, v)?)

@@ -172,3 +172,56 @@ pub fn local_light_matches_reference<B: Backend>(backend: &B) {
     // The tile takes the brightest spot away.
     assert!(peaks[1] < 0.8 * peaks[0], "peaks {peaks:?}");
 }
+
+/// A standing ring (torus) as a rigid receiver: with `self_shadow` its baked transfer
+/// darkens its inner side as ray tracing does; without it, the inside is lit as if open.
+pub fn rigid_receiver_self_shadows_by_baked_transfer<B: Backend>(backend: &B) {
+    let ring = |self_shadow: bool| {
+        format!(
+            r#"
+[[object]]
+name = "ring"
+mesh = "torus"
+major_radius = 0.4
+radius = 0.12
+blocker = "field"
+field_face = 8
+field_rays = 256
+self_shadow = {self_shadow}
+[[object.key]]
+time = 0.0
+translate = [0.0, 0.0, 0.8]
+rotate = [1, 0, 0, 90]
+"#
+        )
+    };
+    let mut errors = Vec::new();
+    for self_shadow in [true, false] {
+        let scene = parse(
+            "order = 4\nframes = 1",
+            &format!("{GROUND}{}", ring(self_shadow)),
+        );
+        let (pipeline, v) = frame(backend, &scene);
+        assert_eq!(pipeline.plan.transfer, self_shadow);
+        let reference = reference_frame(&scene, 0, 2048, 19);
+        let ground = scene.objects[0].mesh.positions.len();
+        let (mut sum2, mut sum_ref, mut count) = (0.0, 0.0, 0);
+        for k in ground..v.radiance.len() {
+            for c in 0..3 {
+                let e = v.radiance[k][c] as f64 - reference.radiance[k][c];
+                sum2 += e * e;
+                sum_ref += reference.radiance[k][c];
+                count += 1;
+            }
+        }
+        errors.push(((sum2 / count as f64).sqrt(), sum_ref / count as f64));
+    }
+    let ((with, mean), (without, _)) = (errors[0], errors[1]);
+    assert!(
+        with < 0.5 * without && with < RING_RMSE_BOUND * mean,
+        "ring rmse with transfer {with:.4}, without {without:.4}, mean radiance {mean:.4}"
+    );
+}
+
+/// Bound of the ring's RMSE with baked transfer, relative to its mean reference radiance.
+pub const RING_RMSE_BOUND: f64 = 0.05;

@@ -14,5 +14,6 @@ conformance::backend_tests!(
         sphere_and_field_blockers_multiply,
         plan_leaves_out_unneeded_stages,
         local_light_matches_reference,
+        rigid_receiver_self_shadows_by_baked_transfer,
     ]
 );
