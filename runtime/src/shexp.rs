@@ -31,8 +31,6 @@ pub struct Layout {
     pub bones: usize,
     /// First vertex of each object (and the total at the end).
     pub vertex_offsets: Vec<usize>,
-    /// First bone of each object in the bone palette.
-    pub bone_offsets: Vec<usize>,
 }
 
 /// Vertex and sphere records of a scene in the kernels' layouts.
@@ -98,7 +96,6 @@ impl HostData {
                 clusters: 0,
                 bones: 0,
                 vertex_offsets: Vec::new(),
-                bone_offsets: Vec::new(),
             },
             rest_points: Vec::new(),
             rest_normals: Vec::new(),
@@ -114,7 +111,6 @@ impl HostData {
         for (o, object) in scene.objects.iter().enumerate() {
             let base = data.rest_points.len();
             layout.vertex_offsets.push(base);
-            layout.bone_offsets.push(layout.bones);
             let flags = if object.receiver { FLAG_RECEIVER } else { 0 }
                 | if object.self_shadow {
                     FLAG_SELF_SHADOW

@@ -313,19 +313,6 @@ impl Scene {
             }
         }
     }
-
-    /// Total vertices and blocker spheres.
-    pub fn counts(&self) -> (usize, usize) {
-        let vertices = self.objects.iter().map(|o| o.mesh.positions.len()).sum();
-        let spheres = self
-            .objects
-            .iter()
-            .filter(|o| o.kind == BlockerKind::Spheres)
-            .filter_map(|o| o.blocker.as_ref())
-            .map(|b| b.spheres.len())
-            .sum();
-        (vertices, spheres)
-    }
 }
 
 /// The embedded default scene (what `prt render` shows with no `--scene`): a 6 m ground grid
