@@ -171,6 +171,18 @@ fn render<B: Backend>(
         pipeline.sources.len(),
         pipeline.sources.bytes as f64 / 1e6,
     );
+    let names = |list: &[String]| {
+        if list.is_empty() {
+            "none".to_string()
+        } else {
+            list.join(", ")
+        }
+    };
+    println!(
+        "self-shadowing: {}; left out (flat or convex): {}",
+        names(&pipeline.plan.self_shadowed),
+        names(&pipeline.plan.self_shadow_left_out)
+    );
     let provenance = pipeline
         .fields
         .provenance

@@ -112,7 +112,7 @@ impl HostData {
             let base = data.rest_points.len();
             layout.vertex_offsets.push(base);
             let flags = if object.receiver { FLAG_RECEIVER } else { 0 }
-                | if object.self_shadow {
+                | if shadows_itself(object) {
                     FLAG_SELF_SHADOW
                 } else {
                     0
@@ -183,7 +183,13 @@ impl HostData {
 /// Whether a receiver is shaded with its baked transfer: a self-shadowing receiver blocking
 /// by its occlusion field (whose own field is left out, so its self-occlusion is baked).
 fn bakes_transfer(object: &scene::Object) -> bool {
-    object.kind == BlockerKind::Field && object.self_shadow && object.receiver
+    object.kind == BlockerKind::Field && shadows_itself(object)
+}
+
+/// Whether a receiver gets a self-shadow term: asked for, and its mesh can shadow itself
+/// (flat and convex meshes cannot, so the plan leaves the term out for them).
+fn shadows_itself(object: &scene::Object) -> bool {
+    object.self_shadow && object.receiver && !object.mesh.cannot_shadow_itself()
 }
 
 /// Rays per vertex of the baked transfer of rigid self-shadowing receivers.
@@ -224,7 +230,7 @@ pub struct VertexData {
 
 /// The stages a scene needs, decided at set-up: no sphere stages without sphere blockers,
 /// no field stage without field blockers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Plan {
     /// Accumulate log and exp (SHEXP) run.
     pub spheres: bool,
@@ -234,6 +240,10 @@ pub struct Plan {
     pub sources: bool,
     /// Rigid self-shadowing receivers are shaded with their baked transfer.
     pub transfer: bool,
+    /// Receivers with a self-shadow term (own spheres, or baked transfer).
+    pub self_shadowed: Vec<String>,
+    /// Receivers that asked for self-shadowing but cannot shadow themselves (flat or convex).
+    pub self_shadow_left_out: Vec<String>,
 }
 
 /// The pipeline's buffers on a backend.
@@ -345,6 +355,18 @@ impl<B: Backend> ShexpPipeline<B> {
             fields: !fields.is_empty(),
             sources: !sources.is_empty(),
             transfer: scene.objects.iter().any(bakes_transfer),
+            self_shadowed: scene
+                .objects
+                .iter()
+                .filter(|o| shadows_itself(o))
+                .map(|o| o.name.clone())
+                .collect(),
+            self_shadow_left_out: scene
+                .objects
+                .iter()
+                .filter(|o| o.self_shadow && !shadows_itself(o))
+                .map(|o| o.name.clone())
+                .collect(),
         };
         // Per vertex, its transfer (object frame) and the offset of its object's rotation
         // among the field rotations (`u32::MAX`: none).
@@ -400,7 +422,6 @@ impl<B: Backend> ShexpPipeline<B> {
             })
             .collect();
         Ok(Self {
-            plan,
             fields,
             sources,
             shadowed: backend.create_buffer("shadowed", n * v)?,
@@ -438,6 +459,7 @@ impl<B: Backend> ShexpPipeline<B> {
             vertex_info: data.vertex_info,
             albedo_host: data.albedo,
             layout,
+            plan,
         })
     }
 

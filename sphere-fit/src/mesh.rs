@@ -201,6 +201,25 @@ impl Mesh {
             .sum::<f64>()
     }
 
+    /// Whether no vertex lies in front of any triangle's plane (beyond a relative tolerance):
+    /// a flat mesh, or a convex one wound outward. Such a surface cannot shadow itself, since
+    /// no surface point is above another's tangent plane.
+    pub fn cannot_shadow_itself(&self) -> bool {
+        let Some((lo, hi)) = self.bounds() else {
+            return true;
+        };
+        let tolerance = 1e-9 * (hi - lo).length();
+        (0..self.triangles.len()).all(|t| {
+            let [a, b, c] = self.corners(t);
+            let Some(normal) = (b - a).cross(c - a).try_normalize() else {
+                return true;
+            };
+            self.positions
+                .iter()
+                .all(|p| (*p - a).dot(normal) <= tolerance)
+        })
+    }
+
     /// A UV sphere of `radius` at `center`, outward winding.
     pub fn uv_sphere(center: DVec3, radius: f64, rings: usize, segments: usize) -> Mesh {
         Mesh::revolve(rings, segments, |u, v| {

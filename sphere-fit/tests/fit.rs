@@ -302,3 +302,14 @@ fn random_obj_text_never_panics() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn flat_and_convex_meshes_cannot_shadow_themselves() {
+    assert!(Mesh::grid_plane(2.0, 1.0, 4, 3).cannot_shadow_itself());
+    assert!(Mesh::cuboid(DVec3::new(0.5, 0.2, 0.1)).cannot_shadow_itself());
+    assert!(Mesh::uv_sphere(DVec3::ZERO, 1.0, 8, 12).cannot_shadow_itself());
+    assert!(!Mesh::torus(1.0, 0.25, 16, 8).cannot_shadow_itself());
+    let mut inward = Mesh::cuboid(DVec3::ONE);
+    inward.flip();
+    assert!(!inward.cannot_shadow_itself());
+}

@@ -107,8 +107,15 @@ pub fn sphere_and_field_blockers_multiply<B: Backend>(backend: &B) {
 }
 
 /// A scene with only sphere blockers plans no field stage, and one with no blockers plans
-/// neither (decided from the plan, not from timing).
+/// neither; a convex receiver asking for self-shadowing gets no self-shadow term (decided
+/// from the plan, not from timing).
 pub fn plan_leaves_out_unneeded_stages<B: Backend>(backend: &B) {
+    let convex = slab(0.0).replace("receiver = false", "self_shadow = true");
+    let scene = parse("order = 4\nframes = 1", &format!("{GROUND}{convex}"));
+    let pipeline = ShexpPipeline::new(backend, &scene).unwrap();
+    assert!(pipeline.plan.fields && !pipeline.plan.transfer && !pipeline.plan.sources);
+    assert!(pipeline.plan.self_shadowed.is_empty());
+    assert_eq!(pipeline.plan.self_shadow_left_out, vec!["slab".to_string()]);
     let spheres_only = parse("order = 4\nframes = 1", &format!("{GROUND}{BALL}"));
     let pipeline = ShexpPipeline::new(backend, &spheres_only).unwrap();
     assert!(pipeline.plan.spheres && !pipeline.plan.fields);
@@ -225,3 +232,47 @@ rotate = [1, 0, 0, 90]
 
 /// Bound of the ring's RMSE with baked transfer, relative to its mean reference radiance.
 pub const RING_RMSE_BOUND: f64 = 0.05;
+
+/// Two rigid blockers whose shadows overlap (two tiles at different heights, offset) multiply
+/// as ray tracing of both meshes says, and the overlap is darker than either alone.
+pub fn overlapping_field_blockers_multiply<B: Backend>(backend: &B) {
+    let tile = |name: &str, x: f64, z: f64| {
+        slab(0.0)
+            .replace("name = \"slab\"", &format!("name = \"{name}\""))
+            .replace("size = [0.8, 0.4, 0.2]", "size = [0.7, 0.7, 0.08]")
+            .replace(
+                "translate = [0.0, 0.0, 0.9]",
+                &format!("translate = [{x}, 0.0, {z}]"),
+            )
+    };
+    let (low, high) = (tile("low", -0.25, 0.9), tile("high", 0.25, 1.4));
+    let header = "order = 4\nframes = 1";
+    let both = parse(header, &format!("{GROUND}{low}{high}"));
+    let (pipeline, v) = frame(backend, &both);
+    assert_eq!(pipeline.fields.len(), 2);
+    let reference = reference_frame(&both, 0, 2048, 23);
+    let stats = compare(&v.radiance, &reference);
+    let (rmse, max) = (
+        stats.rmse / stats.mean_reference,
+        stats.max / stats.mean_reference,
+    );
+    assert!(
+        rmse < SLAB_RMSE_BOUND && max < SLAB_MAX_BOUND,
+        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
+    );
+    let darkest = |scene: &Scene| {
+        let (_, v) = frame(backend, scene);
+        let ground = scene.objects[0].mesh.positions.len();
+        v.radiance[..ground]
+            .iter()
+            .map(|c| c[1])
+            .fold(f32::INFINITY, f32::min)
+    };
+    let alone = darkest(&parse(header, &format!("{GROUND}{low}")))
+        .min(darkest(&parse(header, &format!("{GROUND}{high}"))));
+    let together = darkest(&both);
+    assert!(
+        together < 0.95 * alone,
+        "darkest: together {together}, alone {alone}"
+    );
+}

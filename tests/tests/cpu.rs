@@ -15,5 +15,6 @@ conformance::backend_tests!(
         plan_leaves_out_unneeded_stages,
         local_light_matches_reference,
         rigid_receiver_self_shadows_by_baked_transfer,
+        overlapping_field_blockers_multiply,
     ]
 );
