@@ -53,6 +53,8 @@ pub struct RenderArgs {
 const COMPILED_BACKENDS: &[&str] = &[
     #[cfg(feature = "cpu")]
     "cpu",
+    #[cfg(feature = "wgpu")]
+    "wgpu",
 ];
 
 enum Output {
@@ -123,6 +125,11 @@ pub fn run(args: RenderArgs) -> Result<()> {
             &output,
             &args,
         ),
+        #[cfg(feature = "wgpu")]
+        "wgpu" => {
+            let backend = backend_wgpu::WgpuBackend::new().context("opening the wgpu backend")?;
+            render(&backend, &scene, &frames, &output, &args)
+        }
         other => Err(InputError(format!(
             "--backend {other}: not compiled in (compiled in: {})",
             COMPILED_BACKENDS.join(", ")

@@ -35,7 +35,7 @@ pub fn eval_source() -> String {
     out
 }
 
-fn eval_function(order: usize) -> String {
+pub(crate) fn eval_function(order: usize) -> String {
     let n = order * order;
     let mut s = String::new();
     writeln!(

@@ -8,14 +8,17 @@
 //! - [`eval_source`]: per-order basis polynomials in Sloan's 2013 scheme.
 //! - [`product_source`]: per-order products and squares, factored as in Snyder 2006.
 //! - [`rotation_source`]: per-order rotation band matrices (Ivanic-Ruedenberg, unrolled).
+//! - [`wgsl_source`]: the basis, products and squares in WGSL for the GPU backends.
 
 mod eval;
 mod product;
 mod rotation;
+mod wgsl;
 
 pub use eval::eval_source;
 pub use product::{plan_product, plan_square, product_source, ProductPlan};
 pub use rotation::rotation_source;
+pub use wgsl::{wgsl_source, WGSL_ORDERS};
 
 /// The header every generated file starts with.
 pub(crate) fn header(what: &str) -> String {
@@ -39,6 +42,7 @@ pub(crate) fn literal(x: f64) -> String {
 pub const EVAL_PATH: &str = "../sh-core/src/generated/eval.rs";
 pub const PRODUCT_PATH: &str = "../sh-core/src/generated/product.rs";
 pub const ROTATION_PATH: &str = "../sh-core/src/generated/rotation.rs";
+pub const WGSL_PATH: &str = "../backend-wgpu/src/shaders/sh.wgsl";
 
 /// Every generated file with the function that writes it.
 pub fn generated_files() -> Vec<(&'static str, String)> {
@@ -46,5 +50,6 @@ pub fn generated_files() -> Vec<(&'static str, String)> {
         (EVAL_PATH, eval_source()),
         (PRODUCT_PATH, product_source()),
         (ROTATION_PATH, rotation_source()),
+        (WGSL_PATH, wgsl_source()),
     ]
 }

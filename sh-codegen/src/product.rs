@@ -227,7 +227,7 @@ fn emit_body(plan: &ProductPlan, square: bool) -> String {
 }
 
 /// The whole function: `product_order{n}(a, b, c)` or, for `square`, `square_order{n}(f, c)`.
-fn function(plan: &ProductPlan, square: bool) -> String {
+pub(crate) fn function(plan: &ProductPlan, square: bool) -> String {
     let (order, n) = (plan.order, num_coeffs(plan.order));
     let (name, what, inputs) = if square {
         ("square", "f * f", format!("f: &[T; {n}]"))

@@ -1,0 +1,384 @@
+//! The Backend trait on wgpu: one device and queue, buffers with every usage the pipelines
+//! need, compute pipelines built per kernel and order on demand (cached), one submission
+//! per dispatch, readback through mapped staging buffers.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+use runtime::image::Image;
+use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
+use sh_exp::methods::ExpMethod;
+use sh_exp::tables::HasTables;
+
+use crate::kernels::{self, LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
+
+/// A buffer on the device (32-bit words).
+pub struct WgpuBuffer {
+    buffer: wgpu::Buffer,
+    words: usize,
+}
+
+/// The wgpu backend (Vulkan, headless).
+pub struct WgpuBackend {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    pipelines: RefCell<HashMap<(&'static str, u32), wgpu::ComputePipeline>>,
+    tables: RefCell<HashMap<u32, (wgpu::Buffer, wgpu::Buffer, f32)>>,
+    raster: RefCell<Option<wgpu::RenderPipeline>>,
+    params: wgpu::Buffer,
+    placeholder: wgpu::Buffer,
+}
+
+const USAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
+    .union(wgpu::BufferUsages::COPY_DST)
+    .union(wgpu::BufferUsages::COPY_SRC)
+    .union(wgpu::BufferUsages::INDEX);
+
+fn device_error(e: impl std::fmt::Display) -> BackendError {
+    BackendError::Device(e.to_string())
+}
+
+impl WgpuBackend {
+    /// Opens the first Vulkan adapter (a GPU, or lavapipe).
+    pub fn new() -> Result<Self, BackendError> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::VULKAN,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| BackendError::NoAdapter(format!("wgpu found no Vulkan adapter: {e}")))?;
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("backend-wgpu"),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(device_error)?;
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("params"),
+            size: 32,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let placeholder = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("placeholder"),
+            size: 16,
+            usage: USAGE,
+            mapped_at_creation: false,
+        });
+        Ok(Self {
+            device,
+            queue,
+            info,
+            pipelines: RefCell::new(HashMap::new()),
+            tables: RefCell::new(HashMap::new()),
+            raster: RefCell::new(None),
+            params,
+            placeholder,
+        })
+    }
+
+    fn pipeline(&self, kernel: &Kernel) -> Result<wgpu::ComputePipeline, BackendError> {
+        let order = kernels::order_of(kernel);
+        if !ORDERS.contains(&order) {
+            return Err(BackendError::Unsupported {
+                kernel: kernel.name(),
+                reason: format!("order {order}: the WGSL kernels are generated for orders 2..=6"),
+            });
+        }
+        if let Kernel::Exp {
+            method: ExpMethod::Accurate,
+            ..
+        } = kernel
+        {
+            return Err(BackendError::Unsupported {
+                kernel: kernel.name(),
+                reason: "the accurate exp (f64 eigen-decomposition) runs on the CPU backend only"
+                    .into(),
+            });
+        }
+        let key = (kernel.name(), order);
+        if let Some(p) = self.pipelines.borrow().get(&key) {
+            return Ok(p.clone());
+        }
+        let source = kernels::module_source(kernel.name(), order);
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(kernel.name()),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+        let pipeline = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(kernel.name()),
+                layout: None,
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(BackendError::Device(format!(
+                "{} at order {order}: {e}",
+                kernel.name()
+            )));
+        }
+        self.pipelines.borrow_mut().insert(key, pipeline.clone());
+        Ok(pipeline)
+    }
+
+    /// The sphere log table, the OL table and the inside DC of `order`, uploaded once.
+    fn tables(&self, order: u32) -> (wgpu::Buffer, wgpu::Buffer, f32) {
+        if let Some(t) = self.tables.borrow().get(&order) {
+            return t.clone();
+        }
+        let t = f32::tables(order as usize);
+        let upload = |label: &str, data: &[f32]| {
+            let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (4 * data.len().max(1)) as u64,
+                usage: USAGE,
+                mapped_at_creation: false,
+            });
+            self.queue
+                .write_buffer(&buffer, 0, bytemuck::cast_slice(data));
+            buffer
+        };
+        let mut ol = t.ol.a.clone();
+        ol.extend_from_slice(&t.ol.b);
+        let entry = (
+            upload("log_table", &t.spheres.values),
+            upload("ol_table", &ol),
+            t.spheres.inside_dc,
+        );
+        self.tables.borrow_mut().insert(order, entry.clone());
+        entry
+    }
+
+    fn submit_and_wait(&self, encoder: wgpu::CommandEncoder) -> Result<(), BackendError> {
+        self.queue.submit([encoder.finish()]);
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(device_error)
+    }
+
+    fn read_bytes(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, BackendError> {
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        self.submit_and_wait(encoder)?;
+        let slice = staging.slice(..);
+        let (send, receive) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = send.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(device_error)?;
+        receive
+            .recv()
+            .map_err(device_error)?
+            .map_err(device_error)?;
+        let bytes = slice.get_mapped_range().map_err(device_error)?.to_vec();
+        staging.unmap();
+        Ok(bytes)
+    }
+}
+
+impl Backend for WgpuBackend {
+    type Buffer = WgpuBuffer;
+
+    fn adapter_info(&self) -> AdapterInfo {
+        AdapterInfo {
+            backend: "wgpu",
+            device: format!("{} ({:?})", self.info.name, self.info.device_type),
+            driver: format!("{} {}", self.info.driver, self.info.driver_info),
+        }
+    }
+
+    fn create_buffer(&self, label: &'static str, words: usize) -> Result<WgpuBuffer, BackendError> {
+        let words = words.max(1);
+        Ok(WgpuBuffer {
+            buffer: self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 4 * words as u64,
+                usage: USAGE,
+                mapped_at_creation: false,
+            }),
+            words,
+        })
+    }
+
+    fn write_buffer(&self, buffer: &WgpuBuffer, data: &[u32]) -> Result<(), BackendError> {
+        if data.len() > buffer.words {
+            return Err(BackendError::Device(format!(
+                "writing {} words into a buffer of {}",
+                data.len(),
+                buffer.words
+            )));
+        }
+        if !data.is_empty() {
+            self.queue
+                .write_buffer(&buffer.buffer, 0, bytemuck::cast_slice(data));
+        }
+        Ok(())
+    }
+
+    fn read_buffer(&self, buffer: &WgpuBuffer) -> Result<Vec<u32>, BackendError> {
+        let bytes = self.read_bytes(&buffer.buffer, 4 * buffer.words as u64)?;
+        Ok(bytemuck::cast_slice(&bytes).to_vec())
+    }
+
+    fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {
+        self.pipeline(kernel)?;
+        if matches!(kernel, Kernel::AccumulateLog(_) | Kernel::Exp { .. }) {
+            self.tables(kernels::order_of(kernel));
+        }
+        Ok(())
+    }
+
+    fn dispatch(
+        &self,
+        kernel: &Kernel,
+        bindings: &[&WgpuBuffer],
+        items: u32,
+    ) -> Result<(), BackendError> {
+        let names = kernel.bindings();
+        if bindings.len() != names.len() {
+            return Err(BackendError::Bindings {
+                kernel: kernel.name(),
+                reason: format!(
+                    "{} bindings given, {} expected",
+                    bindings.len(),
+                    names.len()
+                ),
+            });
+        }
+        if items == 0 {
+            return Ok(());
+        }
+        let pipeline = self.pipeline(kernel)?;
+        let order = kernels::order_of(kernel);
+        let (log_table, ol_table, inside_dc) = self.tables(order);
+        self.queue.write_buffer(
+            &self.params,
+            0,
+            bytemuck::cast_slice(&kernels::params(kernel, items, inside_dc)),
+        );
+        let mut entries: Vec<wgpu::BindGroupEntry> = names
+            .iter()
+            .zip(bindings)
+            .map(|(name, b)| wgpu::BindGroupEntry {
+                binding: kernels::binding_of(kernel, name),
+                resource: b.buffer.as_entire_binding(),
+            })
+            .collect();
+        for name in kernels::optional_bindings(kernel) {
+            if !names.contains(name) {
+                entries.push(wgpu::BindGroupEntry {
+                    binding: kernels::binding_of(kernel, name),
+                    resource: self.placeholder.as_entire_binding(),
+                });
+            }
+        }
+        entries.push(wgpu::BindGroupEntry {
+            binding: PARAMS_BINDING,
+            resource: self.params.as_entire_binding(),
+        });
+        match kernel {
+            Kernel::AccumulateLog(_) => entries.push(wgpu::BindGroupEntry {
+                binding: LOG_TABLE_BINDING,
+                resource: log_table.as_entire_binding(),
+            }),
+            Kernel::Exp { .. } => entries.push(wgpu::BindGroupEntry {
+                binding: OL_TABLE_BINDING,
+                resource: ol_table.as_entire_binding(),
+            }),
+            _ => {}
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(kernel.name()),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &group, &[]);
+            pass.dispatch_workgroups(items.div_ceil(64), 1, 1);
+        }
+        self.queue.submit([encoder.finish()]);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(BackendError::Bindings {
+                kernel: kernel.name(),
+                reason: e.to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    fn raster(
+        &self,
+        pass: &RasterPass,
+        positions: &WgpuBuffer,
+        colors: &WgpuBuffer,
+        indices: &WgpuBuffer,
+        triangles: u32,
+    ) -> Result<Image, BackendError> {
+        crate::raster::draw(self, pass, positions, colors, indices, triangles)
+    }
+
+    fn sync(&self) -> Result<(), BackendError> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(device_error)
+    }
+}
+
+impl WgpuBackend {
+    pub(crate) fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    pub(crate) fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    pub(crate) fn raster_pipeline(&self) -> wgpu::RenderPipeline {
+        if let Some(p) = self.raster.borrow().as_ref() {
+            return p.clone();
+        }
+        let p = crate::raster::pipeline(&self.device);
+        *self.raster.borrow_mut() = Some(p.clone());
+        p
+    }
+
+    pub(crate) fn read_raw(
+        &self,
+        buffer: &wgpu::Buffer,
+        size: u64,
+    ) -> Result<Vec<u8>, BackendError> {
+        self.read_bytes(buffer, size)
+    }
+
+    pub(crate) fn buffer(b: &WgpuBuffer) -> &wgpu::Buffer {
+        &b.buffer
+    }
+}

@@ -1,0 +1,654 @@
+// The pipelines' kernels in WGSL (semantics: runtime/src/kernels.rs; reference: backend-cpu).
+// The backend builds one module per kernel and order: a prelude (ORDER, N, the `Sh` alias,
+// sh_eval / sh_product / sh_square bound to the order's generated functions from sh.wgsl,
+// ZONAL_TO_FULL), the `common` section, and the kernel's own section. Sections start with a
+// line `//// name`. Every kernel reads `params.items` and runs one invocation per item.
+
+//// common
+struct Params {
+    items: u32,
+    a: u32,
+    b: u32,
+    c: u32,
+    x: f32,
+    y: f32,
+    z: f32,
+    w: f32,
+}
+@group(0) @binding(20) var<uniform> params: Params;
+const PI: f32 = 3.14159265358979;
+const SQRT_4PI: f32 = 3.544907701811032;
+
+fn sh_zero() -> Sh {
+    var z: Sh;
+    return z;
+}
+
+// The zonal function `zonal` (ORDER coefficients) turned to the unit vector `axis`, added.
+fn add_rotated_zonal(zonal: array<f32, 8>, axis: vec3<f32>, out: ptr<function, Sh>) {
+    var basis = sh_eval(axis);
+    for (var l = 0u; l < ORDER; l++) {
+        let scale = zonal[l] * ZONAL_TO_FULL[l];
+        for (var i = l * l; i < (l + 1u) * (l + 1u); i++) {
+            (*out)[i] += scale * basis[i];
+        }
+    }
+}
+
+//// bones
+// Column-major bone matrix `b` of the `bones` binding times `v`.
+fn bone_mul(b: u32, v: vec4<f32>) -> vec3<f32> {
+    let o = 16u * b;
+    return vec3<f32>(
+        bones[o] * v.x + bones[o + 4u] * v.y + bones[o + 8u] * v.z + bones[o + 12u] * v.w,
+        bones[o + 1u] * v.x + bones[o + 5u] * v.y + bones[o + 9u] * v.z + bones[o + 13u] * v.w,
+        bones[o + 2u] * v.x + bones[o + 6u] * v.y + bones[o + 10u] * v.z + bones[o + 14u] * v.w,
+    );
+}
+
+//// skin_vertices
+@group(0) @binding(0) var<storage, read> rest_points: array<f32>;
+@group(0) @binding(1) var<storage, read> rest_normals: array<f32>;
+@group(0) @binding(2) var<storage, read> influences: array<u32>;
+@group(0) @binding(3) var<storage, read> bones: array<f32>;
+@group(0) @binding(4) var<storage, read_write> out_points: array<f32>;
+@group(0) @binding(5) var<storage, read_write> out_normals: array<f32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    let rp = vec4<f32>(rest_points[4u * i], rest_points[4u * i + 1u], rest_points[4u * i + 2u], 1.0);
+    let rn = vec4<f32>(rest_normals[4u * i], rest_normals[4u * i + 1u], rest_normals[4u * i + 2u], 0.0);
+    var p = vec3<f32>(0.0);
+    var n = vec3<f32>(0.0);
+    for (var k = 0u; k < 4u; k++) {
+        let w = bitcast<f32>(influences[8u * i + 4u + k]);
+        if w != 0.0 {
+            let b = influences[8u * i + k];
+            p += w * bone_mul(b, rp);
+            n += w * bone_mul(b, rn);
+        }
+    }
+    let len = sqrt(dot(n, n));
+    if len > 0.0 {
+        n = n / len;
+    } else {
+        n = rn.xyz;
+    }
+    out_points[4u * i] = p.x;
+    out_points[4u * i + 1u] = p.y;
+    out_points[4u * i + 2u] = p.z;
+    out_points[4u * i + 3u] = 0.0;
+    out_normals[4u * i] = n.x;
+    out_normals[4u * i + 1u] = n.y;
+    out_normals[4u * i + 2u] = n.z;
+    out_normals[4u * i + 3u] = 0.0;
+}
+
+//// skin_spheres
+@group(0) @binding(0) var<storage, read> rest_spheres: array<f32>;
+@group(0) @binding(1) var<storage, read> influences: array<u32>;
+@group(0) @binding(2) var<storage, read> bones: array<f32>;
+@group(0) @binding(3) var<storage, read_write> out_spheres: array<f32>;
+
+fn column_scale(b: u32) -> f32 {
+    let o = 16u * b;
+    let c0 = vec3<f32>(bones[o], bones[o + 1u], bones[o + 2u]);
+    let c1 = vec3<f32>(bones[o + 4u], bones[o + 5u], bones[o + 6u]);
+    let c2 = vec3<f32>(bones[o + 8u], bones[o + 9u], bones[o + 10u]);
+    return (sqrt(dot(c0, c0)) + sqrt(dot(c1, c1)) + sqrt(dot(c2, c2))) / 3.0;
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    let r = vec4<f32>(rest_spheres[4u * i], rest_spheres[4u * i + 1u], rest_spheres[4u * i + 2u], 1.0);
+    var center = vec3<f32>(0.0);
+    var scale = 0.0;
+    for (var k = 0u; k < 4u; k++) {
+        let w = bitcast<f32>(influences[8u * i + 4u + k]);
+        if w != 0.0 {
+            let b = influences[8u * i + k];
+            center += w * bone_mul(b, r);
+            scale += w * column_scale(b);
+        }
+    }
+    out_spheres[4u * i] = center.x;
+    out_spheres[4u * i + 1u] = center.y;
+    out_spheres[4u * i + 2u] = center.z;
+    out_spheres[4u * i + 3u] = rest_spheres[4u * i + 3u] * scale;
+}
+
+//// bound_clusters
+@group(0) @binding(0) var<storage, read> spheres: array<f32>;
+@group(0) @binding(1) var<storage, read> clusters: array<u32>;
+@group(0) @binding(2) var<storage, read_write> out_bounds: array<f32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let k = id.x;
+    if k >= params.items {
+        return;
+    }
+    let first = clusters[4u * k];
+    let count = clusters[4u * k + 1u];
+    var center = vec3<f32>(0.0);
+    for (var s = first; s < first + count; s++) {
+        center += vec3<f32>(spheres[4u * s], spheres[4u * s + 1u], spheres[4u * s + 2u]);
+    }
+    center = center / f32(max(count, 1u));
+    var radius = 0.0;
+    for (var s = first; s < first + count; s++) {
+        let d = vec3<f32>(spheres[4u * s], spheres[4u * s + 1u], spheres[4u * s + 2u]) - center;
+        radius = max(radius, sqrt(dot(d, d)) + spheres[4u * s + 3u]);
+    }
+    out_bounds[4u * k] = center.x;
+    out_bounds[4u * k + 1u] = center.y;
+    out_bounds[4u * k + 2u] = center.z;
+    out_bounds[4u * k + 3u] = radius;
+}
+
+//// accumulate_log
+@group(0) @binding(0) var<storage, read> points: array<f32>;
+@group(0) @binding(1) var<storage, read> normals: array<f32>;
+@group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
+@group(0) @binding(3) var<storage, read> spheres: array<f32>;
+@group(0) @binding(4) var<storage, read> clusters: array<u32>;
+@group(0) @binding(5) var<storage, read> bounds: array<f32>;
+@group(0) @binding(6) var<storage, read_write> out_log: array<f32>;
+@group(0) @binding(7) var<storage, read_write> out_stats: array<u32>;
+@group(0) @binding(16) var<storage, read> log_table: array<f32>;
+
+const THETA_INTERVALS: f32 = 1024.0;
+
+fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>, min_sin: f32) -> bool {
+    return r < dist * min_sin || dot(offset, n) < -r;
+}
+
+fn add_sphere_log(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh>) {
+    if radius <= 0.0 {
+        return;
+    }
+    if dist < radius {
+        (*out)[0] += params.z;
+        return;
+    }
+    let theta = PI / 2.0 - acos(min(radius / dist, 1.0));
+    let x = min(max(theta * (THETA_INTERVALS / (PI / 2.0)), 0.0), THETA_INTERVALS);
+    let k = min(u32(x), 1023u);
+    let t = x - f32(k);
+    var zonal: array<f32, 8>;
+    for (var l = 0u; l < ORDER; l++) {
+        let lo = log_table[k * ORDER + l];
+        let hi = log_table[(k + 1u) * ORDER + l];
+        zonal[l] = lo + t * (hi - lo);
+    }
+    add_rotated_zonal(zonal, offset / dist, out);
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    var out = sh_zero();
+    var accumulated = 0u;
+    var skipped = 0u;
+    let object = vertex_info[2u * i];
+    let flags = vertex_info[2u * i + 1u];
+    if (flags & 1u) != 0u {
+        let p = vec3<f32>(points[4u * i], points[4u * i + 1u], points[4u * i + 2u]);
+        let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
+        for (var c = 0u; c < params.a; c++) {
+            let first = clusters[4u * c];
+            let count = clusters[4u * c + 1u];
+            let own = clusters[4u * c + 2u] == object;
+            if own && (flags & 2u) == 0u {
+                skipped += count;
+                continue;
+            }
+            let bc = vec3<f32>(bounds[4u * c], bounds[4u * c + 1u], bounds[4u * c + 2u]);
+            let boffset = bc - p;
+            let bdist = sqrt(dot(boffset, boffset));
+            if bdist > bounds[4u * c + 3u] && culled(boffset, bdist, bounds[4u * c + 3u], n, params.x) {
+                skipped += count;
+                continue;
+            }
+            for (var s = first; s < first + count; s++) {
+                let offset = vec3<f32>(spheres[4u * s], spheres[4u * s + 1u], spheres[4u * s + 2u]) - p;
+                let dist = sqrt(dot(offset, offset));
+                let r = spheres[4u * s + 3u];
+                if culled(offset, dist, r, n, params.x) || (own && dist < (1.0 + params.y) * r) {
+                    skipped += 1u;
+                    continue;
+                }
+                add_sphere_log(offset, dist, r, &out);
+                accumulated += 1u;
+            }
+        }
+    }
+    for (var k = 0u; k < N; k++) {
+        out_log[N * i + k] = out[k];
+    }
+    out_stats[2u * i] = accumulated;
+    out_stats[2u * i + 1u] = skipped;
+}
+
+//// exp
+@group(0) @binding(0) var<storage, read> log_in: array<f32>;
+@group(0) @binding(1) var<storage, read_write> out_visibility: array<f32>;
+// OL_ENTRIES a values, then OL_ENTRIES b values.
+@group(0) @binding(17) var<storage, read> ol_table: array<f32>;
+
+const OL_ENTRIES: u32 = 64u;
+const OL_MAX_NORM: f32 = 8.0;
+
+fn ol(hat: Sh, norm: f32) -> Sh {
+    let x = min(max(norm * (f32(OL_ENTRIES - 1u) / OL_MAX_NORM), 0.0), f32(OL_ENTRIES - 1u));
+    let k = min(u32(x), OL_ENTRIES - 2u);
+    let t = x - f32(k);
+    let a = ol_table[k] + t * (ol_table[k + 1u] - ol_table[k]);
+    let b = ol_table[OL_ENTRIES + k] + t * (ol_table[OL_ENTRIES + k + 1u] - ol_table[OL_ENTRIES + k]);
+    var out: Sh;
+    for (var i = 0u; i < N; i++) {
+        out[i] = b * hat[i];
+    }
+    out[0] = a * SQRT_4PI;
+    return out;
+}
+
+// 1 + hat (1 + hat/2 (1 + hat/3 (...))) with `terms` products.
+fn series(hat: Sh, terms: u32) -> Sh {
+    var out = sh_zero();
+    out[0] = SQRT_4PI;
+    for (var k = terms; k >= 1u; k--) {
+        let tmp = sh_product(hat, out);
+        let inv = 1.0 / f32(k);
+        for (var i = 0u; i < N; i++) {
+            out[i] = tmp[i] * inv;
+        }
+        out[0] += SQRT_4PI;
+    }
+    return out;
+}
+
+// params.a: 0 OL, 1 HYB, 2 PS; params.b: PS terms; params.x: HYB threshold.
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    var hat: Sh;
+    var norm2 = 0.0;
+    for (var k = 1u; k < N; k++) {
+        hat[k] = log_in[N * i + k];
+        norm2 += hat[k] * hat[k];
+    }
+    let dc = exp(log_in[N * i] * (1.0 / SQRT_4PI));
+    var norm = sqrt(norm2);
+    var out: Sh;
+    if params.a == 0u {
+        out = ol(hat, norm);
+    } else {
+        let limit = select(1.0, params.x, params.a == 1u);
+        var k = 0u;
+        while norm > limit && k < 64u {
+            norm *= 0.5;
+            k++;
+        }
+        if k > 0u {
+            let scale = exp2(-f32(k));
+            for (var j = 0u; j < N; j++) {
+                hat[j] *= scale;
+            }
+        }
+        if params.a == 1u {
+            out = ol(hat, norm);
+        } else {
+            out = series(hat, params.b);
+        }
+        for (var s = 0u; s < k; s++) {
+            out = sh_square(out);
+        }
+    }
+    for (var j = 0u; j < N; j++) {
+        out_visibility[N * i + j] = out[j] * dc;
+    }
+}
+
+//// rotation
+// Packed SH band matrices at word `offset` of the `rotations` binding applied to `f_in`.
+fn apply_packed(offset: u32, f_in: Sh) -> Sh {
+    var out: Sh;
+    out[0] = f_in[0];
+    var block = offset;
+    for (var l = 1u; l < ORDER; l++) {
+        let size = 2u * l + 1u;
+        let start = l * l;
+        for (var row = 0u; row < size; row++) {
+            var acc = 0.0;
+            for (var col = 0u; col < size; col++) {
+                acc += rotations[block + row * size + col] * f_in[start + col];
+            }
+            out[start + row] = acc;
+        }
+        block += size * size;
+    }
+    return out;
+}
+
+//// field
+// A field record (runtime/src/kernels.rs, FIELD_RECORD_WORDS = 32) at word `r`.
+fn field_world_value(r: u32, p: vec3<f32>) -> Sh {
+    let q = vec3<f32>(
+        rf(r, 0u) * p.x + rf(r, 1u) * p.y + rf(r, 2u) * p.z + rf(r, 3u),
+        rf(r, 4u) * p.x + rf(r, 5u) * p.y + rf(r, 6u) * p.z + rf(r, 7u),
+        rf(r, 8u) * p.x + rf(r, 9u) * p.y + rf(r, 10u) * p.z + rf(r, 11u),
+    );
+    let local = shell_lookup(r, q);
+    return apply_packed(records[r + 25u], local);
+}
+
+fn rf(r: u32, k: u32) -> f32 {
+    return bitcast<f32>(records[r + k]);
+}
+
+// The face and continuous texel coordinates of a direction (sh-core's cube convention).
+fn direction_texel(d: vec3<f32>, size: u32) -> vec3<f32> {
+    let a = abs(d);
+    var face = 0u;
+    var s = 0.0;
+    var t = 0.0;
+    if a.x >= a.y && a.x >= a.z {
+        if d.x > 0.0 {
+            face = 0u; s = -d.z / a.x; t = -d.y / a.x;
+        } else {
+            face = 1u; s = d.z / a.x; t = -d.y / a.x;
+        }
+    } else if a.y >= a.z {
+        if d.y > 0.0 {
+            face = 2u; s = d.x / a.y; t = d.z / a.y;
+        } else {
+            face = 3u; s = d.x / a.y; t = -d.z / a.y;
+        }
+    } else if d.z > 0.0 {
+        face = 4u; s = d.x / a.z; t = -d.y / a.z;
+    } else {
+        face = 5u; s = -d.x / a.z; t = -d.y / a.z;
+    }
+    let fs = f32(size);
+    let u = clamp((s + 1.0) / 2.0 * fs - 0.5, 0.0, fs - 1.0);
+    let v = clamp((t + 1.0) / 2.0 * fs - 0.5, 0.0, fs - 1.0);
+    return vec3<f32>(f32(face), u, v);
+}
+
+fn shell_lookup(r: u32, q: vec3<f32>) -> Sh {
+    let center = vec3<f32>(rf(r, 16u), rf(r, 17u), rf(r, 18u));
+    let first = rf(r, 19u);
+    let last = rf(r, 20u);
+    let shells = records[r + 22u];
+    let size = records[r + 23u];
+    let base = records[r + 24u];
+    let offset = q - center;
+    let dist = sqrt(dot(offset, offset));
+    var dir = vec3<f32>(0.0, 0.0, 1.0);
+    if dist > 0.0 {
+        dir = offset / dist;
+    }
+    var x = 0.0;
+    if dist >= last {
+        x = f32(shells - 1u);
+    } else if dist > first {
+        x = log(dist / first) / log(last / first) * f32(shells - 1u);
+    }
+    let k = min(u32(x), shells - 2u);
+    let wk = x - f32(k);
+    let fuv = direction_texel(dir, size);
+    let face = u32(fuv.x);
+    let i = min(u32(fuv.y), size - 1u);
+    let j = min(u32(fuv.z), size - 1u);
+    let i1 = min(i + 1u, size - 1u);
+    let j1 = min(j + 1u, size - 1u);
+    let fu = fuv.y - f32(i);
+    let fv = fuv.z - f32(j);
+    var out = sh_zero();
+    for (var sh = 0u; sh < 2u; sh++) {
+        let shell = k + sh;
+        let ws = select(1.0 - wk, wk, sh == 1u);
+        var ii = array<u32, 4>(i, i1, i, i1);
+        var jj = array<u32, 4>(j, j, j1, j1);
+        var ww = array<f32, 4>((1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv);
+        for (var c = 0u; c < 4u; c++) {
+            let weight = ws * ww[c];
+            if weight == 0.0 {
+                continue;
+            }
+            let texel = ((shell * 6u + face) * size + jj[c]) * size + ii[c];
+            for (var m = 0u; m < N; m++) {
+                out[m] += weight * samples[base + texel * N + m];
+            }
+        }
+    }
+    return out;
+}
+
+// Distance to the record's bound and whether the bound is below the horizon.
+fn reach(r: u32, p: vec3<f32>, n: vec3<f32>) -> vec2<f32> {
+    let d = vec3<f32>(rf(r, 12u), rf(r, 13u), rf(r, 14u)) - p;
+    let below = dot(d, n) < -rf(r, 15u);
+    return vec2<f32>(sqrt(dot(d, d)), select(0.0, 1.0, below));
+}
+
+//// multiply_fields
+@group(0) @binding(0) var<storage, read> points: array<f32>;
+@group(0) @binding(1) var<storage, read> normals: array<f32>;
+@group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
+@group(0) @binding(3) var<storage, read> visibility: array<f32>;
+@group(0) @binding(4) var<storage, read> records: array<u32>;
+@group(0) @binding(5) var<storage, read> samples: array<f32>;
+@group(0) @binding(6) var<storage, read> rotations: array<f32>;
+@group(0) @binding(7) var<storage, read_write> out_visibility: array<f32>;
+@group(0) @binding(8) var<storage, read_write> out_stats: array<u32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    var v: Sh;
+    for (var k = 0u; k < N; k++) {
+        v[k] = visibility[N * i + k];
+    }
+    var multiplied = 0u;
+    var skipped = 0u;
+    let object = vertex_info[2u * i];
+    if (vertex_info[2u * i + 1u] & 1u) != 0u {
+        let p = vec3<f32>(points[4u * i], points[4u * i + 1u], points[4u * i + 2u]);
+        let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
+        for (var b = 0u; b < params.a; b++) {
+            let r = 32u * b;
+            if records[r + 26u] == object {
+                continue;
+            }
+            let reached = reach(r, p, n);
+            if reached.x > rf(r, 20u) * rf(r, 21u) || reached.y > 0.5 {
+                skipped += 1u;
+                continue;
+            }
+            v = sh_product(v, field_world_value(r, p));
+            multiplied += 1u;
+        }
+    }
+    for (var k = 0u; k < N; k++) {
+        out_visibility[N * i + k] = v[k];
+    }
+    out_stats[2u * i] = multiplied;
+    out_stats[2u * i + 1u] = skipped;
+}
+
+//// gather_sources
+@group(0) @binding(0) var<storage, read> points: array<f32>;
+@group(0) @binding(1) var<storage, read> normals: array<f32>;
+@group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
+@group(0) @binding(3) var<storage, read> records: array<u32>;
+@group(0) @binding(4) var<storage, read> samples: array<f32>;
+@group(0) @binding(5) var<storage, read> rotations: array<f32>;
+@group(0) @binding(6) var<storage, read_write> out_vertex_light: array<f32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    var light: array<Sh, 3>;
+    let object = vertex_info[2u * i];
+    if (vertex_info[2u * i + 1u] & 4u) == 0u {
+        let p = vec3<f32>(points[4u * i], points[4u * i + 1u], points[4u * i + 2u]);
+        let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
+        for (var s = 0u; s < params.a; s++) {
+            let r = 32u * s;
+            let reached = reach(r, p, n);
+            if records[r + 26u] == object || reached.y > 0.5 {
+                continue;
+            }
+            let world = field_world_value(r, p);
+            let outer = rf(r, 20u) * rf(r, 21u);
+            var falloff = 1.0;
+            if reached.x > outer {
+                falloff = (outer / reached.x) * (outer / reached.x);
+            }
+            for (var c = 0u; c < 3u; c++) {
+                let scale = falloff * rf(r, 27u + c);
+                for (var k = 0u; k < N; k++) {
+                    light[c][k] += scale * world[k];
+                }
+            }
+        }
+    }
+    for (var c = 0u; c < 3u; c++) {
+        for (var k = 0u; k < N; k++) {
+            out_vertex_light[(3u * i + c) * N + k] = light[c][k];
+        }
+    }
+}
+
+//// turn_transfer
+@group(0) @binding(0) var<storage, read> transfer: array<f32>;
+@group(0) @binding(1) var<storage, read> transfer_rotation: array<u32>;
+@group(0) @binding(2) var<storage, read> rotations: array<f32>;
+@group(0) @binding(3) var<storage, read_write> out_world_transfer: array<f32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    let slot = transfer_rotation[i];
+    var world = sh_zero();
+    if slot != 0xffffffffu {
+        var t: Sh;
+        for (var k = 0u; k < N; k++) {
+            t[k] = transfer[N * i + k];
+        }
+        world = apply_packed(slot, t);
+    }
+    for (var k = 0u; k < N; k++) {
+        out_world_transfer[N * i + k] = world[k];
+    }
+}
+
+//// shade
+@group(0) @binding(0) var<storage, read> visibility: array<f32>;
+@group(0) @binding(1) var<storage, read> normals: array<f32>;
+@group(0) @binding(2) var<storage, read> albedo: array<f32>;
+@group(0) @binding(3) var<storage, read> light: array<f32>;
+@group(0) @binding(4) var<storage, read> vertex_light: array<f32>;
+@group(0) @binding(5) var<storage, read> emission: array<f32>;
+@group(0) @binding(6) var<storage, read> vertex_info: array<u32>;
+@group(0) @binding(7) var<storage, read> world_transfer: array<f32>;
+@group(0) @binding(8) var<storage, read_write> out_radiance: array<f32>;
+
+// params.a: local lights (0/1); params.b: baked transfer (0/1).
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
+    var cosine = sh_zero();
+    if params.b != 0u && (vertex_info[2u * i + 1u] & 8u) != 0u {
+        for (var k = 0u; k < N; k++) {
+            cosine[k] = world_transfer[N * i + k];
+        }
+    } else {
+        add_rotated_zonal(CLAMPED_COSINE, n, &cosine);
+    }
+    var v: Sh;
+    for (var k = 0u; k < N; k++) {
+        v[k] = visibility[N * i + k];
+    }
+    let weighted = sh_product(v, cosine);
+    var rgb = vec3<f32>(0.0);
+    for (var c = 0u; c < 3u; c++) {
+        var incident = 0.0;
+        for (var k = 0u; k < N; k++) {
+            incident += light[c * N + k] * weighted[k];
+        }
+        if params.a != 0u {
+            for (var k = 0u; k < N; k++) {
+                incident += vertex_light[(3u * i + c) * N + k] * weighted[k];
+            }
+        }
+        rgb[c] = albedo[4u * i + c] * (1.0 / PI) * incident;
+    }
+    if params.a != 0u {
+        let e = vec3<f32>(emission[4u * i], emission[4u * i + 1u], emission[4u * i + 2u]);
+        if e.x > 0.0 || e.y > 0.0 || e.z > 0.0 {
+            rgb = e;
+        }
+    }
+    out_radiance[4u * i] = rgb.x;
+    out_radiance[4u * i + 1u] = rgb.y;
+    out_radiance[4u * i + 2u] = rgb.z;
+    out_radiance[4u * i + 3u] = 0.0;
+}
+
+//// raster
+struct Camera {
+    view_projection: mat4x4<f32>,
+}
+@group(0) @binding(0) var<storage, read> positions: array<f32>;
+@group(0) @binding(1) var<storage, read> colors: array<f32>;
+@group(0) @binding(2) var<uniform> camera: Camera;
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) color: vec3<f32>,
+}
+
+@vertex
+fn vertex_main(@builtin(vertex_index) v: u32) -> VertexOut {
+    let m = camera.view_projection;
+    let p = vec4<f32>(positions[4u * v], positions[4u * v + 1u], positions[4u * v + 2u], 1.0);
+    var out: VertexOut;
+    out.clip = m * p;
+    out.color = vec3<f32>(colors[4u * v], colors[4u * v + 1u], colors[4u * v + 2u]);
+    return out;
+}
+
+@fragment
+fn fragment_main(in: VertexOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(in.color, 1.0);
+}
