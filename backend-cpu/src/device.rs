@@ -71,6 +71,10 @@ impl Backend for CpuBackend {
         Ok(buffer.words.read().expect("buffer lock").clone())
     }
 
+    fn supports(&self, kernel: &Kernel) -> bool {
+        kernels::prepare(kernel).is_ok()
+    }
+
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {
         kernels::prepare(kernel)
     }

@@ -84,10 +84,11 @@ impl WgpuBackend {
         })
     }
 
-    fn pipeline(&self, kernel: &Kernel) -> Result<wgpu::ComputePipeline, BackendError> {
+    /// Why the backend cannot run `kernel`, if it cannot.
+    fn unsupported(kernel: &Kernel) -> Option<BackendError> {
         let order = kernels::order_of(kernel);
         if !ORDERS.contains(&order) {
-            return Err(BackendError::Unsupported {
+            return Some(BackendError::Unsupported {
                 kernel: kernel.name(),
                 reason: format!("order {order}: the WGSL kernels are generated for orders 2..=6"),
             });
@@ -97,12 +98,20 @@ impl WgpuBackend {
             ..
         } = kernel
         {
-            return Err(BackendError::Unsupported {
+            return Some(BackendError::Unsupported {
                 kernel: kernel.name(),
                 reason: "the accurate exp (f64 eigen-decomposition) runs on the CPU backend only"
                     .into(),
             });
         }
+        None
+    }
+
+    fn pipeline(&self, kernel: &Kernel) -> Result<wgpu::ComputePipeline, BackendError> {
+        if let Some(e) = Self::unsupported(kernel) {
+            return Err(e);
+        }
+        let order = kernels::order_of(kernel);
         let key = (kernel.name(), order);
         if let Some(p) = self.pipelines.borrow().get(&key) {
             return Ok(p.clone());
@@ -241,6 +250,10 @@ impl Backend for WgpuBackend {
     fn read_buffer(&self, buffer: &WgpuBuffer) -> Result<Vec<u32>, BackendError> {
         let bytes = self.read_bytes(&buffer.buffer, 4 * buffer.words as u64)?;
         Ok(bytemuck::cast_slice(&bytes).to_vec())
+    }
+
+    fn supports(&self, kernel: &Kernel) -> bool {
+        Self::unsupported(kernel).is_none()
     }
 
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {

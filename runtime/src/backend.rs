@@ -69,6 +69,10 @@ pub trait Backend {
     /// The buffer's words, after all submitted work.
     fn read_buffer(&self, buffer: &Self::Buffer) -> Result<Vec<u32>, BackendError>;
 
+    /// Whether this backend runs `kernel` at all (its order, its exp method); a kernel it
+    /// does not support fails `prepare` and `dispatch` with [`BackendError::Unsupported`].
+    fn supports(&self, kernel: &Kernel) -> bool;
+
     /// Gets `kernel` ready to run (compiles its shader, builds its constant tables), so the
     /// first dispatch is not slower than the rest. Dispatch prepares on demand otherwise.
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError>;

@@ -48,7 +48,8 @@
 //! field_rays = 512     # field: rays per sample (default 512)
 //! field_shells = 16    # field: shells from 0.2 R to 8 R (default 16)
 //! spheres = 32         # sphere count of the fitted set (default 16)
-//! fit = "medial"       # medial | variational (default medial)
+//! fit = "medial"       # medial | variational (default medial); "exact": a built-in
+//!                      # sphere blocks as its own sphere (with spheres = 1)
 //! fit_resolution = 48  # sample grid of the fit (default 48)
 //! self_shadow = true   # its own spheres shadow it (needs blocker = "spheres")
 //! rig = "humanoid"     # the built-in skeleton; weights are computed from bone distance
@@ -652,12 +653,19 @@ fn object(
             return Err(fail("spheres", format!("{count} is not in 1..=256")));
         }
         let method = match o.fit.as_deref().unwrap_or("medial") {
-            "medial" => Method::Medial,
-            "variational" => Method::Variational,
+            "medial" => Some(Method::Medial),
+            "variational" => Some(Method::Variational),
+            "exact" if o.mesh == "sphere" && count == 1 => None,
+            "exact" => {
+                return Err(fail(
+                    "fit",
+                    "\"exact\" is for mesh = \"sphere\" with spheres = 1".into(),
+                ))
+            }
             other => {
                 return Err(fail(
                     "fit",
-                    format!("unknown fit '{other}' (medial, variational)"),
+                    format!("unknown fit '{other}' (medial, variational, exact)"),
                 ))
             }
         };
@@ -669,9 +677,13 @@ fn object(
             Some(r) => r.weights.clone(),
             None => vec![vec![(0, 1.0)]; mesh.positions.len()],
         };
-        let spheres = match &rig {
-            None => sphere_fit::fit(&mesh, count, method, params),
-            Some(r) => fit_per_bone(
+        let spheres = match (&rig, method) {
+            (_, None) => Ok(vec![sphere_fit::Sphere {
+                center: DVec3::ZERO,
+                radius: o.radius.unwrap_or(0.5),
+            }]),
+            (None, Some(method)) => sphere_fit::fit(&mesh, count, method, params),
+            (Some(r), Some(method)) => fit_per_bone(
                 &mesh,
                 &r.weights,
                 r.skeleton.bones.len(),

@@ -1,18 +1,22 @@
 //! # conformance: what every backend must do, written once
 //!
-//! Bodies: [`shexp`] (sphere blockers) and [`psf`] (occlusion fields), re-exported here.
+//! Bodies: [`shexp`] (sphere blockers), [`psf`] (occlusion fields, local lights) and
+//! [`cross`] (backend against the CPU reference, [`compare`]), re-exported here.
 //!
 //! Each test body is a generic function over [`runtime::Backend`]; the test files
 //! instantiate them per backend with [`backend_tests!`] (the CubeCL and burn pattern).
 //! Physical checks (against closed forms and ray-traced references) live here so each
 //! backend answers to the same ground truth.
 
+pub mod compare;
+pub mod cross;
 pub mod psf;
 pub mod scenes;
 pub mod shexp;
 
 /// Emits one `#[test]` per named body for a backend: `backend_tests!(cpu,
-/// backend_cpu::CpuBackend::new(), [unoccluded_receiver_is_unshadowed, ...]);`.
+/// Some(backend_cpu::CpuBackend::new()), [unoccluded_receiver_is_unshadowed, ...]);`. The
+/// expression gives `None` only where [`gpu_backend`] allowed a run without an adapter.
 #[macro_export]
 macro_rules! backend_tests {
     ($backend:ident, $make:expr, [$($body:ident),* $(,)?]) => {
@@ -20,13 +24,41 @@ macro_rules! backend_tests {
             $(
                 #[test]
                 fn $body() {
-                    let backend = $make;
-                    $crate::$body(&backend);
+                    if let Some(backend) = $make {
+                        $crate::$body(&backend);
+                    }
                 }
             )*
         }
     };
 }
 
+/// The environment variable that lets a run without a GPU adapter pass the GPU backends'
+/// tests (each then prints a loud notice instead of running).
+pub const ALLOW_NO_ADAPTER: &str = "PRT_ALLOW_NO_ADAPTER";
+
+/// A GPU backend for a test, or a failure when there is no adapter; with
+/// `PRT_ALLOW_NO_ADAPTER=1`, `None` and a notice on stderr.
+pub fn gpu_backend<B, E: std::fmt::Display>(
+    name: &str,
+    open: impl FnOnce() -> Result<B, E>,
+) -> Option<B> {
+    match open() {
+        Ok(backend) => Some(backend),
+        Err(e) if std::env::var(ALLOW_NO_ADAPTER).is_ok_and(|v| v == "1") => {
+            eprintln!(
+                "\n!!!!!!!! {name} backend NOT TESTED: no adapter ({e}); {ALLOW_NO_ADAPTER}=1 \
+                 allowed it. !!!!!!!!\n"
+            );
+            None
+        }
+        Err(e) => panic!(
+            "{name} backend: no adapter ({e}). Install a Vulkan driver (Mesa's lavapipe: \
+             mesa-vulkan-drivers) or set {ALLOW_NO_ADAPTER}=1 to skip the GPU backends loudly."
+        ),
+    }
+}
+
+pub use cross::*;
 pub use psf::*;
 pub use shexp::*;

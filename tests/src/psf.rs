@@ -130,10 +130,11 @@ pub fn plan_leaves_out_unneeded_stages<B: Backend>(backend: &B) {
 
 /// Bounds of the local-light test, relative to the brightest reference vertex of the
 /// unshadowed case (the lit spot is small, so the mean over the ground says little): the
-/// unshadowed lamp at order 4, and the lamp shadowed by a tile at order 8. A small light
-/// seen past a near blocker is the hard case of SH shadowing (the product of two truncated
-/// functions): at order 4 the shadowed case's max error is 57% of the peak, at 8 it is 25%.
-pub const LAMP_BOUNDS: [(usize, f64, f64); 2] = [(4, 0.03, 0.15), (8, 0.04, 0.30)];
+/// unshadowed lamp at order 4, and the lamp shadowed by a tile at order 6 (the highest the
+/// GPU kernels are built for). A small light seen past a near blocker is the hard case of SH
+/// shadowing (the product of two truncated functions): the shadowed case's max error is 57%
+/// of the peak at order 4, 25% at order 8.
+pub const LAMP_BOUNDS: [(usize, f64, f64); 2] = [(4, 0.03, 0.15), (6, 0.05, 0.40)];
 
 /// A local light's source radiance field lights the ground as ray tracing does (no sky), and
 /// a tile between them shadows it: both against ray-traced local-light references.

@@ -3,7 +3,7 @@
 use field_bake::transfer::unshadowed_closed_form;
 use glam::DVec3;
 use runtime::reference::{compare, reference_frame};
-use runtime::{Backend, ShexpPipeline, VertexData};
+use runtime::{Backend, BackendError, Kernel, RuntimeError, ShexpPipeline, VertexData};
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
 
@@ -42,6 +42,22 @@ pub fn unoccluded_receiver_is_unshadowed<B: Backend>(backend: &B) {
         for method in ["ol", "hyb", "ps", "accurate"] {
             let header = format!("order = {order}\nmethod = \"{method}\"\nframes = 1");
             let scene = parse(&header, &format!("{GROUND}{below}"));
+            let exp = Kernel::Exp {
+                order: order as u32,
+                method: scene.method,
+            };
+            if !backend.supports(&exp) {
+                // What a backend says it cannot do, it refuses with a clear error.
+                let refused = ShexpPipeline::new(backend, &scene).err();
+                assert!(
+                    matches!(
+                        refused,
+                        Some(RuntimeError::Backend(BackendError::Unsupported { .. }))
+                    ),
+                    "order {order} {method}: unsupported yet not refused"
+                );
+                continue;
+            }
             let pipeline = ShexpPipeline::new(backend, &scene).unwrap();
             let result = pipeline.render(backend, &scene, 0).unwrap();
             let v = pipeline.vertices(backend).unwrap();

@@ -3,7 +3,7 @@
 
 conformance::backend_tests!(
     cpu,
-    backend_cpu::CpuBackend::new(),
+    Some(backend_cpu::CpuBackend::new()),
     [
         unoccluded_receiver_is_unshadowed,
         sphere_above_plane_matches_reference,

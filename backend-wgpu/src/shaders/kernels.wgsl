@@ -329,7 +329,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 fn apply_packed(offset: u32, f_in: Sh) -> Sh {
     var out: Sh;
     out[0] = f_in[0];
-    var block = offset;
+    // Band 0's 1x1 block comes first (sh-core's block_offset(1) = 1).
+    var block = offset + 1u;
     for (var l = 1u; l < ORDER; l++) {
         let size = 2u * l + 1u;
         let start = l * l;

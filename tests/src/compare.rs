@@ -1,0 +1,203 @@
+//! Backend against backend: the same scene and frames rendered on a backend and on the CPU
+//! reference, compared per vertex (relative-plus-absolute tolerance on radiance) and per
+//! pixel (tone-mapped 8-bit channels). On a mismatch the expected, actual and difference
+//! images are written to `target/conformance/<backend>-<adapter>/`.
+
+use std::path::PathBuf;
+
+use backend_cpu::CpuBackend;
+use runtime::image::{tone_map, Image};
+use runtime::{Backend, ShexpPipeline};
+use scene::Scene;
+
+/// Per-vertex radiance may differ by `max(relative * |a + b|, absolute)`.
+#[derive(Clone, Copy, Debug)]
+pub struct Tolerance {
+    pub relative: f32,
+    pub absolute: f32,
+}
+
+/// f32 kernels with different operation orders and FMA contraction, and the GPU's `exp`,
+/// `acos`, `log` and `sqrt` within their WGSL error bounds, differ from the CPU's in the last
+/// few bits; SHEXP's squarings amplify that, so the radiance tolerance is 1e-3 relative.
+pub const RADIANCE: Tolerance = Tolerance {
+    relative: 1e-3,
+    absolute: 1e-4,
+};
+
+/// The stiff cases' tolerance: HYB and PS square their result up to six times there (and OL
+/// reads the last table entry), which multiplies a last-bit difference of `exp` by up to 2^6.
+pub const STIFF_RADIANCE: Tolerance = Tolerance {
+    relative: 2e-3,
+    absolute: 1e-4,
+};
+
+/// Vertex values allowed beyond the tolerance, as a fraction of all, and how far beyond (in
+/// tolerances) any may be. The kernels take discrete decisions at thresholds (culling angle,
+/// horizon, own-sphere margin, inside a sphere); a pair within an ulp of one can fall on
+/// either side on two backends and change that vertex by one small sphere's share (measured
+/// on the default scene: 1 vertex in 6515 per frame, 2.8 tolerances).
+pub const VERTEX_FLIP_FRACTION: f64 = 5e-4;
+pub const VERTEX_FLIP_LIMIT: f32 = 20.0;
+
+/// Images: at least this fraction of channel values within `NEAR` of the CPU's, none beyond
+/// `FAR` (8-bit steps after tone mapping) except the driver allowance below.
+pub const PIXEL_FRACTION: f64 = 0.999;
+pub const NEAR: u8 = 2;
+pub const FAR: u8 = 8;
+
+/// Pixels per frame that may differ beyond `FAR`, by adapter, with the reason. llvmpipe
+/// snaps to the same 1/256 pixel grid as the CPU rasterizer, but its vertex shader computes
+/// clip positions with fused multiply-adds, so a vertex can land one grid step away and an
+/// edge pixel whose center lies within that step of a silhouette changes hands (measured: at
+/// most 2 pixels per 640x360 frame).
+pub fn edge_pixel_allowance(adapter: &runtime::AdapterInfo) -> (usize, &'static str) {
+    if adapter.device.contains("llvmpipe") {
+        (
+            4,
+            "llvmpipe: FMA in the vertex stage moves silhouette pixels",
+        )
+    } else {
+        (0, "no allowance")
+    }
+}
+
+/// What one case measured.
+#[derive(Clone, Debug)]
+pub struct CaseReport {
+    pub case: String,
+    pub vertices_outside: usize,
+    pub vertex_values: usize,
+    pub worst_vertex: f32,
+    pub max_pixel: u8,
+    pub p999_pixel: u8,
+    pub within_near: f64,
+    /// The most pixels beyond `FAR` in one frame.
+    pub beyond_far: usize,
+    /// Pixels per frame allowed beyond `FAR` on this adapter.
+    pub allowance: usize,
+}
+
+impl CaseReport {
+    pub fn passed(&self) -> bool {
+        self.vertices_outside as f64 <= VERTEX_FLIP_FRACTION * self.vertex_values as f64
+            && self.worst_vertex <= VERTEX_FLIP_LIMIT
+            && self.beyond_far <= self.allowance
+            && self.within_near >= PIXEL_FRACTION
+    }
+}
+
+fn channel_stats(a: &[u8], b: &[u8]) -> (u8, u8, f64, usize, Vec<u8>) {
+    let mut diffs: Vec<u8> = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).collect();
+    let near = diffs.iter().filter(|d| **d <= NEAR).count() as f64 / diffs.len().max(1) as f64;
+    let beyond = diffs
+        .chunks_exact(3)
+        .filter(|p| p.iter().any(|d| *d > FAR))
+        .count();
+    let image = diffs.clone();
+    diffs.sort_unstable();
+    let max = diffs.last().copied().unwrap_or(0);
+    let p999 = diffs[((diffs.len() as f64 * 0.999) as usize).min(diffs.len().saturating_sub(1))];
+    (max, p999, near, beyond, image)
+}
+
+fn write_png(path: &std::path::Path, width: usize, height: usize, rgb: &[u8]) {
+    let _ = image::save_buffer(
+        path,
+        rgb,
+        width as u32,
+        height as u32,
+        image::ColorType::Rgb8,
+    );
+}
+
+fn artifacts_dir<B: Backend>(backend: &B) -> PathBuf {
+    let info = backend.adapter_info();
+    let adapter: String = info
+        .device
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/conformance")
+        .join(format!("{}-{adapter}", info.backend));
+    let _ = std::fs::create_dir_all(&dir);
+    dir
+}
+
+/// Renders `frames` of `scene` on `backend` and on the CPU and compares them.
+pub fn compare_with_cpu<B: Backend>(
+    backend: &B,
+    case: &str,
+    scene: &Scene,
+    frames: &[usize],
+    tolerance: Tolerance,
+) -> CaseReport {
+    let cpu = CpuBackend::new();
+    let expected = ShexpPipeline::new(&cpu, scene).expect("cpu pipeline");
+    let actual = ShexpPipeline::new(backend, scene).expect("backend pipeline");
+    let mut report = CaseReport {
+        case: case.into(),
+        vertices_outside: 0,
+        vertex_values: 0,
+        worst_vertex: 0.0,
+        max_pixel: 0,
+        p999_pixel: 0,
+        within_near: 1.0,
+        beyond_far: 0,
+        allowance: edge_pixel_allowance(&backend.adapter_info()).0,
+    };
+    for &frame in frames {
+        let e = expected.render(&cpu, scene, frame).expect("cpu frame");
+        let a = actual.render(backend, scene, frame).expect("backend frame");
+        let (ev, av) = (
+            expected.vertices(&cpu).unwrap(),
+            actual.vertices(backend).unwrap(),
+        );
+        for (x, y) in ev
+            .radiance
+            .iter()
+            .flatten()
+            .zip(av.radiance.iter().flatten())
+        {
+            let allowed = (tolerance.relative * (x + y).abs()).max(tolerance.absolute);
+            let d = (x - y).abs();
+            if d > allowed || !y.is_finite() {
+                report.vertices_outside += 1;
+            }
+            report.vertex_values += 1;
+            report.worst_vertex = report.worst_vertex.max(d / allowed);
+        }
+        let exposure = scene.exposure as f32;
+        let (ei, ai) = (tone_map(&e.image, exposure), tone_map(&a.image, exposure));
+        let (max, p999, near, beyond, diff) = channel_stats(&ei, &ai);
+        report.beyond_far = report.beyond_far.max(beyond);
+        report.max_pixel = report.max_pixel.max(max);
+        report.p999_pixel = report.p999_pixel.max(p999);
+        report.within_near = report.within_near.min(near);
+        if !report.passed() {
+            let dir = artifacts_dir(backend);
+            let Image { width, height, .. } = e.image;
+            let scaled: Vec<u8> = diff.iter().map(|d| d.saturating_mul(16)).collect();
+            write_png(
+                &dir.join(format!("{case}_{frame}_expected.png")),
+                width,
+                height,
+                &ei,
+            );
+            write_png(
+                &dir.join(format!("{case}_{frame}_actual.png")),
+                width,
+                height,
+                &ai,
+            );
+            write_png(
+                &dir.join(format!("{case}_{frame}_difference.png")),
+                width,
+                height,
+                &scaled,
+            );
+        }
+    }
+    report
+}
