@@ -16,7 +16,14 @@ if ! ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1;
     fi
 fi
 
+# Mesa's loader warns on every device open without a runtime dir; give it one.
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
+
 cargo fmt --all --check
-# Test profile is optimised (Cargo.toml), so numerical tests run at release speed.
+# Test profile is optimised (Cargo.toml), so numerical tests run at release speed. The
+# conformance suite fails when the GPU backends find no adapter, unless
+# PRT_ALLOW_NO_ADAPTER=1 is set (then it says so loudly).
 cargo test --workspace --all-targets
 cargo test --workspace --doc
+# `prt --backend wgpu` exists only with the wgpu feature: its end-to-end test runs here.
+cargo test -p prt --features wgpu --test cli_render

@@ -177,3 +177,41 @@ fn export_writes_geometry_light_camera_and_spheres() {
     let (code, _, err) = prt(&["export", "--frame", "72", "--out", dir.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");
 }
+
+/// `prt render --backend wgpu` (built with `--features wgpu`; `scripts/test-all.sh` runs it).
+#[cfg(feature = "wgpu")]
+#[test]
+fn render_on_wgpu_matches_the_cpu_frame_closely() {
+    let dir = temp_dir("render-wgpu");
+    let (cpu, gpu) = (dir.join("cpu.exr"), dir.join("gpu.exr"));
+    for (backend, path) in [("cpu", &cpu), ("wgpu", &gpu)] {
+        let (code, out, err) = prt(&[
+            "render",
+            "--backend",
+            backend,
+            "--frame",
+            "9",
+            "--out",
+            path.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{backend}: {err}");
+        assert!(out.contains(&format!("backend {backend}")), "{out}");
+    }
+    let (a, b) = (
+        image::open(&cpu).unwrap().to_rgb32f(),
+        image::open(&gpu).unwrap().to_rgb32f(),
+    );
+    let close = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(x, y)| {
+            x.0.iter()
+                .zip(y.0)
+                .all(|(p, q)| (p - q).abs() <= 1e-2 * (p + q).abs().max(1e-2))
+        })
+        .count();
+    assert!(
+        close as f64 >= 0.999 * (640.0 * 360.0),
+        "{close} close pixels"
+    );
+}

@@ -187,3 +187,44 @@ pub fn params(kernel: &Kernel, items: u32, inside_dc: f32) -> [u32; 8] {
     }
     p
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every composed module parses and validates with naga, without a device, so a
+    /// machine with no adapter still checks the shaders.
+    #[test]
+    fn every_kernel_module_validates_at_every_order() {
+        let names = [
+            "skin_vertices",
+            "skin_spheres",
+            "bound_clusters",
+            "accumulate_log",
+            "exp",
+            "multiply_fields",
+            "gather_sources",
+            "turn_transfer",
+            "shade",
+        ];
+        let validate = |label: &str, source: &str| {
+            let module = naga::front::wgsl::parse_str(source)
+                .unwrap_or_else(|e| panic!("{label}: {}", e.emit_to_string(source)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::all(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{label}: {e:?}"));
+        };
+        for order in ORDERS {
+            for name in names {
+                validate(
+                    &format!("{name} at order {order}"),
+                    &module_source(name, order),
+                );
+            }
+        }
+        validate("raster", raster_source());
+    }
+}
