@@ -10,7 +10,7 @@ use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
 use sh_exp::methods::ExpMethod;
 use sh_exp::tables::HasTables;
 
-use crate::kernels::{self, LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
+use gpu_kernels::{self as kernels, LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
 
 /// A buffer on the device (32-bit words).
 pub struct WgpuBuffer {

@@ -12,7 +12,7 @@ use crate::device::{WgpuBackend, WgpuBuffer};
 pub(crate) fn pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("raster"),
-        source: wgpu::ShaderSource::Wgsl(crate::kernels::raster_source().into()),
+        source: wgpu::ShaderSource::Wgsl(gpu_kernels::raster_source().into()),
     });
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("raster"),

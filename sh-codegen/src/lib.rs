@@ -42,7 +42,7 @@ pub(crate) fn literal(x: f64) -> String {
 pub const EVAL_PATH: &str = "../sh-core/src/generated/eval.rs";
 pub const PRODUCT_PATH: &str = "../sh-core/src/generated/product.rs";
 pub const ROTATION_PATH: &str = "../sh-core/src/generated/rotation.rs";
-pub const WGSL_PATH: &str = "../backend-wgpu/src/shaders/sh.wgsl";
+pub const WGSL_PATH: &str = "../gpu-kernels/shaders/sh.wgsl";
 
 /// Every generated file with the function that writes it.
 pub fn generated_files() -> Vec<(&'static str, String)> {

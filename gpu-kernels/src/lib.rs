@@ -1,14 +1,21 @@
-//! WGSL sources per kernel and order, and how each kernel's bindings map to WGSL binding
-//! numbers. The SH code comes from `shaders/sh.wgsl` (written by sh-codegen from sh-core's
-//! generated code); the constants of the prelude come from sh-core directly.
+//! # gpu-kernels: the one WGSL source of the GPU backends
+//!
+//! `shaders/kernels.wgsl` holds every kernel of `runtime::kernels` (and the raster pass) in
+//! `//// name` sections; `shaders/sh.wgsl` is written by sh-codegen from the same
+//! straight-line code as sh-core's generated Rust. [`module_source`] composes a module per
+//! kernel and order (WGSL cannot size arrays by a pipeline constant): a prelude with the
+//! order's constants from sh-core, the order's generated SH functions, and the kernel's
+//! sections. [`binding_of`], [`bindings_of_module`] and [`params`] say how a dispatch binds
+//! it. backend-wgpu compiles the modules at run time; backend-vulkan turns them into SPIR-V
+//! with naga at build time.
 
 use runtime::Kernel;
 use sh_exp::methods::ExpMethod;
 
 /// Generated SH functions for orders 2..=6 (sh-codegen).
-const SH_WGSL: &str = include_str!("shaders/sh.wgsl");
+const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");
 /// The kernels, in `//// name` sections.
-const KERNELS_WGSL: &str = include_str!("shaders/kernels.wgsl");
+const KERNELS_WGSL: &str = include_str!("../shaders/kernels.wgsl");
 
 /// Orders the WGSL kernels are generated for.
 pub const ORDERS: std::ops::RangeInclusive<u32> = 2..=6;
@@ -68,6 +75,19 @@ fn prelude(order: u32) -> String {
     ));
     s
 }
+
+/// Every kernel name with a WGSL module.
+pub const KERNEL_NAMES: [&str; 9] = [
+    "skin_vertices",
+    "skin_spheres",
+    "bound_clusters",
+    "accumulate_log",
+    "exp",
+    "multiply_fields",
+    "gather_sources",
+    "turn_transfer",
+    "shade",
+];
 
 /// The sections a kernel's module is made of.
 fn sections(name: &str) -> &'static [&'static str] {
@@ -140,6 +160,28 @@ pub fn binding_of(kernel: &Kernel, name: &str) -> u32 {
         .expect("a shade binding") as u32
 }
 
+/// Every binding a kernel's module declares, as `(binding, is_uniform)`: its storage
+/// buffers (optional ones included), its table, and the parameters.
+pub fn bindings_of_module(kernel: &Kernel) -> Vec<(u32, bool)> {
+    let mut names = kernel.bindings();
+    for name in optional_bindings(kernel) {
+        if !names.contains(name) {
+            names.push(name);
+        }
+    }
+    let mut out: Vec<(u32, bool)> = names
+        .iter()
+        .map(|n| (binding_of(kernel, n), false))
+        .collect();
+    match kernel {
+        Kernel::AccumulateLog(_) => out.push((LOG_TABLE_BINDING, false)),
+        Kernel::Exp { .. } => out.push((OL_TABLE_BINDING, false)),
+        _ => {}
+    }
+    out.push((PARAMS_BINDING, true));
+    out
+}
+
 /// Shade's optional bindings that a dispatch without them gets a placeholder for.
 pub fn optional_bindings(kernel: &Kernel) -> &'static [&'static str] {
     match kernel {
@@ -196,17 +238,7 @@ mod tests {
     /// machine with no adapter still checks the shaders.
     #[test]
     fn every_kernel_module_validates_at_every_order() {
-        let names = [
-            "skin_vertices",
-            "skin_spheres",
-            "bound_clusters",
-            "accumulate_log",
-            "exp",
-            "multiply_fields",
-            "gather_sources",
-            "turn_transfer",
-            "shade",
-        ];
+        let names = KERNEL_NAMES;
         let validate = |label: &str, source: &str| {
             let module = naga::front::wgsl::parse_str(source)
                 .unwrap_or_else(|e| panic!("{label}: {}", e.emit_to_string(source)));
