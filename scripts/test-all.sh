@@ -15,6 +15,17 @@ if ! ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1;
         echo "test-all: cannot install (need root and apt-get); GPU tests will fail" >&2
     fi
 fi
+# The Vulkan backend's tests run under the Khronos validation layer.
+if ! ls /usr/share/vulkan/explicit_layer.d/VkLayer_khronos_validation.json >/dev/null 2>&1; then
+    echo "test-all: installing vulkan-validationlayers"
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq vulkan-validationlayers >/dev/null
+    else
+        echo "test-all: cannot install the validation layer; the Vulkan tests will fail" >&2
+    fi
+fi
+export PRT_VULKAN_VALIDATION=1
 
 # Mesa's loader warns on every device open without a runtime dir; give it one.
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
@@ -25,5 +36,5 @@ cargo fmt --all --check
 # PRT_ALLOW_NO_ADAPTER=1 is set (then it says so loudly).
 cargo test --workspace --all-targets
 cargo test --workspace --doc
-# `prt --backend wgpu` exists only with the wgpu feature: its end-to-end test runs here.
-cargo test -p prt --features wgpu --test cli_render
+# `prt --backend wgpu|vulkan` exist only with their features: their end-to-end tests run here.
+cargo test -p prt --features wgpu,vulkan --test cli_render

@@ -55,6 +55,8 @@ const COMPILED_BACKENDS: &[&str] = &[
     "cpu",
     #[cfg(feature = "wgpu")]
     "wgpu",
+    #[cfg(feature = "vulkan")]
+    "vulkan",
 ];
 
 enum Output {
@@ -125,6 +127,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
             &output,
             &args,
         ),
+        #[cfg(feature = "vulkan")]
+        "vulkan" => {
+            let backend =
+                backend_vulkan::VulkanBackend::new().context("opening the Vulkan backend")?;
+            render(&backend, &scene, &frames, &output, &args)
+        }
         #[cfg(feature = "wgpu")]
         "wgpu" => {
             let backend = backend_wgpu::WgpuBackend::new().context("opening the wgpu backend")?;

@@ -119,7 +119,7 @@ fn render_rejects_bad_arguments_and_scenes_with_exit_code_2() {
             vec!["--scene", "/no/such/scene.toml"],
             "/no/such/scene.toml",
         ),
-        (vec!["--backend", "vulkan"], "not compiled in"),
+        (vec!["--backend", "metal"], "not compiled in"),
         (vec!["--order", "9"], "--order 9"),
         (vec!["--method", "magic"], "unknown exp method"),
         (vec!["--frame", "500"], "--frame 500"),
@@ -178,13 +178,13 @@ fn export_writes_geometry_light_camera_and_spheres() {
     assert_eq!(code, 2, "{err}");
 }
 
-/// `prt render --backend wgpu` (built with `--features wgpu`; `scripts/test-all.sh` runs it).
-#[cfg(feature = "wgpu")]
-#[test]
-fn render_on_wgpu_matches_the_cpu_frame_closely() {
-    let dir = temp_dir("render-wgpu");
-    let (cpu, gpu) = (dir.join("cpu.exr"), dir.join("gpu.exr"));
-    for (backend, path) in [("cpu", &cpu), ("wgpu", &gpu)] {
+/// `prt render --backend NAME` renders the frame the CPU does, to 1% per channel on 99.9%
+/// of pixels.
+#[cfg(any(feature = "wgpu", feature = "vulkan"))]
+fn render_matches_the_cpu_frame_closely(name: &str) {
+    let dir = temp_dir(&format!("render-{name}"));
+    let (cpu, gpu) = (dir.join("cpu.exr"), dir.join(format!("{name}.exr")));
+    for (backend, path) in [("cpu", &cpu), (name, &gpu)] {
         let (code, out, err) = prt(&[
             "render",
             "--backend",
@@ -214,4 +214,18 @@ fn render_on_wgpu_matches_the_cpu_frame_closely() {
         close as f64 >= 0.999 * (640.0 * 360.0),
         "{close} close pixels"
     );
+}
+
+/// `prt render --backend wgpu` (built with `--features wgpu`; `scripts/test-all.sh` runs it).
+#[cfg(feature = "wgpu")]
+#[test]
+fn render_on_wgpu_matches_the_cpu_frame_closely() {
+    render_matches_the_cpu_frame_closely("wgpu");
+}
+
+/// `prt render --backend vulkan` (built with `--features vulkan`; test-all runs it).
+#[cfg(feature = "vulkan")]
+#[test]
+fn render_on_vulkan_matches_the_cpu_frame_closely() {
+    render_matches_the_cpu_frame_closely("vulkan");
 }

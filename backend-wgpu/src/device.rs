@@ -10,7 +10,8 @@ use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
 use sh_exp::methods::ExpMethod;
 use sh_exp::tables::HasTables;
 
-use gpu_kernels::{self as kernels, LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
+use gpu_kernels::dispatch as kernels;
+use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
 
 /// A buffer on the device (32-bit words).
 pub struct WgpuBuffer {
@@ -116,7 +117,7 @@ impl WgpuBackend {
         if let Some(p) = self.pipelines.borrow().get(&key) {
             return Ok(p.clone());
         }
-        let source = kernels::module_source(kernel.name(), order);
+        let source = gpu_kernels::module_source(kernel.name(), order);
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self
             .device

@@ -5,12 +5,9 @@
 //! straight-line code as sh-core's generated Rust. [`module_source`] composes a module per
 //! kernel and order (WGSL cannot size arrays by a pipeline constant): a prelude with the
 //! order's constants from sh-core, the order's generated SH functions, and the kernel's
-//! sections. [`binding_of`], [`bindings_of_module`] and [`params`] say how a dispatch binds
-//! it. backend-wgpu compiles the modules at run time; backend-vulkan turns them into SPIR-V
+//! sections. With the `dispatch` feature, [`dispatch`] says how a dispatch of a `runtime::Kernel`
+//! binds and parameterises its module. backend-wgpu compiles the modules at run time; backend-vulkan turns them into SPIR-V
 //! with naga at build time.
-
-use runtime::Kernel;
-use sh_exp::methods::ExpMethod;
 
 /// Generated SH functions for orders 2..=6 (sh-codegen).
 const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");
@@ -59,20 +56,21 @@ fn prelude(order: u32) -> String {
     let clamped = sh_core::zonal::clamped_cosine(o);
     let mut s = format!(
         "// Composed by backend-wgpu from sh.wgsl (sh-codegen) and kernels.wgsl at order {order}.\n\
-         const ORDER: u32 = {order}u;\nconst N: u32 = {n}u;\nalias Sh = array<f32, {n}>;\n\
+         const ORDER: u32 = {order}u;\nconst N: u32 = {n}u;\n\
          const ZONAL_TO_FULL = {};\nconst CLAMPED_COSINE = {};\n",
         array8(&sh_core::zonal::ZONAL_TO_FULL[..o]),
         array8(&clamped)
     );
+    // The order's generated functions under the names the kernels call.
     for name in ["sh_eval", "sh_product", "sh_square"] {
-        s.push_str(generated(&format!("{name}_{order}")));
+        let specific = format!("{name}_{order}");
+        s.push_str(&generated(&specific).replacen(
+            &format!("fn {specific}("),
+            &format!("fn {name}("),
+            1,
+        ));
         s.push('\n');
     }
-    s.push_str(&format!(
-        "fn sh_eval(d: vec3<f32>) -> Sh {{ return sh_eval_{order}(d); }}\n\
-         fn sh_product(a: Sh, b: Sh) -> Sh {{ return sh_product_{order}(a, b); }}\n\
-         fn sh_square(f: Sh) -> Sh {{ return sh_square_{order}(f); }}\n"
-    ));
     s
 }
 
@@ -105,13 +103,37 @@ fn sections(name: &str) -> &'static [&'static str] {
     }
 }
 
-/// The WGSL module of kernel `name` at `order`.
+/// `text` with every whole-word `word` replaced by `by`.
+fn replace_word(text: &str, word: &str, by: &str) -> String {
+    let is_ident = |c: char| c.is_ascii_alphanumeric() || c == '_';
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(at) = rest.find(word) {
+        let before = rest[..at].chars().next_back();
+        let after = rest[at + word.len()..].chars().next();
+        out.push_str(&rest[..at]);
+        if before.is_some_and(is_ident) || after.is_some_and(is_ident) {
+            out.push_str(word);
+        } else {
+            out.push_str(by);
+        }
+        rest = &rest[at + word.len()..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// The WGSL module of kernel `name` at `order`. The kernels write `Sh` for an SH vector;
+/// it is spelled out as `array<f32, n*n>` here, and the order's generated functions are
+/// renamed rather than wrapped: with a WGSL alias and wrapper functions, naga's SPIR-V held
+/// two types for the one array and returned one where the other was declared (spirv-val and
+/// the validation layer: OpReturnValue type mismatch).
 pub fn module_source(name: &str, order: u32) -> String {
     let mut s = prelude(order);
     for part in sections(name) {
         s.push_str(section(part));
     }
-    s
+    replace_word(&s, "Sh", &format!("array<f32, {}>", order * order))
 }
 
 /// The raster pass's module (no SH code).
@@ -119,116 +141,8 @@ pub fn raster_source() -> &'static str {
     section("raster")
 }
 
-/// The kernel's SH order (skinning and bounds have none; they are built at order 2).
-pub fn order_of(kernel: &Kernel) -> u32 {
-    match *kernel {
-        Kernel::SkinVertices | Kernel::SkinSpheres | Kernel::BoundClusters => 2,
-        Kernel::AccumulateLog(p) => p.order,
-        Kernel::Exp { order, .. }
-        | Kernel::MultiplyFields { order, .. }
-        | Kernel::GatherSources { order, .. }
-        | Kernel::TurnTransfer { order }
-        | Kernel::Shade { order, .. } => order,
-    }
-}
-
-/// The WGSL binding of each name the kernel's module declares.
-pub fn binding_of(kernel: &Kernel, name: &str) -> u32 {
-    let table: &[&str] = match kernel {
-        Kernel::Shade { .. } => &[
-            "visibility",
-            "normals",
-            "albedo",
-            "light",
-            "vertex_light",
-            "emission",
-            "vertex_info",
-            "world_transfer",
-            "out_radiance",
-        ],
-        _ => {
-            return kernel
-                .bindings()
-                .iter()
-                .position(|n| *n == name)
-                .expect("a binding") as u32
-        }
-    };
-    table
-        .iter()
-        .position(|n| *n == name)
-        .expect("a shade binding") as u32
-}
-
-/// Every binding a kernel's module declares, as `(binding, is_uniform)`: its storage
-/// buffers (optional ones included), its table, and the parameters.
-pub fn bindings_of_module(kernel: &Kernel) -> Vec<(u32, bool)> {
-    let mut names = kernel.bindings();
-    for name in optional_bindings(kernel) {
-        if !names.contains(name) {
-            names.push(name);
-        }
-    }
-    let mut out: Vec<(u32, bool)> = names
-        .iter()
-        .map(|n| (binding_of(kernel, n), false))
-        .collect();
-    match kernel {
-        Kernel::AccumulateLog(_) => out.push((LOG_TABLE_BINDING, false)),
-        Kernel::Exp { .. } => out.push((OL_TABLE_BINDING, false)),
-        _ => {}
-    }
-    out.push((PARAMS_BINDING, true));
-    out
-}
-
-/// Shade's optional bindings that a dispatch without them gets a placeholder for.
-pub fn optional_bindings(kernel: &Kernel) -> &'static [&'static str] {
-    match kernel {
-        Kernel::Shade { .. } => &["vertex_light", "emission", "vertex_info", "world_transfer"],
-        _ => &[],
-    }
-}
-
-/// The per-dispatch parameters: items, then kernel words (`a`, `b`, `c`, `x`, `y`, `z`, `w`).
-pub fn params(kernel: &Kernel, items: u32, inside_dc: f32) -> [u32; 8] {
-    let mut p = [items, 0, 0, 0, 0, 0, 0, 0];
-    match *kernel {
-        Kernel::AccumulateLog(a) => {
-            p[1] = a.clusters;
-            p[4] = a.min_sin.to_bits();
-            p[5] = a.self_margin.to_bits();
-            p[6] = inside_dc.to_bits();
-        }
-        Kernel::Exp { method, .. } => match method {
-            ExpMethod::Ol => p[1] = 0,
-            ExpMethod::Hyb { threshold } => {
-                p[1] = 1;
-                p[4] = (threshold as f32).to_bits();
-            }
-            ExpMethod::Ps { terms } => {
-                p[1] = 2;
-                p[2] = terms as u32;
-            }
-            ExpMethod::Accurate => unreachable!("refused before dispatch"),
-        },
-        Kernel::MultiplyFields { blockers, .. } => p[1] = blockers,
-        Kernel::GatherSources { sources, .. } => p[1] = sources,
-        Kernel::Shade {
-            local_lights,
-            transfer,
-            ..
-        } => {
-            p[1] = local_lights as u32;
-            p[2] = transfer as u32;
-        }
-        Kernel::SkinVertices
-        | Kernel::SkinSpheres
-        | Kernel::BoundClusters
-        | Kernel::TurnTransfer { .. } => {}
-    }
-    p
-}
+#[cfg(feature = "dispatch")]
+pub mod dispatch;
 
 #[cfg(test)]
 mod tests {

@@ -17,21 +17,30 @@ pub mod shexp;
 /// Emits one `#[test]` per named body for a backend: `backend_tests!(cpu,
 /// Some(backend_cpu::CpuBackend::new()), [unoccluded_receiver_is_unshadowed, ...]);`. The
 /// expression gives `None` only where [`gpu_backend`] allowed a run without an adapter.
+/// `after = path` names a function called with the backend after each body (the Vulkan
+/// suite checks there that the validation layer reported nothing).
 #[macro_export]
 macro_rules! backend_tests {
     ($backend:ident, $make:expr, [$($body:ident),* $(,)?]) => {
+        $crate::backend_tests!($backend, $make, after = $crate::nothing_after, [$($body),*]);
+    };
+    ($backend:ident, $make:expr, after = $after:path, [$($body:ident),* $(,)?]) => {
         mod $backend {
             $(
                 #[test]
                 fn $body() {
                     if let Some(backend) = $make {
                         $crate::$body(&backend);
+                        $after(&backend);
                     }
                 }
             )*
         }
     };
 }
+
+/// The default `after` of [`backend_tests!`].
+pub fn nothing_after<B>(_: &B) {}
 
 /// The environment variable that lets a run without a GPU adapter pass the GPU backends'
 /// tests (each then prints a loud notice instead of running).

@@ -1,0 +1,37 @@
+//! # backend-vulkan: the pipelines on raw Vulkan (ash), headless
+//!
+//! [`VulkanBackend`] implements [`runtime::Backend`] with ash 0.38 and nothing between it and
+//! the driver: instance and device selection without a surface, buffers, descriptor sets,
+//! compute and graphics pipelines, command buffers, fences, readback, destruction on drop.
+//!
+//! Design decisions:
+//! - Shaders: the same WGSL as backend-wgpu (gpu-kernels), compiled to SPIR-V by naga in
+//!   this crate's build script; set `g` / binding `b` as in WGSL; naga's
+//!   `ADJUST_COORDINATE_SPACE` negates clip `y`, so the viewport is an ordinary
+//!   positive-height one (see `build.rs`).
+//! - Memory: every buffer has its own allocation in host-visible, host-coherent memory,
+//!   mapped for its whole life. The pipelines create a few dozen buffers, far below
+//!   `maxMemoryAllocationCount` (at least 4096 on every driver), and host-visible memory
+//!   makes writes and readback plain copies; a sub-allocator or device-local staging would be
+//!   the next step for a discrete GPU, where host-visible memory is slower to read in
+//!   shaders. Render targets use device-local memory.
+//! - Synchronisation: each dispatch and raster pass is one command buffer, submitted with a
+//!   fence that is waited on before returning; the command buffer ends with a barrier that
+//!   makes shader writes visible to the host and to later shaders. `sync` has nothing left to
+//!   wait for. Simple and correct; batching is a later optimisation.
+//! - Lifetime: the device and instance live in a shared, reference-counted part that every
+//!   buffer holds, so they are destroyed after the last buffer whatever order values are
+//!   dropped in.
+//! - Validation: with `PRT_VULKAN_VALIDATION=1` the Khronos validation layer is enabled (an
+//!   error if it is not installed) and every warning or error it reports is recorded;
+//!   [`VulkanBackend::validation_messages`] returns them and the conformance suite fails on
+//!   any.
+//! - File names follow the other backends': `device.rs`, `raster.rs`.
+
+mod device;
+mod raster;
+mod spirv {
+    include!(concat!(env!("OUT_DIR"), "/spirv/spirv.rs"));
+}
+
+pub use device::{VulkanBackend, VulkanBuffer, VALIDATION_ENV};
