@@ -1,5 +1,5 @@
-//! Backends side by side: one default-scene frame, and the exp kernel by method, per backend
-//! compiled into the suite. The timed section ends with the backend's sync, so GPU work is
+//! Backends side by side (cpu, wgpu, vulkan): one default-scene frame, and the exp kernel by
+//! method. The timed section ends with the backend's sync, so GPU work is
 //! counted (`iter_custom`). A backend without an adapter is left out with a notice.
 
 use std::time::{Duration, Instant};
@@ -82,6 +82,15 @@ fn backends(c: &mut Criterion) {
             exp(c, &name, &gpu);
         }
         Err(e) => eprintln!("!!! wgpu left out of the benches: {e}"),
+    }
+    // Without the validation layer: it is a correctness tool, not part of a timing.
+    match backend_vulkan::VulkanBackend::with_validation(false) {
+        Ok(vulkan) => {
+            let name = format!("vulkan {}", vulkan.adapter_info().device);
+            frame(c, &name, &vulkan);
+            exp(c, &name, &vulkan);
+        }
+        Err(e) => eprintln!("!!! vulkan left out of the benches: {e}"),
     }
 }
 
