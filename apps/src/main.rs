@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 1 failure while working, 2 bad input (arguments, JSON, lengths).
 
 mod bake_cmd;
+mod bench_cmd;
 mod export_cmd;
 mod fit_cmd;
 mod mesh_input;
@@ -32,6 +33,8 @@ enum Command {
     Render(render_cmd::RenderArgs),
     /// Writes one frame of a scene for outside tools: posed geometry, light, camera, spheres.
     Export(export_cmd::ExportArgs),
+    /// The error-against-run-time matrix: methods x orders x backends x scenes, as CSV.
+    Bench(bench_cmd::BenchArgs),
     /// Spherical-harmonic tools: JSON on stdin, JSON on stdout (f64 throughout).
     Sh {
         #[command(subcommand)]
@@ -75,6 +78,7 @@ fn main() {
     let result = match cli.command {
         Command::Render(args) => render_cmd::run(args),
         Command::Export(args) => export_cmd::run(args),
+        Command::Bench(args) => bench_cmd::run(args),
         Command::Sh { command } => sh_cmd::run(command),
         Command::Fit(args) => fit_cmd::run(args),
         Command::Bake { command } => bake_cmd::run(command),

@@ -50,7 +50,7 @@ pub struct RenderArgs {
 }
 
 /// The backends this build of `prt` has (cargo features).
-const COMPILED_BACKENDS: &[&str] = &[
+pub(crate) const COMPILED_BACKENDS: &[&str] = &[
     #[cfg(feature = "cpu")]
     "cpu",
     #[cfg(feature = "wgpu")]
