@@ -44,6 +44,10 @@ pub struct RenderArgs {
     /// Rays per vertex of the reference.
     #[arg(long, default_value_t = 1024)]
     pub reference_rays: usize,
+    /// Pick the cheapest method and order whose RMSE against a ray-traced reference (measured
+    /// now, on frame 0 of the scene, 1024 rays) is at most this (radiance units).
+    #[arg(long, conflicts_with_all = ["method", "order"])]
+    pub error_budget: Option<f64>,
     /// Write the last frame's receiver vertices (positions, normals, albedo, radiance) here.
     #[arg(long)]
     pub dump_vertices: Option<PathBuf>,
@@ -66,6 +70,11 @@ enum Output {
 
 pub fn run(args: RenderArgs) -> Result<()> {
     let mut scene = load_scene(&args.scene)?;
+    if let Some(budget) = args.error_budget {
+        if !(budget.is_finite() && budget > 0.0) {
+            return Err(InputError(format!("--error-budget {budget} must be positive")).into());
+        }
+    }
     if let Some(order) = args.order {
         if !(2..=sh_core::MAX_ORDER).contains(&order) {
             return Err(InputError(format!("--order {order} is not in 2..=8")).into());
@@ -154,6 +163,11 @@ fn render<B: Backend>(
     args: &RenderArgs,
 ) -> Result<()> {
     let info = backend.adapter_info();
+    let mut scene = scene.clone();
+    if let Some(budget) = args.error_budget {
+        scene = choose_for_budget(backend, &scene, budget)?;
+    }
+    let scene = &scene;
     let setup = Instant::now();
     let pipeline = ShexpPipeline::new(backend, scene).context("setting up the pipeline")?;
     let layout = &pipeline.layout;
@@ -356,4 +370,65 @@ fn write_image(image: &runtime::image::Image, path: &Path, scene: &Scene) -> Res
         image.write_png(path, scene.exposure as f32)?;
     }
     Ok(())
+}
+
+/// The cheapest configuration (shading time of frame 0) whose RMSE against the ray-traced
+/// reference is within `budget`, among PSF and the SHEXP exp methods at orders 2..=8 the
+/// backend supports; prints every candidate and the reason for the pick.
+fn choose_for_budget<B: Backend>(backend: &B, scene: &Scene, budget: f64) -> Result<Scene> {
+    println!("error budget {budget:.3e}: measuring candidates on frame 0 (1024-ray reference)");
+    println!("method     order  shading ms  rmse");
+    let mut best: Option<(f64, Scene, String)> = None;
+    let mut closest: Option<(f64, String)> = None;
+    for order in 2..=sh_core::MAX_ORDER {
+        let mut at_order = scene.clone();
+        at_order.order = order;
+        let mut reference = None;
+        for method in ["psf", "ol", "hyb", "ps", "accurate"] {
+            let mut candidate = at_order.clone();
+            if method == "psf" {
+                candidate.use_psf();
+            } else {
+                candidate.method = method.parse().map_err(anyhow::Error::msg)?;
+                candidate.use_spheres();
+            }
+            let exp = runtime::Kernel::Exp {
+                order: order as u32,
+                method: candidate.method,
+            };
+            if !backend.supports(&exp) {
+                continue;
+            }
+            let pipeline = ShexpPipeline::new(backend, &candidate)?;
+            pipeline.render(backend, &candidate, 0)?;
+            let timed = pipeline.render(backend, &candidate, 0)?;
+            let reference =
+                reference.get_or_insert_with(|| reference_frame(&at_order, 0, 1024, 0xB0D6));
+            let stats = compare(&pipeline.vertices(backend)?.radiance, reference);
+            let ms = timed.times.shading() * 1e3;
+            println!("{method:<10} {order:>5}  {ms:>10.2}  {:.3e}", stats.rmse);
+            let label = format!("{method} at order {order}");
+            if closest.as_ref().is_none_or(|(e, _)| stats.rmse < *e) {
+                closest = Some((stats.rmse, label.clone()));
+            }
+            if stats.rmse <= budget && best.as_ref().is_none_or(|(t, _, _)| ms < *t) {
+                best = Some((ms, candidate, label));
+            }
+        }
+    }
+    match best {
+        Some((ms, scene, label)) => {
+            println!(
+                "picked {label}: the cheapest candidate ({ms:.2} ms of shading) within the budget"
+            );
+            Ok(scene)
+        }
+        None => {
+            let (error, label) = closest.expect("at least one candidate ran");
+            Err(InputError(format!(
+                "--error-budget {budget:.3e}: no method and order meets it here; the closest is {label} with RMSE {error:.3e} (the reference's own noise bounds what is reachable)"
+            ))
+            .into())
+        }
+    }
 }

@@ -229,3 +229,40 @@ fn render_on_wgpu_matches_the_cpu_frame_closely() {
 fn render_on_vulkan_matches_the_cpu_frame_closely() {
     render_matches_the_cpu_frame_closely("vulkan");
 }
+
+#[test]
+fn error_budget_measures_candidates_and_picks_or_refuses() {
+    let dir = temp_dir("render-budget");
+    let png = dir.join("frame.png");
+    let (code, out, err) = prt(&[
+        "render",
+        "--error-budget",
+        "10",
+        "--frame",
+        "0",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for method in ["psf", "ol", "hyb", "ps", "accurate"] {
+        assert!(out.contains(method), "{method} not measured:\n{out}");
+    }
+    assert!(out.contains("picked") && png.exists(), "{out}");
+    let (code, out, err) = prt(&[
+        "render",
+        "--error-budget",
+        "1e-9",
+        "--frame",
+        "0",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("no method and order meets it") && err.contains("closest"),
+        "{err}"
+    );
+    assert!(out.contains("order"), "{out}");
+    let (code, _, err) = prt(&["render", "--error-budget", "0.1", "--method", "ol"]);
+    assert_eq!(code, 2, "{err}");
+}
