@@ -8,10 +8,9 @@ use std::sync::Mutex;
 
 use ash::vk;
 use gpu_kernels::dispatch as kernels;
-use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
+use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, PARAMS_BINDING};
 use runtime::image::Image;
 use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
-use sh_exp::methods::ExpMethod;
 use sh_exp::tables::HasTables;
 
 use crate::spirv;
@@ -457,34 +456,12 @@ impl VulkanBackend {
         fresh
     }
 
-    fn unsupported(kernel: &Kernel) -> Option<BackendError> {
-        let order = kernels::order_of(kernel);
-        if !ORDERS.contains(&order) {
-            return Some(BackendError::Unsupported {
-                kernel: kernel.name(),
-                reason: format!("order {order}: the SPIR-V kernels are built for orders 2..=6"),
-            });
-        }
-        if let Kernel::Exp {
-            method: ExpMethod::Accurate,
-            ..
-        } = kernel
-        {
-            return Some(BackendError::Unsupported {
-                kernel: kernel.name(),
-                reason: "the accurate exp (f64 eigen-decomposition) runs on the CPU backend only"
-                    .into(),
-            });
-        }
-        None
-    }
-
     fn with_pipeline<R>(
         &self,
         kernel: &Kernel,
         f: impl FnOnce(&ComputePipeline) -> R,
     ) -> Result<R, BackendError> {
-        if let Some(e) = Self::unsupported(kernel) {
+        if let Some(e) = kernels::unsupported(kernel) {
             return Err(e);
         }
         let order = kernels::order_of(kernel);
@@ -693,7 +670,7 @@ impl Backend for VulkanBackend {
     }
 
     fn supports(&self, kernel: &Kernel) -> bool {
-        Self::unsupported(kernel).is_none()
+        kernels::unsupported(kernel).is_none()
     }
 
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {

@@ -7,11 +7,10 @@ use std::collections::HashMap;
 
 use runtime::image::Image;
 use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
-use sh_exp::methods::ExpMethod;
 use sh_exp::tables::HasTables;
 
 use gpu_kernels::dispatch as kernels;
-use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
+use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, PARAMS_BINDING};
 
 /// A buffer on the device (32-bit words).
 pub struct WgpuBuffer {
@@ -85,31 +84,8 @@ impl WgpuBackend {
         })
     }
 
-    /// Why the backend cannot run `kernel`, if it cannot.
-    fn unsupported(kernel: &Kernel) -> Option<BackendError> {
-        let order = kernels::order_of(kernel);
-        if !ORDERS.contains(&order) {
-            return Some(BackendError::Unsupported {
-                kernel: kernel.name(),
-                reason: format!("order {order}: the WGSL kernels are generated for orders 2..=6"),
-            });
-        }
-        if let Kernel::Exp {
-            method: ExpMethod::Accurate,
-            ..
-        } = kernel
-        {
-            return Some(BackendError::Unsupported {
-                kernel: kernel.name(),
-                reason: "the accurate exp (f64 eigen-decomposition) runs on the CPU backend only"
-                    .into(),
-            });
-        }
-        None
-    }
-
     fn pipeline(&self, kernel: &Kernel) -> Result<wgpu::ComputePipeline, BackendError> {
-        if let Some(e) = Self::unsupported(kernel) {
+        if let Some(e) = kernels::unsupported(kernel) {
             return Err(e);
         }
         let order = kernels::order_of(kernel);
@@ -254,7 +230,7 @@ impl Backend for WgpuBackend {
     }
 
     fn supports(&self, kernel: &Kernel) -> bool {
-        Self::unsupported(kernel).is_none()
+        kernels::unsupported(kernel).is_none()
     }
 
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {

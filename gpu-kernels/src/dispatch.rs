@@ -1,10 +1,10 @@
 //! How a dispatch of a `runtime::Kernel` binds its module: binding numbers, the optional
 //! bindings that get a placeholder, and the per-dispatch parameter words.
 
-use runtime::Kernel;
+use runtime::{BackendError, Kernel};
 use sh_exp::methods::ExpMethod;
 
-use crate::{LOG_TABLE_BINDING, OL_TABLE_BINDING, PARAMS_BINDING};
+use crate::{LOG_TABLE_BINDING, OL_TABLE_BINDING, ORDERS, PARAMS_BINDING};
 
 /// The kernel's SH order (skinning and bounds have none; they are built at order 2).
 pub fn order_of(kernel: &Kernel) -> u32 {
@@ -115,4 +115,28 @@ pub fn params(kernel: &Kernel, items: u32, inside_dc: f32) -> [u32; 8] {
         | Kernel::TurnTransfer { .. } => {}
     }
     p
+}
+
+/// Why a GPU backend cannot run `kernel`, if it cannot: the modules exist for orders 2..=6,
+/// and the accurate exp (an f64 eigen-decomposition) is the CPU backend's alone.
+pub fn unsupported(kernel: &Kernel) -> Option<BackendError> {
+    let order = order_of(kernel);
+    if !ORDERS.contains(&order) {
+        return Some(BackendError::Unsupported {
+            kernel: kernel.name(),
+            reason: format!("order {order}: the GPU kernels are generated for orders 2..=6"),
+        });
+    }
+    if let Kernel::Exp {
+        method: ExpMethod::Accurate,
+        ..
+    } = kernel
+    {
+        return Some(BackendError::Unsupported {
+            kernel: kernel.name(),
+            reason: "the accurate exp (f64 eigen-decomposition) runs on the CPU backend only"
+                .into(),
+        });
+    }
+    None
 }
