@@ -11,7 +11,6 @@ use gpu_kernels::dispatch as kernels;
 use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, PARAMS_BINDING};
 use runtime::image::Image;
 use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
-use sh_exp::tables::HasTables;
 
 use crate::spirv;
 
@@ -537,19 +536,13 @@ impl VulkanBackend {
         if let Some(t) = self.tables.borrow().get(&order) {
             return Ok(t.clone());
         }
-        let t = f32::tables(order as usize);
+        let t = kernels::table_data(order);
         let upload = |data: &[f32]| -> Result<Rc<VulkanBuffer>, BackendError> {
             let buffer = VulkanBuffer::new(&self.shared, data.len(), STORAGE)?;
             buffer.write(bytemuck::cast_slice(data));
             Ok(Rc::new(buffer))
         };
-        let mut ol = t.ol.a.clone();
-        ol.extend_from_slice(&t.ol.b);
-        let entry = (
-            upload(&t.spheres.values)?,
-            upload(&ol)?,
-            t.spheres.inside_dc,
-        );
+        let entry = (upload(&t.log_table)?, upload(&t.ol_table)?, t.inside_dc);
         self.tables.borrow_mut().insert(order, entry.clone());
         Ok(entry)
     }

@@ -7,7 +7,6 @@ use std::collections::HashMap;
 
 use runtime::image::Image;
 use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
-use sh_exp::tables::HasTables;
 
 use gpu_kernels::dispatch as kernels;
 use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, PARAMS_BINDING};
@@ -126,7 +125,7 @@ impl WgpuBackend {
         if let Some(t) = self.tables.borrow().get(&order) {
             return t.clone();
         }
-        let t = f32::tables(order as usize);
+        let t = kernels::table_data(order);
         let upload = |label: &str, data: &[f32]| {
             let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -138,12 +137,10 @@ impl WgpuBackend {
                 .write_buffer(&buffer, 0, bytemuck::cast_slice(data));
             buffer
         };
-        let mut ol = t.ol.a.clone();
-        ol.extend_from_slice(&t.ol.b);
         let entry = (
-            upload("log_table", &t.spheres.values),
-            upload("ol_table", &ol),
-            t.spheres.inside_dc,
+            upload("log_table", &t.log_table),
+            upload("ol_table", &t.ol_table),
+            t.inside_dc,
         );
         self.tables.borrow_mut().insert(order, entry.clone());
         entry

@@ -140,3 +140,24 @@ pub fn unsupported(kernel: &Kernel) -> Option<BackendError> {
     }
     None
 }
+
+/// The constant tables of `order` as the kernels read them: the sphere log table
+/// (`log_table`), the OL `a` entries then `b` entries (`ol_table`), and the DC log of total
+/// occlusion (a parameter word). sh-exp's f32 tables, the numbers the CPU backend uses.
+pub struct TableData {
+    pub log_table: Vec<f32>,
+    pub ol_table: Vec<f32>,
+    pub inside_dc: f32,
+}
+
+pub fn table_data(order: u32) -> TableData {
+    use sh_exp::tables::HasTables;
+    let t = f32::tables(order as usize);
+    let mut ol_table = t.ol.a.clone();
+    ol_table.extend_from_slice(&t.ol.b);
+    TableData {
+        log_table: t.spheres.values.clone(),
+        ol_table,
+        inside_dc: t.spheres.inside_dc,
+    }
+}
