@@ -85,17 +85,7 @@ impl Backend for CpuBackend {
         bindings: &[&CpuBuffer],
         items: u32,
     ) -> Result<(), BackendError> {
-        let names = kernel.bindings();
-        if bindings.len() != names.len() {
-            return Err(BackendError::Bindings {
-                kernel: kernel.name(),
-                reason: format!(
-                    "{} bindings given, {} expected",
-                    bindings.len(),
-                    names.len()
-                ),
-            });
-        }
+        let names = kernel.checked_bindings(bindings.len())?;
         // Outputs are the trailing `out_*` bindings; they may alias nothing.
         let outputs = names.iter().filter(|n| n.starts_with("out_")).count();
         let (inputs, outs) = bindings.split_at(bindings.len() - outputs);

@@ -680,17 +680,7 @@ impl Backend for VulkanBackend {
         bindings: &[&VulkanBuffer],
         items: u32,
     ) -> Result<(), BackendError> {
-        let names = kernel.bindings();
-        if bindings.len() != names.len() {
-            return Err(BackendError::Bindings {
-                kernel: kernel.name(),
-                reason: format!(
-                    "{} bindings given, {} expected",
-                    bindings.len(),
-                    names.len()
-                ),
-            });
-        }
+        let names = kernel.checked_bindings(bindings.len())?;
         if items == 0 {
             return Ok(());
         }

@@ -60,6 +60,8 @@
 
 use sh_exp::methods::ExpMethod;
 
+use crate::BackendError;
+
 /// The parameters of `accumulate_log`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AccumulateParams {
@@ -124,6 +126,20 @@ impl Kernel {
             Kernel::GatherSources { .. } => "gather_sources",
             Kernel::TurnTransfer { .. } => "turn_transfer",
             Kernel::Shade { .. } => "shade",
+        }
+    }
+
+    /// The bindings in dispatch order, or the error a dispatch with `given` buffers gets
+    /// when that is not their number.
+    pub fn checked_bindings(&self, given: usize) -> Result<Vec<&'static str>, BackendError> {
+        let names = self.bindings();
+        if given == names.len() {
+            Ok(names)
+        } else {
+            Err(BackendError::Bindings {
+                kernel: self.name(),
+                reason: format!("{given} bindings given, {} expected", names.len()),
+            })
         }
     }
 

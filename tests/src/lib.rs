@@ -39,6 +39,39 @@ macro_rules! backend_tests {
     };
 }
 
+/// Every test body a GPU backend runs: the physical checks and the comparisons with the CPU
+/// reference. `gpu_backend_tests!(wgpu, make(), after = check)`.
+#[macro_export]
+macro_rules! gpu_backend_tests {
+    ($backend:ident, $make:expr) => {
+        $crate::gpu_backend_tests!($backend, $make, after = $crate::nothing_after);
+    };
+    ($backend:ident, $make:expr, after = $after:path) => {
+        $crate::backend_tests!(
+            $backend,
+            $make,
+            after = $after,
+            [
+                unoccluded_receiver_is_unshadowed,
+                sphere_above_plane_matches_reference,
+                skinned_limb_shadow_follows_its_bone,
+                visibility_never_exceeds_one,
+                rigid_box_above_plane_matches_reference,
+                rotating_a_blocker_rotates_its_shadow,
+                sphere_and_field_blockers_multiply,
+                plan_leaves_out_unneeded_stages,
+                local_light_matches_reference,
+                rigid_receiver_self_shadows_by_baked_transfer,
+                overlapping_field_blockers_multiply,
+                stiff_cases_match_cpu,
+                methods_and_orders_match_cpu,
+                psf_and_mixed_match_cpu,
+                default_scene_matches_cpu,
+            ]
+        );
+    };
+}
+
 /// The default `after` of [`backend_tests!`].
 pub fn nothing_after<B>(_: &B) {}
 

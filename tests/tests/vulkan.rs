@@ -19,27 +19,10 @@ fn no_validation_messages(backend: &VulkanBackend) {
     );
 }
 
-conformance::backend_tests!(
+conformance::gpu_backend_tests!(
     vulkan,
     super::backend(),
-    after = super::no_validation_messages,
-    [
-        unoccluded_receiver_is_unshadowed,
-        sphere_above_plane_matches_reference,
-        skinned_limb_shadow_follows_its_bone,
-        visibility_never_exceeds_one,
-        rigid_box_above_plane_matches_reference,
-        rotating_a_blocker_rotates_its_shadow,
-        sphere_and_field_blockers_multiply,
-        plan_leaves_out_unneeded_stages,
-        local_light_matches_reference,
-        rigid_receiver_self_shadows_by_baked_transfer,
-        overlapping_field_blockers_multiply,
-        stiff_cases_match_cpu,
-        methods_and_orders_match_cpu,
-        psf_and_mixed_match_cpu,
-        default_scene_matches_cpu,
-    ]
+    after = super::no_validation_messages
 );
 
 /// The validation layer is live and its messages are caught: a deliberately wrong call is
