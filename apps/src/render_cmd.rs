@@ -163,11 +163,14 @@ fn render<B: Backend>(
     args: &RenderArgs,
 ) -> Result<()> {
     let info = backend.adapter_info();
-    let mut scene = scene.clone();
-    if let Some(budget) = args.error_budget {
-        scene = choose_for_budget(backend, &scene, budget)?;
-    }
-    let scene = &scene;
+    let chosen;
+    let scene = match args.error_budget {
+        Some(budget) => {
+            chosen = choose_for_budget(backend, scene, budget)?;
+            &chosen
+        }
+        None => scene,
+    };
     let setup = Instant::now();
     let pipeline = ShexpPipeline::new(backend, scene).context("setting up the pipeline")?;
     let layout = &pipeline.layout;

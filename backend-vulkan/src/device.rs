@@ -19,7 +19,7 @@ pub const VALIDATION_ENV: &str = "PRT_VULKAN_VALIDATION";
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 
-fn vk_error(what: &str) -> impl Fn(vk::Result) -> BackendError + '_ {
+pub(crate) fn vk_error(what: &str) -> impl Fn(vk::Result) -> BackendError + '_ {
     move |e| BackendError::Device(format!("{what}: {e}"))
 }
 
@@ -151,6 +151,32 @@ unsafe extern "system" fn on_message(
         list.push(format!("{severity:?}: {text}"));
     }
     vk::FALSE
+}
+
+/// The descriptor set layout of `bindings` and a pipeline layout with that one set.
+pub(crate) fn layouts(
+    device: &ash::Device,
+    bindings: &[vk::DescriptorSetLayoutBinding],
+) -> Result<(vk::DescriptorSetLayout, vk::PipelineLayout), BackendError> {
+    unsafe {
+        let set_layout = device
+            .create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(bindings),
+                None,
+            )
+            .map_err(vk_error("create descriptor set layout"))?;
+        let set_layouts = [set_layout];
+        match device.create_pipeline_layout(
+            &vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts),
+            None,
+        ) {
+            Ok(layout) => Ok((set_layout, layout)),
+            Err(e) => {
+                device.destroy_descriptor_set_layout(set_layout, None);
+                Err(BackendError::Device(format!("create pipeline layout: {e}")))
+            }
+        }
+    }
 }
 
 /// A buffer of 32-bit words in host-visible memory, mapped for its life.
@@ -496,19 +522,7 @@ impl VulkanBackend {
                         .stage_flags(vk::ShaderStageFlags::COMPUTE)
                 })
                 .collect();
-            let set_layout = device
-                .create_descriptor_set_layout(
-                    &vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings),
-                    None,
-                )
-                .map_err(vk_error("create descriptor set layout"))?;
-            let set_layouts = [set_layout];
-            let layout = device
-                .create_pipeline_layout(
-                    &vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts),
-                    None,
-                )
-                .map_err(vk_error("create pipeline layout"))?;
+            let (set_layout, layout) = layouts(device, &layout_bindings)?;
             let stage = vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::COMPUTE)
                 .module(module)

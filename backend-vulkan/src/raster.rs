@@ -7,7 +7,7 @@ use ash::vk;
 use runtime::image::Image;
 use runtime::{BackendError, RasterPass};
 
-use crate::device::{VulkanBackend, VulkanBuffer, STORAGE};
+use crate::device::{vk_error, VulkanBackend, VulkanBuffer, STORAGE};
 
 const COLOR: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 const DEPTH: vk::Format = vk::Format::D32_SFLOAT;
@@ -48,8 +48,6 @@ impl RasterPipeline {
     }
 
     fn new(device: &ash::Device) -> Result<Self, BackendError> {
-        let fail =
-            |what: &'static str| move |e: vk::Result| BackendError::Device(format!("{what}: {e}"));
         unsafe {
             let module = shader_module(device, crate::spirv::RASTER)?;
             let attachments = [
@@ -100,7 +98,7 @@ impl RasterPipeline {
                         .dependencies(&dependencies),
                     None,
                 )
-                .map_err(fail("create render pass"))?;
+                .map_err(vk_error("create render pass"))?;
             let bindings = [0u32, 1, 2].map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(b)
@@ -112,19 +110,7 @@ impl RasterPipeline {
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::VERTEX)
             });
-            let set_layout = device
-                .create_descriptor_set_layout(
-                    &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
-                    None,
-                )
-                .map_err(fail("create descriptor set layout"))?;
-            let set_layouts = [set_layout];
-            let layout = device
-                .create_pipeline_layout(
-                    &vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts),
-                    None,
-                )
-                .map_err(fail("create pipeline layout"))?;
+            let (set_layout, layout) = crate::device::layouts(device, &bindings)?;
             let stages = [
                 vk::PipelineShaderStageCreateInfo::default()
                     .stage(vk::ShaderStageFlags::VERTEX)
@@ -205,8 +191,6 @@ impl Target {
     ) -> Result<Self, BackendError> {
         let shared = &backend.shared;
         let device = &shared.device;
-        let fail =
-            |what: &'static str| move |e: vk::Result| BackendError::Device(format!("{what}: {e}"));
         unsafe {
             let image = device
                 .create_image(
@@ -222,7 +206,7 @@ impl Target {
                         .initial_layout(vk::ImageLayout::UNDEFINED),
                     None,
                 )
-                .map_err(fail("create image"))?;
+                .map_err(vk_error("create image"))?;
             let needs = device.get_image_memory_requirements(image);
             let kind = shared
                 .memory_type(
@@ -239,10 +223,10 @@ impl Target {
                         .memory_type_index(kind),
                     None,
                 )
-                .map_err(fail("allocate image memory"))?;
+                .map_err(vk_error("allocate image memory"))?;
             device
                 .bind_image_memory(image, memory, 0)
-                .map_err(fail("bind image memory"))?;
+                .map_err(vk_error("bind image memory"))?;
             let view = device
                 .create_image_view(
                     &vk::ImageViewCreateInfo::default()
@@ -257,7 +241,7 @@ impl Target {
                         ),
                     None,
                 )
-                .map_err(fail("create image view"))?;
+                .map_err(vk_error("create image view"))?;
             Ok(Self {
                 image,
                 memory,

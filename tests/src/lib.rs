@@ -39,14 +39,15 @@ macro_rules! backend_tests {
     };
 }
 
-/// Every test body a GPU backend runs: the physical checks and the comparisons with the CPU
-/// reference. `gpu_backend_tests!(wgpu, make(), after = check)`.
+/// The physical test bodies (closed forms and ray-traced references), for every backend;
+/// `extra = [...]` adds more bodies to the same module.
+/// `physical_backend_tests!(cpu, Some(backend_cpu::CpuBackend::new()))`.
 #[macro_export]
-macro_rules! gpu_backend_tests {
+macro_rules! physical_backend_tests {
     ($backend:ident, $make:expr) => {
-        $crate::gpu_backend_tests!($backend, $make, after = $crate::nothing_after);
+        $crate::physical_backend_tests!($backend, $make, after = $crate::nothing_after, extra = []);
     };
-    ($backend:ident, $make:expr, after = $after:path) => {
+    ($backend:ident, $make:expr, after = $after:path, extra = [$($extra:ident),* $(,)?]) => {
         $crate::backend_tests!(
             $backend,
             $make,
@@ -63,6 +64,25 @@ macro_rules! gpu_backend_tests {
                 local_light_matches_reference,
                 rigid_receiver_self_shadows_by_baked_transfer,
                 overlapping_field_blockers_multiply,
+                $($extra,)*
+            ]
+        );
+    };
+}
+
+/// Every test body a GPU backend runs: the physical ones and the comparisons with the CPU
+/// reference. `gpu_backend_tests!(wgpu, make(), after = check)`.
+#[macro_export]
+macro_rules! gpu_backend_tests {
+    ($backend:ident, $make:expr) => {
+        $crate::gpu_backend_tests!($backend, $make, after = $crate::nothing_after);
+    };
+    ($backend:ident, $make:expr, after = $after:path) => {
+        $crate::physical_backend_tests!(
+            $backend,
+            $make,
+            after = $after,
+            extra = [
                 stiff_cases_match_cpu,
                 methods_and_orders_match_cpu,
                 psf_and_mixed_match_cpu,

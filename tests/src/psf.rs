@@ -14,6 +14,20 @@ fn frame<B: Backend>(backend: &B, scene: &Scene) -> (ShexpPipeline<B>, VertexDat
     (pipeline, vertices)
 }
 
+/// Holds `v` (frame 0 of `scene`) to the slab bounds against a 2048-ray reference.
+fn assert_within_slab_bounds(scene: &Scene, v: &VertexData, seed: u64) {
+    let reference = reference_frame(scene, 0, 2048, seed);
+    let stats = compare(&v.radiance, &reference);
+    let (rmse, max) = (
+        stats.rmse / stats.mean_reference,
+        stats.max / stats.mean_reference,
+    );
+    assert!(
+        rmse < SLAB_RMSE_BOUND && max < SLAB_MAX_BOUND,
+        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
+    );
+}
+
 /// Bounds of the box test at order 4, relative to the mean reference radiance.
 pub const SLAB_RMSE_BOUND: f64 = 0.03;
 pub const SLAB_MAX_BOUND: f64 = 0.15;
@@ -28,16 +42,7 @@ pub fn rigid_box_above_plane_matches_reference<B: Backend>(backend: &B) {
         "{:?}",
         pipeline.plan
     );
-    let reference = reference_frame(&scene, 0, 2048, 11);
-    let stats = compare(&v.radiance, &reference);
-    let (rmse, max) = (
-        stats.rmse / stats.mean_reference,
-        stats.max / stats.mean_reference,
-    );
-    assert!(
-        rmse < SLAB_RMSE_BOUND && max < SLAB_MAX_BOUND,
-        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
-    );
+    assert_within_slab_bounds(&scene, &v, 11);
 }
 
 /// The core of the ground's shadow (deficit against the unoccluded ground above half its
@@ -94,16 +99,7 @@ pub fn sphere_and_field_blockers_multiply<B: Backend>(backend: &B) {
         "{:?}",
         pipeline.plan
     );
-    let reference = reference_frame(&scene, 0, 2048, 13);
-    let stats = compare(&v.radiance, &reference);
-    let (rmse, max) = (
-        stats.rmse / stats.mean_reference,
-        stats.max / stats.mean_reference,
-    );
-    assert!(
-        rmse < SLAB_RMSE_BOUND && max < SLAB_MAX_BOUND,
-        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
-    );
+    assert_within_slab_bounds(&scene, &v, 13);
 }
 
 /// A scene with only sphere blockers plans no field stage, and one with no blockers plans
@@ -251,16 +247,7 @@ pub fn overlapping_field_blockers_multiply<B: Backend>(backend: &B) {
     let both = parse(header, &format!("{GROUND}{low}{high}"));
     let (pipeline, v) = frame(backend, &both);
     assert_eq!(pipeline.fields.len(), 2);
-    let reference = reference_frame(&both, 0, 2048, 23);
-    let stats = compare(&v.radiance, &reference);
-    let (rmse, max) = (
-        stats.rmse / stats.mean_reference,
-        stats.max / stats.mean_reference,
-    );
-    assert!(
-        rmse < SLAB_RMSE_BOUND && max < SLAB_MAX_BOUND,
-        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
-    );
+    assert_within_slab_bounds(&both, &v, 23);
     let darkest = |scene: &Scene| {
         let (_, v) = frame(backend, scene);
         let ground = scene.objects[0].mesh.positions.len();
