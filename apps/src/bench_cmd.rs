@@ -16,6 +16,7 @@ use runtime::timing::{Stage, StageTimes};
 use runtime::{Backend, ShexpPipeline};
 use scene::Scene;
 
+use crate::backends::with_backend;
 use crate::InputError;
 
 #[derive(Args)]
@@ -90,7 +91,7 @@ fn series_scene(cells: usize, spheres: usize) -> Result<Scene> {
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
-    let compiled = crate::render_cmd::COMPILED_BACKENDS;
+    let compiled = crate::backends::COMPILED_BACKENDS;
     let backends: Vec<String> = match &args.backends {
         None => compiled.iter().map(|s| s.to_string()).collect(),
         Some(list) => {
@@ -143,10 +144,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut references: HashMap<(String, usize), (ReferenceFrame, f64)> = HashMap::new();
     let mut rows = Vec::new();
     for backend in &backends {
-        let result = match backend.as_str() {
-            #[cfg(feature = "cpu")]
-            "cpu" => matrix(
-                &backend_cpu::CpuBackend::new(),
+        // Benches time the pipelines, not the validation layer.
+        let result = with_backend!(backend.as_str(), validation = Some(false), |b| {
+            matrix(
+                &b,
                 backend,
                 &scenes,
                 &orders,
@@ -154,31 +155,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 &args,
                 &mut references,
                 &progress,
-            ),
-            #[cfg(feature = "wgpu")]
-            "wgpu" => matrix(
-                &backend_wgpu::WgpuBackend::new()?,
-                backend,
-                &scenes,
-                &orders,
-                &methods,
-                &args,
-                &mut references,
-                &progress,
-            ),
-            #[cfg(feature = "vulkan")]
-            "vulkan" => matrix(
-                &backend_vulkan::VulkanBackend::with_validation(false)?,
-                backend,
-                &scenes,
-                &orders,
-                &methods,
-                &args,
-                &mut references,
-                &progress,
-            ),
-            other => unreachable!("{other} was checked against the compiled backends"),
-        };
+            )
+        });
         rows.extend(result?);
     }
     progress.finish_and_clear();

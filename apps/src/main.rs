@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 1 failure while working, 2 bad input (arguments, JSON, lengths).
 
+mod backends;
 mod bake_cmd;
 mod bench_cmd;
 mod export_cmd;

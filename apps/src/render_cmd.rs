@@ -11,6 +11,7 @@ use runtime::timing::{Stage, StageTimes};
 use runtime::{Backend, PairStats, ShexpPipeline};
 use scene::Scene;
 
+use crate::backends::with_backend;
 use crate::scene_input::{load_scene, SceneArgs};
 use crate::InputError;
 
@@ -52,16 +53,6 @@ pub struct RenderArgs {
     #[arg(long)]
     pub dump_vertices: Option<PathBuf>,
 }
-
-/// The backends this build of `prt` has (cargo features).
-pub(crate) const COMPILED_BACKENDS: &[&str] = &[
-    #[cfg(feature = "cpu")]
-    "cpu",
-    #[cfg(feature = "wgpu")]
-    "wgpu",
-    #[cfg(feature = "vulkan")]
-    "vulkan",
-];
 
 enum Output {
     Folder(PathBuf),
@@ -127,32 +118,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
             Output::Folder(args.out.clone())
         }
     };
-    match args.backend.as_str() {
-        #[cfg(feature = "cpu")]
-        "cpu" => render(
-            &backend_cpu::CpuBackend::new(),
-            &scene,
-            &frames,
-            &output,
-            &args,
-        ),
-        #[cfg(feature = "vulkan")]
-        "vulkan" => {
-            let backend =
-                backend_vulkan::VulkanBackend::new().context("opening the Vulkan backend")?;
-            render(&backend, &scene, &frames, &output, &args)
-        }
-        #[cfg(feature = "wgpu")]
-        "wgpu" => {
-            let backend = backend_wgpu::WgpuBackend::new().context("opening the wgpu backend")?;
-            render(&backend, &scene, &frames, &output, &args)
-        }
-        other => Err(InputError(format!(
-            "--backend {other}: not compiled in (compiled in: {})",
-            COMPILED_BACKENDS.join(", ")
-        ))
-        .into()),
-    }
+    with_backend!(args.backend.as_str(), validation = None, |backend| {
+        render(&backend, &scene, &frames, &output, &args)
+    })
 }
 
 fn render<B: Backend>(
