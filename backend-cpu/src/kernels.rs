@@ -390,8 +390,9 @@ fn bound_clusters(spheres: &[f32], clusters: &[u32], out: &mut [f32]) {
 /// Whether a sphere (or bound) `(c, r)` seen from `p` with normal `n` is culled: too small
 /// (`r < d sin(min_angle)`) or wholly below the tangent plane.
 #[inline]
-fn culled(offset: [f32; 3], dist: f32, r: f32, n: &[f32], min_sin: f32) -> bool {
-    r < dist * min_sin || offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2] < -r
+fn culled(offset: [f32; 3], dist: f32, r: f32, n: &[f32], params: &AccumulateParams) -> bool {
+    r < dist * params.min_sin
+        || (params.horizon && offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2] < -r)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -431,7 +432,7 @@ fn accumulate_log(
                 let offset = [bound[0] - p[0], bound[1] - p[1], bound[2] - p[2]];
                 let dist =
                     (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-                if dist > bound[3] && culled(offset, dist, bound[3], normal, params.min_sin) {
+                if dist > bound[3] && culled(offset, dist, bound[3], normal, params) {
                     skipped += count;
                     continue;
                 }
@@ -441,7 +442,7 @@ fn accumulate_log(
                         (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2])
                             .sqrt();
                     let r = s[3];
-                    if culled(offset, dist, r, normal, params.min_sin)
+                    if culled(offset, dist, r, normal, params)
                         || (own && dist < (1.0 + params.self_margin) * r)
                     {
                         skipped += 1;

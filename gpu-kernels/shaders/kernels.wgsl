@@ -155,6 +155,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 //// accumulate_log
+// params.a: clusters; params.b: horizon culling (0/1); params.x: sin of the culling
+// half-angle; params.y: self margin; params.z: the log of total occlusion (DC).
 @group(0) @binding(0) var<storage, read> points: array<f32>;
 @group(0) @binding(1) var<storage, read> normals: array<f32>;
 @group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
@@ -167,8 +169,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 
 const THETA_INTERVALS: f32 = 1024.0;
 
-fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>, min_sin: f32) -> bool {
-    return r < dist * min_sin || dot(offset, n) < -r;
+fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>) -> bool {
+    return r < dist * params.x || (params.b != 0u && dot(offset, n) < -r);
 }
 
 fn add_sphere_log(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh>) {
@@ -217,7 +219,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
             let bc = vec3<f32>(bounds[4u * c], bounds[4u * c + 1u], bounds[4u * c + 2u]);
             let boffset = bc - p;
             let bdist = sqrt(dot(boffset, boffset));
-            if bdist > bounds[4u * c + 3u] && culled(boffset, bdist, bounds[4u * c + 3u], n, params.x) {
+            if bdist > bounds[4u * c + 3u] && culled(boffset, bdist, bounds[4u * c + 3u], n) {
                 skipped += count;
                 continue;
             }
@@ -225,7 +227,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 let offset = vec3<f32>(spheres[4u * s], spheres[4u * s + 1u], spheres[4u * s + 2u]) - p;
                 let dist = sqrt(dot(offset, offset));
                 let r = spheres[4u * s + 3u];
-                if culled(offset, dist, r, n, params.x) || (own && dist < (1.0 + params.y) * r) {
+                if culled(offset, dist, r, n) || (own && dist < (1.0 + params.y) * r) {
                     skipped += 1u;
                     continue;
                 }

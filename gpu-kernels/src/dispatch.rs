@@ -83,6 +83,7 @@ pub fn params(kernel: &Kernel, items: u32, inside_dc: f32) -> [u32; 8] {
     match *kernel {
         Kernel::AccumulateLog(a) => {
             p[1] = a.clusters;
+            p[2] = a.horizon as u32;
             p[4] = a.min_sin.to_bits();
             p[5] = a.self_margin.to_bits();
             p[6] = inside_dc.to_bits();

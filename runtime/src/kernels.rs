@@ -26,7 +26,7 @@
 //! - `accumulate_log` per vertex `p` with normal `n` (non-receivers get a zero log):
 //!   for every cluster, then each of its spheres `(c, r)` at distance `d = |c - p|`, the
 //!   pair is culled when `r < d sin(min_angle)` (too small), when `(c - p).n < -r` (below
-//!   the horizon), or when the sphere is the receiver's own and `d < (1 + self_margin) r`
+//!   the horizon; only with `horizon` set), or when the sphere is the receiver's own and `d < (1 + self_margin) r`
 //!   (own spheres of an object without self-shadowing are always culled). A cluster culled
 //!   by its bound culls its spheres. Otherwise a point inside (`d < r`) adds the log of total
 //!   occlusion to the DC term, and a point outside adds sh-exp's sphere log table at
@@ -70,6 +70,8 @@ pub struct AccumulateParams {
     /// `sin` of the culling half-angle.
     pub min_sin: f32,
     pub self_margin: f32,
+    /// Skip spheres wholly below the tangent plane.
+    pub horizon: bool,
 }
 
 /// A kernel with its parameters.

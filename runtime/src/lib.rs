@@ -33,7 +33,7 @@ pub mod timing;
 
 pub use backend::{AdapterInfo, Backend, BackendError, RasterPass};
 pub use kernels::Kernel;
-pub use shexp::{FrameResult, PairStats, Plan, ShexpPipeline, VertexData};
+pub use shexp::{Dispatch, FrameResult, PairStats, Plan, ShexpPipeline, VertexData};
 
 /// Why the runtime failed.
 #[derive(Debug, thiserror::Error)]

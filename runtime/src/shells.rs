@@ -26,6 +26,8 @@ pub struct ShellSet<B: Backend> {
     pub rotations: B::Buffer,
     /// Bytes of field samples on the device.
     pub bytes: usize,
+    /// Bytes of all its buffers (samples, records, rotations).
+    pub buffer_bytes: usize,
     /// Per member, its object's name and whether its field came from the cache.
     pub provenance: Vec<(String, Provenance)>,
 }
@@ -63,14 +65,13 @@ impl<B: Backend> ShellSet<B> {
         if !samples.is_empty() {
             backend.write_buffer(&data, bytemuck::cast_slice(&samples))?;
         }
+        let rotation_words = sh_core::rotation::block_offset(order) * count;
         Ok(Self {
             records: backend.create_buffer("field_records", FIELD_RECORD_WORDS * count)?,
-            rotations: backend.create_buffer(
-                "field_rotations",
-                sh_core::rotation::block_offset(order) * count,
-            )?,
+            rotations: backend.create_buffer("field_rotations", rotation_words)?,
             data,
             bytes: 4 * samples.len(),
+            buffer_bytes: 4 * (samples.len().max(1) + FIELD_RECORD_WORDS * count + rotation_words),
             provenance,
             members,
         })

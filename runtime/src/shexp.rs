@@ -219,6 +219,13 @@ pub struct FrameResult {
     pub pairs: PairStats,
 }
 
+/// One kernel launch of a frame: what [`Backend::dispatch`] is called with.
+pub struct Dispatch<'a, B: Backend> {
+    pub kernel: Kernel,
+    pub bindings: Vec<&'a B::Buffer>,
+    pub items: u32,
+}
+
 /// Per-vertex results read back from the backend, world space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VertexData {
@@ -286,6 +293,7 @@ pub struct ShexpPipeline<B: Backend> {
     radiance: B::Buffer,
     stats: B::Buffer,
     colors: B::Buffer,
+    buffer_bytes: usize,
 }
 
 impl<B: Backend> ShexpPipeline<B> {
@@ -310,8 +318,13 @@ impl<B: Backend> ShexpPipeline<B> {
             layout.spheres.max(1),
             layout.clusters.max(1),
         );
+        let allocated = std::cell::Cell::new(0usize);
+        let create = |label: &'static str, words: usize| {
+            allocated.set(allocated.get() + 4 * words);
+            backend.create_buffer(label, words)
+        };
         let upload = |label: &'static str, words: &[u32]| -> Result<B::Buffer, RuntimeError> {
-            let buffer = backend.create_buffer(label, words.len().max(1))?;
+            let buffer = create(label, words.len().max(1))?;
             if !words.is_empty() {
                 backend.write_buffer(&buffer, words)?;
             }
@@ -326,6 +339,7 @@ impl<B: Backend> ShexpPipeline<B> {
             clusters: layout.clusters as u32,
             min_sin: scene.culling.min_angle_deg.to_radians().sin() as f32,
             self_margin: scene.culling.self_margin as f32,
+            horizon: scene.culling.horizon,
         };
         for kernel in [
             Kernel::SkinVertices,
@@ -404,7 +418,7 @@ impl<B: Backend> ShexpPipeline<B> {
                 sources: sources.len() as u32,
             })?;
         }
-        let visibility = backend.create_buffer("visibility", n * v)?;
+        let visibility = create("visibility", n * v)?;
         if !plan.spheres {
             // Without sphere blockers the SHEXP stages do not run: visibility stays one.
             let mut unit = vec![0.0f32; n * v];
@@ -422,14 +436,12 @@ impl<B: Backend> ShexpPipeline<B> {
             })
             .collect();
         Ok(Self {
-            fields,
-            sources,
-            shadowed: backend.create_buffer("shadowed", n * v)?,
+            shadowed: create("shadowed", n * v)?,
             transfer: upload("transfer", words(&transfer))?,
             transfer_rotation: upload("transfer_rotation", &transfer_rotation)?,
             world_transfer: backend
                 .create_buffer("world_transfer", if plan.transfer { n * v } else { 1 })?,
-            field_stats: backend.create_buffer("field_stats", 2 * v)?,
+            field_stats: create("field_stats", 2 * v)?,
             vertex_light: backend
                 .create_buffer("vertex_light", if plan.sources { 3 * n * v } else { 1 })?,
             emission: upload("emission", words(&emission))?,
@@ -447,17 +459,20 @@ impl<B: Backend> ShexpPipeline<B> {
             sphere_influences: upload("sphere_influences", words(&data.sphere_influences))?,
             clusters: upload("clusters", words(&data.clusters))?,
             light: upload("light", words(&light))?,
-            bones: backend.create_buffer("bones", 16 * layout.bones)?,
-            points: backend.create_buffer("points", 4 * v)?,
-            normals: backend.create_buffer("normals", 4 * v)?,
-            spheres: backend.create_buffer("spheres", 4 * s)?,
-            bounds: backend.create_buffer("bounds", 4 * c)?,
-            log: backend.create_buffer("log", n * v)?,
-            radiance: backend.create_buffer("radiance", 4 * v)?,
-            stats: backend.create_buffer("stats", 2 * v)?,
-            colors: backend.create_buffer("colors", 4 * v)?,
+            bones: create("bones", 16 * layout.bones)?,
+            points: create("points", 4 * v)?,
+            normals: create("normals", 4 * v)?,
+            spheres: create("spheres", 4 * s)?,
+            bounds: create("bounds", 4 * c)?,
+            log: create("log", n * v)?,
+            radiance: create("radiance", 4 * v)?,
+            stats: create("stats", 2 * v)?,
+            colors: create("colors", 4 * v)?,
             vertex_info: data.vertex_info,
             albedo_host: data.albedo,
+            buffer_bytes: allocated.get() + fields.buffer_bytes + sources.buffer_bytes,
+            fields,
+            sources,
             layout,
             plan,
         })
@@ -475,11 +490,6 @@ impl<B: Backend> ShexpPipeline<B> {
         frame: usize,
     ) -> Result<FrameResult, RuntimeError> {
         let mut times = StageTimes::default();
-        let (v, s, c) = (
-            self.layout.vertices as u32,
-            self.layout.spheres as u32,
-            self.layout.clusters as u32,
-        );
         let mut stage = |stage: Stage, work: &mut dyn FnMut() -> Result<(), RuntimeError>| {
             let start = Instant::now();
             work()?;
@@ -497,164 +507,27 @@ impl<B: Backend> ShexpPipeline<B> {
             }
             Ok(backend.write_buffer(&self.bones, words(&palette))?)
         })?;
-        stage(Stage::Skin, &mut || {
-            backend.dispatch(
-                &Kernel::SkinVertices,
-                &[
-                    &self.rest_points,
-                    &self.rest_normals,
-                    &self.influences,
-                    &self.bones,
-                    &self.points,
-                    &self.normals,
-                ],
-                v,
-            )?;
-            if s > 0 {
-                backend.dispatch(
-                    &Kernel::SkinSpheres,
-                    &[
-                        &self.rest_spheres,
-                        &self.sphere_influences,
-                        &self.bones,
-                        &self.spheres,
-                    ],
-                    s,
-                )?;
-                backend.dispatch(
-                    &Kernel::BoundClusters,
-                    &[&self.spheres, &self.clusters, &self.bounds],
-                    c,
-                )?;
-            }
-            Ok(())
-        })?;
-        let spheres = self.plan.spheres;
-        stage(Stage::Accumulate, &mut || {
-            if !spheres {
-                return Ok(());
-            }
-            Ok(backend.dispatch(
-                &Kernel::AccumulateLog(self.accumulate),
-                &[
-                    &self.points,
-                    &self.normals,
-                    &self.vertex_info_buffer,
-                    &self.spheres,
-                    &self.clusters,
-                    &self.bounds,
-                    &self.log,
-                    &self.stats,
-                ],
-                v,
-            )?)
-        })?;
-        stage(Stage::Exp, &mut || {
-            if !spheres {
-                return Ok(());
-            }
-            Ok(backend.dispatch(
-                &Kernel::Exp {
-                    order: self.order as u32,
-                    method: self.method,
-                },
-                &[&self.log, &self.visibility],
-                v,
-            )?)
-        })?;
+        for step in [Stage::Skin, Stage::Accumulate, Stage::Exp] {
+            stage(step, &mut || self.run(backend, step))?;
+        }
         stage(Stage::Fields, &mut || {
-            if !self.plan.fields {
-                return Ok(());
+            if self.plan.fields {
+                self.fields
+                    .upload(backend, scene, self.order, scene.time(frame))?;
             }
-            self.fields
-                .upload(backend, scene, self.order, scene.time(frame))?;
-            backend.dispatch(
-                &Kernel::MultiplyFields {
-                    order: self.order as u32,
-                    blockers: self.fields.len() as u32,
-                },
-                &[
-                    &self.points,
-                    &self.normals,
-                    &self.vertex_info_buffer,
-                    &self.visibility,
-                    &self.fields.records,
-                    &self.fields.data,
-                    &self.fields.rotations,
-                    &self.shadowed,
-                    &self.field_stats,
-                ],
-                v,
-            )?;
-            if self.plan.transfer {
-                backend.dispatch(
-                    &Kernel::TurnTransfer {
-                        order: self.order as u32,
-                    },
-                    &[
-                        &self.transfer,
-                        &self.transfer_rotation,
-                        &self.fields.rotations,
-                        &self.world_transfer,
-                    ],
-                    v,
-                )?;
-            }
-            Ok(())
+            self.run(backend, Stage::Fields)
         })?;
         stage(Stage::Sources, &mut || {
-            if !self.plan.sources {
-                return Ok(());
-            }
-            self.sources
-                .upload(backend, scene, self.order, scene.time(frame))?;
-            Ok(backend.dispatch(
-                &Kernel::GatherSources {
-                    order: self.order as u32,
-                    sources: self.sources.len() as u32,
-                },
-                &[
-                    &self.points,
-                    &self.normals,
-                    &self.vertex_info_buffer,
-                    &self.sources.records,
-                    &self.sources.data,
-                    &self.sources.rotations,
-                    &self.vertex_light,
-                ],
-                v,
-            )?)
-        })?;
-        let visibility = if self.plan.fields {
-            &self.shadowed
-        } else {
-            &self.visibility
-        };
-        stage(Stage::Shade, &mut || {
-            let shade = Kernel::Shade {
-                order: self.order as u32,
-                local_lights: self.plan.sources,
-                transfer: self.plan.transfer,
-            };
-            let mut bindings = vec![visibility, &self.normals, &self.albedo, &self.light];
             if self.plan.sources {
-                bindings.extend([&self.vertex_light, &self.emission]);
+                self.sources
+                    .upload(backend, scene, self.order, scene.time(frame))?;
             }
-            if self.plan.transfer {
-                bindings.extend([&self.vertex_info_buffer, &self.world_transfer]);
-            }
-            bindings.push(&self.radiance);
-            Ok(backend.dispatch(&shade, &bindings, v)?)
+            self.run(backend, Stage::Sources)
         })?;
+        stage(Stage::Shade, &mut || self.run(backend, Stage::Shade))?;
         let mut image = None;
         stage(Stage::Raster, &mut || {
-            image = Some(backend.raster(
-                &raster_pass(scene),
-                &self.points,
-                &self.radiance,
-                &self.indices,
-                self.layout.triangles as u32,
-            )?);
+            image = Some(self.raster(backend, scene)?);
             Ok(())
         })?;
         let mut pairs = PairStats::default();
@@ -679,6 +552,188 @@ impl<B: Backend> ShexpPipeline<B> {
             times,
             pairs,
         })
+    }
+
+    fn run(&self, backend: &B, stage: Stage) -> Result<(), RuntimeError> {
+        for d in self.dispatches(stage) {
+            backend.dispatch(&d.kernel, &d.bindings, d.items)?;
+        }
+        Ok(())
+    }
+
+    /// The kernel dispatches of `stage` in a frame, in order (none for the host stage and
+    /// the raster pass). `render` runs exactly these; benches replay them one by one.
+    pub fn dispatches(&self, stage: Stage) -> Vec<Dispatch<'_, B>> {
+        let (v, s, c) = (
+            self.layout.vertices as u32,
+            self.layout.spheres as u32,
+            self.layout.clusters as u32,
+        );
+        let order = self.order as u32;
+        fn one<B: Backend>(
+            kernel: Kernel,
+            bindings: Vec<&B::Buffer>,
+            items: u32,
+        ) -> Dispatch<'_, B> {
+            Dispatch {
+                kernel,
+                bindings,
+                items,
+            }
+        }
+        let spheres = self.plan.spheres;
+        match stage {
+            Stage::Animate | Stage::Raster => Vec::new(),
+            Stage::Skin => {
+                let mut out = vec![one(
+                    Kernel::SkinVertices,
+                    vec![
+                        &self.rest_points,
+                        &self.rest_normals,
+                        &self.influences,
+                        &self.bones,
+                        &self.points,
+                        &self.normals,
+                    ],
+                    v,
+                )];
+                if s > 0 {
+                    out.push(one(
+                        Kernel::SkinSpheres,
+                        vec![
+                            &self.rest_spheres,
+                            &self.sphere_influences,
+                            &self.bones,
+                            &self.spheres,
+                        ],
+                        s,
+                    ));
+                    out.push(one(
+                        Kernel::BoundClusters,
+                        vec![&self.spheres, &self.clusters, &self.bounds],
+                        c,
+                    ));
+                }
+                out
+            }
+            Stage::Accumulate if spheres => vec![one(
+                Kernel::AccumulateLog(self.accumulate),
+                vec![
+                    &self.points,
+                    &self.normals,
+                    &self.vertex_info_buffer,
+                    &self.spheres,
+                    &self.clusters,
+                    &self.bounds,
+                    &self.log,
+                    &self.stats,
+                ],
+                v,
+            )],
+            Stage::Exp if spheres => vec![one(
+                Kernel::Exp {
+                    order,
+                    method: self.method,
+                },
+                vec![&self.log, &self.visibility],
+                v,
+            )],
+            Stage::Accumulate | Stage::Exp => Vec::new(),
+            Stage::Fields => {
+                let mut out = Vec::new();
+                if self.plan.fields {
+                    out.push(one(
+                        Kernel::MultiplyFields {
+                            order,
+                            blockers: self.fields.len() as u32,
+                        },
+                        vec![
+                            &self.points,
+                            &self.normals,
+                            &self.vertex_info_buffer,
+                            &self.visibility,
+                            &self.fields.records,
+                            &self.fields.data,
+                            &self.fields.rotations,
+                            &self.shadowed,
+                            &self.field_stats,
+                        ],
+                        v,
+                    ));
+                    if self.plan.transfer {
+                        out.push(one(
+                            Kernel::TurnTransfer { order },
+                            vec![
+                                &self.transfer,
+                                &self.transfer_rotation,
+                                &self.fields.rotations,
+                                &self.world_transfer,
+                            ],
+                            v,
+                        ));
+                    }
+                }
+                out
+            }
+            Stage::Sources if self.plan.sources => vec![one(
+                Kernel::GatherSources {
+                    order,
+                    sources: self.sources.len() as u32,
+                },
+                vec![
+                    &self.points,
+                    &self.normals,
+                    &self.vertex_info_buffer,
+                    &self.sources.records,
+                    &self.sources.data,
+                    &self.sources.rotations,
+                    &self.vertex_light,
+                ],
+                v,
+            )],
+            Stage::Sources => Vec::new(),
+            Stage::Shade => {
+                let visibility = if self.plan.fields {
+                    &self.shadowed
+                } else {
+                    &self.visibility
+                };
+                let mut bindings = vec![visibility, &self.normals, &self.albedo, &self.light];
+                if self.plan.sources {
+                    bindings.extend([&self.vertex_light, &self.emission]);
+                }
+                if self.plan.transfer {
+                    bindings.extend([&self.vertex_info_buffer, &self.world_transfer]);
+                }
+                bindings.push(&self.radiance);
+                vec![one(
+                    Kernel::Shade {
+                        order,
+                        local_lights: self.plan.sources,
+                        transfer: self.plan.transfer,
+                    },
+                    bindings,
+                    v,
+                )]
+            }
+        }
+    }
+
+    /// The raster pass of the last shaded frame.
+    pub fn raster(&self, backend: &B, scene: &Scene) -> Result<Image, RuntimeError> {
+        Ok(backend.raster(
+            &raster_pass(scene),
+            &self.points,
+            &self.radiance,
+            &self.indices,
+            self.layout.triangles as u32,
+        )?)
+    }
+
+    /// Bytes of every buffer the pipeline holds on the backend (fields and sources
+    /// included): its device memory on a GPU.
+    pub fn buffer_bytes(&self) -> usize {
+        self.buffer_bytes
     }
 
     /// The last rendered frame's vertices (all objects, in object order).

@@ -27,6 +27,7 @@
 //! min_angle_deg = 1.0  # skip spheres subtending a smaller half-angle
 //! self_margin = 0.1    # skip an own sphere within (1 + margin) r of the receiver point
 //! cluster_size = 8     # spheres per cluster of the sphere-tree cut
+//! horizon = true       # skip spheres wholly below the receiver's tangent plane
 //!
 //! [[object]]           # one or more
 //! name = "walker"      # unique
@@ -128,6 +129,7 @@ struct CullingToml {
     min_angle_deg: Option<f64>,
     self_margin: Option<f64>,
     cluster_size: Option<usize>,
+    horizon: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -262,6 +264,7 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
                 min_angle_deg,
                 self_margin,
                 cluster_size,
+                horizon: c.horizon.unwrap_or(d.horizon),
             }
         }
     };

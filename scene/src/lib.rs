@@ -262,6 +262,10 @@ pub struct Culling {
     pub self_margin: f64,
     /// Spheres per cluster of the sphere-tree cut (clusters are culled as a whole).
     pub cluster_size: usize,
+    /// Spheres (and clusters) wholly below the receiver's tangent plane are skipped: exact
+    /// for shading, which only sees the upper hemisphere. `false` (with `min_angle_deg = 0`)
+    /// accumulates every pair, the baseline of the culling study in `prt bench`.
+    pub horizon: bool,
 }
 
 impl Default for Culling {
@@ -270,6 +274,7 @@ impl Default for Culling {
             min_angle_deg: 1.0,
             self_margin: 0.1,
             cluster_size: 8,
+            horizon: true,
         }
     }
 }
