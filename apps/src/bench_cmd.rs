@@ -1,13 +1,16 @@
 //! `prt bench`: the error-against-run-time matrix. Methods (PSF; SHEXP with ol, hyb, ps,
 //! accurate; the ray-traced reference) x orders x backends compiled in x scenes (the default
-//! scene, a series in receiver vertices, a series in sphere count). Every cell: RMSE and max
-//! error against the ray-traced reference, time per frame by stage, ns per vertex-blocker
-//! pair. Writes `bench.csv`, prints the Pareto front at order 4 and the scaling exponents.
+//! scene; a series in receiver vertices; a series in sphere count; sh-exp's stiff cases,
+//! SHEXP methods only; a sparse scene with culling on, horizon-only and off). Every cell:
+//! RMSE and max error against the ray-traced reference, time per frame by stage, ns per
+//! vertex-blocker pair, peak resident memory and the pipeline's buffer bytes. Writes
+//! `bench.csv` and the plots (`error_vs_time.png`, `scaling_vertices.png`,
+//! `scaling_spheres.png`), prints the Pareto front at order 4, the cheapest configuration
+//! per error budget, the scaling exponents, the stiff cases and the culling study.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
-use std::path::PathBuf;
-use std::time::Instant;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -17,42 +20,54 @@ use runtime::{Backend, ShexpPipeline};
 use scene::Scene;
 
 use crate::backends::with_backend;
-use crate::InputError;
+use crate::{memory, plot, InputError};
 
 #[derive(Args)]
 pub struct BenchArgs {
     /// Backends to run (default: every one compiled in).
     #[arg(long, value_delimiter = ',')]
     pub backends: Option<Vec<String>>,
-    /// Output folder for bench.csv.
+    /// Output folder for bench.csv and the plots.
     #[arg(long, default_value = "bench")]
     pub out: PathBuf,
     /// The reduced matrix: orders 2, 4, 6 and three sizes per series.
     #[arg(long)]
     pub quick: bool,
     /// Rays per vertex of the reference (its noise is the floor of every error figure).
+    /// Scenes with many vertices get fewer (at most 2^26 rays a frame, at least 64 each).
     #[arg(long, default_value_t = 1024)]
     pub reference_rays: usize,
 }
 
 /// One cell of the matrix.
-struct Row {
-    scene: String,
-    series: &'static str,
-    size: usize,
-    vertices: usize,
-    backend: String,
-    method: String,
-    order: usize,
-    rmse: f64,
-    max: f64,
-    frame_ms: f64,
-    stages: StageTimes,
-    pairs: u64,
+pub struct Row {
+    pub scene: String,
+    pub series: &'static str,
+    pub size: usize,
+    pub vertices: usize,
+    pub backend: String,
+    pub method: String,
+    pub order: usize,
+    /// `full` (the scene's culling), `horizon` (no small-angle culling) or `off`.
+    pub culling: &'static str,
+    pub reference_rays: usize,
+    pub rmse: f64,
+    pub max: f64,
+    pub mean_reference: f64,
+    pub frame_ms: f64,
+    pub stages: StageTimes,
+    /// Vertex-blocker pairs computed (spheres accumulated plus fields multiplied).
+    pub pairs: u64,
+    /// Pairs culled (spheres and fields).
+    pub culled: u64,
+    /// Peak resident memory of the process during the cell (set-up and frames).
+    pub peak_rss: Option<u64>,
+    /// Bytes of the pipeline's buffers on the backend.
+    pub buffer_bytes: usize,
 }
 
 impl Row {
-    fn ns_per_pair(&self) -> f64 {
+    pub fn ns_per_pair(&self) -> f64 {
         let work = self.stages.seconds[2] + self.stages.seconds[4];
         if self.pairs == 0 {
             0.0
@@ -60,11 +75,47 @@ impl Row {
             work * 1e9 / self.pairs as f64
         }
     }
+
+    pub fn label(&self) -> String {
+        format!("{} {} order {}", self.backend, self.method, self.order)
+    }
 }
+
+/// A scene of the matrix.
+struct BenchScene {
+    name: String,
+    series: &'static str,
+    size: usize,
+    /// Scenes with the same geometry share one reference.
+    reference: String,
+    culling: &'static str,
+    methods: &'static [&'static str],
+    orders: Vec<usize>,
+    scene: Scene,
+}
+
+const ALL_METHODS: &[&str] = &["psf", "ol", "hyb", "ps", "accurate"];
+/// Stiff cases are SHEXP's (their blockers are hundreds of exact spheres, not fields).
+const SHEXP_METHODS: &[&str] = &["ol", "hyb", "ps", "accurate"];
+/// PSF with hundreds of fields would hold gigabytes of fields: its series stop at 64.
+const MAX_PSF_FIELDS: usize = 64;
 
 const HEADER: &str = "[camera]\neye = [0.0, -4.5, 3.5]\ntarget = [0.0, 0.0, 0.0]\nfov_deg = 45\nwidth = 320\nheight = 180\n[light]\nsky = \"default\"\n";
 
-/// A plane of `cells` x `cells` cells under `spheres` exact spheres in a grid 0.8 m up.
+fn bench_scene(text: &str) -> Result<Scene> {
+    Ok(scene::parse(text, "<bench scene>", Path::new("."))?)
+}
+
+fn sphere_object(k: usize, radius: f64, at: [f64; 3]) -> String {
+    format!(
+        "[[object]]\nname = \"s{k}\"\nmesh = \"sphere\"\nradius = {radius}\nreceiver = false\n\
+         blocker = \"spheres\"\nspheres = 1\nfit = \"exact\"\nfield_face = 8\nfield_rays = 128\n\
+         [[object.key]]\ntime = 0.0\ntranslate = [{}, {}, {}]\n",
+        at[0], at[1], at[2]
+    )
+}
+
+/// A 4 m plane of `cells` x `cells` cells under `spheres` exact spheres in a grid 0.8 m up.
 fn series_scene(cells: usize, spheres: usize) -> Result<Scene> {
     let mut text = format!(
         "frames = 1\n{HEADER}[[object]]\nname = \"ground\"\nmesh = \"plane\"\nsize = [4.0, 4.0]\ncells = {cells}\n"
@@ -74,20 +125,125 @@ fn series_scene(cells: usize, spheres: usize) -> Result<Scene> {
     for k in 0..spheres {
         let (i, j) = (k % side, k / side);
         let at = |t: usize| -1.5 + 3.0 * (t as f64 + 0.5) / side as f64;
-        writeln!(
-            text,
-            "[[object]]\nname = \"s{k}\"\nmesh = \"sphere\"\nradius = {radius}\nreceiver = false\n\
-             blocker = \"spheres\"\nspheres = 1\nfit = \"exact\"\nfield_face = 8\nfield_rays = 128\n\
-             [[object.key]]\ntime = 0.0\ntranslate = [{}, {}, 0.8]",
-            at(i),
-            at(j)
-        )?;
+        text.push_str(&sphere_object(k, radius, [at(i), at(j), 0.8]));
     }
-    Ok(scene::parse(
-        &text,
-        "<bench scene>",
-        std::path::Path::new("."),
-    )?)
+    bench_scene(&text)
+}
+
+/// A sparse scene: a 20 m plane (127 x 127 cells) under 256 spheres of radius 0.1 m
+/// scattered 0.2-1 m up, so most vertex-sphere pairs are far apart or below the horizon.
+fn sparse_scene(culling: &str) -> Result<Scene> {
+    let mut text = format!(
+        "frames = 1\n{HEADER}{culling}[[object]]\nname = \"ground\"\nmesh = \"plane\"\nsize = [20.0, 20.0]\ncells = 127\n"
+    );
+    let mut rng = sh_core::sampling::SplitMix64::new(0x5BA);
+    for k in 0..256 {
+        let at = [
+            rng.range(-9.5, 9.5),
+            rng.range(-9.5, 9.5),
+            rng.range(0.2, 1.0),
+        ];
+        text.push_str(&sphere_object(k, 0.1, at));
+    }
+    bench_scene(&text)
+}
+
+fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
+    let orders: Vec<usize> = if quick {
+        vec![2, 4, 6]
+    } else {
+        (2..=6).collect()
+    };
+    let vertex_cells: &[usize] = if quick {
+        &[31, 63, 127]
+    } else {
+        &[31, 63, 127, 255, 511, 999]
+    };
+    let sphere_counts: &[usize] = if quick {
+        &[1, 16, 256]
+    } else {
+        &[1, 4, 16, 64, 256, 1024]
+    };
+    let entry = |name: String, series, size, methods, orders: &[usize], scene| BenchScene {
+        reference: name.clone(),
+        name,
+        series,
+        size,
+        culling: "full",
+        methods,
+        orders: orders.to_vec(),
+        scene,
+    };
+    let mut out = vec![entry(
+        "default".into(),
+        "default",
+        0,
+        ALL_METHODS,
+        &orders,
+        scene::default_scene(),
+    )];
+    for &cells in vertex_cells {
+        let n = (cells + 1) * (cells + 1);
+        let scene = series_scene(cells, 8)?;
+        out.push(entry(
+            format!("plane_{n}"),
+            "vertices",
+            n,
+            ALL_METHODS,
+            &orders,
+            scene,
+        ));
+    }
+    for &count in sphere_counts {
+        let scene = series_scene(127, count)?;
+        out.push(entry(
+            format!("spheres_{count}"),
+            "spheres",
+            count,
+            ALL_METHODS,
+            &orders,
+            scene,
+        ));
+    }
+    for case in sh_exp::stiff::stiff_cases() {
+        // The radius-0 case has no scene form (a scene sphere needs a radius).
+        if case.spheres.iter().any(|s| s[3] <= 0.0) {
+            continue;
+        }
+        let scene = scene::stiff::stiff_scene(case.name, &case.spheres)?;
+        let name = format!("stiff_{}", case.name);
+        out.push(entry(
+            name,
+            "stiff",
+            case.spheres.len(),
+            SHEXP_METHODS,
+            &orders,
+            scene,
+        ));
+    }
+    for (culling, toml) in [
+        ("full", ""),
+        ("horizon", "[culling]\nmin_angle_deg = 0.0\n"),
+        ("off", "[culling]\nmin_angle_deg = 0.0\nhorizon = false\n"),
+    ] {
+        let scene = sparse_scene(toml)?;
+        let mut e = entry(
+            format!("sparse_{culling}"),
+            "culling",
+            256,
+            &["hyb"],
+            &[4],
+            scene,
+        );
+        e.reference = "sparse".into();
+        e.culling = culling;
+        out.push(e);
+    }
+    Ok(out)
+}
+
+fn reference_rays(requested: usize, vertices: usize) -> usize {
+    requested.min(((1usize << 26) / vertices.max(1)).max(64))
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -107,117 +263,101 @@ pub fn run(args: BenchArgs) -> Result<()> {
             list.clone()
         }
     };
+    if args.reference_rays == 0 {
+        return Err(InputError("--reference-rays must be at least 1".into()).into());
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let orders: Vec<usize> = if args.quick {
-        vec![2, 4, 6]
-    } else {
-        (2..=6).collect()
-    };
-    let vertex_cells: Vec<usize> = if args.quick {
-        vec![31, 63, 127]
-    } else {
-        vec![31, 63, 127, 255, 511, 999]
-    };
-    let sphere_counts: Vec<usize> = if args.quick {
-        vec![1, 16, 256]
-    } else {
-        vec![1, 4, 16, 64, 256, 1024]
-    };
-    let mut scenes: Vec<(String, &'static str, usize, Scene)> =
-        vec![("default".into(), "default", 0, scene::default_scene())];
-    for &cells in &vertex_cells {
-        let n = (cells + 1) * (cells + 1);
-        scenes.push((format!("plane_{n}"), "vertices", n, series_scene(cells, 8)?));
-    }
-    for &count in &sphere_counts {
-        scenes.push((
-            format!("spheres_{count}"),
-            "spheres",
-            count,
-            series_scene(127, count)?,
-        ));
-    }
-    let methods = ["psf", "ol", "hyb", "ps", "accurate"];
-    let cells = scenes.len() * orders.len() * backends.len() * methods.len();
-    let progress = indicatif::ProgressBar::new(cells as u64);
-    let mut references: HashMap<(String, usize), (ReferenceFrame, f64)> = HashMap::new();
+    let scenes = scenes(args.quick)?;
+    let cells: usize = scenes
+        .iter()
+        .map(|s| s.methods.len() * s.orders.len())
+        .sum();
+    let progress = indicatif::ProgressBar::new((cells * backends.len()) as u64);
+    let mut references: HashMap<(String, usize), ReferenceFrame> = HashMap::new();
     let mut rows = Vec::new();
     for backend in &backends {
         // Benches time the pipelines, not the validation layer.
         let result = with_backend!(backend.as_str(), validation = Some(false), |b| {
-            matrix(
-                &b,
-                backend,
-                &scenes,
-                &orders,
-                &methods,
-                &args,
-                &mut references,
-                &progress,
-            )
+            matrix(&b, backend, &scenes, &args, &mut references, &progress)
         });
         rows.extend(result?);
     }
     progress.finish_and_clear();
-    for ((name, order), (reference, seconds)) in &references {
-        let (_, series, size, _) = scenes.iter().find(|s| &s.0 == name).unwrap();
+    for ((name, order), reference) in &references {
+        let s = scenes.iter().find(|s| &s.reference == name).unwrap();
         rows.push(Row {
             scene: name.clone(),
-            series,
-            size: *size,
+            series: s.series,
+            size: s.size,
             vertices: reference.radiance.len(),
             backend: "cpu".into(),
             method: "reference".into(),
             order: *order,
+            culling: "full",
+            reference_rays: reference_rays(args.reference_rays, reference.radiance.len()),
             rmse: 0.0,
             max: 0.0,
-            frame_ms: seconds * 1e3,
+            mean_reference: 0.0,
+            frame_ms: reference.seconds * 1e3,
             stages: StageTimes::default(),
             pairs: 0,
+            culled: 0,
+            peak_rss: None,
+            buffer_bytes: 0,
         });
     }
-    write_csv(&args.out.join("bench.csv"), &rows)?;
+    rows.sort_by(|a, b| {
+        (&a.series, a.size, &a.scene, &a.backend, &a.method, a.order)
+            .cmp(&(&b.series, b.size, &b.scene, &b.backend, &b.method, b.order))
+    });
+    let csv = args.out.join("bench.csv");
+    write_csv(&csv, &rows)?;
     report(&rows, args.reference_rays);
-    println!("wrote {}", args.out.join("bench.csv").display());
+    println!("\nwrote {}", csv.display());
+    for written in plot::plots(&rows, &args.out)? {
+        println!("wrote {}", written.display());
+    }
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
 fn matrix<B: Backend>(
     backend: &B,
     name: &str,
-    scenes: &[(String, &'static str, usize, Scene)],
-    orders: &[usize],
-    methods: &[&str],
+    scenes: &[BenchScene],
     args: &BenchArgs,
-    references: &mut HashMap<(String, usize), (ReferenceFrame, f64)>,
+    references: &mut HashMap<(String, usize), ReferenceFrame>,
     progress: &indicatif::ProgressBar,
 ) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
-    for (scene_name, series, size, base) in scenes {
-        for &order in orders {
-            let key = (scene_name.clone(), order);
+    for entry in scenes {
+        let fields = entry.scene.objects.iter().filter(|o| o.blocks()).count();
+        for &order in &entry.orders {
+            let key = (entry.reference.clone(), order);
+            let vertices: usize = entry
+                .scene
+                .objects
+                .iter()
+                .map(|o| o.mesh.positions.len())
+                .sum();
+            let rays = reference_rays(args.reference_rays, vertices);
             if !references.contains_key(&key) {
-                let mut at_order = base.clone();
+                let mut at_order = entry.scene.clone();
                 at_order.order = order;
-                let start = Instant::now();
-                let reference = reference_frame(&at_order, 0, args.reference_rays, 0xBE7C);
-                references.insert(key.clone(), (reference, start.elapsed().as_secs_f64()));
+                references.insert(key.clone(), reference_frame(&at_order, 0, rays, 0xBE7C));
             }
-            for method in methods {
+            for method in entry.methods {
                 progress.inc(1);
-                let mut scene = base.clone();
+                let mut scene = entry.scene.clone();
                 scene.order = order;
                 if *method == "psf" {
+                    if fields > MAX_PSF_FIELDS {
+                        continue;
+                    }
                     scene.use_psf();
                 } else {
                     scene.method = method.parse().map_err(anyhow::Error::msg)?;
                     scene.use_spheres();
-                }
-                // PSF with hundreds of fields would hold gigabytes; the series stops at 64.
-                if *method == "psf" && *series == "spheres" && *size > 64 {
-                    continue;
                 }
                 let exp = runtime::Kernel::Exp {
                     order: order as u32,
@@ -226,35 +366,45 @@ fn matrix<B: Backend>(
                 if !backend.supports(&exp) {
                     continue;
                 }
+                memory::reset_peak();
                 let pipeline = ShexpPipeline::new(backend, &scene)?;
-                // One warm-up frame (shader compilation, first-touch), then the timed ones.
+                // One warm-up frame (shader compilation, first-touch), then timed frames
+                // until a quarter second has passed (at least one, at most 2 or 5).
                 pipeline.render(backend, &scene, 0)?;
-                let repeats = if args.quick { 2 } else { 5 };
-                let mut stages = StageTimes::default();
-                let mut pairs = 0;
-                for _ in 0..repeats {
+                let most = if args.quick { 2 } else { 5 };
+                let (mut stages, mut repeats) = (StageTimes::default(), 0);
+                let mut last = None;
+                while repeats < most && (repeats == 0 || stages.total() < 0.25) {
                     let result = pipeline.render(backend, &scene, 0)?;
                     stages.accumulate(&result.times);
-                    pairs = result.pairs.accumulated + result.pairs.fields_multiplied;
+                    last = Some(result.pairs);
+                    repeats += 1;
                 }
                 for s in stages.seconds.iter_mut() {
                     *s /= repeats as f64;
                 }
-                let vertices = pipeline.vertices(backend)?;
-                let stats = compare(&vertices.radiance, &references[&key].0);
+                let pairs = last.expect("one timed frame");
+                let vertex_data = pipeline.vertices(backend)?;
+                let stats = compare(&vertex_data.radiance, &references[&key]);
                 rows.push(Row {
-                    scene: scene_name.clone(),
-                    series,
-                    size: *size,
+                    scene: entry.name.clone(),
+                    series: entry.series,
+                    size: entry.size,
                     vertices: pipeline.layout.vertices,
                     backend: name.to_string(),
                     method: method.to_string(),
                     order,
+                    culling: entry.culling,
+                    reference_rays: rays,
                     rmse: stats.rmse,
                     max: stats.max,
+                    mean_reference: stats.mean_reference,
                     frame_ms: stages.total() * 1e3,
                     stages,
-                    pairs,
+                    pairs: pairs.accumulated + pairs.fields_multiplied,
+                    culled: pairs.culled + pairs.fields_culled,
+                    peak_rss: memory::peak_bytes(),
+                    buffer_bytes: pipeline.buffer_bytes(),
                 });
             }
         }
@@ -262,20 +412,19 @@ fn matrix<B: Backend>(
     Ok(rows)
 }
 
-fn write_csv(path: &std::path::Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("scene,series,size,vertices,backend,method,order,rmse,max,frame_ms");
+fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
+    let mut csv = String::from(
+        "scene,series,size,vertices,backend,method,order,culling,reference_rays,rmse,max,mean_reference,frame_ms",
+    );
     for stage in Stage::ALL {
-        write!(
-            csv,
-            ",{}_ms",
-            stage.name().replace(' ', "_").replace(['(', ')'], "")
-        )?;
+        let name = stage.name().replace(' ', "_").replace(['(', ')'], "");
+        write!(csv, ",{name}_ms")?;
     }
-    csv.push_str(",pairs,ns_per_pair\n");
+    csv.push_str(",pairs,culled_pairs,ns_per_pair,peak_rss_mb,buffers_mb\n");
     for r in rows {
         write!(
             csv,
-            "{},{},{},{},{},{},{},{:.6e},{:.6e},{:.4}",
+            "{},{},{},{},{},{},{},{},{},{:.6e},{:.6e},{:.6e},{:.4}",
             r.scene,
             r.series,
             r.size,
@@ -283,20 +432,34 @@ fn write_csv(path: &std::path::Path, rows: &[Row]) -> Result<()> {
             r.backend,
             r.method,
             r.order,
+            r.culling,
+            r.reference_rays,
             r.rmse,
             r.max,
+            r.mean_reference,
             r.frame_ms
         )?;
         for s in r.stages.seconds {
             write!(csv, ",{:.4}", s * 1e3)?;
         }
-        writeln!(csv, ",{},{:.2}", r.pairs, r.ns_per_pair())?;
+        let rss = r.peak_rss.map(|b| format!("{:.1}", b as f64 / 1e6));
+        writeln!(
+            csv,
+            ",{},{},{:.2},{},{:.3}",
+            r.pairs,
+            r.culled,
+            r.ns_per_pair(),
+            rss.unwrap_or_default(),
+            r.buffer_bytes as f64 / 1e6
+        )?;
     }
-    std::fs::write(path, csv).with_context(|| format!("writing {}", path.display()))
+    let temporary = path.with_extension("csv.partial");
+    std::fs::write(&temporary, csv).with_context(|| format!("writing {}", temporary.display()))?;
+    std::fs::rename(&temporary, path).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Least-squares slope of `ln y` against `ln x`.
-fn exponent(points: &[(f64, f64)]) -> Option<f64> {
+pub fn exponent(points: &[(f64, f64)]) -> Option<f64> {
     let points: Vec<(f64, f64)> = points
         .iter()
         .filter(|(x, y)| *x > 0.0 && *y > 0.0)
@@ -315,53 +478,224 @@ fn exponent(points: &[(f64, f64)]) -> Option<f64> {
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
-fn report(rows: &[Row], rays: usize) {
-    println!("\nPareto front, default scene, order 4 (error against a {rays}-ray reference):");
-    println!("backend   method     frame ms   rmse        max         pareto");
-    let mut cells: Vec<&Row> = rows
+/// The rows no other row beats in both time and error.
+pub fn pareto<'a>(rows: &[&'a Row]) -> Vec<&'a Row> {
+    rows.iter()
+        .filter(|r| {
+            !rows.iter().any(|o| {
+                o.frame_ms <= r.frame_ms
+                    && o.rmse <= r.rmse
+                    && (o.frame_ms < r.frame_ms || o.rmse < r.rmse)
+            })
+        })
+        .copied()
+        .collect()
+}
+
+/// The default scene's cells of the pipelines (not the reference).
+pub fn default_cells(rows: &[Row]) -> Vec<&Row> {
+    rows.iter()
+        .filter(|r| r.series == "default" && r.method != "reference")
+        .collect()
+}
+
+/// A (backend, method) line of a scaling series: its `(size, ms per frame)` points.
+pub type Series = ((String, String), Vec<(f64, f64)>);
+
+/// Per series, per (backend, method), the order-4 points `(size, ms per frame)`.
+pub fn scaling_series(rows: &[Row], series: &str) -> Vec<Series> {
+    let mut keys: Vec<(String, String)> = rows
         .iter()
-        .filter(|r| r.scene == "default" && r.order == 4)
+        .filter(|r| r.series == series && r.order == 4)
+        .map(|r| (r.backend.clone(), r.method.clone()))
         .collect();
-    cells.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
-    for r in &cells {
-        let dominated = cells.iter().any(|o| {
-            o.frame_ms <= r.frame_ms
-                && o.rmse <= r.rmse
-                && (o.frame_ms < r.frame_ms || o.rmse < r.rmse)
-        });
-        println!(
-            "{:<9} {:<10} {:>9.2}   {:.3e}   {:.3e}   {}",
-            r.backend,
-            r.method,
-            r.frame_ms,
-            r.rmse,
-            r.max,
-            if dominated { "" } else { "*" }
-        );
-    }
-    for (series, what) in [("vertices", "receiver vertices"), ("spheres", "spheres")] {
-        println!("\nscaling in {what} (order 4): time per frame ~ size^k");
-        let mut keys: Vec<(String, String)> = rows
-            .iter()
-            .filter(|r| r.series == series && r.order == 4)
-            .map(|r| (r.backend.clone(), r.method.clone()))
-            .collect();
-        keys.sort();
-        keys.dedup();
-        for (backend, method) in keys {
-            let points: Vec<(f64, f64)> = rows
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .map(|(backend, method)| {
+            let points = rows
                 .iter()
                 .filter(|r| {
                     r.series == series && r.order == 4 && r.backend == backend && r.method == method
                 })
                 .map(|r| (r.size as f64, r.frame_ms))
                 .collect();
+            ((backend, method), points)
+        })
+        .collect()
+}
+
+fn report(rows: &[Row], rays: usize) {
+    let cells = default_cells(rows);
+    let mut at4: Vec<&Row> = cells.iter().copied().filter(|r| r.order == 4).collect();
+    at4.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
+    let front = pareto(&at4);
+    println!("\nPareto front, default scene, order 4 (error against a {rays}-ray reference):");
+    println!("backend   method     frame ms   rmse        max         peak MB  buffers MB  pareto");
+    for r in &at4 {
+        let on_front = front.iter().any(|f| std::ptr::eq(*f, *r));
+        println!(
+            "{:<9} {:<10} {:>9.2}   {:.3e}   {:.3e}   {:>7}  {:>10.2}  {}",
+            r.backend,
+            r.method,
+            r.frame_ms,
+            r.rmse,
+            r.max,
+            r.peak_rss
+                .map(|b| format!("{:.0}", b as f64 / 1e6))
+                .unwrap_or_default(),
+            r.buffer_bytes as f64 / 1e6,
+            if on_front { "*" } else { "" }
+        );
+    }
+    if let Some(reference) = rows
+        .iter()
+        .find(|r| r.series == "default" && r.method == "reference" && r.order == 4)
+    {
+        println!(
+            "{:<9} {:<10} {:>9.2}   (ray tracing)",
+            "cpu", "reference", reference.frame_ms
+        );
+    }
+
+    // The cheapest configuration within a budget is a point of the front over every
+    // order and backend: each front point wins from its own error up to the next cheaper
+    // point's.
+    println!("\nerror budgets, default scene, every order and backend: the cheapest within it");
+    let mut front = pareto(&cells);
+    front.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
+    for (k, r) in front.iter().enumerate() {
+        let range = match k.checked_sub(1).map(|j| front[j]) {
+            Some(cheaper) => format!("{:.3e} <= budget < {:.3e}", r.rmse, cheaper.rmse),
+            None => format!("{:.3e} <= budget", r.rmse),
+        };
+        println!(
+            "  {range:<30} {} ({:.2} ms per frame)",
+            r.label(),
+            r.frame_ms
+        );
+    }
+    if let Some(best) = front.last() {
+        let below = format!("budget < {:.3e}", best.rmse);
+        println!("  {below:<30} none (the reference's noise bounds what is measurable)");
+    }
+    // Three budgets from the measured errors (everything passes; the median; just above
+    // the best), each with the winner overall and among SHEXP alone (for scenes whose
+    // blockers deform, where PSF is no option).
+    let mut errors: Vec<f64> = cells.iter().map(|r| r.rmse).collect();
+    errors.sort_by(f64::total_cmp);
+    if !errors.is_empty() {
+        let cheapest = |budget: f64, shexp_only: bool| {
+            cells
+                .iter()
+                .filter(|r| r.rmse <= budget && !(shexp_only && r.method == "psf"))
+                .min_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms))
+                .map_or("none".to_string(), |r| {
+                    format!("{} ({:.2} ms, {:.3e})", r.label(), r.frame_ms, r.rmse)
+                })
+        };
+        println!("  {:<18} {:<44} SHEXP alone", "budget", "overall");
+        let (loose, middle, tight) = (
+            errors[errors.len() - 1],
+            errors[errors.len() / 2],
+            errors[0] * 1.02,
+        );
+        for budget in [loose, middle, tight] {
+            println!(
+                "  rmse <= {budget:.3e}  {:<44} {}",
+                cheapest(budget, false),
+                cheapest(budget, true)
+            );
+        }
+    }
+
+    for (series, what) in [("vertices", "receiver vertices"), ("spheres", "spheres")] {
+        println!(
+            "\nscaling in {what} (order 4): time ~ size^k, per frame and without the raster pass"
+        );
+        for ((backend, method), points) in scaling_series(rows, series) {
+            let shading: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| {
+                    r.series == series && r.order == 4 && r.backend == backend && r.method == method
+                })
+                .map(|r| (r.size as f64, r.stages.shading()))
+                .collect();
             if let Some(k) = exponent(&points) {
+                let without_raster = exponent(&shading)
+                    .map(|k| format!("{k:.2}"))
+                    .unwrap_or_else(|| "-".into());
                 println!(
-                    "  {backend:<8} {method:<10} k = {k:.2} over {} sizes",
+                    "  {backend:<8} {method:<10} k = {k:.2} (shading alone {without_raster}) over {} sizes",
                     points.len()
                 );
             }
         }
+    }
+
+    println!("\nstiff cases (order 4, cpu): RMSE of radiance (the reference's mean beside it)");
+    let stiff: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.series == "stiff" && r.order == 4 && r.backend == "cpu")
+        .collect();
+    let mut names: Vec<&str> = stiff.iter().map(|r| r.scene.as_str()).collect();
+    names.dedup();
+    println!(
+        "  {:<18} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "case", "ol", "hyb", "ps", "accurate", "reference"
+    );
+    for name in names {
+        let cell = |m: &str| {
+            stiff
+                .iter()
+                .find(|r| r.scene == name && r.method == m)
+                .map(|r| format!("{:.3e}", r.rmse))
+                .unwrap_or_else(|| "-".into())
+        };
+        let mean = stiff
+            .iter()
+            .find(|r| r.scene == name)
+            .map_or(0.0, |r| r.mean_reference);
+        println!(
+            "  {:<18} {:>10} {:>10} {:>10} {:>10} {:>10.3e}",
+            name.trim_start_matches("stiff_"),
+            cell("ol"),
+            cell("hyb"),
+            cell("ps"),
+            cell("accurate"),
+            mean
+        );
+    }
+
+    println!("\nculling, sparse scene (16384 vertices, 256 spheres, HYB order 4):");
+    println!("  backend   culling   pairs      culled     accumulate ms  frame ms  rmse       saved vs off");
+    let culling: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.series == "culling" && r.method != "reference")
+        .collect();
+    for r in &culling {
+        let off = culling
+            .iter()
+            .find(|o| o.backend == r.backend && o.culling == "off");
+        let saved = off
+            .map(|o| {
+                format!(
+                    "{:.1}% pairs, {:.1}% accumulate time",
+                    100.0 * (1.0 - r.pairs as f64 / o.pairs.max(1) as f64),
+                    100.0 * (1.0 - r.stages.seconds[2] / o.stages.seconds[2].max(1e-12))
+                )
+            })
+            .unwrap_or_default();
+        println!(
+            "  {:<9} {:<9} {:>9} {:>10} {:>13.3} {:>9.2}  {:.3e}  {}",
+            r.backend,
+            r.culling,
+            r.pairs,
+            r.culled,
+            r.stages.seconds[2] * 1e3,
+            r.frame_ms,
+            r.rmse,
+            saved
+        );
     }
 }

@@ -4,7 +4,8 @@
 //! [`Track`](animation::Track), optionally a skeleton and clip), which of them receive
 //! shadows and which block light as sphere sets, an environment light in SH, a camera, and
 //! the frame range. Scenes come from a TOML file ([`format`], documented there) or from
-//! [`default_scene`], which needs no files.
+//! [`default_scene`], which needs no files; [`stiff`] turns sh-exp's stiff cases into
+//! scenes.
 //!
 //! Everything here is f64 and host-side: the runtime turns a scene into f32 buffers and
 //! poses it per frame on a backend; [`Object::posed`] and [`Object::posed_spheres`] are the
@@ -21,6 +22,7 @@
 pub mod animation;
 pub mod builtin;
 pub mod format;
+pub mod stiff;
 
 use glam::{DMat4, DQuat, DVec3, DVec4};
 use sh_core::env::LatLongImage;

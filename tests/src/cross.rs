@@ -2,7 +2,6 @@
 //! (see [`crate::compare`]). Instantiated for the GPU backends only.
 
 use runtime::Backend;
-use scene::Scene;
 
 use crate::compare::{compare_with_cpu, CaseReport, RADIANCE, STIFF_RADIANCE};
 use crate::scenes::{parse, parse_lit, slab, BALL, GROUND, LAMP};
@@ -33,25 +32,6 @@ fn check(reports: &[CaseReport]) {
     assert!(failed.is_empty(), "cases beyond tolerance: {failed:?}");
 }
 
-/// A 2 cm receiver plane at the origin facing +z with `spheres` as exact sphere blockers.
-fn stiff_scene(spheres: &[[f64; 4]], method: &str) -> Scene {
-    let mut objects = String::from(
-        "[[object]]\nname = \"receiver\"\nmesh = \"plane\"\nsize = [0.02, 0.02]\ncells = 2\n",
-    );
-    for (k, s) in spheres.iter().enumerate() {
-        objects.push_str(&format!(
-            "[[object]]\nname = \"s{k}\"\nmesh = \"sphere\"\nradius = {}\nreceiver = false\n\
-             blocker = \"spheres\"\nspheres = 1\nfit = \"exact\"\n[[object.key]]\ntime = 0.0\n\
-             translate = [{}, {}, {}]\n",
-            s[3], s[0], s[1], s[2]
-        ));
-    }
-    parse(
-        &format!("order = 4\nmethod = \"{method}\"\nframes = 1"),
-        &objects,
-    )
-}
-
 /// Every stiff case of sh-exp (receiver at the origin) with OL, HYB and PS. The radius-0
 /// case has no scene form: a scene sphere of radius 0 is a scene error.
 pub fn stiff_cases_match_cpu<B: Backend>(backend: &B) {
@@ -61,7 +41,9 @@ pub fn stiff_cases_match_cpu<B: Backend>(backend: &B) {
             continue;
         }
         for method in ["ol", "hyb", "ps"] {
-            let scene = stiff_scene(&case.spheres, method);
+            let mut scene =
+                scene::stiff::stiff_scene(case.name, &case.spheres).expect("a stiff scene");
+            scene.method = method.parse().expect("a method");
             let name = format!("stiff_{}_{method}", case.name);
             reports.push(compare_with_cpu(
                 backend,

@@ -1,0 +1,281 @@
+//! The plots of `prt bench` (PNG, drawn with plotters into a pixel buffer and written with
+//! `image`): error against time per frame on the default scene with the Pareto front, and
+//! time per frame against scene size on log-log axes with each series' fitted exponent.
+//! Labels use a DejaVu Sans subset embedded in the binary (`apps/assets`), so the plots
+//! look the same on every machine and need no system fonts.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use anyhow::{anyhow, Context, Result};
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+use crate::bench_cmd::{default_cells, exponent, pareto, scaling_series, Row, Series};
+
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans-ascii.ttf");
+const SIZE: (u32, u32) = (1100, 760);
+
+fn method_color(method: &str) -> RGBColor {
+    match method {
+        "psf" => RGBColor(31, 119, 180),
+        "ol" => RGBColor(255, 127, 14),
+        "hyb" => RGBColor(44, 160, 44),
+        "ps" => RGBColor(214, 39, 40),
+        "accurate" => RGBColor(148, 103, 189),
+        _ => RGBColor(90, 90, 90),
+    }
+}
+
+const BACKENDS: [&str; 3] = ["cpu", "wgpu", "vulkan"];
+
+/// A marker per backend: circle (cpu), triangle (wgpu), cross (vulkan).
+fn marker<DB: DrawingBackend>(
+    backend: &str,
+    at: (f64, f64),
+    color: RGBColor,
+) -> DynElement<'static, DB, (f64, f64)> {
+    match backend {
+        "wgpu" => TriangleMarker::new(at, 7, color.filled()).into_dyn(),
+        "vulkan" => Cross::new(at, 6, color.stroke_width(2)).into_dyn(),
+        _ => Circle::new(at, 5, color.filled()).into_dyn(),
+    }
+}
+
+/// `[lo, hi]` of positive values, widened by a factor for log axes.
+fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = values
+        .filter(|v| *v > 0.0 && v.is_finite())
+        .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if lo > hi {
+        return 0.1..10.0;
+    }
+    (lo / 1.5)..(hi * 1.5)
+}
+
+/// Tick labels of a log axis: 1, 2 and 5 times a power of ten, the rest left blank.
+fn log_tick(v: &f64) -> String {
+    let power = v.log10().floor();
+    let mantissa = v / 10f64.powf(power);
+    if [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .any(|m| (mantissa - m).abs() < 1e-6 * m)
+    {
+        format!("{:.*}", (-power).max(0.0) as usize, v)
+    } else {
+        String::new()
+    }
+}
+
+fn save(buffer: Vec<u8>, path: &Path) -> Result<PathBuf> {
+    let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, buffer)
+        .ok_or_else(|| anyhow!("plot buffer of the wrong size"))?;
+    let temporary = path.with_extension("png.partial");
+    image
+        .save_with_format(&temporary, image::ImageFormat::Png)
+        .with_context(|| format!("writing {}", temporary.display()))?;
+    std::fs::rename(&temporary, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(path.to_path_buf())
+}
+
+fn plot_error(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow!("drawing a plot: {e}")
+}
+
+/// Writes the plots the rows have data for into `folder`; returns their paths.
+pub fn plots(rows: &[Row], folder: &Path) -> Result<Vec<PathBuf>> {
+    static FONT_ONCE: Once = Once::new();
+    let mut registered = Ok(());
+    FONT_ONCE.call_once(|| {
+        registered = register_font("sans-serif", FontStyle::Normal, FONT)
+            .map_err(|_| anyhow!("the embedded plot font is not a font"));
+    });
+    registered?;
+    let mut written = Vec::new();
+    let cells = default_cells(rows);
+    if !cells.is_empty() {
+        written.push(save(
+            error_vs_time(&cells)?,
+            &folder.join("error_vs_time.png"),
+        )?);
+    }
+    for (series, what) in [("vertices", "receiver vertices"), ("spheres", "spheres")] {
+        let lines = scaling_series(rows, series);
+        if !lines.is_empty() {
+            let path = folder.join(format!("scaling_{series}.png"));
+            written.push(save(scaling(&lines, what)?, &path)?);
+        }
+    }
+    Ok(written)
+}
+
+fn error_vs_time(cells: &[&Row]) -> Result<Vec<u8>> {
+    let mut buffer = vec![255u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let x = log_range(cells.iter().map(|r| r.frame_ms));
+        let y = log_range(cells.iter().map(|r| r.rmse));
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Default scene: RMSE against time per frame (numbers: SH order; line: Pareto front)",
+                ("sans-serif", 22),
+            )
+            .margin(16)
+            .x_label_area_size(56)
+            .y_label_area_size(84)
+            .build_cartesian_2d(x.log_scale(), y.log_scale())
+            .map_err(plot_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("time per frame (ms, all stages, backend synced)")
+            .y_desc("RMSE of radiance against ray tracing")
+            .label_style(("sans-serif", 16))
+            .x_label_formatter(&log_tick)
+            .y_label_formatter(&log_tick)
+            .axis_desc_style(("sans-serif", 18))
+            .draw()
+            .map_err(plot_error)?;
+        let mut front: Vec<&Row> = pareto(cells);
+        front.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
+        chart
+            .draw_series(LineSeries::new(
+                front.iter().map(|r| (r.frame_ms, r.rmse)),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(plot_error)?
+            .label("Pareto front")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        for r in cells {
+            let color = method_color(&r.method);
+            chart
+                .draw_series(std::iter::once(marker(
+                    &r.backend,
+                    (r.frame_ms, r.rmse),
+                    color,
+                )))
+                .map_err(plot_error)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    r.order.to_string(),
+                    (r.frame_ms * 1.03, r.rmse * 1.03),
+                    ("sans-serif", 13).into_font().color(&color),
+                )))
+                .map_err(plot_error)?;
+        }
+        let mut methods: Vec<&str> = cells.iter().map(|r| r.method.as_str()).collect();
+        methods.sort();
+        methods.dedup();
+        for method in methods {
+            let color = method_color(method);
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(plot_error)?
+                .label(method)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled())
+                });
+        }
+        for backend in BACKENDS {
+            if !cells.iter().any(|r| r.backend == backend) {
+                continue;
+            }
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(plot_error)?
+                .label(backend)
+                .legend(move |(x, y)| match backend {
+                    "wgpu" => TriangleMarker::new((x + 7, y), 7, BLACK.filled()).into_dyn(),
+                    "vulkan" => Cross::new((x + 7, y), 6, BLACK.stroke_width(2)).into_dyn(),
+                    _ => Circle::new((x + 7, y), 5, BLACK.filled()).into_dyn(),
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 16))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_error)?;
+        root.present().map_err(plot_error)?;
+    }
+    Ok(buffer)
+}
+
+fn scaling(lines: &[Series], what: &str) -> Result<Vec<u8>> {
+    let mut buffer = vec![255u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let x = log_range(lines.iter().flat_map(|l| l.1.iter().map(|p| p.0)));
+        let y = log_range(lines.iter().flat_map(|l| l.1.iter().map(|p| p.1)));
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("Time per frame against {what}, order 4 (k: fitted exponent)"),
+                ("sans-serif", 22),
+            )
+            .margin(16)
+            .x_label_area_size(56)
+            .y_label_area_size(84)
+            .build_cartesian_2d(x.log_scale(), y.log_scale())
+            .map_err(plot_error)?;
+        chart
+            .configure_mesh()
+            .x_desc(what)
+            .y_desc("time per frame (ms)")
+            .label_style(("sans-serif", 16))
+            .x_label_formatter(&log_tick)
+            .y_label_formatter(&log_tick)
+            .axis_desc_style(("sans-serif", 18))
+            .draw()
+            .map_err(plot_error)?;
+        for ((backend, method), points) in lines {
+            let color = method_color(method);
+            let k = exponent(points)
+                .map(|k| format!("k = {k:.2}"))
+                .unwrap_or_else(|| "k: one size".into());
+            let style = match backend.as_str() {
+                "cpu" => color.stroke_width(2),
+                _ => color.mix(0.6).stroke_width(1),
+            };
+            chart
+                .draw_series(LineSeries::new(points.iter().copied(), style))
+                .map_err(plot_error)?
+                .label(format!("{backend} {method}: {k}"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            chart
+                .draw_series(points.iter().map(|p| marker(backend, *p, color)))
+                .map_err(plot_error)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_error)?;
+        root.present().map_err(plot_error)?;
+    }
+    Ok(buffer)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_font_registers_and_draws_text() {
+        assert!(register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
+        let mut buffer = vec![255u8; 200 * 60 * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut buffer, (200, 60)).into_drawing_area();
+            root.draw(&Text::new("k = 1.02", (10, 10), ("sans-serif", 30)))
+                .unwrap();
+            root.present().unwrap();
+        }
+        let dark = buffer.iter().filter(|&&b| b < 128).count();
+        assert!(dark > 100, "text left {dark} dark channel values");
+    }
+}
