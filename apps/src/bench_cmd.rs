@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use runtime::reference::{compare, reference_frame, ReferenceFrame};
 use runtime::timing::{Stage, StageTimes};
-use runtime::{Backend, ShexpPipeline};
+use runtime::{Backend, BackendError, RuntimeError, ShexpPipeline};
 use scene::Scene;
 
 use crate::backends::with_backend;
@@ -276,10 +276,20 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let progress = indicatif::ProgressBar::new((cells * backends.len()) as u64);
     let mut references: HashMap<(String, usize), ReferenceFrame> = HashMap::new();
     let mut rows = Vec::new();
+    // Cells a device cannot hold (a buffer beyond its storage-binding limit).
+    let mut left_out = Vec::new();
     for backend in &backends {
         // Benches time the pipelines, not the validation layer.
         let result = with_backend!(backend.as_str(), validation = Some(false), |b| {
-            matrix(&b, backend, &scenes, &args, &mut references, &progress)
+            matrix(
+                &b,
+                backend,
+                &scenes,
+                &args,
+                &mut references,
+                &progress,
+                &mut left_out,
+            )
         });
         rows.extend(result?);
     }
@@ -314,6 +324,15 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let csv = args.out.join("bench.csv");
     write_csv(&csv, &rows)?;
     report(&rows, args.reference_rays);
+    if !left_out.is_empty() {
+        println!(
+            "\ncells left out ({}): the device cannot hold them",
+            left_out.len()
+        );
+        for cell in &left_out {
+            println!("  {cell}");
+        }
+    }
     println!("\nwrote {}", csv.display());
     for written in plot::plots(&rows, &args.out)? {
         println!("wrote {}", written.display());
@@ -328,6 +347,7 @@ fn matrix<B: Backend>(
     args: &BenchArgs,
     references: &mut HashMap<(String, usize), ReferenceFrame>,
     progress: &indicatif::ProgressBar,
+    left_out: &mut Vec<String>,
 ) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     for entry in scenes {
@@ -367,7 +387,13 @@ fn matrix<B: Backend>(
                     continue;
                 }
                 memory::reset_peak();
-                let pipeline = ShexpPipeline::new(backend, &scene)?;
+                let pipeline = match ShexpPipeline::new(backend, &scene) {
+                    Err(RuntimeError::Backend(e @ BackendError::TooLarge { .. })) => {
+                        left_out.push(format!("{name} {method} order {order} {}: {e}", entry.name));
+                        continue;
+                    }
+                    pipeline => pipeline?,
+                };
                 // One warm-up frame (shader compilation, first-touch), then timed frames
                 // until a quarter second has passed (at least one, at most 2 or 5).
                 pipeline.render(backend, &scene, 0)?;

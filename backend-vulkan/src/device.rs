@@ -277,6 +277,8 @@ pub struct VulkanBackend {
     pub(crate) raster: RefCell<Option<crate::raster::RasterPipeline>>,
     params: VulkanBuffer,
     placeholder: VulkanBuffer,
+    /// `maxStorageBufferRange`: every buffer may be bound as a storage buffer whole.
+    max_storage_range: u64,
 }
 
 /// Every buffer the pipelines create can be a storage buffer, the index buffer, or a copy end.
@@ -442,6 +444,7 @@ impl VulkanBackend {
                 raster: RefCell::new(None),
                 params,
                 placeholder,
+                max_storage_range: properties.limits.max_storage_buffer_range as u64,
             })
         }
     }
@@ -654,9 +657,10 @@ impl Backend for VulkanBackend {
 
     fn create_buffer(
         &self,
-        _label: &'static str,
+        label: &'static str,
         words: usize,
     ) -> Result<VulkanBuffer, BackendError> {
+        BackendError::check_size(label, words, self.max_storage_range)?;
         VulkanBuffer::new(&self.shared, words, STORAGE)
     }
 

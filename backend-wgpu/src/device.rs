@@ -195,6 +195,11 @@ impl Backend for WgpuBackend {
 
     fn create_buffer(&self, label: &'static str, words: usize) -> Result<WgpuBuffer, BackendError> {
         let words = words.max(1);
+        let limits = self.device.limits();
+        let limit = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        BackendError::check_size(label, words, limit)?;
         Ok(WgpuBuffer {
             buffer: self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),

@@ -37,6 +37,28 @@ pub enum BackendError {
     },
     #[error("device: {0}")]
     Device(String),
+    #[error("buffer {label} needs {bytes} bytes; this device binds at most {limit} bytes per storage buffer (a smaller scene, a lower order, or the cpu backend)")]
+    TooLarge {
+        label: &'static str,
+        bytes: u64,
+        limit: u64,
+    },
+}
+
+impl BackendError {
+    /// [`BackendError::TooLarge`] when `words` 32-bit words exceed `limit` bytes.
+    pub fn check_size(label: &'static str, words: usize, limit: u64) -> Result<(), Self> {
+        let bytes = 4 * words as u64;
+        if bytes > limit {
+            Err(Self::TooLarge {
+                label,
+                bytes,
+                limit,
+            })
+        } else {
+            Ok(())
+        }
+    }
 }
 
 /// The raster pass: indexed triangles with per-vertex linear RGB, depth-tested, into a

@@ -1,7 +1,7 @@
 //! Cross-backend test bodies: every case rendered on the backend and on the CPU reference
 //! (see [`crate::compare`]). Instantiated for the GPU backends only.
 
-use runtime::Backend;
+use runtime::{Backend, BackendError};
 
 use crate::compare::{compare_with_cpu, CaseReport, RADIANCE, STIFF_RADIANCE};
 use crate::scenes::{parse, parse_lit, slab, BALL, GROUND, LAMP};
@@ -112,14 +112,38 @@ pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
     check(&reports);
 }
 
-/// The default scene at three frames of its animation.
+/// The default scene at three frames of its animation, and at one with culling off (every
+/// pair accumulated: the other branch of the kernels' culling tests).
 pub fn default_scene_matches_cpu<B: Backend>(backend: &B) {
     let scene = scene::default_scene();
-    check(&[compare_with_cpu(
-        backend,
-        "default_scene",
-        &scene,
-        &[0, 23, 51],
-        RADIANCE,
-    )]);
+    let mut unculled = scene.clone();
+    unculled.culling.min_angle_deg = 0.0;
+    unculled.culling.horizon = false;
+    check(&[
+        compare_with_cpu(backend, "default_scene", &scene, &[0, 23, 51], RADIANCE),
+        compare_with_cpu(
+            backend,
+            "default_scene_no_culling",
+            &unculled,
+            &[0],
+            RADIANCE,
+        ),
+    ]);
+}
+
+/// A buffer beyond the device's storage-binding limit is refused at creation, by name, not
+/// left to fail at a dispatch (1 TiB is beyond every device's limit).
+pub fn oversized_buffers_are_refused<B: Backend>(backend: &B) {
+    match backend.create_buffer("huge", 1 << 38) {
+        Err(BackendError::TooLarge {
+            label,
+            bytes,
+            limit,
+        }) => {
+            assert_eq!((label, bytes), ("huge", 1 << 40));
+            assert!(limit >= 1 << 27, "a storage binding limit of {limit} bytes");
+        }
+        Err(other) => panic!("a 1 TiB buffer: {other}"),
+        Ok(_) => panic!("a 1 TiB buffer was created"),
+    }
 }

@@ -87,6 +87,7 @@ macro_rules! gpu_backend_tests {
                 methods_and_orders_match_cpu,
                 psf_and_mixed_match_cpu,
                 default_scene_matches_cpu,
+                oversized_buffers_are_refused,
             ]
         );
     };
