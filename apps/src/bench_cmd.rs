@@ -160,7 +160,7 @@ fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
         &[31, 63, 127, 255, 511, 999]
     };
     let sphere_counts: &[usize] = if quick {
-        &[1, 16, 256]
+        &[1, 8, 64]
     } else {
         &[1, 4, 16, 64, 256, 1024]
     };
@@ -212,12 +212,15 @@ fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
         }
         let scene = scene::stiff::stiff_scene(case.name, &case.spheres)?;
         let name = format!("stiff_{}", case.name);
+        // Quick: order 4 only (hundreds of sphere meshes make these frames raster-bound).
+        let stiff_orders: &[usize] = if quick { &[4] } else { &orders };
+        let count = case.spheres.len();
         out.push(entry(
             name,
             "stiff",
-            case.spheres.len(),
+            count,
             SHEXP_METHODS,
-            &orders,
+            stiff_orders,
             scene,
         ));
     }
@@ -412,6 +415,7 @@ fn matrix<B: Backend>(
                 let pairs = last.expect("one timed frame");
                 let vertex_data = pipeline.vertices(backend)?;
                 let stats = compare(&vertex_data.radiance, &references[&key]);
+                let peak = memory::peak_bytes();
                 rows.push(Row {
                     scene: entry.name.clone(),
                     series: entry.series,
@@ -429,7 +433,7 @@ fn matrix<B: Backend>(
                     stages,
                     pairs: pairs.accumulated + pairs.fields_multiplied,
                     culled: pairs.culled + pairs.fields_culled,
-                    peak_rss: memory::peak_bytes(),
+                    peak_rss: peak,
                     buffer_bytes: pipeline.buffer_bytes(),
                 });
             }
@@ -468,14 +472,14 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         for s in r.stages.seconds {
             write!(csv, ",{:.4}", s * 1e3)?;
         }
-        let rss = r.peak_rss.map(|b| format!("{:.1}", b as f64 / 1e6));
+        let mb = |b: Option<u64>| b.map(|b| format!("{:.1}", b as f64 / 1e6));
         writeln!(
             csv,
             ",{},{},{:.2},{},{:.3}",
             r.pairs,
             r.culled,
             r.ns_per_pair(),
-            rss.unwrap_or_default(),
+            mb(r.peak_rss).unwrap_or_default(),
             r.buffer_bytes as f64 / 1e6
         )?;
     }
@@ -539,16 +543,41 @@ pub fn scaling_series(rows: &[Row], series: &str) -> Vec<Series> {
     keys.dedup();
     keys.into_iter()
         .map(|(backend, method)| {
-            let points = rows
-                .iter()
-                .filter(|r| {
-                    r.series == series && r.order == 4 && r.backend == backend && r.method == method
-                })
+            let points = series_cells(rows, series, &backend, &method)
                 .map(|r| (r.size as f64, r.frame_ms))
                 .collect();
             ((backend, method), points)
         })
         .collect()
+}
+
+/// The order-4 cells of one line of a scaling series. The reference's time counts only at
+/// sizes traced with the full ray count (big scenes get fewer rays).
+fn series_cells<'a>(
+    rows: &'a [Row],
+    series: &'a str,
+    backend: &'a str,
+    method: &'a str,
+) -> impl Iterator<Item = &'a Row> {
+    let full_rays = rows
+        .iter()
+        .filter(|r| r.series == series)
+        .map(|r| r.reference_rays)
+        .max()
+        .unwrap_or(0);
+    rows.iter().filter(move |r| {
+        r.series == series
+            && r.order == 4
+            && r.backend == backend
+            && r.method == method
+            && (method != "reference" || r.reference_rays == full_rays)
+    })
+}
+
+fn megabytes(bytes: Option<u64>) -> String {
+    bytes
+        .map(|b| format!("{:.0}", b as f64 / 1e6))
+        .unwrap_or_default()
 }
 
 fn report(rows: &[Row], rays: usize) {
@@ -567,9 +596,7 @@ fn report(rows: &[Row], rays: usize) {
             r.frame_ms,
             r.rmse,
             r.max,
-            r.peak_rss
-                .map(|b| format!("{:.0}", b as f64 / 1e6))
-                .unwrap_or_default(),
+            megabytes(r.peak_rss),
             r.buffer_bytes as f64 / 1e6,
             if on_front { "*" } else { "" }
         );
@@ -636,24 +663,20 @@ fn report(rows: &[Row], rays: usize) {
     }
 
     for (series, what) in [("vertices", "receiver vertices"), ("spheres", "spheres")] {
-        println!(
-            "\nscaling in {what} (order 4): time ~ size^k, per frame and without the raster pass"
-        );
+        println!("\nscaling in {what} (order 4): time per frame ~ size^k");
         for ((backend, method), points) in scaling_series(rows, series) {
-            let shading: Vec<(f64, f64)> = rows
-                .iter()
-                .filter(|r| {
-                    r.series == series && r.order == 4 && r.backend == backend && r.method == method
-                })
+            let shading: Vec<(f64, f64)> = series_cells(rows, series, &backend, &method)
                 .map(|r| (r.size as f64, r.stages.shading()))
                 .collect();
+            let show = |k: Option<f64>| k.map_or("-".to_string(), |k| format!("{k:.2}"));
             if let Some(k) = exponent(&points) {
-                let without_raster = exponent(&shading)
-                    .map(|k| format!("{k:.2}"))
-                    .unwrap_or_else(|| "-".into());
+                // The largest three sizes: the slope once fixed costs stop mattering.
+                let largest = &points[points.len().saturating_sub(3)..];
                 println!(
-                    "  {backend:<8} {method:<10} k = {k:.2} (shading alone {without_raster}) over {} sizes",
-                    points.len()
+                    "  {backend:<8} {method:<10} k = {k:.2} over {} sizes, {} over the largest 3, shading alone {}",
+                    points.len(),
+                    show(exponent(largest)),
+                    show(exponent(&shading)),
                 );
             }
         }

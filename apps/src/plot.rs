@@ -232,9 +232,14 @@ fn scaling(lines: &[Series], what: &str) -> Result<Vec<u8>> {
             .map_err(plot_error)?;
         for ((backend, method), points) in lines {
             let color = method_color(method);
-            let k = exponent(points)
-                .map(|k| format!("k = {k:.2}"))
-                .unwrap_or_else(|| "k: one size".into());
+            let largest = &points[points.len().saturating_sub(3)..];
+            let k = match (exponent(points), exponent(largest)) {
+                (Some(k), Some(top)) if points.len() > 3 => {
+                    format!("k = {k:.2} (largest 3: {top:.2})")
+                }
+                (Some(k), _) => format!("k = {k:.2}"),
+                _ => "k: one size".into(),
+            };
             let style = match backend.as_str() {
                 "cpu" => color.stroke_width(2),
                 _ => color.mix(0.6).stroke_width(1),
