@@ -245,8 +245,9 @@ fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
     Ok(out)
 }
 
-fn reference_rays(requested: usize, vertices: usize) -> usize {
-    requested.min(((1usize << 26) / vertices.max(1)).max(64))
+/// Rays per receiver vertex of a reference: as asked, but at most 2^26 a frame (at least 64).
+fn reference_rays(requested: usize, receivers: usize) -> usize {
+    requested.min(((1usize << 26) / receivers.max(1)).max(64))
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -308,7 +309,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
             method: "reference".into(),
             order: *order,
             culling: "full",
-            reference_rays: reference_rays(args.reference_rays, reference.radiance.len()),
+            reference_rays: reference_rays(
+                args.reference_rays,
+                reference.receiver.iter().filter(|r| **r).count(),
+            ),
             rmse: 0.0,
             max: 0.0,
             mean_reference: 0.0,
@@ -357,13 +361,15 @@ fn matrix<B: Backend>(
         let fields = entry.scene.objects.iter().filter(|o| o.blocks()).count();
         for &order in &entry.orders {
             let key = (entry.reference.clone(), order);
-            let vertices: usize = entry
+            // Only receivers are traced; the others get the closed form.
+            let receivers: usize = entry
                 .scene
                 .objects
                 .iter()
+                .filter(|o| o.receiver)
                 .map(|o| o.mesh.positions.len())
                 .sum();
-            let rays = reference_rays(args.reference_rays, vertices);
+            let rays = reference_rays(args.reference_rays, receivers);
             if !references.contains_key(&key) {
                 let mut at_order = entry.scene.clone();
                 at_order.order = order;
