@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use anyhow::{anyhow, Context, Result};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
@@ -109,96 +110,129 @@ pub fn plots(rows: &[Row], folder: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
+type LogChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// A log-log chart on a white canvas with its axes and captions.
+fn log_log_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    caption: &str,
+    (x, x_desc): (std::ops::Range<f64>, &str),
+    (y, y_desc): (std::ops::Range<f64>, &str),
+) -> Result<LogChart<'a, 'b>> {
+    root.fill(&WHITE).map_err(plot_error)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(56)
+        .y_label_area_size(84)
+        .build_cartesian_2d(x.log_scale(), y.log_scale())
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .x_label_formatter(&log_tick)
+        .y_label_formatter(&log_tick)
+        .axis_desc_style(("sans-serif", 18))
+        .draw()
+        .map_err(plot_error)?;
+    Ok(chart)
+}
+
+/// Draws the legend and writes the canvas out.
+fn finish<'a, 'b: 'a>(
+    chart: &mut LogChart<'a, 'b>,
+    root: &DrawingArea<BitMapBackend<'b>, Shift>,
+    (at, size): (SeriesLabelPosition, u32),
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .position(at)
+        .label_font(("sans-serif", size))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(plot_error)?;
+    root.present().map_err(plot_error)
+}
+
 fn error_vs_time(cells: &[&Row]) -> Result<Vec<u8>> {
     let mut buffer = vec![255u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let x = log_range(cells.iter().map(|r| r.frame_ms));
-        let y = log_range(cells.iter().map(|r| r.rmse));
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "Default scene: RMSE against time per frame (numbers: SH order; line: Pareto front)",
-                ("sans-serif", 22),
-            )
-            .margin(16)
-            .x_label_area_size(56)
-            .y_label_area_size(84)
-            .build_cartesian_2d(x.log_scale(), y.log_scale())
-            .map_err(plot_error)?;
-        chart
-            .configure_mesh()
-            .x_desc("time per frame (ms, all stages, backend synced)")
-            .y_desc("RMSE of radiance against ray tracing")
-            .label_style(("sans-serif", 16))
-            .x_label_formatter(&log_tick)
-            .y_label_formatter(&log_tick)
-            .axis_desc_style(("sans-serif", 18))
-            .draw()
-            .map_err(plot_error)?;
-        let mut front: Vec<&Row> = pareto(cells);
-        front.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
-        chart
-            .draw_series(LineSeries::new(
-                front.iter().map(|r| (r.frame_ms, r.rmse)),
-                BLACK.stroke_width(2),
-            ))
-            .map_err(plot_error)?
-            .label("Pareto front")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        for r in cells {
-            let color = method_color(&r.method);
+        let mut chart = log_log_chart(
+            &root,
+            "Default scene: RMSE against time per frame (numbers: SH order; line: Pareto front)",
+            (
+                log_range(cells.iter().map(|r| r.frame_ms)),
+                "time per frame (ms, all stages, backend synced)",
+            ),
+            (
+                log_range(cells.iter().map(|r| r.rmse)),
+                "RMSE of radiance against ray tracing",
+            ),
+        )?;
+        {
+            let mut front: Vec<&Row> = pareto(cells);
+            front.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
             chart
-                .draw_series(std::iter::once(marker(
-                    &r.backend,
-                    (r.frame_ms, r.rmse),
-                    color,
-                )))
-                .map_err(plot_error)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    r.order.to_string(),
-                    (r.frame_ms * 1.03, r.rmse * 1.03),
-                    ("sans-serif", 13).into_font().color(&color),
-                )))
-                .map_err(plot_error)?;
-        }
-        let mut methods: Vec<&str> = cells.iter().map(|r| r.method.as_str()).collect();
-        methods.sort();
-        methods.dedup();
-        for method in methods {
-            let color = method_color(method);
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .draw_series(LineSeries::new(
+                    front.iter().map(|r| (r.frame_ms, r.rmse)),
+                    BLACK.stroke_width(2),
+                ))
                 .map_err(plot_error)?
-                .label(method)
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled())
+                .label("Pareto front")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
                 });
-        }
-        for backend in BACKENDS {
-            if !cells.iter().any(|r| r.backend == backend) {
-                continue;
+            for r in cells {
+                let color = method_color(&r.method);
+                chart
+                    .draw_series(std::iter::once(marker(
+                        &r.backend,
+                        (r.frame_ms, r.rmse),
+                        color,
+                    )))
+                    .map_err(plot_error)?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        r.order.to_string(),
+                        (r.frame_ms * 1.03, r.rmse * 1.03),
+                        ("sans-serif", 13).into_font().color(&color),
+                    )))
+                    .map_err(plot_error)?;
             }
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(plot_error)?
-                .label(backend)
-                .legend(move |(x, y)| match backend {
-                    "wgpu" => TriangleMarker::new((x + 7, y), 7, BLACK.filled()).into_dyn(),
-                    "vulkan" => Cross::new((x + 7, y), 6, BLACK.stroke_width(2)).into_dyn(),
-                    _ => Circle::new((x + 7, y), 5, BLACK.filled()).into_dyn(),
-                });
+            let mut methods: Vec<&str> = cells.iter().map(|r| r.method.as_str()).collect();
+            methods.sort();
+            methods.dedup();
+            for method in methods {
+                let color = method_color(method);
+                chart
+                    .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                    .map_err(plot_error)?
+                    .label(method)
+                    .legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled())
+                    });
+            }
+            for backend in BACKENDS {
+                if !cells.iter().any(|r| r.backend == backend) {
+                    continue;
+                }
+                chart
+                    .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                    .map_err(plot_error)?
+                    .label(backend)
+                    .legend(move |(x, y)| match backend {
+                        "wgpu" => TriangleMarker::new((x + 7, y), 7, BLACK.filled()).into_dyn(),
+                        "vulkan" => Cross::new((x + 7, y), 6, BLACK.stroke_width(2)).into_dyn(),
+                        _ => Circle::new((x + 7, y), 5, BLACK.filled()).into_dyn(),
+                    });
+            }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_error)?;
-        root.present().map_err(plot_error)?;
+        finish(&mut chart, &root, (SeriesLabelPosition::UpperRight, 16))?;
     }
     Ok(buffer)
 }
@@ -207,61 +241,44 @@ fn scaling(lines: &[Series], what: &str) -> Result<Vec<u8>> {
     let mut buffer = vec![255u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let x = log_range(lines.iter().flat_map(|l| l.1.iter().map(|p| p.0)));
-        let y = log_range(lines.iter().flat_map(|l| l.1.iter().map(|p| p.1)));
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("Time per frame against {what}, order 4 (k: fitted exponent)"),
-                ("sans-serif", 22),
-            )
-            .margin(16)
-            .x_label_area_size(56)
-            .y_label_area_size(84)
-            .build_cartesian_2d(x.log_scale(), y.log_scale())
-            .map_err(plot_error)?;
-        chart
-            .configure_mesh()
-            .x_desc(what)
-            .y_desc("time per frame (ms)")
-            .label_style(("sans-serif", 16))
-            .x_label_formatter(&log_tick)
-            .y_label_formatter(&log_tick)
-            .axis_desc_style(("sans-serif", 18))
-            .draw()
-            .map_err(plot_error)?;
-        for ((backend, method), points) in lines {
-            let color = method_color(method);
-            let largest = &points[points.len().saturating_sub(3)..];
-            let k = match (exponent(points), exponent(largest)) {
-                (Some(k), Some(top)) if points.len() > 3 => {
-                    format!("k = {k:.2} (largest 3: {top:.2})")
-                }
-                (Some(k), _) => format!("k = {k:.2}"),
-                _ => "k: one size".into(),
-            };
-            let style = match backend.as_str() {
-                "cpu" => color.stroke_width(2),
-                _ => color.mix(0.6).stroke_width(1),
-            };
-            chart
-                .draw_series(LineSeries::new(points.iter().copied(), style))
-                .map_err(plot_error)?
-                .label(format!("{backend} {method}: {k}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-            chart
-                .draw_series(points.iter().map(|p| marker(backend, *p, color)))
-                .map_err(plot_error)?;
+        let mut chart = log_log_chart(
+            &root,
+            &format!("Time per frame against {what}, order 4 (k: fitted exponent)"),
+            (
+                log_range(lines.iter().flat_map(|l| l.1.iter().map(|p| p.0))),
+                what,
+            ),
+            (
+                log_range(lines.iter().flat_map(|l| l.1.iter().map(|p| p.1))),
+                "time per frame (ms)",
+            ),
+        )?;
+        {
+            for ((backend, method), points) in lines {
+                let color = method_color(method);
+                let largest = &points[points.len().saturating_sub(3)..];
+                let k = match (exponent(points), exponent(largest)) {
+                    (Some(k), Some(top)) if points.len() > 3 => {
+                        format!("k = {k:.2} (largest 3: {top:.2})")
+                    }
+                    (Some(k), _) => format!("k = {k:.2}"),
+                    _ => "k: one size".into(),
+                };
+                let style = match backend.as_str() {
+                    "cpu" => color.stroke_width(2),
+                    _ => color.mix(0.6).stroke_width(1),
+                };
+                chart
+                    .draw_series(LineSeries::new(points.iter().copied(), style))
+                    .map_err(plot_error)?
+                    .label(format!("{backend} {method}: {k}"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+                chart
+                    .draw_series(points.iter().map(|p| marker(backend, *p, color)))
+                    .map_err(plot_error)?;
+            }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_error)?;
-        root.present().map_err(plot_error)?;
+        finish(&mut chart, &root, (SeriesLabelPosition::UpperLeft, 14))?;
     }
     Ok(buffer)
 }
