@@ -245,6 +245,9 @@ fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
     Ok(out)
 }
 
+/// Per (reference scene, order), the ray-traced frame and its rays per receiver.
+type References = HashMap<(String, usize), (ReferenceFrame, usize)>;
+
 /// Rays per receiver vertex of a reference: as asked, but at most 2^26 a frame (at least 64).
 fn reference_rays(requested: usize, receivers: usize) -> usize {
     requested.min(((1usize << 26) / receivers.max(1)).max(64))
@@ -278,7 +281,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         .map(|s| s.methods.len() * s.orders.len())
         .sum();
     let progress = indicatif::ProgressBar::new((cells * backends.len()) as u64);
-    let mut references: HashMap<(String, usize), ReferenceFrame> = HashMap::new();
+    let mut references = References::new();
     let mut rows = Vec::new();
     // Cells a device cannot hold (a buffer beyond its storage-binding limit).
     let mut left_out = Vec::new();
@@ -298,7 +301,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         rows.extend(result?);
     }
     progress.finish_and_clear();
-    for ((name, order), reference) in &references {
+    for ((name, order), (reference, rays)) in &references {
         let s = scenes.iter().find(|s| &s.reference == name).unwrap();
         rows.push(Row {
             scene: name.clone(),
@@ -309,10 +312,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             method: "reference".into(),
             order: *order,
             culling: "full",
-            reference_rays: reference_rays(
-                args.reference_rays,
-                reference.receiver.iter().filter(|r| **r).count(),
-            ),
+            reference_rays: *rays,
             rmse: 0.0,
             max: 0.0,
             mean_reference: 0.0,
@@ -352,42 +352,38 @@ fn matrix<B: Backend>(
     name: &str,
     scenes: &[BenchScene],
     args: &BenchArgs,
-    references: &mut HashMap<(String, usize), ReferenceFrame>,
+    references: &mut References,
     progress: &indicatif::ProgressBar,
     left_out: &mut Vec<String>,
 ) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     for entry in scenes {
-        let fields = entry.scene.objects.iter().filter(|o| o.blocks()).count();
+        let blockers = entry.scene.objects.iter().filter(|o| o.blocks()).count();
+        // Only receivers are traced; the others get the closed form.
+        let receivers: usize = entry
+            .scene
+            .objects
+            .iter()
+            .filter(|o| o.receiver)
+            .map(|o| o.mesh.positions.len())
+            .sum();
+        let rays = reference_rays(args.reference_rays, receivers);
         for &order in &entry.orders {
             let key = (entry.reference.clone(), order);
-            // Only receivers are traced; the others get the closed form.
-            let receivers: usize = entry
-                .scene
-                .objects
-                .iter()
-                .filter(|o| o.receiver)
-                .map(|o| o.mesh.positions.len())
-                .sum();
-            let rays = reference_rays(args.reference_rays, receivers);
             if !references.contains_key(&key) {
                 let mut at_order = entry.scene.clone();
                 at_order.order = order;
-                references.insert(key.clone(), reference_frame(&at_order, 0, rays, 0xBE7C));
+                let reference = reference_frame(&at_order, 0, rays, 0xBE7C);
+                references.insert(key.clone(), (reference, rays));
             }
             for method in entry.methods {
                 progress.inc(1);
                 let mut scene = entry.scene.clone();
                 scene.order = order;
-                if *method == "psf" {
-                    if fields > MAX_PSF_FIELDS {
-                        continue;
-                    }
-                    scene.use_psf();
-                } else {
-                    scene.method = method.parse().map_err(anyhow::Error::msg)?;
-                    scene.use_spheres();
+                if *method == "psf" && blockers > MAX_PSF_FIELDS {
+                    continue;
                 }
+                scene.use_method(method).map_err(anyhow::Error::msg)?;
                 let exp = runtime::Kernel::Exp {
                     order: order as u32,
                     method: scene.method,
@@ -420,7 +416,7 @@ fn matrix<B: Backend>(
                 }
                 let pairs = last.expect("one timed frame");
                 let vertex_data = pipeline.vertices(backend)?;
-                let stats = compare(&vertex_data.radiance, &references[&key]);
+                let stats = compare(&vertex_data.radiance, &references[&key].0);
                 let peak = memory::peak_bytes();
                 rows.push(Row {
                     scene: entry.name.clone(),

@@ -31,11 +31,11 @@ fn method_color(method: &str) -> RGBColor {
 const BACKENDS: [&str; 3] = ["cpu", "wgpu", "vulkan"];
 
 /// A marker per backend: circle (cpu), triangle (wgpu), cross (vulkan).
-fn marker<DB: DrawingBackend>(
+fn marker<DB: DrawingBackend, C: Clone + 'static>(
     backend: &str,
-    at: (f64, f64),
+    at: C,
     color: RGBColor,
-) -> DynElement<'static, DB, (f64, f64)> {
+) -> DynElement<'static, DB, C> {
     match backend {
         "wgpu" => TriangleMarker::new(at, 7, color.filled()).into_dyn(),
         "vulkan" => Cross::new(at, 6, color.stroke_width(2)).into_dyn(),
@@ -225,11 +225,7 @@ fn error_vs_time(cells: &[&Row]) -> Result<Vec<u8>> {
                     .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
                     .map_err(plot_error)?
                     .label(backend)
-                    .legend(move |(x, y)| match backend {
-                        "wgpu" => TriangleMarker::new((x + 7, y), 7, BLACK.filled()).into_dyn(),
-                        "vulkan" => Cross::new((x + 7, y), 6, BLACK.stroke_width(2)).into_dyn(),
-                        _ => Circle::new((x + 7, y), 5, BLACK.filled()).into_dyn(),
-                    });
+                    .legend(move |(x, y)| marker(backend, (x + 7, y), BLACK));
             }
         }
         finish(&mut chart, &root, (SeriesLabelPosition::UpperRight, 16))?;

@@ -72,15 +72,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
         }
         scene.order = order;
     }
-    match args.method.as_deref() {
-        None => {}
-        Some("psf") => scene.use_psf(),
-        Some(method) => {
-            scene.method = method
-                .parse()
-                .map_err(|e: String| InputError(format!("{e}, or psf")))?;
-            scene.use_spheres();
-        }
+    if let Some(method) = args.method.as_deref() {
+        scene.use_method(method).map_err(InputError)?;
     }
     let frames: Vec<usize> = match (args.frame, args.frames) {
         (Some(k), _) if k < scene.frames => vec![k],
@@ -357,12 +350,7 @@ fn choose_for_budget<B: Backend>(backend: &B, scene: &Scene, budget: f64) -> Res
         let mut reference = None;
         for method in ["psf", "ol", "hyb", "ps", "accurate"] {
             let mut candidate = at_order.clone();
-            if method == "psf" {
-                candidate.use_psf();
-            } else {
-                candidate.method = method.parse().map_err(anyhow::Error::msg)?;
-                candidate.use_spheres();
-            }
+            candidate.use_method(method).map_err(anyhow::Error::msg)?;
             let exp = runtime::Kernel::Exp {
                 order: order as u32,
                 method: candidate.method,

@@ -52,19 +52,33 @@ impl Drop for Shared {
 }
 
 impl Shared {
-    pub(crate) fn memory_type(
+    /// Allocates memory for `needs` of the first memory type that has one of `preferred`
+    /// (tried in order) among the types `needs` allows.
+    pub(crate) fn allocate(
         &self,
-        bits: u32,
-        wanted: vk::MemoryPropertyFlags,
-    ) -> Result<u32, BackendError> {
-        (0..self.memory.memory_type_count)
-            .find(|&i| {
-                bits & (1 << i) != 0
-                    && self.memory.memory_types[i as usize]
-                        .property_flags
-                        .contains(wanted)
+        needs: vk::MemoryRequirements,
+        preferred: &[vk::MemoryPropertyFlags],
+    ) -> Result<vk::DeviceMemory, BackendError> {
+        let kind = preferred
+            .iter()
+            .find_map(|&wanted| {
+                (0..self.memory.memory_type_count).find(|&i| {
+                    needs.memory_type_bits & (1 << i) != 0
+                        && self.memory.memory_types[i as usize]
+                            .property_flags
+                            .contains(wanted)
+                })
             })
-            .ok_or_else(|| BackendError::Device(format!("no memory type with {wanted:?}")))
+            .ok_or_else(|| BackendError::Device(format!("no memory type with {preferred:?}")))?;
+        unsafe {
+            self.device.allocate_memory(
+                &vk::MemoryAllocateInfo::default()
+                    .allocation_size(needs.size)
+                    .memory_type_index(kind),
+                None,
+            )
+        }
+        .map_err(vk_error("allocate memory"))
     }
 
     /// Records with `record` into a fresh command buffer, submits it and waits.
@@ -217,18 +231,10 @@ impl VulkanBuffer {
                 )
                 .map_err(vk_error("create buffer"))?;
             let needs = device.get_buffer_memory_requirements(buffer);
-            let kind = shared.memory_type(
-                needs.memory_type_bits,
-                vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT,
+            let memory = shared.allocate(
+                needs,
+                &[vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT],
             )?;
-            let memory = device
-                .allocate_memory(
-                    &vk::MemoryAllocateInfo::default()
-                        .allocation_size(needs.size)
-                        .memory_type_index(kind),
-                    None,
-                )
-                .map_err(vk_error("allocate memory"))?;
             device
                 .bind_buffer_memory(buffer, memory, 0)
                 .map_err(vk_error("bind buffer memory"))?;

@@ -208,22 +208,13 @@ impl Target {
                 )
                 .map_err(vk_error("create image"))?;
             let needs = device.get_image_memory_requirements(image);
-            let kind = shared
-                .memory_type(
-                    needs.memory_type_bits,
+            let memory = shared.allocate(
+                needs,
+                &[
                     vk::MemoryPropertyFlags::DEVICE_LOCAL,
-                )
-                .or_else(|_| {
-                    shared.memory_type(needs.memory_type_bits, vk::MemoryPropertyFlags::empty())
-                })?;
-            let memory = device
-                .allocate_memory(
-                    &vk::MemoryAllocateInfo::default()
-                        .allocation_size(needs.size)
-                        .memory_type_index(kind),
-                    None,
-                )
-                .map_err(vk_error("allocate image memory"))?;
+                    vk::MemoryPropertyFlags::empty(),
+                ],
+            )?;
             device
                 .bind_image_memory(image, memory, 0)
                 .map_err(vk_error("bind image memory"))?;

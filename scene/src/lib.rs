@@ -320,6 +320,18 @@ impl Scene {
             }
         }
     }
+
+    /// A method by the name `prt` spells it: `psf` ([`Self::use_psf`]) or an exp method
+    /// (`ol`, `hyb`, `ps`, `accurate`) for every blocker ([`Self::use_spheres`]).
+    pub fn use_method(&mut self, name: &str) -> Result<(), String> {
+        if name == "psf" {
+            self.use_psf();
+        } else {
+            self.method = name.parse().map_err(|e: String| format!("{e}, or psf"))?;
+            self.use_spheres();
+        }
+        Ok(())
+    }
 }
 
 /// The embedded default scene (what `prt render` shows with no `--scene`): a 6 m ground grid
