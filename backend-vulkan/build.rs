@@ -37,7 +37,7 @@ fn main() {
          pub const COMPUTE: &[(&str, u32, &[u8])] = &[\n",
     );
     for order in gpu_kernels::ORDERS {
-        for name in gpu_kernels::KERNEL_NAMES {
+        for name in gpu_kernels::kernel_names() {
             let file = out.join(format!("{name}_{order}.spv"));
             std::fs::write(
                 &file,

@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use runtime::reference::{compare, reference_frame, ReferenceFrame};
 use runtime::timing::{Stage, StageTimes};
-use runtime::{Backend, BackendError, RuntimeError, ShexpPipeline};
+use runtime::{Backend, BackendError, FramePipeline, RuntimeError};
 use scene::Scene;
 
 use crate::backends::with_backend;
@@ -68,7 +68,7 @@ pub struct Row {
 
 impl Row {
     pub fn ns_per_pair(&self) -> f64 {
-        let work = self.stages.seconds[2] + self.stages.seconds[4];
+        let work = self.stages[Stage::Accumulate] + self.stages[Stage::Fields];
         if self.pairs == 0 {
             0.0
         } else {
@@ -392,7 +392,7 @@ fn matrix<B: Backend>(
                     continue;
                 }
                 memory::reset_peak();
-                let pipeline = match ShexpPipeline::new(backend, &scene) {
+                let pipeline = match FramePipeline::new(backend, &scene) {
                     Err(RuntimeError::Backend(e @ BackendError::TooLarge { .. })) => {
                         left_out.push(format!("{name} {method} order {order} {}: {e}", entry.name));
                         continue;
@@ -411,9 +411,7 @@ fn matrix<B: Backend>(
                     last = Some(result.pairs);
                     repeats += 1;
                 }
-                for s in stages.seconds.iter_mut() {
-                    *s /= repeats as f64;
-                }
+                let stages = stages.scaled(1.0 / repeats as f64);
                 let pairs = last.expect("one timed frame");
                 let vertex_data = pipeline.vertices(backend)?;
                 let stats = compare(&vertex_data.radiance, &references[&key].0);
@@ -471,7 +469,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
             r.mean_reference,
             r.frame_ms
         )?;
-        for s in r.stages.seconds {
+        for (_, s) in r.stages.iter() {
             write!(csv, ",{:.4}", s * 1e3)?;
         }
         let mb = |b: Option<u64>| b.map(|b| format!("{:.1}", b as f64 / 1e6));
@@ -733,7 +731,9 @@ fn report(rows: &[Row], rays: usize) {
                 format!(
                     "{:.1}% pairs, {:.1}% accumulate time",
                     100.0 * (1.0 - r.pairs as f64 / o.pairs.max(1) as f64),
-                    100.0 * (1.0 - r.stages.seconds[2] / o.stages.seconds[2].max(1e-12))
+                    100.0
+                        * (1.0
+                            - r.stages[Stage::Accumulate] / o.stages[Stage::Accumulate].max(1e-12))
                 )
             })
             .unwrap_or_default();
@@ -743,7 +743,7 @@ fn report(rows: &[Row], rays: usize) {
             r.culling,
             r.pairs,
             r.culled,
-            r.stages.seconds[2] * 1e3,
+            r.stages[Stage::Accumulate] * 1e3,
             r.frame_ms,
             r.rmse,
             saved

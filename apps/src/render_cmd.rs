@@ -7,8 +7,8 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use runtime::reference::{compare, reference_frame, ErrorStats};
-use runtime::timing::{Stage, StageTimes};
-use runtime::{Backend, PairStats, ShexpPipeline};
+use runtime::timing::StageTimes;
+use runtime::{Backend, FramePipeline, ImageFile, PairStats};
 use scene::Scene;
 
 use crate::backends::with_backend;
@@ -133,7 +133,7 @@ fn render<B: Backend>(
         None => scene,
     };
     let setup = Instant::now();
-    let pipeline = ShexpPipeline::new(backend, scene).context("setting up the pipeline")?;
+    let pipeline = FramePipeline::new(backend, scene).context("setting up the pipeline")?;
     let layout = &pipeline.layout;
     println!(
         "scene {}: {} vertices, {} triangles, {} spheres in {} clusters, {} bones",
@@ -158,11 +158,11 @@ fn render<B: Backend>(
         if pipeline.plan.spheres { "on" } else { "off" },
         layout.spheres,
         if pipeline.plan.fields { "on" } else { "off" },
-        pipeline.fields.len(),
-        pipeline.fields.bytes as f64 / 1e6,
+        pipeline.fields().map_or(0, |f| f.len()),
+        pipeline.fields().map_or(0, |f| f.bytes) as f64 / 1e6,
         if pipeline.plan.sources { "on" } else { "off" },
-        pipeline.sources.len(),
-        pipeline.sources.bytes as f64 / 1e6,
+        pipeline.sources().map_or(0, |s| s.len()),
+        pipeline.sources().map_or(0, |s| s.bytes) as f64 / 1e6,
     );
     let names = |list: &[String]| {
         if list.is_empty() {
@@ -177,10 +177,10 @@ fn render<B: Backend>(
         names(&pipeline.plan.self_shadow_left_out)
     );
     let provenance = pipeline
-        .fields
-        .provenance
-        .iter()
-        .chain(&pipeline.sources.provenance);
+        .fields()
+        .into_iter()
+        .chain(pipeline.sources())
+        .flat_map(|set| &set.provenance);
     for (name, provenance) in provenance {
         match provenance {
             runtime::fields::Provenance::Cached(path) => {
@@ -259,7 +259,7 @@ fn render<B: Backend>(
     progress.finish_and_clear();
     let count = frames.len() as f64;
     println!("\nstage            ms/frame   share");
-    for (stage, seconds) in Stage::ALL.iter().zip(times.seconds) {
+    for (stage, seconds) in times.iter() {
         println!(
             "{:<15} {:9.3}  {:5.1}%",
             stage.name(),
@@ -358,7 +358,7 @@ fn choose_for_budget<B: Backend>(backend: &B, scene: &Scene, budget: f64) -> Res
             if !backend.supports(&exp) {
                 continue;
             }
-            let pipeline = ShexpPipeline::new(backend, &candidate)?;
+            let pipeline = FramePipeline::new(backend, &candidate)?;
             pipeline.render(backend, &candidate, 0)?;
             let timed = pipeline.render(backend, &candidate, 0)?;
             let reference =

@@ -2,10 +2,11 @@
 
 use std::sync::RwLock;
 
-use runtime::image::Image;
-use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
+use kernel_contract::{
+    Access, AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass,
+};
 
-use crate::kernels;
+use crate::kernels::{self, Bound};
 use crate::raster::{draw, Frame};
 
 /// The CPU backend (rayon's global thread pool).
@@ -20,6 +21,7 @@ pub struct CpuBuffer {
 }
 
 impl CpuBackend {
+    /// The backend on rayon's global pool.
     pub fn new() -> Self {
         Self
     }
@@ -79,53 +81,39 @@ impl Backend for CpuBackend {
         kernels::prepare(kernel)
     }
 
-    fn dispatch(
-        &self,
-        kernel: &Kernel,
-        bindings: &[&CpuBuffer],
-        items: u32,
-    ) -> Result<(), BackendError> {
-        let names = kernel.checked_bindings(bindings.len())?;
-        // Outputs are the trailing `out_*` bindings; they may alias nothing.
-        let outputs = names.iter().filter(|n| n.starts_with("out_")).count();
-        let (inputs, outs) = bindings.split_at(bindings.len() - outputs);
-        for (k, out) in outs.iter().enumerate() {
-            if bindings
-                .iter()
-                .enumerate()
-                .any(|(j, b)| j != inputs.len() + k && std::ptr::eq(*b, *out))
-            {
-                return Err(BackendError::Bindings {
-                    kernel: kernel.name(),
-                    reason: format!("output {} is also bound elsewhere", out.label),
-                });
+    fn dispatch(&self, dispatch: &Dispatch<'_, CpuBuffer>) -> Result<(), BackendError> {
+        let kernel = dispatch.kernel();
+        let items = dispatch.items() as usize;
+        let mut reads = Vec::new();
+        let mut writes = Vec::new();
+        for (binding, slot) in dispatch.slots() {
+            let Some(buffer) = slot else { continue };
+            let need = kernel.words_needed(binding, items);
+            match binding.access {
+                Access::Read => {
+                    let guard = buffer.words.read().expect("buffer lock");
+                    check_len(kernel, binding.name, guard.len(), need)?;
+                    reads.push((binding.name, guard));
+                }
+                Access::ReadWrite => {
+                    let guard = buffer.words.write().expect("buffer lock");
+                    check_len(kernel, binding.name, guard.len(), need)?;
+                    writes.push((binding.name, guard));
+                }
             }
         }
-        let read: Vec<_> = inputs
-            .iter()
-            .map(|b| b.words.read().expect("lock"))
-            .collect();
-        let mut write: Vec<_> = outs
-            .iter()
-            .map(|b| b.words.write().expect("lock"))
-            .collect();
-        let n = items as usize;
-        let per_item: Vec<usize> = kernels::words_per_item(kernel);
-        for (k, name) in names.iter().enumerate() {
-            let len = if k < inputs.len() {
-                read[k].len()
-            } else {
-                write[k - inputs.len()].len()
-            };
-            let need = match per_item[k] {
-                0 => 0,
-                w => w * n,
-            };
-            check_len(kernel, name, len, need)?;
-        }
-        let ins: Vec<&[u32]> = read.iter().map(|g| g.as_slice()).collect();
-        let mut outs: Vec<&mut [u32]> = write.iter_mut().map(|g| g.as_mut_slice()).collect();
-        kernels::run(kernel, &ins, &mut outs, n)
+        let mut bound = Bound::new(
+            kernel,
+            reads
+                .iter()
+                .map(|(name, g)| (*name, g.as_slice()))
+                .collect(),
+            writes
+                .iter_mut()
+                .map(|(name, g)| (*name, g.as_mut_slice()))
+                .collect(),
+        );
+        kernels::run(kernel, &mut bound, items)
     }
 
     fn raster(

@@ -1,12 +1,14 @@
-//! The pipelines' kernels in f32 (semantics: `runtime::kernels`).
+//! The pipelines' kernels in f32 (semantics and bindings: `kernel_contract::kernels`).
+//! Each kernel takes its buffers from [`Bound`] by the contract's binding names; the
+//! device has already checked each against the lengths the contract states.
 
 use field_bake::oof::{shell_lookup, ShellLayout};
-use rayon::prelude::*;
-use runtime::kernels::{
-    AccumulateParams, Kernel, FIELD_RECORD_WORDS, FLAG_BAKED_TRANSFER, FLAG_EMISSIVE,
+use kernel_contract::kernels::{
+    AccumulateParams, FieldRecord, FIELD_RECORD_WORDS, FLAG_BAKED_TRANSFER, FLAG_EMISSIVE,
     FLAG_RECEIVER, FLAG_SELF_SHADOW,
 };
-use runtime::BackendError;
+use kernel_contract::{BackendError, Kernel};
+use rayon::prelude::*;
 use sh_core::rotation::{apply_packed, block_offset};
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to};
 use sh_core::{num_coeffs, product};
@@ -14,45 +16,59 @@ use sh_exp::methods::{exp, ExpMethod};
 use sh_exp::spheres::add_sphere_log;
 use sh_exp::tables::HasTables;
 
-/// Words per item of each binding (0: indexed by the data, checked by the kernel).
-pub fn words_per_item(kernel: &Kernel) -> Vec<usize> {
-    match *kernel {
-        Kernel::SkinVertices => vec![4, 4, 8, 0, 4, 4],
-        Kernel::SkinSpheres => vec![4, 8, 0, 4],
-        Kernel::BoundClusters => vec![0, 4, 4],
-        Kernel::AccumulateLog(p) => {
-            let n = (p.order * p.order) as usize;
-            vec![4, 4, 2, 0, 0, 0, n, 2]
+/// A dispatch's buffers by binding name: inputs as word slices, outputs to be taken once
+/// each as mutable slices.
+pub struct Bound<'a> {
+    kernel: &'a Kernel,
+    inputs: Vec<(&'static str, &'a [u32])>,
+    outputs: Vec<(&'static str, Option<&'a mut [u32]>)>,
+}
+
+impl<'a> Bound<'a> {
+    /// The buffers of one dispatch of `kernel`.
+    pub fn new(
+        kernel: &'a Kernel,
+        inputs: Vec<(&'static str, &'a [u32])>,
+        outputs: Vec<(&'static str, &'a mut [u32])>,
+    ) -> Self {
+        Self {
+            kernel,
+            inputs,
+            outputs: outputs.into_iter().map(|(n, o)| (n, Some(o))).collect(),
         }
-        Kernel::Exp { order, .. } => vec![(order * order) as usize; 2],
-        Kernel::MultiplyFields { order, .. } => {
-            let n = (order * order) as usize;
-            vec![4, 4, 2, n, 0, 0, 0, n, 2]
-        }
-        Kernel::GatherSources { order, .. } => {
-            let n = (order * order) as usize;
-            vec![4, 4, 2, 0, 0, 0, 3 * n]
-        }
-        Kernel::TurnTransfer { order } => {
-            let n = (order * order) as usize;
-            vec![n, 1, 0, n]
-        }
-        Kernel::Shade {
-            order,
-            local_lights,
-            transfer,
-        } => {
-            let n = (order * order) as usize;
-            let mut words = vec![n, 4, 4, 0];
-            if local_lights {
-                words.extend([3 * n, 4]);
-            }
-            if transfer {
-                words.extend([2, n]);
-            }
-            words.push(4);
-            words
-        }
+    }
+
+    /// The input bound as `name`, if the dispatch binds it.
+    fn optional(&self, name: &str) -> Option<&'a [u32]> {
+        self.inputs
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, s)| *s)
+    }
+
+    /// The input bound as `name`.
+    fn input(&self, name: &str) -> Result<&'a [u32], BackendError> {
+        self.optional(name)
+            .ok_or_else(|| invalid(self.kernel, format!("input {name} is not bound")))
+    }
+
+    /// The input bound as `name`, as floats.
+    fn floats(&self, name: &str) -> Result<&'a [f32], BackendError> {
+        Ok(floats(self.input(name)?))
+    }
+
+    /// The output bound as `name` (each output is taken once).
+    fn output(&mut self, name: &str) -> Result<&'a mut [u32], BackendError> {
+        self.outputs
+            .iter_mut()
+            .find(|(n, _)| *n == name)
+            .and_then(|(_, o)| o.take())
+            .ok_or_else(|| invalid(self.kernel, format!("output {name} is not bound")))
+    }
+
+    /// The output bound as `name`, as floats.
+    fn output_floats(&mut self, name: &str) -> Result<&'a mut [f32], BackendError> {
+        Ok(floats_mut(self.output(name)?))
     }
 }
 
@@ -71,11 +87,16 @@ fn invalid(kernel: &Kernel, reason: String) -> BackendError {
     }
 }
 
-fn check_order(kernel: &Kernel, order: u32) -> Result<usize, BackendError> {
+/// The kernel's order, checked against what sh-core supports.
+fn checked_order(kernel: &Kernel) -> Result<usize, BackendError> {
+    let order = kernel.order().unwrap_or(2);
     if (2..=sh_core::MAX_ORDER as u32).contains(&order) {
         Ok(order as usize)
     } else {
-        Err(invalid(kernel, format!("order {order} is not in 2..=8")))
+        Err(invalid(
+            kernel,
+            format!("order {order} is not in 2..={}", sh_core::MAX_ORDER),
+        ))
     }
 }
 
@@ -102,172 +123,232 @@ fn check_bones(
 
 /// Builds the sh-exp tables the kernel reads (cached for the process).
 pub fn prepare(kernel: &Kernel) -> Result<(), BackendError> {
-    match *kernel {
-        Kernel::AccumulateLog(AccumulateParams { order, .. }) | Kernel::Exp { order, .. } => {
-            f32::tables(check_order(kernel, order)?);
-        }
-        Kernel::Shade { order, .. }
-        | Kernel::MultiplyFields { order, .. }
-        | Kernel::GatherSources { order, .. }
-        | Kernel::TurnTransfer { order } => {
-            check_order(kernel, order)?;
-        }
-        Kernel::SkinVertices | Kernel::SkinSpheres | Kernel::BoundClusters => {}
+    let order = checked_order(kernel)?;
+    if matches!(kernel, Kernel::AccumulateLog(_) | Kernel::Exp { .. }) {
+        f32::tables(order);
     }
     Ok(())
 }
 
-/// Runs `kernel` on `items` items; `ins` and `outs` follow the kernel's binding order.
-pub fn run(
-    kernel: &Kernel,
-    ins: &[&[u32]],
-    outs: &mut [&mut [u32]],
-    items: usize,
-) -> Result<(), BackendError> {
+/// Runs `kernel` on `items` items with the buffers `bound` holds.
+pub fn run(kernel: &Kernel, bound: &mut Bound<'_>, items: usize) -> Result<(), BackendError> {
+    let order = checked_order(kernel)?;
     match *kernel {
-        Kernel::SkinVertices => {
-            check_bones(kernel, ins[2], ins[3], items)?;
-            let (points, normals) = outs.split_at_mut(1);
-            skin_vertices(
-                floats(ins[0]),
-                floats(ins[1]),
-                ins[2],
-                floats(ins[3]),
-                &mut floats_mut(points[0])[..4 * items],
-                &mut floats_mut(normals[0])[..4 * items],
-            );
-        }
-        Kernel::SkinSpheres => {
-            check_bones(kernel, ins[1], ins[2], items)?;
-            skin_spheres(
-                floats(ins[0]),
-                ins[1],
-                floats(ins[2]),
-                &mut floats_mut(outs[0])[..4 * items],
-            );
-        }
-        Kernel::BoundClusters => {
-            check_clusters(kernel, ins[1], ins[0].len() / 4, items)?;
-            bound_clusters(
-                floats(ins[0]),
-                ins[1],
-                &mut floats_mut(outs[0])[..4 * items],
-            );
-        }
-        Kernel::AccumulateLog(params) => {
-            let order = check_order(kernel, params.order)?;
-            let clusters = params.clusters as usize;
-            if ins[4].len() < 4 * clusters || ins[5].len() < 4 * clusters {
-                return Err(invalid(
-                    kernel,
-                    format!("fewer than {clusters} clusters bound"),
-                ));
-            }
-            check_clusters(kernel, ins[4], ins[3].len() / 4, clusters)?;
-            let n = num_coeffs(order);
-            let (log, stats) = outs.split_at_mut(1);
-            accumulate_log(
-                &params,
-                order,
-                [floats(ins[0]), floats(ins[1])],
-                ins[2],
-                floats(ins[3]),
-                &ins[4][..4 * clusters],
-                floats(&ins[5][..4 * clusters]),
-                &mut floats_mut(log[0])[..n * items],
-                &mut stats[0][..2 * items],
-            );
-        }
-        Kernel::Exp { order, method } => {
-            let order = check_order(kernel, order)?;
+        Kernel::SkinVertices => run_skin_vertices(bound, items),
+        Kernel::SkinSpheres => run_skin_spheres(bound, items),
+        Kernel::BoundClusters => run_bound_clusters(bound, items),
+        Kernel::AccumulateLog(params) => run_accumulate_log(bound, &params, order, items),
+        Kernel::Exp { method, .. } => {
             let n = num_coeffs(order);
             exp_all(
                 order,
                 method,
-                &floats(ins[0])[..n * items],
-                &mut floats_mut(outs[0])[..n * items],
+                &bound.floats("log_visibility")?[..n * items],
+                &mut bound.output_floats("out_visibility")?[..n * items],
             );
+            Ok(())
         }
-        Kernel::MultiplyFields { order, blockers } => {
-            let order = check_order(kernel, order)?;
-            let n = num_coeffs(order);
-            let records = check_records(kernel, order, blockers as usize, ins[4], ins[5], ins[6])?;
-            let (visibility, stats) = outs.split_at_mut(1);
-            multiply_fields(
-                order,
-                [floats(ins[0]), floats(ins[1])],
-                ins[2],
-                &floats(ins[3])[..n * items],
-                &records,
-                floats(ins[5]),
-                floats(ins[6]),
-                &mut floats_mut(visibility[0])[..n * items],
-                &mut stats[0][..2 * items],
-            );
+        Kernel::MultiplyFields { blockers, .. } => {
+            run_multiply_fields(bound, order, blockers as usize, items)
         }
-        Kernel::GatherSources { order, sources } => {
-            let order = check_order(kernel, order)?;
-            let n = num_coeffs(order);
-            let records = check_records(kernel, order, sources as usize, ins[3], ins[4], ins[5])?;
-            gather_sources(
-                order,
-                [floats(ins[0]), floats(ins[1])],
-                ins[2],
-                &records,
-                floats(ins[4]),
-                floats(ins[5]),
-                &mut floats_mut(outs[0])[..3 * n * items],
-            );
+        Kernel::GatherSources { sources, .. } => {
+            run_gather_sources(bound, order, sources as usize, items)
         }
-        Kernel::TurnTransfer { order } => {
-            let order = check_order(kernel, order)?;
-            let n = num_coeffs(order);
-            let rotations = floats(ins[2]);
-            if let Some(bad) = ins[1][..items]
-                .iter()
-                .find(|&&r| r != u32::MAX && r as usize + block_offset(order) > rotations.len())
-            {
-                return Err(invalid(
-                    kernel,
-                    format!("transfer rotation {bad} beyond the rotations"),
-                ));
-            }
-            turn_transfer(
-                order,
-                &floats(ins[0])[..n * items],
-                &ins[1][..items],
-                rotations,
-                &mut floats_mut(outs[0])[..n * items],
-            );
-        }
+        Kernel::TurnTransfer { .. } => run_turn_transfer(bound, order, items),
         Kernel::Shade {
-            order,
             local_lights,
             transfer,
-        } => {
-            let order = check_order(kernel, order)?;
-            let n = num_coeffs(order);
-            if ins[3].len() < 3 * n {
-                return Err(invalid(
-                    kernel,
-                    format!("light holds {} words, {} needed", ins[3].len(), 3 * n),
-                ));
-            }
-            let local = local_lights.then(|| (floats(ins[4]), floats(ins[5])));
-            let at = if local_lights { 6 } else { 4 };
-            let baked = transfer.then(|| (ins[at], floats(ins[at + 1])));
-            shade(
-                order,
-                &floats(ins[0])[..n * items],
-                floats(ins[1]),
-                floats(ins[2]),
-                floats(&ins[3][..3 * n]),
-                local,
-                baked,
-                &mut floats_mut(outs[0])[..4 * items],
-            );
-        }
+            ..
+        } => run_shade(bound, order, local_lights, transfer, items),
     }
+}
+
+fn run_skin_vertices(bound: &mut Bound<'_>, items: usize) -> Result<(), BackendError> {
+    let (influences, bones) = (bound.input("influences")?, bound.input("bones")?);
+    check_bones(bound.kernel, influences, bones, items)?;
+    skin_vertices(
+        bound.floats("rest_points")?,
+        bound.floats("rest_normals")?,
+        influences,
+        floats(bones),
+        &mut bound.output_floats("out_points")?[..4 * items],
+        &mut bound.output_floats("out_normals")?[..4 * items],
+    );
+    Ok(())
+}
+
+fn run_skin_spheres(bound: &mut Bound<'_>, items: usize) -> Result<(), BackendError> {
+    let (influences, bones) = (bound.input("influences")?, bound.input("bones")?);
+    check_bones(bound.kernel, influences, bones, items)?;
+    skin_spheres(
+        bound.floats("rest_spheres")?,
+        influences,
+        floats(bones),
+        &mut bound.output_floats("out_spheres")?[..4 * items],
+    );
+    Ok(())
+}
+
+fn run_bound_clusters(bound: &mut Bound<'_>, items: usize) -> Result<(), BackendError> {
+    let (spheres, clusters) = (bound.input("spheres")?, bound.input("clusters")?);
+    check_clusters(bound.kernel, clusters, spheres.len() / 4, items)?;
+    bound_clusters(
+        floats(spheres),
+        clusters,
+        &mut bound.output_floats("out_bounds")?[..4 * items],
+    );
+    Ok(())
+}
+
+fn run_accumulate_log(
+    bound: &mut Bound<'_>,
+    params: &AccumulateParams,
+    order: usize,
+    items: usize,
+) -> Result<(), BackendError> {
+    let clusters = params.clusters as usize;
+    let (spheres, records, bounds) = (
+        bound.input("spheres")?,
+        bound.input("clusters")?,
+        bound.input("bounds")?,
+    );
+    if records.len() < 4 * clusters || bounds.len() < 4 * clusters {
+        return Err(invalid(
+            bound.kernel,
+            format!("fewer than {clusters} clusters bound"),
+        ));
+    }
+    check_clusters(bound.kernel, records, spheres.len() / 4, clusters)?;
+    let n = num_coeffs(order);
+    accumulate_log(
+        params,
+        order,
+        [bound.floats("points")?, bound.floats("normals")?],
+        bound.input("vertex_info")?,
+        floats(spheres),
+        &records[..4 * clusters],
+        floats(&bounds[..4 * clusters]),
+        &mut bound.output_floats("out_log")?[..n * items],
+        &mut bound.output("out_stats")?[..2 * items],
+    );
+    Ok(())
+}
+
+/// The field kernels' records, samples and rotations, checked.
+fn field_inputs<'a>(
+    bound: &Bound<'a>,
+    order: usize,
+    count: usize,
+) -> Result<(Vec<Field<'a>>, &'a [f32], &'a [f32]), BackendError> {
+    let (samples, rotations) = (bound.floats("samples")?, bound.floats("rotations")?);
+    let fields = check_records(
+        bound.kernel,
+        order,
+        count,
+        bound.input("records")?,
+        samples,
+        rotations,
+    )?;
+    Ok((fields, samples, rotations))
+}
+
+fn run_multiply_fields(
+    bound: &mut Bound<'_>,
+    order: usize,
+    blockers: usize,
+    items: usize,
+) -> Result<(), BackendError> {
+    let n = num_coeffs(order);
+    let (fields, samples, rotations) = field_inputs(bound, order, blockers)?;
+    multiply_fields(
+        order,
+        [bound.floats("points")?, bound.floats("normals")?],
+        bound.input("vertex_info")?,
+        &bound.floats("visibility")?[..n * items],
+        &fields,
+        samples,
+        rotations,
+        &mut bound.output_floats("out_visibility")?[..n * items],
+        &mut bound.output("out_stats")?[..2 * items],
+    );
+    Ok(())
+}
+
+fn run_gather_sources(
+    bound: &mut Bound<'_>,
+    order: usize,
+    sources: usize,
+    items: usize,
+) -> Result<(), BackendError> {
+    let n = num_coeffs(order);
+    let (fields, samples, rotations) = field_inputs(bound, order, sources)?;
+    gather_sources(
+        order,
+        [bound.floats("points")?, bound.floats("normals")?],
+        bound.input("vertex_info")?,
+        &fields,
+        samples,
+        rotations,
+        &mut bound.output_floats("out_vertex_light")?[..3 * n * items],
+    );
+    Ok(())
+}
+
+fn run_turn_transfer(
+    bound: &mut Bound<'_>,
+    order: usize,
+    items: usize,
+) -> Result<(), BackendError> {
+    let n = num_coeffs(order);
+    let rotations = bound.floats("rotations")?;
+    let slots = &bound.input("transfer_rotation")?[..items];
+    if let Some(bad) = slots
+        .iter()
+        .find(|&&r| r != u32::MAX && r as usize + block_offset(order) > rotations.len())
+    {
+        return Err(invalid(
+            bound.kernel,
+            format!("transfer rotation {bad} beyond the rotations"),
+        ));
+    }
+    turn_transfer(
+        order,
+        &bound.floats("transfer")?[..n * items],
+        slots,
+        rotations,
+        &mut bound.output_floats("out_world_transfer")?[..n * items],
+    );
+    Ok(())
+}
+
+fn run_shade(
+    bound: &mut Bound<'_>,
+    order: usize,
+    local_lights: bool,
+    transfer: bool,
+    items: usize,
+) -> Result<(), BackendError> {
+    let n = num_coeffs(order);
+    let local = if local_lights {
+        Some((bound.floats("vertex_light")?, bound.floats("emission")?))
+    } else {
+        None
+    };
+    let baked = if transfer {
+        Some((bound.input("vertex_info")?, bound.floats("world_transfer")?))
+    } else {
+        None
+    };
+    shade(
+        order,
+        &bound.floats("visibility")?[..n * items],
+        bound.floats("normals")?,
+        bound.floats("albedo")?,
+        &bound.floats("light")?[..3 * n],
+        local,
+        baked,
+        &mut bound.output_floats("out_radiance")?[..4 * items],
+    );
     Ok(())
 }
 
@@ -457,27 +538,25 @@ fn accumulate_log(
 }
 
 /// Decodes and checks `count` field records against their sample and rotation buffers.
-fn check_records(
+fn check_records<'a>(
     kernel: &Kernel,
     order: usize,
     count: usize,
-    records: &[u32],
-    samples: &[u32],
-    rotations: &[u32],
-) -> Result<Vec<FieldRecord>, BackendError> {
+    records: &'a [u32],
+    samples: &[f32],
+    rotations: &[f32],
+) -> Result<Vec<Field<'a>>, BackendError> {
     if records.len() < FIELD_RECORD_WORDS * count {
         return Err(invalid(kernel, format!("fewer than {count} field records")));
     }
     let n = num_coeffs(order);
-    let decoded: Vec<FieldRecord> = records[..FIELD_RECORD_WORDS * count]
-        .chunks_exact(FIELD_RECORD_WORDS)
-        .map(|r| FieldRecord::read(r, order))
-        .collect();
-    for r in &decoded {
-        if r.layout.shells < 2
-            || r.layout.face < 1
-            || r.ocv_offset + r.texels(n) > samples.len()
-            || r.rotation_offset + block_offset(order) > rotations.len()
+    let records: &[FieldRecord] = bytemuck::cast_slice(&records[..FIELD_RECORD_WORDS * count]);
+    let decoded: Vec<Field> = records.iter().map(|r| Field::new(r, order)).collect();
+    for f in &decoded {
+        if f.layout.shells < 2
+            || f.layout.face < 1
+            || f.record.ocv_offset as usize + f.texels(n) > samples.len()
+            || f.record.rotation_offset as usize + block_offset(order) > rotations.len()
         {
             return Err(invalid(
                 kernel,
@@ -488,38 +567,31 @@ fn check_records(
     Ok(decoded)
 }
 
-/// A field record of `multiply_fields` and `gather_sources`, decoded.
-struct FieldRecord {
-    world_to_object: [f32; 12],
-    bound: [f32; 4],
+/// A field record of `multiply_fields` and `gather_sources` with its shell layout in
+/// field-bake's terms (for `shell_lookup`).
+struct Field<'a> {
+    record: &'a FieldRecord,
     layout: ShellLayout,
-    scale: f32,
-    ocv_offset: usize,
-    rotation_offset: usize,
-    object: u32,
-    radiance: [f32; 3],
 }
 
-impl FieldRecord {
-    fn read(words: &[u32], order: usize) -> Self {
-        let f = |k: usize| f32::from_bits(words[k]);
-        FieldRecord {
-            world_to_object: std::array::from_fn(f),
-            bound: [f(12), f(13), f(14), f(15)],
+impl<'a> Field<'a> {
+    fn new(record: &'a FieldRecord, order: usize) -> Self {
+        Field {
+            record,
             layout: ShellLayout {
                 order,
-                center: [f(16) as f64, f(17) as f64, f(18) as f64],
-                first: f(19) as f64,
-                last: f(20) as f64,
-                shells: words[22] as usize,
-                face: words[23] as usize,
+                center: record.field_center.map(|x| x as f64),
+                first: record.first_radius as f64,
+                last: record.last_radius as f64,
+                shells: record.shells as usize,
+                face: record.face as usize,
             },
-            scale: f(21),
-            ocv_offset: words[24] as usize,
-            rotation_offset: words[25] as usize,
-            object: words[26],
-            radiance: [f(27), f(28), f(29)],
         }
+    }
+
+    /// The outermost shell's radius in the world.
+    fn outer(&self) -> f32 {
+        self.record.last_radius * self.record.world_scale
     }
 
     fn texels(&self, n: usize) -> usize {
@@ -528,13 +600,11 @@ impl FieldRecord {
 
     /// Distance from `p` to the bound's center, and whether the bound is below the horizon.
     fn reach(&self, p: &[f32], normal: &[f32]) -> (f32, bool) {
-        let d = [
-            self.bound[0] - p[0],
-            self.bound[1] - p[1],
-            self.bound[2] - p[2],
-        ];
+        let c = self.record.bound_center;
+        let d = [c[0] - p[0], c[1] - p[1], c[2] - p[2]];
         let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let below = d[0] * normal[0] + d[1] * normal[1] + d[2] * normal[2] < -self.bound[3];
+        let below =
+            d[0] * normal[0] + d[1] * normal[1] + d[2] * normal[2] < -self.record.bound_radius;
         (dist, below)
     }
 
@@ -548,20 +618,20 @@ impl FieldRecord {
         world: &mut [f32],
     ) {
         let n = num_coeffs(order);
-        let m = &self.world_to_object;
+        let m = &self.record.world_to_object;
         let q: [f32; 3] = std::array::from_fn(|k| {
             m[4 * k] * p[0] + m[4 * k + 1] * p[1] + m[4 * k + 2] * p[2] + m[4 * k + 3]
         });
         let mut local = [0.0f32; 64];
         shell_lookup(
             &self.layout,
-            &samples[self.ocv_offset..self.ocv_offset + self.texels(n)],
+            &samples[self.record.ocv_offset as usize..][..self.texels(n)],
             q,
             &mut local,
         );
         apply_packed(
             order,
-            &rotations[self.rotation_offset..],
+            &rotations[self.record.rotation_offset as usize..],
             &local[..n],
             &mut world[..n],
         );
@@ -574,7 +644,7 @@ fn multiply_fields(
     [points, normals]: [&[f32]; 2],
     info: &[u32],
     visibility: &[f32],
-    records: &[FieldRecord],
+    records: &[Field<'_>],
     fields: &[f32],
     rotations: &[f32],
     out: &mut [f32],
@@ -595,11 +665,11 @@ fn multiply_fields(
             let normal = &normals[4 * i..][..3];
             let (mut world, mut product_out) = ([0.0f32; 64], [0.0f32; 64]);
             for r in records {
-                if r.object == object {
+                if r.record.object == object {
                     continue;
                 }
                 let (dist, below) = r.reach(p, normal);
-                if dist > r.layout.last as f32 * r.scale || below {
+                if dist > r.outer() || below {
                     stat[1] += 1;
                     continue;
                 }
@@ -615,7 +685,7 @@ fn gather_sources(
     order: usize,
     [points, normals]: [&[f32]; 2],
     info: &[u32],
-    records: &[FieldRecord],
+    records: &[Field<'_>],
     fields: &[f32],
     rotations: &[f32],
     out: &mut [f32],
@@ -634,18 +704,18 @@ fn gather_sources(
             let mut world = [0.0f32; 64];
             for r in records {
                 let (dist, below) = r.reach(p, normal);
-                if r.object == object || below {
+                if r.record.object == object || below {
                     continue;
                 }
                 r.world_value(order, p, fields, rotations, &mut world);
-                let outer = r.layout.last as f32 * r.scale;
+                let outer = r.outer();
                 let falloff = if dist > outer {
                     (outer / dist).powi(2)
                 } else {
                     1.0
                 };
                 for c in 0..3 {
-                    let scale = falloff * r.radiance[c];
+                    let scale = falloff * r.record.radiance[c];
                     for (o, w) in light[c * n..(c + 1) * n].iter_mut().zip(&world[..n]) {
                         *o += scale * w;
                     }

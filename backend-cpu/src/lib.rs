@@ -1,7 +1,7 @@
 //! # backend-cpu: the reference backend
 //!
-//! The [`runtime::Backend`] trait on the CPU: buffers are host vectors of words, every
-//! kernel of [`runtime::kernels`] is a Rust function over them in f32, parallel over items
+//! The [`kernel_contract::Backend`] trait on the CPU: buffers are host vectors of words, every
+//! kernel of [`kernel_contract::kernels`] is a Rust function over them in f32, parallel over items
 //! with rayon, and the raster pass is [`raster`], whose rules (pixel centers, top-left fill
 //! rule, 8-bit sub-pixel snapping, perspective-correct attributes, depth test) the GPU
 //! backends are held to pixel for pixel.

@@ -8,9 +8,8 @@ use std::sync::Mutex;
 
 use ash::vk;
 use gpu_kernels::dispatch as kernels;
-use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, PARAMS_BINDING};
-use runtime::image::Image;
-use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
+use kernel_contract::kernels::{LOG_TABLE, OL_TABLE, PARAMS_BINDING};
+use kernel_contract::{AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass};
 
 use crate::spirv;
 
@@ -498,7 +497,7 @@ impl VulkanBackend {
         if let Some(e) = kernels::unsupported(kernel) {
             return Err(e);
         }
-        let order = kernels::order_of(kernel);
+        let order = kernels::module_order(kernel);
         let key = (kernel.name(), order);
         if !self.pipelines.borrow().contains_key(&key) {
             let pipeline = self.build_pipeline(kernel, order)?;
@@ -693,52 +692,48 @@ impl Backend for VulkanBackend {
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {
         self.with_pipeline(kernel, |_| ())?;
         if matches!(kernel, Kernel::AccumulateLog(_) | Kernel::Exp { .. }) {
-            self.tables(kernels::order_of(kernel))?;
+            self.tables(kernels::module_order(kernel))?;
         }
         Ok(())
     }
 
-    fn dispatch(
-        &self,
-        kernel: &Kernel,
-        bindings: &[&VulkanBuffer],
-        items: u32,
-    ) -> Result<(), BackendError> {
-        let names = kernel.checked_bindings(bindings.len())?;
+    fn dispatch(&self, dispatch: &Dispatch<'_, VulkanBuffer>) -> Result<(), BackendError> {
+        let (kernel, items) = (dispatch.kernel(), dispatch.items());
         if items == 0 {
             return Ok(());
         }
-        let order = kernels::order_of(kernel);
-        let tables = match kernel {
-            Kernel::AccumulateLog(_) | Kernel::Exp { .. } => Some(self.tables(order)?),
-            _ => None,
+        let order = kernels::module_order(kernel);
+        let tables = match kernel.table() {
+            Some(_) => Some(self.tables(order)?),
+            None => None,
         };
         let inside_dc = tables.as_ref().map_or(0.0, |t| t.2);
-        self.params
-            .write(&kernels::params(kernel, items, inside_dc));
+        self.params.write(&kernel.params_block(items, inside_dc)?);
         let (pipeline, layout, set_layout, module_bindings) = self.with_pipeline(kernel, |p| {
             (p.pipeline, p.layout, p.set_layout, p.bindings.clone())
         })?;
-        let mut entries: Vec<(u32, vk::Buffer, bool)> = names
-            .iter()
-            .zip(bindings)
-            .map(|(name, b)| (kernels::binding_of(kernel, name), b.buffer, false))
+        // Slot k is binding k; an optional binding left out gets the placeholder.
+        let slots: Vec<Option<&VulkanBuffer>> = dispatch.slots().map(|(_, b)| b).collect();
+        let entries: Vec<(u32, vk::Buffer, bool)> = module_bindings
+            .into_iter()
+            .map(|(binding, uniform)| {
+                let buffer = if binding == PARAMS_BINDING {
+                    self.params.buffer
+                } else if binding == LOG_TABLE.binding && kernel.table() == Some(LOG_TABLE) {
+                    tables.as_ref().expect("accumulate has tables").0.buffer
+                } else if binding == OL_TABLE.binding && kernel.table() == Some(OL_TABLE) {
+                    tables.as_ref().expect("exp has tables").1.buffer
+                } else {
+                    slots
+                        .get(binding as usize)
+                        .copied()
+                        .flatten()
+                        .unwrap_or(&self.placeholder)
+                        .buffer
+                };
+                (binding, buffer, uniform)
+            })
             .collect();
-        for (binding, uniform) in module_bindings {
-            if entries.iter().any(|e| e.0 == binding) {
-                continue;
-            }
-            let buffer = if uniform {
-                self.params.buffer
-            } else if binding == LOG_TABLE_BINDING {
-                tables.as_ref().expect("accumulate has tables").0.buffer
-            } else if binding == OL_TABLE_BINDING {
-                tables.as_ref().expect("exp has tables").1.buffer
-            } else {
-                self.placeholder.buffer
-            };
-            entries.push((binding, buffer, uniform || binding == PARAMS_BINDING));
-        }
         let device = &self.shared.device;
         self.with_descriptors(set_layout, &entries, |cb, set| unsafe {
             device.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, pipeline);

@@ -1,6 +1,6 @@
 //! # backend-vulkan: the pipelines on raw Vulkan (ash), headless
 //!
-//! [`VulkanBackend`] implements [`runtime::Backend`] with ash 0.38 and nothing between it and
+//! [`VulkanBackend`] implements [`kernel_contract::Backend`] with ash 0.38 and nothing between it and
 //! the driver: instance and device selection without a surface, buffers, descriptor sets,
 //! compute and graphics pipelines, command buffers, fences, readback, destruction on drop.
 //!

@@ -4,8 +4,7 @@
 //! tightly packed copy of the color image into a host-visible buffer.
 
 use ash::vk;
-use runtime::image::Image;
-use runtime::{BackendError, RasterPass};
+use kernel_contract::{BackendError, Image, RasterPass};
 
 use crate::device::{vk_error, VulkanBackend, VulkanBuffer, STORAGE};
 

@@ -5,11 +5,11 @@
 use std::cell::RefCell;
 use std::collections::HashMap;
 
-use runtime::image::Image;
-use runtime::{AdapterInfo, Backend, BackendError, Kernel, RasterPass};
+use kernel_contract::{AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass};
 
 use gpu_kernels::dispatch as kernels;
-use gpu_kernels::{LOG_TABLE_BINDING, OL_TABLE_BINDING, PARAMS_BINDING};
+use gpu_kernels::PARAMS_BINDING;
+use kernel_contract::kernels::LOG_TABLE;
 
 /// A buffer on the device (32-bit words).
 pub struct WgpuBuffer {
@@ -87,7 +87,7 @@ impl WgpuBackend {
         if let Some(e) = kernels::unsupported(kernel) {
             return Err(e);
         }
-        let order = kernels::order_of(kernel);
+        let order = kernels::module_order(kernel);
         let key = (kernel.name(), order);
         if let Some(p) = self.pipelines.borrow().get(&key) {
             return Ok(p.clone());
@@ -238,59 +238,48 @@ impl Backend for WgpuBackend {
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {
         self.pipeline(kernel)?;
         if matches!(kernel, Kernel::AccumulateLog(_) | Kernel::Exp { .. }) {
-            self.tables(kernels::order_of(kernel));
+            self.tables(kernels::module_order(kernel));
         }
         Ok(())
     }
 
-    fn dispatch(
-        &self,
-        kernel: &Kernel,
-        bindings: &[&WgpuBuffer],
-        items: u32,
-    ) -> Result<(), BackendError> {
-        let names = kernel.checked_bindings(bindings.len())?;
+    fn dispatch(&self, dispatch: &Dispatch<'_, WgpuBuffer>) -> Result<(), BackendError> {
+        let (kernel, items) = (dispatch.kernel(), dispatch.items());
         if items == 0 {
             return Ok(());
         }
         let pipeline = self.pipeline(kernel)?;
-        let order = kernels::order_of(kernel);
-        let (log_table, ol_table, inside_dc) = self.tables(order);
+        let (log_table, ol_table, inside_dc) = self.tables(kernels::module_order(kernel));
         self.queue.write_buffer(
             &self.params,
             0,
-            bytemuck::cast_slice(&kernels::params(kernel, items, inside_dc)),
+            bytemuck::cast_slice(&kernel.params_block(items, inside_dc)?),
         );
-        let mut entries: Vec<wgpu::BindGroupEntry> = names
-            .iter()
-            .zip(bindings)
-            .map(|(name, b)| wgpu::BindGroupEntry {
-                binding: kernels::binding_of(kernel, name),
-                resource: b.buffer.as_entire_binding(),
+        // Slot k is binding k; an optional binding left out gets the placeholder.
+        let mut entries: Vec<wgpu::BindGroupEntry> = dispatch
+            .slots()
+            .enumerate()
+            .map(|(k, (_, slot))| wgpu::BindGroupEntry {
+                binding: k as u32,
+                resource: slot
+                    .map_or(&self.placeholder, |b| &b.buffer)
+                    .as_entire_binding(),
             })
             .collect();
-        for name in kernels::optional_bindings(kernel) {
-            if !names.contains(name) {
-                entries.push(wgpu::BindGroupEntry {
-                    binding: kernels::binding_of(kernel, name),
-                    resource: self.placeholder.as_entire_binding(),
-                });
-            }
-        }
         entries.push(wgpu::BindGroupEntry {
             binding: PARAMS_BINDING,
             resource: self.params.as_entire_binding(),
         });
-        match kernel {
-            Kernel::AccumulateLog(_) => entries.push(wgpu::BindGroupEntry {
-                binding: LOG_TABLE_BINDING,
-                resource: log_table.as_entire_binding(),
-            }),
-            Kernel::Exp { .. } => entries.push(wgpu::BindGroupEntry {
-                binding: OL_TABLE_BINDING,
-                resource: ol_table.as_entire_binding(),
-            }),
-            _ => {}
+        if let Some(table) = kernel.table() {
+            let buffer = if table == LOG_TABLE {
+                &log_table
+            } else {
+                &ol_table
+            };
+            entries.push(wgpu::BindGroupEntry {
+                binding: table.binding,
+                resource: buffer.as_entire_binding(),
+            });
         }
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -1,7 +1,7 @@
 //! # backend-wgpu: the pipelines on wgpu (Vulkan), headless
 //!
-//! [`WgpuBackend`] implements [`runtime::Backend`] with wgpu 30: every kernel of
-//! `runtime::kernels` is a WGSL compute shader, and the raster pass a render pipeline.
+//! [`WgpuBackend`] implements [`kernel_contract::Backend`] with wgpu 30: every kernel of
+//! `kernel_contract::kernels` is a WGSL compute shader, and the raster pass a render pipeline.
 //!
 //! Design decisions:
 //! - One WGSL source for both GPU backends, in the `gpu-kernels` crate (kernels in sections,

@@ -4,8 +4,7 @@
 //! rules (pixel centers at +0.5, top-left fill) are the CPU rasterizer's. Readback rows are
 //! padded to `COPY_BYTES_PER_ROW_ALIGNMENT` here and nowhere else.
 
-use runtime::image::Image;
-use runtime::{BackendError, RasterPass};
+use kernel_contract::{BackendError, Image, RasterPass};
 
 use crate::device::{WgpuBackend, WgpuBuffer};
 

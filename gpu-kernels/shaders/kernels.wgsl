@@ -1,21 +1,13 @@
-// The pipelines' kernels in WGSL (semantics: runtime/src/kernels.rs; reference: backend-cpu).
-// The backend builds one module per kernel and order: a prelude (ORDER, N, the `Sh` alias,
-// sh_eval / sh_product / sh_square bound to the order's generated functions from sh.wgsl,
-// ZONAL_TO_FULL), the `common` section, and the kernel's own section. Sections start with a
-// line `//// name`. Every kernel reads `params.items` and runs one invocation per item.
+// The pipelines' kernels in WGSL (semantics and bindings: kernel-contract/src/kernels.rs;
+// reference: backend-cpu). gpu-kernels builds one module per kernel and order: a prelude
+// (ORDER, N, sh_eval / sh_product / sh_square bound to the order's generated functions from
+// sh.wgsl, ZONAL_TO_FULL, the flags and method codes shared with the host, and the kernel's
+// `params` block and records, all generated from kernel-contract), the `common` section,
+// and the kernel's own sections. Sections start with a line `//// name`. Every kernel reads
+// `params.items` and runs one invocation per item. Binding names and numbers are the
+// contract's: gpu-kernels' naga test checks every declaration below against it.
 
 //// common
-struct Params {
-    items: u32,
-    a: u32,
-    b: u32,
-    c: u32,
-    x: f32,
-    y: f32,
-    z: f32,
-    w: f32,
-}
-@group(0) @binding(20) var<uniform> params: Params;
 const PI: f32 = 3.14159265358979;
 const SQRT_4PI: f32 = 3.544907701811032;
 
@@ -155,8 +147,6 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 //// accumulate_log
-// params.a: clusters; params.b: horizon culling (0/1); params.x: sin of the culling
-// half-angle; params.y: self margin; params.z: the log of total occlusion (DC).
 @group(0) @binding(0) var<storage, read> points: array<f32>;
 @group(0) @binding(1) var<storage, read> normals: array<f32>;
 @group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
@@ -170,7 +160,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 const THETA_INTERVALS: f32 = 1024.0;
 
 fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>) -> bool {
-    return r < dist * params.x || (params.b != 0u && dot(offset, n) < -r);
+    return r < dist * params.min_sin || (params.horizon != 0u && dot(offset, n) < -r);
 }
 
 fn add_sphere_log(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh>) {
@@ -178,7 +168,7 @@ fn add_sphere_log(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, 
         return;
     }
     if dist < radius {
-        (*out)[0] += params.z;
+        (*out)[0] += params.inside_dc;
         return;
     }
     let theta = PI / 2.0 - acos(min(radius / dist, 1.0));
@@ -205,14 +195,14 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     var skipped = 0u;
     let object = vertex_info[2u * i];
     let flags = vertex_info[2u * i + 1u];
-    if (flags & 1u) != 0u {
+    if (flags & FLAG_RECEIVER) != 0u {
         let p = vec3<f32>(points[4u * i], points[4u * i + 1u], points[4u * i + 2u]);
         let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
-        for (var c = 0u; c < params.a; c++) {
+        for (var c = 0u; c < params.clusters; c++) {
             let first = clusters[4u * c];
             let count = clusters[4u * c + 1u];
             let own = clusters[4u * c + 2u] == object;
-            if own && (flags & 2u) == 0u {
+            if own && (flags & FLAG_SELF_SHADOW) == 0u {
                 skipped += count;
                 continue;
             }
@@ -227,7 +217,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 let offset = vec3<f32>(spheres[4u * s], spheres[4u * s + 1u], spheres[4u * s + 2u]) - p;
                 let dist = sqrt(dot(offset, offset));
                 let r = spheres[4u * s + 3u];
-                if culled(offset, dist, r, n) || (own && dist < (1.0 + params.y) * r) {
+                if culled(offset, dist, r, n) || (own && dist < (1.0 + params.self_margin) * r) {
                     skipped += 1u;
                     continue;
                 }
@@ -244,7 +234,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 //// exp
-@group(0) @binding(0) var<storage, read> log_in: array<f32>;
+@group(0) @binding(0) var<storage, read> log_visibility: array<f32>;
 @group(0) @binding(1) var<storage, read_write> out_visibility: array<f32>;
 // OL_ENTRIES a values, then OL_ENTRIES b values.
 @group(0) @binding(17) var<storage, read> ol_table: array<f32>;
@@ -281,7 +271,6 @@ fn series(hat: Sh, terms: u32) -> Sh {
     return out;
 }
 
-// params.a: 0 OL, 1 HYB, 2 PS; params.b: PS terms; params.x: HYB threshold.
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
@@ -291,16 +280,16 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     var hat: Sh;
     var norm2 = 0.0;
     for (var k = 1u; k < N; k++) {
-        hat[k] = log_in[N * i + k];
+        hat[k] = log_visibility[N * i + k];
         norm2 += hat[k] * hat[k];
     }
-    let dc = exp(log_in[N * i] * (1.0 / SQRT_4PI));
+    let dc = exp(log_visibility[N * i] * (1.0 / SQRT_4PI));
     var norm = sqrt(norm2);
     var out: Sh;
-    if params.a == 0u {
+    if params.method == EXP_OL {
         out = ol(hat, norm);
     } else {
-        let limit = select(1.0, params.x, params.a == 1u);
+        let limit = select(1.0, params.hyb_threshold, params.method == EXP_HYB);
         var k = 0u;
         while norm > limit && k < 64u {
             norm *= 0.5;
@@ -312,10 +301,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 hat[j] *= scale;
             }
         }
-        if params.a == 1u {
+        if params.method == EXP_HYB {
             out = ol(hat, norm);
         } else {
-            out = series(hat, params.b);
+            out = series(hat, params.ps_terms);
         }
         for (var s = 0u; s < k; s++) {
             out = sh_square(out);
@@ -349,19 +338,21 @@ fn apply_packed(offset: u32, f_in: Sh) -> Sh {
 }
 
 //// field
-// A field record (runtime/src/kernels.rs, FIELD_RECORD_WORDS = 32) at word `r`.
+// Field record `r` (kernel-contract's FieldRecord) at world point `p`, turned to the world.
 fn field_world_value(r: u32, p: vec3<f32>) -> Sh {
+    let m = records[r].world_to_object;
     let q = vec3<f32>(
-        rf(r, 0u) * p.x + rf(r, 1u) * p.y + rf(r, 2u) * p.z + rf(r, 3u),
-        rf(r, 4u) * p.x + rf(r, 5u) * p.y + rf(r, 6u) * p.z + rf(r, 7u),
-        rf(r, 8u) * p.x + rf(r, 9u) * p.y + rf(r, 10u) * p.z + rf(r, 11u),
+        m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3],
+        m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
+        m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11],
     );
     let local = shell_lookup(r, q);
-    return apply_packed(records[r + 25u], local);
+    return apply_packed(records[r].rotation_offset, local);
 }
 
-fn rf(r: u32, k: u32) -> f32 {
-    return bitcast<f32>(records[r + k]);
+// The record's outermost shell radius in the world.
+fn field_outer(r: u32) -> f32 {
+    return records[r].last_radius * records[r].world_scale;
 }
 
 // The face and continuous texel coordinates of a direction (sh-core's cube convention).
@@ -394,12 +385,13 @@ fn direction_texel(d: vec3<f32>, size: u32) -> vec3<f32> {
 }
 
 fn shell_lookup(r: u32, q: vec3<f32>) -> Sh {
-    let center = vec3<f32>(rf(r, 16u), rf(r, 17u), rf(r, 18u));
-    let first = rf(r, 19u);
-    let last = rf(r, 20u);
-    let shells = records[r + 22u];
-    let size = records[r + 23u];
-    let base = records[r + 24u];
+    let c = records[r].field_center;
+    let center = vec3<f32>(c[0], c[1], c[2]);
+    let first = records[r].first_radius;
+    let last = records[r].last_radius;
+    let shells = records[r].shells;
+    let size = records[r].face;
+    let base = records[r].ocv_offset;
     let offset = q - center;
     let dist = sqrt(dot(offset, offset));
     var dir = vec3<f32>(0.0, 0.0, 1.0);
@@ -445,8 +437,9 @@ fn shell_lookup(r: u32, q: vec3<f32>) -> Sh {
 
 // Distance to the record's bound and whether the bound is below the horizon.
 fn reach(r: u32, p: vec3<f32>, n: vec3<f32>) -> vec2<f32> {
-    let d = vec3<f32>(rf(r, 12u), rf(r, 13u), rf(r, 14u)) - p;
-    let below = dot(d, n) < -rf(r, 15u);
+    let c = records[r].bound_center;
+    let d = vec3<f32>(c[0], c[1], c[2]) - p;
+    let below = dot(d, n) < -records[r].bound_radius;
     return vec2<f32>(sqrt(dot(d, d)), select(0.0, 1.0, below));
 }
 
@@ -455,7 +448,7 @@ fn reach(r: u32, p: vec3<f32>, n: vec3<f32>) -> vec2<f32> {
 @group(0) @binding(1) var<storage, read> normals: array<f32>;
 @group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
 @group(0) @binding(3) var<storage, read> visibility: array<f32>;
-@group(0) @binding(4) var<storage, read> records: array<u32>;
+@group(0) @binding(4) var<storage, read> records: array<FieldRecord>;
 @group(0) @binding(5) var<storage, read> samples: array<f32>;
 @group(0) @binding(6) var<storage, read> rotations: array<f32>;
 @group(0) @binding(7) var<storage, read_write> out_visibility: array<f32>;
@@ -474,16 +467,15 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     var multiplied = 0u;
     var skipped = 0u;
     let object = vertex_info[2u * i];
-    if (vertex_info[2u * i + 1u] & 1u) != 0u {
+    if (vertex_info[2u * i + 1u] & FLAG_RECEIVER) != 0u {
         let p = vec3<f32>(points[4u * i], points[4u * i + 1u], points[4u * i + 2u]);
         let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
-        for (var b = 0u; b < params.a; b++) {
-            let r = 32u * b;
-            if records[r + 26u] == object {
+        for (var r = 0u; r < params.records; r++) {
+            if records[r].object == object {
                 continue;
             }
             let reached = reach(r, p, n);
-            if reached.x > rf(r, 20u) * rf(r, 21u) || reached.y > 0.5 {
+            if reached.x > field_outer(r) || reached.y > 0.5 {
                 skipped += 1u;
                 continue;
             }
@@ -502,7 +494,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 @group(0) @binding(0) var<storage, read> points: array<f32>;
 @group(0) @binding(1) var<storage, read> normals: array<f32>;
 @group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
-@group(0) @binding(3) var<storage, read> records: array<u32>;
+@group(0) @binding(3) var<storage, read> records: array<FieldRecord>;
 @group(0) @binding(4) var<storage, read> samples: array<f32>;
 @group(0) @binding(5) var<storage, read> rotations: array<f32>;
 @group(0) @binding(6) var<storage, read_write> out_vertex_light: array<f32>;
@@ -515,23 +507,22 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     var light: array<Sh, 3>;
     let object = vertex_info[2u * i];
-    if (vertex_info[2u * i + 1u] & 4u) == 0u {
+    if (vertex_info[2u * i + 1u] & FLAG_EMISSIVE) == 0u {
         let p = vec3<f32>(points[4u * i], points[4u * i + 1u], points[4u * i + 2u]);
         let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
-        for (var s = 0u; s < params.a; s++) {
-            let r = 32u * s;
+        for (var r = 0u; r < params.records; r++) {
             let reached = reach(r, p, n);
-            if records[r + 26u] == object || reached.y > 0.5 {
+            if records[r].object == object || reached.y > 0.5 {
                 continue;
             }
             let world = field_world_value(r, p);
-            let outer = rf(r, 20u) * rf(r, 21u);
+            let outer = field_outer(r);
             var falloff = 1.0;
             if reached.x > outer {
                 falloff = (outer / reached.x) * (outer / reached.x);
             }
             for (var c = 0u; c < 3u; c++) {
-                let scale = falloff * rf(r, 27u + c);
+                let scale = falloff * records[r].radiance[c];
                 for (var k = 0u; k < N; k++) {
                     light[c][k] += scale * world[k];
                 }
@@ -582,7 +573,6 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 @group(0) @binding(7) var<storage, read> world_transfer: array<f32>;
 @group(0) @binding(8) var<storage, read_write> out_radiance: array<f32>;
 
-// params.a: local lights (0/1); params.b: baked transfer (0/1).
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
@@ -591,7 +581,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
     var cosine = sh_zero();
-    if params.b != 0u && (vertex_info[2u * i + 1u] & 8u) != 0u {
+    if params.transfer != 0u && (vertex_info[2u * i + 1u] & FLAG_BAKED_TRANSFER) != 0u {
         for (var k = 0u; k < N; k++) {
             cosine[k] = world_transfer[N * i + k];
         }
@@ -609,14 +599,14 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         for (var k = 0u; k < N; k++) {
             incident += light[c * N + k] * weighted[k];
         }
-        if params.a != 0u {
+        if params.local_lights != 0u {
             for (var k = 0u; k < N; k++) {
                 incident += vertex_light[(3u * i + c) * N + k] * weighted[k];
             }
         }
         rgb[c] = albedo[4u * i + c] * (1.0 / PI) * incident;
     }
-    if params.a != 0u {
+    if params.local_lights != 0u {
         let e = vec3<f32>(emission[4u * i], emission[4u * i + 1u], emission[4u * i + 2u]);
         if e.x > 0.0 || e.y > 0.0 || e.z > 0.0 {
             rgb = e;

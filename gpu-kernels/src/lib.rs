@@ -1,27 +1,30 @@
 //! # gpu-kernels: the one WGSL source of the GPU backends
 //!
-//! `shaders/kernels.wgsl` holds every kernel of `runtime::kernels` (and the raster pass) in
-//! `//// name` sections; `shaders/sh.wgsl` is written by sh-codegen from the same
+//! `shaders/kernels.wgsl` holds every kernel of `kernel_contract::kernels` (and the raster
+//! pass) in `//// name` sections; `shaders/sh.wgsl` is written by sh-codegen from the same
 //! straight-line code as sh-core's generated Rust. [`module_source`] composes a module per
 //! kernel and order (WGSL cannot size arrays by a pipeline constant): a prelude with the
-//! order's constants from sh-core, the order's generated SH functions, and the kernel's
-//! sections. With the `dispatch` feature, [`dispatch`] says how a dispatch of a `runtime::Kernel`
-//! binds and parameterises its module. backend-wgpu compiles the modules at run time; backend-vulkan turns them into SPIR-V
-//! with naga at build time.
+//! order's constants from sh-core, the order's generated SH functions, the flags and
+//! method codes shared with the host and the kernel's parameter block and records, both
+//! generated from kernel-contract, then the kernel's sections. [`dispatch`] says how a
+//! dispatch binds its module (binding numbers from the contract, the tables, the
+//! parameters). backend-wgpu compiles the modules at run time; backend-vulkan turns them
+//! into SPIR-V with naga at build time.
+//!
+//! Design decisions:
+//! - The binding declarations stay written by hand in the WGSL, where a reader of a kernel
+//!   needs them; the naga test [`tests`] checks each against the contract (name, number,
+//!   access, element type), so a swap fails `cargo test` without a device.
+//! - Structs shared with the host are never written in WGSL: they are generated from their
+//!   `gpu_struct!` definitions, and the same test compares naga's offsets with Rust's.
 
 /// Generated SH functions for orders 2..=6 (sh-codegen).
 const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");
 /// The kernels, in `//// name` sections.
 const KERNELS_WGSL: &str = include_str!("../shaders/kernels.wgsl");
 
-/// Orders the WGSL kernels are generated for.
-pub const ORDERS: std::ops::RangeInclusive<u32> = 2..=6;
-
-/// The binding number of the per-dispatch parameters.
-pub const PARAMS_BINDING: u32 = 20;
-/// The binding numbers of the sphere log table and the OL table.
-pub const LOG_TABLE_BINDING: u32 = 16;
-pub const OL_TABLE_BINDING: u32 = 17;
+use kernel_contract::kernels::{Kernel, EVERY_KERNEL, SHARED_CONSTANTS};
+pub use kernel_contract::kernels::{GPU_ORDERS as ORDERS, PARAMS_BINDING};
 
 fn section(name: &str) -> &'static str {
     let marker = format!("//// {name}\n");
@@ -50,8 +53,8 @@ fn array8(values: &[f64]) -> String {
     format!("array<f32, 8>({})", v.join(", "))
 }
 
-/// The prelude of a module at `order`.
-fn prelude(order: u32) -> String {
+/// The prelude of `kernel`'s module at `order`.
+fn prelude(kernel: &Kernel, order: u32) -> String {
     let (o, n) = (order as usize, (order * order) as usize);
     let clamped = sh_core::zonal::clamped_cosine(o);
     let mut s = format!(
@@ -61,6 +64,10 @@ fn prelude(order: u32) -> String {
         array8(&sh_core::zonal::ZONAL_TO_FULL[..o]),
         array8(&clamped)
     );
+    for (name, value) in SHARED_CONSTANTS {
+        s.push_str(&format!("const {name}: u32 = {value}u;\n"));
+    }
+    s.push_str(&kernel.wgsl_structs());
     // The order's generated functions under the names the kernels call.
     for name in ["sh_eval", "sh_product", "sh_square"] {
         let specific = format!("{name}_{order}");
@@ -74,18 +81,18 @@ fn prelude(order: u32) -> String {
     s
 }
 
-/// Every kernel name with a WGSL module.
-pub const KERNEL_NAMES: [&str; 9] = [
-    "skin_vertices",
-    "skin_spheres",
-    "bound_clusters",
-    "accumulate_log",
-    "exp",
-    "multiply_fields",
-    "gather_sources",
-    "turn_transfer",
-    "shade",
-];
+/// Every kernel name with a WGSL module (the contract's kernels).
+pub fn kernel_names() -> impl Iterator<Item = &'static str> {
+    EVERY_KERNEL.iter().map(|k| k.name())
+}
+
+/// The contract's kernel named `name`.
+fn kernel_named(name: &str) -> &'static Kernel {
+    EVERY_KERNEL
+        .iter()
+        .find(|k| k.name() == name)
+        .unwrap_or_else(|| panic!("no kernel {name} in the contract"))
+}
 
 /// The sections a kernel's module is made of.
 fn sections(name: &str) -> &'static [&'static str] {
@@ -129,7 +136,7 @@ fn replace_word(text: &str, word: &str, by: &str) -> String {
 /// two types for the one array and returned one where the other was declared (spirv-val and
 /// the validation layer: OpReturnValue type mismatch).
 pub fn module_source(name: &str, order: u32) -> String {
-    let mut s = prelude(order);
+    let mut s = prelude(kernel_named(name), order);
     for part in sections(name) {
         s.push_str(section(part));
     }
@@ -141,36 +148,7 @@ pub fn raster_source() -> &'static str {
     section("raster")
 }
 
-#[cfg(feature = "dispatch")]
 pub mod dispatch;
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Every composed module parses and validates with naga, without a device, so a
-    /// machine with no adapter still checks the shaders.
-    #[test]
-    fn every_kernel_module_validates_at_every_order() {
-        let names = KERNEL_NAMES;
-        let validate = |label: &str, source: &str| {
-            let module = naga::front::wgsl::parse_str(source)
-                .unwrap_or_else(|e| panic!("{label}: {}", e.emit_to_string(source)));
-            naga::valid::Validator::new(
-                naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::all(),
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{label}: {e:?}"));
-        };
-        for order in ORDERS {
-            for name in names {
-                validate(
-                    &format!("{name} at order {order}"),
-                    &module_source(name, order),
-                );
-            }
-        }
-        validate("raster", raster_source());
-    }
-}
+mod tests;

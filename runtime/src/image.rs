@@ -1,14 +1,7 @@
 //! Frames as the backends return them (linear RGB, row 0 at the top) and their output:
 //! tone-mapped 8-bit sRGB PNG and linear 32-bit float OpenEXR.
 
-/// A rendered frame of linear RGB radiance.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Image {
-    pub width: usize,
-    pub height: usize,
-    /// Row-major, row 0 at the top.
-    pub color: Vec<[f32; 3]>,
-}
+pub use kernel_contract::Image;
 
 /// Why a frame could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -18,9 +11,17 @@ pub struct WriteError {
     pub reason: String,
 }
 
-impl Image {
+/// Writing a frame to a file. [`Image`] is the backends' type (kernel-contract, which knows
+/// no file formats), so its output is this trait's.
+pub trait ImageFile {
     /// Writes the tone-mapped frame (see [`tone_map`]) as an 8-bit sRGB PNG.
-    pub fn write_png(&self, path: &std::path::Path, exposure: f32) -> Result<(), WriteError> {
+    fn write_png(&self, path: &std::path::Path, exposure: f32) -> Result<(), WriteError>;
+    /// Writes the linear radiance as a 32-bit float OpenEXR file.
+    fn write_exr(&self, path: &std::path::Path) -> Result<(), WriteError>;
+}
+
+impl ImageFile for Image {
+    fn write_png(&self, path: &std::path::Path, exposure: f32) -> Result<(), WriteError> {
         let error = |e: image::ImageError| WriteError {
             path: path.display().to_string(),
             reason: e.to_string(),
@@ -35,8 +36,7 @@ impl Image {
         .map_err(error)
     }
 
-    /// Writes the linear radiance as a 32-bit float OpenEXR file.
-    pub fn write_exr(&self, path: &std::path::Path) -> Result<(), WriteError> {
+    fn write_exr(&self, path: &std::path::Path) -> Result<(), WriteError> {
         let error = |reason: String| WriteError {
             path: path.display().to_string(),
             reason,

@@ -1,39 +1,40 @@
-//! # runtime: the per-frame pipelines, written once over a backend
+//! # runtime: the per-frame pipeline, written once over a backend
 //!
-//! - [`backend`]: the [`Backend`] trait, at the level of the pipelines' named kernels.
-//! - [`kernels`]: each kernel's parameters, bindings and semantics (the contract every
-//!   backend implements; `backend-cpu` is the reference implementation).
-//! - [`shexp`]: the SHEXP pipeline (skin, bound clusters, accumulate log with culling, exp,
-//!   shade, raster), generic over the backend.
-//! - [`fields`]: baked occlusion and radiance fields, cached on disk with stale and
-//!   corrupt files detected and rebuilt.
+//! - [`backend`] and [`kernels`]: re-exported from kernel-contract, the thin crate that
+//!   holds the [`Backend`] trait and every kernel's bindings as data (backends depend on it,
+//!   not on this crate).
+//! - [`pipeline`]: the [`FramePipeline`] (skin, bound clusters, accumulate log with culling,
+//!   exp, multiply fields, gather sources, shade, raster), generic over the backend, its
+//!   state grouped by stage, each stage present only when the scene's [`Plan`] needs it.
+//! - [`shells`]: sets of shell fields on a backend and their per-frame
+//!   [`kernels::FieldRecord`]s; [`fields`]: baked occlusion and radiance fields, cached on
+//!   disk with stale and corrupt files detected and rebuilt.
 //! - [`reference`]: ray-traced ground truth for the same frame and its error statistics.
-//! - [`image`]: frames and their PNG/EXR output; [`timing`]: time per stage.
+//! - [`image`]: frames and their PNG/EXR output; [`timing`]: time per [`timing::Stage`].
 //!
 //! Design decisions:
-//! - The trait sits above the graphics APIs and below the pipelines: buffers of 32-bit
+//! - The trait sits above the graphics APIs and below the pipeline: buffers of 32-bit
 //!   words, named kernels, one raster pass, readback, sync. A CPU backend can honour that
-//!   with plain functions; GPU backends map kernels to compute pipelines. The pipelines own
+//!   with plain functions; GPU backends map kernels to compute pipelines. The pipeline owns
 //!   the order of stages and all host work (animation), so every backend runs the same plan.
-//! - The trait lives here, with the pipelines, rather than in a crate of its own: the
-//!   kernels' contract is the pipelines' contract, and both change together. Backends depend
-//!   on this crate; this crate depends on no backend.
+//! - The pipeline binds buffers by the contract's names ([`Dispatch::new`] checks them), never
+//!   by position.
 //! - Constant tables (the sphere log table, the OL table, the clamped cosine) are not
 //!   bindings: each backend takes them from sh-exp and sh-core for the kernel's order, so
 //!   one source feeds CPU and GPU alike.
 
-pub mod backend;
 pub mod fields;
+mod host;
 pub mod image;
-pub mod kernels;
+pub mod pipeline;
 pub mod reference;
 pub mod shells;
-pub mod shexp;
 pub mod timing;
 
-pub use backend::{AdapterInfo, Backend, BackendError, RasterPass};
-pub use kernels::Kernel;
-pub use shexp::{Dispatch, FrameResult, PairStats, Plan, ShexpPipeline, VertexData};
+pub use image::ImageFile;
+pub use kernel_contract::{backend, kernels};
+pub use kernel_contract::{AdapterInfo, Backend, BackendError, Dispatch, Kernel, RasterPass};
+pub use pipeline::{FramePipeline, FrameResult, PairStats, Plan, VertexData};
 
 /// Why the runtime failed.
 #[derive(Debug, thiserror::Error)]

@@ -1,11 +1,12 @@
 //! Sets of shell fields on a backend: the occlusion fields of rigid blockers (PSF) and the
 //! source radiance fields of local lights (SRF), with their per-frame records and SH
-//! rotations (layout: `kernels::FIELD_RECORD_WORDS`).
+//! rotations (records: [`FieldRecord`]).
 
 use scene::{Object, Scene};
 
 use crate::backend::Backend;
 use crate::fields::{FieldCache, Provenance};
+use crate::kernels::FieldRecord;
 use crate::kernels::FIELD_RECORD_WORDS;
 use crate::RuntimeError;
 
@@ -98,7 +99,7 @@ impl<B: Backend> ShellSet<B> {
         order: usize,
         t: f64,
     ) -> Result<(), RuntimeError> {
-        let mut records: Vec<u32> = Vec::new();
+        let mut records: Vec<FieldRecord> = Vec::new();
         let mut rotations: Vec<f32> = Vec::new();
         for f in &self.members {
             let object = &scene.objects[f.object];
@@ -114,40 +115,33 @@ impl<B: Backend> ShellSet<B> {
             })?;
             let inverse = placement.inverse();
             let center = placement.transform_point3(glam::DVec3::from_array(f.layout.center));
-            let mut record = [0u32; FIELD_RECORD_WORDS];
+            let mut world_to_object = [0.0f32; 12];
             for r in 0..3 {
                 for c in 0..4 {
-                    record[4 * r + c] = (inverse.col(c)[r] as f32).to_bits();
+                    world_to_object[4 * r + c] = inverse.col(c)[r] as f32;
                 }
             }
-            let floats = [
-                center.x,
-                center.y,
-                center.z,
-                f.radius * scale,
-                f.layout.center[0],
-                f.layout.center[1],
-                f.layout.center[2],
-                f.layout.first,
-                f.layout.last,
-                scale,
-            ];
-            for (k, x) in floats.iter().enumerate() {
-                record[12 + k] = (*x as f32).to_bits();
-            }
-            record[22] = f.layout.shells as u32;
-            record[23] = f.layout.face as u32;
-            record[24] = f.offset as u32;
-            record[25] = rotations.len() as u32;
-            record[26] = f.object as u32;
-            for (k, c) in f.radiance.iter().enumerate() {
-                record[27 + k] = (*c as f32).to_bits();
-            }
-            records.extend_from_slice(&record);
+            let record = FieldRecord {
+                world_to_object,
+                bound_center: center.to_array().map(|x| x as f32),
+                bound_radius: (f.radius * scale) as f32,
+                field_center: f.layout.center.map(|x| x as f32),
+                first_radius: f.layout.first as f32,
+                last_radius: f.layout.last as f32,
+                world_scale: scale as f32,
+                shells: f.layout.shells as u32,
+                face: f.layout.face as u32,
+                ocv_offset: f.offset as u32,
+                rotation_offset: rotations.len() as u32,
+                object: f.object as u32,
+                radiance: f.radiance.map(|c| c as f32),
+                unused: [0; 2],
+            };
+            records.push(record);
             rotations.extend(rotation.packed_blocks().iter().map(|x| *x as f32));
         }
         if !records.is_empty() {
-            backend.write_buffer(&self.records, &records)?;
+            backend.write_buffer(&self.records, bytemuck::cast_slice(&records))?;
             backend.write_buffer(&self.rotations, bytemuck::cast_slice(&rotations))?;
         }
         Ok(())

@@ -1,6 +1,6 @@
 //! Tone mapping and frame output.
 
-use runtime::image::{tone_map, Image};
+use runtime::image::{tone_map, Image, ImageFile};
 
 fn blank(width: usize, height: usize) -> Image {
     Image {

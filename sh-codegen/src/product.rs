@@ -254,9 +254,14 @@ pub(crate) fn function(plan: &ProductPlan, square: bool) -> String {
 
 /// Source of `generated/product.rs`.
 pub fn product_source() -> String {
-    let mut out = header("product: projected SH products and squares, orders 2..=6");
+    let orders = sh_core::GENERATED_ORDERS;
+    let mut out = header(&format!(
+        "product: projected SH products and squares, orders {}..={}",
+        orders.start(),
+        orders.end()
+    ));
     out.push_str("use crate::Real;\n");
-    for order in 2..=6 {
+    for order in orders {
         out.push_str(&function(&plan_product(order), false));
         out.push_str(&function(&plan_square(order), true));
     }

@@ -9,8 +9,8 @@
 use crate::header;
 use crate::product::{function, plan_product, plan_square};
 
-/// Orders the GPU kernels are built for.
-pub const WGSL_ORDERS: std::ops::RangeInclusive<usize> = 2..=6;
+/// Orders the GPU kernels are built for: sh-core's generated orders.
+pub const WGSL_ORDERS: std::ops::RangeInclusive<usize> = sh_core::GENERATED_ORDERS;
 
 /// Rewrites one generated Rust function into WGSL.
 fn rust_to_wgsl(rust: &str) -> String {
@@ -75,8 +75,11 @@ fn signature_to_wgsl(signature: &str) -> String {
 
 /// Source of the GPU backends' generated WGSL.
 pub fn wgsl_source() -> String {
-    let mut out =
-        header("sh.wgsl: SH basis, products and squares for the GPU kernels, orders 2..=6");
+    let mut out = header(&format!(
+        "sh.wgsl: SH basis, products and squares for the GPU kernels, orders {}..={}",
+        WGSL_ORDERS.start(),
+        WGSL_ORDERS.end()
+    ));
     for order in WGSL_ORDERS {
         out.push_str(&rust_to_wgsl(&crate::eval::eval_function(order)));
         out.push_str(&rust_to_wgsl(&function(&plan_product(order), false)));

@@ -32,7 +32,7 @@ fn product_multiply_counts_are_within_snyders() {
 #[test]
 fn counted_multiplies_match_the_emitted_code() {
     let source = sh_codegen::product_source();
-    for order in 2..=6 {
+    for order in sh_core::GENERATED_ORDERS {
         for (name, plan) in [
             ("product", sh_codegen::plan_product(order)),
             ("square", sh_codegen::plan_square(order)),

@@ -5,6 +5,10 @@ use crate::ShError;
 /// The highest order (number of bands) sh-core supports.
 pub const MAX_ORDER: usize = 8;
 
+/// The orders with generated straight-line products and squares (sh-codegen), and so the
+/// orders the GPU kernels are built for.
+pub const GENERATED_ORDERS: std::ops::RangeInclusive<usize> = 2..=6;
+
 /// Number of coefficients of order `order` (bands `0..order`).
 #[inline]
 pub const fn num_coeffs(order: usize) -> usize {

@@ -40,7 +40,7 @@ pub mod zonal;
 
 pub use basis::{eval, eval_batch, eval_direction, eval_recurrence};
 pub use error::ShError;
-pub use index::{index, num_coeffs, MAX_ORDER};
+pub use index::{index, num_coeffs, GENERATED_ORDERS, MAX_ORDER};
 pub use product::{product, product_matrix, product_sparse, square};
 pub use real::Real;
 pub use rotation::{rotate_z, Rotation};

@@ -5,8 +5,8 @@
 //!
 //! One criterion group per kernel (`exp` once per method), one id per backend and size
 //! (`cpu/6515`): criterion's report then lists backends next to each other. Each dispatch
-//! is replayed with the buffers a rendered frame left, exactly as `ShexpPipeline::render`
-//! issues it (`ShexpPipeline::dispatches`); the timed section ends with the backend's sync,
+//! is replayed with the buffers a rendered frame left, exactly as `FramePipeline::render`
+//! issues it (`FramePipeline::dispatches`); the timed section ends with the backend's sync,
 //! so GPU work is counted (`iter_custom`). A backend without an adapter is left out with a
 //! notice (benches measure; the conformance tests are where a missing adapter fails).
 
@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use runtime::timing::Stage;
-use runtime::{Backend, Kernel, ShexpPipeline};
+use runtime::{Backend, FramePipeline, Kernel};
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
 
@@ -56,7 +56,7 @@ fn timed<'a, B: Backend>(
 fn cases<'a, B: Backend>(
     name: &str,
     backend: &'a B,
-    pipelines: &'a [(Scene, ShexpPipeline<B>)],
+    pipelines: &'a [(Scene, FramePipeline<B>)],
 ) -> Vec<Case<'a>> {
     let mut out = Vec::new();
     for (scene, pipeline) in pipelines {
@@ -64,9 +64,9 @@ fn cases<'a, B: Backend>(
         // A rendered frame leaves every buffer as the next frame's kernels find it.
         pipeline.render(backend, scene, 0).expect("frame");
         for stage in Stage::ALL {
-            for dispatch in pipeline.dispatches(stage) {
-                let mut kernels = vec![dispatch.kernel];
-                if let Kernel::Exp { order, .. } = dispatch.kernel {
+            for dispatch in pipeline.dispatches(stage).expect("dispatches") {
+                let mut kernels = vec![*dispatch.kernel()];
+                if let Kernel::Exp { order, .. } = *dispatch.kernel() {
                     kernels = [
                         ExpMethod::Ol,
                         ExpMethod::HYB,
@@ -84,16 +84,13 @@ fn cases<'a, B: Backend>(
                         Kernel::Exp { method, .. } => format!("exp_{}", method.name()),
                         _ => kernel.name().to_string(),
                     };
-                    let bindings = dispatch.bindings.clone();
-                    let items = dispatch.items;
+                    let launch = dispatch.with_kernel(kernel).expect("same bindings");
                     out.push(Case {
                         group,
                         id: BenchmarkId::new(name, size),
-                        items: items as u64,
+                        items: launch.items() as u64,
                         run: timed(backend, move || {
-                            backend
-                                .dispatch(&kernel, &bindings, items)
-                                .expect("dispatch")
+                            backend.dispatch(&launch).expect("dispatch")
                         }),
                     });
                 }
@@ -119,11 +116,11 @@ fn cases<'a, B: Backend>(
     out
 }
 
-fn pipelines<B: Backend>(backend: &B) -> Vec<(Scene, ShexpPipeline<B>)> {
+fn pipelines<B: Backend>(backend: &B) -> Vec<(Scene, FramePipeline<B>)> {
     scenes()
         .into_iter()
         .map(|scene| {
-            let pipeline = ShexpPipeline::new(backend, &scene).expect("pipeline");
+            let pipeline = FramePipeline::new(backend, &scene).expect("pipeline");
             (scene, pipeline)
         })
         .collect()

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use backend_cpu::CpuBackend;
 use runtime::image::{tone_map, Image};
-use runtime::{Backend, ShexpPipeline};
+use runtime::{Backend, FramePipeline};
 use scene::Scene;
 
 /// Per-vertex radiance may differ by `max(relative * |a + b|, absolute)`.
@@ -134,8 +134,8 @@ pub fn compare_with_cpu<B: Backend>(
     tolerance: Tolerance,
 ) -> CaseReport {
     let cpu = CpuBackend::new();
-    let expected = ShexpPipeline::new(&cpu, scene).expect("cpu pipeline");
-    let actual = ShexpPipeline::new(backend, scene).expect("backend pipeline");
+    let expected = FramePipeline::new(&cpu, scene).expect("cpu pipeline");
+    let actual = FramePipeline::new(backend, scene).expect("backend pipeline");
     let mut report = CaseReport {
         case: case.into(),
         vertices_outside: 0,

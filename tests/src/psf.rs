@@ -2,13 +2,13 @@
 //! backend.
 
 use runtime::reference::{compare, reference_frame};
-use runtime::{Backend, ShexpPipeline, VertexData};
+use runtime::{Backend, FramePipeline, VertexData};
 use scene::Scene;
 
 use crate::scenes::{parse, parse_lit, slab, BALL, GROUND, LAMP};
 
-fn frame<B: Backend>(backend: &B, scene: &Scene) -> (ShexpPipeline<B>, VertexData) {
-    let pipeline = ShexpPipeline::new(backend, scene).expect("pipeline");
+fn frame<B: Backend>(backend: &B, scene: &Scene) -> (FramePipeline<B>, VertexData) {
+    let pipeline = FramePipeline::new(backend, scene).expect("pipeline");
     pipeline.render(backend, scene, 0).expect("frame");
     let vertices = pipeline.vertices(backend).expect("readback");
     (pipeline, vertices)
@@ -108,17 +108,17 @@ pub fn sphere_and_field_blockers_multiply<B: Backend>(backend: &B) {
 pub fn plan_leaves_out_unneeded_stages<B: Backend>(backend: &B) {
     let convex = slab(0.0).replace("receiver = false", "self_shadow = true");
     let scene = parse("order = 4\nframes = 1", &format!("{GROUND}{convex}"));
-    let pipeline = ShexpPipeline::new(backend, &scene).unwrap();
+    let pipeline = FramePipeline::new(backend, &scene).unwrap();
     assert!(pipeline.plan.fields && !pipeline.plan.transfer && !pipeline.plan.sources);
     assert!(pipeline.plan.self_shadowed.is_empty());
     assert_eq!(pipeline.plan.self_shadow_left_out, vec!["slab".to_string()]);
     let spheres_only = parse("order = 4\nframes = 1", &format!("{GROUND}{BALL}"));
-    let pipeline = ShexpPipeline::new(backend, &spheres_only).unwrap();
+    let pipeline = FramePipeline::new(backend, &spheres_only).unwrap();
     assert!(pipeline.plan.spheres && !pipeline.plan.fields);
-    assert_eq!(pipeline.fields.bytes, 0);
+    assert!(pipeline.fields().is_none());
     assert!(!pipeline.plan.sources);
     let empty = parse("order = 4\nframes = 1", GROUND);
-    let pipeline = ShexpPipeline::new(backend, &empty).unwrap();
+    let pipeline = FramePipeline::new(backend, &empty).unwrap();
     assert!(!pipeline.plan.spheres && !pipeline.plan.fields);
     let result = pipeline.render(backend, &empty, 0).unwrap();
     assert_eq!(result.pairs.accumulated + result.pairs.culled, 0);
@@ -246,7 +246,7 @@ pub fn overlapping_field_blockers_multiply<B: Backend>(backend: &B) {
     let header = "order = 4\nframes = 1";
     let both = parse(header, &format!("{GROUND}{low}{high}"));
     let (pipeline, v) = frame(backend, &both);
-    assert_eq!(pipeline.fields.len(), 2);
+    assert_eq!(pipeline.fields().map(|f| f.len()), Some(2));
     assert_within_slab_bounds(&both, &v, 23);
     let darkest = |scene: &Scene| {
         let (_, v) = frame(backend, scene);

@@ -3,14 +3,14 @@
 use field_bake::transfer::unshadowed_closed_form;
 use glam::DVec3;
 use runtime::reference::{compare, reference_frame};
-use runtime::{Backend, BackendError, Kernel, RuntimeError, ShexpPipeline, VertexData};
+use runtime::{Backend, BackendError, FramePipeline, Kernel, RuntimeError, VertexData};
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
 
 use crate::scenes::{parse, BALL, GROUND};
 
-fn render<B: Backend>(backend: &B, scene: &Scene, frame: usize) -> (ShexpPipeline<B>, VertexData) {
-    let pipeline = ShexpPipeline::new(backend, scene).expect("pipeline");
+fn render<B: Backend>(backend: &B, scene: &Scene, frame: usize) -> (FramePipeline<B>, VertexData) {
+    let pipeline = FramePipeline::new(backend, scene).expect("pipeline");
     pipeline.render(backend, scene, frame).expect("frame");
     let vertices = pipeline.vertices(backend).expect("readback");
     (pipeline, vertices)
@@ -48,7 +48,7 @@ pub fn unoccluded_receiver_is_unshadowed<B: Backend>(backend: &B) {
             };
             if !backend.supports(&exp) {
                 // What a backend says it cannot do, it refuses with a clear error.
-                let refused = ShexpPipeline::new(backend, &scene).err();
+                let refused = FramePipeline::new(backend, &scene).err();
                 assert!(
                     matches!(
                         refused,
@@ -58,7 +58,7 @@ pub fn unoccluded_receiver_is_unshadowed<B: Backend>(backend: &B) {
                 );
                 continue;
             }
-            let pipeline = ShexpPipeline::new(backend, &scene).unwrap();
+            let pipeline = FramePipeline::new(backend, &scene).unwrap();
             let result = pipeline.render(backend, &scene, 0).unwrap();
             let v = pipeline.vertices(backend).unwrap();
             let ground = scene.objects[0].mesh.positions.len();
@@ -139,7 +139,7 @@ rotate = [1, 0, 0, {degrees}]
 
 /// Where the ground got darker from frame 0 to frame 1: the deficit-weighted mean `y`.
 fn darkening_centroid_y<B: Backend>(backend: &B, scene: &Scene) -> (f64, f64) {
-    let pipeline = ShexpPipeline::new(backend, scene).unwrap();
+    let pipeline = FramePipeline::new(backend, scene).unwrap();
     let mut frames = Vec::new();
     for frame in 0..2 {
         pipeline.render(backend, scene, frame).unwrap();
@@ -200,7 +200,7 @@ pub fn visibility_never_exceeds_one<B: Backend>(backend: &B) {
         for method in methods {
             let mut scene = base.clone();
             scene.method = method;
-            let pipeline = ShexpPipeline::new(backend, &scene).unwrap();
+            let pipeline = FramePipeline::new(backend, &scene).unwrap();
             let n = scene.order * scene.order;
             for frame in 0..scene.frames {
                 pipeline.render(backend, &scene, frame).unwrap();

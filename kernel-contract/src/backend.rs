@@ -6,8 +6,18 @@
 //! `dispatch` and `raster` may run asynchronously; `read_buffer` and `sync` wait for all
 //! work submitted before them.
 
-use crate::image::Image;
-use crate::kernels::Kernel;
+use crate::kernels::{Dispatch, Kernel};
+
+/// A rendered frame of linear RGB radiance, as [`Backend::raster`] returns it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Pixels per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Row-major, row 0 at the top.
+    pub color: Vec<[f32; 3]>,
+}
 
 /// What runs the kernels.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -99,14 +109,9 @@ pub trait Backend {
     /// first dispatch is not slower than the rest. Dispatch prepares on demand otherwise.
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError>;
 
-    /// Runs `kernel` over `items` work items with `bindings` in the order
-    /// [`Kernel::bindings`] lists.
-    fn dispatch(
-        &self,
-        kernel: &Kernel,
-        bindings: &[&Self::Buffer],
-        items: u32,
-    ) -> Result<(), BackendError>;
+    /// Runs one kernel launch; its bindings were checked against the kernel's contract when
+    /// the [`Dispatch`] was made, so a backend binds slot `k` at binding number `k`.
+    fn dispatch(&self, dispatch: &Dispatch<'_, Self::Buffer>) -> Result<(), BackendError>;
 
     /// Rasterises `indices` (three `u32` per triangle) over `positions` (four f32 per
     /// vertex, `w` ignored) with `colors` (four f32 per vertex, RGB used).

@@ -1,0 +1,870 @@
+//! The frame pipeline, written once over [`Backend`]: per frame the bones are evaluated on
+//! the host, then on the backend the vertices and spheres are skinned, the sphere-tree
+//! clusters bounded, log visibility accumulated per receiver vertex with culling, `exp`
+//! taken by the scene's method (SHEXP), rigid blockers' occlusion fields multiplied in
+//! (PSF), local lights' source radiance fields gathered (SRF), the vertices shaded against
+//! the light and rasterised.
+//!
+//! State is grouped by stage: [`Skinning`] and [`Receivers`] always exist; the sphere,
+//! field and source stages exist only when the scene needs them (the [`Plan`]), each with
+//! its own set-up and its own dispatches, so leaving a stage out is leaving a part out.
+
+use std::time::Instant;
+
+use scene::{BlockerKind, Scene};
+use sh_exp::methods::ExpMethod;
+
+use crate::backend::{Backend, BackendError, RasterPass};
+use crate::fields::FieldCache;
+use crate::host::{bakes_transfer, shadows_itself, HostData};
+use crate::image::Image;
+use crate::kernels::{AccumulateParams, Dispatch, Kernel, FLAG_RECEIVER};
+use crate::shells::ShellSet;
+use crate::timing::{Stage, StageTimes};
+use crate::RuntimeError;
+
+pub use crate::host::Layout;
+
+/// Rays per vertex of the baked transfer of rigid self-shadowing receivers.
+pub const TRANSFER_RAYS: usize = 1024;
+
+fn words<T: bytemuck::Pod>(data: &[T]) -> &[u32] {
+    bytemuck::cast_slice(data)
+}
+
+/// Culling counts of one frame, over receiver vertices.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PairStats {
+    /// Vertex-sphere pairs whose log was accumulated.
+    pub accumulated: u64,
+    /// Pairs skipped (too small, below the horizon, own sphere), clusters counted by size.
+    pub culled: u64,
+    /// Vertex-field pairs multiplied in (PSF).
+    pub fields_multiplied: u64,
+    /// Vertex-field pairs culled (out of range, below the horizon).
+    pub fields_culled: u64,
+}
+
+/// One rendered frame.
+pub struct FrameResult {
+    /// The rasterised frame.
+    pub image: Image,
+    /// Wall-clock time per stage.
+    pub times: StageTimes,
+    /// Culling counts.
+    pub pairs: PairStats,
+}
+
+/// Per-vertex results read back from the backend, world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VertexData {
+    /// Posed positions.
+    pub positions: Vec<[f32; 3]>,
+    /// Posed unit normals.
+    pub normals: Vec<[f32; 3]>,
+    /// Diffuse albedo.
+    pub albedo: Vec<[f32; 3]>,
+    /// Shaded outgoing radiance.
+    pub radiance: Vec<[f32; 3]>,
+}
+
+/// The stages a scene needs, decided at set-up: no sphere stages without sphere blockers,
+/// no field stage without field blockers.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Plan {
+    /// Accumulate log and exp (SHEXP) run.
+    pub spheres: bool,
+    /// Multiply fields (PSF) runs.
+    pub fields: bool,
+    /// Gather sources (local lights' SRFs) runs, and shading adds their light.
+    pub sources: bool,
+    /// Rigid self-shadowing receivers are shaded with their baked transfer.
+    pub transfer: bool,
+    /// Receivers with a self-shadow term (own spheres, or baked transfer).
+    pub self_shadowed: Vec<String>,
+    /// Receivers that asked for self-shadowing but cannot shadow themselves (flat or convex).
+    pub self_shadow_left_out: Vec<String>,
+}
+
+/// Creates buffers on a backend and counts their bytes.
+struct Allocator<'a, B: Backend> {
+    backend: &'a B,
+    bytes: usize,
+}
+
+impl<B: Backend> Allocator<'_, B> {
+    fn zeroed(&mut self, label: &'static str, words: usize) -> Result<B::Buffer, BackendError> {
+        let words = words.max(1);
+        self.bytes += 4 * words;
+        self.backend.create_buffer(label, words)
+    }
+
+    fn upload(&mut self, label: &'static str, data: &[u32]) -> Result<B::Buffer, BackendError> {
+        let buffer = self.zeroed(label, data.len())?;
+        if !data.is_empty() {
+            self.backend.write_buffer(&buffer, data)?;
+        }
+        Ok(buffer)
+    }
+}
+
+/// Skinning of the vertices: rest data, the bone palette the host writes per frame, and
+/// the posed points and normals every later stage reads.
+pub struct Skinning<B: Backend> {
+    rest_points: B::Buffer,
+    rest_normals: B::Buffer,
+    influences: B::Buffer,
+    bones: B::Buffer,
+    points: B::Buffer,
+    normals: B::Buffer,
+}
+
+impl<B: Backend> Skinning<B> {
+    fn new(alloc: &mut Allocator<'_, B>, data: &HostData) -> Result<Self, BackendError> {
+        alloc.backend.prepare(&Kernel::SkinVertices)?;
+        let v = data.layout.vertices;
+        Ok(Self {
+            rest_points: alloc.upload("rest_points", words(&data.rest_points))?,
+            rest_normals: alloc.upload("rest_normals", words(&data.rest_normals))?,
+            influences: alloc.upload("influences", words(&data.influences))?,
+            bones: alloc.zeroed("bones", 16 * data.layout.bones)?,
+            points: alloc.zeroed("points", 4 * v)?,
+            normals: alloc.zeroed("normals", 4 * v)?,
+        })
+    }
+
+    fn dispatches(&self, vertices: u32) -> Result<Vec<Dispatch<'_, B::Buffer>>, BackendError> {
+        Ok(vec![Dispatch::new(
+            Kernel::SkinVertices,
+            &[
+                ("rest_points", &self.rest_points),
+                ("rest_normals", &self.rest_normals),
+                ("influences", &self.influences),
+                ("bones", &self.bones),
+                ("out_points", &self.points),
+                ("out_normals", &self.normals),
+            ],
+            vertices,
+        )?])
+    }
+}
+
+/// What every receiver vertex carries through the frame: its flags, albedo, triangles, the
+/// visibility the blocker stages build and the radiance shading writes.
+pub struct Receivers<B: Backend> {
+    vertex_info: B::Buffer,
+    vertex_info_host: Vec<[u32; 2]>,
+    albedo: B::Buffer,
+    albedo_host: Vec<[f32; 4]>,
+    indices: B::Buffer,
+    light: B::Buffer,
+    /// Visibility after SHEXP (unit visibility when no sphere stage runs).
+    visibility: B::Buffer,
+    radiance: B::Buffer,
+    /// Per-vertex colours of [`FramePipeline::raster_colors`].
+    colors: B::Buffer,
+}
+
+impl<B: Backend> Receivers<B> {
+    fn new(
+        alloc: &mut Allocator<'_, B>,
+        scene: &Scene,
+        data: &HostData,
+        with_spheres: bool,
+    ) -> Result<Self, BackendError> {
+        let order = scene.order;
+        let n = order * order;
+        let v = data.layout.vertices;
+        let mut light = Vec::with_capacity(3 * n);
+        for channel in 0..3 {
+            light.extend(scene.light.coeffs(order).iter().map(|l| l[channel] as f32));
+        }
+        let visibility = alloc.zeroed("visibility", n * v)?;
+        if !with_spheres {
+            // Without sphere blockers the SHEXP stages do not run: visibility stays one.
+            let mut unit = vec![0.0f32; n * v];
+            unit.iter_mut()
+                .step_by(n)
+                .for_each(|x| *x = sh_exp::logexp::SQRT_4PI as f32);
+            alloc.backend.write_buffer(&visibility, words(&unit))?;
+        }
+        Ok(Self {
+            vertex_info: alloc.upload("vertex_info", words(&data.vertex_info))?,
+            vertex_info_host: data.vertex_info.clone(),
+            albedo: alloc.upload("albedo", words(&data.albedo))?,
+            albedo_host: data.albedo.clone(),
+            indices: alloc.upload("indices", words(&data.indices))?,
+            light: alloc.upload("light", words(&light))?,
+            visibility,
+            radiance: alloc.zeroed("radiance", 4 * v)?,
+            colors: alloc.zeroed("colors", 4 * v)?,
+        })
+    }
+}
+
+/// SHEXP for sphere blockers: the rest spheres and their cut into clusters, the posed
+/// spheres and cluster bounds, the log visibility and its exp.
+pub struct SphereStage<B: Backend> {
+    rest_spheres: B::Buffer,
+    influences: B::Buffer,
+    clusters: B::Buffer,
+    spheres: B::Buffer,
+    bounds: B::Buffer,
+    log: B::Buffer,
+    stats: B::Buffer,
+    accumulate: AccumulateParams,
+    method: ExpMethod,
+}
+
+impl<B: Backend> SphereStage<B> {
+    fn new(
+        alloc: &mut Allocator<'_, B>,
+        scene: &Scene,
+        data: &HostData,
+    ) -> Result<Self, BackendError> {
+        let order = scene.order as u32;
+        let n = scene.order * scene.order;
+        let layout = &data.layout;
+        let accumulate = AccumulateParams {
+            order,
+            clusters: layout.clusters as u32,
+            min_sin: scene.culling.min_angle_deg.to_radians().sin() as f32,
+            self_margin: scene.culling.self_margin as f32,
+            horizon: scene.culling.horizon,
+        };
+        let stage = Self {
+            rest_spheres: alloc.upload("rest_spheres", words(&data.rest_spheres))?,
+            influences: alloc.upload("sphere_influences", words(&data.sphere_influences))?,
+            clusters: alloc.upload("clusters", words(&data.clusters))?,
+            spheres: alloc.zeroed("spheres", 4 * layout.spheres)?,
+            bounds: alloc.zeroed("bounds", 4 * layout.clusters)?,
+            log: alloc.zeroed("log", n * layout.vertices)?,
+            stats: alloc.zeroed("stats", 2 * layout.vertices)?,
+            accumulate,
+            method: scene.method,
+        };
+        for kernel in [
+            Kernel::SkinSpheres,
+            Kernel::BoundClusters,
+            Kernel::AccumulateLog(accumulate),
+            stage.exp_kernel(),
+        ] {
+            alloc.backend.prepare(&kernel)?;
+        }
+        Ok(stage)
+    }
+
+    fn exp_kernel(&self) -> Kernel {
+        Kernel::Exp {
+            order: self.accumulate.order,
+            method: self.method,
+        }
+    }
+
+    fn skin_dispatches<'a>(
+        &'a self,
+        skinning: &'a Skinning<B>,
+        layout: &Layout,
+    ) -> Result<Vec<Dispatch<'a, B::Buffer>>, BackendError> {
+        Ok(vec![
+            Dispatch::new(
+                Kernel::SkinSpheres,
+                &[
+                    ("rest_spheres", &self.rest_spheres),
+                    ("influences", &self.influences),
+                    ("bones", &skinning.bones),
+                    ("out_spheres", &self.spheres),
+                ],
+                layout.spheres as u32,
+            )?,
+            Dispatch::new(
+                Kernel::BoundClusters,
+                &[
+                    ("spheres", &self.spheres),
+                    ("clusters", &self.clusters),
+                    ("out_bounds", &self.bounds),
+                ],
+                layout.clusters as u32,
+            )?,
+        ])
+    }
+
+    fn accumulate_dispatch<'a>(
+        &'a self,
+        skinning: &'a Skinning<B>,
+        receivers: &'a Receivers<B>,
+        vertices: u32,
+    ) -> Result<Dispatch<'a, B::Buffer>, BackendError> {
+        Dispatch::new(
+            Kernel::AccumulateLog(self.accumulate),
+            &[
+                ("points", &skinning.points),
+                ("normals", &skinning.normals),
+                ("vertex_info", &receivers.vertex_info),
+                ("spheres", &self.spheres),
+                ("clusters", &self.clusters),
+                ("bounds", &self.bounds),
+                ("out_log", &self.log),
+                ("out_stats", &self.stats),
+            ],
+            vertices,
+        )
+    }
+
+    fn exp_dispatch<'a>(
+        &'a self,
+        receivers: &'a Receivers<B>,
+        vertices: u32,
+    ) -> Result<Dispatch<'a, B::Buffer>, BackendError> {
+        Dispatch::new(
+            self.exp_kernel(),
+            &[
+                ("log_visibility", &self.log),
+                ("out_visibility", &receivers.visibility),
+            ],
+            vertices,
+        )
+    }
+}
+
+/// Baked transfer of rigid self-shadowing receivers, turned to the world each frame by
+/// their field's rotation.
+pub struct TransferPart<B: Backend> {
+    transfer: B::Buffer,
+    transfer_rotation: B::Buffer,
+    world_transfer: B::Buffer,
+}
+
+/// PSF for rigid blockers: their occlusion fields, the visibility with the fields
+/// multiplied in, and the baked transfer of receivers shaded by it.
+pub struct FieldStage<B: Backend> {
+    set: ShellSet<B>,
+    shadowed: B::Buffer,
+    stats: B::Buffer,
+    transfer: Option<TransferPart<B>>,
+}
+
+impl<B: Backend> FieldStage<B> {
+    fn new(
+        alloc: &mut Allocator<'_, B>,
+        scene: &Scene,
+        layout: &Layout,
+        set: ShellSet<B>,
+    ) -> Result<Self, RuntimeError> {
+        let order = scene.order;
+        let n = order * order;
+        let v = layout.vertices;
+        alloc.backend.prepare(&Kernel::MultiplyFields {
+            order: order as u32,
+            blockers: set.len() as u32,
+        })?;
+        let transfer = if scene.objects.iter().any(bakes_transfer) {
+            alloc.backend.prepare(&Kernel::TurnTransfer {
+                order: order as u32,
+            })?;
+            Some(Self::bake_transfer(alloc, scene, layout, &set)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            shadowed: alloc.zeroed("shadowed", n * v)?,
+            stats: alloc.zeroed("field_stats", 2 * v)?,
+            set,
+            transfer,
+        })
+    }
+
+    /// Per vertex, its transfer (object frame) and the offset of its object's rotation
+    /// among the field rotations (`u32::MAX`: none).
+    fn bake_transfer(
+        alloc: &mut Allocator<'_, B>,
+        scene: &Scene,
+        layout: &Layout,
+        set: &ShellSet<B>,
+    ) -> Result<TransferPart<B>, BackendError> {
+        let order = scene.order;
+        let n = order * order;
+        let v = layout.vertices;
+        let mut transfer = vec![0.0f32; n * v];
+        let mut transfer_rotation = vec![u32::MAX; v];
+        for (o, object) in scene.objects.iter().enumerate() {
+            if !bakes_transfer(object) {
+                continue;
+            }
+            let member = set.member_of(o).expect("a field blocker has a field");
+            let bake = field_bake::transfer::bake_transfer(
+                &object.mesh,
+                order,
+                field_bake::transfer::TransferKind::Shadowed,
+                TRANSFER_RAYS,
+                o as u64,
+            );
+            let first = layout.vertex_offsets[o];
+            // Baked with the diffuse 1/pi, which shading applies itself.
+            for (k, value) in bake.transfer.iter().enumerate() {
+                transfer[first * n + k] = (*value * std::f64::consts::PI) as f32;
+            }
+            let slot = (member * sh_core::rotation::block_offset(order)) as u32;
+            transfer_rotation[first..layout.vertex_offsets[o + 1]].fill(slot);
+        }
+        Ok(TransferPart {
+            transfer: alloc.upload("transfer", words(&transfer))?,
+            transfer_rotation: alloc.upload("transfer_rotation", &transfer_rotation)?,
+            world_transfer: alloc.zeroed("world_transfer", n * v)?,
+        })
+    }
+
+    fn dispatches<'a>(
+        &'a self,
+        order: u32,
+        skinning: &'a Skinning<B>,
+        receivers: &'a Receivers<B>,
+        vertices: u32,
+    ) -> Result<Vec<Dispatch<'a, B::Buffer>>, BackendError> {
+        let mut out = vec![Dispatch::new(
+            Kernel::MultiplyFields {
+                order,
+                blockers: self.set.len() as u32,
+            },
+            &[
+                ("points", &skinning.points),
+                ("normals", &skinning.normals),
+                ("vertex_info", &receivers.vertex_info),
+                ("visibility", &receivers.visibility),
+                ("records", &self.set.records),
+                ("samples", &self.set.data),
+                ("rotations", &self.set.rotations),
+                ("out_visibility", &self.shadowed),
+                ("out_stats", &self.stats),
+            ],
+            vertices,
+        )?];
+        if let Some(t) = &self.transfer {
+            out.push(Dispatch::new(
+                Kernel::TurnTransfer { order },
+                &[
+                    ("transfer", &t.transfer),
+                    ("transfer_rotation", &t.transfer_rotation),
+                    ("rotations", &self.set.rotations),
+                    ("out_world_transfer", &t.world_transfer),
+                ],
+                vertices,
+            )?);
+        }
+        Ok(out)
+    }
+}
+
+/// SRF for local lights: their source radiance fields, the light gathered per vertex and
+/// the emitters' own emission.
+pub struct SourceStage<B: Backend> {
+    set: ShellSet<B>,
+    vertex_light: B::Buffer,
+    emission: B::Buffer,
+}
+
+impl<B: Backend> SourceStage<B> {
+    fn new(
+        alloc: &mut Allocator<'_, B>,
+        scene: &Scene,
+        layout: &Layout,
+        set: ShellSet<B>,
+    ) -> Result<Self, BackendError> {
+        let order = scene.order;
+        alloc.backend.prepare(&Kernel::GatherSources {
+            order: order as u32,
+            sources: set.len() as u32,
+        })?;
+        let emission: Vec<[f32; 4]> = scene
+            .objects
+            .iter()
+            .flat_map(|o| {
+                let e = o.emission.unwrap_or([0.0; 3]).map(|c| c as f32);
+                std::iter::repeat_n([e[0], e[1], e[2], 0.0], o.mesh.positions.len())
+            })
+            .collect();
+        Ok(Self {
+            vertex_light: alloc.zeroed("vertex_light", 3 * order * order * layout.vertices)?,
+            emission: alloc.upload("emission", words(&emission))?,
+            set,
+        })
+    }
+
+    fn dispatch<'a>(
+        &'a self,
+        order: u32,
+        skinning: &'a Skinning<B>,
+        receivers: &'a Receivers<B>,
+        vertices: u32,
+    ) -> Result<Dispatch<'a, B::Buffer>, BackendError> {
+        Dispatch::new(
+            Kernel::GatherSources {
+                order,
+                sources: self.set.len() as u32,
+            },
+            &[
+                ("points", &skinning.points),
+                ("normals", &skinning.normals),
+                ("vertex_info", &receivers.vertex_info),
+                ("records", &self.set.records),
+                ("samples", &self.set.data),
+                ("rotations", &self.set.rotations),
+                ("out_vertex_light", &self.vertex_light),
+            ],
+            vertices,
+        )
+    }
+}
+
+/// The pipeline's buffers on a backend, by stage.
+pub struct FramePipeline<B: Backend> {
+    /// Where each object's data sits in the flat buffers.
+    pub layout: Layout,
+    /// The stages this scene runs.
+    pub plan: Plan,
+    order: usize,
+    skinning: Skinning<B>,
+    receivers: Receivers<B>,
+    spheres: Option<SphereStage<B>>,
+    fields: Option<FieldStage<B>>,
+    sources: Option<SourceStage<B>>,
+    buffer_bytes: usize,
+}
+
+impl<B: Backend> FramePipeline<B> {
+    /// Uploads the scene's static data at the scene's order and method; fields come from
+    /// the cache the environment names ([`FieldCache::from_env`]).
+    pub fn new(backend: &B, scene: &Scene) -> Result<Self, RuntimeError> {
+        Self::with_cache(backend, scene, &FieldCache::from_env())
+    }
+
+    /// [`Self::new`] with an explicit field cache.
+    pub fn with_cache(
+        backend: &B,
+        scene: &Scene,
+        cache: &FieldCache,
+    ) -> Result<Self, RuntimeError> {
+        let order = scene.order;
+        let data = HostData::new(scene);
+        let layout = data.layout.clone();
+        let mut alloc = Allocator { backend, bytes: 0 };
+        let with_spheres = layout.spheres > 0;
+        let spheres = if with_spheres {
+            Some(SphereStage::new(&mut alloc, scene, &data)?)
+        } else {
+            None
+        };
+        let skinning = Skinning::new(&mut alloc, &data)?;
+        backend.prepare(&Self::shade_kernel_for(order, false, false))?;
+        let field_set = ShellSet::new(backend, scene, cache, order, "fields", |o| {
+            (o.kind == BlockerKind::Field).then_some(None)
+        })?;
+        let source_set = ShellSet::new(backend, scene, cache, order, "source_fields", |o| {
+            o.emission.map(Some)
+        })?;
+        let fields = if field_set.is_empty() {
+            None
+        } else {
+            alloc.bytes += field_set.buffer_bytes;
+            Some(FieldStage::new(&mut alloc, scene, &layout, field_set)?)
+        };
+        let sources = if source_set.is_empty() {
+            None
+        } else {
+            alloc.bytes += source_set.buffer_bytes;
+            Some(SourceStage::new(&mut alloc, scene, &layout, source_set)?)
+        };
+        let plan = Plan {
+            spheres: with_spheres,
+            fields: fields.is_some(),
+            sources: sources.is_some(),
+            transfer: fields.as_ref().is_some_and(|f| f.transfer.is_some()),
+            self_shadowed: scene
+                .objects
+                .iter()
+                .filter(|o| shadows_itself(o))
+                .map(|o| o.name.clone())
+                .collect(),
+            self_shadow_left_out: scene
+                .objects
+                .iter()
+                .filter(|o| o.self_shadow && !shadows_itself(o))
+                .map(|o| o.name.clone())
+                .collect(),
+        };
+        let receivers = Receivers::new(&mut alloc, scene, &data, with_spheres)?;
+        backend.prepare(&Self::shade_kernel_for(order, plan.sources, plan.transfer))?;
+        Ok(Self {
+            layout,
+            plan,
+            order,
+            skinning,
+            receivers,
+            spheres,
+            fields,
+            sources,
+            buffer_bytes: alloc.bytes,
+        })
+    }
+
+    /// The SH order.
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// The rigid blockers' occlusion fields, if the field stage runs.
+    pub fn fields(&self) -> Option<&ShellSet<B>> {
+        self.fields.as_ref().map(|f| &f.set)
+    }
+
+    /// The local lights' source radiance fields, if the source stage runs.
+    pub fn sources(&self) -> Option<&ShellSet<B>> {
+        self.sources.as_ref().map(|s| &s.set)
+    }
+
+    fn shade_kernel_for(order: usize, local_lights: bool, transfer: bool) -> Kernel {
+        Kernel::Shade {
+            order: order as u32,
+            local_lights,
+            transfer,
+        }
+    }
+
+    /// Renders frame `frame` of `scene` (the scene the pipeline was built from).
+    pub fn render(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        frame: usize,
+    ) -> Result<FrameResult, RuntimeError> {
+        let mut times = StageTimes::default();
+        let t = scene.time(frame);
+        let mut stage = |stage: Stage, work: &mut dyn FnMut() -> Result<(), RuntimeError>| {
+            let start = Instant::now();
+            work()?;
+            backend.sync()?;
+            times.add(stage, start.elapsed());
+            Ok::<(), RuntimeError>(())
+        };
+        stage(Stage::Animate, &mut || self.upload_bones(backend, scene, t))?;
+        for step in [Stage::Skin, Stage::Accumulate, Stage::Exp] {
+            stage(step, &mut || self.run(backend, step))?;
+        }
+        stage(Stage::Fields, &mut || {
+            if let Some(f) = &self.fields {
+                f.set.upload(backend, scene, self.order, t)?;
+            }
+            self.run(backend, Stage::Fields)
+        })?;
+        stage(Stage::Sources, &mut || {
+            if let Some(s) = &self.sources {
+                s.set.upload(backend, scene, self.order, t)?;
+            }
+            self.run(backend, Stage::Sources)
+        })?;
+        stage(Stage::Shade, &mut || self.run(backend, Stage::Shade))?;
+        let mut image = None;
+        stage(Stage::Raster, &mut || {
+            image = Some(self.raster(backend, scene)?);
+            Ok(())
+        })?;
+        Ok(FrameResult {
+            image: image.expect("the raster stage ran"),
+            times,
+            pairs: self.pair_stats(backend)?,
+        })
+    }
+
+    /// Writes the bone palette of time `t` (host animation).
+    fn upload_bones(&self, backend: &B, scene: &Scene, t: f64) -> Result<(), RuntimeError> {
+        let mut palette: Vec<f32> = Vec::with_capacity(16 * self.layout.bones);
+        for object in &scene.objects {
+            for m in object.bones_at(t) {
+                palette.extend(m.to_cols_array().iter().map(|x| *x as f32));
+            }
+        }
+        Ok(backend.write_buffer(&self.skinning.bones, words(&palette))?)
+    }
+
+    /// The last frame's culling counts over receiver vertices.
+    fn pair_stats(&self, backend: &B) -> Result<PairStats, RuntimeError> {
+        let mut pairs = PairStats::default();
+        let read = |b: Option<&B::Buffer>| b.map(|b| backend.read_buffer(b)).transpose();
+        let spheres = read(self.spheres.as_ref().map(|s| &s.stats))?;
+        let fields = read(self.fields.as_ref().map(|f| &f.stats))?;
+        for (k, info) in self.receivers.vertex_info_host.iter().enumerate() {
+            if info[1] & FLAG_RECEIVER == 0 {
+                continue;
+            }
+            if let Some(s) = &spheres {
+                pairs.accumulated += s[2 * k] as u64;
+                pairs.culled += s[2 * k + 1] as u64;
+            }
+            if let Some(f) = &fields {
+                pairs.fields_multiplied += f[2 * k] as u64;
+                pairs.fields_culled += f[2 * k + 1] as u64;
+            }
+        }
+        Ok(pairs)
+    }
+
+    fn run(&self, backend: &B, stage: Stage) -> Result<(), RuntimeError> {
+        for d in self.dispatches(stage)? {
+            backend.dispatch(&d)?;
+        }
+        Ok(())
+    }
+
+    /// The kernel dispatches of `stage` in a frame, in order (none for the host stage and
+    /// the raster pass). `render` runs exactly these; benches replay them one by one.
+    pub fn dispatches(&self, stage: Stage) -> Result<Vec<Dispatch<'_, B::Buffer>>, BackendError> {
+        let v = self.layout.vertices as u32;
+        let order = self.order as u32;
+        let (skinning, receivers) = (&self.skinning, &self.receivers);
+        Ok(match stage {
+            Stage::Animate | Stage::Raster => Vec::new(),
+            Stage::Skin => {
+                let mut out = skinning.dispatches(v)?;
+                if let Some(s) = &self.spheres {
+                    out.extend(s.skin_dispatches(skinning, &self.layout)?);
+                }
+                out
+            }
+            Stage::Accumulate => match &self.spheres {
+                Some(s) => vec![s.accumulate_dispatch(skinning, receivers, v)?],
+                None => Vec::new(),
+            },
+            Stage::Exp => match &self.spheres {
+                Some(s) => vec![s.exp_dispatch(receivers, v)?],
+                None => Vec::new(),
+            },
+            Stage::Fields => match &self.fields {
+                Some(f) => f.dispatches(order, skinning, receivers, v)?,
+                None => Vec::new(),
+            },
+            Stage::Sources => match &self.sources {
+                Some(s) => vec![s.dispatch(order, skinning, receivers, v)?],
+                None => Vec::new(),
+            },
+            Stage::Shade => vec![self.shade_dispatch(v)?],
+        })
+    }
+
+    fn shade_dispatch(&self, vertices: u32) -> Result<Dispatch<'_, B::Buffer>, BackendError> {
+        let r = &self.receivers;
+        let mut named: Vec<(&str, &B::Buffer)> = vec![
+            ("visibility", self.final_visibility()),
+            ("normals", &self.skinning.normals),
+            ("albedo", &r.albedo),
+            ("light", &r.light),
+            ("out_radiance", &r.radiance),
+        ];
+        if let Some(s) = &self.sources {
+            named.extend([("vertex_light", &s.vertex_light), ("emission", &s.emission)]);
+        }
+        if let Some(t) = self.fields.as_ref().and_then(|f| f.transfer.as_ref()) {
+            named.extend([
+                ("vertex_info", &r.vertex_info),
+                ("world_transfer", &t.world_transfer),
+            ]);
+        }
+        Dispatch::new(
+            Self::shade_kernel_for(self.order, self.plan.sources, self.plan.transfer),
+            &named,
+            vertices,
+        )
+    }
+
+    /// The visibility shading reads: with the fields multiplied in when the field stage runs.
+    fn final_visibility(&self) -> &B::Buffer {
+        match &self.fields {
+            Some(f) => &f.shadowed,
+            None => &self.receivers.visibility,
+        }
+    }
+
+    /// The raster pass of the last shaded frame.
+    pub fn raster(&self, backend: &B, scene: &Scene) -> Result<Image, RuntimeError> {
+        self.raster_with(backend, scene, &self.receivers.radiance)
+    }
+
+    fn raster_with(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        colors: &B::Buffer,
+    ) -> Result<Image, RuntimeError> {
+        Ok(backend.raster(
+            &raster_pass(scene),
+            &self.skinning.points,
+            colors,
+            &self.receivers.indices,
+            self.layout.triangles as u32,
+        )?)
+    }
+
+    /// Bytes of every buffer the pipeline holds on the backend (fields and sources
+    /// included): its device memory on a GPU.
+    pub fn buffer_bytes(&self) -> usize {
+        self.buffer_bytes
+    }
+
+    /// The last rendered frame's vertices (all objects, in object order).
+    pub fn vertices(&self, backend: &B) -> Result<VertexData, RuntimeError> {
+        let xyz = |words: Vec<u32>| -> Vec<[f32; 3]> {
+            bytemuck::cast_slice::<u32, [f32; 4]>(&words)
+                .iter()
+                .map(|p| [p[0], p[1], p[2]])
+                .collect()
+        };
+        Ok(VertexData {
+            positions: xyz(backend.read_buffer(&self.skinning.points)?),
+            normals: xyz(backend.read_buffer(&self.skinning.normals)?),
+            albedo: self
+                .receivers
+                .albedo_host
+                .iter()
+                .map(|a| [a[0], a[1], a[2]])
+                .collect(),
+            radiance: xyz(backend.read_buffer(&self.receivers.radiance)?),
+        })
+    }
+
+    /// The last frame's visibility vectors (sphere and field blockers together), `order^2`
+    /// per vertex.
+    pub fn visibility(&self, backend: &B) -> Result<Vec<f32>, RuntimeError> {
+        Ok(bytemuck::cast_slice(&backend.read_buffer(self.final_visibility())?).to_vec())
+    }
+
+    /// Which vertices receive shadows.
+    pub fn receivers(&self) -> Vec<bool> {
+        self.receivers
+            .vertex_info_host
+            .iter()
+            .map(|i| i[1] & FLAG_RECEIVER != 0)
+            .collect()
+    }
+
+    /// The last frame's geometry rasterised with other per-vertex colors (a reference).
+    pub fn raster_colors(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        colors: &[[f32; 3]],
+    ) -> Result<Image, RuntimeError> {
+        let padded: Vec<[f32; 4]> = colors.iter().map(|c| [c[0], c[1], c[2], 0.0]).collect();
+        backend.write_buffer(&self.receivers.colors, words(&padded))?;
+        self.raster_with(backend, scene, &self.receivers.colors)
+    }
+}
+
+/// The scene camera's raster pass (black background).
+pub fn raster_pass(scene: &Scene) -> RasterPass {
+    let m = scene.camera.view_projection().to_cols_array();
+    RasterPass {
+        width: scene.camera.width as u32,
+        height: scene.camera.height as u32,
+        view_projection: m.map(|x| x as f32),
+        clear: [0.0; 3],
+    }
+}
