@@ -67,6 +67,12 @@ fn default_scene_has_moving_rigid_blockers_and_a_local_light() {
     assert!((p.z - 0.45).abs() < 1e-9 && (p.truncate().truncate().length() - 1.3).abs() < 0.05);
 }
 
+/// `text` with `from` replaced by `to`; fails when `from` does not occur.
+fn edit(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "fixture edit: {from:?} not in the fixture");
+    text.replace(from, to)
+}
+
 #[test]
 fn minimal_scene_uses_defaults() {
     let scene = parse(MINIMAL, "minimal.toml", Path::new(".")).unwrap();
@@ -79,26 +85,26 @@ fn minimal_scene_uses_defaults() {
 fn bad_scenes_name_the_file_and_key() {
     let cases: Vec<(String, &str)> = vec![
         (
-            MINIMAL.replace("fov_deg = 45", "fov_deg = 200"),
+            edit(MINIMAL, "fov_deg = 45", "fov_deg = 200"),
             "camera.fov_deg",
         ),
         (format!("order = 12\n{MINIMAL}"), "order"),
         (format!("method = \"fast\"\n{MINIMAL}"), "method"),
         (format!("frames = 0\n{MINIMAL}"), "frames"),
         (
-            MINIMAL.replace("sky = \"default\"", "sky = \"mars\""),
+            edit(MINIMAL, "sky = \"default\"", "sky = \"mars\""),
             "light.sky",
         ),
         (
-            MINIMAL.replace("sky = \"default\"", "file = \"missing.hdr\""),
+            edit(MINIMAL, "sky = \"default\"", "file = \"missing.hdr\""),
             "light.file",
         ),
         (
-            MINIMAL.replace("mesh = \"plane\"", "mesh = \"teapot\""),
+            edit(MINIMAL, "mesh = \"plane\"", "mesh = \"teapot\""),
             "object[0] 'ground'.mesh",
         ),
         (
-            MINIMAL.replace("mesh = \"plane\"", "mesh = \"missing.obj\""),
+            edit(MINIMAL, "mesh = \"plane\"", "mesh = \"missing.obj\""),
             "missing.obj",
         ),
         (
@@ -119,7 +125,7 @@ fn bad_scenes_name_the_file_and_key() {
         ),
         (format!("{MINIMAL}colour = 3\n"), "line"),
         (
-            MINIMAL.replace("eye = [0, -3, 1]", "eye = [0, 0, 0]"),
+            edit(MINIMAL, "eye = [0, -3, 1]", "eye = [0, 0, 0]"),
             "camera.target",
         ),
         (

@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use runtime::timing::Stage;
 use runtime::{Backend, FramePipeline, Kernel};
+use conformance::scenes::Edit;
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
 
@@ -25,7 +26,7 @@ fn scenes() -> Vec<Scene> {
     GROUND_CELLS
         .iter()
         .map(|cells| {
-            let text = scene::DEFAULT_SCENE_TOML.replace("cells = 64", &format!("cells = {cells}"));
+            let text = scene::DEFAULT_SCENE_TOML.edit("cells = 64", &format!("cells = {cells}"));
             scene::parse(&text, "<bench scene>", std::path::Path::new(".")).expect("bench scene")
         })
         .collect()

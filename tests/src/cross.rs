@@ -4,7 +4,7 @@
 use runtime::{Backend, BackendError};
 
 use crate::compare::{compare_with_cpu, CaseReport, RADIANCE, STIFF_RADIANCE};
-use crate::scenes::{parse, parse_lit, slab, BALL, GROUND, LAMP};
+use crate::scenes::{parse, parse_lit, slab, Edit, BALL, GROUND, LAMP};
 
 fn check(reports: &[CaseReport]) {
     eprintln!(
@@ -77,8 +77,8 @@ pub fn methods_and_orders_match_cpu<B: Backend>(backend: &B) {
 pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
     let tile = |name: &str, x: f64, z: f64, turn: f64| {
         slab(turn)
-            .replace("name = \"slab\"", &format!("name = \"{name}\""))
-            .replace(
+            .edit("name = \"slab\"", &format!("name = \"{name}\""))
+            .edit(
                 "translate = [0.0, 0.0, 0.9]",
                 &format!("translate = [{x}, 0.0, {z}]"),
             )

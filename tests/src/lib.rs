@@ -125,3 +125,59 @@ pub fn gpu_backend<B, E: std::fmt::Display>(
 pub use cross::*;
 pub use psf::*;
 pub use shexp::*;
+
+#[cfg(test)]
+mod registration {
+    /// The public generic bodies (`pub fn name<B: Backend>(backend: &B)`) of a source file.
+    fn bodies(source: &str) -> Vec<&str> {
+        source
+            .lines()
+            .filter_map(|l| l.strip_prefix("pub fn "))
+            .filter_map(|l| l.split_once("<B: Backend>(backend: &B)"))
+            .map(|(name, _)| name)
+            .collect()
+    }
+
+    /// The body list of the macro `name` in lib.rs (the bracketed names after `[`).
+    fn listed(name: &str) -> Vec<String> {
+        let lib = include_str!("lib.rs");
+        let start = lib
+            .find(&format!("macro_rules! {name}"))
+            .unwrap_or_else(|| panic!("no macro {name}"));
+        let rest = &lib[start..];
+        let end = rest.find("\n}\n").expect("the macro's end");
+        rest[..end]
+            .lines()
+            .map(|l| l.trim().trim_end_matches(','))
+            .filter(|l| !l.is_empty() && l.chars().all(|c| c.is_ascii_lowercase() || c == '_'))
+            .map(str::to_string)
+            .collect()
+    }
+
+    /// A body nobody adds to a list never runs; this fails instead. Physical bodies run on
+    /// every backend, comparisons with the CPU on every GPU backend.
+    #[test]
+    fn every_public_body_is_in_a_backend_list() {
+        let physical = listed("physical_backend_tests");
+        let gpu = listed("gpu_backend_tests");
+        let mut missing = Vec::new();
+        for (file, source, list) in [
+            ("shexp.rs", include_str!("shexp.rs"), &physical),
+            ("psf.rs", include_str!("psf.rs"), &physical),
+            ("cross.rs", include_str!("cross.rs"), &gpu),
+        ] {
+            let found = bodies(source);
+            assert!(!found.is_empty(), "{file} has no bodies: the scan is broken");
+            for body in found {
+                if !list.iter().any(|l| l == body) {
+                    missing.push(format!("{file}: {body}"));
+                }
+            }
+        }
+        assert!(
+            missing.is_empty(),
+            "bodies in no backend list (add them to lib.rs): {missing:?}"
+        );
+        assert!(physical.len() >= 11 && gpu.len() >= 5, "{physical:?} {gpu:?}");
+    }
+}

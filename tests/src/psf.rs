@@ -5,7 +5,7 @@ use runtime::reference::{compare, reference_frame};
 use runtime::{Backend, FramePipeline, VertexData};
 use scene::Scene;
 
-use crate::scenes::{parse, parse_lit, slab, BALL, GROUND, LAMP};
+use crate::scenes::{parse, parse_lit, slab, Edit, BALL, GROUND, LAMP};
 
 fn frame<B: Backend>(backend: &B, scene: &Scene) -> (FramePipeline<B>, VertexData) {
     let pipeline = FramePipeline::new(backend, scene).expect("pipeline");
@@ -88,7 +88,7 @@ pub fn rotating_a_blocker_rotates_its_shadow<B: Backend>(backend: &B) {
 /// A sphere blocker and a field blocker together: SHEXP's exp times the field, against a
 /// ray-traced reference of both meshes; the plan runs both stages.
 pub fn sphere_and_field_blockers_multiply<B: Backend>(backend: &B) {
-    let ball = BALL.replace("translate = [0.0, 0.0, 1.0]", "translate = [0.3, 0.2, 1.6]");
+    let ball = BALL.edit("translate = [0.0, 0.0, 1.0]", "translate = [0.3, 0.2, 1.6]");
     let scene = parse(
         "order = 4\nframes = 1",
         &format!("{GROUND}{}{ball}", slab(30.0)),
@@ -106,7 +106,7 @@ pub fn sphere_and_field_blockers_multiply<B: Backend>(backend: &B) {
 /// neither; a convex receiver asking for self-shadowing gets no self-shadow term (decided
 /// from the plan, not from timing).
 pub fn plan_leaves_out_unneeded_stages<B: Backend>(backend: &B) {
-    let convex = slab(0.0).replace("receiver = false", "self_shadow = true");
+    let convex = slab(0.0).edit("receiver = false", "self_shadow = true");
     let scene = parse("order = 4\nframes = 1", &format!("{GROUND}{convex}"));
     let pipeline = FramePipeline::new(backend, &scene).unwrap();
     assert!(pipeline.plan.fields && !pipeline.plan.transfer && !pipeline.plan.sources);
@@ -137,8 +137,8 @@ pub const LAMP_BOUNDS: [(usize, f64, f64); 2] = [(4, 0.03, 0.15), (6, 0.05, 0.40
 pub fn local_light_matches_reference<B: Backend>(backend: &B) {
     // The tile's receivers lie outside its bounding sphere, where a field is meant for.
     let tile = slab(0.0)
-        .replace("size = [0.8, 0.4, 0.2]", "size = [0.3, 0.3, 0.06]")
-        .replace(
+        .edit("size = [0.8, 0.4, 0.2]", "size = [0.3, 0.3, 0.06]")
+        .edit(
             "translate = [0.0, 0.0, 0.9]",
             "translate = [0.3, 0.0, 0.35]",
         );
@@ -235,9 +235,9 @@ pub const RING_RMSE_BOUND: f64 = 0.05;
 pub fn overlapping_field_blockers_multiply<B: Backend>(backend: &B) {
     let tile = |name: &str, x: f64, z: f64| {
         slab(0.0)
-            .replace("name = \"slab\"", &format!("name = \"{name}\""))
-            .replace("size = [0.8, 0.4, 0.2]", "size = [0.7, 0.7, 0.08]")
-            .replace(
+            .edit("name = \"slab\"", &format!("name = \"{name}\""))
+            .edit("size = [0.8, 0.4, 0.2]", "size = [0.7, 0.7, 0.08]")
+            .edit(
                 "translate = [0.0, 0.0, 0.9]",
                 &format!("translate = [{x}, 0.0, {z}]"),
             )

@@ -14,6 +14,23 @@ width = 96
 height = 64
 "#;
 
+/// Edits of fixture text that fail when the text they replace is absent, so a fixture
+/// cannot silently stop testing what it says when the text it edits changes.
+pub trait Edit {
+    /// `self` with every `from` replaced by `to`; panics when `from` does not occur.
+    fn edit(&self, from: &str, to: &str) -> String;
+}
+
+impl Edit for str {
+    fn edit(&self, from: &str, to: &str) -> String {
+        assert!(
+            self.contains(from),
+            "fixture edit: {from:?} does not occur in\n{self}"
+        );
+        self.replace(from, to)
+    }
+}
+
 /// A test scene under the built-in sky.
 pub fn parse(header: &str, objects: &str) -> Scene {
     parse_lit(header, 1.0, objects)

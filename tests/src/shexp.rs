@@ -7,7 +7,7 @@ use runtime::{Backend, BackendError, FramePipeline, Kernel, RuntimeError, Vertex
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
 
-use crate::scenes::{parse, BALL, GROUND};
+use crate::scenes::{parse, Edit, BALL, GROUND};
 
 fn render<B: Backend>(backend: &B, scene: &Scene, frame: usize) -> (FramePipeline<B>, VertexData) {
     let pipeline = FramePipeline::new(backend, scene).expect("pipeline");
@@ -34,7 +34,7 @@ fn unshadowed(scene: &Scene, normal: [f32; 3], albedo: [f32; 3]) -> [f64; 3] {
 /// With its only blocker below the horizon of every ground vertex, the ground is shaded
 /// exactly as unshadowed transfer, by every exp method and order; every pair is culled.
 pub fn unoccluded_receiver_is_unshadowed<B: Backend>(backend: &B) {
-    let below = BALL.replace(
+    let below = BALL.edit(
         "translate = [0.0, 0.0, 1.0]",
         "translate = [0.0, 0.0, -2.0]",
     );
