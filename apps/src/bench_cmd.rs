@@ -17,7 +17,8 @@ use clap::Args;
 use runtime::reference::{compare, reference_frame, ReferenceFrame};
 use runtime::timing::{Stage, StageTimes};
 use runtime::{Backend, BackendError, FramePipeline, RuntimeError};
-use scene::Scene;
+use scene::{Method, Scene};
+use sh_exp::methods::ExpMethod;
 
 use crate::backends::with_backend;
 use crate::{memory, plot, InputError};
@@ -89,14 +90,14 @@ struct BenchScene {
     /// Scenes with the same geometry share one reference.
     reference: String,
     culling: &'static str,
-    methods: &'static [&'static str],
+    methods: &'static [Method],
     orders: Vec<usize>,
     scene: Scene,
 }
 
-const ALL_METHODS: &[&str] = &["psf", "ol", "hyb", "ps", "accurate"];
+const ALL_METHODS: &[Method] = &Method::ALL;
 /// Stiff cases are SHEXP's (their blockers are hundreds of exact spheres, not fields).
-const SHEXP_METHODS: &[&str] = &["ol", "hyb", "ps", "accurate"];
+const SHEXP_METHODS: &[Method] = &Method::SHEXP;
 /// PSF with hundreds of fields would hold gigabytes of fields: its series stop at 64.
 const MAX_PSF_FIELDS: usize = 64;
 
@@ -234,7 +235,7 @@ fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
             format!("sparse_{culling}"),
             "culling",
             256,
-            &["hyb"],
+            &[Method::Shexp(ExpMethod::HYB)],
             &[4],
             scene,
         );
@@ -380,10 +381,10 @@ fn matrix<B: Backend>(
                 progress.inc(1);
                 let mut scene = entry.scene.clone();
                 scene.order = order;
-                if *method == "psf" && blockers > MAX_PSF_FIELDS {
+                if *method == Method::Psf && blockers > MAX_PSF_FIELDS {
                     continue;
                 }
-                scene.use_method(method).map_err(anyhow::Error::msg)?;
+                scene.use_method(*method);
                 let exp = runtime::Kernel::Exp {
                     order: order as u32,
                     method: scene.method,

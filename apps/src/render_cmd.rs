@@ -9,7 +9,7 @@ use clap::Args;
 use runtime::reference::{compare, reference_frame, ErrorStats};
 use runtime::timing::StageTimes;
 use runtime::{Backend, FramePipeline, ImageFile, PairStats};
-use scene::Scene;
+use scene::{Method, Scene};
 
 use crate::backends::with_backend;
 use crate::scene_input::{load_scene, SceneArgs};
@@ -22,11 +22,10 @@ pub struct RenderArgs {
     /// Backend: one of those compiled in (cargo features; default build: cpu).
     #[arg(long, default_value = "cpu")]
     pub backend: String,
-    /// ol, hyb, ps or accurate: every blocker as its sphere set (SHEXP) with that exp
-    /// method; psf: rigid blockers by their occlusion fields (PSF), deforming ones by SHEXP
-    /// with the scene's exp method. Default: each object as the scene file says.
-    #[arg(long)]
-    pub method: Option<String>,
+    /// Every blocker by this method (default: each object as the scene file says): psf
+    /// keeps deforming blockers on SHEXP with the scene's exp method.
+    #[arg(long, value_enum)]
+    pub method: Option<Method>,
     /// SH order 2..=8 (default: the scene's).
     #[arg(long)]
     pub order: Option<usize>,
@@ -72,8 +71,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
         }
         scene.order = order;
     }
-    if let Some(method) = args.method.as_deref() {
-        scene.use_method(method).map_err(InputError)?;
+    if let Some(method) = args.method {
+        scene.use_method(method);
     }
     let frames: Vec<usize> = match (args.frame, args.frames) {
         (Some(k), _) if k < scene.frames => vec![k],
@@ -348,9 +347,9 @@ fn choose_for_budget<B: Backend>(backend: &B, scene: &Scene, budget: f64) -> Res
         let mut at_order = scene.clone();
         at_order.order = order;
         let mut reference = None;
-        for method in ["psf", "ol", "hyb", "ps", "accurate"] {
+        for method in Method::ALL {
             let mut candidate = at_order.clone();
-            candidate.use_method(method).map_err(anyhow::Error::msg)?;
+            candidate.use_method(method);
             let exp = runtime::Kernel::Exp {
                 order: order as u32,
                 method: candidate.method,

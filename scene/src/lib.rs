@@ -22,6 +22,7 @@
 pub mod animation;
 pub mod builtin;
 pub mod format;
+pub mod method;
 pub mod stiff;
 
 use glam::{DMat4, DQuat, DVec3, DVec4};
@@ -32,6 +33,7 @@ use sphere_fit::{Binding, Mesh, Sphere};
 use animation::{Clip, Skeleton, Track, TransformKey};
 
 pub use format::{load, parse};
+pub use method::Method;
 
 /// A scene that could not be read or makes no sense; names the file and the key.
 #[derive(Debug, thiserror::Error)]
@@ -321,16 +323,16 @@ impl Scene {
         }
     }
 
-    /// A method by the name `prt` spells it: `psf` ([`Self::use_psf`]) or an exp method
-    /// (`ol`, `hyb`, `ps`, `accurate`) for every blocker ([`Self::use_spheres`]).
-    pub fn use_method(&mut self, name: &str) -> Result<(), String> {
-        if name == "psf" {
-            self.use_psf();
-        } else {
-            self.method = name.parse().map_err(|e: String| format!("{e}, or psf"))?;
-            self.use_spheres();
+    /// Every blocker by `method`: PSF ([`Self::use_psf`]) or SHEXP by its exp method for
+    /// every blocker ([`Self::use_spheres`]).
+    pub fn use_method(&mut self, method: Method) {
+        match method {
+            Method::Psf => self.use_psf(),
+            Method::Shexp(exp) => {
+                self.method = exp;
+                self.use_spheres();
+            }
         }
-        Ok(())
     }
 }
 

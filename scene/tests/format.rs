@@ -69,7 +69,10 @@ fn default_scene_has_moving_rigid_blockers_and_a_local_light() {
 
 /// `text` with `from` replaced by `to`; fails when `from` does not occur.
 fn edit(text: &str, from: &str, to: &str) -> String {
-    assert!(text.contains(from), "fixture edit: {from:?} not in the fixture");
+    assert!(
+        text.contains(from),
+        "fixture edit: {from:?} not in the fixture"
+    );
     text.replace(from, to)
 }
 

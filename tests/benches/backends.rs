@@ -12,10 +12,10 @@
 
 use std::time::{Duration, Instant};
 
+use conformance::scenes::Edit;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use runtime::timing::Stage;
 use runtime::{Backend, FramePipeline, Kernel};
-use conformance::scenes::Edit;
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
 

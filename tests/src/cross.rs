@@ -2,6 +2,10 @@
 //! (see [`crate::compare`]). Instantiated for the GPU backends only.
 
 use runtime::{Backend, BackendError};
+use sh_exp::methods::ExpMethod;
+
+/// The exp methods the GPU kernels run (accurate is the CPU's alone).
+const GPU_EXP_METHODS: [ExpMethod; 3] = [ExpMethod::Ol, ExpMethod::HYB, ExpMethod::PS];
 
 use crate::compare::{compare_with_cpu, CaseReport, RADIANCE, STIFF_RADIANCE};
 use crate::scenes::{parse, parse_lit, slab, Edit, BALL, GROUND, LAMP};
@@ -40,11 +44,11 @@ pub fn stiff_cases_match_cpu<B: Backend>(backend: &B) {
         if case.spheres.iter().any(|s| s[3] <= 0.0) {
             continue;
         }
-        for method in ["ol", "hyb", "ps"] {
+        for method in GPU_EXP_METHODS {
             let mut scene =
                 scene::stiff::stiff_scene(case.name, &case.spheres).expect("a stiff scene");
-            scene.method = method.parse().expect("a method");
-            let name = format!("stiff_{}_{method}", case.name);
+            scene.method = method;
+            let name = format!("stiff_{}_{}", case.name, method.name());
             reports.push(compare_with_cpu(
                 backend,
                 &name,
@@ -57,11 +61,11 @@ pub fn stiff_cases_match_cpu<B: Backend>(backend: &B) {
     check(&reports);
 }
 
-/// One sphere over a plane, every GPU exp method at orders 2..=6.
+/// One sphere over a plane, every GPU exp method at every GPU order.
 pub fn methods_and_orders_match_cpu<B: Backend>(backend: &B) {
     let mut reports = Vec::new();
-    for order in 2..=6 {
-        for method in ["ol", "hyb", "ps"] {
+    for order in runtime::kernels::GPU_ORDERS {
+        for method in GPU_EXP_METHODS.map(|m| m.name()) {
             let scene = parse(
                 &format!("order = {order}\nmethod = \"{method}\"\nframes = 1"),
                 &format!("{GROUND}{BALL}"),

@@ -167,7 +167,10 @@ mod registration {
             ("cross.rs", include_str!("cross.rs"), &gpu),
         ] {
             let found = bodies(source);
-            assert!(!found.is_empty(), "{file} has no bodies: the scan is broken");
+            assert!(
+                !found.is_empty(),
+                "{file} has no bodies: the scan is broken"
+            );
             for body in found {
                 if !list.iter().any(|l| l == body) {
                     missing.push(format!("{file}: {body}"));
@@ -178,6 +181,9 @@ mod registration {
             missing.is_empty(),
             "bodies in no backend list (add them to lib.rs): {missing:?}"
         );
-        assert!(physical.len() >= 11 && gpu.len() >= 5, "{physical:?} {gpu:?}");
+        assert!(
+            physical.len() >= 11 && gpu.len() >= 5,
+            "{physical:?} {gpu:?}"
+        );
     }
 }
