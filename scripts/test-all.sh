@@ -31,6 +31,8 @@ export PRT_VULKAN_VALIDATION=1
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 
 cargo fmt --all --check
+# Lints: [workspace.lints] (unsafe_op_in_unsafe_fn, missing_docs) and clippy, as errors.
+cargo clippy --workspace --all-targets --features prt/wgpu,prt/vulkan -- -D warnings
 # Test profile is optimised (Cargo.toml), so numerical tests run at release speed. The
 # conformance suite fails when the GPU backends find no adapter, unless
 # PRT_ALLOW_NO_ADAPTER=1 is set (then it says so loudly).

@@ -19,7 +19,7 @@ use crate::InputError;
 pub enum ShCommand {
     /// Conventions, supported orders and table sizes.
     Info,
-    /// {"order":n,"dirs":[[x,y,z],...]} -> {"values":[[...],...]} (directions are normalised).
+    /// `{"order":n,"dirs":[[x,y,z],...]}` -> `{"values":[[...],...]}` (directions are normalised).
     Eval,
     /// {"order":n,"coeffs":[...],"matrix":[[..],[..],[..]]} -> {"coeffs":[...]}: f(R^T w).
     Rotate,
@@ -46,8 +46,8 @@ pub enum ShCommand {
     Exp,
     /// {"order":n,"coeffs":[...]} -> {"coeffs":[...]}: SH log (eigen-decomposition).
     Log,
-    /// {"order":n,"point":[x,y,z],"spheres":[[cx,cy,cz,r],...],"method":...} ->
-    /// {"log":[...],"visibility":[...],"ground_truth":[...]}.
+    /// `{"order":n,"point":[x,y,z],"spheres":[[cx,cy,cz,r],...],"method":...}` ->
+    /// `{"log":[...],"visibility":[...],"ground_truth":[...]}`.
     Spheres,
     /// {"coeffs":[...]} -> {"coeffs":[...]} between the Condon-Shortley basis (ours) and the
     /// basis without the phase.

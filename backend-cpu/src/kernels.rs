@@ -234,12 +234,15 @@ fn run_accumulate_log(
     Ok(())
 }
 
+/// A field kernel's decoded records, its samples and its rotations.
+type FieldInputs<'a> = (Vec<Field<'a>>, &'a [f32], &'a [f32]);
+
 /// The field kernels' records, samples and rotations, checked.
 fn field_inputs<'a>(
     bound: &Bound<'a>,
     order: usize,
     count: usize,
-) -> Result<(Vec<Field<'a>>, &'a [f32], &'a [f32]), BackendError> {
+) -> Result<FieldInputs<'a>, BackendError> {
     let (samples, rotations) = (bound.floats("samples")?, bound.floats("rotations")?);
     let fields = check_records(
         bound.kernel,

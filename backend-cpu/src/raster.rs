@@ -22,14 +22,18 @@ use rayon::prelude::*;
 /// A framebuffer of linear RGB and depth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
+    /// Pixels per row.
     pub width: usize,
+    /// Rows.
     pub height: usize,
     /// Row-major, row 0 at the top.
     pub color: Vec<[f32; 3]>,
+    /// Depth per pixel (NDC z), cleared to the far plane.
     pub depth: Vec<f32>,
 }
 
 impl Frame {
+    /// A frame cleared to `clear` and the far depth.
     pub fn new(width: usize, height: usize, clear: [f32; 3]) -> Self {
         Self {
             width,

@@ -1,3 +1,5 @@
+//! The reference rasterizer's rules: pixel centers, the top-left fill rule, clipping, depth and perspective-correct attributes.
+
 use backend_cpu::raster::{draw, Frame};
 
 /// Screen pixel (i, j) center in NDC for a `w x h` frame.

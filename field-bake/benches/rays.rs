@@ -2,6 +2,9 @@
 //! `../shared/data` when present, else a generated sphere; rays from every vertex along 256
 //! Fibonacci directions, on all cores.
 
+// criterion_group! defines a public function that cannot carry a doc comment.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use field_bake::rays::{fibonacci_sphere, RayScene};
 use rayon::prelude::*;

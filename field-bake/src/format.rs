@@ -23,15 +23,20 @@ use std::path::Path;
 
 use thiserror::Error;
 
+/// The first eight bytes of every baked file.
 pub const MAGIC: &[u8; 8] = b"PRTBAKE\0";
+/// The format version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
 const HEADER_LEN: usize = 64;
 
 /// What a file holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
+    /// Per-vertex PRT transfer vectors.
     Transfer = 1,
+    /// An object occlusion field on shells.
     OcclusionField = 2,
+    /// A source radiance field on shells.
     RadianceField = 3,
 }
 
@@ -49,7 +54,9 @@ impl Kind {
 /// One named array.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Array {
+    /// 32-bit floats.
     F32(Vec<f32>),
+    /// 64-bit floats.
     F64(Vec<f64>),
     /// IEEE binary16 bit patterns (optional compact storage of fields).
     F16(Vec<u16>),
@@ -78,6 +85,7 @@ impl Array {
         }
     }
 
+    /// Values held.
     pub fn len(&self) -> usize {
         match self {
             Array::F32(v) => v.len(),
@@ -86,6 +94,7 @@ impl Array {
         }
     }
 
+    /// Whether it holds no value.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -106,32 +115,66 @@ impl Array {
 /// A whole baked file in memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BakeFile {
+    /// What the file holds.
     pub kind: Kind,
+    /// SH order.
     pub order: u32,
+    /// Dimensions of the bake (by kind: vertices, shells, face, rays).
     pub dims: [u32; 4],
+    /// FNV-1a hash of the source mesh it was baked from.
     pub source_hash: u64,
+    /// Named arrays.
     pub sections: Vec<(String, Array)>,
 }
 
 /// Why a file cannot be read.
 #[derive(Debug, Error, PartialEq)]
 pub enum FormatError {
+    /// The file ends early.
     #[error("truncated: {0}")]
     Truncated(String),
+    /// Not a baked file.
     #[error("not a baked file (bad magic)")]
     BadMagic,
+    /// A format version this build cannot read.
     #[error("format version {found}, this build reads {expected}")]
-    WrongVersion { found: u32, expected: u32 },
+    WrongVersion {
+        /// The file's version.
+        found: u32,
+        /// The version this build reads.
+        expected: u32,
+    },
+    /// A kind code this build does not know.
     #[error("unknown kind {0}")]
     UnknownKind(u32),
+    /// Another kind of bake than asked for.
     #[error("holds {found:?}, expected {expected:?}")]
-    WrongKind { found: Kind, expected: Kind },
+    WrongKind {
+        /// The file's kind.
+        found: Kind,
+        /// The kind asked for.
+        expected: Kind,
+    },
+    /// Another order than asked for.
     #[error("SH order {found}, expected {expected}")]
-    WrongOrder { found: u32, expected: u32 },
+    WrongOrder {
+        /// The file's order.
+        found: u32,
+        /// The order asked for.
+        expected: u32,
+    },
+    /// The content does not match its checksum.
     #[error("checksum {found:08x} does not match the header's {expected:08x} (corrupt)")]
-    Checksum { found: u32, expected: u32 },
+    Checksum {
+        /// CRC-32 of the bytes read.
+        found: u32,
+        /// CRC-32 the header states.
+        expected: u32,
+    },
+    /// Sections or dimensions that contradict each other.
     #[error("malformed: {0}")]
     Malformed(String),
+    /// Reading or writing failed.
     #[error("{0}")]
     Io(String),
 }
@@ -173,6 +216,7 @@ impl BakeFile {
             .map(|(_, a)| a)
     }
 
+    /// The file's bytes: header, sections, CRC-32 over both.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut payload = Vec::new();
         for (name, array) in &self.sections {

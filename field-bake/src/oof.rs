@@ -34,12 +34,15 @@ pub const BAKE_REVISION: u32 = 2;
 /// How finely a field is sampled.
 #[derive(Clone, Copy, Debug)]
 pub struct OofParams {
+    /// Shells from `inner` to `outer` radii.
     pub shells: usize,
     /// Texels along a cube face edge.
     pub face: usize,
     /// Rays per sample point.
     pub rays: usize,
+    /// Innermost shell radius, in bounding radii.
     pub inner: f64,
+    /// Outermost shell radius, in bounding radii.
     pub outer: f64,
 }
 
@@ -59,13 +62,19 @@ impl Default for OofParams {
 /// (the SH radiance of a light source seen from each point, per unit radiance).
 #[derive(Clone, Debug)]
 pub struct ShellField {
+    /// Occlusion or source radiance field.
     pub kind: Kind,
     /// For radiance fields: the light's RGB radiance (the stored field is per unit radiance).
     pub radiance: [f64; 3],
+    /// SH order.
     pub order: usize,
+    /// Center of the shells, object frame.
     pub center: DVec3,
+    /// The object's bounding radius about `center`.
     pub radius: f64,
+    /// Radius of every shell, innermost first.
     pub shell_radii: Vec<f64>,
+    /// Texels along a cube face edge.
     pub face: usize,
     /// `shells x 6 x face x face` OCVs of `order^2` coefficients.
     pub ocv: Vec<f32>,
@@ -75,11 +84,17 @@ pub struct ShellField {
 /// `center`, each `6 x face x face` texels of `order^2` coefficients.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShellLayout {
+    /// SH order.
     pub order: usize,
+    /// Center of the shells.
     pub center: [f64; 3],
+    /// Innermost shell radius.
     pub first: f64,
+    /// Outermost shell radius.
     pub last: f64,
+    /// Shells (at least two).
     pub shells: usize,
+    /// Texels along a cube face edge.
     pub face: usize,
 }
 
@@ -367,6 +382,7 @@ impl ShellField {
         }
     }
 
+    /// A field read from a baked file (kind, dimensions and section lengths checked).
     pub fn from_file(file: &BakeFile) -> Result<ShellField, FormatError> {
         let missing = |name: &str| FormatError::Malformed(format!("no '{name}' section"));
         let [shells, face, six, _] = file.dims.map(|d| d as usize);
@@ -421,7 +437,9 @@ impl ShellField {
 /// Rays cast and time taken by a bake.
 #[derive(Clone, Copy, Debug)]
 pub struct BakeStats {
+    /// Rays cast.
     pub rays: u64,
+    /// Wall-clock seconds.
     pub seconds: f64,
 }
 

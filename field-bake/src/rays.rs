@@ -23,6 +23,7 @@ fn v3a(p: DVec3) -> Vec3A {
 }
 
 impl RayScene {
+    /// Builds the BVH over `mesh`'s triangles.
     pub fn new(mesh: &Mesh) -> Self {
         let triangles = mesh.bvh_triangles();
         let bvh = build_cwbvh_from_tris(

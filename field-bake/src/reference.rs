@@ -20,6 +20,7 @@ use crate::rays::{fibonacci_sphere, RayScene};
 /// One receiver's reference shading.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Shading {
+    /// Outgoing radiance per channel.
     pub rgb: [f64; 3],
     /// One standard error per channel.
     pub standard_error: [f64; 3],

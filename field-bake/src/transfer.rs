@@ -31,20 +31,31 @@ pub enum TransferKind {
     /// Shadowed plus `bounces` diffuse interreflections off the mesh with `albedo`: each
     /// blocked direction brings the previous bounce's transfer, interpolated at the hit,
     /// times the albedo (Sloan 2002); back faces reflect nothing.
-    Interreflected { bounces: usize, albedo: f64 },
+    Interreflected {
+        /// Diffuse bounces.
+        bounces: usize,
+        /// Albedo of the mesh for the bounces.
+        albedo: f64,
+    },
 }
 
 /// A finished bake with its statistics.
 pub struct TransferBake {
+    /// SH order.
     pub order: usize,
+    /// Unshadowed, shadowed or interreflected.
     pub kind: TransferKind,
+    /// Directions integrated per vertex.
     pub directions: usize,
+    /// Area-weighted vertex normals used.
     pub normals: Vec<DVec3>,
     /// `vertices x order^2`, row per vertex.
     pub transfer: Vec<f64>,
     /// RMS over vertices of the unshadowed estimate's L2 distance to the closed form.
     pub error_estimate: f64,
+    /// Rays cast.
     pub rays: u64,
+    /// Wall-clock seconds.
     pub seconds: f64,
 }
 

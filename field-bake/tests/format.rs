@@ -1,3 +1,5 @@
+//! The baked file format: round trips, and every kind of damage or mismatch refused with its own error.
+
 use field_bake::format::{Array, BakeFile, FormatError, Kind, FORMAT_VERSION};
 use sh_core::sampling::SplitMix64;
 

@@ -1,3 +1,5 @@
+//! Object occlusion and source radiance fields on shells: against direct ray-traced projections, interpolation error, file round trips.
+
 use field_bake::oof::{direct_ocv, interpolation_error, OofParams, ShellField};
 use field_bake::rays::{fibonacci_sphere, RayScene};
 use field_bake::BakeFile;

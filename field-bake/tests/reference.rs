@@ -1,3 +1,5 @@
+//! The ray-traced reference shading of posed scenes against closed forms and baked transfer.
+
 use field_bake::reference::ReferenceScene;
 use field_bake::transfer::{bake_transfer, TransferKind};
 use glam::{DMat4, DVec3};

@@ -1,3 +1,5 @@
+//! PRT transfer baking: unshadowed transfer against its closed form, shadowed transfer, interreflection.
+
 use field_bake::transfer::{bake_transfer, unshadowed_closed_form, vertex_normals, TransferKind};
 use glam::DVec3;
 use sphere_fit::Mesh;

@@ -13,7 +13,7 @@
 //!
 //! Design decisions:
 //! - The binding declarations stay written by hand in the WGSL, where a reader of a kernel
-//!   needs them; the naga test [`tests`] checks each against the contract (name, number,
+//!   needs them; the naga test (`src/tests.rs`) checks each against the contract (name, number,
 //!   access, element type), so a swap fails `cargo test` without a device.
 //! - Structs shared with the host are never written in WGSL: they are generated from their
 //!   `gpu_struct!` definitions, and the same test compares naga's offsets with Rust's.

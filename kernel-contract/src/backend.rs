@@ -34,23 +34,35 @@ pub struct AdapterInfo {
 #[derive(Debug, thiserror::Error)]
 pub enum BackendError {
     #[error("no adapter: {0}")]
+    /// No device to run on (no driver, no suitable adapter).
     NoAdapter(String),
     #[error("kernel {kernel} is not supported here: {reason}")]
+    /// The backend cannot run this kernel (its order, its exp method).
     Unsupported {
+        /// The kernel's name.
         kernel: &'static str,
+        /// Why not.
         reason: String,
     },
     #[error("kernel {kernel}: {reason}")]
+    /// The buffers of a dispatch do not fit the kernel's contract.
     Bindings {
+        /// The kernel's name.
         kernel: &'static str,
+        /// What does not fit.
         reason: String,
     },
     #[error("device: {0}")]
+    /// Any other failure of the device or its API.
     Device(String),
     #[error("buffer {label} needs {bytes} bytes; this device binds at most {limit} bytes per storage buffer (a smaller scene, a lower order, or the cpu backend)")]
+    /// A buffer beyond what the device can bind.
     TooLarge {
+        /// The buffer's label.
         label: &'static str,
+        /// Bytes it needs.
         bytes: u64,
+        /// Bytes the device binds at most.
         limit: u64,
     },
 }
@@ -75,17 +87,22 @@ impl BackendError {
 /// `width x height` image cleared to `clear` (rules: `backend-cpu`'s `raster` module).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RasterPass {
+    /// Pixels per row.
     pub width: u32,
+    /// Rows.
     pub height: u32,
     /// World to clip space, column-major.
     pub view_projection: [f32; 16],
+    /// Linear RGB of the background.
     pub clear: [f32; 3],
 }
 
 /// A device that runs the pipelines' kernels.
 pub trait Backend {
+    /// A buffer of 32-bit words on the device.
     type Buffer;
 
+    /// What runs the kernels.
     fn adapter_info(&self) -> AdapterInfo;
 
     /// A zeroed buffer of `words` 32-bit words (at least one).

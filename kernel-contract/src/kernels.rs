@@ -153,9 +153,13 @@ pub enum Presence {
 pub struct Binding {
     /// The name, identical in the WGSL declaration and in the pipeline's dispatches.
     pub name: &'static str,
+    /// What each element is.
     pub element: Element,
+    /// How much of it a dispatch reads or writes.
     pub extent: Extent,
+    /// Read or written.
     pub access: Access,
+    /// When it is bound.
     pub presence: Presence,
 }
 

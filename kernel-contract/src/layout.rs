@@ -1,5 +1,5 @@
 //! Records and parameter blocks shared by the host, the CPU kernels and the WGSL kernels,
-//! each written once as a `#[repr(C)]` struct by [`gpu_struct!`]. The macro also records
+//! each written once as a `#[repr(C)]` struct by [`gpu_struct!`](crate::gpu_struct). The macro also records
 //! every field's name, byte offset and WGSL type ([`GpuStruct::FIELDS`]), from which
 //! gpu-kernels writes the WGSL declaration of the struct, and gpu-kernels' naga test checks
 //! the offsets naga lays out against Rust's.

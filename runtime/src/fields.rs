@@ -16,9 +16,11 @@ use sphere_fit::Mesh;
 /// Where a field came from.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Provenance {
+    /// Read from this cache file.
     Cached(PathBuf),
     /// Baked now; `Some(reason)` when a cached file was there and was rejected.
     Baked {
+        /// Why a cached file was rejected, if there was one.
         rejected: Option<String>,
     },
 }
@@ -26,10 +28,12 @@ pub enum Provenance {
 /// The on-disk cache (or none).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FieldCache {
+    /// The cache directory; `None`: every field is baked.
     pub dir: Option<PathBuf>,
 }
 
 impl FieldCache {
+    /// The cache `$PRT_CACHE_DIR` names (`off`: none), else `$XDG_CACHE_HOME/prt` or `~/.cache/prt`.
     pub fn from_env() -> Self {
         let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
         let dir = match var("PRT_CACHE_DIR") {

@@ -7,7 +7,9 @@ pub use kernel_contract::Image;
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: {reason}")]
 pub struct WriteError {
+    /// The file.
     pub path: String,
+    /// What failed.
     pub reason: String,
 }
 

@@ -9,7 +9,7 @@
 //! - [`shells`]: sets of shell fields on a backend and their per-frame
 //!   [`kernels::FieldRecord`]s; [`fields`]: baked occlusion and radiance fields, cached on
 //!   disk with stale and corrupt files detected and rebuilt.
-//! - [`reference`]: ray-traced ground truth for the same frame and its error statistics.
+//! - [`reference`](mod@reference): ray-traced ground truth for the same frame and its error statistics.
 //! - [`image`]: frames and their PNG/EXR output; [`timing`]: time per [`timing::Stage`].
 //!
 //! Design decisions:
@@ -40,7 +40,9 @@ pub use pipeline::{FramePipeline, FrameResult, PairStats, Plan, VertexData};
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     #[error(transparent)]
+    /// The backend failed.
     Backend(#[from] BackendError),
     #[error("{0}")]
+    /// The scene cannot be run as given (the message names the object).
     Scene(String),
 }

@@ -22,10 +22,13 @@ use sphere_fit::SurfaceQuery;
 
 /// Reference radiance per vertex (all objects, object order).
 pub struct ReferenceFrame {
+    /// Traced outgoing radiance per vertex.
     pub radiance: Vec<[f64; 3]>,
     /// One standard error per channel of the ray estimate.
     pub standard_error: Vec<[f64; 3]>,
+    /// Whether each vertex receives shadows.
     pub receiver: Vec<bool>,
+    /// Whether each vertex lies inside another object (no light reaches it; left out of errors).
     pub buried: Vec<bool>,
     /// Wall-clock seconds of the ray tracing.
     pub seconds: f64,
@@ -118,16 +121,21 @@ pub fn reference_frame(scene: &Scene, frame: usize, rays: usize, seed: u64) -> R
 /// channels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ErrorStats {
+    /// Root mean square error over the vertices and channels.
     pub rmse: f64,
+    /// Largest absolute error.
     pub max: f64,
     /// Mean reference radiance over the same vertices and channels (for relative figures).
     pub mean_reference: f64,
     /// Mean standard error of the reference's ray estimate.
     pub mean_standard_error: f64,
+    /// Vertices compared.
     pub vertices: usize,
+    /// Receivers left out as buried inside another object.
     pub buried: usize,
 }
 
+/// The error of `radiance` against `reference` over its visible receivers.
 pub fn compare(radiance: &[[f32; 3]], reference: &ReferenceFrame) -> ErrorStats {
     let (mut sum2, mut max, mut sum_ref, mut sum_se, mut count, mut buried) =
         (0.0, 0.0f64, 0.0, 0.0, 0usize, 0usize);

@@ -22,8 +22,11 @@ struct Member {
 /// The fields of one kind, uploaded.
 pub struct ShellSet<B: Backend> {
     members: Vec<Member>,
+    /// Per-frame [`FieldRecord`]s, one per member.
     pub records: B::Buffer,
+    /// Every member's field samples, one after another.
     pub data: B::Buffer,
+    /// Per-frame packed SH rotations (object to world), one block per member.
     pub rotations: B::Buffer,
     /// Bytes of field samples on the device.
     pub bytes: usize,
@@ -83,10 +86,12 @@ impl<B: Backend> ShellSet<B> {
         self.members.iter().position(|m| m.object == object)
     }
 
+    /// Members of the set.
     pub fn len(&self) -> usize {
         self.members.len()
     }
 
+    /// Whether the set has no member.
     pub fn is_empty(&self) -> bool {
         self.members.is_empty()
     }

@@ -9,13 +9,18 @@ use glam::{DMat4, DQuat, DVec3};
 /// One key of a rigid transform: `T(translate) R(rotate) S(scale)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TransformKey {
+    /// Seconds.
     pub time: f64,
+    /// Translation.
     pub translate: DVec3,
+    /// Rotation.
     pub rotate: DQuat,
+    /// Uniform scale.
     pub scale: f64,
 }
 
 impl TransformKey {
+    /// The identity transform at `time`.
     pub fn identity(time: f64) -> Self {
         Self {
             time,
@@ -37,6 +42,7 @@ impl TransformKey {
 /// The keys of a rigid object's object-to-world transform (at least one).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Track {
+    /// Keys in time order.
     pub keys: Vec<TransformKey>,
 }
 
@@ -56,6 +62,7 @@ fn bracket<K>(keys: &[K], time: impl Fn(&K) -> f64, t: f64) -> (usize, usize, f6
 }
 
 impl Track {
+    /// A track that holds the identity.
     pub fn fixed() -> Self {
         Self {
             keys: vec![TransformKey::identity(0.0)],
@@ -74,6 +81,7 @@ impl Track {
         }
     }
 
+    /// The object-to-world matrix at `t` (linear between keys, slerp for rotation, held past the ends).
     pub fn at(&self, t: f64) -> DMat4 {
         self.key_at(t).matrix()
     }
@@ -82,15 +90,20 @@ impl Track {
 /// A bone: rest head and tail in object space, its parent before it in the skeleton.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bone {
+    /// The bone's name.
     pub name: String,
+    /// Its parent's index (parents come first).
     pub parent: Option<usize>,
+    /// Rest head, object space.
     pub head: DVec3,
+    /// Rest tail, object space.
     pub tail: DVec3,
 }
 
 /// Bones ordered parents first.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Skeleton {
+    /// The bones.
     pub bones: Vec<Bone>,
 }
 
@@ -98,19 +111,25 @@ pub struct Skeleton {
 /// parent's frame).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BoneKey {
+    /// Seconds into the clip.
     pub time: f64,
+    /// Rotation about the bone's head.
     pub rotate: DQuat,
+    /// Translation in the parent's frame.
     pub translate: DVec3,
 }
 
 /// Per-bone key lists (empty: the bone keeps its rest pose), evaluated modulo `period`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Clip {
+    /// Seconds per loop.
     pub period: f64,
+    /// Keys per bone, in time order.
     pub tracks: Vec<Vec<BoneKey>>,
 }
 
 impl Skeleton {
+    /// The index of the bone called `name`.
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.bones.iter().position(|b| b.name == name)
     }

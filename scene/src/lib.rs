@@ -1,9 +1,9 @@
 //! # scene: what the runtime renders
 //!
 //! A [`Scene`] is objects (rest meshes in object space with albedo, a keyframed rigid
-//! [`Track`](animation::Track), optionally a skeleton and clip), which of them receive
+//! [`animation::Track`], optionally a skeleton and clip), which of them receive
 //! shadows and which block light as sphere sets, an environment light in SH, a camera, and
-//! the frame range. Scenes come from a TOML file ([`format`], documented there) or from
+//! the frame range. Scenes come from a TOML file ([`format`](mod@format), documented there) or from
 //! [`default_scene`], which needs no files; [`stiff`] turns sh-exp's stiff cases into
 //! scenes.
 //!
@@ -39,21 +39,32 @@ pub use method::Method;
 #[derive(Debug, thiserror::Error)]
 #[error("{file}: {key}: {reason}")]
 pub struct SceneError {
+    /// The scene file.
     pub file: String,
+    /// The key, as `table.key` or `object[k] 'name'.key`.
     pub key: String,
+    /// What is wrong.
     pub reason: String,
 }
 
 /// A perspective camera; `fov_deg` is the vertical field of view.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
+    /// Eye position.
     pub eye: DVec3,
+    /// The point looked at.
     pub target: DVec3,
+    /// Up direction.
     pub up: DVec3,
+    /// Vertical field of view in degrees.
     pub fov_deg: f64,
+    /// Image width in pixels.
     pub width: usize,
+    /// Image height in pixels.
     pub height: usize,
+    /// Near plane distance.
     pub near: f64,
+    /// Far plane distance.
     pub far: f64,
 }
 
@@ -134,6 +145,7 @@ impl Light {
 /// How an object blocks light in the pipeline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BlockerKind {
+    /// It blocks nothing.
     None,
     /// Its sphere set (SHEXP).
     Spheres,
@@ -146,13 +158,16 @@ pub enum BlockerKind {
 pub struct SphereBlocker {
     /// Rest pose, object space.
     pub spheres: Vec<Sphere>,
+    /// Per sphere, its bones and weights.
     pub bindings: Vec<Binding>,
 }
 
 /// A skeleton with its clip and per-vertex weights.
 #[derive(Clone, Debug)]
 pub struct Rig {
+    /// The bones.
     pub skeleton: Skeleton,
+    /// The animation clip.
     pub clip: Clip,
     /// Per vertex `(bone, weight)`, weights summing to one.
     pub weights: Vec<Vec<(u32, f64)>>,
@@ -161,11 +176,13 @@ pub struct Rig {
 /// One object of the scene.
 #[derive(Clone, Debug)]
 pub struct Object {
+    /// The object's name (unique in the scene).
     pub name: String,
     /// Rest pose, object space, validated.
     pub mesh: Mesh,
     /// Area-weighted rest normals.
     pub normals: Vec<DVec3>,
+    /// Diffuse albedo per channel.
     pub albedo: [f64; 3],
     /// Shaded with shadows (false: unshadowed diffuse).
     pub receiver: bool,
@@ -181,7 +198,9 @@ pub struct Object {
     /// representation); for local lights, their source radiance field. The runtime bakes
     /// it at its order when it sets up.
     pub field: Option<field_bake::oof::OofParams>,
+    /// Object-to-world transform over time.
     pub track: Track,
+    /// Skeleton, clip and weights of a skinned object.
     pub rig: Option<Rig>,
 }
 
@@ -288,14 +307,23 @@ impl Default for Culling {
 pub struct Scene {
     /// The file it came from, or `<default scene>`.
     pub source: String,
+    /// SH order.
     pub order: usize,
+    /// The exp method of sphere blockers.
     pub method: ExpMethod,
+    /// Frames rendered by default.
     pub frames: usize,
+    /// Frames per second (frame k is at time k / fps).
     pub fps: f64,
+    /// Exposure of the tone mapping.
     pub exposure: f64,
+    /// The camera.
     pub camera: Camera,
+    /// The environment light.
     pub light: Light,
+    /// Culling of vertex-sphere pairs.
     pub culling: Culling,
+    /// Every object.
     pub objects: Vec<Object>,
 }
 

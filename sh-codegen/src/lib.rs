@@ -40,8 +40,11 @@ pub(crate) fn literal(x: f64) -> String {
 
 /// Where the generated files live, relative to this crate.
 pub const EVAL_PATH: &str = "../sh-core/src/generated/eval.rs";
+/// Where `product_source` is written, from sh-codegen's directory.
 pub const PRODUCT_PATH: &str = "../sh-core/src/generated/product.rs";
+/// Where `rotation_source` is written.
 pub const ROTATION_PATH: &str = "../sh-core/src/generated/rotation.rs";
+/// Where `wgsl_source` is written.
 pub const WGSL_PATH: &str = "../gpu-kernels/shaders/sh.wgsl";
 
 /// Every generated file with the function that writes it.

@@ -31,8 +31,11 @@ pub struct PairGroup {
 /// The factored plan of an order's product (or square) and its multiply count.
 #[derive(Clone, Debug)]
 pub struct ProductPlan {
+    /// SH order.
     pub order: usize,
+    /// The Gaunt terms grouped by the pair they are factored on.
     pub groups: Vec<PairGroup>,
+    /// Multiplies of the emitted code.
     pub multiplies: usize,
 }
 

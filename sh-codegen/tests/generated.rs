@@ -1,3 +1,5 @@
+//! The generated files are fresh (regenerated in memory and compared) and their multiply counts are what the plans say.
+
 use std::path::Path;
 
 fn checked_in(path: &str) -> String {

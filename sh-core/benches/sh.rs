@@ -3,6 +3,9 @@
 //!
 //! `cargo bench -p sh-core --bench sh`
 
+// criterion_group! defines a public function that cannot carry a doc comment.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use sh_core::{eval, eval_recurrence, num_coeffs, product, product_sparse, square, Rotation};
 use std::hint::black_box;

@@ -21,7 +21,9 @@ use crate::ShError;
 /// An RGB float image in the lat-long convention.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LatLongImage {
+    /// Pixels per row.
     pub width: usize,
+    /// Rows.
     pub height: usize,
     /// Row-major, row 0 at the top (`theta = 0`).
     pub pixels: Vec<[f32; 3]>,
@@ -274,6 +276,7 @@ fn write_pfm(image: &LatLongImage) -> Vec<u8> {
 /// A cube map of six square RGB faces (see the module docs for the convention).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CubeMap {
+    /// Texels along a face's side.
     pub size: usize,
     /// Faces +X, -X, +Y, -Y, +Z, -Z, each row-major `size x size`.
     pub faces: [Vec<[f32; 3]>; 6],

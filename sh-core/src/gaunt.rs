@@ -118,9 +118,13 @@ pub fn real_gaunt(i: usize, j: usize, k: usize) -> f64 {
 /// One nonzero entry of the tensor.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GauntEntry {
+    /// Output coefficient index.
     pub i: u16,
+    /// First input coefficient index.
     pub j: u16,
+    /// Second input coefficient index.
     pub k: u16,
+    /// The integral of the three basis functions.
     pub value: f64,
 }
 

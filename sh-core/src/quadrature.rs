@@ -55,7 +55,9 @@ fn legendre_and_derivative(n: usize, x: f64) -> (f64, f64) {
 /// A set of unit directions with weights that sum to `4*pi`.
 #[derive(Clone, Debug)]
 pub struct SphereQuadrature {
+    /// Unit directions.
     pub directions: Vec<[f64; 3]>,
+    /// Solid-angle weights (summing to 4 pi).
     pub weights: Vec<f64>,
 }
 
@@ -87,10 +89,12 @@ impl SphereQuadrature {
         Self::gauss_product(degree / 2 + 1, degree + 1)
     }
 
+    /// Directions.
     pub fn len(&self) -> usize {
         self.weights.len()
     }
 
+    /// Whether it has no direction.
     pub fn is_empty(&self) -> bool {
         self.weights.is_empty()
     }

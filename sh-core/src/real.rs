@@ -25,22 +25,37 @@ pub trait Real:
     + MulAssign
     + DivAssign
 {
+    /// 0.
     const ZERO: Self;
+    /// 1.
     const ONE: Self;
     /// Machine epsilon of the type.
     const EPSILON: Self;
+    /// From f64 (rounded for f32).
     fn from_f64(x: f64) -> Self;
+    /// To f64.
     fn to_f64(self) -> f64;
+    /// Square root.
     fn sqrt(self) -> Self;
+    /// Sine.
     fn sin(self) -> Self;
+    /// Cosine.
     fn cos(self) -> Self;
+    /// Arc cosine.
     fn acos(self) -> Self;
+    /// Four-quadrant arc tangent of `self / x`.
     fn atan2(self, x: Self) -> Self;
+    /// `e^self`.
     fn exp(self) -> Self;
+    /// Natural logarithm.
     fn ln(self) -> Self;
+    /// Absolute value.
     fn abs(self) -> Self;
+    /// The larger.
     fn max(self, other: Self) -> Self;
+    /// The smaller.
     fn min(self, other: Self) -> Self;
+    /// Neither infinite nor NaN.
     fn is_finite(self) -> bool;
 }
 

@@ -167,6 +167,7 @@ impl<T: Real> Rotation<T> {
         Self { order, blocks }
     }
 
+    /// The SH order it rotates.
     pub fn order(&self) -> usize {
         self.order
     }

@@ -1,3 +1,5 @@
+//! The SH basis against values computed outside the project (DirectXMath's convention) and the Legendre recurrence.
+
 mod common;
 
 use common::*;

@@ -1,3 +1,5 @@
+//! Environment projection: lat-long and cube-map images, solid angles, and bad images refused.
+
 mod common;
 
 use common::*;

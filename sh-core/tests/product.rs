@@ -1,3 +1,5 @@
+//! SH products: generated straight-line code against the sparse Gaunt loop and quadrature.
+
 mod common;
 
 use common::*;

@@ -1,3 +1,5 @@
+//! SH rotation: generated band matrices against the looped recurrence, against evaluation at rotated directions, and non-rotations refused.
+
 mod common;
 
 use common::*;

@@ -1,3 +1,5 @@
+//! Zonal harmonics: rotation to an axis, cap visibility and the clamped cosine against closed forms.
+
 mod common;
 
 use common::*;

@@ -2,6 +2,9 @@
 //!
 //! `cargo bench -p sh-exp --bench exp`
 
+// criterion_group! defines a public function that cannot carry a doc comment.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use sh_core::sampling::SplitMix64;
 use sh_exp::{accumulate_log, exp, ExpMethod, HasTables};

@@ -17,13 +17,19 @@ pub enum ExpMethod {
     /// Product series: `f^` is scaled by `2^-s` into `|f^| <= 1` (`s = 0` when it already is),
     /// the Taylor series is summed with `terms` products (Horner), then squared `s` times.
     /// Truncation error below `1/(terms+1)!` relative before the squarings.
-    Ps { terms: usize },
+    Ps {
+        /// Series terms.
+        terms: usize,
+    },
     /// Optimal linear: `exp(f^) ~ a(|f^|) 1 + b(|f^|) f^` from the fitted table; one scalar
     /// lookup and `n^2` multiply-adds. Inputs beyond the table (`|f^| > 8`) are clamped.
     Ol,
     /// Scaling and squaring: `f^` is scaled by `2^-k` into `|f^| <= threshold`, OL is applied,
     /// then the result is squared `k` times with the generated squaring code.
-    Hyb { threshold: f64 },
+    Hyb {
+        /// The bound on `|f^|` before OL.
+        threshold: f64,
+    },
 }
 
 impl ExpMethod {
@@ -39,6 +45,7 @@ impl ExpMethod {
         ExpMethod::HYB,
     ];
 
+    /// The name reports and scene files use.
     pub fn name(self) -> &'static str {
         match self {
             ExpMethod::Accurate => "accurate",

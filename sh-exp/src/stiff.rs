@@ -7,8 +7,11 @@ use sh_core::sampling::SplitMix64;
 
 /// One named configuration of sphere blockers.
 pub struct StiffCase {
+    /// Short name (a scene and report key).
     pub name: &'static str,
+    /// What the case stresses.
     pub what: &'static str,
+    /// Spheres as `[x, y, z, r]` about a receiver at the origin.
     pub spheres: Vec<[f64; 4]>,
 }
 

@@ -28,6 +28,7 @@ pub const OL_MAX_NORM: f64 = 8.0;
 /// The zonal log of the visibility of a sphere that subtends half-angle `theta_s`, tabulated.
 #[derive(Clone, Debug)]
 pub struct SphereLogTable<T> {
+    /// SH order.
     pub order: usize,
     /// `(THETA_INTERVALS + 1) x order`, row `k` at `theta_s = k pi / (2 THETA_INTERVALS)`.
     pub values: Vec<T>,
@@ -36,6 +37,7 @@ pub struct SphereLogTable<T> {
 }
 
 impl SphereLogTable<f64> {
+    /// Builds the table at `order` (f64).
     pub fn build(order: usize) -> Self {
         let values: Vec<f64> = (0..=THETA_INTERVALS)
             .into_par_iter()
@@ -70,6 +72,7 @@ impl<T: Real> SphereLogTable<T> {
         }
     }
 
+    /// The table in another precision.
     pub fn cast<U: Real>(&self) -> SphereLogTable<U> {
         SphereLogTable {
             order: self.order,
@@ -86,9 +89,11 @@ impl<T: Real> SphereLogTable<T> {
 /// The optimal-linear approximation `exp(f^) ~ a(|f^|) 1 + b(|f^|) f^`, tabulated.
 #[derive(Clone, Debug)]
 pub struct OlTable<T> {
+    /// SH order.
     pub order: usize,
     /// `OL_ENTRIES` values at `|f^| = k OL_MAX_NORM / (OL_ENTRIES - 1)`.
     pub a: Vec<T>,
+    /// The `b` entries at the same norms.
     pub b: Vec<T>,
     /// How many fitting samples fell in range (for reports).
     pub samples: usize,
@@ -101,6 +106,7 @@ pub struct OlTable<T> {
 pub const OL_FIT_CONFIGURATIONS: usize = 20000;
 
 impl OlTable<f64> {
+    /// Fits the table at `order` (seeded, f64).
     pub fn build(order: usize, spheres: &SphereLogTable<f64>) -> Self {
         let n = num_coeffs(order);
         // Each sample: (|f^|, f^ . e, |f^|^2, e_0) with e = exp(f^) by the accurate method.
@@ -203,6 +209,7 @@ impl<T: Real> OlTable<T> {
         )
     }
 
+    /// The table in another precision.
     pub fn cast<U: Real>(&self) -> OlTable<U> {
         let cast = |v: &[T]| v.iter().map(|x| U::from_f64(x.to_f64())).collect();
         OlTable {
@@ -217,7 +224,9 @@ impl<T: Real> OlTable<T> {
 /// Both tables of one order.
 #[derive(Clone, Debug)]
 pub struct ExpTables<T> {
+    /// The sphere log table.
     pub spheres: SphereLogTable<T>,
+    /// The OL table.
     pub ol: OlTable<T>,
 }
 

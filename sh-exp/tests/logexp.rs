@@ -1,3 +1,5 @@
+//! SH log and exp by eigen-decomposition: round trips, the eigenvalue floor, zonal logs and the tables.
+
 use sh_core::zonal::{cap_visibility, rotate_zonal_to, zonal_to_full};
 use sh_exp::logexp::{exp_accurate, log, log_zonal, EIGEN_FLOOR, SQRT_4PI};
 use sh_exp::tables::{HasTables, OL_ENTRIES, THETA_INTERVALS};

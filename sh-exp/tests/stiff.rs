@@ -9,6 +9,7 @@ use sh_exp::stiff::{l2_distance, value_range};
 use sh_exp::truth::union_visibility;
 use sh_exp::{accumulate_log, exp, ExpMethod};
 
+/// What a stiff case's reconstructed visibility must satisfy.
 pub struct Bounds {
     /// Reconstructed visibility must lie in `[low, high]` on a 32 x 64 direction grid.
     low: f64,

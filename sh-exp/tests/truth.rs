@@ -1,3 +1,5 @@
+//! The exact union-of-caps ground truth against sampled visibility.
+
 use sh_exp::truth::{union_projection, union_visibility};
 use std::f64::consts::PI;
 

@@ -15,11 +15,14 @@ use crate::{FitError, Mesh};
 /// A sphere.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sphere {
+    /// Center.
     pub center: DVec3,
+    /// Radius.
     pub radius: f64,
 }
 
 impl Sphere {
+    /// Whether `p` lies inside (or on).
     pub fn contains(&self, p: DVec3) -> bool {
         (p - self.center).length_squared() <= self.radius * self.radius
     }
@@ -28,7 +31,9 @@ impl Sphere {
 /// Which fitting method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
+    /// Greedy cover by inscribed balls, then one common inflation.
     Medial,
+    /// Medial, then coordinate descent on centers and radii.
     Variational,
 }
 
@@ -52,6 +57,7 @@ pub struct FitParams {
     pub resolution: usize,
     /// Sweeps of the variational refinement.
     pub iterations: usize,
+    /// Seed of the sample jitter.
     pub seed: u64,
 }
 
@@ -71,12 +77,16 @@ pub struct SampleGrid {
     lo: DVec3,
     step: f64,
     dims: [usize; 3],
+    /// Sample positions.
     pub points: Vec<DVec3>,
+    /// Whether each sample lies inside the mesh.
     pub inside: Vec<bool>,
+    /// Distance to the surface of inside samples (0 outside).
     pub depth: Vec<f64>,
 }
 
 impl SampleGrid {
+    /// Samples one jittered point per cell at `resolution` cells along the longest side.
     pub fn new(mesh: &Mesh, query: &SurfaceQuery, resolution: usize, seed: u64) -> Self {
         let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
         let pad = (hi - lo) * 0.1;
@@ -129,6 +139,7 @@ impl SampleGrid {
         self.cells_in(s.center - r, s.center + r)
     }
 
+    /// Samples inside the mesh.
     pub fn inside_count(&self) -> usize {
         self.inside.iter().filter(|&&i| i).count()
     }

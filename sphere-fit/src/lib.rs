@@ -5,7 +5,7 @@
 //!   proceeds).
 //! - [`query`]: distance to the surface (obvhs BVH) and the generalized winding number, so
 //!   inside/outside survives open and non-manifold input.
-//! - [`fit`]: exactly `N` spheres by the medial method (greedy cover with inscribed balls,
+//! - [`fit`](mod@fit): exactly `N` spheres by the medial method (greedy cover with inscribed balls,
 //!   grown to cover) or the variational method (Lloyd-like refinement of the medial result).
 //! - [`metrics`]: outside and uncovered volume fractions and the one-sided Hausdorff distance,
 //!   by sampling with a stated standard error.
@@ -29,8 +29,15 @@ pub use tree::{SphereTree, TreeNode};
 /// Errors at sphere-fit's boundary.
 #[derive(Debug, thiserror::Error)]
 pub enum FitError {
+    /// A mesh that cannot be read or fitted.
     #[error("{path}: {reason}")]
-    Mesh { path: String, reason: String },
+    Mesh {
+        /// The mesh's file (or its name).
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Fit parameters out of range.
     #[error("{0}")]
     Parameters(String),
 }

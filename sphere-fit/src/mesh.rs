@@ -13,7 +13,9 @@ pub const MAX_COORDINATE: f64 = 1e15;
 /// An indexed triangle mesh in f64.
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
+    /// Vertex positions.
     pub positions: Vec<DVec3>,
+    /// Triangles as vertex indices.
     pub triangles: Vec<[u32; 3]>,
 }
 

@@ -41,6 +41,7 @@ pub struct SurfaceQuery<'a> {
 }
 
 impl<'a> SurfaceQuery<'a> {
+    /// Builds the BVH and winding-number tree over `mesh`.
     pub fn new(mesh: &'a Mesh) -> Self {
         let triangles = mesh.bvh_triangles();
         let bvh = build_bvh2_from_tris(
@@ -128,6 +129,7 @@ impl<'a> SurfaceQuery<'a> {
         total / (4.0 * std::f64::consts::PI)
     }
 
+    /// Whether `p` is inside (generalized winding number above one half).
     pub fn inside(&self, p: DVec3) -> bool {
         self.winding_number(p) > 0.5
     }

@@ -13,6 +13,7 @@ pub const MAX_INFLUENCES: usize = 4;
 /// A sphere's bones and their weights (summing to 1), strongest first.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Binding {
+    /// `(bone, weight)`, strongest first.
     pub bones: Vec<(u32, f64)>,
 }
 

@@ -7,6 +7,7 @@ use crate::fit::Sphere;
 /// One node: leaves refer to a sphere of the set, inner nodes to two children.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TreeNode {
+    /// The node's bounding sphere.
     pub sphere: Sphere,
     /// `Some(i)`: this node is sphere `i` of the set.
     pub leaf: Option<usize>,
@@ -17,6 +18,7 @@ pub struct TreeNode {
 /// The hierarchy; the root is the last node.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SphereTree {
+    /// Nodes, children before parents.
     pub nodes: Vec<TreeNode>,
 }
 
@@ -38,6 +40,7 @@ pub fn bounding_sphere(a: &Sphere, b: &Sphere) -> Sphere {
 }
 
 impl SphereTree {
+    /// The bottom-up hierarchy of `spheres`.
     pub fn build(spheres: &[Sphere]) -> Self {
         let mut nodes: Vec<TreeNode> = spheres
             .iter()
@@ -72,6 +75,7 @@ impl SphereTree {
         Self { nodes }
     }
 
+    /// The root, if there are spheres.
     pub fn root(&self) -> Option<&TreeNode> {
         self.nodes.last()
     }

@@ -10,6 +10,9 @@
 //! so GPU work is counted (`iter_custom`). A backend without an adapter is left out with a
 //! notice (benches measure; the conformance tests are where a missing adapter fails).
 
+// criterion_group! defines a public function that cannot carry a doc comment.
+#![allow(missing_docs)]
+
 use std::time::{Duration, Instant};
 
 use conformance::scenes::Edit;

@@ -13,7 +13,9 @@ use scene::Scene;
 /// Per-vertex radiance may differ by `max(relative * |a + b|, absolute)`.
 #[derive(Clone, Copy, Debug)]
 pub struct Tolerance {
+    /// Relative part.
     pub relative: f32,
+    /// Absolute floor.
     pub absolute: f32,
 }
 
@@ -38,12 +40,15 @@ pub const STIFF_RADIANCE: Tolerance = Tolerance {
 /// either side on two backends and change that vertex by one small sphere's share (measured
 /// on the default scene: 1 vertex in 6515 per frame, 2.8 tolerances).
 pub const VERTEX_FLIP_FRACTION: f64 = 5e-4;
+/// No vertex may be beyond this many tolerances.
 pub const VERTEX_FLIP_LIMIT: f32 = 20.0;
 
 /// Images: at least this fraction of channel values within `NEAR` of the CPU's, none beyond
 /// `FAR` (8-bit steps after tone mapping) except the driver allowance below.
 pub const PIXEL_FRACTION: f64 = 0.999;
+/// Channels within this many 8-bit steps count as near.
 pub const NEAR: u8 = 2;
+/// No channel beyond this many steps but the driver allowance.
 pub const FAR: u8 = 8;
 
 /// Pixels per frame that may differ beyond `FAR`, by adapter, with the reason. llvmpipe
@@ -65,12 +70,19 @@ pub fn edge_pixel_allowance(adapter: &runtime::AdapterInfo) -> (usize, &'static 
 /// What one case measured.
 #[derive(Clone, Debug)]
 pub struct CaseReport {
+    /// The case's name.
     pub case: String,
+    /// Vertex values beyond tolerance.
     pub vertices_outside: usize,
+    /// Vertex values compared.
     pub vertex_values: usize,
+    /// The worst value, in tolerances.
     pub worst_vertex: f32,
+    /// The largest channel difference, 8-bit steps.
     pub max_pixel: u8,
+    /// The 99.9th percentile channel difference.
     pub p999_pixel: u8,
+    /// Fraction of channels within `NEAR`.
     pub within_near: f64,
     /// The most pixels beyond `FAR` in one frame.
     pub beyond_far: usize,
@@ -79,6 +91,7 @@ pub struct CaseReport {
 }
 
 impl CaseReport {
+    /// Whether the case is within every bound.
     pub fn passed(&self) -> bool {
         self.vertices_outside as f64 <= VERTEX_FLIP_FRACTION * self.vertex_values as f64
             && self.worst_vertex <= VERTEX_FLIP_LIMIT

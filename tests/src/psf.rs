@@ -30,6 +30,7 @@ fn assert_within_slab_bounds(scene: &Scene, v: &VertexData, seed: u64) {
 
 /// Bounds of the box test at order 4, relative to the mean reference radiance.
 pub const SLAB_RMSE_BOUND: f64 = 0.03;
+/// The slab case's bound on the max error, relative to the peak.
 pub const SLAB_MAX_BOUND: f64 = 0.15;
 
 /// A rigid box above a plane at order 4 against the ray-traced reference (2048 rays per

@@ -80,6 +80,7 @@ pub fn unoccluded_receiver_is_unshadowed<B: Backend>(backend: &B) {
 
 /// Bounds of the one-sphere test at order 4, relative to the mean reference radiance.
 pub const BALL_RMSE_BOUND: f64 = 0.02;
+/// The ball case's bound on the max error, relative to the peak.
 pub const BALL_MAX_BOUND: f64 = 0.12;
 
 /// One sphere above a plane at order 4 against the ray-traced reference (2048 rays per
