@@ -10,6 +10,14 @@ pub(crate) const COMPILED_BACKENDS: &[&str] = &[
     "vulkan",
 ];
 
+/// The `--help` of a backend argument: the backends this build has.
+pub(crate) fn backend_help() -> String {
+    format!(
+        "Backend, one of those compiled in: {} (cargo features cpu, wgpu, vulkan)",
+        COMPILED_BACKENDS.join(", ")
+    )
+}
+
 /// `with_backend!(name, validation = Option<bool>, |backend| body)`: opens the backend
 /// called `name` and evaluates `body` with it; a name not compiled in is an input error.
 /// `validation` turns Vulkan's validation layer on or off; `None` leaves it to

@@ -25,10 +25,15 @@ pub enum BakeCommand {
         radiance: Vec<f64>,
     },
     /// What a baked file holds, its size and its error estimate.
-    Info { file: PathBuf },
+    Info {
+        /// The baked file.
+        file: PathBuf,
+    },
     /// Writes every array of a baked file as a .npy file (for numpy).
     Dump {
+        /// The baked file.
         file: PathBuf,
+        /// The folder the .npy files go to.
         #[arg(long)]
         out: PathBuf,
     },
@@ -36,8 +41,10 @@ pub enum BakeCommand {
 
 #[derive(Args)]
 pub struct OofArgs {
+    /// The mesh (OBJ).
     mesh: PathBuf,
-    #[arg(long, default_value_t = 4)]
+    /// SH order.
+    #[arg(long, default_value_t = 4, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help())]
     order: usize,
     /// Concentric shells from 0.2 to 8 bounding radii.
     #[arg(long, default_value_t = 16)]
@@ -51,14 +58,17 @@ pub struct OofArgs {
     /// Store the field as f16 (half the size).
     #[arg(long)]
     f16: bool,
+    /// The baked file to write.
     #[arg(short = 'o', long = "out")]
     out: PathBuf,
 }
 
 #[derive(Args)]
 pub struct TransferArgs {
+    /// The mesh (OBJ).
     mesh: PathBuf,
-    #[arg(long, default_value_t = 4)]
+    /// SH order.
+    #[arg(long, default_value_t = 4, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help())]
     order: usize,
     /// No visibility (the cosine lobe only).
     #[arg(long, conflicts_with = "shadowed")]
@@ -75,8 +85,10 @@ pub struct TransferArgs {
     /// Directions over the sphere per vertex (about half are in the vertex's hemisphere).
     #[arg(long, default_value_t = 2048)]
     samples: usize,
+    /// Seed of the per-vertex rotation of the direction set.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// The baked file to write.
     #[arg(short = 'o', long = "out")]
     out: PathBuf,
 }
@@ -106,9 +118,6 @@ fn read_mesh(path: &Path) -> Result<(Mesh, u64)> {
 
 /// Bakes a shell field: an occlusion field, or with `radiance` a light's radiance field.
 fn oof(args: OofArgs, radiance: Option<[f64; 3]>) -> Result<()> {
-    if !(2..=6).contains(&args.order) {
-        return Err(InputError(format!("--order {} outside 2..=6", args.order)).into());
-    }
     if !(2..=128).contains(&args.shells)
         || !(1..=128).contains(&args.face)
         || !(16..=1 << 16).contains(&args.rays)
@@ -214,9 +223,6 @@ fn dump(path: &PathBuf, out: &PathBuf) -> Result<()> {
 }
 
 fn transfer(args: TransferArgs) -> Result<()> {
-    if !(2..=6).contains(&args.order) {
-        return Err(InputError(format!("--order {} outside 2..=6", args.order)).into());
-    }
     if !(16..=1 << 20).contains(&args.samples) {
         return Err(InputError(format!("--samples {} outside 16..=1048576", args.samples)).into());
     }

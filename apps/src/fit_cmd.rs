@@ -22,6 +22,15 @@ use sphere_fit::{fit, quality, FitParams, Method, SurfaceQuery};
 
 use crate::InputError;
 
+/// sphere-fit's methods on the command line.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum FitMethod {
+    /// Greedy cover by inscribed balls, then one common inflation.
+    Medial,
+    /// Medial, then coordinate descent on centers and radii.
+    Variational,
+}
+
 #[derive(Args)]
 pub struct FitArgs {
     /// The mesh (OBJ).
@@ -29,11 +38,13 @@ pub struct FitArgs {
     /// Exactly this many spheres.
     #[arg(long)]
     spheres: usize,
-    #[arg(long, default_value = "variational")]
-    method: String,
+    /// How the spheres are fitted.
+    #[arg(long, value_enum, default_value_t = FitMethod::Variational)]
+    method: FitMethod,
     /// Sample grid cells along the longest side of the bounding box.
     #[arg(long, default_value_t = FitParams::default().resolution)]
     resolution: usize,
+    /// Seed of the sample grid's jitter.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Where the sphere set goes (JSON).
@@ -54,7 +65,10 @@ struct WeightsFile {
 }
 
 pub fn run(args: FitArgs) -> Result<()> {
-    let method: Method = args.method.parse().map_err(InputError)?;
+    let method = match args.method {
+        FitMethod::Medial => Method::Medial,
+        FitMethod::Variational => Method::Variational,
+    };
     if args.spheres == 0 || args.spheres > 4096 {
         return Err(InputError(format!("--spheres {} outside 1..=4096", args.spheres)).into());
     }
@@ -76,8 +90,8 @@ pub fn run(args: FitArgs) -> Result<()> {
     ));
     bar.enable_steady_tick(std::time::Duration::from_millis(120));
     let started = Instant::now();
-    let spheres =
-        fit(&mesh, args.spheres, method, params).map_err(|e| InputError(e.to_string()))?;
+    let spheres = fit(&mesh, args.spheres, method, params)
+        .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?;
     let fit_seconds = started.elapsed().as_secs_f64();
     let tree = sphere_fit::SphereTree::build(&spheres);
     let bindings = match &args.weights {
@@ -104,7 +118,10 @@ pub fn run(args: FitArgs) -> Result<()> {
         "format": "prt-spheres",
         "version": 1,
         "source": { "path": args.mesh.display().to_string(), "fnv1a64": format!("{fingerprint:016x}") },
-        "method": args.method,
+        "method": match method {
+            Method::Medial => "medial",
+            Method::Variational => "variational",
+        },
         "resolution": args.resolution,
         "seed": args.seed,
         "spheres": spheres.iter().map(|s| [s.center.x, s.center.y, s.center.z, s.radius]).collect::<Vec<_>>(),

@@ -10,6 +10,7 @@ mod fit_cmd;
 mod memory;
 mod mesh_input;
 mod npz;
+mod orders;
 mod plot;
 mod render_cmd;
 mod report_exp;
@@ -76,7 +77,26 @@ impl std::fmt::Display for InputError {
 
 impl std::error::Error for InputError {}
 
+/// Whether `error` was caused by the user's input (exit code 2): an [`InputError`] or a
+/// library's input error (a scene, a mesh, a baked file, SH arguments) anywhere in its chain.
+fn is_input_error(error: &anyhow::Error) -> bool {
+    error.chain().any(|e| {
+        e.is::<InputError>()
+            || e.is::<scene::SceneError>()
+            || e.is::<sphere_fit::FitError>()
+            || e.is::<field_bake::FormatError>()
+            || e.is::<sh_core::ShError>()
+    })
+}
+
 fn main() {
+    #[cfg(unix)]
+    // SAFETY: first thing in main, before any thread exists. Restoring SIGPIPE's default
+    // disposition (Rust's runtime ignores it) makes `prt ... | head -1` end quietly when the
+    // reader goes away, as command-line tools do, instead of panicking in `println!`.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => render_cmd::run(args),
@@ -91,11 +111,79 @@ fn main() {
     };
     if let Err(error) = result {
         eprintln!("prt: error: {error:#}");
-        let code = if error.downcast_ref::<InputError>().is_some() {
-            2
-        } else {
-            1
-        };
+        let code = if is_input_error(&error) { 2 } else { 1 };
         std::process::exit(code);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    /// Every argument of every command says what it is; a `--help` line never stays empty.
+    #[test]
+    fn every_argument_has_help() {
+        fn walk(command: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            let path = format!("{path} {}", command.get_name());
+            if command.get_about().is_none() && command.get_long_about().is_none() {
+                missing.push(format!("{path} (the command)"));
+            }
+            for arg in command.get_arguments() {
+                let id = arg.get_id().as_str();
+                if id == "help" || id == "version" {
+                    continue;
+                }
+                if arg.get_help().is_none() && arg.get_long_help().is_none() {
+                    missing.push(format!("{path} {id}"));
+                }
+            }
+            for sub in command.get_subcommands() {
+                walk(sub, &path, missing);
+            }
+        }
+        let mut missing = Vec::new();
+        walk(&super::Cli::command(), "", &mut missing);
+        assert!(missing.is_empty(), "no help text: {missing:#?}");
+    }
+
+    /// Every order argument states its range, from `orders` (one range per capability), and
+    /// the enumerated options list their values.
+    #[test]
+    fn order_arguments_state_their_range_and_enums_their_values() {
+        use crate::orders::{range_text, SHADOWS, SH_MATH};
+        fn args(command: &clap::Command, out: &mut Vec<(String, clap::Arg)>) {
+            for arg in command.get_arguments() {
+                out.push((command.get_name().to_string(), arg.clone()));
+            }
+            for sub in command.get_subcommands() {
+                args(sub, out);
+            }
+        }
+        let mut all = Vec::new();
+        args(&super::Cli::command(), &mut all);
+        let (shadows, math) = (range_text(&SHADOWS), range_text(&SH_MATH));
+        let mut orders = 0;
+        for (command, arg) in &all {
+            let help = arg.get_help().map(|h| h.to_string()).unwrap_or_default();
+            if arg.get_id() == "order" || arg.get_id() == "orders" {
+                orders += 1;
+                assert!(
+                    help.contains(&shadows) || help.contains(&math),
+                    "{command} --{}: '{help}' states no range",
+                    arg.get_id()
+                );
+            }
+            if ["method", "window", "to"].contains(&arg.get_id().as_str()) {
+                assert!(
+                    !arg.get_possible_values().is_empty(),
+                    "{command} --{} lists no values",
+                    arg.get_id()
+                );
+            }
+            if arg.get_id() == "backend" {
+                assert!(help.contains("cpu"), "{command} --backend: '{help}'");
+            }
+        }
+        assert!(orders >= 5, "found {orders} order arguments");
     }
 }

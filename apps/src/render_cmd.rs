@@ -19,15 +19,15 @@ use crate::InputError;
 pub struct RenderArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Backend: one of those compiled in (cargo features; default build: cpu).
-    #[arg(long, default_value = "cpu")]
+    /// Backend: one of those compiled in (cargo features).
+    #[arg(long, default_value = "cpu", help = crate::backends::backend_help())]
     pub backend: String,
     /// Every blocker by this method (default: each object as the scene file says): psf
     /// keeps deforming blockers on SHEXP with the scene's exp method.
     #[arg(long, value_enum)]
     pub method: Option<Method>,
-    /// SH order 2..=8 (default: the scene's).
-    #[arg(long)]
+    /// SH order (default: the scene's).
+    #[arg(long, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help() + "; default: the scene's")]
     pub order: Option<usize>,
     /// Render frames 0..N-1 (default: all of the scene's).
     #[arg(long, conflicts_with = "frame")]
@@ -53,9 +53,71 @@ pub struct RenderArgs {
     pub dump_vertices: Option<PathBuf>,
 }
 
+/// Where frames go: a folder (created when the first frame is written, so an early error
+/// leaves nothing behind) or one image file.
 enum Output {
     Folder(PathBuf),
     File(PathBuf),
+}
+
+impl Output {
+    /// The output `--out path` names for `frames` frames: a `.png` or `.exr` file for one
+    /// frame, else a folder; any other extension is refused (a folder name has none, unless
+    /// the folder exists already).
+    fn for_path(path: &Path, frames: usize) -> Result<Output> {
+        let extension = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match extension.as_deref() {
+            Some("png") | Some("exr") if frames == 1 => Ok(Output::File(path.to_path_buf())),
+            Some("png") | Some("exr") => Err(InputError(format!(
+                "--out {}: a single file needs a single frame (--frame K)",
+                path.display()
+            ))
+            .into()),
+            Some(other) if !path.is_dir() => Err(InputError(format!(
+                "--out {}: .{other} is not an image type prt writes (.png or .exr); a folder \
+                 name has no extension",
+                path.display()
+            ))
+            .into()),
+            _ => Ok(Output::Folder(path.to_path_buf())),
+        }
+    }
+
+    /// Where frame `frame`'s image goes (`suffix`: `""` or `"_reference"`).
+    fn image_path(&self, frame: usize, suffix: &str) -> PathBuf {
+        match self {
+            Output::Folder(dir) => dir.join(format!("frame_{frame:04}{suffix}.png")),
+            Output::File(path) if suffix.is_empty() => path.clone(),
+            Output::File(path) => {
+                let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+                let extension = path.extension().unwrap_or_default().to_string_lossy();
+                path.with_file_name(format!("{stem}{suffix}.{extension}"))
+            }
+        }
+    }
+}
+
+/// What each blocker of `scene` shadows by: `walker spheres (hyb), crate field (psf)`.
+fn blocker_methods(scene: &Scene) -> String {
+    let blockers: Vec<String> = scene
+        .objects
+        .iter()
+        .filter_map(|o| match o.kind {
+            scene::BlockerKind::None => None,
+            scene::BlockerKind::Spheres => {
+                Some(format!("{} spheres ({})", o.name, scene.method.name()))
+            }
+            scene::BlockerKind::Field => Some(format!("{} field (psf)", o.name)),
+        })
+        .collect();
+    if blockers.is_empty() {
+        "none".into()
+    } else {
+        blockers.join(", ")
+    }
 }
 
 pub fn run(args: RenderArgs) -> Result<()> {
@@ -66,9 +128,6 @@ pub fn run(args: RenderArgs) -> Result<()> {
         }
     }
     if let Some(order) = args.order {
-        if !(2..=sh_core::MAX_ORDER).contains(&order) {
-            return Err(InputError(format!("--order {order} is not in 2..=8")).into());
-        }
         scene.order = order;
     }
     if let Some(method) = args.method {
@@ -90,26 +149,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if args.reference_rays == 0 || args.reference_rays > 1 << 20 {
         return Err(InputError("--reference-rays must be in 1..=1048576".into()).into());
     }
-    let extension = args
-        .out
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    let output = match extension.as_deref() {
-        Some("png") | Some("exr") if frames.len() == 1 => Output::File(args.out.clone()),
-        Some("png") | Some("exr") => {
-            return Err(InputError(format!(
-                "--out {}: a single file needs a single frame (--frame K)",
-                args.out.display()
-            ))
-            .into())
-        }
-        _ => {
-            std::fs::create_dir_all(&args.out)
-                .with_context(|| format!("creating {}", args.out.display()))?;
-            Output::Folder(args.out.clone())
-        }
-    };
+    let output = Output::for_path(&args.out, frames.len())?;
     with_backend!(args.backend.as_str(), validation = None, |backend| {
         render(&backend, &scene, &frames, &output, &args)
     })
@@ -144,14 +184,14 @@ fn render<B: Backend>(
         layout.bones
     );
     println!(
-        "backend {} ({}), order {}, method {}, {} frame(s), setup {:.1} ms",
+        "backend {} ({}), order {}, {} frame(s), setup {:.1} ms",
         info.backend,
         info.device,
         scene.order,
-        scene.method.name(),
         frames.len(),
         setup.elapsed().as_secs_f64() * 1e3
     );
+    println!("blockers: {}", blocker_methods(scene));
     println!(
         "plan: shexp {} ({} spheres), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
         if pipeline.plan.spheres { "on" } else { "off" },
@@ -204,17 +244,13 @@ fn render<B: Backend>(
     if args.reference {
         println!("frame  rmse       max        mean ref   ref s.e.   visible  buried  pipeline ms  reference ms");
     }
+    if let Output::Folder(dir) = output {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     for &frame in frames {
         let result = pipeline.render(backend, scene, frame)?;
         let write = Instant::now();
-        match output {
-            Output::File(path) => write_image(&result.image, path, scene)?,
-            Output::Folder(dir) => write_image(
-                &result.image,
-                &dir.join(format!("frame_{frame:04}.png")),
-                scene,
-            )?,
-        }
+        write_image(&result.image, &output.image_path(frame, ""), scene)?;
         write_seconds += write.elapsed().as_secs_f64();
         if args.reference {
             let vertices = pipeline.vertices(backend)?;
@@ -233,19 +269,13 @@ fn render<B: Backend>(
                 shading * 1e3,
                 reference.seconds * 1e3
             );
-            if let Output::Folder(dir) = output {
-                let colors: Vec<[f32; 3]> = reference
-                    .radiance
-                    .iter()
-                    .map(|c| c.map(|v| v as f32))
-                    .collect();
-                let image = pipeline.raster_colors(backend, scene, &colors)?;
-                write_image(
-                    &image,
-                    &dir.join(format!("frame_{frame:04}_reference.png")),
-                    scene,
-                )?;
-            }
+            let colors: Vec<[f32; 3]> = reference
+                .radiance
+                .iter()
+                .map(|c| c.map(|v| v as f32))
+                .collect();
+            let image = pipeline.raster_colors(backend, scene, &colors)?;
+            write_image(&image, &output.image_path(frame, "_reference"), scene)?;
             errors.push((stats, shading, reference.seconds));
         }
         times.accumulate(&result.times);
@@ -316,9 +346,18 @@ fn render<B: Backend>(
             path.display()
         );
     }
+    let references = if args.reference {
+        " and their ray-traced references (_reference)"
+    } else {
+        ""
+    };
     match output {
-        Output::File(path) => println!("wrote {}", path.display()),
-        Output::Folder(dir) => println!("wrote {} frame(s) to {}", frames.len(), dir.display()),
+        Output::File(path) => println!("wrote {}{references}", path.display()),
+        Output::Folder(dir) => println!(
+            "wrote {} frame(s){references} to {}",
+            frames.len(),
+            dir.display()
+        ),
     }
     Ok(())
 }

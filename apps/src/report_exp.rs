@@ -15,8 +15,11 @@ use crate::InputError;
 
 #[derive(Args)]
 pub struct ExpReportArgs {
-    /// Orders: a range `2..6` (inclusive) or a list `2,4,6`.
-    #[arg(long, default_value = "2..6")]
+    /// Orders: a range `2..6` (inclusive) or a list `2,4,6`, each within the shadowing orders.
+    #[arg(long, default_value = "2..6", help = format!(
+        "Orders: a range `2..6` (inclusive) or a list `2,4,6`, each in {}",
+        crate::orders::range_text(&crate::orders::SHADOWS)
+    ))]
     orders: String,
     /// Sphere counts per configuration.
     #[arg(long, default_value = "1,4,16,64,256", value_delimiter = ',')]
@@ -24,6 +27,7 @@ pub struct ExpReportArgs {
     /// Random configurations per sphere count.
     #[arg(long, default_value_t = 16)]
     configs: usize,
+    /// Seed of the random sphere configurations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Where the CSV and SVG go.
@@ -50,12 +54,12 @@ fn parse_orders(text: &str) -> Result<Vec<usize>> {
             .map(|s| s.trim().parse().map_err(|_| bad()))
             .collect::<Result<_, _>>()?
     };
-    if orders.is_empty()
-        || orders
-            .iter()
-            .any(|&o| !(2..=sh_core::MAX_ORDER).contains(&o))
-    {
-        return Err(InputError(format!("--orders '{text}': orders must be in 2..=8")).into());
+    if orders.is_empty() || orders.iter().any(|o| !crate::orders::SHADOWS.contains(o)) {
+        return Err(InputError(format!(
+            "--orders '{text}': orders must be in {}",
+            crate::orders::range_text(&crate::orders::SHADOWS)
+        ))
+        .into());
     }
     Ok(orders)
 }

@@ -29,8 +29,10 @@ pub enum ShCommand {
     Square,
     /// Projects a lat-long environment image (.hdr, .exr, .pfm) onto SH.
     ProjectEnv {
+        /// The lat-long image (.hdr, .exr or .pfm).
         file: PathBuf,
-        #[arg(long, default_value_t = 3)]
+        /// SH order.
+        #[arg(long, default_value_t = 3, value_parser = crate::orders::sh_math_order, help = crate::orders::sh_math_help())]
         order: usize,
         /// Ringing window applied to the coefficients.
         #[arg(long)]
@@ -52,6 +54,7 @@ pub enum ShCommand {
     /// {"coeffs":[...]} -> {"coeffs":[...]} between the Condon-Shortley basis (ours) and the
     /// basis without the phase.
     Convert {
+        /// The basis to convert to.
         #[arg(long)]
         to: Basis,
     },
@@ -276,6 +279,18 @@ pub fn run(command: ShCommand) -> Result<()> {
             reconstruct,
         } => {
             input(sh_core::index::check_order(order))?;
+            if let Some(path) = &reconstruct {
+                let known = path.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                    ["hdr", "exr", "pfm"].contains(&e.to_ascii_lowercase().as_str())
+                });
+                if !known {
+                    return Err(InputError(format!(
+                        "--reconstruct {}: the reconstruction is written as .hdr, .exr or .pfm",
+                        path.display()
+                    ))
+                    .into());
+                }
+            }
             let image = input(LatLongImage::load(&file))?;
             let mut coeffs = image.project(order);
             if let Some(window) = window {

@@ -125,3 +125,29 @@ fn bad_input_exits_with_2() {
     }
     assert!(!out.exists());
 }
+
+/// A mesh that cannot hold spheres (flat: no inside) is refused naming the file.
+#[test]
+fn a_degenerate_mesh_is_named() {
+    let flat = temp("flat-square.obj");
+    std::fs::write(
+        &flat,
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n",
+    )
+    .unwrap();
+    let out = temp("flat-never.json");
+    let (code, _, stderr) = prt(&[
+        "fit",
+        flat.to_str().unwrap(),
+        "--spheres",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("error: ") && stderr.contains("flat-square.obj: only 0 interior samples"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}

@@ -60,7 +60,9 @@ fn render_one_frame_to_a_file_with_reference_and_vertex_dump() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(png.exists());
-    assert!(out.contains("order 3, method ol"), "{out}");
+    assert!(out.contains("order 3,"), "{out}");
+    assert!(out.contains("walker spheres (ol), crate spheres (ol)"), "{out}");
+    assert!(dir.join("frame_reference.png").exists(), "{out}");
     assert!(out.contains("rmse"), "{out}");
     let mut archive = zip::ZipArchive::new(std::fs::File::open(&npz).unwrap()).unwrap();
     for name in ["positions", "normals", "albedo", "radiance"] {
@@ -120,8 +122,15 @@ fn render_rejects_bad_arguments_and_scenes_with_exit_code_2() {
             "/no/such/scene.toml",
         ),
         (vec!["--backend", "metal"], "not compiled in"),
-        (vec!["--order", "9"], "--order 9"),
-        (vec!["--method", "magic"], "unknown exp method"),
+        (vec!["--order", "9"], "order 9 is outside 2..=8"),
+        (
+            vec!["--method", "magic"],
+            "possible values: psf, ol, hyb, ps, accurate",
+        ),
+        (
+            vec!["--frame", "0", "--out", "x.jpg"],
+            ".jpg is not an image type",
+        ),
         (vec!["--frame", "500"], "--frame 500"),
         (vec!["--frames", "3", "--out", "x.png"], "single frame"),
     ];
@@ -265,4 +274,123 @@ fn error_budget_measures_candidates_and_picks_or_refuses() {
     assert!(out.contains("order"), "{out}");
     let (code, _, err) = prt(&["render", "--error-budget", "0.1", "--method", "ol"]);
     assert_eq!(code, 2, "{err}");
+}
+
+/// A reader that goes away (`prt render | head -1`) ends prt quietly: no panic, no message.
+#[test]
+fn a_closed_pipe_ends_render_quietly() {
+    use std::io::{BufRead, BufReader};
+    let dir = temp_dir("render-pipe");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_prt"))
+        .args(["render", "--frames", "2", "--out", dir.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with("scene "), "{first}");
+    // The reader is dropped here, as `head -1` exits.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!err.contains("Broken pipe"), "{err}");
+    use std::os::unix::process::ExitStatusExt;
+    assert!(
+        out.status.success() || out.status.signal() == Some(13),
+        "{:?}: {err}",
+        out.status
+    );
+}
+
+/// An unknown image type is refused before anything is written, and an early error (a
+/// backend not compiled in) leaves no output folder behind.
+#[test]
+fn bad_outputs_leave_nothing_behind() {
+    let dir = temp_dir("render-outputs");
+    let jpg = dir.join("frame.jpg");
+    let (code, _, err) = prt(&["render", "--frame", "0", "--out", jpg.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("not an image type prt writes (.png or .exr)"),
+        "{err}"
+    );
+    assert!(!jpg.exists(), "{} was created", jpg.display());
+    let folder = dir.join("frames");
+    let (code, _, err) = prt(&[
+        "render",
+        "--frame",
+        "0",
+        "--backend",
+        "metal",
+        "--out",
+        folder.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(!folder.exists(), "{} was created", folder.display());
+}
+
+/// `--reference` with a single-file `--out` writes the reference image beside the frame, and
+/// the header says what every blocker uses under `--method psf`.
+#[test]
+fn reference_beside_a_single_file_and_blockers_in_the_header() {
+    let dir = temp_dir("render-reference-file");
+    let exr = dir.join("shot.exr");
+    let (code, out, err) = prt(&[
+        "render",
+        "--frame",
+        "0",
+        "--method",
+        "psf",
+        "--reference",
+        "--reference-rays",
+        "16",
+        "--out",
+        exr.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(exr.exists());
+    assert!(dir.join("shot_reference.exr").exists(), "{out}");
+    assert!(
+        out.contains("blockers: walker spheres (hyb), crate field (psf), ring field (psf)"),
+        "{out}"
+    );
+    assert!(!out.contains("method hyb"), "{out}");
+}
+
+/// A scene naming a missing or a binary OBJ says which file and what is wrong.
+#[test]
+fn bad_meshes_in_scenes_name_the_file_and_the_problem() {
+    let dir = temp_dir("render-bad-mesh");
+    std::fs::write(dir.join("binary.obj"), [0u8, 159, 146, 150, 255, 0, 1, 2]).unwrap();
+    for (mesh, expected) in [
+        (
+            "missing.obj",
+            "missing.obj: cannot read the OBJ: No such file",
+        ),
+        ("binary.obj", "binary.obj: not a text OBJ file"),
+    ] {
+        let scene = dir.join(format!("{mesh}.toml"));
+        std::fs::write(
+            &scene,
+            format!(
+                "[camera]\neye = [0, -3, 1]\ntarget = [0, 0, 0]\nfov_deg = 45\nwidth = 64\n\
+                 height = 48\n[light]\nsky = \"default\"\n[[object]]\nname = \"g\"\n\
+                 mesh = \"{mesh}\"\n"
+            ),
+        )
+        .unwrap();
+        let out = dir.join("out");
+        let (code, _, err) = prt(&[
+            "render",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(expected), "wanted '{expected}' in {err}");
+    }
 }

@@ -197,3 +197,33 @@ fn exp_log_and_spheres() {
     assert!((truth[0] - 3.307443912825338).abs() < 1e-9);
     assert!((vis[0] - truth[0]).abs() < 0.01, "{vis:?}");
 }
+
+/// A reconstruction path of an unknown image type is bad input (exit 2), refused before any
+/// work; so is an order outside SH math's range.
+#[test]
+fn project_env_refuses_bad_arguments_with_2() {
+    let dir = common::temp_dir("sh-bad-env");
+    let path = dir.join("grey.pfm");
+    sh_core::env::LatLongImage::from_fn(8, 4, |_| [0.5; 3])
+        .save(&path)
+        .unwrap();
+    let png = dir.join("back.png");
+    for (args, expected) in [
+        (
+            vec!["--reconstruct", png.to_str().unwrap()],
+            "written as .hdr, .exr or .pfm",
+        ),
+        (vec!["--order", "9"], "order 9 is outside 1..=8"),
+    ] {
+        let mut all = vec!["sh", "project-env", path.to_str().unwrap()];
+        all.extend(args);
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_prt"))
+            .args(&all)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{all:?}: {stderr}");
+        assert!(stderr.contains(expected), "wanted '{expected}' in {stderr}");
+    }
+    assert!(!png.exists());
+}

@@ -66,7 +66,17 @@ impl Mesh {
             single_index: false,
             ..Default::default()
         };
-        let (models, _) = tobj::load_obj(path, &options).map_err(|e| bad(e.to_string()))?;
+        // tobj says only "open file failed" or "read error"; read the file first so a
+        // missing file gets the OS's reason and a binary file says what it is.
+        let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read the OBJ: {e}")))?;
+        if let Err(e) = std::str::from_utf8(&bytes) {
+            return Err(bad(format!(
+                "not a text OBJ file (byte {} is not UTF-8 text)",
+                e.valid_up_to()
+            )));
+        }
+        let (models, _) =
+            tobj::load_obj(path, &options).map_err(|e| bad(format!("malformed OBJ: {e}")))?;
         let mut mesh = Mesh::default();
         for model in models {
             let m = model.mesh;
