@@ -61,7 +61,10 @@ fn render_one_frame_to_a_file_with_reference_and_vertex_dump() {
     assert_eq!(code, 0, "{err}");
     assert!(png.exists());
     assert!(out.contains("order 3,"), "{out}");
-    assert!(out.contains("walker spheres (ol), crate spheres (ol)"), "{out}");
+    assert!(
+        out.contains("walker spheres (ol), crate spheres (ol)"),
+        "{out}"
+    );
     assert!(dir.join("frame_reference.png").exists(), "{out}");
     assert!(out.contains("rmse"), "{out}");
     let mut archive = zip::ZipArchive::new(std::fs::File::open(&npz).unwrap()).unwrap();

@@ -1,4 +1,8 @@
 //! Instance, device, memory, buffers, compute pipelines, dispatch and readback.
+//!
+//! Every Vulkan object is owned by a Rust value whose `Drop` destroys it, and each such value
+//! exists from the moment its first handle is created (later handles start null, which every
+//! `vkDestroy*` and `vkFree*` accepts), so an early return at any step leaks nothing.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -18,34 +22,66 @@ pub const VALIDATION_ENV: &str = "PRT_VULKAN_VALIDATION";
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 
+/// The typed error of a failed call `what`: out of memory and device loss are told apart,
+/// and the `vk::Result` is kept as the source.
 pub(crate) fn vk_error(what: &str) -> impl Fn(vk::Result) -> BackendError + '_ {
-    move |e| BackendError::Device(format!("{what}: {e}"))
+    move |result| {
+        let what = what.to_string();
+        let source = Box::new(result);
+        match result {
+            vk::Result::ERROR_OUT_OF_DEVICE_MEMORY | vk::Result::ERROR_OUT_OF_HOST_MEMORY => {
+                BackendError::OutOfMemory { what, source }
+            }
+            vk::Result::ERROR_DEVICE_LOST => BackendError::DeviceLost { what, source },
+            _ => BackendError::Api { what, source },
+        }
+    }
 }
 
-/// What outlives every buffer: the loader, instance, device and queue.
-pub(crate) struct Shared {
-    _entry: ash::Entry,
+/// The loader, the instance and the validation messenger with its message log.
+struct Instance {
     instance: ash::Instance,
     debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    /// Read by [`on_message`] through the messenger's user data: boxed so it does not move,
+    /// and dropped after the messenger (fields drop after `Drop::drop`).
+    messages: Box<Mutex<Vec<String>>>,
+    /// The loaded library; dropped last.
+    _entry: ash::Entry,
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        if let Some((utils, messenger)) = self.debug.take() {
+            // SAFETY: the messenger was created from this instance and is destroyed once.
+            unsafe { utils.destroy_debug_utils_messenger(messenger, None) };
+        }
+        // SAFETY: every child of the instance is gone: the device is destroyed by
+        // `Shared::drop`, which runs before `Shared`'s `instance` field is dropped.
+        unsafe { self.instance.destroy_instance(None) };
+    }
+}
+
+/// What outlives every buffer: the device, its queue and the instance under it.
+pub(crate) struct Shared {
     pub(crate) device: ash::Device,
     pub(crate) queue: vk::Queue,
     pub(crate) memory: vk::PhysicalDeviceMemoryProperties,
     pub(crate) command_pool: vk::CommandPool,
     pub(crate) fence: vk::Fence,
-    messages: Box<Mutex<Vec<String>>>,
+    /// Dropped after the device (field order).
+    instance: Instance,
 }
 
 impl Drop for Shared {
     fn drop(&mut self) {
+        // SAFETY: the last `Rc<Shared>` is going, so no buffer, pipeline or command buffer of
+        // this device is left; waiting for idle first makes sure nothing is pending. The
+        // pool and fence may be null (set-up failed before them), which destroy accepts.
         unsafe {
             let _ = self.device.device_wait_idle();
             self.device.destroy_fence(self.fence, None);
             self.device.destroy_command_pool(self.command_pool, None);
             self.device.destroy_device(None);
-            if let Some((utils, messenger)) = self.debug.take() {
-                utils.destroy_debug_utils_messenger(messenger, None);
-            }
-            self.instance.destroy_instance(None);
         }
     }
 }
@@ -69,44 +105,54 @@ impl Shared {
                 })
             })
             .ok_or_else(|| BackendError::Device(format!("no memory type with {preferred:?}")))?;
-        unsafe {
-            self.device.allocate_memory(
-                &vk::MemoryAllocateInfo::default()
-                    .allocation_size(needs.size)
-                    .memory_type_index(kind),
-                None,
-            )
-        }
-        .map_err(vk_error("allocate memory"))
+        let info = vk::MemoryAllocateInfo::default()
+            .allocation_size(needs.size)
+            .memory_type_index(kind);
+        // SAFETY: a valid allocate info for a memory type of this device.
+        unsafe { self.device.allocate_memory(&info, None) }.map_err(vk_error("allocate memory"))
     }
 
     /// Records with `record` into a fresh command buffer, submits it and waits.
     pub(crate) fn run(&self, record: impl FnOnce(vk::CommandBuffer)) -> Result<(), BackendError> {
+        let info = vk::CommandBufferAllocateInfo::default()
+            .command_pool(self.command_pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: the pool belongs to this device; the backend is single-threaded (it holds
+        // `Rc`s), so the pool is never used from two threads.
+        let buffers = unsafe { self.device.allocate_command_buffers(&info) }
+            .map_err(vk_error("allocate command buffer"))?;
+        let result = self.record_and_submit(buffers[0], record);
+        // SAFETY: `record_and_submit` returned after the fence wait (or before any submit),
+        // so the command buffer is not pending.
         unsafe {
-            let info = vk::CommandBufferAllocateInfo::default()
-                .command_pool(self.command_pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1);
-            let buffer = self
-                .device
-                .allocate_command_buffers(&info)
-                .map_err(vk_error("allocate command buffer"))?[0];
             self.device
-                .begin_command_buffer(
-                    buffer,
-                    &vk::CommandBufferBeginInfo::default()
-                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-                )
-                .map_err(vk_error("begin command buffer"))?;
-            record(buffer);
-            // Shader and transfer writes become visible to the host and to later commands.
-            let barrier = vk::MemoryBarrier::default()
-                .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
-                .dst_access_mask(
-                    vk::AccessFlags::HOST_READ
-                        | vk::AccessFlags::SHADER_READ
-                        | vk::AccessFlags::INDEX_READ,
-                );
+                .free_command_buffers(self.command_pool, &buffers)
+        };
+        result
+    }
+
+    fn record_and_submit(
+        &self,
+        buffer: vk::CommandBuffer,
+        record: impl FnOnce(vk::CommandBuffer),
+    ) -> Result<(), BackendError> {
+        let begin = vk::CommandBufferBeginInfo::default()
+            .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        // SAFETY: a freshly allocated primary command buffer in the initial state.
+        unsafe { self.device.begin_command_buffer(buffer, &begin) }
+            .map_err(vk_error("begin command buffer"))?;
+        record(buffer);
+        // Shader and transfer writes become visible to the host and to later commands.
+        let barrier = vk::MemoryBarrier::default()
+            .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
+            .dst_access_mask(
+                vk::AccessFlags::HOST_READ
+                    | vk::AccessFlags::SHADER_READ
+                    | vk::AccessFlags::INDEX_READ,
+            );
+        // SAFETY: the buffer is recording, outside any render pass (`record` ends its pass).
+        unsafe {
             self.device.cmd_pipeline_barrier(
                 buffer,
                 vk::PipelineStageFlags::COMPUTE_SHADER
@@ -120,45 +166,49 @@ impl Shared {
                 &[barrier],
                 &[],
                 &[],
-            );
-            self.device
-                .end_command_buffer(buffer)
-                .map_err(vk_error("end command buffer"))?;
-            let buffers = [buffer];
-            let submit = vk::SubmitInfo::default().command_buffers(&buffers);
-            self.device
-                .queue_submit(self.queue, &[submit], self.fence)
-                .map_err(vk_error("queue submit"))?;
-            let waited = self
-                .device
-                .wait_for_fences(&[self.fence], true, u64::MAX)
-                .map_err(vk_error("wait for fence"));
-            self.device
-                .reset_fences(&[self.fence])
-                .map_err(vk_error("reset fence"))?;
-            self.device
-                .free_command_buffers(self.command_pool, &buffers);
-            waited
-        }
+            )
+        };
+        // SAFETY: the buffer is recording.
+        unsafe { self.device.end_command_buffer(buffer) }
+            .map_err(vk_error("end command buffer"))?;
+        let buffers = [buffer];
+        let submit = vk::SubmitInfo::default().command_buffers(&buffers);
+        // SAFETY: the buffer is executable, every resource it names lives until the wait
+        // below returns, and the fence is unsignalled (reset after every wait).
+        unsafe { self.device.queue_submit(self.queue, &[submit], self.fence) }
+            .map_err(vk_error("queue submit"))?;
+        // SAFETY: the fence belongs to this device.
+        let waited = unsafe { self.device.wait_for_fences(&[self.fence], true, u64::MAX) }
+            .map_err(vk_error("wait for fence"));
+        // SAFETY: the fence's submission has completed (or the device is lost, when the
+        // reset fails and says so).
+        unsafe { self.device.reset_fences(&[self.fence]) }.map_err(vk_error("reset fence"))?;
+        waited
     }
 }
 
+/// The validation layer's callback: appends the message to the log its user data points at.
+///
+/// # Safety
+/// Called by the loader with a valid callback data pointer and the user data given at
+/// creation, a `*const Mutex<Vec<String>>` that outlives the messenger.
 unsafe extern "system" fn on_message(
     severity: vk::DebugUtilsMessageSeverityFlagsEXT,
     _kind: vk::DebugUtilsMessageTypeFlagsEXT,
     data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
     user: *mut c_void,
 ) -> vk::Bool32 {
-    let text = unsafe {
-        let data = &*data;
-        if data.p_message.is_null() {
-            String::from("(no message)")
-        } else {
-            CStr::from_ptr(data.p_message)
-                .to_string_lossy()
-                .into_owned()
-        }
+    // SAFETY: the loader passes a valid callback data pointer for the call's duration.
+    let data = unsafe { &*data };
+    let text = if data.p_message.is_null() {
+        String::from("(no message)")
+    } else {
+        // SAFETY: a non-null `p_message` is a NUL-terminated string for the call's duration.
+        unsafe { CStr::from_ptr(data.p_message) }
+            .to_string_lossy()
+            .into_owned()
     };
+    // SAFETY: `user` is the boxed log of `Instance`, which outlives the messenger.
     let messages = unsafe { &*(user as *const Mutex<Vec<String>>) };
     if let Ok(mut list) = messages.lock() {
         list.push(format!("{severity:?}: {text}"));
@@ -166,29 +216,77 @@ unsafe extern "system" fn on_message(
     vk::FALSE
 }
 
-/// The descriptor set layout of `bindings` and a pipeline layout with that one set.
-pub(crate) fn layouts(
-    device: &ash::Device,
-    bindings: &[vk::DescriptorSetLayoutBinding],
-) -> Result<(vk::DescriptorSetLayout, vk::PipelineLayout), BackendError> {
-    unsafe {
-        let set_layout = device
-            .create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(bindings),
-                None,
-            )
-            .map_err(vk_error("create descriptor set layout"))?;
-        let set_layouts = [set_layout];
-        match device.create_pipeline_layout(
-            &vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts),
-            None,
-        ) {
-            Ok(layout) => Ok((set_layout, layout)),
-            Err(e) => {
-                device.destroy_descriptor_set_layout(set_layout, None);
-                Err(BackendError::Device(format!("create pipeline layout: {e}")))
-            }
+/// A descriptor set layout and a pipeline layout with that one set, destroyed on drop.
+pub(crate) struct Layouts {
+    shared: Rc<Shared>,
+    pub(crate) set_layout: vk::DescriptorSetLayout,
+    pub(crate) layout: vk::PipelineLayout,
+}
+
+impl Drop for Layouts {
+    fn drop(&mut self) {
+        // SAFETY: no pipeline built with them is pending (every submission is waited on);
+        // null handles (a failed creation) are accepted.
+        unsafe {
+            let device = &self.shared.device;
+            device.destroy_pipeline_layout(self.layout, None);
+            device.destroy_descriptor_set_layout(self.set_layout, None);
         }
+    }
+}
+
+impl Layouts {
+    /// The layouts of `bindings`.
+    pub(crate) fn new(
+        shared: &Rc<Shared>,
+        bindings: &[vk::DescriptorSetLayoutBinding],
+    ) -> Result<Self, BackendError> {
+        let mut this = Self {
+            shared: shared.clone(),
+            set_layout: vk::DescriptorSetLayout::null(),
+            layout: vk::PipelineLayout::null(),
+        };
+        let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(bindings);
+        // SAFETY: a valid create info of this device.
+        this.set_layout = unsafe { shared.device.create_descriptor_set_layout(&info, None) }
+            .map_err(vk_error("create descriptor set layout"))?;
+        let set_layouts = [this.set_layout];
+        let info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
+        // SAFETY: the set layout was just created on this device.
+        this.layout = unsafe { shared.device.create_pipeline_layout(&info, None) }
+            .map_err(vk_error("create pipeline layout"))?;
+        Ok(this)
+    }
+}
+
+/// A shader module of this device, destroyed on drop.
+pub(crate) struct ShaderModule {
+    shared: Rc<Shared>,
+    pub(crate) module: vk::ShaderModule,
+}
+
+impl Drop for ShaderModule {
+    fn drop(&mut self) {
+        // SAFETY: modules are only read while pipelines are created, long finished here.
+        unsafe { self.shared.device.destroy_shader_module(self.module, None) };
+    }
+}
+
+impl ShaderModule {
+    /// The module of SPIR-V `bytes` (little-endian words).
+    pub(crate) fn new(shared: &Rc<Shared>, bytes: &[u8]) -> Result<Self, BackendError> {
+        let words: Vec<u32> = bytes
+            .chunks_exact(4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        let info = vk::ShaderModuleCreateInfo::default().code(&words);
+        // SAFETY: the words are SPIR-V that naga wrote and validated at build time.
+        let module = unsafe { shared.device.create_shader_module(&info, None) }
+            .map_err(vk_error("create shader module"))?;
+        Ok(Self {
+            shared: shared.clone(),
+            module,
+        })
     }
 }
 
@@ -197,14 +295,20 @@ pub struct VulkanBuffer {
     shared: Rc<Shared>,
     pub(crate) buffer: vk::Buffer,
     memory: vk::DeviceMemory,
+    /// The mapping, `words` long (null until mapped).
     mapped: *mut u32,
     pub(crate) words: usize,
 }
 
 impl Drop for VulkanBuffer {
     fn drop(&mut self) {
+        // SAFETY: no submission using the buffer is pending (each is waited on before its
+        // call returns); null handles from a failed creation are accepted, and an unmapped
+        // buffer is not unmapped.
         unsafe {
-            self.shared.device.unmap_memory(self.memory);
+            if !self.mapped.is_null() {
+                self.shared.device.unmap_memory(self.memory);
+            }
             self.shared.device.destroy_buffer(self.buffer, None);
             self.shared.device.free_memory(self.memory, None);
         }
@@ -218,58 +322,100 @@ impl VulkanBuffer {
         usage: vk::BufferUsageFlags,
     ) -> Result<Self, BackendError> {
         let words = words.max(1);
-        unsafe {
-            let device = &shared.device;
-            let buffer = device
-                .create_buffer(
-                    &vk::BufferCreateInfo::default()
-                        .size(4 * words as u64)
-                        .usage(usage)
-                        .sharing_mode(vk::SharingMode::EXCLUSIVE),
-                    None,
-                )
-                .map_err(vk_error("create buffer"))?;
-            let needs = device.get_buffer_memory_requirements(buffer);
-            let memory = shared.allocate(
-                needs,
-                &[vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT],
-            )?;
-            device
-                .bind_buffer_memory(buffer, memory, 0)
-                .map_err(vk_error("bind buffer memory"))?;
-            let mapped = device
-                .map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
-                .map_err(vk_error("map memory"))? as *mut u32;
-            std::ptr::write_bytes(mapped, 0, words);
-            Ok(Self {
-                shared: shared.clone(),
-                buffer,
-                memory,
-                mapped,
-                words,
-            })
+        let mut this = Self {
+            shared: shared.clone(),
+            buffer: vk::Buffer::null(),
+            memory: vk::DeviceMemory::null(),
+            mapped: std::ptr::null_mut(),
+            words,
+        };
+        let device = &shared.device;
+        let info = vk::BufferCreateInfo::default()
+            .size(4 * words as u64)
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: a valid create info with a non-zero size.
+        this.buffer =
+            unsafe { device.create_buffer(&info, None) }.map_err(vk_error("create buffer"))?;
+        // SAFETY: the buffer was just created on this device.
+        let needs = unsafe { device.get_buffer_memory_requirements(this.buffer) };
+        this.memory = shared.allocate(
+            needs,
+            &[vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT],
+        )?;
+        // SAFETY: fresh memory of a type the buffer allows, large enough, bound once.
+        unsafe { device.bind_buffer_memory(this.buffer, this.memory, 0) }
+            .map_err(vk_error("bind buffer memory"))?;
+        // SAFETY: host-visible memory, not mapped yet.
+        let mapped = unsafe {
+            device.map_memory(this.memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
         }
+        .map_err(vk_error("map memory"))?;
+        this.mapped = mapped.cast::<u32>();
+        // SAFETY: the mapping covers the allocation, at least `4 * words` bytes, and
+        // `map_memory` aligns it to at least 4 bytes (minMemoryMapAlignment >= 64).
+        unsafe { std::ptr::write_bytes(this.mapped, 0, words) };
+        Ok(this)
     }
 
-    pub(crate) fn write(&self, data: &[u32]) {
-        unsafe { std::ptr::copy_nonoverlapping(data.as_ptr(), self.mapped, data.len()) }
+    /// Replaces the leading `data.len()` words.
+    pub(crate) fn write(&self, data: &[u32]) -> Result<(), BackendError> {
+        if data.len() > self.words {
+            return Err(BackendError::Device(format!(
+                "writing {} words into a buffer of {}",
+                data.len(),
+                self.words
+            )));
+        }
+        // SAFETY: the mapping holds `words >= data.len()` words; no device work reads or
+        // writes the buffer now (every submission is waited on), and host memory is
+        // coherent.
+        unsafe { std::ptr::copy_nonoverlapping(data.as_ptr(), self.mapped, data.len()) };
+        Ok(())
     }
 
+    /// The buffer's words.
     pub(crate) fn read(&self) -> Vec<u32> {
-        unsafe { std::slice::from_raw_parts(self.mapped, self.words).to_vec() }
+        // SAFETY: the mapping holds `words` initialised words (zeroed at creation) and no
+        // device work writes them now.
+        unsafe { std::slice::from_raw_parts(self.mapped, self.words) }.to_vec()
     }
 }
 
 /// One order's sphere log table, OL table and inside-sphere DC log.
 type Tables = (Rc<VulkanBuffer>, Rc<VulkanBuffer>, f32);
 
-/// A compute pipeline with its layouts and module.
+/// A compute pipeline with its layouts and module, destroyed on drop.
 struct ComputePipeline {
     pipeline: vk::Pipeline,
-    layout: vk::PipelineLayout,
-    set_layout: vk::DescriptorSetLayout,
-    module: vk::ShaderModule,
+    layouts: Layouts,
+    _module: ShaderModule,
     bindings: Vec<(u32, bool)>,
+}
+
+impl Drop for ComputePipeline {
+    fn drop(&mut self) {
+        // SAFETY: no dispatch with it is pending (each is waited on).
+        unsafe {
+            self.layouts
+                .shared
+                .device
+                .destroy_pipeline(self.pipeline, None)
+        };
+    }
+}
+
+/// A descriptor pool holding one set, destroyed on drop.
+struct DescriptorPool<'a> {
+    shared: &'a Shared,
+    pool: vk::DescriptorPool,
+}
+
+impl Drop for DescriptorPool<'_> {
+    fn drop(&mut self) {
+        // SAFETY: the submission using its set has completed (`Shared::run` waits).
+        unsafe { self.shared.device.destroy_descriptor_pool(self.pool, None) };
+    }
 }
 
 /// The Vulkan backend.
@@ -294,24 +440,6 @@ pub(crate) const STORAGE: vk::BufferUsageFlags = vk::BufferUsageFlags::from_raw(
         | vk::BufferUsageFlags::TRANSFER_DST.as_raw(),
 );
 
-impl Drop for VulkanBackend {
-    fn drop(&mut self) {
-        let device = &self.shared.device;
-        unsafe {
-            let _ = device.device_wait_idle();
-            for (_, p) in self.pipelines.borrow_mut().drain() {
-                device.destroy_pipeline(p.pipeline, None);
-                device.destroy_pipeline_layout(p.layout, None);
-                device.destroy_descriptor_set_layout(p.set_layout, None);
-                device.destroy_shader_module(p.module, None);
-            }
-            if let Some(r) = self.raster.borrow_mut().take() {
-                r.destroy(device);
-            }
-        }
-    }
-}
-
 impl VulkanBackend {
     /// Opens the first Vulkan device with a graphics and compute queue (a GPU, or lavapipe),
     /// with the validation layer when [`VALIDATION_ENV`] is `1`.
@@ -321,142 +449,74 @@ impl VulkanBackend {
 
     /// [`Self::new`] with the validation layer on or off whatever the environment says.
     pub fn with_validation(validation: bool) -> Result<Self, BackendError> {
-        unsafe {
-            let entry = ash::Entry::load()
-                .map_err(|e| BackendError::NoAdapter(format!("no Vulkan loader: {e}")))?;
-            let mut layers = Vec::new();
-            let mut extensions = Vec::new();
-            if validation {
-                let available = entry
-                    .enumerate_instance_layer_properties()
-                    .map_err(vk_error("enumerate layers"))?;
-                if !available
-                    .iter()
-                    .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER))
-                {
-                    return Err(BackendError::Device(format!(
-                        "{VALIDATION_ENV}=1 but {} is not installed (Debian: vulkan-validationlayers)",
-                        VALIDATION_LAYER.to_string_lossy()
-                    )));
-                }
-                layers.push(VALIDATION_LAYER.as_ptr());
-                extensions.push(ash::ext::debug_utils::NAME.as_ptr());
-            }
-            let app = vk::ApplicationInfo::default()
-                .application_name(c"prt")
-                .api_version(vk::API_VERSION_1_2);
-            let instance = entry
-                .create_instance(
-                    &vk::InstanceCreateInfo::default()
-                        .application_info(&app)
-                        .enabled_layer_names(&layers)
-                        .enabled_extension_names(&extensions),
-                    None,
-                )
-                .map_err(|e| BackendError::NoAdapter(format!("create instance: {e}")))?;
-            let messages: Box<Mutex<Vec<String>>> = Box::new(Mutex::new(Vec::new()));
-            let debug = if validation {
-                let utils = ash::ext::debug_utils::Instance::new(&entry, &instance);
-                let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
-                    .message_severity(
-                        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                            | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
-                    )
-                    .message_type(
-                        vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
-                            | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                            | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
-                    )
-                    .pfn_user_callback(Some(on_message))
-                    .user_data(&*messages as *const Mutex<Vec<String>> as *mut c_void);
-                let messenger = utils
-                    .create_debug_utils_messenger(&info, None)
-                    .map_err(vk_error("create debug messenger"))?;
-                Some((utils, messenger))
-            } else {
-                None
-            };
-            let devices = instance
-                .enumerate_physical_devices()
-                .map_err(|e| BackendError::NoAdapter(format!("enumerate devices: {e}")))?;
-            let wanted = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
-            let chosen = devices.iter().find_map(|&d| {
-                instance
-                    .get_physical_device_queue_family_properties(d)
-                    .iter()
-                    .position(|q| q.queue_flags.contains(wanted))
-                    .map(|family| (d, family as u32))
-            });
-            let Some((physical, family)) = chosen else {
-                if let Some((utils, messenger)) = &debug {
-                    utils.destroy_debug_utils_messenger(*messenger, None);
-                }
-                instance.destroy_instance(None);
-                return Err(BackendError::NoAdapter(
-                    "no Vulkan device with a graphics and compute queue".into(),
-                ));
-            };
-            let properties = instance.get_physical_device_properties(physical);
-            let name = properties
-                .device_name_as_c_str()
-                .map(|c| c.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let priorities = [1.0f32];
-            let queues = [vk::DeviceQueueCreateInfo::default()
-                .queue_family_index(family)
-                .queue_priorities(&priorities)];
-            let device = instance
-                .create_device(
-                    physical,
-                    &vk::DeviceCreateInfo::default().queue_create_infos(&queues),
-                    None,
-                )
-                .map_err(vk_error("create device"))?;
-            let queue = device.get_device_queue(family, 0);
-            let command_pool = device
-                .create_command_pool(
-                    &vk::CommandPoolCreateInfo::default().queue_family_index(family),
-                    None,
-                )
-                .map_err(vk_error("create command pool"))?;
-            let fence = device
+        let instance = create_instance(validation)?;
+        let (physical, family) = choose_device(&instance.instance)?;
+        // SAFETY: `physical` was enumerated from this instance.
+        let properties = unsafe { instance.instance.get_physical_device_properties(physical) };
+        // SAFETY: as above.
+        let memory = unsafe {
+            instance
+                .instance
+                .get_physical_device_memory_properties(physical)
+        };
+        let priorities = [1.0f32];
+        let queues = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(family)
+            .queue_priorities(&priorities)];
+        let info = vk::DeviceCreateInfo::default().queue_create_infos(&queues);
+        // SAFETY: `family` is a queue family of `physical` with graphics and compute.
+        let device = unsafe { instance.instance.create_device(physical, &info, None) }
+            .map_err(vk_error("create device"))?;
+        // SAFETY: queue 0 of the family the device was created with.
+        let queue = unsafe { device.get_device_queue(family, 0) };
+        let mut shared = Shared {
+            device,
+            queue,
+            memory,
+            command_pool: vk::CommandPool::null(),
+            fence: vk::Fence::null(),
+            instance,
+        };
+        let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(family);
+        // SAFETY: a valid create info of this device's queue family.
+        shared.command_pool = unsafe { shared.device.create_command_pool(&pool_info, None) }
+            .map_err(vk_error("create command pool"))?;
+        // SAFETY: a valid, unsignalled fence create info.
+        shared.fence = unsafe {
+            shared
+                .device
                 .create_fence(&vk::FenceCreateInfo::default(), None)
-                .map_err(vk_error("create fence"))?;
-            let shared = Rc::new(Shared {
-                _entry: entry,
-                memory: instance.get_physical_device_memory_properties(physical),
-                instance,
-                debug,
-                device,
-                queue,
-                command_pool,
-                fence,
-                messages,
-            });
-            let params = VulkanBuffer::new(&shared, 8, vk::BufferUsageFlags::UNIFORM_BUFFER)?;
-            let placeholder = VulkanBuffer::new(&shared, 4, STORAGE)?;
-            let version = properties.driver_version;
-            Ok(Self {
-                name,
-                driver: format!(
-                    "Vulkan {}.{}, driver {version:#x}",
-                    vk::api_version_major(properties.api_version),
-                    vk::api_version_minor(properties.api_version)
-                ),
-                shared,
-                pipelines: RefCell::new(HashMap::new()),
-                tables: RefCell::new(HashMap::new()),
-                raster: RefCell::new(None),
-                params,
-                placeholder,
-                max_storage_range: properties.limits.max_storage_buffer_range as u64,
-            })
         }
+        .map_err(vk_error("create fence"))?;
+        let shared = Rc::new(shared);
+        let params = VulkanBuffer::new(&shared, 8, vk::BufferUsageFlags::UNIFORM_BUFFER)?;
+        let placeholder = VulkanBuffer::new(&shared, 4, STORAGE)?;
+        let name = properties
+            .device_name_as_c_str()
+            .map(|c| c.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        Ok(Self {
+            name,
+            driver: format!(
+                "Vulkan {}.{}, driver {:#x}",
+                vk::api_version_major(properties.api_version),
+                vk::api_version_minor(properties.api_version),
+                properties.driver_version
+            ),
+            shared,
+            pipelines: RefCell::new(HashMap::new()),
+            tables: RefCell::new(HashMap::new()),
+            raster: RefCell::new(None),
+            params,
+            placeholder,
+            max_storage_range: properties.limits.max_storage_buffer_range as u64,
+        })
     }
 
     /// What the validation layer reported so far (empty without [`VALIDATION_ENV`]).
     pub fn validation_messages(&self) -> Vec<String> {
         self.shared
+            .instance
             .messages
             .lock()
             .map(|m| m.clone())
@@ -465,25 +525,26 @@ impl VulkanBackend {
 
     /// Whether the validation layer is on.
     pub fn validating(&self) -> bool {
-        self.shared.debug.is_some()
+        self.shared.instance.debug.is_some()
     }
 
     /// Proves the layer is live: makes one invalid call (a buffer of size 0, against
     /// VUID-VkBufferCreateInfo-size-00912) and returns the messages it produced.
     pub fn provoke_validation_message(&self) -> Vec<String> {
         let before = self.validation_messages().len();
-        unsafe {
-            let info = vk::BufferCreateInfo::default()
-                .size(0)
-                .usage(vk::BufferUsageFlags::STORAGE_BUFFER)
-                .sharing_mode(vk::SharingMode::EXCLUSIVE);
-            if let Ok(buffer) = self.shared.device.create_buffer(&info, None) {
-                self.shared.device.destroy_buffer(buffer, None);
-            }
+        let info = vk::BufferCreateInfo::default()
+            .size(0)
+            .usage(vk::BufferUsageFlags::STORAGE_BUFFER)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: deliberately invalid (size 0) for the layer to report; the layer catches
+        // it before the driver, and a buffer it returns anyway is destroyed at once.
+        if let Ok(buffer) = unsafe { self.shared.device.create_buffer(&info, None) } {
+            // SAFETY: the buffer was just created and is used by nothing.
+            unsafe { self.shared.device.destroy_buffer(buffer, None) };
         }
         let messages = self.validation_messages();
         let fresh = messages[before..].to_vec();
-        if let Ok(mut list) = self.shared.messages.lock() {
+        if let Ok(mut list) = self.shared.instance.messages.lock() {
             list.truncate(before);
         }
         fresh
@@ -512,56 +573,50 @@ impl VulkanBackend {
             .find(|(n, o, _)| *n == kernel.name() && *o == order)
             .map(|(_, _, c)| *c)
             .ok_or_else(|| BackendError::Device(format!("no SPIR-V for {}", kernel.name())))?;
-        let device = &self.shared.device;
+        let module = ShaderModule::new(&self.shared, code)?;
         let bindings = kernels::bindings_of_module(kernel);
-        unsafe {
-            let module = crate::raster::shader_module(device, code)?;
-            let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = bindings
-                .iter()
-                .map(|&(binding, uniform)| {
-                    vk::DescriptorSetLayoutBinding::default()
-                        .binding(binding)
-                        .descriptor_type(if uniform {
-                            vk::DescriptorType::UNIFORM_BUFFER
-                        } else {
-                            vk::DescriptorType::STORAGE_BUFFER
-                        })
-                        .descriptor_count(1)
-                        .stage_flags(vk::ShaderStageFlags::COMPUTE)
-                })
-                .collect();
-            let (set_layout, layout) = layouts(device, &layout_bindings)?;
-            let stage = vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::COMPUTE)
-                .module(module)
-                .name(c"main");
-            let info = vk::ComputePipelineCreateInfo::default()
-                .stage(stage)
-                .layout(layout);
-            let pipeline = device
-                .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
-                .map_err(|(_, e)| BackendError::Device(format!("{}: {e}", kernel.name())))?[0];
-            Ok(ComputePipeline {
-                pipeline,
-                layout,
-                set_layout,
-                module,
-                bindings,
+        let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = bindings
+            .iter()
+            .map(|&(binding, uniform)| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(binding)
+                    .descriptor_type(descriptor_type(uniform))
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
+            .collect();
+        let layouts = Layouts::new(&self.shared, &layout_bindings)?;
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module.module)
+            .name(c"main");
+        let info = vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(layouts.layout);
+        // SAFETY: the module's `main` entry point matches the layout (both from the contract:
+        // `bindings_of_module` lists every binding the module declares).
+        let pipelines = unsafe {
+            self.shared
+                .device
+                .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
         }
+        .map_err(|(_, e)| vk_error(kernel.name())(e))?;
+        Ok(ComputePipeline {
+            pipeline: pipelines[0],
+            layouts,
+            _module: module,
+            bindings,
+        })
     }
 
-    fn tables(
-        &self,
-        order: u32,
-    ) -> Result<(Rc<VulkanBuffer>, Rc<VulkanBuffer>, f32), BackendError> {
+    fn tables(&self, order: u32) -> Result<Tables, BackendError> {
         if let Some(t) = self.tables.borrow().get(&order) {
             return Ok(t.clone());
         }
         let t = kernels::table_data(order);
         let upload = |data: &[f32]| -> Result<Rc<VulkanBuffer>, BackendError> {
             let buffer = VulkanBuffer::new(&self.shared, data.len(), STORAGE)?;
-            buffer.write(bytemuck::cast_slice(data));
+            buffer.write(bytemuck::cast_slice(data))?;
             Ok(Rc::new(buffer))
         };
         let entry = (upload(&t.log_table)?, upload(&t.ol_table)?, t.inside_dc);
@@ -578,75 +633,158 @@ impl VulkanBackend {
         record: impl FnOnce(vk::CommandBuffer, vk::DescriptorSet),
     ) -> Result<(), BackendError> {
         let device = &self.shared.device;
-        unsafe {
-            let uniforms = entries.iter().filter(|e| e.2).count() as u32;
-            let storage = entries.len() as u32 - uniforms;
-            let mut sizes = Vec::new();
-            if storage > 0 {
-                sizes.push(vk::DescriptorPoolSize {
-                    ty: vk::DescriptorType::STORAGE_BUFFER,
-                    descriptor_count: storage,
-                });
-            }
-            if uniforms > 0 {
-                sizes.push(vk::DescriptorPoolSize {
-                    ty: vk::DescriptorType::UNIFORM_BUFFER,
-                    descriptor_count: uniforms,
-                });
-            }
-            let pool = device
-                .create_descriptor_pool(
-                    &vk::DescriptorPoolCreateInfo::default()
-                        .max_sets(1)
-                        .pool_sizes(&sizes),
-                    None,
-                )
-                .map_err(vk_error("create descriptor pool"))?;
-            let layouts = [set_layout];
-            let set = match device.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(pool)
-                    .set_layouts(&layouts),
-            ) {
-                Ok(sets) => sets[0],
-                Err(e) => {
-                    device.destroy_descriptor_pool(pool, None);
-                    return Err(BackendError::Device(format!(
-                        "allocate descriptor set: {e}"
-                    )));
-                }
-            };
-            let infos: Vec<[vk::DescriptorBufferInfo; 1]> = entries
-                .iter()
-                .map(|&(_, buffer, _)| {
-                    [vk::DescriptorBufferInfo {
-                        buffer,
-                        offset: 0,
-                        range: vk::WHOLE_SIZE,
-                    }]
-                })
-                .collect();
-            let writes: Vec<vk::WriteDescriptorSet> = entries
-                .iter()
-                .zip(&infos)
-                .map(|(&(binding, _, uniform), info)| {
-                    vk::WriteDescriptorSet::default()
-                        .dst_set(set)
-                        .dst_binding(binding)
-                        .descriptor_type(if uniform {
-                            vk::DescriptorType::UNIFORM_BUFFER
-                        } else {
-                            vk::DescriptorType::STORAGE_BUFFER
-                        })
-                        .buffer_info(info)
-                })
-                .collect();
-            device.update_descriptor_sets(&writes, &[]);
-            let result = self.shared.run(|cb| record(cb, set));
-            device.destroy_descriptor_pool(pool, None);
-            result
+        let uniforms = entries.iter().filter(|e| e.2).count() as u32;
+        let storage = entries.len() as u32 - uniforms;
+        let mut sizes = Vec::new();
+        if storage > 0 {
+            sizes.push(vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::STORAGE_BUFFER,
+                descriptor_count: storage,
+            });
         }
+        if uniforms > 0 {
+            sizes.push(vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::UNIFORM_BUFFER,
+                descriptor_count: uniforms,
+            });
+        }
+        let info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&sizes);
+        let pool = DescriptorPool {
+            shared: &self.shared,
+            // SAFETY: a valid create info of this device.
+            pool: unsafe { device.create_descriptor_pool(&info, None) }
+                .map_err(vk_error("create descriptor pool"))?,
+        };
+        let layouts = [set_layout];
+        let info = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool.pool)
+            .set_layouts(&layouts);
+        // SAFETY: the pool has room for exactly this set of this layout.
+        let set = unsafe { device.allocate_descriptor_sets(&info) }
+            .map_err(vk_error("allocate descriptor set"))?[0];
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = entries
+            .iter()
+            .map(|&(_, buffer, _)| {
+                [vk::DescriptorBufferInfo {
+                    buffer,
+                    offset: 0,
+                    range: vk::WHOLE_SIZE,
+                }]
+            })
+            .collect();
+        let writes: Vec<vk::WriteDescriptorSet> = entries
+            .iter()
+            .zip(&infos)
+            .map(|(&(binding, _, uniform), info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(binding)
+                    .descriptor_type(descriptor_type(uniform))
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set is not in use; each write names a binding of its layout with a
+        // live buffer of the right usage.
+        unsafe { device.update_descriptor_sets(&writes, &[]) };
+        self.shared.run(|cb| record(cb, set))
     }
+}
+
+/// Uniform or storage buffer.
+fn descriptor_type(uniform: bool) -> vk::DescriptorType {
+    if uniform {
+        vk::DescriptorType::UNIFORM_BUFFER
+    } else {
+        vk::DescriptorType::STORAGE_BUFFER
+    }
+}
+
+/// The loader and an instance, with the validation layer and its messenger when asked for.
+fn create_instance(validation: bool) -> Result<Instance, BackendError> {
+    // SAFETY: loads the system's Vulkan loader; its initialisation has no preconditions
+    // on this process.
+    let entry = unsafe { ash::Entry::load() }
+        .map_err(|e| BackendError::NoAdapter(format!("no Vulkan loader: {e}")))?;
+    let mut layers = Vec::new();
+    let mut extensions = Vec::new();
+    if validation {
+        // SAFETY: a plain query of the loader.
+        let available = unsafe { entry.enumerate_instance_layer_properties() }
+            .map_err(vk_error("enumerate layers"))?;
+        if !available
+            .iter()
+            .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER))
+        {
+            return Err(BackendError::Device(format!(
+                "{VALIDATION_ENV}=1 but {} is not installed (Debian: vulkan-validationlayers)",
+                VALIDATION_LAYER.to_string_lossy()
+            )));
+        }
+        layers.push(VALIDATION_LAYER.as_ptr());
+        extensions.push(ash::ext::debug_utils::NAME.as_ptr());
+    }
+    let app = vk::ApplicationInfo::default()
+        .application_name(c"prt")
+        .api_version(vk::API_VERSION_1_2);
+    let info = vk::InstanceCreateInfo::default()
+        .application_info(&app)
+        .enabled_layer_names(&layers)
+        .enabled_extension_names(&extensions);
+    // SAFETY: the layer and extension names are NUL-terminated statics that were checked
+    // to exist (the extension comes with the layer).
+    let raw = unsafe { entry.create_instance(&info, None) }
+        .map_err(|e| BackendError::NoAdapter(format!("create instance: {e}")))?;
+    let mut instance = Instance {
+        instance: raw,
+        debug: None,
+        messages: Box::new(Mutex::new(Vec::new())),
+        _entry: entry,
+    };
+    if validation {
+        let utils = ash::ext::debug_utils::Instance::new(&instance._entry, &instance.instance);
+        let user = &*instance.messages as *const Mutex<Vec<String>> as *mut c_void;
+        let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
+            .message_severity(
+                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                    | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+            )
+            .message_type(
+                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+            )
+            .pfn_user_callback(Some(on_message))
+            .user_data(user);
+        // SAFETY: the instance has the debug utils extension; `user` points at the boxed log,
+        // which outlives the messenger (see `Instance`).
+        let messenger = unsafe { utils.create_debug_utils_messenger(&info, None) }
+            .map_err(vk_error("create debug messenger"))?;
+        instance.debug = Some((utils, messenger));
+    }
+    Ok(instance)
+}
+
+/// The first physical device with a queue family that does graphics and compute.
+fn choose_device(instance: &ash::Instance) -> Result<(vk::PhysicalDevice, u32), BackendError> {
+    // SAFETY: a plain query of a live instance.
+    let devices = unsafe { instance.enumerate_physical_devices() }
+        .map_err(|e| BackendError::NoAdapter(format!("enumerate devices: {e}")))?;
+    let wanted = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
+    devices
+        .iter()
+        .find_map(|&d| {
+            // SAFETY: `d` was enumerated from this instance.
+            let families = unsafe { instance.get_physical_device_queue_family_properties(d) };
+            families
+                .iter()
+                .position(|q| q.queue_flags.contains(wanted))
+                .map(|family| (d, family as u32))
+        })
+        .ok_or_else(|| {
+            BackendError::NoAdapter("no Vulkan device with a graphics and compute queue".into())
+        })
 }
 
 impl Backend for VulkanBackend {
@@ -670,15 +808,7 @@ impl Backend for VulkanBackend {
     }
 
     fn write_buffer(&self, buffer: &VulkanBuffer, data: &[u32]) -> Result<(), BackendError> {
-        if data.len() > buffer.words {
-            return Err(BackendError::Device(format!(
-                "writing {} words into a buffer of {}",
-                data.len(),
-                buffer.words
-            )));
-        }
-        buffer.write(data);
-        Ok(())
+        buffer.write(data)
     }
 
     fn read_buffer(&self, buffer: &VulkanBuffer) -> Result<Vec<u32>, BackendError> {
@@ -691,7 +821,7 @@ impl Backend for VulkanBackend {
 
     fn prepare(&self, kernel: &Kernel) -> Result<(), BackendError> {
         self.with_pipeline(kernel, |_| ())?;
-        if matches!(kernel, Kernel::AccumulateLog(_) | Kernel::Exp { .. }) {
+        if kernel.table().is_some() {
             self.tables(kernels::module_order(kernel))?;
         }
         Ok(())
@@ -708,9 +838,14 @@ impl Backend for VulkanBackend {
             None => None,
         };
         let inside_dc = tables.as_ref().map_or(0.0, |t| t.2);
-        self.params.write(&kernel.params_block(items, inside_dc)?);
+        self.params.write(&kernel.params_block(items, inside_dc)?)?;
         let (pipeline, layout, set_layout, module_bindings) = self.with_pipeline(kernel, |p| {
-            (p.pipeline, p.layout, p.set_layout, p.bindings.clone())
+            (
+                p.pipeline,
+                p.layouts.layout,
+                p.layouts.set_layout,
+                p.bindings.clone(),
+            )
         })?;
         // Slot k is binding k; an optional binding left out gets the placeholder.
         let slots: Vec<Option<&VulkanBuffer>> = dispatch.slots().map(|(_, b)| b).collect();
@@ -735,17 +870,21 @@ impl Backend for VulkanBackend {
             })
             .collect();
         let device = &self.shared.device;
-        self.with_descriptors(set_layout, &entries, |cb, set| unsafe {
-            device.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, pipeline);
-            device.cmd_bind_descriptor_sets(
-                cb,
-                vk::PipelineBindPoint::COMPUTE,
-                layout,
-                0,
-                &[set],
-                &[],
-            );
-            device.cmd_dispatch(cb, items.div_ceil(64), 1, 1);
+        self.with_descriptors(set_layout, &entries, |cb, set| {
+            // SAFETY: `cb` is recording outside a render pass; the pipeline, its layout and
+            // the set (written for that layout) live until the submission completes.
+            unsafe {
+                device.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, pipeline);
+                device.cmd_bind_descriptor_sets(
+                    cb,
+                    vk::PipelineBindPoint::COMPUTE,
+                    layout,
+                    0,
+                    &[set],
+                    &[],
+                );
+                device.cmd_dispatch(cb, items.div_ceil(64), 1, 1);
+            }
         })
     }
 
@@ -762,5 +901,34 @@ impl Backend for VulkanBackend {
 
     fn sync(&self) -> Result<(), BackendError> {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn results_become_typed_errors() {
+        let e = vk_error("allocate memory")(vk::Result::ERROR_OUT_OF_DEVICE_MEMORY);
+        match &e {
+            BackendError::OutOfMemory { what, source } => {
+                assert_eq!(what, "allocate memory");
+                assert_eq!(
+                    source.downcast_ref::<vk::Result>(),
+                    Some(&vk::Result::ERROR_OUT_OF_DEVICE_MEMORY)
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(matches!(
+            vk_error("submit")(vk::Result::ERROR_DEVICE_LOST),
+            BackendError::DeviceLost { .. }
+        ));
+        assert!(matches!(
+            vk_error("x")(vk::Result::ERROR_FORMAT_NOT_SUPPORTED),
+            BackendError::Api { .. }
+        ));
+        assert!(e.to_string().contains("allocate memory: out of memory"));
     }
 }

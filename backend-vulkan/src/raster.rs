@@ -6,49 +6,54 @@
 use ash::vk;
 use kernel_contract::{BackendError, Image, RasterPass};
 
-use crate::device::{vk_error, VulkanBackend, VulkanBuffer, STORAGE};
+use std::rc::Rc;
+
+use crate::device::{
+    vk_error, Layouts, ShaderModule, Shared, VulkanBackend, VulkanBuffer, STORAGE,
+};
 
 const COLOR: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 const DEPTH: vk::Format = vk::Format::D32_SFLOAT;
 
-pub(crate) fn shader_module(
-    device: &ash::Device,
-    bytes: &[u8],
-) -> Result<vk::ShaderModule, BackendError> {
-    let words: Vec<u32> = bytes
-        .chunks_exact(4)
-        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    unsafe {
-        device
-            .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
-            .map_err(|e| BackendError::Device(format!("create shader module: {e}")))
-    }
+/// The render pass and graphics pipeline (size-independent: viewport and scissor dynamic).
+/// Destroyed on drop; the pipeline's parts each own their handle, so a failed step leaks
+/// nothing.
+pub(crate) struct RasterPipeline {
+    shared: Rc<Shared>,
+    render_pass: vk::RenderPass,
+    pipeline: vk::Pipeline,
+    layouts: Option<Layouts>,
+    module: Option<ShaderModule>,
 }
 
-/// The render pass and graphics pipeline (size-independent: viewport and scissor dynamic).
-pub(crate) struct RasterPipeline {
-    render_pass: vk::RenderPass,
-    set_layout: vk::DescriptorSetLayout,
-    layout: vk::PipelineLayout,
-    pipeline: vk::Pipeline,
-    module: vk::ShaderModule,
+impl Drop for RasterPipeline {
+    fn drop(&mut self) {
+        // SAFETY: no raster pass is pending (each is waited on); null handles (a failed
+        // creation) are accepted. Layouts and module drop after this, in field order.
+        unsafe {
+            self.shared.device.destroy_pipeline(self.pipeline, None);
+            self.shared
+                .device
+                .destroy_render_pass(self.render_pass, None);
+        }
+    }
 }
 
 impl RasterPipeline {
-    pub(crate) unsafe fn destroy(self, device: &ash::Device) {
-        unsafe {
-            device.destroy_pipeline(self.pipeline, None);
-            device.destroy_pipeline_layout(self.layout, None);
-            device.destroy_descriptor_set_layout(self.set_layout, None);
-            device.destroy_render_pass(self.render_pass, None);
-            device.destroy_shader_module(self.module, None);
-        }
-    }
-
-    fn new(device: &ash::Device) -> Result<Self, BackendError> {
-        unsafe {
-            let module = shader_module(device, crate::spirv::RASTER)?;
+    fn new(shared: &Rc<Shared>) -> Result<Self, BackendError> {
+        let device = &shared.device;
+        let mut this = Self {
+            shared: shared.clone(),
+            render_pass: vk::RenderPass::null(),
+            pipeline: vk::Pipeline::null(),
+            layouts: None,
+            module: None,
+        };
+        let module = this
+            .module
+            .insert(ShaderModule::new(shared, crate::spirv::RASTER)?)
+            .module;
+        {
             let attachments = [
                 vk::AttachmentDescription::default()
                     .format(COLOR)
@@ -89,14 +94,12 @@ impl RasterPipeline {
                 .dst_stage_mask(vk::PipelineStageFlags::TRANSFER)
                 .src_access_mask(vk::AccessFlags::COLOR_ATTACHMENT_WRITE)
                 .dst_access_mask(vk::AccessFlags::TRANSFER_READ)];
-            let render_pass = device
-                .create_render_pass(
-                    &vk::RenderPassCreateInfo::default()
-                        .attachments(&attachments)
-                        .subpasses(&subpass)
-                        .dependencies(&dependencies),
-                    None,
-                )
+            let info = vk::RenderPassCreateInfo::default()
+                .attachments(&attachments)
+                .subpasses(&subpass)
+                .dependencies(&dependencies);
+            // SAFETY: a valid create info; the attachment references index `attachments`.
+            this.render_pass = unsafe { device.create_render_pass(&info, None) }
                 .map_err(vk_error("create render pass"))?;
             let bindings = [0u32, 1, 2].map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
@@ -109,7 +112,7 @@ impl RasterPipeline {
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::VERTEX)
             });
-            let (set_layout, layout) = crate::device::layouts(device, &bindings)?;
+            let layout = this.layouts.insert(Layouts::new(shared, &bindings)?).layout;
             let stages = [
                 vk::PipelineShaderStageCreateInfo::default()
                     .stage(vk::ShaderStageFlags::VERTEX)
@@ -156,28 +159,46 @@ impl RasterPipeline {
                 .color_blend_state(&blend)
                 .dynamic_state(&dynamic)
                 .layout(layout)
-                .render_pass(render_pass)
+                .render_pass(this.render_pass)
                 .subpass(0);
-            let pipeline = device
-                .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
-                .map_err(|(_, e)| BackendError::Device(format!("create graphics pipeline: {e}")))?
-                [0];
-            Ok(Self {
-                render_pass,
-                set_layout,
-                layout,
-                pipeline,
-                module,
-            })
+            // SAFETY: the module's entry points match the layout (positions, colors, camera
+            // at bindings 0, 1, 2) and the render pass's single subpass.
+            this.pipeline = unsafe {
+                device.create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+            }
+            .map_err(|(_, e)| vk_error("create graphics pipeline")(e))?[0];
         }
+        Ok(this)
+    }
+
+    fn set_layout(&self) -> vk::DescriptorSetLayout {
+        self.layouts.as_ref().expect("built in new").set_layout
+    }
+
+    fn layout(&self) -> vk::PipelineLayout {
+        self.layouts.as_ref().expect("built in new").layout
     }
 }
 
-/// A device-local image with its memory and view.
+/// A device-local image with its memory and view, destroyed on drop.
 struct Target {
+    shared: Rc<Shared>,
     image: vk::Image,
     memory: vk::DeviceMemory,
     view: vk::ImageView,
+}
+
+impl Drop for Target {
+    fn drop(&mut self) {
+        // SAFETY: the raster pass using it has completed (each is waited on); null handles
+        // (a failed creation) are accepted.
+        unsafe {
+            let device = &self.shared.device;
+            device.destroy_image_view(self.view, None);
+            device.destroy_image(self.image, None);
+            device.free_memory(self.memory, None);
+        }
+    }
 }
 
 impl Target {
@@ -190,62 +211,64 @@ impl Target {
     ) -> Result<Self, BackendError> {
         let shared = &backend.shared;
         let device = &shared.device;
-        unsafe {
-            let image = device
-                .create_image(
-                    &vk::ImageCreateInfo::default()
-                        .image_type(vk::ImageType::TYPE_2D)
-                        .format(format)
-                        .extent(extent.into())
-                        .mip_levels(1)
-                        .array_layers(1)
-                        .samples(vk::SampleCountFlags::TYPE_1)
-                        .tiling(vk::ImageTiling::OPTIMAL)
-                        .usage(usage)
-                        .initial_layout(vk::ImageLayout::UNDEFINED),
-                    None,
-                )
-                .map_err(vk_error("create image"))?;
-            let needs = device.get_image_memory_requirements(image);
-            let memory = shared.allocate(
-                needs,
-                &[
-                    vk::MemoryPropertyFlags::DEVICE_LOCAL,
-                    vk::MemoryPropertyFlags::empty(),
-                ],
-            )?;
-            device
-                .bind_image_memory(image, memory, 0)
-                .map_err(vk_error("bind image memory"))?;
-            let view = device
-                .create_image_view(
-                    &vk::ImageViewCreateInfo::default()
-                        .image(image)
-                        .view_type(vk::ImageViewType::TYPE_2D)
-                        .format(format)
-                        .subresource_range(
-                            vk::ImageSubresourceRange::default()
-                                .aspect_mask(aspect)
-                                .level_count(1)
-                                .layer_count(1),
-                        ),
-                    None,
-                )
-                .map_err(vk_error("create image view"))?;
-            Ok(Self {
-                image,
-                memory,
-                view,
-            })
-        }
+        let mut this = Self {
+            shared: shared.clone(),
+            image: vk::Image::null(),
+            memory: vk::DeviceMemory::null(),
+            view: vk::ImageView::null(),
+        };
+        let info = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_2D)
+            .format(format)
+            .extent(extent.into())
+            .mip_levels(1)
+            .array_layers(1)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(usage)
+            .initial_layout(vk::ImageLayout::UNDEFINED);
+        // SAFETY: a valid 2D image create info with a non-zero extent.
+        this.image =
+            unsafe { device.create_image(&info, None) }.map_err(vk_error("create image"))?;
+        // SAFETY: the image was just created on this device.
+        let needs = unsafe { device.get_image_memory_requirements(this.image) };
+        this.memory = shared.allocate(
+            needs,
+            &[
+                vk::MemoryPropertyFlags::DEVICE_LOCAL,
+                vk::MemoryPropertyFlags::empty(),
+            ],
+        )?;
+        // SAFETY: fresh memory of a type the image allows, large enough, bound once.
+        unsafe { device.bind_image_memory(this.image, this.memory, 0) }
+            .map_err(vk_error("bind image memory"))?;
+        let info = vk::ImageViewCreateInfo::default()
+            .image(this.image)
+            .view_type(vk::ImageViewType::TYPE_2D)
+            .format(format)
+            .subresource_range(
+                vk::ImageSubresourceRange::default()
+                    .aspect_mask(aspect)
+                    .level_count(1)
+                    .layer_count(1),
+            );
+        // SAFETY: the image is bound to memory and has this format and aspect.
+        this.view = unsafe { device.create_image_view(&info, None) }
+            .map_err(vk_error("create image view"))?;
+        Ok(this)
     }
+}
 
-    unsafe fn destroy(self, device: &ash::Device) {
-        unsafe {
-            device.destroy_image_view(self.view, None);
-            device.destroy_image(self.image, None);
-            device.free_memory(self.memory, None);
-        }
+/// A framebuffer, destroyed on drop.
+struct Framebuffer<'a> {
+    device: &'a ash::Device,
+    framebuffer: vk::Framebuffer,
+}
+
+impl Drop for Framebuffer<'_> {
+    fn drop(&mut self) {
+        // SAFETY: the render pass using it has completed (each is waited on).
+        unsafe { self.device.destroy_framebuffer(self.framebuffer, None) };
     }
 }
 
@@ -258,7 +281,7 @@ pub(crate) fn draw(
     triangles: u32,
 ) -> Result<Image, BackendError> {
     if backend.raster.borrow().is_none() {
-        *backend.raster.borrow_mut() = Some(RasterPipeline::new(&backend.shared.device)?);
+        *backend.raster.borrow_mut() = Some(RasterPipeline::new(&backend.shared)?);
     }
     let raster = backend.raster.borrow();
     let raster = raster.as_ref().expect("built above");
@@ -281,23 +304,22 @@ pub(crate) fn draw(
         vk::ImageAspectFlags::DEPTH,
         extent,
     )?;
-    let result = (|| -> Result<Image, BackendError> {
+    {
         let views = [color.view, depth.view];
-        let framebuffer = unsafe {
-            device
-                .create_framebuffer(
-                    &vk::FramebufferCreateInfo::default()
-                        .render_pass(raster.render_pass)
-                        .attachments(&views)
-                        .width(pass.width)
-                        .height(pass.height)
-                        .layers(1),
-                    None,
-                )
-                .map_err(|e| BackendError::Device(format!("create framebuffer: {e}")))?
+        let info = vk::FramebufferCreateInfo::default()
+            .render_pass(raster.render_pass)
+            .attachments(&views)
+            .width(pass.width)
+            .height(pass.height)
+            .layers(1);
+        let framebuffer = Framebuffer {
+            device,
+            // SAFETY: the views match the render pass's attachments in format and extent.
+            framebuffer: unsafe { device.create_framebuffer(&info, None) }
+                .map_err(vk_error("create framebuffer"))?,
         };
         let camera = VulkanBuffer::new(&backend.shared, 16, vk::BufferUsageFlags::UNIFORM_BUFFER)?;
-        camera.write(bytemuck::cast_slice(&pass.view_projection));
+        camera.write(bytemuck::cast_slice(&pass.view_projection))?;
         let pixels = (pass.width * pass.height) as usize;
         let readback = VulkanBuffer::new(&backend.shared, 4 * pixels, STORAGE)?;
         let entries = [
@@ -305,7 +327,7 @@ pub(crate) fn draw(
             (1, colors.buffer, false),
             (2, camera.buffer, true),
         ];
-        let recorded = backend.with_descriptors(raster.set_layout, &entries, |cb, set| unsafe {
+        backend.with_descriptors(raster.set_layout(), &entries, |cb, set| {
             let clear = [
                 vk::ClearValue {
                     color: vk::ClearColorValue {
@@ -323,56 +345,55 @@ pub(crate) fn draw(
                 offset: vk::Offset2D { x: 0, y: 0 },
                 extent,
             };
-            device.cmd_begin_render_pass(
-                cb,
-                &vk::RenderPassBeginInfo::default()
-                    .render_pass(raster.render_pass)
-                    .framebuffer(framebuffer)
-                    .render_area(area)
-                    .clear_values(&clear),
-                vk::SubpassContents::INLINE,
-            );
-            device.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, raster.pipeline);
-            device.cmd_set_viewport(
-                cb,
-                0,
-                &[vk::Viewport {
-                    x: 0.0,
-                    y: 0.0,
-                    width: pass.width as f32,
-                    height: pass.height as f32,
-                    min_depth: 0.0,
-                    max_depth: 1.0,
-                }],
-            );
-            device.cmd_set_scissor(cb, 0, &[area]);
-            device.cmd_bind_descriptor_sets(
-                cb,
-                vk::PipelineBindPoint::GRAPHICS,
-                raster.layout,
-                0,
-                &[set],
-                &[],
-            );
-            device.cmd_bind_index_buffer(cb, indices.buffer, 0, vk::IndexType::UINT32);
-            device.cmd_draw_indexed(cb, 3 * triangles, 1, 0, 0, 0);
-            device.cmd_end_render_pass(cb);
-            device.cmd_copy_image_to_buffer(
-                cb,
-                color.image,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                readback.buffer,
-                &[vk::BufferImageCopy::default()
-                    .image_subresource(
-                        vk::ImageSubresourceLayers::default()
-                            .aspect_mask(vk::ImageAspectFlags::COLOR)
-                            .layer_count(1),
-                    )
-                    .image_extent(extent.into())],
-            );
-        });
-        unsafe { device.destroy_framebuffer(framebuffer, None) };
-        recorded?;
+            let begin = vk::RenderPassBeginInfo::default()
+                .render_pass(raster.render_pass)
+                .framebuffer(framebuffer.framebuffer)
+                .render_area(area)
+                .clear_values(&clear);
+            let viewport = vk::Viewport {
+                x: 0.0,
+                y: 0.0,
+                width: pass.width as f32,
+                height: pass.height as f32,
+                min_depth: 0.0,
+                max_depth: 1.0,
+            };
+            let copy = vk::BufferImageCopy::default()
+                .image_subresource(
+                    vk::ImageSubresourceLayers::default()
+                        .aspect_mask(vk::ImageAspectFlags::COLOR)
+                        .layer_count(1),
+                )
+                .image_extent(extent.into());
+            // SAFETY: `cb` is recording; the render pass, framebuffer, pipeline, set, index
+            // buffer (3 * triangles indices, checked by the pipeline's layout of the scene)
+            // and readback buffer (4 floats per pixel) live until the submission completes;
+            // the pass leaves the color image in TRANSFER_SRC_OPTIMAL for the copy.
+            unsafe {
+                device.cmd_begin_render_pass(cb, &begin, vk::SubpassContents::INLINE);
+                device.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, raster.pipeline);
+                device.cmd_set_viewport(cb, 0, &[viewport]);
+                device.cmd_set_scissor(cb, 0, &[area]);
+                device.cmd_bind_descriptor_sets(
+                    cb,
+                    vk::PipelineBindPoint::GRAPHICS,
+                    raster.layout(),
+                    0,
+                    &[set],
+                    &[],
+                );
+                device.cmd_bind_index_buffer(cb, indices.buffer, 0, vk::IndexType::UINT32);
+                device.cmd_draw_indexed(cb, 3 * triangles, 1, 0, 0, 0);
+                device.cmd_end_render_pass(cb);
+                device.cmd_copy_image_to_buffer(
+                    cb,
+                    color.image,
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    readback.buffer,
+                    &[copy],
+                );
+            }
+        })?;
         let words = readback.read();
         let floats: &[f32] = bytemuck::cast_slice(&words);
         Ok(Image {
@@ -383,10 +404,5 @@ pub(crate) fn draw(
                 .map(|p| [p[0], p[1], p[2]])
                 .collect(),
         })
-    })();
-    unsafe {
-        color.destroy(device);
-        depth.destroy(device);
     }
-    result
 }

@@ -55,6 +55,33 @@ pub enum BackendError {
     #[error("device: {0}")]
     /// Any other failure of the device or its API.
     Device(String),
+    #[error("{what}: out of memory ({source})")]
+    /// The device or the host ran out of memory for an API call.
+    OutOfMemory {
+        /// The call that failed.
+        what: String,
+        /// The API's own error (e.g. `ash::vk::Result`), kept typed.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    #[error("{what}: the device was lost ({source})")]
+    /// The device was lost (a driver reset or hang); nothing on it can be used again.
+    DeviceLost {
+        /// The call that failed.
+        what: String,
+        /// The API's own error, kept typed.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    #[error("{what}: {source}")]
+    /// Another failed API call.
+    Api {
+        /// The call that failed.
+        what: String,
+        /// The API's own error, kept typed.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     #[error("buffer {label} needs {bytes} bytes; this device binds at most {limit} bytes per storage buffer (a smaller scene, a lower order, or the cpu backend)")]
     /// A buffer beyond what the device can bind.
     TooLarge {
