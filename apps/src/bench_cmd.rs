@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use runtime::reference::{compare, reference_frame, ReferenceFrame};
 use runtime::timing::{Stage, StageTimes};
-use runtime::{Backend, BackendError, FramePipeline, RuntimeError};
+use runtime::{AdapterInfo, Backend, BackendError, FramePipeline, RuntimeError};
 use scene::{Method, Scene};
 use sh_exp::methods::ExpMethod;
 
@@ -286,9 +286,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut rows = Vec::new();
     // Cells a device cannot hold (a buffer beyond its storage-binding limit).
     let mut left_out = Vec::new();
+    let mut devices = Vec::new();
     for backend in &backends {
         // Benches time the pipelines, not the validation layer.
         let result = with_backend!(backend.as_str(), validation = Some(false), |b| {
+            devices.push(b.adapter_info());
             matrix(
                 &b,
                 backend,
@@ -331,17 +333,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
     });
     let csv = args.out.join("bench.csv");
     write_csv(&csv, &rows)?;
-    report(&rows, args.reference_rays);
-    if !left_out.is_empty() {
-        println!(
-            "\ncells left out ({}): the device cannot hold them",
-            left_out.len()
-        );
-        for cell in &left_out {
-            println!("  {cell}");
-        }
-    }
-    println!("\nwrote {}", csv.display());
+    let document = report(&rows, &args, &devices, &left_out);
+    println!("\n{document}");
+    let readme = args.out.join("README.md");
+    field_bake::format::write_atomically(&readme, document.as_bytes())
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", readme.display()))?;
+    println!("wrote {}", csv.display());
+    println!("wrote {}", readme.display());
     for written in plot::plots(&rows, &args.out)? {
         println!("wrote {}", written.display());
     }
@@ -581,17 +579,85 @@ fn megabytes(bytes: Option<u64>) -> String {
         .unwrap_or_default()
 }
 
-fn report(rows: &[Row], rays: usize) {
+/// The results document (Markdown): what was measured, on what, and every table; printed
+/// by `prt bench` and written as `README.md` beside the CSV and the plots.
+fn report(rows: &[Row], args: &BenchArgs, devices: &[AdapterInfo], left_out: &[String]) -> String {
+    let mut doc = String::new();
+    let command = std::env::args()
+        .map(|a| if a.contains(' ') { format!("'{a}'") } else { a })
+        .collect::<Vec<_>>()
+        .join(" ");
+    let _ = writeln!(
+        doc,
+        "# prt bench results\n\n\
+         Written by `prt bench` (`{}`); do not edit: run it again instead.\n\n\
+         - Matrix: {}; references trace {} rays per receiver (capped as bench.csv's \
+         `reference_rays` says).\n- CPU: {}, {} threads.\n- Devices:",
+        command.trim_start_matches(|c: char| c != ' ').trim(),
+        if args.quick { "quick" } else { "full" },
+        args.reference_rays,
+        cpu_model(),
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+    );
+    for d in devices {
+        let _ = writeln!(doc, "  - {}: {} ({})", d.backend, d.device, d.driver);
+    }
+    let _ = writeln!(
+        doc,
+        "\nFiles: [bench.csv](bench.csv) (every cell), \
+         [error against time](error_vs_time.png), [scaling in vertices](scaling_vertices.png), \
+         [scaling in spheres](scaling_spheres.png).\n\n\
+         ![error against time](error_vs_time.png)\n"
+    );
+    doc.push_str(&front_section(rows, args.reference_rays));
+    doc.push_str(&budget_section(rows));
+    doc.push_str(&scaling_section(rows));
+    doc.push_str(&stiff_section(rows));
+    doc.push_str(&culling_section(rows));
+    if !left_out.is_empty() {
+        let _ = writeln!(
+            doc,
+            "\n## Cells left out ({}): the device cannot hold them\n",
+            left_out.len()
+        );
+        for cell in left_out {
+            let _ = writeln!(doc, "- {cell}");
+        }
+    }
+    doc
+}
+
+/// The CPU's model name (Linux), or "unknown".
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, name)| name.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Every method and backend at order 4 on the default scene, the Pareto front marked.
+fn front_section(rows: &[Row], rays: usize) -> String {
+    let mut doc = String::new();
     let cells = default_cells(rows);
     let mut at4: Vec<&Row> = cells.iter().copied().filter(|r| r.order == 4).collect();
     at4.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
     let front = pareto(&at4);
-    println!("\nPareto front, default scene, order 4 (error against a {rays}-ray reference):");
-    println!("backend   method     frame ms   rmse        max         peak MB  buffers MB  pareto");
+    let _ = writeln!(
+        doc,
+        "## Default scene, order 4 (error against a {rays}-ray reference)\n\n\
+         | backend | method | frame ms | rmse | max | peak MB | buffers MB | Pareto |\n\
+         | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |"
+    );
     for r in &at4 {
         let on_front = front.iter().any(|f| std::ptr::eq(*f, *r));
-        println!(
-            "{:<9} {:<10} {:>9.2}   {:.3e}   {:.3e}   {:>7}  {:>10.2}  {}",
+        let _ = writeln!(
+            doc,
+            "| {} | {} | {:.2} | {:.3e} | {:.3e} | {} | {:.2} | {} |",
             r.backend,
             r.method,
             r.frame_ms,
@@ -606,16 +672,27 @@ fn report(rows: &[Row], rays: usize) {
         .iter()
         .find(|r| r.series == "default" && r.method == "reference" && r.order == 4)
     {
-        println!(
-            "{:<9} {:<10} {:>9.2}   (ray tracing)",
-            "cpu", "reference", reference.frame_ms
+        let _ = writeln!(
+            doc,
+            "| cpu | reference (ray tracing) | {:.2} | | | | | |",
+            reference.frame_ms
         );
     }
+    doc
+}
 
+/// The cheapest configuration per error budget, overall and among SHEXP alone.
+fn budget_section(rows: &[Row]) -> String {
+    let mut doc = String::new();
+    let cells = default_cells(rows);
     // The cheapest configuration within a budget is a point of the front over every
     // order and backend: each front point wins from its own error up to the next cheaper
     // point's.
-    println!("\nerror budgets, default scene, every order and backend: the cheapest within it");
+    let _ = writeln!(
+        doc,
+        "\n## Error budgets, default scene, every order and backend\n\n\
+         | budget (RMSE) | the cheapest within it | ms per frame |\n| --- | --- | ---: |"
+    );
     let mut front = pareto(&cells);
     front.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
     for (k, r) in front.iter().enumerate() {
@@ -623,15 +700,14 @@ fn report(rows: &[Row], rays: usize) {
             Some(cheaper) => format!("{:.3e} <= budget < {:.3e}", r.rmse, cheaper.rmse),
             None => format!("{:.3e} <= budget", r.rmse),
         };
-        println!(
-            "  {range:<30} {} ({:.2} ms per frame)",
-            r.label(),
-            r.frame_ms
-        );
+        let _ = writeln!(doc, "| {range} | {} | {:.2} |", r.label(), r.frame_ms);
     }
     if let Some(best) = front.last() {
-        let below = format!("budget < {:.3e}", best.rmse);
-        println!("  {below:<30} none (the reference's noise bounds what is measurable)");
+        let _ = writeln!(
+            doc,
+            "| budget < {:.3e} | none (the reference's noise bounds what is measurable) | |",
+            best.rmse
+        );
     }
     // Three budgets from the measured errors (everything passes; the median; just above
     // the best), each with the winner overall and among SHEXP alone (for scenes whose
@@ -648,23 +724,38 @@ fn report(rows: &[Row], rays: usize) {
                     format!("{} ({:.2} ms, {:.3e})", r.label(), r.frame_ms, r.rmse)
                 })
         };
-        println!("  {:<18} {:<44} SHEXP alone", "budget", "overall");
+        let _ = writeln!(
+            doc,
+            "\n| budget | winner overall | winner by SHEXP alone (deforming blockers) |\n\
+             | --- | --- | --- |"
+        );
         let (loose, middle, tight) = (
             errors[errors.len() - 1],
             errors[errors.len() / 2],
             errors[0] * 1.02,
         );
         for budget in [loose, middle, tight] {
-            println!(
-                "  rmse <= {budget:.3e}  {:<44} {}",
+            let _ = writeln!(
+                doc,
+                "| rmse <= {budget:.3e} | {} | {} |",
                 cheapest(budget, false),
                 cheapest(budget, true)
             );
         }
     }
+    doc
+}
 
+/// Fitted scaling exponents of time per frame in receiver vertices and in spheres.
+fn scaling_section(rows: &[Row]) -> String {
+    let mut doc = String::new();
     for (series, what) in [("vertices", "receiver vertices"), ("spheres", "spheres")] {
-        println!("\nscaling in {what} (order 4): time per frame ~ size^k");
+        let _ = writeln!(
+            doc,
+            "\n## Scaling in {what} (order 4): time per frame ~ size^k\n\n\
+             | backend | method | k, all sizes | sizes | k, largest 3 | k, shading alone |\n\
+             | --- | --- | ---: | ---: | ---: | ---: |"
+        );
         for ((backend, method), points) in scaling_series(rows, series) {
             let shading: Vec<(f64, f64)> = series_cells(rows, series, &backend, &method)
                 .map(|r| (r.size as f64, r.stages.shading()))
@@ -673,8 +764,9 @@ fn report(rows: &[Row], rays: usize) {
             if let Some(k) = exponent(&points) {
                 // The largest three sizes: the slope once fixed costs stop mattering.
                 let largest = &points[points.len().saturating_sub(3)..];
-                println!(
-                    "  {backend:<8} {method:<10} k = {k:.2} over {} sizes, {} over the largest 3, shading alone {}",
+                let _ = writeln!(
+                    doc,
+                    "| {backend} | {method} | {k:.2} | {} | {} | {} |",
                     points.len(),
                     show(exponent(largest)),
                     show(exponent(&shading)),
@@ -682,18 +774,24 @@ fn report(rows: &[Row], rays: usize) {
             }
         }
     }
+    doc
+}
 
-    println!("\nstiff cases (order 4, cpu): RMSE of radiance (the reference's mean beside it)");
+/// RMSE of radiance in sh-exp's stiff cases, per exp method.
+fn stiff_section(rows: &[Row]) -> String {
+    let mut doc = String::new();
+    let _ = writeln!(
+        doc,
+        "\n## Stiff cases (order 4, cpu): RMSE of radiance\n\n\
+         | case | ol | hyb | ps | accurate | reference's mean |\n\
+         | --- | ---: | ---: | ---: | ---: | ---: |"
+    );
     let stiff: Vec<&Row> = rows
         .iter()
         .filter(|r| r.series == "stiff" && r.order == 4 && r.backend == "cpu")
         .collect();
     let mut names: Vec<&str> = stiff.iter().map(|r| r.scene.as_str()).collect();
     names.dedup();
-    println!(
-        "  {:<18} {:>10} {:>10} {:>10} {:>10} {:>10}",
-        "case", "ol", "hyb", "ps", "accurate", "reference"
-    );
     for name in names {
         let cell = |m: &str| {
             stiff
@@ -706,19 +804,28 @@ fn report(rows: &[Row], rays: usize) {
             .iter()
             .find(|r| r.scene == name)
             .map_or(0.0, |r| r.mean_reference);
-        println!(
-            "  {:<18} {:>10} {:>10} {:>10} {:>10} {:>10.3e}",
+        let _ = writeln!(
+            doc,
+            "| {} | {} | {} | {} | {} | {mean:.3e} |",
             name.trim_start_matches("stiff_"),
             cell("ol"),
             cell("hyb"),
             cell("ps"),
             cell("accurate"),
-            mean
         );
     }
+    doc
+}
 
-    println!("\nculling, sparse scene (16384 vertices, 256 spheres, HYB order 4):");
-    println!("  backend   culling   pairs      culled     accumulate ms  frame ms  rmse       saved vs off");
+/// Pairs and accumulate time with culling full, horizon-only and off.
+fn culling_section(rows: &[Row]) -> String {
+    let mut doc = String::new();
+    let _ = writeln!(
+        doc,
+        "\n## Culling, sparse scene (16384 vertices, 256 spheres, HYB order 4)\n\n\
+         | backend | culling | pairs | culled | accumulate ms | frame ms | rmse | saved against off |\n\
+         | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |"
+    );
     let culling: Vec<&Row> = rows
         .iter()
         .filter(|r| r.series == "culling" && r.method != "reference")
@@ -738,8 +845,9 @@ fn report(rows: &[Row], rays: usize) {
                 )
             })
             .unwrap_or_default();
-        println!(
-            "  {:<9} {:<9} {:>9} {:>10} {:>13.3} {:>9.2}  {:.3e}  {}",
+        let _ = writeln!(
+            doc,
+            "| {} | {} | {} | {} | {:.3} | {:.2} | {:.3e} | {} |",
             r.backend,
             r.culling,
             r.pairs,
@@ -750,4 +858,5 @@ fn report(rows: &[Row], rays: usize) {
             saved
         );
     }
+    doc
 }

@@ -162,7 +162,6 @@ fn render<B: Backend>(
     output: &Output,
     args: &RenderArgs,
 ) -> Result<()> {
-    let info = backend.adapter_info();
     let chosen;
     let scene = match args.error_budget {
         Some(budget) => {
@@ -173,6 +172,53 @@ fn render<B: Backend>(
     };
     let setup = Instant::now();
     let pipeline = FramePipeline::new(backend, scene).context("setting up the pipeline")?;
+    print_setup(
+        backend,
+        scene,
+        &pipeline,
+        frames.len(),
+        setup.elapsed().as_secs_f64(),
+    );
+    if let Output::Folder(dir) = output {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let totals = render_frames(backend, scene, &pipeline, frames, output, args)?;
+    totals.print(frames.len(), args.reference_rays);
+    if let Some(path) = &args.dump_vertices {
+        let vertices = pipeline.vertices(backend)?;
+        let receivers = pipeline.receivers();
+        crate::npz::write_vertices(path, &vertices, &receivers)?;
+        println!(
+            "wrote {} receiver vertices to {}",
+            receivers.iter().filter(|r| **r).count(),
+            path.display()
+        );
+    }
+    let references = if args.reference {
+        " and their ray-traced references (_reference)"
+    } else {
+        ""
+    };
+    match output {
+        Output::File(path) => println!("wrote {}{references}", path.display()),
+        Output::Folder(dir) => println!(
+            "wrote {} frame(s){references} to {}",
+            frames.len(),
+            dir.display()
+        ),
+    }
+    Ok(())
+}
+
+/// The scene, backend, plan and field provenance lines before the first frame.
+fn print_setup<B: Backend>(
+    backend: &B,
+    scene: &Scene,
+    pipeline: &FramePipeline<B>,
+    frames: usize,
+    setup_seconds: f64,
+) {
+    let info = backend.adapter_info();
     let layout = &pipeline.layout;
     println!(
         "scene {}: {} vertices, {} triangles, {} spheres in {} clusters, {} bones",
@@ -188,8 +234,8 @@ fn render<B: Backend>(
         info.backend,
         info.device,
         scene.order,
-        frames.len(),
-        setup.elapsed().as_secs_f64() * 1e3
+        frames,
+        setup_seconds * 1e3
     );
     println!("blockers: {}", blocker_methods(scene));
     println!(
@@ -233,25 +279,31 @@ fn render<B: Backend>(
             } => println!("field of '{name}': baked again (cached file rejected: {reason})"),
         }
     }
+}
+
+/// Renders and writes every frame (with its reference under `--reference`).
+fn render_frames<B: Backend>(
+    backend: &B,
+    scene: &Scene,
+    pipeline: &FramePipeline<B>,
+    frames: &[usize],
+    output: &Output,
+    args: &RenderArgs,
+) -> Result<Totals> {
     let progress = if args.reference || frames.len() < 2 {
         indicatif::ProgressBar::hidden()
     } else {
         indicatif::ProgressBar::new(frames.len() as u64)
     };
-    let (mut times, mut pairs, mut write_seconds) =
-        (StageTimes::default(), PairStats::default(), 0.0);
-    let mut errors: Vec<(ErrorStats, f64, f64)> = Vec::new();
+    let mut totals = Totals::default();
     if args.reference {
         println!("frame  rmse       max        mean ref   ref s.e.   visible  buried  pipeline ms  reference ms");
-    }
-    if let Output::Folder(dir) = output {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     for &frame in frames {
         let result = pipeline.render(backend, scene, frame)?;
         let write = Instant::now();
         write_image(&result.image, &output.image_path(frame, ""), scene)?;
-        write_seconds += write.elapsed().as_secs_f64();
+        totals.write_seconds += write.elapsed().as_secs_f64();
         if args.reference {
             let vertices = pipeline.vertices(backend)?;
             let reference =
@@ -276,90 +328,89 @@ fn render<B: Backend>(
                 .collect();
             let image = pipeline.raster_colors(backend, scene, &colors)?;
             write_image(&image, &output.image_path(frame, "_reference"), scene)?;
-            errors.push((stats, shading, reference.seconds));
+            totals.errors.push((stats, shading, reference.seconds));
         }
-        times.accumulate(&result.times);
-        pairs.accumulated += result.pairs.accumulated;
-        pairs.culled += result.pairs.culled;
-        pairs.fields_multiplied += result.pairs.fields_multiplied;
-        pairs.fields_culled += result.pairs.fields_culled;
+        totals.times.accumulate(&result.times);
+        totals.pairs.accumulated += result.pairs.accumulated;
+        totals.pairs.culled += result.pairs.culled;
+        totals.pairs.fields_multiplied += result.pairs.fields_multiplied;
+        totals.pairs.fields_culled += result.pairs.fields_culled;
         progress.inc(1);
     }
     progress.finish_and_clear();
-    let count = frames.len() as f64;
-    println!("\nstage            ms/frame   share");
-    for (stage, seconds) in times.iter() {
+    Ok(totals)
+}
+
+/// Sums over the rendered frames.
+#[derive(Default)]
+struct Totals {
+    times: StageTimes,
+    pairs: PairStats,
+    write_seconds: f64,
+    /// Per frame with a reference: its errors, shading seconds and ray tracing seconds.
+    errors: Vec<(ErrorStats, f64, f64)>,
+}
+
+impl Totals {
+    /// The stage table, the pair counts and the reference summary.
+    fn print(&self, frames: usize, reference_rays: usize) {
+        let Totals {
+            times,
+            pairs,
+            write_seconds,
+            errors,
+        } = self;
+        let count = frames as f64;
+        println!("\nstage            ms/frame   share");
+        for (stage, seconds) in times.iter() {
+            println!(
+                "{:<15} {:9.3}  {:5.1}%",
+                stage.name(),
+                seconds / count * 1e3,
+                100.0 * seconds / times.total().max(1e-12)
+            );
+        }
+        println!("{:<15} {:9.3}", "total", times.total() / count * 1e3);
         println!(
-            "{:<15} {:9.3}  {:5.1}%",
-            stage.name(),
-            seconds / count * 1e3,
-            100.0 * seconds / times.total().max(1e-12)
+            "{:<15} {:9.3}  (not in total)",
+            "write image",
+            write_seconds / count * 1e3
         );
-    }
-    println!("{:<15} {:9.3}", "total", times.total() / count * 1e3);
-    println!(
-        "{:<15} {:9.3}  (not in total)",
-        "write image",
-        write_seconds / count * 1e3
-    );
-    let all = pairs.accumulated + pairs.culled;
-    println!(
-        "vertex-sphere pairs per frame: {:.0} accumulated, {:.0} culled ({:.1}% culled)",
-        pairs.accumulated as f64 / count,
-        pairs.culled as f64 / count,
-        100.0 * pairs.culled as f64 / all.max(1) as f64
-    );
-    let all_fields = pairs.fields_multiplied + pairs.fields_culled;
-    println!(
-        "vertex-field pairs per frame: {:.0} multiplied, {:.0} culled ({:.1}% culled)",
-        pairs.fields_multiplied as f64 / count,
-        pairs.fields_culled as f64 / count,
-        100.0 * pairs.fields_culled as f64 / all_fields.max(1) as f64
-    );
-    if !errors.is_empty() {
-        let n = errors.len() as f64;
-        let rmse = (errors.iter().map(|e| e.0.rmse * e.0.rmse).sum::<f64>() / n).sqrt();
-        let max = errors.iter().map(|e| e.0.max).fold(0.0, f64::max);
-        let mean_ref = errors.iter().map(|e| e.0.mean_reference).sum::<f64>() / n;
-        let shading = errors.iter().map(|e| e.1).sum::<f64>();
-        let traced = errors.iter().map(|e| e.2).sum::<f64>();
+        let all = pairs.accumulated + pairs.culled;
         println!(
-            "reference ({} rays): rmse {:.3e} ({:.2}% of mean radiance {:.3e}), max {:.3e}; \
-             ray tracing {:.1} ms/frame vs pipeline shading {:.2} ms/frame: {:.0}x",
-            args.reference_rays,
-            rmse,
-            100.0 * rmse / mean_ref.max(1e-300),
-            mean_ref,
-            max,
-            traced / n * 1e3,
-            shading / n * 1e3,
-            traced / shading.max(1e-12)
+            "vertex-sphere pairs per frame: {:.0} accumulated, {:.0} culled ({:.1}% culled)",
+            pairs.accumulated as f64 / count,
+            pairs.culled as f64 / count,
+            100.0 * pairs.culled as f64 / all.max(1) as f64
         );
-    }
-    if let Some(path) = &args.dump_vertices {
-        let vertices = pipeline.vertices(backend)?;
-        let receivers = pipeline.receivers();
-        crate::npz::write_vertices(path, &vertices, &receivers)?;
+        let all_fields = pairs.fields_multiplied + pairs.fields_culled;
         println!(
-            "wrote {} receiver vertices to {}",
-            receivers.iter().filter(|r| **r).count(),
-            path.display()
+            "vertex-field pairs per frame: {:.0} multiplied, {:.0} culled ({:.1}% culled)",
+            pairs.fields_multiplied as f64 / count,
+            pairs.fields_culled as f64 / count,
+            100.0 * pairs.fields_culled as f64 / all_fields.max(1) as f64
         );
+        if !errors.is_empty() {
+            let n = errors.len() as f64;
+            let rmse = (errors.iter().map(|e| e.0.rmse * e.0.rmse).sum::<f64>() / n).sqrt();
+            let max = errors.iter().map(|e| e.0.max).fold(0.0, f64::max);
+            let mean_ref = errors.iter().map(|e| e.0.mean_reference).sum::<f64>() / n;
+            let shading = errors.iter().map(|e| e.1).sum::<f64>();
+            let traced = errors.iter().map(|e| e.2).sum::<f64>();
+            println!(
+                "reference ({} rays): rmse {:.3e} ({:.2}% of mean radiance {:.3e}), max {:.3e}; \
+                 ray tracing {:.1} ms/frame vs pipeline shading {:.2} ms/frame: {:.0}x",
+                reference_rays,
+                rmse,
+                100.0 * rmse / mean_ref.max(1e-300),
+                mean_ref,
+                max,
+                traced / n * 1e3,
+                shading / n * 1e3,
+                traced / shading.max(1e-12)
+            );
+        }
     }
-    let references = if args.reference {
-        " and their ray-traced references (_reference)"
-    } else {
-        ""
-    };
-    match output {
-        Output::File(path) => println!("wrote {}{references}", path.display()),
-        Output::Folder(dir) => println!(
-            "wrote {} frame(s){references} to {}",
-            frames.len(),
-            dir.display()
-        ),
-    }
-    Ok(())
 }
 
 fn write_image(image: &runtime::image::Image, path: &Path, scene: &Scene) -> Result<()> {

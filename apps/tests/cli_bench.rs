@@ -1,5 +1,5 @@
 //! `prt bench --quick` on the CPU backend: the matrix's CSV (every method, order and
-//! series, memory columns, the culling study), the printed report and the plots.
+//! series, memory columns, the culling study), the results document and the plots.
 
 mod common;
 
@@ -19,14 +19,28 @@ fn quick_bench_writes_every_method_and_the_pareto_front() {
         dir.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
+    // The results document, printed and written beside the CSV.
+    let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
     for section in [
-        "Pareto front",
-        "error budgets",
-        "k = ",
-        "stiff cases",
-        "culling, sparse scene",
+        "## Default scene, order 4",
+        "| Pareto |",
+        "## Error budgets",
+        "## Scaling in receiver vertices",
+        "## Stiff cases",
+        "## Culling, sparse scene",
+        "- cpu: CPU, ",
+        "(bench.csv)",
     ] {
         assert!(out.contains(section), "no {section:?} in\n{out}");
+        assert!(readme.contains(section), "no {section:?} in README.md");
+    }
+    // Every table row has the header's column count.
+    for table in readme.split("\n\n").filter(|b| b.starts_with('|')) {
+        let columns = table.lines().next().unwrap().matches('|').count();
+        assert!(
+            table.lines().all(|l| l.matches('|').count() == columns),
+            "{table}"
+        );
     }
     let csv = std::fs::read_to_string(dir.join("bench.csv")).unwrap();
     let mut lines = csv.lines();

@@ -418,6 +418,33 @@ fn light(l: &LightToml, file: &str, folder: &Path) -> Result<Light, SceneError> 
     }
 }
 
+/// Where an object's keys are checked: the file and `object[k] 'name'`, for errors.
+struct At<'a> {
+    file: &'a str,
+    prefix: String,
+}
+
+impl At<'_> {
+    /// The error of key `key` of this object.
+    fn fail(&self, key: &str, reason: String) -> SceneError {
+        SceneError {
+            file: self.file.into(),
+            key: format!("{}.{key}", self.prefix),
+            reason,
+        }
+    }
+
+    /// `v` (or `default`) when positive and finite, else the error of `key`.
+    fn positive_or(&self, v: Option<f64>, default: f64, key: &str) -> Result<f64, SceneError> {
+        let v = v.unwrap_or(default);
+        if v.is_finite() && v > 0.0 && v < 1e9 {
+            Ok(v)
+        } else {
+            Err(self.fail(key, format!("{v} must be positive and finite")))
+        }
+    }
+}
+
 fn object(
     o: &ObjectToml,
     k: usize,
@@ -425,283 +452,25 @@ fn object(
     folder: &Path,
     duration: f64,
 ) -> Result<Object, SceneError> {
-    let prefix = format!("object[{k}] '{}'", o.name);
-    let fail = |key: &str, reason: String| SceneError {
-        file: file.into(),
-        key: format!("{prefix}.{key}"),
-        reason,
+    let at = At {
+        file,
+        prefix: format!("object[{k}] '{}'", o.name),
     };
-    let positive_or = |v: Option<f64>, default: f64, key: &str| -> Result<f64, SceneError> {
-        let v = v.unwrap_or(default);
-        if v.is_finite() && v > 0.0 && v < 1e9 {
-            Ok(v)
-        } else {
-            Err(fail(key, format!("{v} must be positive and finite")))
-        }
-    };
-    let mesh = match o.mesh.as_str() {
-        "plane" => {
-            let size = o.size.clone().unwrap_or(vec![4.0, 4.0]);
-            if size.len() != 2
-                || size
-                    .iter()
-                    .any(|v| !(v.is_finite() && *v > 0.0 && *v < 1e9))
-            {
-                return Err(fail("size", format!("{size:?}: a plane needs [x, y] > 0")));
-            }
-            let cells = o.cells.unwrap_or(32);
-            if !(1..=1024).contains(&cells) {
-                return Err(fail("cells", format!("{cells} is not in 1..=1024")));
-            }
-            Mesh::grid_plane(size[0], size[1], cells, cells)
-        }
-        "sphere" => Mesh::uv_sphere(DVec3::ZERO, positive_or(o.radius, 0.5, "radius")?, 16, 24),
-        "cuboid" => {
-            let size = o.size.clone().unwrap_or(vec![1.0, 1.0, 1.0]);
-            if size.len() != 3
-                || size
-                    .iter()
-                    .any(|v| !(v.is_finite() && *v > 0.0 && *v < 1e9))
-            {
-                return Err(fail(
-                    "size",
-                    format!("{size:?}: a cuboid needs [x, y, z] > 0"),
-                ));
-            }
-            Mesh::cuboid(DVec3::new(size[0], size[1], size[2]) / 2.0)
-        }
-        "capsule" => Mesh::capsule(
-            positive_or(o.radius, 0.25, "radius")?,
-            positive_or(o.length, 1.0, "length")?,
-            12,
-            20,
-        ),
-        "torus" => {
-            let major = positive_or(o.major_radius, 1.0, "major_radius")?;
-            let tube = positive_or(o.radius, 0.25, "radius")?;
-            if tube >= major {
-                return Err(fail(
-                    "radius",
-                    format!("tube {tube} >= major radius {major}"),
-                ));
-            }
-            Mesh::torus(major, tube, 32, 16)
-        }
-        "humanoid" => builtin::humanoid_mesh(),
-        path if path.ends_with(".obj") => {
-            let path = folder.join(path);
-            Mesh::load_obj(&path)
-                .map_err(|e| fail("mesh", e.to_string()))?
-                .0
-        }
-        other => {
-            return Err(fail(
-                "mesh",
-                format!(
-                    "'{other}' is neither a built-in shape (plane, sphere, cuboid, capsule, \
-                     torus, humanoid) nor an .obj file"
-                ),
-            ))
-        }
-    };
-    let mesh = if o.mesh.ends_with(".obj") {
-        mesh
-    } else {
-        mesh.validate().map_err(|e| fail("mesh", e))?.0
-    };
-    if mesh.triangles.is_empty() {
-        return Err(fail("mesh", "has no triangles".into()));
-    }
+    let mesh = object_mesh(o, &at, folder)?;
     let albedo = o.albedo.unwrap_or([0.8; 3]);
     if albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
-        return Err(fail("albedo", format!("{albedo:?} is not in [0, 1]")));
+        return Err(at.fail("albedo", format!("{albedo:?} is not in [0, 1]")));
     }
-    let track = track(o, &fail, duration)?;
-    let rig = match (o.rig.as_deref(), o.clip.as_deref(), o.pose.is_empty()) {
-        (None, None, true) => None,
-        (None, _, _) => {
-            return Err(fail("rig", "`clip` and `pose` need a `rig`".into()));
-        }
-        (Some("humanoid"), clip, no_pose) => {
-            let skeleton = builtin::humanoid_skeleton();
-            // A clip repeats every `clip_period`; explicit pose keys play once over the
-            // animation unless a period is given.
-            let default_period = if o.pose.is_empty() { 1.0 } else { duration };
-            let period = positive_or(o.clip_period, default_period, "clip_period")?;
-            let clip = match (clip, no_pose) {
-                (Some(_), false) => {
-                    return Err(fail(
-                        "clip",
-                        "give `clip` or `[[object.pose]]`, not both".into(),
-                    ))
-                }
-                (Some("walk"), true) => builtin::walk_clip(period),
-                (Some("rest") | None, true) => Clip {
-                    period,
-                    tracks: vec![Vec::new(); skeleton.bones.len()],
-                },
-                (Some(other), true) => {
-                    return Err(fail("clip", format!("unknown clip '{other}' (walk, rest)")))
-                }
-                (None, false) => {
-                    let mut tracks = vec![Vec::new(); skeleton.bones.len()];
-                    for (p, key) in o.pose.iter().enumerate() {
-                        let b = skeleton.index_of(&key.bone).ok_or_else(|| {
-                            fail(
-                                &format!("pose[{p}].bone"),
-                                format!("no bone '{}' in the humanoid rig", key.bone),
-                            )
-                        })?;
-                        let rotate = match key.rotate {
-                            None => DQuat::IDENTITY,
-                            Some(r) => axis_angle(r)
-                                .ok_or_else(|| fail(&format!("pose[{p}].rotate"), bad_rotate(r)))?,
-                        };
-                        let translate = finite3(
-                            key.translate.unwrap_or([0.0; 3]),
-                            &format!("{prefix}.pose[{p}].translate"),
-                            file,
-                        )?;
-                        if !key.time.is_finite()
-                            || tracks[b]
-                                .last()
-                                .is_some_and(|l: &BoneKey| l.time >= key.time)
-                        {
-                            return Err(fail(
-                                &format!("pose[{p}].time"),
-                                "times must be finite and increase per bone".into(),
-                            ));
-                        }
-                        tracks[b].push(BoneKey {
-                            time: key.time,
-                            rotate,
-                            translate,
-                        });
-                    }
-                    Clip { period, tracks }
-                }
-            };
-            let weights = skeleton.automatic_weights(&mesh.positions, 0.06);
-            Some(Rig {
-                skeleton,
-                clip,
-                weights,
-            })
-        }
-        (Some(other), _, _) => {
-            return Err(fail("rig", format!("unknown rig '{other}' (humanoid)")))
-        }
-    };
+    let track = track(o, &|key, reason| at.fail(key, reason), duration)?;
+    let rig = object_rig(o, &at, &mesh, duration)?;
     let self_shadow = o.self_shadow.unwrap_or(false);
-    let kind = match o.blocker.as_deref().unwrap_or("none") {
-        "none" => BlockerKind::None,
-        "spheres" => BlockerKind::Spheres,
-        "field" if rig.is_some() => {
-            return Err(fail(
-                "blocker",
-                "an occlusion field is rigid; a rigged object blocks as \"spheres\"".into(),
-            ))
-        }
-        "field" => BlockerKind::Field,
-        other => {
-            return Err(fail(
-                "blocker",
-                format!("unknown blocker '{other}' (none, spheres, field)"),
-            ))
-        }
-    };
-    let emission = match o.emit {
-        None => None,
-        Some(rgb) if rgb.iter().all(|v| v.is_finite() && (0.0..1e9).contains(v)) => {
-            if rig.is_some() || kind != BlockerKind::None || o.receiver == Some(true) {
-                return Err(fail(
-                    "emit",
-                    "a local light is rigid, blocks nothing and receives nothing (no rig, \
-                     blocker or receiver)"
-                        .into(),
-                ));
-            }
-            Some(rgb)
-        }
-        Some(rgb) => return Err(fail("emit", format!("{rgb:?} is not in [0, 1e9)"))),
-    };
-    let field = if (kind != BlockerKind::None || emission.is_some()) && rig.is_none() {
-        let d = field_bake::oof::OofParams::default();
-        let face = o.field_face.unwrap_or(d.face);
-        let rays = o.field_rays.unwrap_or(d.rays);
-        let shells = o.field_shells.unwrap_or(d.shells);
-        if !(2..=64).contains(&face) {
-            return Err(fail("field_face", format!("{face} is not in 2..=64")));
-        }
-        if !(16..=65536).contains(&rays) {
-            return Err(fail("field_rays", format!("{rays} is not in 16..=65536")));
-        }
-        if !(2..=64).contains(&shells) {
-            return Err(fail("field_shells", format!("{shells} is not in 2..=64")));
-        }
-        Some(field_bake::oof::OofParams {
-            face,
-            rays,
-            shells,
-            ..d
-        })
-    } else {
-        None
-    };
-    let blocker = if kind == BlockerKind::None {
-        None
-    } else {
-        let count = o.spheres.unwrap_or(16);
-        if !(1..=256).contains(&count) {
-            return Err(fail("spheres", format!("{count} is not in 1..=256")));
-        }
-        let method = match o.fit.as_deref().unwrap_or("medial") {
-            "medial" => Some(Method::Medial),
-            "variational" => Some(Method::Variational),
-            "exact" if o.mesh == "sphere" && count == 1 => None,
-            "exact" => {
-                return Err(fail(
-                    "fit",
-                    "\"exact\" is for mesh = \"sphere\" with spheres = 1".into(),
-                ))
-            }
-            other => {
-                return Err(fail(
-                    "fit",
-                    format!("unknown fit '{other}' (medial, variational, exact)"),
-                ))
-            }
-        };
-        let params = FitParams {
-            resolution: o.fit_resolution.unwrap_or(48),
-            ..FitParams::default()
-        };
-        let weights = match &rig {
-            Some(r) => r.weights.clone(),
-            None => vec![vec![(0, 1.0)]; mesh.positions.len()],
-        };
-        let spheres = match (&rig, method) {
-            (_, None) => Ok(vec![sphere_fit::Sphere {
-                center: DVec3::ZERO,
-                radius: o.radius.unwrap_or(0.5),
-            }]),
-            (None, Some(method)) => sphere_fit::fit(&mesh, count, method, params),
-            (Some(r), Some(method)) => fit_per_bone(
-                &mesh,
-                &r.weights,
-                r.skeleton.bones.len(),
-                count,
-                method,
-                params,
-            ),
-        }
-        .map_err(|e| fail("spheres", e.to_string()))?;
-        let bindings = sphere_fit::bind(&mesh, &weights, &spheres)
-            .map_err(|e| fail("spheres", e.to_string()))?;
-        Some(SphereBlocker { spheres, bindings })
-    };
+    let kind = blocker_kind(o, &at, rig.is_some())?;
+    let emission = object_emission(o, &at, rig.is_some(), kind)?;
+    let has_field = (kind != BlockerKind::None || emission.is_some()) && rig.is_none();
+    let field = field_params(o, &at, has_field)?;
+    let blocker = sphere_blocker(o, &at, &mesh, rig.as_ref(), kind)?;
     if self_shadow && blocker.is_none() {
-        return Err(fail(
+        return Err(at.fail(
             "self_shadow",
             "needs blocker = \"spheres\" or \"field\" (its own spheres cast the shadow)".into(),
         ));
@@ -720,6 +489,316 @@ fn object(
         field,
         track,
         rig,
+    })
+}
+
+/// The object's mesh: a built-in shape or an OBJ file (relative to the scene's folder),
+/// validated.
+fn object_mesh(o: &ObjectToml, at: &At<'_>, folder: &Path) -> Result<Mesh, SceneError> {
+    let mesh = match o.mesh.as_str() {
+        "plane" => {
+            let size = o.size.clone().unwrap_or(vec![4.0, 4.0]);
+            if size.len() != 2
+                || size
+                    .iter()
+                    .any(|v| !(v.is_finite() && *v > 0.0 && *v < 1e9))
+            {
+                return Err(at.fail("size", format!("{size:?}: a plane needs [x, y] > 0")));
+            }
+            let cells = o.cells.unwrap_or(32);
+            if !(1..=1024).contains(&cells) {
+                return Err(at.fail("cells", format!("{cells} is not in 1..=1024")));
+            }
+            Mesh::grid_plane(size[0], size[1], cells, cells)
+        }
+        "sphere" => Mesh::uv_sphere(
+            DVec3::ZERO,
+            at.positive_or(o.radius, 0.5, "radius")?,
+            16,
+            24,
+        ),
+        "cuboid" => {
+            let size = o.size.clone().unwrap_or(vec![1.0, 1.0, 1.0]);
+            if size.len() != 3
+                || size
+                    .iter()
+                    .any(|v| !(v.is_finite() && *v > 0.0 && *v < 1e9))
+            {
+                return Err(at.fail("size", format!("{size:?}: a cuboid needs [x, y, z] > 0")));
+            }
+            Mesh::cuboid(DVec3::new(size[0], size[1], size[2]) / 2.0)
+        }
+        "capsule" => Mesh::capsule(
+            at.positive_or(o.radius, 0.25, "radius")?,
+            at.positive_or(o.length, 1.0, "length")?,
+            12,
+            20,
+        ),
+        "torus" => {
+            let major = at.positive_or(o.major_radius, 1.0, "major_radius")?;
+            let tube = at.positive_or(o.radius, 0.25, "radius")?;
+            if tube >= major {
+                return Err(at.fail("radius", format!("tube {tube} >= major radius {major}")));
+            }
+            Mesh::torus(major, tube, 32, 16)
+        }
+        "humanoid" => builtin::humanoid_mesh(),
+        path if path.ends_with(".obj") => {
+            let path = folder.join(path);
+            Mesh::load_obj(&path)
+                .map_err(|e| at.fail("mesh", e.to_string()))?
+                .0
+        }
+        other => {
+            return Err(at.fail(
+                "mesh",
+                format!(
+                    "'{other}' is neither a built-in shape (plane, sphere, cuboid, capsule, \
+                     torus, humanoid) nor an .obj file"
+                ),
+            ))
+        }
+    };
+    let mesh = if o.mesh.ends_with(".obj") {
+        mesh
+    } else {
+        mesh.validate().map_err(|e| at.fail("mesh", e))?.0
+    };
+    if mesh.triangles.is_empty() {
+        return Err(at.fail("mesh", "has no triangles".into()));
+    }
+    Ok(mesh)
+}
+
+/// The object's rig (skeleton, clip and vertex weights), if it has one.
+fn object_rig(
+    o: &ObjectToml,
+    at: &At<'_>,
+    mesh: &Mesh,
+    duration: f64,
+) -> Result<Option<Rig>, SceneError> {
+    Ok(
+        match (o.rig.as_deref(), o.clip.as_deref(), o.pose.is_empty()) {
+            (None, None, true) => None,
+            (None, _, _) => {
+                return Err(at.fail("rig", "`clip` and `pose` need a `rig`".into()));
+            }
+            (Some("humanoid"), clip, no_pose) => {
+                let skeleton = builtin::humanoid_skeleton();
+                // A clip repeats every `clip_period`; explicit pose keys play once over the
+                // animation unless a period is given.
+                let default_period = if o.pose.is_empty() { 1.0 } else { duration };
+                let period = at.positive_or(o.clip_period, default_period, "clip_period")?;
+                let clip = match (clip, no_pose) {
+                    (Some(_), false) => {
+                        return Err(
+                            at.fail("clip", "give `clip` or `[[object.pose]]`, not both".into())
+                        )
+                    }
+                    (Some("walk"), true) => builtin::walk_clip(period),
+                    (Some("rest") | None, true) => Clip {
+                        period,
+                        tracks: vec![Vec::new(); skeleton.bones.len()],
+                    },
+                    (Some(other), true) => {
+                        return Err(at.fail("clip", format!("unknown clip '{other}' (walk, rest)")))
+                    }
+                    (None, false) => pose_clip(o, at, &skeleton, period)?,
+                };
+                let weights = skeleton.automatic_weights(&mesh.positions, 0.06);
+                Some(Rig {
+                    skeleton,
+                    clip,
+                    weights,
+                })
+            }
+            (Some(other), _, _) => {
+                return Err(at.fail("rig", format!("unknown rig '{other}' (humanoid)")))
+            }
+        },
+    )
+}
+
+/// The clip of an object's `[[object.pose]]` keys on `skeleton`.
+fn pose_clip(
+    o: &ObjectToml,
+    at: &At<'_>,
+    skeleton: &crate::animation::Skeleton,
+    period: f64,
+) -> Result<Clip, SceneError> {
+    let mut tracks = vec![Vec::new(); skeleton.bones.len()];
+    for (p, key) in o.pose.iter().enumerate() {
+        let b = skeleton.index_of(&key.bone).ok_or_else(|| {
+            at.fail(
+                &format!("pose[{p}].bone"),
+                format!("no bone '{}' in the humanoid rig", key.bone),
+            )
+        })?;
+        let rotate = match key.rotate {
+            None => DQuat::IDENTITY,
+            Some(r) => {
+                axis_angle(r).ok_or_else(|| at.fail(&format!("pose[{p}].rotate"), bad_rotate(r)))?
+            }
+        };
+        let translate = finite3(
+            key.translate.unwrap_or([0.0; 3]),
+            &format!("{}.pose[{p}].translate", at.prefix),
+            at.file,
+        )?;
+        if !key.time.is_finite()
+            || tracks[b]
+                .last()
+                .is_some_and(|l: &BoneKey| l.time >= key.time)
+        {
+            return Err(at.fail(
+                &format!("pose[{p}].time"),
+                "times must be finite and increase per bone".into(),
+            ));
+        }
+        tracks[b].push(BoneKey {
+            time: key.time,
+            rotate,
+            translate,
+        });
+    }
+    Ok(Clip { period, tracks })
+}
+
+/// How the object blocks light (`blocker`); occlusion fields are for rigid objects.
+fn blocker_kind(o: &ObjectToml, at: &At<'_>, rigged: bool) -> Result<BlockerKind, SceneError> {
+    Ok(match o.blocker.as_deref().unwrap_or("none") {
+        "none" => BlockerKind::None,
+        "spheres" => BlockerKind::Spheres,
+        "field" if rigged => {
+            return Err(at.fail(
+                "blocker",
+                "an occlusion field is rigid; a rigged object blocks as \"spheres\"".into(),
+            ))
+        }
+        "field" => BlockerKind::Field,
+        other => {
+            return Err(at.fail(
+                "blocker",
+                format!("unknown blocker '{other}' (none, spheres, field)"),
+            ))
+        }
+    })
+}
+
+/// The object's emission as a local light: rigid, blocking and receiving nothing.
+fn object_emission(
+    o: &ObjectToml,
+    at: &At<'_>,
+    rigged: bool,
+    kind: BlockerKind,
+) -> Result<Option<[f64; 3]>, SceneError> {
+    Ok(match o.emit {
+        None => None,
+        Some(rgb) if rgb.iter().all(|v| v.is_finite() && (0.0..1e9).contains(v)) => {
+            if rigged || kind != BlockerKind::None || o.receiver == Some(true) {
+                return Err(at.fail(
+                    "emit",
+                    "a local light is rigid, blocks nothing and receives nothing (no rig, \
+                     blocker or receiver)"
+                        .into(),
+                ));
+            }
+            Some(rgb)
+        }
+        Some(rgb) => return Err(at.fail("emit", format!("{rgb:?} is not in [0, 1e9)"))),
+    })
+}
+
+/// How the object's field is baked (rigid blockers and local lights), if it has one.
+fn field_params(
+    o: &ObjectToml,
+    at: &At<'_>,
+    has_field: bool,
+) -> Result<Option<field_bake::oof::OofParams>, SceneError> {
+    Ok(if has_field {
+        let d = field_bake::oof::OofParams::default();
+        let face = o.field_face.unwrap_or(d.face);
+        let rays = o.field_rays.unwrap_or(d.rays);
+        let shells = o.field_shells.unwrap_or(d.shells);
+        if !(2..=64).contains(&face) {
+            return Err(at.fail("field_face", format!("{face} is not in 2..=64")));
+        }
+        if !(16..=65536).contains(&rays) {
+            return Err(at.fail("field_rays", format!("{rays} is not in 16..=65536")));
+        }
+        if !(2..=64).contains(&shells) {
+            return Err(at.fail("field_shells", format!("{shells} is not in 2..=64")));
+        }
+        Some(field_bake::oof::OofParams {
+            face,
+            rays,
+            shells,
+            ..d
+        })
+    } else {
+        None
+    })
+}
+
+/// The object's fitted sphere set (per bone for a rig), if it blocks light.
+fn sphere_blocker(
+    o: &ObjectToml,
+    at: &At<'_>,
+    mesh: &Mesh,
+    rig: Option<&Rig>,
+    kind: BlockerKind,
+) -> Result<Option<SphereBlocker>, SceneError> {
+    Ok(if kind == BlockerKind::None {
+        None
+    } else {
+        let count = o.spheres.unwrap_or(16);
+        if !(1..=256).contains(&count) {
+            return Err(at.fail("spheres", format!("{count} is not in 1..=256")));
+        }
+        let method = match o.fit.as_deref().unwrap_or("medial") {
+            "medial" => Some(Method::Medial),
+            "variational" => Some(Method::Variational),
+            "exact" if o.mesh == "sphere" && count == 1 => None,
+            "exact" => {
+                return Err(at.fail(
+                    "fit",
+                    "\"exact\" is for mesh = \"sphere\" with spheres = 1".into(),
+                ))
+            }
+            other => {
+                return Err(at.fail(
+                    "fit",
+                    format!("unknown fit '{other}' (medial, variational, exact)"),
+                ))
+            }
+        };
+        let params = FitParams {
+            resolution: o.fit_resolution.unwrap_or(48),
+            ..FitParams::default()
+        };
+        let weights = match rig {
+            Some(r) => r.weights.clone(),
+            None => vec![vec![(0, 1.0)]; mesh.positions.len()],
+        };
+        let spheres = match (rig, method) {
+            (_, None) => Ok(vec![sphere_fit::Sphere {
+                center: DVec3::ZERO,
+                radius: o.radius.unwrap_or(0.5),
+            }]),
+            (None, Some(method)) => sphere_fit::fit(mesh, count, method, params),
+            (Some(r), Some(method)) => fit_per_bone(
+                mesh,
+                &r.weights,
+                r.skeleton.bones.len(),
+                count,
+                method,
+                params,
+            ),
+        }
+        .map_err(|e| at.fail("spheres", e.to_string()))?;
+        let bindings = sphere_fit::bind(mesh, &weights, &spheres)
+            .map_err(|e| at.fail("spheres", e.to_string()))?;
+        Some(SphereBlocker { spheres, bindings })
     })
 }
 
