@@ -153,7 +153,8 @@ fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
     let orders: Vec<usize> = if quick {
         vec![2, 4, 6]
     } else {
-        (2..=6).collect()
+        // Every order every backend runs (the GPU kernels' orders).
+        runtime::kernels::GPU_ORDERS.map(|o| o as usize).collect()
     };
     let vertex_cells: &[usize] = if quick {
         &[31, 63, 127]
@@ -650,17 +651,29 @@ fn front_section(rows: &[Row], rays: usize) -> String {
     let _ = writeln!(
         doc,
         "## Default scene, order 4 (error against a {rays}-ray reference)\n\n\
-         | backend | method | frame ms | rmse | max | peak MB | buffers MB | Pareto |\n\
-         | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |"
+         | backend | method | frame ms | accumulate | exp | fields | sources | shade | raster \
+         | rmse | max | peak MB | buffers MB | Pareto |\n\
+         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
+         | --- |"
     );
     for r in &at4 {
         let on_front = front.iter().any(|f| std::ptr::eq(*f, *r));
         let _ = writeln!(
             doc,
-            "| {} | {} | {:.2} | {:.3e} | {:.3e} | {} | {:.2} | {} |",
+            "| {} | {} | {:.2} | {} | {:.3e} | {:.3e} | {} | {:.2} | {} |",
             r.backend,
             r.method,
             r.frame_ms,
+            [
+                Stage::Accumulate,
+                Stage::Exp,
+                Stage::Fields,
+                Stage::Sources,
+                Stage::Shade,
+                Stage::Raster
+            ]
+            .map(|stage| format!("{:.2}", r.stages[stage] * 1e3))
+            .join(" | "),
             r.rmse,
             r.max,
             megabytes(r.peak_rss),
@@ -674,7 +687,7 @@ fn front_section(rows: &[Row], rays: usize) -> String {
     {
         let _ = writeln!(
             doc,
-            "| cpu | reference (ray tracing) | {:.2} | | | | | |",
+            "| cpu | reference (ray tracing) | {:.2} | | | | | | | | | | | |",
             reference.frame_ms
         );
     }

@@ -335,7 +335,7 @@ fn info() -> serde_json::Value {
                 "order": n,
                 "coefficients": num_coeffs(n),
                 "gaunt_unique_nonzero": sh_core::gaunt::unique_entries(n).len(),
-                "product": if (2..=6).contains(&n) { "generated straight-line code" } else { "sparse Gaunt tensor" },
+                "product": if sh_core::GENERATED_ORDERS.contains(&n) { "generated straight-line code" } else { "sparse Gaunt tensor" },
             })
         })
         .collect();

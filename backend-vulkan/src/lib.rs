@@ -27,6 +27,22 @@
 //!   [`VulkanBackend::validation_messages`] returns them and the conformance suite fails on
 //!   any.
 //! - File names follow the other backends': `device.rs`, `raster.rs`.
+//!
+//! ## Algorithm notes
+//!
+//! (Moved here from ARCHITECTURE.md: the decisions this crate implements, with the measurements behind them.)
+//!
+//! - **Vulkan** (backend-vulkan): SPIR-V 1.3 from naga at build time, `@group/@binding` as
+//!   set/binding; naga's `ADJUST_COORDINATE_SPACE` negates clip `y` so the viewport stays
+//!   positive (wgpu-hal flips the viewport instead); the conformance suite checks the image is
+//!   upright. Buffers each get their own host-visible, coherent allocation, mapped for life
+//!   (a few dozen per scene, far below `maxMemoryAllocationCount`; writes and readback are
+//!   copies); render targets are device-local. Every dispatch is one command buffer ending in a
+//!   shader/transfer-to-host barrier, submitted with a fence and waited on. The device lives in
+//!   a reference-counted part every buffer holds, so no drop order can use a destroyed device.
+//!   Under `PRT_VULKAN_VALIDATION=1` the Khronos layer is on and every warning or error is
+//!   recorded; the suite fails on any (test-all runs it so), and a test provokes one misuse to
+//!   prove messages are caught.
 
 mod device;
 mod raster;

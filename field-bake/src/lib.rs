@@ -12,6 +12,23 @@
 //! - [`oof`]: object occlusion fields on concentric shells (Zhou 2005), with interpolation.
 //!
 //! Meshes come from sphere-fit's validated [`sphere_fit::Mesh`].
+//!
+//! ## Algorithm notes
+//!
+//! (Moved here from ARCHITECTURE.md: the decisions this crate implements, with the measurements behind them.)
+//!
+//! - **Baked files** (field-bake): a 64-byte header (magic, version, kind, order, dimensions,
+//!   source-mesh FNV-1a hash, section count, payload length, CRC-32) and named little-endian
+//!   sections. The CRC covers the header too: the property test found that header damage (the
+//!   dimensions) otherwise passed unnoticed. Writes go to `FILE.tmp`, then a rename.
+//! - **Transfer integration**: a Fibonacci direction set turned by a seeded rotation per vertex;
+//!   the unshadowed integral computed alongside is compared with its closed form, and that RMS
+//!   difference is the error estimate stored in the file.
+//! - **Shell fields**: 16 shells, radii geometric from 0.2 R to 8 R, each a 6 x 16 x 16 cube-face
+//!   grid (OpenGL face convention of sh-core's env module); lookup linear in ln r, bilinear within
+//!   a face (clamped at edges); innermost/outermost shell values below/above the range. Radiance
+//!   fields store the per-unit-radiance projection of the light's shape (the complement of its
+//!   visibility) and the RGB radiance beside it. Optional f16 storage.
 
 pub mod format;
 pub mod oof;

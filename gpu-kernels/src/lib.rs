@@ -17,6 +17,19 @@
 //!   access, element type), so a swap fails `cargo test` without a device.
 //! - Structs shared with the host are never written in WGSL: they are generated from their
 //!   `gpu_struct!` definitions, and the same test compares naga's offsets with Rust's.
+//!
+//! ## Algorithm notes
+//!
+//! (Moved here from ARCHITECTURE.md: the decisions this crate implements, with the measurements behind them.)
+//!
+//! - **WGSL** (gpu-kernels, used by backend-wgpu): sh-codegen rewrites its verified straight-line Rust (basis,
+//!   product, square per order) line by line into WGSL, so GPU and CPU run the same
+//!   arithmetic; the prelude's constants (zonal scale, clamped cosine) and the tables (sphere
+//!   log, OL) come from sh-core and sh-exp at run time. WGSL cannot size arrays by a pipeline
+//!   constant, so a module is composed per kernel and order (2..=6) from `//// name` sections
+//!   and cached. Optional shade bindings get a placeholder buffer (wgpu's derived layouts
+//!   require every statically used binding). The accurate exp is CPU-only and refused as
+//!   `Unsupported`; `Backend::supports` says so up front and the tests check the refusal.
 
 /// Generated SH functions for orders 2..=6 (sh-codegen).
 const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");

@@ -8,6 +8,75 @@
 //! State is grouped by stage: [`Skinning`] and [`Receivers`] always exist; the sphere,
 //! field and source stages exist only when the scene needs them (the [`Plan`]), each with
 //! its own set-up and its own dispatches, so leaving a stage out is leaving a part out.
+//!
+//! ## Algorithm notes
+//!
+//! (Moved here from ARCHITECTURE.md: the decisions this crate implements, with the measurements behind them.)
+//!
+//! - **SHEXP runtime** (runtime, backend-cpu):
+//!   - *Every object is skinned*: a rigid object is one bone (its keyframed track), so vertices
+//!     and spheres have one skinning kernel each. Normals use the blended linear part
+//!     (no non-uniform scale is allowed, so no inverse transpose).
+//!   - *Culling*: the sphere-tree cut (clusters of at most `cluster_size` spheres from
+//!     sphere-fit's tree, contiguous in the sphere buffer) is bounded per frame on the device
+//!     from the posed spheres (mean center, max reach); a cluster is culled as a whole when its
+//!     bound subtends less than `min_angle_deg` or lies below the horizon, then each sphere by
+//!     the same tests. Self-shadowing: a receiver's own sphere is skipped when the vertex lies
+//!     within `(1 + self_margin) r` of it (that sphere stands for the surface the vertex is on,
+//!     which the cosine already accounts for); other objects' spheres that contain a vertex
+//!     occlude it totally.
+//!   - *Shading*: `albedo / pi * L . (V * H_n)` per channel: one SH product per vertex
+//!     (visibility times the clamped cosine turned to the normal) and three dot products. This
+//!     is exact for the band-limited light and cheaper than a product matrix of the light; an
+//!     unoccluded vertex gets exactly the unshadowed transfer.
+//!   - *Rigged sphere sets*: fitted part by part (triangles to their heaviest bone, spheres in
+//!     proportion to each part's elongation, at least one), then bound to the bones with
+//!     sphere-fit's `bind`: one fit over a whole body put 26 of 32 spheres in the torso and none
+//!     on the forearms.
+//!   - *OL at heavy occlusion*: where many spheres crowd a vertex (a character's crotch and
+//!     armpits) `|f^|` leaves OL's fitted range `[0, 8]` and OL's mean visibility exceeds one
+//!     (0.45 above in the default scene). HYB (the default) and PS scale first and stay at or
+//!     below one; the conformance test states this.
+//!   - *Blocker kinds*: every blocker has a fitted sphere set, and every rigid one an
+//!     occlusion field too; the scene file picks one per object (`blocker = "spheres" |
+//!     "field"`), `prt render --method psf` switches every rigid blocker to its field and
+//!     `--method ol|hyb|ps|accurate` every blocker to its spheres, so PSF and SHEXP can be
+//!     compared on one scene.
+//!   - *PSF*: fields are baked by field-bake at the pipeline's order when it is set up, through
+//!     the field cache (`runtime/src/fields.rs`: keyed by an FNV-1a hash of mesh, parameters,
+//!     order, kind and field-bake's `BAKE_REVISION`; a file is used only if its CRC, kind,
+//!     order, key and dimensions all match, else it is baked again and written atomically with a
+//!     per-process temporary name). Per frame the host builds each field's record (world-to-
+//!     object affine, world bound, shell layout; `runtime/src/shells.rs`) and SH rotation
+//!     (object to world, packed bands); `multiply_fields` looks the field up in the object frame
+//!     with field-bake's own generic `shell_lookup` (the same code field-bake tests), turns it
+//!     with `apply_packed` and multiplies it into the SHEXP visibility. One product per blocker
+//!     in range is the fewest a sequential product allows; culled pairs (beyond the outermost
+//!     shell, bound below the horizon) cost nothing.
+//!   - *Local lights (SRF)*: an object with `emit = rgb` is a light whose shape is its mesh;
+//!     its source radiance field (the projection of the directions that hit the shape, per unit
+//!     radiance) is baked and cached like an occlusion field, but sampled only inside the cone
+//!     that holds the light's bounding sphere: with whole-sphere sampling a small light got a
+//!     handful of the 512 rays and its field was mostly noise (30-50% errors), with the cone
+//!     every ray can hit it. `gather_sources` sums `rgb * R s` per vertex (beyond the outer
+//!     shell scaled by `(r_last/r)^2`); shading adds `S . (V * H_n)`, so the same blockers
+//!     shadow local light. A small light seen past a near blocker is SH's hard case (the
+//!     product of two truncated functions); the conformance test states the bounds per order.
+//!   - *Rigid self-shadowing*: a rigid receiver with `self_shadow` that blocks by its field
+//!     leaves its own field out and is shaded with its baked shadowed transfer (field-bake,
+//!     1024 rays per vertex, at set-up), turned to the world each frame by its field's rotation
+//!     (`turn_transfer`): `V_others * T_self` replaces `V * H_n`.
+//!   - *Plan*: made at set-up from the scene: sphere stages only with sphere blockers (the
+//!     visibility buffer then holds one, written once), the field stage only with field
+//!     blockers, the source stage and the local-light shading only with local lights, the
+//!     transfer path only with rigid self-shadowing receivers, and no self-shadow term for a
+//!     receiver that cannot shadow itself (sphere-fit's `cannot_shadow_itself`: no vertex in
+//!     front of any triangle's plane, i.e. flat or convex). `prt render` prints it, the
+//!     fields' memory and where each field came from (baked, cached, rebuilt).
+//!   - *References*: the same vertices posed in f64 and ray traced against the blockers' true
+//!     meshes under the same SH light, so the error is visibility alone; vertices buried inside
+//!     a blocker's closed mesh (overlapping capsules at the joints) are invisible and excluded
+//!     (and counted).
 
 use std::time::Instant;
 

@@ -23,6 +23,25 @@
 //! ## Generated code
 //! `generated/` is written by the `sh-codegen` crate (`cargo run -p sh-codegen`); its tests
 //! fail when the checked-in output is stale.
+//!
+//! ## Algorithm notes
+//!
+//! (Moved here from ARCHITECTURE.md: the decisions this crate implements, with the measurements behind them.)
+//!
+//! - **Rotation**: Ivanic-Ruedenberg (1996, with the 1998 corrections) is stated for real
+//!   harmonics without the Condon-Shortley phase; we run it there (band 1 is `P R P^T` with
+//!   `P = (y, z, x)`) and conjugate each band by `diag((-1)^m)`. A `Rotation` is built once per
+//!   blocker per frame and applied to many vectors; `rebuild_unchecked` reuses its storage.
+//! - **Products**: Snyder-style factoring. Each nonzero `G_ijk` belongs to one pair of its
+//!   indices (repeated indices to their diagonal pair; distinct triples by a greedy set cover);
+//!   a pair with `|S|` attached terms costs `3|S| + 6` multiplies. This reaches 120 / 399 / 1135 /
+//!   2527 multiplies at orders 3..6. Each output is written once as a single sum (no
+//!   read-modify-write chains).
+//! - **Dispatch on order**: `eval`'s per-order bodies are kept out of line; with all eight
+//!   inlined into one function LLVM's code was three times slower. Loops with a known order use
+//!   `eval_batch` (dispatch outside the loop) or the per-order functions directly.
+//! - **Lat-long convention**: z up, row 0 at `theta = 0`, `phi = 2 pi (i + 0.5) / W`; per-pixel
+//!   weights are exact solid angles. Cube maps use the OpenGL/Vulkan face orientation.
 
 pub mod basis;
 pub mod env;

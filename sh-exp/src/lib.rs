@@ -17,6 +17,28 @@
 //!
 //! A separate crate from sh-core because it needs a dense eigen solver (nalgebra) and
 //! parallel table fitting (rayon), which sh-core and its shader generator do not.
+//!
+//! ## Algorithm notes
+//!
+//! (Moved here from ARCHITECTURE.md: the decisions this crate implements, with the measurements behind them.)
+//!
+//! - **SHEXP numerics** (sh-exp):
+//!   - *Eigenvalue clamp*: `log` clamps every eigenvalue of `M_g` to `[1e-4, 1]`. Below: total
+//!     occlusion gets the finite log `ln(1e-4) ~ -9.21` (visibility 1e-4 after exp). Above:
+//!     ringing of a truncated visibility above 1 is not visibility, and its log is never positive.
+//!   - *Sphere table*: 1025 samples of `theta_s` over `[0, pi/2]`, linear interpolation; the log
+//!     of a zonal function is solved in the `n x n` zonal block (identical to the full log).
+//!     Inside a sphere: the log of total occlusion (DC only). Radius 0: no contribution.
+//!   - *OL fit*: 20000 seeded configurations of 1 to 64 spheres (log-uniform count, uniform
+//!     directions, `sin(theta_s)` uniform in `[0.02, 0.98]`), `exp(f^)` by the accurate method,
+//!     least squares per `|f^|` entry (64 entries over `[0, 8]`, tent weights). Because
+//!     `1 . f^ = 0` the normal equations decouple into two ratios.
+//!   - *PS* scales `f^` into `|f^| <= 1` (then squares back) so its 8-term series stays inside its
+//!     radius of accuracy; *HYB* scales into `|f^| <= 1/4` before OL. Both thresholds are
+//!     parameters of `ExpMethod`; the report shows their cost and error.
+//!   - *Known limit*: SHEXP multiplies truncated visibilities, so many nearly coincident spheres
+//!     raise one sphere's ringing to a high power (the `overlapping_300` stiff case). The tests
+//!     state that bound instead of hiding it.
 
 pub mod logexp;
 pub mod methods;

@@ -11,6 +11,20 @@
 //!   by sampling with a stated standard error.
 //! - [`tree`]: a bounding-sphere hierarchy over the set, for culling.
 //! - [`skin`]: binding spheres to bones from per-vertex weights, and posing them (LBS).
+//!
+//! ## Algorithm notes
+//!
+//! (Moved here from ARCHITECTURE.md: the decisions this crate implements, with the measurements behind them.)
+//!
+//! - **Sphere fitting** (sphere-fit): inside tests use the generalized winding number, so open
+//!   and badly wound meshes still have an inside; far BVH nodes use the dipole approximation
+//!   (Barill et al. 2018, error below 0.02, 30x faster than the exact sum on the bunny). Both
+//!   methods fit on one seeded jittered grid (80 cells along the longest side): medial = lazy
+//!   greedy cover by inscribed balls, then one common inflation minimising outside + uncovered;
+//!   variational = coordinate descent on centers and radii, first on outside + uncovered, then
+//!   on outside alone with 5% of the medial start's uncovered samples in reserve (moves chosen by
+//!   grid samples are biased toward volume the samples miss). Neither may end with more outside
+//!   or uncovered grid samples than the medial start.
 
 pub mod fit;
 pub mod mesh;
