@@ -218,6 +218,18 @@ impl<B: Backend> Skinning<B> {
     }
 }
 
+/// The posed points and normals and the vertex info, as the per-vertex kernels bind them.
+fn vertex_bindings<'a, B: Backend>(
+    skinning: &'a Skinning<B>,
+    receivers: &'a Receivers<B>,
+) -> [(&'static str, &'a B::Buffer); 3] {
+    [
+        ("points", &skinning.points),
+        ("normals", &skinning.normals),
+        ("vertex_info", &receivers.vertex_info),
+    ]
+}
+
 /// What every receiver vertex carries through the frame: its flags, albedo, triangles, the
 /// visibility the blocker stages build and the radiance shading writes.
 pub struct Receivers<B: Backend> {
@@ -367,15 +379,16 @@ impl<B: Backend> SphereStage<B> {
         Dispatch::new(
             Kernel::AccumulateLog(self.accumulate),
             &[
-                ("points", &skinning.points),
-                ("normals", &skinning.normals),
-                ("vertex_info", &receivers.vertex_info),
-                ("spheres", &self.spheres),
-                ("clusters", &self.clusters),
-                ("bounds", &self.bounds),
-                ("out_log", &self.log),
-                ("out_stats", &self.stats),
-            ],
+                vertex_bindings(skinning, receivers).as_slice(),
+                &[
+                    ("spheres", &self.spheres),
+                    ("clusters", &self.clusters),
+                    ("bounds", &self.bounds),
+                    ("out_log", &self.log),
+                    ("out_stats", &self.stats),
+                ],
+            ]
+            .concat(),
             vertices,
         )
     }
@@ -496,16 +509,15 @@ impl<B: Backend> FieldStage<B> {
                 blockers: self.set.len() as u32,
             },
             &[
-                ("points", &skinning.points),
-                ("normals", &skinning.normals),
-                ("vertex_info", &receivers.vertex_info),
-                ("visibility", &receivers.visibility),
-                ("records", &self.set.records),
-                ("samples", &self.set.data),
-                ("rotations", &self.set.rotations),
-                ("out_visibility", &self.shadowed),
-                ("out_stats", &self.stats),
-            ],
+                vertex_bindings(skinning, receivers).as_slice(),
+                &self.set.bindings(),
+                &[
+                    ("visibility", &receivers.visibility),
+                    ("out_visibility", &self.shadowed),
+                    ("out_stats", &self.stats),
+                ],
+            ]
+            .concat(),
             vertices,
         )?];
         if let Some(t) = &self.transfer {
@@ -572,14 +584,11 @@ impl<B: Backend> SourceStage<B> {
                 sources: self.set.len() as u32,
             },
             &[
-                ("points", &skinning.points),
-                ("normals", &skinning.normals),
-                ("vertex_info", &receivers.vertex_info),
-                ("records", &self.set.records),
-                ("samples", &self.set.data),
-                ("rotations", &self.set.rotations),
-                ("out_vertex_light", &self.vertex_light),
-            ],
+                vertex_bindings(skinning, receivers).as_slice(),
+                &self.set.bindings(),
+                &[("out_vertex_light", &self.vertex_light)],
+            ]
+            .concat(),
             vertices,
         )
     }

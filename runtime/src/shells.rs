@@ -81,6 +81,15 @@ impl<B: Backend> ShellSet<B> {
         })
     }
 
+    /// The records, samples and rotations as the field kernels bind them.
+    pub fn bindings(&self) -> [(&'static str, &B::Buffer); 3] {
+        [
+            ("records", &self.records),
+            ("samples", &self.data),
+            ("rotations", &self.rotations),
+        ]
+    }
+
     /// The member index of `object`'s field, if it has one here.
     pub fn member_of(&self, object: usize) -> Option<usize> {
         self.members.iter().position(|m| m.object == object)
