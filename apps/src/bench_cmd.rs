@@ -61,6 +61,8 @@ pub struct Row {
     pub pairs: u64,
     /// Pairs culled (spheres and fields).
     pub culled: u64,
+    /// Vertices shading clamped into `[0, unshadowed]` in the last timed frame.
+    pub clamped: u64,
     /// Peak resident memory of the process during the cell (set-up and frames).
     pub peak_rss: Option<u64>,
     /// Bytes of the pipeline's buffers on the backend.
@@ -324,6 +326,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             stages: StageTimes::default(),
             pairs: 0,
             culled: 0,
+            clamped: 0,
             peak_rss: None,
             buffer_bytes: 0,
         });
@@ -433,6 +436,7 @@ fn matrix<B: Backend>(
                     stages,
                     pairs: pairs.accumulated + pairs.fields_multiplied,
                     culled: pairs.culled + pairs.fields_culled,
+                    clamped: pairs.clamped,
                     peak_rss: peak,
                     buffer_bytes: pipeline.buffer_bytes(),
                 });
@@ -450,7 +454,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         let name = stage.name().replace(' ', "_").replace(['(', ')'], "");
         write!(csv, ",{name}_ms")?;
     }
-    csv.push_str(",pairs,culled_pairs,ns_per_pair,peak_rss_mb,buffers_mb\n");
+    csv.push_str(",pairs,culled_pairs,ns_per_pair,peak_rss_mb,buffers_mb,clamped_vertices\n");
     for r in rows {
         write!(
             csv,
@@ -475,12 +479,13 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         let mb = |b: Option<u64>| b.map(|b| format!("{:.1}", b as f64 / 1e6));
         writeln!(
             csv,
-            ",{},{},{:.2},{},{:.3}",
+            ",{},{},{:.2},{},{:.3},{}",
             r.pairs,
             r.culled,
             r.ns_per_pair(),
             mb(r.peak_rss).unwrap_or_default(),
-            r.buffer_bytes as f64 / 1e6
+            r.buffer_bytes as f64 / 1e6,
+            r.clamped
         )?;
     }
     let temporary = path.with_extension("csv.partial");
@@ -652,15 +657,15 @@ fn front_section(rows: &[Row], rays: usize) -> String {
         doc,
         "## Default scene, order 4 (error against a {rays}-ray reference)\n\n\
          | backend | method | frame ms | accumulate | exp | fields | sources | shade | raster \
-         | rmse | max | peak MB | buffers MB | Pareto |\n\
+         | rmse | max | clamped vertices | peak MB | buffers MB | Pareto |\n\
          | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
-         | --- |"
+         | ---: | --- |"
     );
     for r in &at4 {
         let on_front = front.iter().any(|f| std::ptr::eq(*f, *r));
         let _ = writeln!(
             doc,
-            "| {} | {} | {:.2} | {} | {:.3e} | {:.3e} | {} | {:.2} | {} |",
+            "| {} | {} | {:.2} | {} | {:.3e} | {:.3e} | {} | {} | {:.2} | {} |",
             r.backend,
             r.method,
             r.frame_ms,
@@ -676,6 +681,7 @@ fn front_section(rows: &[Row], rays: usize) -> String {
             .join(" | "),
             r.rmse,
             r.max,
+            r.clamped,
             megabytes(r.peak_rss),
             r.buffer_bytes as f64 / 1e6,
             if on_front { "*" } else { "" }
@@ -687,7 +693,7 @@ fn front_section(rows: &[Row], rays: usize) -> String {
     {
         let _ = writeln!(
             doc,
-            "| cpu | reference (ray tracing) | {:.2} | | | | | | | | | | | |",
+            "| cpu | reference (ray tracing) | {:.2} | | | | | | | | | | | | |",
             reference.frame_ms
         );
     }

@@ -335,6 +335,7 @@ fn render_frames<B: Backend>(
         totals.pairs.culled += result.pairs.culled;
         totals.pairs.fields_multiplied += result.pairs.fields_multiplied;
         totals.pairs.fields_culled += result.pairs.fields_culled;
+        totals.pairs.clamped += result.pairs.clamped;
         progress.inc(1);
     }
     progress.finish_and_clear();
@@ -389,6 +390,10 @@ impl Totals {
             pairs.fields_multiplied as f64 / count,
             pairs.fields_culled as f64 / count,
             100.0 * pairs.fields_culled as f64 / all_fields.max(1) as f64
+        );
+        println!(
+            "vertices clamped into [0, unshadowed] per frame: {:.1} (shading's safety net against ringing)",
+            pairs.clamped as f64 / count
         );
         if !errors.is_empty() {
             let n = errors.len() as f64;

@@ -4,8 +4,8 @@
 
 use field_bake::oof::{shell_lookup, ShellLayout};
 use kernel_contract::kernels::{
-    AccumulateParams, FieldRecord, FIELD_RECORD_WORDS, FLAG_BAKED_TRANSFER, FLAG_EMISSIVE,
-    FLAG_RECEIVER, FLAG_SELF_SHADOW,
+    AccumulateParams, FieldRecord, CLAMP_TOLERANCE, FIELD_RECORD_WORDS, FLAG_BAKED_TRANSFER,
+    FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW,
 };
 use kernel_contract::{BackendError, Kernel};
 use rayon::prelude::*;
@@ -351,6 +351,7 @@ fn run_shade(
         local,
         baked,
         &mut bound.output_floats("out_radiance")?[..4 * items],
+        &mut bound.output("out_clamped")?[..items],
     );
     Ok(())
 }
@@ -765,42 +766,60 @@ fn shade(
     local: Option<(&[f32], &[f32])>,
     baked: Option<(&[u32], &[f32])>,
     out: &mut [f32],
+    clamped: &mut [u32],
 ) {
     let n = num_coeffs(order);
-    let lobe: Vec<f32> = clamped_cosine(order).iter().map(|&c| c as f32).collect();
+    let zonal: Vec<f32> = clamped_cosine(order).iter().map(|&c| c as f32).collect();
     let inv_pi = std::f32::consts::FRAC_1_PI;
-    out.par_chunks_mut(4).enumerate().for_each(|(i, rgb)| {
-        let normal = &normals[4 * i..][..3];
-        let (mut cosine, mut weighted) = ([0.0f32; 64], [0.0f32; 64]);
-        match baked {
-            Some((info, transfer)) if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 => {
-                cosine[..n].copy_from_slice(&transfer[n * i..][..n]);
+    out.par_chunks_mut(4)
+        .zip(clamped.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (rgb, was_clamped))| {
+            let normal = &normals[4 * i..][..3];
+            let (mut lobe, mut weighted) = ([0.0f32; 64], [0.0f32; 64]);
+            rotate_zonal_to(order, &zonal, [normal[0], normal[1], normal[2]], &mut lobe);
+            let mut cosine = lobe;
+            if let Some((info, transfer)) = baked {
+                if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
+                    cosine[..n].copy_from_slice(&transfer[n * i..][..n]);
+                }
             }
-            _ => rotate_zonal_to(order, &lobe, [normal[0], normal[1], normal[2]], &mut cosine),
-        }
-        product(
-            order,
-            &visibility[n * i..][..n],
-            &cosine[..n],
-            &mut weighted[..n],
-        );
-        let a = &albedo[4 * i..][..3];
-        let dot = |l: &[f32]| -> f32 { l.iter().zip(&weighted[..n]).map(|(x, y)| x * y).sum() };
-        for c in 0..3 {
-            let mut incident = dot(&light[c * n..][..n]);
-            if let Some((vertex_light, _)) = local {
-                incident += dot(&vertex_light[(3 * i + c) * n..][..n]);
+            product(
+                order,
+                &visibility[n * i..][..n],
+                &cosine[..n],
+                &mut weighted[..n],
+            );
+            let a = &albedo[4 * i..][..3];
+            let dot = |l: &[f32], with: &[f32]| -> f32 {
+                l.iter().zip(&with[..n]).map(|(x, y)| x * y).sum()
+            };
+            *was_clamped = 0;
+            for c in 0..3 {
+                let mut incident = dot(&light[c * n..][..n], &weighted);
+                let mut unshadowed = dot(&light[c * n..][..n], &lobe);
+                if let Some((vertex_light, _)) = local {
+                    let s = &vertex_light[(3 * i + c) * n..][..n];
+                    incident += dot(s, &weighted);
+                    unshadowed += dot(s, &lobe);
+                }
+                let scale = a[c] * inv_pi;
+                let (value, bound) = (scale * incident, scale * unshadowed);
+                let kept = value.clamp(0.0, bound.max(0.0));
+                if (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3) {
+                    *was_clamped = 1;
+                }
+                rgb[c] = kept;
             }
-            rgb[c] = a[c] * inv_pi * incident;
-        }
-        if let Some((_, emission)) = local {
-            let e = &emission[4 * i..][..3];
-            if e.iter().any(|x| *x > 0.0) {
-                rgb[..3].copy_from_slice(e);
+            if let Some((_, emission)) = local {
+                let e = &emission[4 * i..][..3];
+                if e.iter().any(|x| *x > 0.0) {
+                    rgb[..3].copy_from_slice(e);
+                    *was_clamped = 0;
+                }
             }
-        }
-        rgb[3] = 0.0;
-    });
+            rgb[3] = 0.0;
+        });
 }
 
 /// Clip-space positions of `positions` (`w` ignored) under the column-major `m`.

@@ -572,6 +572,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 @group(0) @binding(6) var<storage, read> vertex_info: array<u32>;
 @group(0) @binding(7) var<storage, read> world_transfer: array<f32>;
 @group(0) @binding(8) var<storage, read_write> out_radiance: array<f32>;
+@group(0) @binding(9) var<storage, read_write> out_clamped: array<u32>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -580,13 +581,13 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
-    var cosine = sh_zero();
+    var lobe = sh_zero();
+    add_rotated_zonal(CLAMPED_COSINE, n, &lobe);
+    var cosine = lobe;
     if params.transfer != 0u && (vertex_info[2u * i + 1u] & FLAG_BAKED_TRANSFER) != 0u {
         for (var k = 0u; k < N; k++) {
             cosine[k] = world_transfer[N * i + k];
         }
-    } else {
-        add_rotated_zonal(CLAMPED_COSINE, n, &cosine);
     }
     var v: Sh;
     for (var k = 0u; k < N; k++) {
@@ -594,24 +595,37 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let weighted = sh_product(v, cosine);
     var rgb = vec3<f32>(0.0);
+    var clamped = 0u;
     for (var c = 0u; c < 3u; c++) {
         var incident = 0.0;
+        var unshadowed = 0.0;
         for (var k = 0u; k < N; k++) {
             incident += light[c * N + k] * weighted[k];
+            unshadowed += light[c * N + k] * lobe[k];
         }
         if params.local_lights != 0u {
             for (var k = 0u; k < N; k++) {
                 incident += vertex_light[(3u * i + c) * N + k] * weighted[k];
+                unshadowed += vertex_light[(3u * i + c) * N + k] * lobe[k];
             }
         }
-        rgb[c] = albedo[4u * i + c] * (1.0 / PI) * incident;
+        let scale = albedo[4u * i + c] * (1.0 / PI);
+        let value = scale * incident;
+        let bound = scale * unshadowed;
+        let kept = clamp(value, 0.0, max(bound, 0.0));
+        if abs(kept - value) > CLAMP_TOLERANCE * max(abs(bound), 1e-3) {
+            clamped = 1u;
+        }
+        rgb[c] = kept;
     }
     if params.local_lights != 0u {
         let e = vec3<f32>(emission[4u * i], emission[4u * i + 1u], emission[4u * i + 2u]);
         if e.x > 0.0 || e.y > 0.0 || e.z > 0.0 {
             rgb = e;
+            clamped = 0u;
         }
     }
+    out_clamped[i] = clamped;
     out_radiance[4u * i] = rgb.x;
     out_radiance[4u * i + 1u] = rgb.y;
     out_radiance[4u * i + 2u] = rgb.z;

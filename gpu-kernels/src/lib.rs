@@ -36,7 +36,7 @@ const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");
 /// The kernels, in `//// name` sections.
 const KERNELS_WGSL: &str = include_str!("../shaders/kernels.wgsl");
 
-use kernel_contract::kernels::{Kernel, EVERY_KERNEL, SHARED_CONSTANTS};
+use kernel_contract::kernels::{Kernel, EVERY_KERNEL, SHARED_CONSTANTS, SHARED_F32_CONSTANTS};
 pub use kernel_contract::kernels::{GPU_ORDERS as ORDERS, PARAMS_BINDING};
 
 fn section(name: &str) -> &'static str {
@@ -79,6 +79,9 @@ fn prelude(kernel: &Kernel, order: u32) -> String {
     );
     for (name, value) in SHARED_CONSTANTS {
         s.push_str(&format!("const {name}: u32 = {value}u;\n"));
+    }
+    for (name, value) in SHARED_F32_CONSTANTS {
+        s.push_str(&format!("const {name}: f32 = {value:?};\n"));
     }
     s.push_str(&kernel.wgsl_structs());
     // The order's generated functions under the names the kernels call.

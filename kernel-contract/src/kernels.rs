@@ -17,7 +17,7 @@
 //! | `multiply_fields` | vertices | points (4), normals (4), vertex_info (2 u32), visibility (n), records (FieldRecord per record), samples (indexed), rotations (indexed), out_visibility (n), out_stats (2 u32) |
 //! | `gather_sources` | vertices | points (4), normals (4), vertex_info (2 u32), records (FieldRecord per record), samples (indexed), rotations (indexed), out_vertex_light (3 n) |
 //! | `turn_transfer` | vertices | transfer (n), transfer_rotation (1 u32), rotations (indexed), out_world_transfer (n) |
-//! | `shade` | vertices | visibility (n), normals (4), albedo (4), light (3 n in all), [vertex_light (3 n)], [emission (4)], [vertex_info (2 u32)], [world_transfer (n)], out_radiance (4) |
+//! | `shade` | vertices | visibility (n), normals (4), albedo (4), light (3 n in all), [vertex_light (3 n)], [emission (4)], [vertex_info (2 u32)], [world_transfer (n)], out_radiance (4), out_clamped (1 u32) |
 //! <!-- end of bindings table -->
 //!
 //! - *influences*: four bone indices (u32) then four weights (f32); unused slots weigh 0.
@@ -59,7 +59,12 @@
 //!   other. With local lights, `+ albedo_c / pi * S_c . (V * H_n)` with the gathered vertex
 //!   light `S` (so the same blockers shadow them), and emitters show their emission. With
 //!   transfer, a vertex flagged [`FLAG_BAKED_TRANSFER`] uses its world transfer in place of
-//!   `H_n` (its own object's occlusion is baked in it).
+//!   `H_n` (its own object's occlusion is baked in it). The safety net: each channel is then
+//!   clamped to `[0, max(0, U_c)]`, `U_c = albedo_c / pi * (L_c + S_c) . H_n` the unshadowed
+//!   radiance (shadows only take light away, so a value outside is SH ringing, e.g. of many
+//!   overlapping spheres under exp), and *out clamped* is 1 where the clamp moved a channel
+//!   by more than [`CLAMP_TOLERANCE`] times `max(|U_c|, 1e-3)`, else 0. Emitters show their
+//!   emission unclamped.
 
 use sh_exp::methods::ExpMethod;
 
@@ -80,12 +85,22 @@ pub const FLAG_EMISSIVE: u32 = 4;
 /// Vertex flag: shaded with its baked (self-shadowed) transfer instead of the cosine lobe.
 pub const FLAG_BAKED_TRANSFER: u32 = 8;
 
+/// The relative change of a channel by `shade`'s clamp beyond which the vertex counts as
+/// clamped. The clamp itself always applies; smaller moves are common and harmless: an
+/// order-4 visibility rings a little above one beside a compact shadow, which puts 29% of the
+/// default scene's vertices over their unshadowed radiance by more than 1e-4, 9% by more
+/// than 1%, 0.5% by more than 10% (HYB, measured when the clamp was added).
+pub const CLAMP_TOLERANCE: f32 = 1e-2;
+
 /// `exp`'s method code for OL ([`ExpBlock::method`]).
 pub const EXP_OL: u32 = 0;
 /// `exp`'s method code for HYB.
 pub const EXP_HYB: u32 = 1;
 /// `exp`'s method code for PS.
 pub const EXP_PS: u32 = 2;
+
+/// The f32 constants the WGSL kernels share with the host, as `(name, value)`.
+pub const SHARED_F32_CONSTANTS: [(&str, f32); 1] = [("CLAMP_TOLERANCE", CLAMP_TOLERANCE)];
 
 /// The named constants the WGSL kernels share with the host, as `(name, value)`.
 pub const SHARED_CONSTANTS: [(&str, u32); 7] = [
@@ -275,6 +290,7 @@ const SHADE: &[Binding] = &[
         read("world_transfer", F32, ShPerItem(1)),
     ),
     write("out_radiance", F32, PerItem(4)),
+    write("out_clamped", U32, PerItem(1)),
 ];
 
 /// A constant table a backend binds itself (from sh-exp, for the kernel's order).

@@ -112,6 +112,9 @@ pub struct PairStats {
     pub fields_multiplied: u64,
     /// Vertex-field pairs culled (out of range, below the horizon).
     pub fields_culled: u64,
+    /// Vertices whose shaded radiance the safety net clamped into `[0, unshadowed]` (SH
+    /// ringing; see `shade` in [`crate::kernels`]). About zero on ordinary scenes.
+    pub clamped: u64,
 }
 
 /// One rendered frame.
@@ -242,6 +245,8 @@ pub struct Receivers<B: Backend> {
     /// Visibility after SHEXP (unit visibility when no sphere stage runs).
     visibility: B::Buffer,
     radiance: B::Buffer,
+    /// Per vertex, 1 where shading clamped its radiance.
+    clamped: B::Buffer,
     /// Per-vertex colours of [`FramePipeline::raster_colors`].
     colors: B::Buffer,
 }
@@ -278,6 +283,7 @@ impl<B: Backend> Receivers<B> {
             light: alloc.upload("light", words(&light))?,
             visibility,
             radiance: alloc.zeroed("radiance", 4 * v)?,
+            clamped: alloc.zeroed("clamped", v)?,
             colors: alloc.zeroed("colors", 4 * v)?,
         })
     }
@@ -770,6 +776,11 @@ impl<B: Backend> FramePipeline<B> {
         let read = |b: Option<&B::Buffer>| b.map(|b| backend.read_buffer(b)).transpose();
         let spheres = read(self.spheres.as_ref().map(|s| &s.stats))?;
         let fields = read(self.fields.as_ref().map(|f| &f.stats))?;
+        let clamped = backend.read_buffer(&self.receivers.clamped)?;
+        pairs.clamped = clamped[..self.layout.vertices]
+            .iter()
+            .filter(|c| **c != 0)
+            .count() as u64;
         for (k, info) in self.receivers.vertex_info_host.iter().enumerate() {
             if info[1] & FLAG_RECEIVER == 0 {
                 continue;
@@ -836,6 +847,7 @@ impl<B: Backend> FramePipeline<B> {
             ("albedo", &r.albedo),
             ("light", &r.light),
             ("out_radiance", &r.radiance),
+            ("out_clamped", &r.clamped),
         ];
         if let Some(s) = &self.sources {
             named.extend([("vertex_light", &s.vertex_light), ("emission", &s.emission)]);

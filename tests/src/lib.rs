@@ -64,6 +64,7 @@ macro_rules! physical_backend_tests {
                 local_light_matches_reference,
                 rigid_receiver_self_shadows_by_baked_transfer,
                 overlapping_field_blockers_multiply,
+                radiance_stays_within_unshadowed,
                 $($extra,)*
             ]
         );

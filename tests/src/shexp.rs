@@ -219,3 +219,56 @@ pub fn visibility_never_exceeds_one<B: Backend>(backend: &B) {
         }
     }
 }
+
+/// Shading's safety net: radiance stays within `[0, unshadowed]` per channel however badly
+/// SHEXP rings. 300 coincident spheres (sh-exp's `overlapping_300`, whose visibility rings
+/// to [-12, 37]) over a small receiver, every GPU exp method: every vertex's radiance lies
+/// between 0 and the radiance of the same scene without blockers, and the stats count the
+/// clamped vertices; the unoccluded scene clamps none.
+pub fn radiance_stays_within_unshadowed<B: Backend>(backend: &B) {
+    let case = sh_exp::stiff::stiff_cases()
+        .into_iter()
+        .find(|c| c.name == "overlapping_300")
+        .expect("the overlapping_300 stiff case");
+    let mut open = scene::stiff::stiff_scene(case.name, &case.spheres).expect("a stiff scene");
+    for object in &mut open.objects {
+        object.kind = scene::BlockerKind::None;
+    }
+    let pipeline = FramePipeline::new(backend, &open).expect("pipeline");
+    let result = pipeline.render(backend, &open, 0).expect("frame");
+    assert_eq!(
+        result.pairs.clamped, 0,
+        "an unoccluded scene clamps nothing"
+    );
+    let unshadowed = pipeline.vertices(backend).expect("readback").radiance;
+    for method in [ExpMethod::Ol, ExpMethod::HYB, ExpMethod::PS] {
+        let mut scene = scene::stiff::stiff_scene(case.name, &case.spheres).expect("a stiff scene");
+        scene.method = method;
+        let pipeline = FramePipeline::new(backend, &scene).expect("pipeline");
+        let result = pipeline.render(backend, &scene, 0).expect("frame");
+        let shaded = pipeline.vertices(backend).expect("readback").radiance;
+        let receivers = pipeline.receivers();
+        let mut checked = 0;
+        for (k, (s, u)) in shaded.iter().zip(&unshadowed).enumerate() {
+            if !receivers[k] {
+                continue;
+            }
+            for c in 0..3 {
+                assert!(
+                    s[c] >= 0.0 && s[c] <= u[c].max(0.0) * (1.0 + 1e-4) + 1e-6,
+                    "{}: vertex {k} channel {c}: {} outside [0, {}]",
+                    method.name(),
+                    s[c],
+                    u[c]
+                );
+            }
+            checked += 1;
+        }
+        assert!(checked > 0);
+        assert!(
+            result.pairs.clamped > 0,
+            "{}: 300 coincident spheres ring, yet nothing was clamped",
+            method.name()
+        );
+    }
+}
