@@ -28,7 +28,10 @@
 //!   - *Shading*: `albedo / pi * L . (V * H_n)` per channel: one SH product per vertex
 //!     (visibility times the clamped cosine turned to the normal) and three dot products. This
 //!     is exact for the band-limited light and cheaper than a product matrix of the light; an
-//!     unoccluded vertex gets exactly the unshadowed transfer.
+//!     unoccluded vertex gets exactly the unshadowed transfer. Then each channel is clamped to
+//!     `[0, unshadowed]` (shadows only take light away): on the default scene at order 4 the
+//!     truncated visibility puts 9% of the vertices over it by more than 1%, and hundreds of
+//!     overlapping spheres ring far more; the frame stats count the vertices moved.
 //!   - *Rigged sphere sets*: fitted part by part (triangles to their heaviest bone, spheres in
 //!     proportion to each part's elongation, at least one), then bound to the bones with
 //!     sphere-fit's `bind`: one fit over a whole body put 26 of 32 spheres in the torso and none
