@@ -1,5 +1,5 @@
-//! Occlusion rays per second (`cargo bench -p field-bake --bench rays`): the bunny from
-//! `../shared/data` when present, else a generated sphere; rays from every vertex along 256
+//! Occlusion rays per second (`cargo bench -p field-bake --bench rays`): the bunny the
+//! repository ships (`assets/meshes/bunny.obj`); rays from every vertex along 256
 //! Fibonacci directions, on all cores.
 
 // criterion_group! defines a public function that cannot carry a doc comment.
@@ -13,17 +13,8 @@ use std::path::Path;
 use std::time::Duration;
 
 fn bench_occlusion(c: &mut Criterion) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/bunny.obj");
-    let (name, mesh) = match Mesh::load_obj(&path) {
-        Ok((mesh, _)) => ("bunny", mesh),
-        Err(_) => (
-            "sphere",
-            Mesh::uv_sphere(glam::DVec3::ZERO, 1.0, 32, 64)
-                .validate()
-                .unwrap()
-                .0,
-        ),
-    };
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/meshes/bunny.obj");
+    let (mesh, _) = Mesh::load_obj(&path).expect("the bunny ships in assets/meshes");
     let scene = RayScene::new(&mesh);
     let normals = field_bake::transfer::vertex_normals(&mesh);
     let directions = fibonacci_sphere(256);
@@ -37,7 +28,7 @@ fn bench_occlusion(c: &mut Criterion) {
     let rays = (origins.len() * directions.len()) as u64;
     let mut group = c.benchmark_group("occlusion_rays");
     group.throughput(Throughput::Elements(rays));
-    group.bench_with_input(BenchmarkId::new("cwbvh", name), &(), |b, _| {
+    group.bench_with_input(BenchmarkId::new("cwbvh", "bunny"), &(), |b, _| {
         b.iter(|| {
             origins
                 .par_iter()
