@@ -12,7 +12,7 @@ use std::sync::Mutex;
 
 use ash::vk;
 use gpu_kernels::dispatch as kernels;
-use kernel_contract::kernels::{LOG_TABLE, OL_TABLE, PARAMS_BINDING};
+use kernel_contract::kernels::{LOG_TABLE, PARAMS_BINDING};
 use kernel_contract::{AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass};
 
 use crate::spirv;
@@ -849,15 +849,27 @@ impl Backend for VulkanBackend {
         })?;
         // Slot k is binding k; an optional binding left out gets the placeholder.
         let slots: Vec<Option<&VulkanBuffer>> = dispatch.slots().map(|(_, b)| b).collect();
+        // The kernel's constant table, at its binding.
+        let table = kernel
+            .table()
+            .zip(tables.as_ref())
+            .map(|(t, (log, ol, _))| {
+                (
+                    t.binding,
+                    if t == LOG_TABLE {
+                        log.buffer
+                    } else {
+                        ol.buffer
+                    },
+                )
+            });
         let entries: Vec<(u32, vk::Buffer, bool)> = module_bindings
             .into_iter()
             .map(|(binding, uniform)| {
                 let buffer = if binding == PARAMS_BINDING {
                     self.params.buffer
-                } else if binding == LOG_TABLE.binding && kernel.table() == Some(LOG_TABLE) {
-                    tables.as_ref().expect("accumulate has tables").0.buffer
-                } else if binding == OL_TABLE.binding && kernel.table() == Some(OL_TABLE) {
-                    tables.as_ref().expect("exp has tables").1.buffer
+                } else if let Some((_, buffer)) = table.filter(|(b, _)| *b == binding) {
+                    buffer
                 } else {
                     slots
                         .get(binding as usize)

@@ -82,7 +82,7 @@ fn check_globals(label: &str, kernel: &Kernel, module: &naga::Module) -> Vec<Str
         }
         let number = binding.binding;
         if number == PARAMS_BINDING {
-            let expected = kernel.params_struct().0;
+            let expected = kernel.params_struct().name;
             let ty = module.types[global.ty].name.clone().unwrap_or_default();
             if global.space != AddressSpace::Uniform || name != "params" || ty != expected {
                 problems.push(format!(
@@ -192,12 +192,12 @@ fn every_module_matches_the_contract() {
             let label = format!("{} at order {order}", kernel.name());
             let module = parse(&label, &module_source(kernel.name(), order));
             problems.extend(check_globals(&label, &kernel, &module));
-            let (params, fields) = kernel.params_struct();
+            let params = kernel.params_struct();
             problems.extend(check_struct(
                 &label,
                 &module,
-                params,
-                fields,
+                params.name,
+                params.fields,
                 kernel_contract::layout::PARAMS_BYTES,
             ));
             if kernel

@@ -502,10 +502,14 @@ impl Kernel {
         }
     }
 
-    /// The WGSL parameter block's layout for this kernel.
-    pub fn params_struct(&self) -> (&'static str, &'static [crate::layout::GpuField]) {
-        fn of<T: GpuStruct>() -> (&'static str, &'static [crate::layout::GpuField]) {
-            (T::NAME, T::FIELDS)
+    /// The kernel's uniform parameter block: its struct's name, fields and WGSL declaration.
+    pub fn params_struct(&self) -> ParamsLayout {
+        fn of<T: GpuStruct>() -> ParamsLayout {
+            ParamsLayout {
+                name: T::NAME,
+                fields: T::FIELDS,
+                declaration: T::wgsl_declaration,
+            }
         }
         match self {
             Kernel::SkinVertices
@@ -520,23 +524,20 @@ impl Kernel {
     }
 
     /// The WGSL declarations of the structs this kernel's module uses: its parameter block
-    /// and, for the field kernels, [`FieldRecord`].
+    /// (bound as `params`) and [`FieldRecord`] where a binding holds records.
     pub fn wgsl_structs(&self) -> String {
-        let mut s = match self {
-            Kernel::SkinVertices
-            | Kernel::SkinSpheres
-            | Kernel::BoundClusters
-            | Kernel::TurnTransfer { .. } => ItemParams::wgsl_declaration(),
-            Kernel::AccumulateLog(_) => AccumulateBlock::wgsl_declaration(),
-            Kernel::Exp { .. } => ExpBlock::wgsl_declaration(),
-            Kernel::MultiplyFields { .. } | Kernel::GatherSources { .. } => {
-                FieldsBlock::wgsl_declaration() + &FieldRecord::wgsl_declaration()
-            }
-            Kernel::Shade { .. } => ShadeBlock::wgsl_declaration(),
-        };
-        let (name, _) = self.params_struct();
+        let params = self.params_struct();
+        let mut s = (params.declaration)();
+        if self
+            .bindings()
+            .iter()
+            .any(|b| b.element == Element::FieldRecord)
+        {
+            s.push_str(&FieldRecord::wgsl_declaration());
+        }
         s.push_str(&format!(
-            "@group(0) @binding({PARAMS_BINDING}) var<uniform> params: {name};\n"
+            "@group(0) @binding({PARAMS_BINDING}) var<uniform> params: {};\n",
+            params.name
         ));
         s
     }
@@ -545,33 +546,26 @@ impl Kernel {
     /// log of total occlusion at the kernel's order, read by `accumulate_log`), or why the
     /// GPU kernels cannot run it.
     pub fn params_block(&self, items: u32, inside_dc: f32) -> Result<[u32; 8], BackendError> {
-        let words = |block: &dyn Fn() -> Vec<u32>| -> [u32; 8] {
-            let v = block();
-            std::array::from_fn(|k| v[k])
-        };
-        fn pod<T: GpuStruct>(t: T) -> Vec<u32> {
-            bytemuck::cast_slice(&[t]).to_vec()
+        // Every block is `PARAMS_BYTES` long (asserted in `layout`), so the cast cannot fail.
+        fn pod<T: GpuStruct>(block: T) -> [u32; 8] {
+            bytemuck::cast(block)
         }
         Ok(match *self {
             Kernel::SkinVertices
             | Kernel::SkinSpheres
             | Kernel::BoundClusters
-            | Kernel::TurnTransfer { .. } => words(&|| {
-                pod(ItemParams {
-                    items,
-                    ..Default::default()
-                })
+            | Kernel::TurnTransfer { .. } => pod(ItemParams {
+                items,
+                ..Default::default()
             }),
-            Kernel::AccumulateLog(a) => words(&|| {
-                pod(AccumulateBlock {
-                    items,
-                    clusters: a.clusters,
-                    horizon: a.horizon as u32,
-                    min_sin: a.min_sin,
-                    self_margin: a.self_margin,
-                    inside_dc,
-                    ..Default::default()
-                })
+            Kernel::AccumulateLog(a) => pod(AccumulateBlock {
+                items,
+                clusters: a.clusters,
+                horizon: a.horizon as u32,
+                min_sin: a.min_sin,
+                self_margin: a.self_margin,
+                inside_dc,
+                ..Default::default()
             }),
             Kernel::Exp { method, .. } => {
                 let block = match method {
@@ -601,34 +595,41 @@ impl Kernel {
                         })
                     }
                 };
-                words(&|| pod(block))
+                pod(block)
             }
             Kernel::MultiplyFields {
                 blockers: records, ..
             }
             | Kernel::GatherSources {
                 sources: records, ..
-            } => words(&|| {
-                pod(FieldsBlock {
-                    items,
-                    records,
-                    ..Default::default()
-                })
+            } => pod(FieldsBlock {
+                items,
+                records,
+                ..Default::default()
             }),
             Kernel::Shade {
                 local_lights,
                 transfer,
                 ..
-            } => words(&|| {
-                pod(ShadeBlock {
-                    items,
-                    local_lights: local_lights as u32,
-                    transfer: transfer as u32,
-                    ..Default::default()
-                })
+            } => pod(ShadeBlock {
+                items,
+                local_lights: local_lights as u32,
+                transfer: transfer as u32,
+                ..Default::default()
             }),
         })
     }
+}
+
+/// A kernel's uniform parameter block as gpu-kernels and its naga test need it.
+#[derive(Clone, Copy, Debug)]
+pub struct ParamsLayout {
+    /// The WGSL struct's name.
+    pub name: &'static str,
+    /// Its fields with their Rust offsets.
+    pub fields: &'static [crate::layout::GpuField],
+    /// Its generated WGSL declaration.
+    pub declaration: fn() -> String,
 }
 
 /// The buffers of one kernel launch, checked against the kernel's bindings when it is made:
