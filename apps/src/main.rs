@@ -14,6 +14,7 @@ mod orders;
 mod plot;
 mod render_cmd;
 mod report_exp;
+mod report_remedies;
 mod scene_input;
 mod sh_cmd;
 

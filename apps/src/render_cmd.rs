@@ -239,9 +239,13 @@ fn print_setup<B: Backend>(
     );
     println!("blockers: {}", blocker_methods(scene));
     println!(
-        "plan: shexp {} ({} spheres), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
+        "plan: shexp {} ({} spheres, overlap {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
         if pipeline.plan.spheres { "on" } else { "off" },
         layout.spheres,
+        match scene.culling.overlap {
+            scene::Overlap::Merge { tolerance } => format!("merge {tolerance}"),
+            other => other.name().to_string(),
+        },
         if pipeline.plan.fields { "on" } else { "off" },
         pipeline.fields().map_or(0, |f| f.len()),
         pipeline.fields().map_or(0, |f| f.bytes) as f64 / 1e6,

@@ -11,6 +11,7 @@ use sh_core::sampling::SplitMix64;
 use sh_exp::stiff::{l2_distance, value_range};
 use sh_exp::{accumulate_log, exp, union_visibility, ExpMethod, HasTables};
 
+use crate::report_remedies::{remedy_report, ConfigurationSet};
 use crate::InputError;
 
 #[derive(Args)]
@@ -30,6 +31,16 @@ pub struct ExpReportArgs {
     /// Seed of the random sphere configurations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// How overlapping caps are treated in the first table: merge, contained or sum.
+    #[arg(long, default_value = "merge")]
+    overlap: String,
+    /// The merge tolerance (with `--overlap merge`).
+    #[arg(long, default_value_t = 0.1)]
+    merge_tolerance: f64,
+    /// Leave out the second table (the remedies for crowded spheres, which fits the bounded
+    /// log table: seconds per order).
+    #[arg(long)]
+    no_remedies: bool,
     /// Where the CSV and SVG go.
     #[arg(long, default_value = "out/report-exp")]
     out: PathBuf,
@@ -143,6 +154,8 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
     if args.spheres.is_empty() || args.configs == 0 {
         return Err(InputError("--spheres and --configs must not be empty or zero".into()).into());
     }
+    let overlap = sh_exp::Overlap::parse(&args.overlap, args.merge_tolerance)
+        .map_err(|e| InputError(format!("--overlap: {e}")))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let started = Instant::now();
@@ -157,11 +170,14 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
 
     let mut cells = Vec::new();
     let mut summary = Vec::new();
+    // The random configurations per order (seeded per order), for the remedies table.
+    let mut random_sets = Vec::new();
     for &order in &orders {
         let n = num_coeffs(order);
         // Per method: errors over every configuration of every sphere count.
         let mut all: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![], vec![]); ExpMethod::ALL.len()];
         let mut all_logs = Vec::new();
+        let mut configurations = Vec::new();
         for &count in &args.spheres {
             let mut rng = SplitMix64::new(args.seed ^ ((order as u64) << 40) ^ count as u64);
             let mut logs32 = Vec::new();
@@ -173,9 +189,9 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
                 let spheres32: Vec<[f32; 4]> =
                     spheres.iter().map(|s| s.map(|v| v as f32)).collect();
                 let mut log32 = vec![0f32; n];
-                accumulate_log(order, [0.0; 3], &spheres32, &mut log32);
+                accumulate_log(order, [0.0; 3], &spheres32, overlap, &mut log32);
                 let mut log64 = vec![0.0; n];
-                accumulate_log(order, [0.0; 3], &spheres, &mut log64);
+                accumulate_log(order, [0.0; 3], &spheres, overlap, &mut log64);
                 let mut accurate = vec![0.0; n];
                 exp(order, &log64, ExpMethod::Accurate, &mut accurate);
                 for (k, method) in ExpMethod::ALL.iter().enumerate() {
@@ -186,6 +202,7 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
                     errors[k].1.push(l2_distance(&g, &accurate));
                 }
                 logs32.push(log32);
+                configurations.push(spheres);
             }
             for (k, method) in ExpMethod::ALL.iter().enumerate() {
                 let (t, a) = &errors[k];
@@ -201,14 +218,17 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
             let ns = time_exp(order, &all_logs, *method);
             summary.push(Cell::new(order, None, *method, t, a, ns));
         }
+        random_sets.push(configurations);
     }
 
     println!(
         "\nSH exp, f32 runtime path; L2 error of the visibility vector (the constant 1 has norm 3.545)"
     );
     println!(
-        "configurations: {} per sphere count in {:?}, blockers above the receiver\n",
-        args.configs, args.spheres
+        "configurations: {} per sphere count in {:?}, blockers above the receiver; overlap: {}\n",
+        args.configs,
+        args.spheres,
+        overlap.name()
     );
     println!(
         "{:<9} {:>5} {:>12} {:>12} {:>14} {:>14} {:>12}",
@@ -231,10 +251,40 @@ pub fn run(args: ExpReportArgs) -> Result<()> {
     write_csv(&args.out.join("exp_report.csv"), &cells)?;
     write_csv(&args.out.join("exp_summary.csv"), &summary)?;
     write_svg(&args.out.join("exp_error_vs_time.svg"), &summary)?;
-    stiff_report(&orders, &args.out.join("exp_stiff.csv"))?;
+    stiff_report(&orders, overlap, &args.out.join("exp_stiff.csv"))?;
+    if !args.no_remedies {
+        let crowd = |name: &str| {
+            let case = sh_exp::stiff::stiff_cases()
+                .into_iter()
+                .find(|c| c.name == name)
+                .expect("a stiff case of sh-exp");
+            ConfigurationSet {
+                name: name.to_string(),
+                configurations: vec![case.spheres],
+            }
+        };
+        // The remedies table runs order by order, each with that order's random set.
+        for (&order, random) in orders.iter().zip(random_sets) {
+            let sets = [
+                ConfigurationSet {
+                    name: "random".into(),
+                    configurations: random,
+                },
+                crowd("scattered_400"),
+                crowd("overlapping_300"),
+            ];
+            let path = args.out.join(format!("exp_remedies_order{order}.csv"));
+            remedy_report(&[order], &sets, &path, order == orders[0])?;
+        }
+    }
     println!(
-        "\nwrote {0}/exp_report.csv, exp_summary.csv, exp_error_vs_time.svg, exp_stiff.csv",
-        args.out.display()
+        "\nwrote {0}/exp_report.csv, exp_summary.csv, exp_error_vs_time.svg, exp_stiff.csv{1}",
+        args.out.display(),
+        if args.no_remedies {
+            ""
+        } else {
+            ", exp_remedies_order*.csv"
+        }
     );
     Ok(())
 }
@@ -356,7 +406,7 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// The stiff cases: what each method measures on them (f64), the bounds live in the tests.
-fn stiff_report(orders: &[usize], path: &Path) -> Result<()> {
+fn stiff_report(orders: &[usize], overlap: sh_exp::Overlap, path: &Path) -> Result<()> {
     let mut csv = String::from("case,order,method,min_visibility,max_visibility,l2_truth\n");
     println!(
         "\nstiff cases (f64): visibility range on a 32x64 grid and L2 error against the truth"
@@ -370,7 +420,7 @@ fn stiff_report(orders: &[usize], path: &Path) -> Result<()> {
             let n = num_coeffs(order);
             let truth = union_visibility(order, [0.0; 3], &case.spheres);
             let mut log = vec![0.0; n];
-            accumulate_log(order, [0.0; 3], &case.spheres, &mut log);
+            accumulate_log(order, [0.0; 3], &case.spheres, overlap, &mut log);
             for method in ExpMethod::ALL {
                 let mut g = vec![0.0; n];
                 exp(order, &log, method, &mut g);

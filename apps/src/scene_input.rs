@@ -1,10 +1,11 @@
-//! The `--scene` argument shared by `render` and `export`.
+//! The `--scene` argument shared by `render` and `export`, with the scene keys the command
+//! line may override.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use scene::Scene;
+use scene::{Overlap, Scene};
 
 use crate::InputError;
 
@@ -13,11 +14,31 @@ pub struct SceneArgs {
     /// A TOML scene file (default: the embedded default scene).
     #[arg(long)]
     pub scene: Option<PathBuf>,
+    /// How SHEXP treats caps that overlap at a receiver (default: the scene's `[culling]
+    /// overlap`): merge (drop caps inside another, merge near-coincident ones), contained
+    /// (only drop), sum (every log added, Ren et al. 2006).
+    #[arg(long, value_parser = ["merge", "contained", "sum"])]
+    pub overlap: Option<String>,
+    /// With `--overlap merge`: the growth of the larger cap's solid angle a merge may cause,
+    /// in (0, 1] (default 0.1).
+    #[arg(long, requires = "overlap")]
+    pub merge_tolerance: Option<f64>,
 }
 
 pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
-    match &args.scene {
-        None => Ok(scene::default_scene()),
-        Some(path) => scene::load(path).map_err(|e| InputError(e.to_string()).into()),
+    let mut scene = match &args.scene {
+        None => scene::default_scene(),
+        Some(path) => scene::load(path).map_err(|e| InputError(e.to_string()))?,
+    };
+    if let Some(mode) = &args.overlap {
+        scene.culling.overlap = Overlap::parse(mode, args.merge_tolerance.unwrap_or(0.1))
+            .map_err(|e| InputError(format!("--overlap {mode}: {e}")))?;
+        if args.merge_tolerance.is_some() && mode != "merge" {
+            return Err(InputError(format!(
+                "--merge-tolerance applies to --overlap merge, not {mode}"
+            ))
+            .into());
+        }
     }
+    Ok(scene)
 }

@@ -49,7 +49,8 @@ pub enum ShCommand {
     /// {"order":n,"coeffs":[...]} -> {"coeffs":[...]}: SH log (eigen-decomposition).
     Log,
     /// `{"order":n,"point":[x,y,z],"spheres":[[cx,cy,cz,r],...],"method":...}` ->
-    /// `{"log":[...],"visibility":[...],"ground_truth":[...]}`.
+    /// `{"log":[...],"visibility":[...],"ground_truth":[...]}`; optional `"overlap"`: merge
+    /// (default), contained or sum, and `"merge_tolerance"` (default 0.1).
     Spheres,
     /// {"coeffs":[...]} -> {"coeffs":[...]} between the Condon-Shortley basis (ours) and the
     /// basis without the phase.
@@ -151,6 +152,9 @@ struct SpheresInput {
     point: [f64; 3],
     spheres: Vec<[f64; 4]>,
     method: Option<String>,
+    /// `merge` (default), `contained` or `sum`: see `sh_exp::overlap`.
+    overlap: Option<String>,
+    merge_tolerance: Option<f64>,
 }
 
 /// SHEXP needs at least two bands (order 1 has nothing to exponentiate but the mean).
@@ -252,13 +256,21 @@ pub fn run(command: ShCommand) -> Result<()> {
                 point,
                 spheres,
                 method,
+                overlap,
+                merge_tolerance,
             } = read_stdin()?;
             check_exp_order(order)?;
             let method = parse_method(method)?;
+            let overlap = sh_exp::Overlap::parse(
+                overlap.as_deref().unwrap_or("merge"),
+                merge_tolerance.unwrap_or(0.1),
+            )
+            .map_err(InputError)?;
             if let Some((i, s)) = spheres.iter().enumerate().find(|(_, s)| s[3] < 0.0) {
                 return Err(InputError(format!("sphere {i} has negative radius {}", s[3])).into());
             }
-            let (log, visibility) = sh_exp::sphere_visibility(order, point, &spheres, method);
+            let (log, visibility) =
+                sh_exp::sphere_visibility(order, point, &spheres, overlap, method);
             let truth = sh_exp::union_visibility(order, point, &spheres);
             print(
                 json!({ "log": finite(log)?, "visibility": finite(visibility)?, "ground_truth": truth }),

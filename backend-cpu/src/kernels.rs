@@ -13,7 +13,8 @@ use sh_core::rotation::{apply_packed, block_offset};
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to};
 use sh_core::{num_coeffs, product};
 use sh_exp::methods::{exp, ExpMethod};
-use sh_exp::spheres::add_sphere_log;
+use sh_exp::overlap::CapList;
+use sh_exp::spheres::{add_listed_caps, offer_sphere};
 use sh_exp::tables::HasTables;
 
 /// A dispatch's buffers by binding name: inputs as word slices, outputs to be taken once
@@ -494,6 +495,7 @@ fn accumulate_log(
 ) {
     let n = num_coeffs(order);
     let table = &f32::tables(order).spheres;
+    let overlap = params.overlap.code() as f32;
     log.par_chunks_mut(n)
         .zip(stats.par_chunks_mut(2))
         .enumerate()
@@ -507,6 +509,7 @@ fn accumulate_log(
             let p = &points[4 * i..][..3];
             let normal = &normals[4 * i..][..3];
             let (mut accumulated, mut skipped) = (0u32, 0u32);
+            let mut caps = CapList::default();
             for (c, bound) in clusters.chunks_exact(4).zip(bounds.chunks_exact(4)) {
                 let (first, count, owner) = (c[0] as usize, c[1], c[2]);
                 let own = owner == object;
@@ -533,10 +536,11 @@ fn accumulate_log(
                         skipped += 1;
                         continue;
                     }
-                    add_sphere_log(order, table, offset, dist, r, out);
+                    offer_sphere(order, table, offset, dist, r, overlap, &mut caps, out);
                     accumulated += 1;
                 }
             }
+            add_listed_caps(order, table, &mut caps, overlap, out);
             stat.copy_from_slice(&[accumulated, skipped]);
         });
 }

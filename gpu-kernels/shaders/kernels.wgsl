@@ -163,15 +163,91 @@ fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>) -> bool {
     return r < dist * params.min_sin || (params.horizon != 0u && dot(offset, n) < -r);
 }
 
-fn add_sphere_log(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh>) {
-    if radius <= 0.0 {
-        return;
+// The receiver's caps: sh-exp's overlap list (sh_exp::overlap), in the same order and with
+// the same tests, so every backend drops and merges the same caps. `caps[k]`: axis and
+// cos of the half-angle; `cap_sin[k]`: its sin.
+var<private> caps: array<vec4<f32>, MERGE_SLOTS>;
+var<private> cap_sin: array<f32, MERGE_SLOTS>;
+var<private> cap_count: u32;
+
+// Absorbs the cap (axis, cos) `cap` with sin `sin_b` into one of the first `limit` listed
+// caps (sh_exp::overlap::absorb: only + - * / and sqrt, as there).
+fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32) -> bool {
+    for (var k = 0u; k < limit; k++) {
+        let held = caps[k];
+        let sin_a = cap_sin[k];
+        let cos_sep = clamp(held.x * cap.x + held.y * cap.y + held.z * cap.z, -1.0, 1.0);
+        let cos_cos = held.w * cap.w;
+        let sin_sin = sin_a * sin_b;
+        if cos_sep >= cos_cos + sin_sin {
+            if sin_b > sin_a {
+                caps[k] = cap;
+                cap_sin[k] = sin_b;
+            }
+            return true;
+        }
+        let cos_sum = cos_cos - sin_sin;
+        if params.overlap <= 0.0 || cos_sep <= cos_sum {
+            continue;
+        }
+        let sin_sum = sin_a * cap.w + held.w * sin_b;
+        let sin_sep = sqrt(max((1.0 - cos_sep) * (1.0 + cos_sep), 0.0));
+        let cos_twice = cos_sep * cos_sum - sin_sep * sin_sum;
+        let sin_twice = sin_sep * cos_sum + cos_sep * sin_sum;
+        if sin_twice <= 0.0 {
+            continue;
+        }
+        let cos_t = sqrt(max(0.5 * (1.0 + cos_twice), 0.0));
+        let sin_t = sqrt(max(0.5 * (1.0 - cos_twice), 0.0));
+        var larger_cos = cap.w;
+        var larger_sin = sin_b;
+        if sin_a > sin_b {
+            larger_cos = held.w;
+            larger_sin = sin_a;
+        }
+        let grown = sin_t * sin_t / (1.0 + cos_t);
+        let allowed = (1.0 + params.overlap) * larger_sin * larger_sin / (1.0 + larger_cos);
+        if grown > allowed {
+            continue;
+        }
+        let sin_along = sin_t * held.w - cos_t * sin_a;
+        let cos_along = cos_t * held.w + sin_t * sin_a;
+        let sin_rest = sin_sep * cos_along - cos_sep * sin_along;
+        let m = sin_rest * held.xyz + sin_along * cap.xyz;
+        let norm = sqrt(dot(m, m));
+        var axis = held.xyz;
+        if norm > 1e-12 {
+            axis = m / norm;
+        }
+        caps[k] = vec4<f32>(axis, cos_t);
+        cap_sin[k] = sin_t;
+        return true;
     }
-    if dist < radius {
-        (*out)[0] += params.inside_dc;
-        return;
+    return false;
+}
+
+// Merges the listed caps among themselves until the count stops falling (in place).
+fn settle_caps() {
+    loop {
+        let before = cap_count;
+        var kept = 0u;
+        for (var read = 0u; read < before; read++) {
+            let cap = caps[read];
+            let sin_b = cap_sin[read];
+            if !absorb(kept, cap, sin_b) {
+                caps[kept] = cap;
+                cap_sin[kept] = sin_b;
+                kept += 1u;
+            }
+        }
+        cap_count = kept;
+        if kept == before {
+            return;
+        }
     }
-    let theta = PI / 2.0 - acos(min(radius / dist, 1.0));
+}
+
+fn add_cap_log(axis: vec3<f32>, theta: f32, out: ptr<function, Sh>) {
     let x = min(max(theta * (THETA_INTERVALS / (PI / 2.0)), 0.0), THETA_INTERVALS);
     let k = min(u32(x), 1023u);
     let t = x - f32(k);
@@ -181,7 +257,36 @@ fn add_sphere_log(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, 
         let hi = log_table[(k + 1u) * ORDER + l];
         zonal[l] = lo + t * (hi - lo);
     }
-    add_rotated_zonal(zonal, offset / dist, out);
+    add_rotated_zonal(zonal, axis, out);
+}
+
+// One sphere at a receiver (sh_exp::spheres::offer_sphere).
+fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh>) {
+    if radius <= 0.0 {
+        return;
+    }
+    if dist < radius {
+        (*out)[0] += params.inside_dc;
+        return;
+    }
+    // sh_exp::overlap::Cap::of_sphere.
+    let inv = 1.0 / dist;
+    let sin_t = min(radius * inv, 1.0);
+    let cos_t = sqrt(max((1.0 - sin_t) * (1.0 + sin_t), 0.0));
+    let axis = vec3<f32>(offset.x * inv, offset.y * inv, offset.z * inv);
+    if params.overlap >= 0.0 {
+        let cap = vec4<f32>(axis, cos_t);
+        if absorb(cap_count, cap, sin_t) {
+            return;
+        }
+        if cap_count < MERGE_SLOTS {
+            caps[cap_count] = cap;
+            cap_sin[cap_count] = sin_t;
+            cap_count += 1u;
+            return;
+        }
+    }
+    add_cap_log(axis, atan2(sin_t, cos_t), out);
 }
 
 @compute @workgroup_size(64)
@@ -221,9 +326,13 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                     skipped += 1u;
                     continue;
                 }
-                add_sphere_log(offset, dist, r, &out);
+                offer_sphere(offset, dist, r, &out);
                 accumulated += 1u;
             }
+        }
+        settle_caps();
+        for (var k = 0u; k < cap_count; k++) {
+            add_cap_log(caps[k].xyz, atan2(cap_sin[k], caps[k].w), &out);
         }
     }
     for (var k = 0u; k < N; k++) {

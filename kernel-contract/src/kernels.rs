@@ -35,8 +35,10 @@
 //!   `d < (1 + self_margin) r` (own spheres of an object without self-shadowing are always
 //!   culled). A cluster culled by its bound culls its spheres. Otherwise a point inside
 //!   (`d < r`) adds the log of total occlusion to the DC term, and a point outside adds
-//!   sh-exp's sphere log table at `asin(r/d)` rotated to `(c - p)/d`. Stats: pairs
-//!   accumulated, pairs culled.
+//!   sh-exp's sphere log table at `asin(r/d)` rotated to `(c - p)/d`, after the caps
+//!   `(axis (c - p)/d, asin(r/d))` went through sh-exp's overlap list (`overlap`: caps inside
+//!   another dropped, near-coincident ones merged, then settled; see `sh_exp::overlap`).
+//!   Stats: pairs accumulated, pairs culled.
 //! - `exp`: sh-exp's `exp` by the method (DC isolated; OL, HYB, PS; `accurate` only on the
 //!   CPU backend, which says so).
 //! - `multiply_fields` (PSF): per receiver vertex, the visibility times every field blocker's
@@ -67,6 +69,7 @@
 //!   emission unclamped.
 
 use sh_exp::methods::ExpMethod;
+use sh_exp::overlap::Overlap;
 
 use crate::backend::BackendError;
 use crate::layout::{AccumulateBlock, ExpBlock, FieldsBlock, GpuStruct, ItemParams, ShadeBlock};
@@ -103,7 +106,8 @@ pub const EXP_PS: u32 = 2;
 pub const SHARED_F32_CONSTANTS: [(&str, f32); 1] = [("CLAMP_TOLERANCE", CLAMP_TOLERANCE)];
 
 /// The named constants the WGSL kernels share with the host, as `(name, value)`.
-pub const SHARED_CONSTANTS: [(&str, u32); 7] = [
+pub const SHARED_CONSTANTS: [(&str, u32); 8] = [
+    ("MERGE_SLOTS", sh_exp::overlap::MERGE_SLOTS as u32),
     ("FLAG_RECEIVER", FLAG_RECEIVER),
     ("FLAG_SELF_SHADOW", FLAG_SELF_SHADOW),
     ("FLAG_EMISSIVE", FLAG_EMISSIVE),
@@ -328,6 +332,8 @@ pub struct AccumulateParams {
     pub self_margin: f32,
     /// Skip spheres wholly below the tangent plane.
     pub horizon: bool,
+    /// How caps that overlap at a receiver are treated.
+    pub overlap: Overlap,
 }
 
 /// A kernel with its parameters.
@@ -390,6 +396,7 @@ pub const EVERY_KERNEL: [Kernel; 9] = [
         min_sin: 0.0,
         self_margin: 0.0,
         horizon: true,
+        overlap: Overlap::DEFAULT,
     }),
     Kernel::Exp {
         order: 4,
@@ -565,6 +572,7 @@ impl Kernel {
                 min_sin: a.min_sin,
                 self_margin: a.self_margin,
                 inside_dc,
+                overlap: a.overlap.code() as f32,
                 ..Default::default()
             }),
             Kernel::Exp { method, .. } => {

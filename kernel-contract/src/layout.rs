@@ -140,8 +140,9 @@ gpu_struct! {
         pub self_margin: f32,
         /// The DC log of total occlusion (inside a sphere), from sh-exp's table.
         pub inside_dc: f32,
-        /// Padding.
-        pub unused_1: u32,
+        /// Overlapping caps: sh-exp's `Overlap::code` (negative: sum; 0: drop contained caps;
+        /// above 0: also merge within this tolerance).
+        pub overlap: f32,
     }
 }
 

@@ -321,6 +321,7 @@ impl<B: Backend> SphereStage<B> {
             min_sin: scene.culling.min_angle_deg.to_radians().sin() as f32,
             self_margin: scene.culling.self_margin as f32,
             horizon: scene.culling.horizon,
+            overlap: scene.culling.overlap,
         };
         let stage = Self {
             rest_spheres: alloc.upload("rest_spheres", words(&data.rest_spheres))?,

@@ -28,6 +28,10 @@
 //! self_margin = 0.1    # skip an own sphere within (1 + margin) r of the receiver point
 //! cluster_size = 8     # spheres per cluster of the sphere-tree cut
 //! horizon = true       # skip spheres wholly below the receiver's tangent plane
+//! overlap = "merge"    # caps overlapping at a receiver: merge (drop caps inside another,
+//!                      # merge near-coincident ones) | contained (only drop) | sum (add
+//!                      # every log, Ren et al. 2006) (default merge; see sh_exp::overlap)
+//! merge_tolerance = 0.1  # merge: growth of the larger cap's solid angle allowed, (0, 1]
 //!
 //! [[object]]           # one or more
 //! name = "walker"      # unique
@@ -83,7 +87,8 @@ use sphere_fit::{FitParams, Mesh, Method};
 use crate::animation::{BoneKey, Clip, Track, TransformKey};
 use crate::builtin::{self, degrees_to_quat};
 use crate::{
-    circle_walk, BlockerKind, Camera, Culling, Light, Object, Rig, Scene, SceneError, SphereBlocker,
+    circle_walk, BlockerKind, Camera, Culling, Light, Object, Overlap, Rig, Scene, SceneError,
+    SphereBlocker,
 };
 
 #[derive(Deserialize)]
@@ -130,6 +135,8 @@ struct CullingToml {
     self_margin: Option<f64>,
     cluster_size: Option<usize>,
     horizon: Option<bool>,
+    overlap: Option<String>,
+    merge_tolerance: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -260,11 +267,30 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
                     format!("{cluster_size} is not in 1..=256"),
                 ));
             }
+            let default_tolerance = match d.overlap {
+                Overlap::Merge { tolerance } => tolerance,
+                _ => 0.1,
+            };
+            let overlap = Overlap::parse(
+                c.overlap.as_deref().unwrap_or(d.overlap.name()),
+                c.merge_tolerance.unwrap_or(default_tolerance),
+            )
+            .map_err(|e| fail("culling.overlap", e))?;
+            if c.merge_tolerance.is_some() && !matches!(overlap, Overlap::Merge { .. }) {
+                return Err(fail(
+                    "culling.merge_tolerance",
+                    format!(
+                        "only applies to overlap = \"merge\", not \"{}\"",
+                        overlap.name()
+                    ),
+                ));
+            }
             Culling {
                 min_angle_deg,
                 self_margin,
                 cluster_size,
                 horizon: c.horizon.unwrap_or(d.horizon),
+                overlap,
             }
         }
     };

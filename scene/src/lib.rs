@@ -28,6 +28,7 @@ pub mod stiff;
 use glam::{DMat4, DQuat, DVec3, DVec4};
 use sh_core::env::LatLongImage;
 use sh_exp::methods::ExpMethod;
+pub use sh_exp::overlap::Overlap;
 use sphere_fit::{Binding, Mesh, Sphere};
 
 use animation::{Clip, Skeleton, Track, TransformKey};
@@ -289,6 +290,8 @@ pub struct Culling {
     /// for shading, which only sees the upper hemisphere. `false` (with `min_angle_deg = 0`)
     /// accumulates every pair, the baseline of the culling study in `prt bench`.
     pub horizon: bool,
+    /// How caps that overlap at a receiver are treated before their logs add up.
+    pub overlap: Overlap,
 }
 
 impl Default for Culling {
@@ -298,6 +301,7 @@ impl Default for Culling {
             self_margin: 0.1,
             cluster_size: 8,
             horizon: true,
+            overlap: Overlap::DEFAULT,
         }
     }
 }

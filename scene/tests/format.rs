@@ -92,6 +92,18 @@ fn bad_scenes_name_the_file_and_key() {
             "camera.fov_deg",
         ),
         (format!("order = 12\n{MINIMAL}"), "order"),
+        (
+            format!("{MINIMAL}[culling]\noverlap = \"union\"\n"),
+            "culling.overlap",
+        ),
+        (
+            format!("{MINIMAL}[culling]\nmerge_tolerance = 3.0\n"),
+            "culling.overlap",
+        ),
+        (
+            format!("{MINIMAL}[culling]\noverlap = \"sum\"\nmerge_tolerance = 0.2\n"),
+            "culling.merge_tolerance",
+        ),
         (format!("method = \"fast\"\n{MINIMAL}"), "method"),
         (format!("frames = 0\n{MINIMAL}"), "frames"),
         (
@@ -148,4 +160,22 @@ fn bad_scenes_name_the_file_and_key() {
             "wanted '{expected}' in: {message}"
         );
     }
+}
+
+#[test]
+fn overlap_defaults_to_merge_and_reads_its_keys() {
+    let scene = parse(MINIMAL, "ok.toml", Path::new(".")).unwrap();
+    assert_eq!(
+        scene.culling.overlap,
+        scene::Overlap::Merge { tolerance: 0.1 }
+    );
+    let text = format!("{MINIMAL}[culling]\noverlap = \"merge\"\nmerge_tolerance = 0.2\n");
+    let scene = parse(&text, "ok.toml", Path::new(".")).unwrap();
+    assert_eq!(
+        scene.culling.overlap,
+        scene::Overlap::Merge { tolerance: 0.2 }
+    );
+    let text = format!("{MINIMAL}[culling]\noverlap = \"contained\"\n");
+    let scene = parse(&text, "ok.toml", Path::new(".")).unwrap();
+    assert_eq!(scene.culling.overlap, scene::Overlap::Contained);
 }

@@ -7,7 +7,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use sh_core::sampling::SplitMix64;
-use sh_exp::{accumulate_log, exp, ExpMethod, HasTables};
+use sh_exp::{accumulate_log, exp, ExpMethod, HasTables, Overlap};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -29,7 +29,13 @@ fn bench_exp(c: &mut Criterion) {
     for order in 2..=6 {
         <f32 as HasTables>::tables(order);
         let mut log = vec![0f32; order * order];
-        accumulate_log(order, [0.0; 3], &spheres(order as u64), &mut log);
+        accumulate_log(
+            order,
+            [0.0; 3],
+            &spheres(order as u64),
+            Overlap::DEFAULT,
+            &mut log,
+        );
         let mut out = vec![0f32; order * order];
         for method in ExpMethod::ALL {
             group.bench_with_input(
@@ -48,9 +54,21 @@ fn bench_accumulate(c: &mut Criterion) {
         <f32 as HasTables>::tables(order);
         let blockers = spheres(7);
         let mut log = vec![0f32; order * order];
-        group.bench_with_input(BenchmarkId::new("cpu", order), &order, |b, &order| {
-            b.iter(|| accumulate_log(order, black_box([0.0; 3]), black_box(&blockers), &mut log))
-        });
+        // The overlap list's cost against the plain sum of logs.
+        for overlap in [Overlap::Sum, Overlap::DEFAULT] {
+            let id = BenchmarkId::new(format!("cpu_{}", overlap.name()), order);
+            group.bench_with_input(id, &order, |b, &order| {
+                b.iter(|| {
+                    accumulate_log(
+                        order,
+                        black_box([0.0; 3]),
+                        black_box(&blockers),
+                        overlap,
+                        &mut log,
+                    )
+                })
+            });
+        }
     }
     group.finish();
 }

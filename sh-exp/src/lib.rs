@@ -10,6 +10,8 @@
 //!   the OL `a, b` table (least squares over seeded random sphere configurations), built on
 //!   first use in a fraction of a second.
 //! - [`methods`]: `exp` by `accurate`, `ps`, `ol` and `hyb`, generic over `f32` and `f64`.
+//! - [`bounded`]: the ringing-free sphere log (`f <= 0` everywhere), a measured candidate.
+//! - [`overlap`]: caps inside another dropped, near-coincident caps merged, per receiver.
 //! - [`spheres`]: a point and its spheres: accumulated log and visibility (the CPU reference
 //!   of the runtime kernels).
 //! - [`truth`]: the exact visibility of the union of the caps, projected (the ground truth).
@@ -36,19 +38,30 @@
 //!   - *PS* scales `f^` into `|f^| <= 1` (then squares back) so its 8-term series stays inside its
 //!     radius of accuracy; *HYB* scales into `|f^| <= 1/4` before OL. Both thresholds are
 //!     parameters of `ExpMethod`; the report shows their cost and error.
-//!   - *Known limit*: SHEXP multiplies truncated visibilities, so many nearly coincident spheres
-//!     raise one sphere's ringing to a high power (the `overlapping_300` stiff case). The tests
-//!     state that bound instead of hiding it.
+//!   - *Overlap* (issue 16): summing one log per sphere counts every shared direction twice,
+//!     and hundreds of crowded spheres pile up their ringing until `exp` leaves the range of a
+//!     visibility (400 scattered spheres: DC 121 with HYB at order 4; 300 coincident: 16).
+//!     [`overlap`] drops caps inside another (exact) and merges near-coincident ones into
+//!     their bounding cap when it grows the larger one's solid angle by at most 10%; the
+//!     crowds then stay within 1.05 of full visibility at every order and method (OL: 1.3),
+//!     with errors of 0.37 and 0.06 at order 4, and random configurations get slightly
+//!     *better* (64 spheres: 0.25 to 0.23). Chosen over a ringing-free table ([`bounded`]:
+//!     bounded by construction, but 3 to 5 times the error on ordinary configurations) and
+//!     Hanning-windowed logs (worse everywhere with merging on); `prt report exp` prints all
+//!     of them against the exact union of caps.
 
+pub mod bounded;
 pub mod logexp;
 pub mod methods;
+pub mod overlap;
 pub mod spheres;
 pub mod stiff;
 pub mod tables;
 pub mod truth;
 
 pub use logexp::{exp_accurate, log, EIGEN_FLOOR, SQRT_4PI};
-pub use methods::{exp, ExpMethod};
+pub use methods::{exp, exp_with, ExpMethod};
+pub use overlap::Overlap;
 pub use spheres::{accumulate_log, sphere_visibility};
 pub use tables::HasTables;
 pub use truth::union_visibility;

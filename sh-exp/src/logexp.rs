@@ -112,3 +112,12 @@ pub fn log_zonal(order: usize, g: &[f64]) -> Vec<f64> {
         log_ratio(lambda.clamp(EIGEN_FLOOR, 1.0))
     })
 }
+
+/// The accurate SH exp of a zonal function (coefficients per band), in the `order x order`
+/// zonal block: `exp(M_f) 1`.
+pub fn exp_zonal(order: usize, f: &[f64]) -> Vec<f64> {
+    let e = eigen(order, zonal_product_matrix(order, f));
+    let mut one = vec![0.0; order];
+    one[0] = SQRT_4PI;
+    apply_spectral(&e, &one, f64::exp)
+}

@@ -7,7 +7,7 @@
 use sh_core::{num_coeffs, square, Real};
 
 use crate::logexp::{exp_accurate, SQRT_4PI};
-use crate::tables::HasTables;
+use crate::tables::{HasTables, OlTable};
 
 /// How `exp` is evaluated.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -77,6 +77,17 @@ fn hat_norm<T: Real>(f: &[T]) -> T {
 
 /// `out = exp(f)` of order `order` (`2..=8`) by `method`.
 pub fn exp<T: HasTables>(order: usize, f: &[T], method: ExpMethod, out: &mut [T]) {
+    exp_with(order, f, method, &T::tables(order).ol, out)
+}
+
+/// [`exp`] with an explicit OL table (fitted for the log table the logs came from).
+pub fn exp_with<T: Real>(
+    order: usize,
+    f: &[T],
+    method: ExpMethod,
+    table: &OlTable<T>,
+    out: &mut [T],
+) {
     let n = num_coeffs(order);
     let (f, out) = (&f[..n], &mut out[..n]);
     if let ExpMethod::Accurate = method {
@@ -90,8 +101,12 @@ pub fn exp<T: HasTables>(order: usize, f: &[T], method: ExpMethod, out: &mut [T]
     hat[1..n].copy_from_slice(&f[1..]);
     let hat = &mut hat[..n];
     match method {
-        ExpMethod::Ol => ol(order, hat, norm, out),
-        ExpMethod::Hyb { threshold } => scaled(order, hat, norm, threshold, out, ol),
+        ExpMethod::Ol => ol(table, hat, norm, out),
+        ExpMethod::Hyb { threshold } => {
+            scaled(order, hat, norm, threshold, out, |_, hat, norm, out| {
+                ol(table, hat, norm, out)
+            })
+        }
         ExpMethod::Ps { terms } => scaled(order, hat, norm, 1.0, out, |order, hat, _, out| {
             series(order, hat, terms, out)
         }),
@@ -101,8 +116,8 @@ pub fn exp<T: HasTables>(order: usize, f: &[T], method: ExpMethod, out: &mut [T]
 }
 
 /// OL on a zero-mean `hat` with norm `norm`.
-fn ol<T: HasTables>(order: usize, hat: &[T], norm: T, out: &mut [T]) {
-    let (a, b) = T::tables(order).ol.lookup(norm);
+fn ol<T: Real>(table: &OlTable<T>, hat: &[T], norm: T, out: &mut [T]) {
+    let (a, b) = table.lookup(norm);
     for (o, h) in out.iter_mut().zip(hat) {
         *o = b * *h;
     }
@@ -110,7 +125,7 @@ fn ol<T: HasTables>(order: usize, hat: &[T], norm: T, out: &mut [T]) {
 }
 
 /// Scales `hat` by `2^-k` into `norm <= threshold`, runs `small`, squares `k` times.
-fn scaled<T: HasTables>(
+fn scaled<T: Real>(
     order: usize,
     hat: &mut [T],
     norm: T,

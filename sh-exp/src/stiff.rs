@@ -28,6 +28,13 @@ pub fn stiff_cases() -> Vec<StiffCase> {
             ]
         })
         .collect();
+    let mut rng = SplitMix64::new(400);
+    let scattered = (0..400)
+        .map(|_| {
+            let mut normal = || gaussian(&mut rng);
+            [0.3 * normal(), 0.3 * normal(), 2.0 + 0.3 * normal(), 0.5]
+        })
+        .collect();
     let mut rng = SplitMix64::new(4);
     let shell = (0..200)
         .map(|_| {
@@ -64,6 +71,11 @@ pub fn stiff_cases() -> Vec<StiffCase> {
             spheres: overlapping,
         },
         StiffCase {
+            name: "scattered_400",
+            what: "400 spheres of radius 0.5 scattered (sigma 0.3) about (0, 0, 2)",
+            spheres: scattered,
+        },
+        StiffCase {
             name: "hemisphere",
             what: "one sphere covering a hemisphere (theta_s = 82 deg)",
             spheres: vec![[0.0, 0.0, 101.0, 100.0]],
@@ -89,6 +101,13 @@ pub fn stiff_cases() -> Vec<StiffCase> {
             spheres: vec![[0.0, 0.0, 2.0, 0.0]],
         },
     ]
+}
+
+/// A standard normal sample (Box-Muller).
+fn gaussian(rng: &mut SplitMix64) -> f64 {
+    let u = rng.uniform().max(1e-300);
+    let v = rng.uniform();
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
 }
 
 /// The L2 distance of two SH vectors: the L2 norm of the difference of the functions over the

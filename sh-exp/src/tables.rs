@@ -46,12 +46,16 @@ impl SphereLogTable<f64> {
                 log_zonal(order, &cap_visibility(order, theta))
             })
             .collect();
-        let inside_dc = log_zonal(order, &vec![0.0; order])[0];
         Self {
             order,
             values,
-            inside_dc,
+            inside_dc: Self::build_inside_dc(order),
         }
+    }
+
+    /// The DC log of total occlusion at `order` (the floored log of zero visibility).
+    pub fn build_inside_dc(order: usize) -> f64 {
+        log_zonal(order, &vec![0.0; order])[0]
     }
 }
 

@@ -4,7 +4,7 @@ use sh_core::zonal::{cap_visibility, rotate_zonal_to, zonal_to_full};
 use sh_exp::logexp::{exp_accurate, log, log_zonal, EIGEN_FLOOR, SQRT_4PI};
 use sh_exp::tables::{HasTables, OL_ENTRIES, THETA_INTERVALS};
 use sh_exp::truth::union_visibility;
-use sh_exp::{exp, sphere_visibility, ExpMethod};
+use sh_exp::{exp, sphere_visibility, ExpMethod, Overlap};
 
 fn l2(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
@@ -125,7 +125,7 @@ fn one_sphere_matches_the_ground_truth() {
     for order in 2..=6 {
         let truth = union_visibility(order, [0.0; 3], &spheres);
         for method in ExpMethod::ALL {
-            let (_, g) = sphere_visibility(order, [0.0; 3], &spheres, method);
+            let (_, g) = sphere_visibility(order, [0.0; 3], &spheres, Overlap::DEFAULT, method);
             let bound = if method == ExpMethod::Ol { 0.05 } else { 0.01 };
             assert!(
                 l2(&g, &truth) < bound,

@@ -7,7 +7,11 @@
 
 use sh_exp::stiff::{l2_distance, value_range};
 use sh_exp::truth::union_visibility;
-use sh_exp::{accumulate_log, exp, ExpMethod};
+use sh_exp::{accumulate_log, exp, ExpMethod, Overlap, SQRT_4PI};
+
+/// Every case, every method, order and precision: the visibility's mean (DC over
+/// `sqrt(4 pi)`) within `[-0.05, 1.05]`, as a visibility must be up to ringing.
+const DC_RANGE: [f64; 2] = [-0.05, 1.05];
 
 /// What a stiff case's reconstructed visibility must satisfy.
 pub struct Bounds {
@@ -20,18 +24,19 @@ pub struct Bounds {
     ol_error: f64,
 }
 
-fn check(name: &str, spheres: &[[f64; 4]], bounds: Bounds) {
+fn check(name: &str, spheres: &[[f64; 4]], overlap: Overlap, bounds: Bounds) {
     let mut failures = Vec::new();
-    // Measured extremes over every order and method: low, high, error, OL error, f32 gap.
-    let mut seen = [f64::MAX, f64::MIN, 0.0, 0.0, 0.0f64];
+    // Measured extremes over every order and method: low, high, error, OL error, f32 gap,
+    // lowest and highest mean.
+    let mut seen = [f64::MAX, f64::MIN, 0.0, 0.0, 0.0f64, f64::MAX, f64::MIN];
     for order in 2..=6 {
         let n = order * order;
         let truth = union_visibility(order, [0.0; 3], spheres);
         let mut f64_log = vec![0.0; n];
-        accumulate_log(order, [0.0; 3], spheres, &mut f64_log);
+        accumulate_log(order, [0.0; 3], spheres, overlap, &mut f64_log);
         let spheres32: Vec<[f32; 4]> = spheres.iter().map(|s| s.map(|v| v as f32)).collect();
         let mut f32_log = vec![0f32; n];
-        accumulate_log(order, [0.0f32; 3], &spheres32, &mut f32_log);
+        accumulate_log(order, [0.0f32; 3], &spheres32, overlap, &mut f32_log);
         for method in ExpMethod::ALL {
             let what = format!("{name}, order {order}, {}", method.name());
             let mut g = vec![0.0; n];
@@ -41,6 +46,14 @@ fn check(name: &str, spheres: &[[f64; 4]], bounds: Bounds) {
             if !g.iter().all(|v| v.is_finite()) || !g32.iter().all(|v| v.is_finite()) {
                 failures.push(format!("{what}: not finite: {g:?} / {g32:?}"));
                 continue;
+            }
+            for (precision, dc) in [("f64", g[0]), ("f32", g32[0] as f64)] {
+                let mean = dc / SQRT_4PI;
+                if !(DC_RANGE[0]..=DC_RANGE[1]).contains(&mean) {
+                    failures.push(format!("{what} ({precision}): mean visibility {mean:.3}"));
+                }
+                seen[5] = seen[5].min(mean);
+                seen[6] = seen[6].max(mean);
             }
             let (low, high) = value_range(order, &g);
             if low < bounds.low || high > bounds.high {
@@ -66,19 +79,15 @@ fn check(name: &str, spheres: &[[f64; 4]], bounds: Bounds) {
                 failures.push(format!("{what}: f32 and f64 differ by {diff:e}"));
             }
             let slot = if method == ExpMethod::Ol { 3 } else { 2 };
-            seen = [
-                seen[0].min(low),
-                seen[1].max(high),
-                seen[2],
-                seen[3],
-                seen[4].max(diff / scale),
-            ];
+            seen[0] = seen[0].min(low);
+            seen[1] = seen[1].max(high);
+            seen[4] = seen[4].max(diff / scale);
             seen[slot] = seen[slot].max(error);
         }
     }
     println!(
-        "{name}: visibility in [{:.3}, {:.3}], error {:.2e} (OL {:.2e}), f32 gap {:.1e}",
-        seen[0], seen[1], seen[2], seen[3], seen[4]
+        "{name}: visibility in [{:.3}, {:.3}], mean in [{:.3}, {:.3}], error {:.2e} (OL {:.2e}), f32 gap {:.1e}",
+        seen[0], seen[1], seen[5], seen[6], seen[2], seen[3], seen[4]
     );
     assert!(failures.is_empty(), "{name}:\n{}", failures.join("\n"));
 }
@@ -88,7 +97,7 @@ fn case(name: &str, bounds: Bounds) {
         .into_iter()
         .find(|c| c.name == name)
         .unwrap();
-    check(case.what, &case.spheres, bounds);
+    check(case.what, &case.spheres, Overlap::DEFAULT, bounds);
 }
 
 fn bounds(low: f64, high: f64, error: f64, ol_error: f64) -> Bounds {
@@ -121,12 +130,42 @@ fn tiny_and_distant_spheres() {
     case("tiny_and_distant", bounds(0.999, 1.001, 1e-4, 1e-4));
 }
 
-/// 300 nearly coincident spheres: SHEXP multiplies their truncated visibilities, so the
-/// ringing of one sphere is raised to the 300th power; this case measures that limit of the
-/// method (the union is one small cap). OL stays bounded because it clamps beyond its table.
+/// 300 nearly coincident spheres: summing their logs raises the ringing of one sphere to the
+/// 300th power (visibility DC up to 25 at order 6, see the next test). The overlap list keeps
+/// the union's few bounding caps instead: measured error at most 0.08, visibility in
+/// [0.23, 1.09].
 #[test]
 fn hundreds_of_overlapping_spheres() {
-    case("overlapping_300", bounds(-15.0, 45.0, 60.0, 6.0));
+    case("overlapping_300", bounds(0.0, 1.2, 0.15, 0.15));
+}
+
+/// The 400 scattered spheres of issue 16 (Ren et al.'s sum of logs gives a visibility DC of
+/// 121 with HYB at order 4). Merged, the error is at most 1.24 (order 2; 0.37 at order 4) and
+/// the mean stays in [0.45, 0.99] (the truth: 0.87).
+#[test]
+fn hundreds_of_scattered_spheres() {
+    case("scattered_400", bounds(-1.2, 1.9, 1.4, 1.8));
+}
+
+/// Why the overlap list exists: with every log summed (`Overlap::Sum`), the crowds above
+/// leave the range a visibility can have, at orders 2 to 6, for HYB.
+#[test]
+fn summed_logs_blow_up_on_crowds() {
+    for name in ["overlapping_300", "scattered_400"] {
+        let spheres = sh_exp::stiff::stiff_cases()
+            .into_iter()
+            .find(|c| c.name == name)
+            .unwrap()
+            .spheres;
+        for order in 2..=6 {
+            let n = order * order;
+            let (mut log, mut g) = (vec![0.0; n], vec![0.0; n]);
+            accumulate_log(order, [0.0; 3], &spheres, Overlap::Sum, &mut log);
+            exp(order, &log, ExpMethod::HYB, &mut g);
+            let mean = g[0] / SQRT_4PI;
+            assert!(mean > 1.5, "{name}, order {order}: summed mean {mean}");
+        }
+    }
 }
 
 /// A sphere of radius 100 at distance 101: theta_s = 82 degrees. OL, clamped beyond its
@@ -155,7 +194,7 @@ fn f_hat_beyond_the_ol_table() {
     for order in [4, 6] {
         let n = order * order;
         let mut log = vec![0.0; n];
-        accumulate_log(order, [0.0; 3], &spheres, &mut log);
+        accumulate_log(order, [0.0; 3], &spheres, Overlap::DEFAULT, &mut log);
         let (mut accurate, mut hyb, mut ol) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         exp(order, &log, ExpMethod::Accurate, &mut accurate);
         exp(order, &log, ExpMethod::HYB, &mut hyb);
@@ -168,11 +207,12 @@ fn f_hat_beyond_the_ol_table() {
     }
 }
 
-/// Two identical spheres: the union is one sphere but SHEXP computes g * g, so the error is
-/// the truncated self-product's (g^2 != g); bounded by that.
+/// Two identical spheres: the union is one sphere, and the overlap list keeps one (summed,
+/// SHEXP would compute the truncated `g * g != g`). What is left is one sphere's error:
+/// measured 4.6e-3 (OL 0.12).
 #[test]
 fn coincident_spheres() {
-    case("coincident", bounds(-0.9, 1.3, 0.5, 0.6));
+    case("coincident", bounds(-0.6, 1.2, 0.01, 0.2));
 }
 
 /// Radius 0 blocks nothing: exactly the constant 1.

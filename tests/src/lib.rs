@@ -65,6 +65,7 @@ macro_rules! physical_backend_tests {
                 rigid_receiver_self_shadows_by_baked_transfer,
                 overlapping_field_blockers_multiply,
                 radiance_stays_within_unshadowed,
+                crowds_keep_visibility_bounded,
                 $($extra,)*
             ]
         );

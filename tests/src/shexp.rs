@@ -6,6 +6,7 @@ use runtime::reference::{compare, reference_frame};
 use runtime::{Backend, BackendError, FramePipeline, Kernel, RuntimeError, VertexData};
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
+use sh_exp::Overlap;
 
 use crate::scenes::{parse, Edit, BALL, GROUND};
 
@@ -221,10 +222,11 @@ pub fn visibility_never_exceeds_one<B: Backend>(backend: &B) {
 }
 
 /// Shading's safety net: radiance stays within `[0, unshadowed]` per channel however badly
-/// SHEXP rings. 300 coincident spheres (sh-exp's `overlapping_300`, whose visibility rings
-/// to [-12, 37]) over a small receiver, every GPU exp method: every vertex's radiance lies
-/// between 0 and the radiance of the same scene without blockers, and the stats count the
-/// clamped vertices; the unoccluded scene clamps none.
+/// SHEXP rings. 300 coincident spheres (sh-exp's `overlapping_300`) with every log summed
+/// (`overlap = "sum"`, whose visibility rings to [-12, 37]; the default overlap list keeps
+/// them bounded, see the next body) over a small receiver, every GPU exp method: every
+/// vertex's radiance lies between 0 and the radiance of the same scene without blockers, and
+/// the stats count the clamped vertices; the unoccluded scene clamps none.
 pub fn radiance_stays_within_unshadowed<B: Backend>(backend: &B) {
     let case = sh_exp::stiff::stiff_cases()
         .into_iter()
@@ -244,6 +246,7 @@ pub fn radiance_stays_within_unshadowed<B: Backend>(backend: &B) {
     for method in [ExpMethod::Ol, ExpMethod::HYB, ExpMethod::PS] {
         let mut scene = scene::stiff::stiff_scene(case.name, &case.spheres).expect("a stiff scene");
         scene.method = method;
+        scene.culling.overlap = Overlap::Sum;
         let pipeline = FramePipeline::new(backend, &scene).expect("pipeline");
         let result = pipeline.render(backend, &scene, 0).expect("frame");
         let shaded = pipeline.vertices(backend).expect("readback").radiance;
@@ -271,4 +274,79 @@ pub fn radiance_stays_within_unshadowed<B: Backend>(backend: &B) {
             method.name()
         );
     }
+}
+
+/// The crowds of issue 16 stay bounded with the default overlap list: 300 nearly coincident
+/// and 400 scattered spheres over a small receiver, every exp method the backend runs, every
+/// GPU order. Each receiver vertex's mean visibility (DC over `sqrt(4 pi)`) lies within
+/// `[-0.05, 1.05]`, and the vertex at the origin is within the stiff suite's L2 bound (1.4)
+/// of the exact union of caps (summed, they leave that range: sh-exp's stiff tests). OL
+/// keeps only `|f^|` of the log's shape, so on the scattered crowd it gets its own bounds,
+/// those of sh-exp's stiff suite: mean within `[-0.05, 1.3]`, L2 within 1.8.
+pub fn crowds_keep_visibility_bounded<B: Backend>(backend: &B) {
+    let mut failures = Vec::new();
+    eprintln!("case             method    mean visibility over the receiver   L2 at the origin");
+    for name in ["overlapping_300", "scattered_400"] {
+        let case = sh_exp::stiff::stiff_cases()
+            .into_iter()
+            .find(|c| c.name == name)
+            .expect("a stiff case");
+        for method in ExpMethod::ALL {
+            let (mean_range, l2_bound) = if method == ExpMethod::Ol {
+                (-0.05..=1.3, 1.8)
+            } else {
+                (-0.05..=1.05, 1.4)
+            };
+            let mut seen = [f64::MAX, f64::MIN, 0.0f64];
+            for order in runtime::kernels::GPU_ORDERS.map(|o| o as usize) {
+                if !backend.supports(&Kernel::Exp {
+                    order: order as u32,
+                    method,
+                }) {
+                    continue;
+                }
+                let truth = sh_exp::union_visibility(order, [0.0; 3], &case.spheres);
+                let mut scene =
+                    scene::stiff::stiff_scene(case.name, &case.spheres).expect("a stiff scene");
+                scene.order = order;
+                scene.method = method;
+                let pipeline = FramePipeline::new(backend, &scene).expect("pipeline");
+                pipeline.render(backend, &scene, 0).expect("frame");
+                let visibility = pipeline.visibility(backend).expect("readback");
+                let positions = pipeline.vertices(backend).expect("readback").positions;
+                let receivers = pipeline.receivers();
+                let n = order * order;
+                let what = format!("{name} order {order} {}", method.name());
+                for (k, (v, p)) in visibility.chunks_exact(n).zip(&positions).enumerate() {
+                    if !receivers[k] {
+                        continue;
+                    }
+                    let mean = v[0] as f64 / sh_exp::SQRT_4PI;
+                    if !mean_range.contains(&mean) {
+                        failures.push(format!("{what} vertex {k}: mean visibility {mean:.3}"));
+                    }
+                    seen[0] = seen[0].min(mean);
+                    seen[1] = seen[1].max(mean);
+                    if p.iter().all(|c| c.abs() < 1e-6) {
+                        let v: Vec<f64> = v.iter().map(|&c| c as f64).collect();
+                        let error = sh_exp::stiff::l2_distance(&v, &truth);
+                        seen[2] = seen[2].max(error);
+                        if error > l2_bound {
+                            failures.push(format!("{what}: L2 error {error:.3} at the origin"));
+                        }
+                    }
+                }
+            }
+            if seen[0] <= seen[1] {
+                eprintln!(
+                    "{name:<16} {:<9} [{:.3}, {:.3}] {:>28.3}",
+                    method.name(),
+                    seen[0],
+                    seen[1],
+                    seen[2]
+                );
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
