@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use runtime::reference::{compare, reference_frame, ReferenceFrame};
+use runtime::reference::{compare, compare_full, reference_frame, Lights, ReferenceFrame};
 use runtime::timing::{Stage, StageTimes};
 use runtime::{AdapterInfo, Backend, BackendError, FramePipeline, RuntimeError};
 use scene::{Method, Scene};
@@ -52,7 +52,10 @@ pub struct Row {
     /// `full` (the scene's culling), `horizon` (no small-angle culling) or `off`.
     pub culling: &'static str,
     pub reference_rays: usize,
+    /// RMSE against the reference under the SH-projected light (the method's visibility error).
     pub rmse: f64,
+    /// RMSE against the reference under the environment image (what the user sees).
+    pub rmse_full: f64,
     pub max: f64,
     pub mean_reference: f64,
     pub frame_ms: f64,
@@ -320,6 +323,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             culling: "full",
             reference_rays: *rays,
             rmse: 0.0,
+            rmse_full: 0.0,
             max: 0.0,
             mean_reference: 0.0,
             frame_ms: reference.seconds * 1e3,
@@ -376,7 +380,8 @@ fn matrix<B: Backend>(
             if !references.contains_key(&key) {
                 let mut at_order = entry.scene.clone();
                 at_order.order = order;
-                let reference = reference_frame(&at_order, 0, rays, 0xBE7C);
+                let reference =
+                    reference_frame(&at_order, 0, rays, 0xBE7C, Lights::ProjectedAndFull);
                 references.insert(key.clone(), (reference, rays));
             }
             for method in entry.methods {
@@ -418,6 +423,8 @@ fn matrix<B: Backend>(
                 let pairs = last.expect("one timed frame");
                 let vertex_data = pipeline.vertices(backend)?;
                 let stats = compare(&vertex_data.radiance, &references[&key].0);
+                let full = compare_full(&vertex_data.radiance, &references[&key].0)
+                    .expect("the bench traces the full light");
                 let peak = memory::peak_bytes();
                 rows.push(Row {
                     scene: entry.name.clone(),
@@ -430,6 +437,7 @@ fn matrix<B: Backend>(
                     culling: entry.culling,
                     reference_rays: rays,
                     rmse: stats.rmse,
+                    rmse_full: full.rmse,
                     max: stats.max,
                     mean_reference: stats.mean_reference,
                     frame_ms: stages.total() * 1e3,
@@ -454,7 +462,9 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         let name = stage.name().replace(' ', "_").replace(['(', ')'], "");
         write!(csv, ",{name}_ms")?;
     }
-    csv.push_str(",pairs,culled_pairs,ns_per_pair,peak_rss_mb,buffers_mb,clamped_vertices\n");
+    csv.push_str(
+        ",pairs,culled_pairs,ns_per_pair,peak_rss_mb,buffers_mb,clamped_vertices,rmse_full_light\n",
+    );
     for r in rows {
         write!(
             csv,
@@ -479,13 +489,14 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         let mb = |b: Option<u64>| b.map(|b| format!("{:.1}", b as f64 / 1e6));
         writeln!(
             csv,
-            ",{},{},{:.2},{},{:.3},{}",
+            ",{},{},{:.2},{},{:.3},{},{:.6e}",
             r.pairs,
             r.culled,
             r.ns_per_pair(),
             mb(r.peak_rss).unwrap_or_default(),
             r.buffer_bytes as f64 / 1e6,
-            r.clamped
+            r.clamped,
+            r.rmse_full
         )?;
     }
     let temporary = path.with_extension("csv.partial");
@@ -616,6 +627,7 @@ fn report(rows: &[Row], args: &BenchArgs, devices: &[AdapterInfo], left_out: &[S
          ![error against time](error_vs_time.png)\n"
     );
     doc.push_str(&front_section(rows, args.reference_rays));
+    doc.push_str(&light_section(rows));
     doc.push_str(&budget_section(rows));
     doc.push_str(&scaling_section(rows));
     doc.push_str(&stiff_section(rows));
@@ -657,15 +669,15 @@ fn front_section(rows: &[Row], rays: usize) -> String {
         doc,
         "## Default scene, order 4 (error against a {rays}-ray reference)\n\n\
          | backend | method | frame ms | accumulate | exp | fields | sources | shade | raster \
-         | rmse | max | clamped vertices | peak MB | buffers MB | Pareto |\n\
+         | rmse | rmse full light | max | clamped vertices | peak MB | buffers MB | Pareto |\n\
          | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
-         | ---: | --- |"
+         | ---: | ---: | --- |"
     );
     for r in &at4 {
         let on_front = front.iter().any(|f| std::ptr::eq(*f, *r));
         let _ = writeln!(
             doc,
-            "| {} | {} | {:.2} | {} | {:.3e} | {:.3e} | {} | {} | {:.2} | {} |",
+            "| {} | {} | {:.2} | {} | {:.3e} | {:.3e} | {:.3e} | {} | {} | {:.2} | {} |",
             r.backend,
             r.method,
             r.frame_ms,
@@ -680,6 +692,7 @@ fn front_section(rows: &[Row], rays: usize) -> String {
             .map(|stage| format!("{:.2}", r.stages[stage] * 1e3))
             .join(" | "),
             r.rmse,
+            r.rmse_full,
             r.max,
             r.clamped,
             megabytes(r.peak_rss),
@@ -693,7 +706,7 @@ fn front_section(rows: &[Row], rays: usize) -> String {
     {
         let _ = writeln!(
             doc,
-            "| cpu | reference (ray tracing) | {:.2} | | | | | | | | | | | | |",
+            "| cpu | reference (ray tracing, both lights) | {:.2} | | | | | | | | | | | | | |",
             reference.frame_ms
         );
     }
@@ -701,6 +714,47 @@ fn front_section(rows: &[Row], rays: usize) -> String {
 }
 
 /// The cheapest configuration per error budget, overall and among SHEXP alone.
+/// The default scene's error against the full light (what the user sees) and against the
+/// SH-projected light (what the method controls), per method and order, on the CPU backend.
+fn light_section(rows: &[Row]) -> String {
+    let cells: Vec<&Row> = default_cells(rows)
+        .into_iter()
+        .filter(|r| r.backend == "cpu")
+        .collect();
+    let mut orders: Vec<usize> = cells.iter().map(|r| r.order).collect();
+    orders.sort_unstable();
+    orders.dedup();
+    let mut doc = String::new();
+    let _ = writeln!(
+        doc,
+        "\n## Default scene: RMSE against the full light / against the SH-projected light (cpu)\n\n\
+         The full light is the environment image itself (importance-sampled), so its error also \
+         holds the SH truncation of the light; the projected light is what the method controls.\n\n\
+         | method | {} |\n| --- |{}",
+        orders.iter().map(|o| format!("order {o}")).collect::<Vec<_>>().join(" | "),
+        " ---: |".repeat(orders.len())
+    );
+    let mut methods: Vec<&str> = cells.iter().map(|r| r.method.as_str()).collect();
+    methods.dedup();
+    methods.sort_unstable();
+    methods.dedup();
+    for method in methods {
+        let row: Vec<String> = orders
+            .iter()
+            .map(|&o| {
+                cells
+                    .iter()
+                    .find(|r| r.method == method && r.order == o)
+                    .map_or("-".into(), |r| {
+                        format!("{:.3e} / {:.3e}", r.rmse_full, r.rmse)
+                    })
+            })
+            .collect();
+        let _ = writeln!(doc, "| {method} | {} |", row.join(" | "));
+    }
+    doc
+}
+
 fn budget_section(rows: &[Row]) -> String {
     let mut doc = String::new();
     let cells = default_cells(rows);

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use runtime::reference::{compare, reference_frame, ErrorStats};
+use runtime::reference::{compare, compare_full, reference_frame, ErrorStats, Lights};
 use runtime::timing::StageTimes;
 use runtime::{Backend, FramePipeline, ImageFile, PairStats};
 use scene::{Method, Scene};
@@ -48,9 +48,22 @@ pub struct RenderArgs {
     /// now, on frame 0 of the scene, 1024 rays) is at most this (radiance units).
     #[arg(long, conflicts_with_all = ["method", "order"])]
     pub error_budget: Option<f64>,
+    /// The light `--error-budget` measures against: the environment image itself (what you
+    /// see, SH truncation of the light included) or its SH projection (visibility alone).
+    #[arg(long, value_enum, default_value = "full", requires = "error_budget")]
+    pub budget_light: BudgetLight,
     /// Write the last frame's receiver vertices (positions, normals, albedo, radiance) here.
     #[arg(long)]
     pub dump_vertices: Option<PathBuf>,
+}
+
+/// The light an error budget is measured against.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BudgetLight {
+    /// The environment image.
+    Full,
+    /// Its SH projection at each candidate's order.
+    Projected,
 }
 
 /// Where frames go: a folder (created when the first frame is written, so an early error
@@ -165,7 +178,7 @@ fn render<B: Backend>(
     let chosen;
     let scene = match args.error_budget {
         Some(budget) => {
-            chosen = choose_for_budget(backend, scene, budget)?;
+            chosen = choose_for_budget(backend, scene, budget, args.budget_light)?;
             &chosen
         }
         None => scene,
@@ -301,7 +314,9 @@ fn render_frames<B: Backend>(
     };
     let mut totals = Totals::default();
     if args.reference {
-        println!("frame  rmse       max        mean ref   ref s.e.   visible  buried  pipeline ms  reference ms");
+        println!(
+            "frame  rmse full  rmse proj  max full   mean ref   ref s.e.   visible  buried  pipeline ms  reference ms"
+        );
     }
     for &frame in frames {
         let result = pipeline.render(backend, scene, frame)?;
@@ -310,29 +325,45 @@ fn render_frames<B: Backend>(
         totals.write_seconds += write.elapsed().as_secs_f64();
         if args.reference {
             let vertices = pipeline.vertices(backend)?;
-            let reference =
-                reference_frame(scene, frame, args.reference_rays, 0x5EED + frame as u64);
-            let stats = compare(&vertices.radiance, &reference);
+            let reference = reference_frame(
+                scene,
+                frame,
+                args.reference_rays,
+                0x5EED + frame as u64,
+                Lights::ProjectedAndFull,
+            );
+            let projected = compare(&vertices.radiance, &reference);
+            let full =
+                compare_full(&vertices.radiance, &reference).expect("the full light was traced");
             let shading = result.times.shading();
             println!(
-                "{frame:5}  {:.3e}  {:.3e}  {:.3e}  {:.3e}  {:7}  {:6}  {:11.2}  {:12.1}",
-                stats.rmse,
-                stats.max,
-                stats.mean_reference,
-                stats.mean_standard_error,
-                stats.vertices,
-                stats.buried,
+                "{frame:5}  {:.3e}  {:.3e}  {:.3e}  {:.3e}  {:.3e}  {:7}  {:6}  {:11.2}  {:12.1}",
+                full.rmse,
+                projected.rmse,
+                full.max,
+                full.mean_reference,
+                full.mean_standard_error,
+                full.vertices,
+                full.buried,
                 shading * 1e3,
                 reference.seconds * 1e3
             );
-            let colors: Vec<[f32; 3]> = reference
-                .radiance
-                .iter()
-                .map(|c| c.map(|v| v as f32))
-                .collect();
-            let image = pipeline.raster_colors(backend, scene, &colors)?;
-            write_image(&image, &output.image_path(frame, "_reference"), scene)?;
-            totals.errors.push((stats, shading, reference.seconds));
+            // The reference image is what the user would see: the full light.
+            let traced = reference.full.as_ref().expect("the full light was traced");
+            for (radiance, suffix) in [
+                (&traced.radiance, "_reference"),
+                (&reference.radiance, "_reference_projected"),
+            ] {
+                let colors: Vec<[f32; 3]> = radiance.iter().map(|c| c.map(|v| v as f32)).collect();
+                let image = pipeline.raster_colors(backend, scene, &colors)?;
+                write_image(&image, &output.image_path(frame, suffix), scene)?;
+            }
+            totals.errors.push(FrameErrors {
+                full,
+                projected,
+                shading,
+                traced: reference.seconds,
+            });
         }
         totals.times.accumulate(&result.times);
         totals.pairs.accumulated += result.pairs.accumulated;
@@ -353,7 +384,15 @@ struct Totals {
     pairs: PairStats,
     write_seconds: f64,
     /// Per frame with a reference: its errors, shading seconds and ray tracing seconds.
-    errors: Vec<(ErrorStats, f64, f64)>,
+    errors: Vec<FrameErrors>,
+}
+
+/// One frame's errors against the reference under both lights, and its times.
+struct FrameErrors {
+    full: ErrorStats,
+    projected: ErrorStats,
+    shading: f64,
+    traced: f64,
 }
 
 impl Totals {
@@ -401,19 +440,39 @@ impl Totals {
         );
         if !errors.is_empty() {
             let n = errors.len() as f64;
-            let rmse = (errors.iter().map(|e| e.0.rmse * e.0.rmse).sum::<f64>() / n).sqrt();
-            let max = errors.iter().map(|e| e.0.max).fold(0.0, f64::max);
-            let mean_ref = errors.iter().map(|e| e.0.mean_reference).sum::<f64>() / n;
-            let shading = errors.iter().map(|e| e.1).sum::<f64>();
-            let traced = errors.iter().map(|e| e.2).sum::<f64>();
+            let summary = |stats: &dyn Fn(&FrameErrors) -> ErrorStats| {
+                let rmse = (errors.iter().map(|e| stats(e).rmse.powi(2)).sum::<f64>() / n).sqrt();
+                let max = errors.iter().map(|e| stats(e).max).fold(0.0, f64::max);
+                let mean_ref = errors.iter().map(|e| stats(e).mean_reference).sum::<f64>() / n;
+                let noise = errors
+                    .iter()
+                    .map(|e| stats(e).mean_standard_error)
+                    .sum::<f64>()
+                    / n;
+                let net = (errors
+                    .iter()
+                    .map(|e| stats(e).rmse_net.powi(2))
+                    .sum::<f64>()
+                    / n)
+                    .sqrt();
+                format!(
+                    "rmse {rmse:.3e} ({:.2}% of mean radiance {mean_ref:.3e}; {net:.3e} net of \
+                     the reference's noise), max {max:.3e}, reference s.e. {noise:.1e}",
+                    100.0 * rmse / mean_ref.max(1e-300)
+                )
+            };
+            let shading = errors.iter().map(|e| e.shading).sum::<f64>();
+            let traced = errors.iter().map(|e| e.traced).sum::<f64>();
             println!(
-                "reference ({} rays): rmse {:.3e} ({:.2}% of mean radiance {:.3e}), max {:.3e}; \
-                 ray tracing {:.1} ms/frame vs pipeline shading {:.2} ms/frame: {:.0}x",
-                reference_rays,
-                rmse,
-                100.0 * rmse / mean_ref.max(1e-300),
-                mean_ref,
-                max,
+                "reference ({reference_rays} rays), full light (what you see): {}",
+                summary(&|e| e.full)
+            );
+            println!(
+                "reference, SH-projected light (visibility alone): {}",
+                summary(&|e| e.projected)
+            );
+            println!(
+                "ray tracing {:.1} ms/frame (both lights) vs pipeline shading {:.2} ms/frame: {:.0}x",
                 traced / n * 1e3,
                 shading / n * 1e3,
                 traced / shading.max(1e-12)
@@ -437,8 +496,22 @@ fn write_image(image: &runtime::image::Image, path: &Path, scene: &Scene) -> Res
 /// The cheapest configuration (shading time of frame 0) whose RMSE against the ray-traced
 /// reference is within `budget`, among PSF and the SHEXP exp methods at orders 2..=8 the
 /// backend supports; prints every candidate and the reason for the pick.
-fn choose_for_budget<B: Backend>(backend: &B, scene: &Scene, budget: f64) -> Result<Scene> {
-    println!("error budget {budget:.3e}: measuring candidates on frame 0 (1024-ray reference)");
+fn choose_for_budget<B: Backend>(
+    backend: &B,
+    scene: &Scene,
+    budget: f64,
+    light: BudgetLight,
+) -> Result<Scene> {
+    let name = match light {
+        BudgetLight::Full => "the full light",
+        BudgetLight::Projected => "the SH-projected light",
+    };
+    // The full light does not depend on the order: one reference serves every candidate.
+    let full_reference = (light == BudgetLight::Full)
+        .then(|| reference_frame(scene, 0, 1024, 0xB0D6, Lights::ProjectedAndFull));
+    println!(
+        "error budget {budget:.3e} against {name}: measuring candidates on frame 0 (1024-ray reference)"
+    );
     println!("method     order  shading ms  rmse");
     let mut best: Option<(f64, Scene, String)> = None;
     let mut closest: Option<(f64, String)> = None;
@@ -459,9 +532,16 @@ fn choose_for_budget<B: Backend>(backend: &B, scene: &Scene, budget: f64) -> Res
             let pipeline = FramePipeline::new(backend, &candidate)?;
             pipeline.render(backend, &candidate, 0)?;
             let timed = pipeline.render(backend, &candidate, 0)?;
-            let reference =
-                reference.get_or_insert_with(|| reference_frame(&at_order, 0, 1024, 0xB0D6));
-            let stats = compare(&pipeline.vertices(backend)?.radiance, reference);
+            let radiance = pipeline.vertices(backend)?.radiance;
+            let stats = match &full_reference {
+                Some(full) => compare_full(&radiance, full).expect("the full light was traced"),
+                None => compare(
+                    &radiance,
+                    reference.get_or_insert_with(|| {
+                        reference_frame(&at_order, 0, 1024, 0xB0D6, Lights::Projected)
+                    }),
+                ),
+            };
             let ms = timed.times.shading() * 1e3;
             println!("{method:<10} {order:>5}  {ms:>10.2}  {:.3e}", stats.rmse);
             let label = format!("{method} at order {order}");

@@ -22,6 +22,9 @@
 //! # file = "env.hdr"   # a lat-long .hdr, .exr or .pfm (z up, row 0 at the zenith)
 //! intensity = 1.0      # radiance scale (default 1)
 //! rotate_deg = 0.0     # turn the light about z (default 0)
+//! window = "none"      # ringing window on the light's SH: none | hanning | lanczos | cosine
+//!                      # (default none), applied once at load to every order
+//! window_width = 5.0   # its width h in bands (bands >= h zeroed; default: the order in use)
 //!
 //! [culling]            # optional
 //! min_angle_deg = 1.0  # skip spheres subtending a smaller half-angle
@@ -82,13 +85,14 @@ use std::path::Path;
 use glam::{DQuat, DVec3};
 use serde::Deserialize;
 use sh_core::env::LatLongImage;
+use sh_core::window::Window;
 use sphere_fit::{FitParams, Mesh, Method};
 
 use crate::animation::{BoneKey, Clip, Track, TransformKey};
 use crate::builtin::{self, degrees_to_quat};
 use crate::{
-    circle_walk, BlockerKind, Camera, Culling, Light, Object, Overlap, Rig, Scene, SceneError,
-    SphereBlocker,
+    circle_walk, BlockerKind, Camera, Culling, Light, LightWindow, Object, Overlap, Rig, Scene,
+    SceneError, SphereBlocker,
 };
 
 #[derive(Deserialize)]
@@ -126,6 +130,8 @@ struct LightToml {
     file: Option<String>,
     intensity: Option<f64>,
     rotate_deg: Option<f64>,
+    window: Option<String>,
+    window_width: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -411,6 +417,49 @@ fn light(l: &LightToml, file: &str, folder: &Path) -> Result<Light, SceneError> 
     if !rotate.is_finite() {
         return Err(fail("rotate_deg", format!("{rotate} is not finite")));
     }
+    let window = match l.window.as_deref() {
+        None | Some("none") => None,
+        Some(name) => Some(LightWindow {
+            window: match name {
+                "hanning" => Window::Hanning,
+                "lanczos" => Window::Lanczos,
+                "cosine" => Window::Cosine,
+                other => {
+                    return Err(fail(
+                        "window",
+                        format!("unknown window '{other}' (none, hanning, lanczos, cosine)"),
+                    ))
+                }
+            },
+            width: l.window_width,
+        }),
+    };
+    if let Some(width) = l.window_width {
+        if window.is_none() {
+            return Err(fail(
+                "window_width",
+                "needs a window (hanning, lanczos or cosine)".into(),
+            ));
+        }
+        if !(width.is_finite() && (0.5..=64.0).contains(&width)) {
+            return Err(fail(
+                "window_width",
+                format!("{width} is not in [0.5, 64] bands"),
+            ));
+        }
+    }
+    let mut light = unwindowed_light(l, &fail, folder, intensity, rotate)?;
+    light.set_window(window);
+    Ok(light)
+}
+
+fn unwindowed_light(
+    l: &LightToml,
+    fail: &dyn Fn(&str, String) -> SceneError,
+    folder: &Path,
+    intensity: f64,
+    rotate: f64,
+) -> Result<Light, SceneError> {
     match (&l.sky, &l.file) {
         (Some(sky), None) if sky == "default" => Ok(Light::from_image(
             "builtin sky".into(),

@@ -103,8 +103,22 @@ pub struct Light {
     /// The lat-long image it was projected from (z up, row 0 at the zenith, see sh-core's
     /// `env` module), already scaled by the intensity and rotated.
     pub image: LatLongImage,
-    /// RGB SH coefficients at order [`sh_core::MAX_ORDER`].
+    /// RGB SH coefficients at order [`sh_core::MAX_ORDER`], unwindowed.
     pub coeffs: Vec<[f64; 3]>,
+    /// The ringing window applied at each order, if any.
+    pub window: Option<LightWindow>,
+    /// Per order `0..=MAX_ORDER`, the coefficients the runtime shades with (windowed).
+    by_order: Vec<Vec<[f64; 3]>>,
+}
+
+/// A ringing window on the light's SH coefficients (`[light] window`): band `l` of the
+/// coefficients at order `n` is scaled by `window.factor(l, width.unwrap_or(n))`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightWindow {
+    /// The window function.
+    pub window: sh_core::window::Window,
+    /// Its width in bands (bands at or beyond it are zeroed); `None`: the order in use.
+    pub width: Option<f64>,
 }
 
 impl Light {
@@ -130,16 +144,40 @@ impl Light {
                 .collect(),
         };
         let coeffs = turned.project(sh_core::MAX_ORDER);
-        Self {
+        let mut light = Self {
             source,
             image: turned,
             coeffs,
-        }
+            window: None,
+            by_order: Vec::new(),
+        };
+        light.set_window(None);
+        light
     }
 
-    /// The first `order^2` coefficients.
+    /// Applies `window` (or none) to the coefficients of every order, once.
+    pub fn set_window(&mut self, window: Option<LightWindow>) {
+        self.window = window;
+        self.by_order = (0..=sh_core::MAX_ORDER)
+            .map(|order| {
+                let mut c = self.coeffs[..order * order].to_vec();
+                if let Some(w) = window {
+                    let factors = w
+                        .window
+                        .band_factors(order, w.width.unwrap_or(order as f64));
+                    for (k, rgb) in c.iter_mut().enumerate() {
+                        let band = (k as f64).sqrt() as usize;
+                        *rgb = rgb.map(|v| v * factors[band]);
+                    }
+                }
+                c
+            })
+            .collect();
+    }
+
+    /// The first `order^2` coefficients, windowed if the light has a window.
     pub fn coeffs(&self, order: usize) -> &[[f64; 3]] {
-        &self.coeffs[..order * order]
+        &self.by_order[order]
     }
 }
 

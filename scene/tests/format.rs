@@ -93,6 +93,30 @@ fn bad_scenes_name_the_file_and_key() {
         ),
         (format!("order = 12\n{MINIMAL}"), "order"),
         (
+            edit(
+                MINIMAL,
+                "sky = \"default\"",
+                "sky = \"default\"\nwindow = \"box\"",
+            ),
+            "light.window",
+        ),
+        (
+            edit(
+                MINIMAL,
+                "sky = \"default\"",
+                "sky = \"default\"\nwindow_width = 4.0",
+            ),
+            "light.window_width",
+        ),
+        (
+            edit(
+                MINIMAL,
+                "sky = \"default\"",
+                "sky = \"default\"\nwindow = \"hanning\"\nwindow_width = -1.0",
+            ),
+            "light.window_width",
+        ),
+        (
             format!("{MINIMAL}[culling]\noverlap = \"union\"\n"),
             "culling.overlap",
         ),
@@ -178,4 +202,28 @@ fn overlap_defaults_to_merge_and_reads_its_keys() {
     let text = format!("{MINIMAL}[culling]\noverlap = \"contained\"\n");
     let scene = parse(&text, "ok.toml", Path::new(".")).unwrap();
     assert_eq!(scene.culling.overlap, scene::Overlap::Contained);
+}
+
+#[test]
+fn a_light_window_scales_each_band_once_at_load() {
+    let plain = parse(MINIMAL, "ok.toml", Path::new(".")).unwrap();
+    let text = edit(
+        MINIMAL,
+        "sky = \"default\"",
+        "sky = \"default\"\nwindow = \"hanning\"",
+    );
+    let windowed = parse(&text, "ok.toml", Path::new(".")).unwrap();
+    for order in [2, 4, 6] {
+        let factors = sh_core::window::Window::Hanning.band_factors(order, order as f64);
+        let (a, b) = (plain.light.coeffs(order), windowed.light.coeffs(order));
+        assert_eq!(a.len(), order * order);
+        for (k, (x, y)) in a.iter().zip(b).enumerate() {
+            let band = (k as f64).sqrt() as usize;
+            for c in 0..3 {
+                assert!((y[c] - x[c] * factors[band]).abs() <= 1e-12 * x[c].abs().max(1.0));
+            }
+        }
+    }
+    // The window changes the SH light, never the image the full-light reference traces.
+    assert_eq!(plain.light.image, windowed.light.image);
 }

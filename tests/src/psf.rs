@@ -1,7 +1,7 @@
 //! Test bodies of the PSF stage (rigid blockers with occlusion fields), generic over the
 //! backend.
 
-use runtime::reference::{compare, reference_frame};
+use runtime::reference::{compare, reference_frame, Lights};
 use runtime::{Backend, FramePipeline, VertexData};
 use scene::Scene;
 
@@ -16,7 +16,7 @@ fn frame<B: Backend>(backend: &B, scene: &Scene) -> (FramePipeline<B>, VertexDat
 
 /// Holds `v` (frame 0 of `scene`) to the slab bounds against a 2048-ray reference.
 fn assert_within_slab_bounds(scene: &Scene, v: &VertexData, seed: u64) {
-    let reference = reference_frame(scene, 0, 2048, seed);
+    let reference = reference_frame(scene, 0, 2048, seed, Lights::Projected);
     let stats = compare(&v.radiance, &reference);
     let (rmse, max) = (
         stats.rmse / stats.mean_reference,
@@ -149,7 +149,7 @@ pub fn local_light_matches_reference<B: Backend>(backend: &B) {
         let scene = parse_lit(&format!("order = {order}\nframes = 1"), 0.0, objects);
         let (pipeline, v) = frame(backend, &scene);
         assert!(pipeline.plan.sources, "{:?}", pipeline.plan);
-        let reference = reference_frame(&scene, 0, 4096, 17);
+        let reference = reference_frame(&scene, 0, 4096, 17, Lights::Projected);
         let stats = compare(&v.radiance, &reference);
         let ground = scene.objects[0].mesh.positions.len();
         let peak = reference.radiance[..ground]
@@ -208,7 +208,7 @@ rotate = [1, 0, 0, 90]
         );
         let (pipeline, v) = frame(backend, &scene);
         assert_eq!(pipeline.plan.transfer, self_shadow);
-        let reference = reference_frame(&scene, 0, 2048, 19);
+        let reference = reference_frame(&scene, 0, 2048, 19, Lights::Projected);
         let ground = scene.objects[0].mesh.positions.len();
         let (mut sum2, mut sum_ref, mut count) = (0.0, 0.0, 0);
         for k in ground..v.radiance.len() {

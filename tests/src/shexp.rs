@@ -2,7 +2,7 @@
 
 use field_bake::transfer::unshadowed_closed_form;
 use glam::DVec3;
-use runtime::reference::{compare, reference_frame};
+use runtime::reference::{compare, reference_frame, Lights};
 use runtime::{Backend, BackendError, FramePipeline, Kernel, RuntimeError, VertexData};
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
@@ -92,7 +92,7 @@ pub fn sphere_above_plane_matches_reference<B: Backend>(backend: &B) {
         let header = format!("order = 4\nmethod = \"{}\"\nframes = 1", method.name());
         let scene = parse(&header, &format!("{GROUND}{BALL}"));
         let (_, v) = render(backend, &scene, 0);
-        let reference = reference_frame(&scene, 0, 2048, 7);
+        let reference = reference_frame(&scene, 0, 2048, 7, Lights::Projected);
         let stats = compare(&v.radiance, &reference);
         let (rmse, max) = (
             stats.rmse / stats.mean_reference,
