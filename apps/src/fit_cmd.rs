@@ -29,6 +29,8 @@ enum FitMethod {
     Medial,
     /// Medial, then coordinate descent on centers and radii.
     Variational,
+    /// Inscribed balls chosen to cover the surface and the volume (thin parts included).
+    Coverage,
 }
 
 #[derive(Args)]
@@ -68,6 +70,7 @@ pub fn run(args: FitArgs) -> Result<()> {
     let method = match args.method {
         FitMethod::Medial => Method::Medial,
         FitMethod::Variational => Method::Variational,
+        FitMethod::Coverage => Method::Coverage,
     };
     if args.spheres == 0 || args.spheres > 4096 {
         return Err(InputError(format!("--spheres {} outside 1..=4096", args.spheres)).into());
@@ -121,6 +124,7 @@ pub fn run(args: FitArgs) -> Result<()> {
         "method": match method {
             Method::Medial => "medial",
             Method::Variational => "variational",
+            Method::Coverage => "coverage",
         },
         "resolution": args.resolution,
         "seed": args.seed,
@@ -134,6 +138,8 @@ pub fn run(args: FitArgs) -> Result<()> {
         "metrics": metrics.map(|q| json!({
             "outside": q.outside, "uncovered": q.uncovered,
             "standard_error": q.standard_error, "hausdorff": q.hausdorff,
+            "surface_within_1_2_5_percent": q.surface_within,
+            "hausdorff_two_sided": q.hausdorff_two_sided,
         })),
         "warnings": warnings,
     });
@@ -152,6 +158,11 @@ pub fn run(args: FitArgs) -> Result<()> {
         println!(
             "outside {:.4}, uncovered {:.4} of the mesh volume (+-{:.4}), Hausdorff {:.4} of the diagonal",
             q.outside, q.uncovered, q.standard_error, q.hausdorff
+        );
+        println!(
+            "surface within 1% / 2% / 5% of the diagonal from the spheres: {:.3} / {:.3} / {:.3}; \
+             two-sided Hausdorff {:.4} of the diagonal",
+            q.surface_within[0], q.surface_within[1], q.surface_within[2], q.hausdorff_two_sided
         );
     }
     Ok(())

@@ -14,6 +14,7 @@ mod orders;
 mod plot;
 mod render_cmd;
 mod report_exp;
+mod report_fit;
 mod report_remedies;
 mod scene_input;
 mod sh_cmd;
@@ -64,6 +65,8 @@ enum ReportCommand {
     /// SH exp methods: error against ground truth and the accurate method, ns per exp; stiff
     /// cases. Writes CSV and an SVG plot.
     Exp(report_exp::ExpReportArgs),
+    /// Sphere fitting: volume and surface coverage per method and sphere count on thin shapes.
+    Fit(report_fit::FitReportArgs),
 }
 
 /// An error caused by the user's input: reported with exit code 2.
@@ -109,6 +112,9 @@ fn main() {
         Command::Report {
             command: ReportCommand::Exp(args),
         } => report_exp::run(args),
+        Command::Report {
+            command: ReportCommand::Fit(args),
+        } => report_fit::run(args),
     };
     if let Err(error) = result {
         eprintln!("prt: error: {error:#}");

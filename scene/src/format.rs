@@ -56,7 +56,7 @@
 //! field_rays = 512     # field: rays per sample (default 512)
 //! field_shells = 16    # field: shells from 0.2 R to 8 R (default 16)
 //! spheres = 32         # sphere count of the fitted set (default 16)
-//! fit = "medial"       # medial | variational (default medial); "exact": a built-in
+//! fit = "medial"       # medial | variational | coverage (default medial); "exact": a built-in
 //!                      # sphere blocks as its own sphere (with spheres = 1)
 //! fit_resolution = 48  # sample grid of the fit (default 48)
 //! self_shadow = true   # its own spheres shadow it (needs blocker = "spheres")
@@ -833,6 +833,7 @@ fn sphere_blocker(
         let method = match o.fit.as_deref().unwrap_or("medial") {
             "medial" => Some(Method::Medial),
             "variational" => Some(Method::Variational),
+            "coverage" => Some(Method::Coverage),
             "exact" if o.mesh == "sphere" && count == 1 => None,
             "exact" => {
                 return Err(at.fail(
@@ -843,7 +844,7 @@ fn sphere_blocker(
             other => {
                 return Err(at.fail(
                     "fit",
-                    format!("unknown fit '{other}' (medial, variational, exact)"),
+                    format!("unknown fit '{other}' (medial, variational, coverage, exact)"),
                 ))
             }
         };

@@ -35,6 +35,8 @@ pub enum Method {
     Medial,
     /// Medial, then coordinate descent on centers and radii.
     Variational,
+    /// Inscribed balls chosen to cover the surface and the volume (thin parts included).
+    Coverage,
 }
 
 impl std::str::FromStr for Method {
@@ -43,8 +45,9 @@ impl std::str::FromStr for Method {
         match s {
             "medial" => Ok(Method::Medial),
             "variational" => Ok(Method::Variational),
+            "coverage" => Ok(Method::Coverage),
             other => Err(format!(
-                "unknown fitting method '{other}' (medial, variational)"
+                "unknown fitting method '{other}' (medial, variational, coverage)"
             )),
         }
     }
@@ -75,7 +78,8 @@ impl Default for FitParams {
 /// outside by the winding number; inside samples carry their depth (distance to the surface).
 pub struct SampleGrid {
     lo: DVec3,
-    step: f64,
+    /// Edge length of a grid cell.
+    pub step: f64,
     dims: [usize; 3],
     /// Sample positions.
     pub points: Vec<DVec3>,
@@ -134,7 +138,7 @@ impl SampleGrid {
         })
     }
 
-    fn cells_of(&self, s: &Sphere) -> impl Iterator<Item = usize> + '_ {
+    pub(crate) fn cells_of(&self, s: &Sphere) -> impl Iterator<Item = usize> + '_ {
         let r = DVec3::splat(s.radius);
         self.cells_in(s.center - r, s.center + r)
     }
@@ -171,10 +175,12 @@ pub fn fit(
             grid.inside_count()
         )));
     }
-    let spheres = medial(&grid, count, params.seed);
     Ok(match method {
-        Method::Medial => spheres,
-        Method::Variational => variational(&grid, spheres, params.iterations),
+        Method::Medial => medial(&grid, count, params.seed),
+        Method::Variational => {
+            variational(&grid, medial(&grid, count, params.seed), params.iterations)
+        }
+        Method::Coverage => crate::cover::cover(mesh, &query, &grid, count, params.seed),
     })
 }
 
@@ -228,6 +234,12 @@ fn medial(grid: &SampleGrid, count: usize, seed: u64) -> Vec<Sphere> {
         }
         chosen.push(b);
     }
+    inflate(grid, chosen, count)
+}
+
+/// Completes `chosen` to `count` spheres (splitting the largest) and applies the common
+/// radius scale in `[1, 1.6]` that minimises outside plus uncovered grid samples.
+pub(crate) fn inflate(grid: &SampleGrid, mut chosen: Vec<Sphere>, count: usize) -> Vec<Sphere> {
     // Fewer distinct candidates than spheres: split the largest until there are `count`.
     while chosen.len() < count {
         let largest = (0..chosen.len())

@@ -7,8 +7,11 @@
 //!   inside/outside survives open and non-manifold input.
 //! - [`fit`](mod@fit): exactly `N` spheres by the medial method (greedy cover with inscribed balls,
 //!   grown to cover) or the variational method (Lloyd-like refinement of the medial result).
-//! - [`metrics`]: outside and uncovered volume fractions and the one-sided Hausdorff distance,
-//!   by sampling with a stated standard error.
+//!   The coverage method ([`cover`]) picks inscribed balls as a cover of surface samples and
+//!   volume together, with balls of their own for parts thinner than the grid.
+//! - [`metrics`]: outside and uncovered volume fractions, the fraction of the surface within
+//!   1%, 2% and 5% of the diagonal from the union, and the one- and two-sided Hausdorff
+//!   distances, by sampling with a stated standard error.
 //! - [`tree`]: a bounding-sphere hierarchy over the set, for culling.
 //! - [`skin`]: binding spheres to bones from per-vertex weights, and posing them (LBS).
 //!
@@ -26,6 +29,7 @@
 //!   grid samples are biased toward volume the samples miss). Neither may end with more outside
 //!   or uncovered grid samples than the medial start.
 
+pub mod cover;
 pub mod fit;
 pub mod mesh;
 pub mod metrics;

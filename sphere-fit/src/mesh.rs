@@ -260,6 +260,26 @@ impl Mesh {
         mesh
     }
 
+    /// A closed tube of `radius` around the closed curve `curve(t)`, `t` in `[0, 1)` (e.g. a
+    /// torus knot), `around` quads around and `along` quads along, outward winding.
+    pub fn tube(curve: impl Fn(f64) -> DVec3, radius: f64, around: usize, along: usize) -> Mesh {
+        let frame = |t: f64| {
+            let h = 1e-4;
+            let tangent = (curve(t + h) - curve(t - h)).normalize_or(DVec3::Z);
+            let side = tangent.cross(DVec3::Z).try_normalize().unwrap_or(DVec3::X);
+            (tangent, side, tangent.cross(side))
+        };
+        let mut mesh = Mesh::torus_grid(around, along, |u, v| {
+            let (_, n, b) = frame(v);
+            let a = std::f64::consts::TAU * u;
+            curve(v) + radius * (a.cos() * n + a.sin() * b)
+        });
+        if mesh.signed_volume() < 0.0 {
+            mesh.flip();
+        }
+        mesh
+    }
+
     /// A capsule along `z`: a cylinder of `radius` and `length` with hemispherical caps.
     pub fn capsule(radius: f64, length: f64, rings: usize, segments: usize) -> Mesh {
         Mesh::revolve(rings, segments, |u, v| {

@@ -1,4 +1,6 @@
-//! Quality of a sphere set, by Monte-Carlo sampling with a stated standard error.
+//! Quality of a sphere set, by Monte-Carlo sampling with a stated standard error: volumes
+//! (outside, uncovered), and the surface coverage the volumes cannot see (a thin tail that
+//! no sphere reaches is little volume but a whole missing shadow).
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -19,6 +21,57 @@ pub struct Quality {
     pub standard_error: f64,
     /// Largest distance from the union's surface to the mesh surface / bounding-box diagonal.
     pub hausdorff: f64,
+    /// Fractions of the mesh surface (area-weighted samples) within 1%, 2% and 5% of the
+    /// diagonal from the union of the spheres.
+    pub surface_within: [f64; 3],
+    /// Two-sided Hausdorff distance between the union's surface and the mesh surface /
+    /// diagonal: the larger of [`Quality::hausdorff`] and the farthest surface sample.
+    pub hausdorff_two_sided: f64,
+}
+
+/// Surface samples [`quality`] draws (area-weighted, seeded).
+pub const SURFACE_SAMPLES: usize = 20_000;
+
+/// The thresholds of [`Quality::surface_within`], as fractions of the diagonal.
+pub const SURFACE_THRESHOLDS: [f64; 3] = [0.01, 0.02, 0.05];
+
+/// `count` points on the mesh surface, area-weighted (seeded).
+pub fn surface_samples(mesh: &Mesh, count: usize, seed: u64) -> Vec<DVec3> {
+    let mut total = 0.0;
+    let cumulative: Vec<f64> = (0..mesh.triangles.len())
+        .map(|t| {
+            let [a, b, c] = mesh.corners(t);
+            total += 0.5 * (b - a).cross(c - a).length();
+            total
+        })
+        .collect();
+    if total <= 0.0 {
+        return Vec::new();
+    }
+    let mut rng = SplitMix64::new(seed ^ 0x5EED_5A4F);
+    (0..count)
+        .map(|_| {
+            let target = rng.uniform() * total;
+            let t = cumulative
+                .partition_point(|&c| c <= target)
+                .min(cumulative.len() - 1);
+            let [a, b, c] = mesh.corners(t);
+            let (mut u, mut v) = (rng.uniform(), rng.uniform());
+            if u + v > 1.0 {
+                (u, v) = (1.0 - u, 1.0 - v);
+            }
+            a + (b - a) * u + (c - a) * v
+        })
+        .collect()
+}
+
+/// Distance from `p` to the union of `spheres` (0 inside).
+pub fn distance_to_union(p: DVec3, spheres: &[Sphere]) -> f64 {
+    spheres
+        .iter()
+        .map(|s| (p - s.center).length() - s.radius)
+        .fold(f64::INFINITY, f64::min)
+        .max(0.0)
 }
 
 /// Measures `spheres` against `mesh` with `samples` uniform points in the union of their
@@ -74,10 +127,22 @@ pub fn quality(
         .map(|p| query.distance(*p))
         .reduce(|| 0.0, f64::max);
     let (mesh_lo, mesh_hi) = mesh.bounds().expect("validated meshes are not empty");
+    let diagonal = (mesh_hi - mesh_lo).length().max(f64::MIN_POSITIVE);
+    let on_surface = surface_samples(mesh, SURFACE_SAMPLES, seed);
+    let gaps: Vec<f64> = on_surface
+        .par_iter()
+        .map(|p| distance_to_union(*p, spheres) / diagonal)
+        .collect();
+    let within = SURFACE_THRESHOLDS.map(|limit| {
+        gaps.iter().filter(|&&g| g <= limit).count() as f64 / gaps.len().max(1) as f64
+    });
+    let farthest = gaps.iter().copied().fold(0.0, f64::max);
     Quality {
         outside: outside as f64 / mesh_count,
         uncovered: uncovered as f64 / mesh_count,
         standard_error,
-        hausdorff: hausdorff / (mesh_hi - mesh_lo).length().max(f64::MIN_POSITIVE),
+        hausdorff: hausdorff / diagonal,
+        surface_within: within,
+        hausdorff_two_sided: (hausdorff / diagonal).max(farthest),
     }
 }

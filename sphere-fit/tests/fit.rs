@@ -1,7 +1,7 @@
 //! Mesh validation, queries, and fitting on analytic shapes (and the bunny when present).
 
 use glam::DVec3;
-use sphere_fit::{fit, quality, FitParams, Mesh, Method, SurfaceQuery};
+use sphere_fit::{fit, quality, FitParams, Mesh, Method, Sphere, SurfaceQuery};
 use std::path::Path;
 
 fn write(name: &str, text: &str) -> std::path::PathBuf {
@@ -144,20 +144,11 @@ fn analytic_shapes_fit_within_stated_bounds() {
     }
 }
 
-/// The bunny at N = 32 when the shared data is there; otherwise the same checks on a torus
-/// knot-like blob of our own (and a loud note).
+/// The shipped bunny at N = 32.
 #[test]
 fn bunny_at_32_spheres() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/bunny.obj");
-    let mesh = if path.exists() {
-        Mesh::load_obj(&path).unwrap().0
-    } else {
-        eprintln!(
-            "NOTE: {} is absent; fitting a generated torus instead",
-            path.display()
-        );
-        Mesh::torus(1.0, 0.4, 24, 48).validate().unwrap().0
-    };
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/meshes/bunny.obj");
+    let mesh = Mesh::load_obj(&path).unwrap().0;
     let query = SurfaceQuery::new(&mesh);
     let medial = fit(&mesh, 32, Method::Medial, FitParams::default()).unwrap();
     let variational = fit(&mesh, 32, Method::Variational, FitParams::default()).unwrap();
@@ -312,4 +303,70 @@ fn flat_and_convex_meshes_cannot_shadow_themselves() {
     let mut inward = Mesh::cuboid(DVec3::ONE);
     inward.flip();
     assert!(!inward.cannot_shadow_itself());
+}
+
+/// Surface coverage sees what volumes cannot: a sphere on its own mesh covers the whole
+/// surface; one of half the radius leaves all of it beyond 5% of the diagonal (the gap is
+/// half the radius, 14% of the diagonal), and the two-sided Hausdorff distance says so.
+#[test]
+fn surface_coverage_measures_the_gap_to_the_surface() {
+    let (mesh, _) = Mesh::uv_sphere(DVec3::ZERO, 1.0, 32, 64)
+        .validate()
+        .unwrap();
+    let query = SurfaceQuery::new(&mesh);
+    let whole = [Sphere {
+        center: DVec3::ZERO,
+        radius: 1.0,
+    }];
+    let q = quality(&mesh, &query, &whole, 20_000, 1);
+    assert_eq!(q.surface_within, [1.0; 3], "{q:?}");
+    assert!(q.hausdorff_two_sided < 0.01, "{q:?}");
+    let half = [Sphere {
+        center: DVec3::ZERO,
+        radius: 0.5,
+    }];
+    let q = quality(&mesh, &query, &half, 20_000, 1);
+    assert_eq!(q.surface_within, [0.0; 3], "{q:?}");
+    let gap = 0.5 / (2.0 * 3f64.sqrt());
+    assert!((q.hausdorff_two_sided - gap).abs() < 0.01, "{q:?} vs {gap}");
+}
+
+/// The coverage method gives thin parts spheres of their own: on the bunny (ears) at N = 32
+/// and a (2, 3) torus knot tube at N = 64, at least 95% of the surface lies within 2% of the
+/// diagonal from the spheres (measured 0.989 and 0.996), where the variational fit leaves
+/// 0.861 and 0.964; it pays in volume outside the mesh (bunny: 0.080 against 0.009).
+#[test]
+fn the_coverage_method_covers_thin_parts() {
+    let bunny =
+        Mesh::load_obj(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/meshes/bunny.obj"))
+            .unwrap()
+            .0;
+    let knot = Mesh::tube(
+        |t| {
+            let a = std::f64::consts::TAU * t;
+            let r = 2.0 + (3.0 * a).cos();
+            DVec3::new(r * (2.0 * a).cos(), r * (2.0 * a).sin(), (3.0 * a).sin())
+        },
+        0.25,
+        16,
+        256,
+    )
+    .validate()
+    .unwrap()
+    .0;
+    for (name, mesh, count) in [("bunny", bunny, 32), ("torus knot", knot, 64)] {
+        let query = SurfaceQuery::new(&mesh);
+        let covering = fit(&mesh, count, Method::Coverage, FitParams::default()).unwrap();
+        let variational = fit(&mesh, count, Method::Variational, FitParams::default()).unwrap();
+        assert_eq!(covering.len(), count);
+        let qc = quality(&mesh, &query, &covering, 100_000, 5);
+        let qv = quality(&mesh, &query, &variational, 100_000, 5);
+        println!("{name}: coverage {qc:?}\n{name}: variational {qv:?}");
+        assert!(qc.surface_within[1] >= 0.95, "{name}: {qc:?}");
+        assert!(
+            qc.surface_within[1] > qv.surface_within[1],
+            "{name}: {qc:?} vs {qv:?}"
+        );
+        assert!(qc.hausdorff_two_sided < qv.hausdorff_two_sided, "{name}");
+    }
 }

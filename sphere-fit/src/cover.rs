@@ -1,0 +1,191 @@
+//! The coverage method: spheres chosen to cover the mesh *surface* as well as its volume, so
+//! thin parts (tails, horns, ears, fingers) get spheres of their own (in the spirit of
+//! Coverage Axis, Dou et al. 2022: select medial balls as a set cover of surface samples).
+//!
+//! Candidates are inscribed balls (center inside, radius its distance to the surface): the
+//! fit grid's interior samples, plus, for every surface sample no grid ball can reach, balls
+//! at points probed along its normal at a quarter, an eighth and a sixteenth of a grid cell.
+//! That is the adaptive sampling where the shape is thinner than the grid: a finger half a
+//! cell thick has no grid sample inside, but its probes do. Every candidate also comes one
+//! and two reaches larger, so a ball may poke out a little to reach a bulge of the surface.
+//! A ball covers the surface samples within `reach` (1.2% of the diagonal) of its surface and
+//! the interior grid samples it contains. A lazy greedy picks `count` balls maximising the
+//! newly covered surface fraction plus the newly covered interior fraction, minus
+//! [`OUTSIDE_WEIGHT`] times the grid samples it puts outside the mesh; then the medial
+//! method's common inflation (only upward, so coverage never shrinks).
+//!
+//! Measured by `prt report fit` (N = 32; surface within 2% of the diagonal, outside and
+//! uncovered volume): bunny 0.989 / 0.080 / 0.058 against the variational fit's 0.861 /
+//! 0.009 / 0.101; the teapot 0.998 against 0.858. The surface is covered at the price of
+//! volume outside the mesh: a trade, not a free win, so it is a method of its own and not
+//! the default.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use sh_core::sampling::SplitMix64;
+
+use crate::fit::{inflate, SampleGrid, Sphere};
+use crate::query::SurfaceQuery;
+use crate::Mesh;
+
+/// Surface samples the cover is computed over.
+const COVER_SURFACE_SAMPLES: usize = 6000;
+
+/// A surface sample counts as covered within this fraction of the bounding-box diagonal
+/// (below the 2% the report asks for, so the inflation and the metric's fresh samples keep a
+/// margin).
+const REACH: f64 = 0.012;
+
+/// How much a grid sample outside the mesh costs against one covered inside (measured on the
+/// bunny at N = 32: 1 gives outside 0.118 and surface 0.999; 4 gives 0.078 and 0.991; 10
+/// gives 0.026 and 0.935).
+pub const OUTSIDE_WEIGHT: f64 = 4.0;
+
+/// At most this many grid samples are candidate centers (a seeded subset).
+const MAX_GRID_CANDIDATES: usize = 3000;
+
+/// Area-weighted surface samples with the unit normal of their triangle.
+fn oriented_samples(mesh: &Mesh, count: usize, seed: u64) -> Vec<(DVec3, DVec3)> {
+    let mut total = 0.0;
+    let cumulative: Vec<f64> = (0..mesh.triangles.len())
+        .map(|t| {
+            let [a, b, c] = mesh.corners(t);
+            total += 0.5 * (b - a).cross(c - a).length();
+            total
+        })
+        .collect();
+    let mut rng = SplitMix64::new(seed ^ 0xC0FE_A815);
+    (0..count)
+        .filter_map(|_| {
+            let target = rng.uniform() * total;
+            let t = cumulative
+                .partition_point(|&c| c <= target)
+                .min(cumulative.len() - 1);
+            let [a, b, c] = mesh.corners(t);
+            let normal = (b - a).cross(c - a).try_normalize()?;
+            let (mut u, mut v) = (rng.uniform(), rng.uniform());
+            if u + v > 1.0 {
+                (u, v) = (1.0 - u, 1.0 - v);
+            }
+            Some((a + (b - a) * u + (c - a) * v, normal))
+        })
+        .collect()
+}
+
+/// Fits `count` spheres by the coverage method (see the module docs).
+pub(crate) fn cover(
+    mesh: &Mesh,
+    query: &SurfaceQuery,
+    grid: &SampleGrid,
+    count: usize,
+    seed: u64,
+) -> Vec<Sphere> {
+    let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
+    let reach = REACH * (hi - lo).length();
+    let surface = oriented_samples(mesh, COVER_SURFACE_SAMPLES, seed);
+    let inside: Vec<usize> = (0..grid.points.len()).filter(|&c| grid.inside[c]).collect();
+    let mut rng = SplitMix64::new(seed ^ 0x3ED1_A100);
+    let picked: Vec<usize> = if inside.len() <= MAX_GRID_CANDIDATES {
+        inside.clone()
+    } else {
+        (0..MAX_GRID_CANDIDATES)
+            .map(|_| inside[(rng.uniform() * inside.len() as f64) as usize % inside.len()])
+            .collect()
+    };
+    let mut candidates: Vec<Sphere> = picked
+        .iter()
+        .map(|&c| Sphere {
+            center: grid.points[c],
+            radius: grid.depth[c],
+        })
+        .collect();
+    let reaches = |s: &Sphere, p: DVec3| (p - s.center).length() <= s.radius + reach;
+    // Surface samples no grid ball reaches: probe inward for balls of their own.
+    let probes: Vec<Sphere> = surface
+        .par_iter()
+        .filter(|(p, _)| !candidates.iter().any(|s| reaches(s, *p)))
+        .filter_map(|(p, n)| {
+            [0.25, 0.125, 0.0625]
+                .iter()
+                .flat_map(|f| [*p - *n * (f * grid.step), *p + *n * (f * grid.step)])
+                .filter(|q| query.inside(*q))
+                .map(|q| Sphere {
+                    center: q,
+                    radius: query.distance(q),
+                })
+                .max_by(|a, b| a.radius.total_cmp(&b.radius))
+        })
+        .collect();
+    candidates.extend(probes);
+    // Each ball also at one and two reaches larger: a ball may poke out of the mesh a little
+    // to reach a bulge, at the price of outside volume, which the gain charges.
+    let grown: Vec<Sphere> = candidates
+        .iter()
+        .flat_map(|s| {
+            [1.0, 2.0].map(|k| Sphere {
+                radius: s.radius + k * reach,
+                ..*s
+            })
+        })
+        .collect();
+    candidates.extend(grown);
+    // What each candidate covers: surface samples and interior grid samples.
+    let covers: Vec<(Vec<u32>, Vec<u32>, usize)> = candidates
+        .par_iter()
+        .map(|s| {
+            let on_surface = (0..surface.len() as u32)
+                .filter(|&k| reaches(s, surface[k as usize].0))
+                .collect();
+            let interior = grid
+                .cells_of(s)
+                .filter(|&c| grid.inside[c] && s.contains(grid.points[c]))
+                .map(|c| c as u32)
+                .collect();
+            let outside = grid
+                .cells_of(s)
+                .filter(|&c| !grid.inside[c] && s.contains(grid.points[c]))
+                .count();
+            (on_surface, interior, outside)
+        })
+        .collect();
+    let (surface_total, interior_total) = (surface.len().max(1) as f64, inside.len().max(1) as f64);
+    let mut surface_done = vec![false; surface.len()];
+    let mut interior_done = vec![false; grid.points.len()];
+    let gain = |k: usize, surface_done: &[bool], interior_done: &[bool]| -> f64 {
+        let (s, i, outside) = &covers[k];
+        let new_surface = s.iter().filter(|&&p| !surface_done[p as usize]).count();
+        let new_interior = i.iter().filter(|&&c| !interior_done[c as usize]).count();
+        new_surface as f64 / surface_total
+            + (new_interior as f64 - OUTSIDE_WEIGHT * *outside as f64) / interior_total
+    };
+    // Lazy greedy: a gain only shrinks as others are chosen.
+    let mut queue: Vec<(f64, usize)> = (0..candidates.len())
+        .map(|k| (gain(k, &surface_done, &interior_done), k))
+        .collect();
+    let mut chosen: Vec<Sphere> = Vec::with_capacity(count);
+    while chosen.len() < count {
+        let Some(top) = (0..queue.len()).max_by(|&a, &b| {
+            queue[a]
+                .0
+                .total_cmp(&queue[b].0)
+                .then(queue[b].1.cmp(&queue[a].1))
+        }) else {
+            break;
+        };
+        let (stale, k) = queue[top];
+        let fresh = gain(k, &surface_done, &interior_done);
+        if fresh < stale {
+            queue[top].0 = fresh;
+            continue;
+        }
+        queue.swap_remove(top);
+        for &p in &covers[k].0 {
+            surface_done[p as usize] = true;
+        }
+        for &c in &covers[k].1 {
+            interior_done[c as usize] = true;
+        }
+        chosen.push(candidates[k]);
+    }
+    inflate(grid, chosen, count)
+}
