@@ -195,18 +195,24 @@ fn shade_points(
                     }
                 })
                 .collect();
-            let groups = GROUPS as f64;
-            let rgb = [0, 1, 2].map(|c| means.iter().map(|m| m[c]).sum::<f64>() / groups);
-            let standard_error = [0, 1, 2].map(|c| {
-                let spread: f64 = means.iter().map(|m| (m[c] - rgb[c]).powi(2)).sum();
-                (spread / (groups * (groups - 1.0))).sqrt()
-            });
-            Shading {
-                rgb,
-                standard_error,
-            }
+            group_estimate(&means)
         })
         .collect()
+}
+
+/// The estimate from independent group means: their mean, and its standard error
+/// `sqrt(sum (m_k - m)^2 / (K (K - 1)))` per channel.
+pub fn group_estimate(means: &[[f64; 3]]) -> Shading {
+    let groups = means.len() as f64;
+    let rgb = [0, 1, 2].map(|c| means.iter().map(|m| m[c]).sum::<f64>() / groups);
+    let standard_error = [0, 1, 2].map(|c| {
+        let spread: f64 = means.iter().map(|m| (m[c] - rgb[c]).powi(2)).sum();
+        (spread / (groups * (groups - 1.0)).max(1.0)).sqrt()
+    });
+    Shading {
+        rgb,
+        standard_error,
+    }
 }
 
 /// One group under the SH light: the Fibonacci set `base` under a random rotation.

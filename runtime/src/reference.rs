@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use field_bake::rays::{fibonacci_sphere, RayScene};
 use field_bake::reference::{
-    shade_unoccluded, ImageLight, ReferenceLight, ReferenceScene, Shading, GROUPS,
+    group_estimate, shade_unoccluded, ImageLight, ReferenceLight, ReferenceScene, Shading, GROUPS,
 };
 use glam::{DMat3, DQuat, DVec3};
 use rayon::prelude::*;
@@ -374,13 +374,8 @@ fn local_lights(
                         sum.map(|s| s / per_group as f64)
                     })
                     .collect();
-                let groups = GROUPS as f64;
-                let mean = [0, 1, 2].map(|c| means.iter().map(|m| m[c]).sum::<f64>() / groups);
-                let error = [0, 1, 2].map(|c| {
-                    let spread: f64 = means.iter().map(|m| (m[c] - mean[c]).powi(2)).sum();
-                    (spread / (groups * (groups - 1.0))).sqrt()
-                });
-                (mean, error)
+                let estimate = group_estimate(&means);
+                (estimate.rgb, estimate.standard_error)
             })
             .collect(),
     )

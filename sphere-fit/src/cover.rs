@@ -22,9 +22,9 @@
 
 use glam::DVec3;
 use rayon::prelude::*;
-use sh_core::sampling::SplitMix64;
 
-use crate::fit::{inflate, SampleGrid, Sphere};
+use crate::fit::{candidate_samples, inflate, SampleGrid, Sphere};
+use crate::metrics::oriented_surface_samples;
 use crate::query::SurfaceQuery;
 use crate::Mesh;
 
@@ -41,37 +41,6 @@ const REACH: f64 = 0.012;
 /// gives 0.026 and 0.935).
 pub const OUTSIDE_WEIGHT: f64 = 4.0;
 
-/// At most this many grid samples are candidate centers (a seeded subset).
-const MAX_GRID_CANDIDATES: usize = 3000;
-
-/// Area-weighted surface samples with the unit normal of their triangle.
-fn oriented_samples(mesh: &Mesh, count: usize, seed: u64) -> Vec<(DVec3, DVec3)> {
-    let mut total = 0.0;
-    let cumulative: Vec<f64> = (0..mesh.triangles.len())
-        .map(|t| {
-            let [a, b, c] = mesh.corners(t);
-            total += 0.5 * (b - a).cross(c - a).length();
-            total
-        })
-        .collect();
-    let mut rng = SplitMix64::new(seed ^ 0xC0FE_A815);
-    (0..count)
-        .filter_map(|_| {
-            let target = rng.uniform() * total;
-            let t = cumulative
-                .partition_point(|&c| c <= target)
-                .min(cumulative.len() - 1);
-            let [a, b, c] = mesh.corners(t);
-            let normal = (b - a).cross(c - a).try_normalize()?;
-            let (mut u, mut v) = (rng.uniform(), rng.uniform());
-            if u + v > 1.0 {
-                (u, v) = (1.0 - u, 1.0 - v);
-            }
-            Some((a + (b - a) * u + (c - a) * v, normal))
-        })
-        .collect()
-}
-
 /// Fits `count` spheres by the coverage method (see the module docs).
 pub(crate) fn cover(
     mesh: &Mesh,
@@ -82,17 +51,9 @@ pub(crate) fn cover(
 ) -> Vec<Sphere> {
     let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
     let reach = REACH * (hi - lo).length();
-    let surface = oriented_samples(mesh, COVER_SURFACE_SAMPLES, seed);
-    let inside: Vec<usize> = (0..grid.points.len()).filter(|&c| grid.inside[c]).collect();
-    let mut rng = SplitMix64::new(seed ^ 0x3ED1_A100);
-    let picked: Vec<usize> = if inside.len() <= MAX_GRID_CANDIDATES {
-        inside.clone()
-    } else {
-        (0..MAX_GRID_CANDIDATES)
-            .map(|_| inside[(rng.uniform() * inside.len() as f64) as usize % inside.len()])
-            .collect()
-    };
-    let mut candidates: Vec<Sphere> = picked
+    let surface = oriented_surface_samples(mesh, COVER_SURFACE_SAMPLES, seed ^ 0xC0FE_A815);
+    let inside = grid.inside_count();
+    let mut candidates: Vec<Sphere> = candidate_samples(grid, seed)
         .iter()
         .map(|&c| Sphere {
             center: grid.points[c],
@@ -148,7 +109,7 @@ pub(crate) fn cover(
             (on_surface, interior, outside)
         })
         .collect();
-    let (surface_total, interior_total) = (surface.len().max(1) as f64, inside.len().max(1) as f64);
+    let (surface_total, interior_total) = (surface.len().max(1) as f64, inside.max(1) as f64);
     let mut surface_done = vec![false; surface.len()];
     let mut interior_done = vec![false; grid.points.len()];
     let gain = |k: usize, surface_done: &[bool], interior_done: &[bool]| -> f64 {

@@ -187,20 +187,25 @@ pub fn fit(
 /// At most this many inside samples are candidate ball centers (a seeded subset).
 const MAX_CANDIDATES: usize = 3000;
 
+/// The inside samples that may center a ball: all of them, or a seeded subset of
+/// `MAX_CANDIDATES`.
+pub(crate) fn candidate_samples(grid: &SampleGrid, seed: u64) -> Vec<usize> {
+    let inside: Vec<usize> = (0..grid.points.len()).filter(|&c| grid.inside[c]).collect();
+    if inside.len() <= MAX_CANDIDATES {
+        return inside;
+    }
+    let mut rng = SplitMix64::new(seed ^ 0x3ED1_A100);
+    (0..MAX_CANDIDATES)
+        .map(|_| inside[(rng.uniform() * inside.len() as f64) as usize % inside.len()])
+        .collect()
+}
+
 /// Greedy cover of the inside samples by inscribed balls (center at a sample, radius its
 /// depth), then one common radius scale chosen to minimise outside plus uncovered samples.
 /// The gain of a ball only shrinks as others are chosen, so the greedy is lazy: stale gains
 /// are recomputed only when they reach the top of the queue.
 fn medial(grid: &SampleGrid, count: usize, seed: u64) -> Vec<Sphere> {
-    let inside: Vec<usize> = (0..grid.points.len()).filter(|&c| grid.inside[c]).collect();
-    let mut rng = SplitMix64::new(seed ^ 0x3ED1_A100);
-    let candidates: Vec<usize> = if inside.len() <= MAX_CANDIDATES {
-        inside.clone()
-    } else {
-        (0..MAX_CANDIDATES)
-            .map(|_| inside[(rng.uniform() * inside.len() as f64) as usize % inside.len()])
-            .collect()
-    };
+    let candidates = candidate_samples(grid, seed);
     let ball = |c: usize| Sphere {
         center: grid.points[c],
         radius: grid.depth[c],

@@ -37,6 +37,15 @@ pub const SURFACE_THRESHOLDS: [f64; 3] = [0.01, 0.02, 0.05];
 
 /// `count` points on the mesh surface, area-weighted (seeded).
 pub fn surface_samples(mesh: &Mesh, count: usize, seed: u64) -> Vec<DVec3> {
+    oriented_surface_samples(mesh, count, seed ^ 0x5EED_5A4F)
+        .into_iter()
+        .map(|(p, _)| p)
+        .collect()
+}
+
+/// `count` area-weighted points on the mesh surface with the unit normal of their triangle
+/// (seeded; none for a mesh without area).
+pub fn oriented_surface_samples(mesh: &Mesh, count: usize, seed: u64) -> Vec<(DVec3, DVec3)> {
     let mut total = 0.0;
     let cumulative: Vec<f64> = (0..mesh.triangles.len())
         .map(|t| {
@@ -48,7 +57,7 @@ pub fn surface_samples(mesh: &Mesh, count: usize, seed: u64) -> Vec<DVec3> {
     if total <= 0.0 {
         return Vec::new();
     }
-    let mut rng = SplitMix64::new(seed ^ 0x5EED_5A4F);
+    let mut rng = SplitMix64::new(seed);
     (0..count)
         .map(|_| {
             let target = rng.uniform() * total;
@@ -60,7 +69,8 @@ pub fn surface_samples(mesh: &Mesh, count: usize, seed: u64) -> Vec<DVec3> {
             if u + v > 1.0 {
                 (u, v) = (1.0 - u, 1.0 - v);
             }
-            a + (b - a) * u + (c - a) * v
+            let normal = (b - a).cross(c - a).normalize_or_zero();
+            (a + (b - a) * u + (c - a) * v, normal)
         })
         .collect()
 }
