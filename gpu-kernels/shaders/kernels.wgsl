@@ -169,6 +169,8 @@ fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>) -> bool {
 var<private> caps: array<vec4<f32>, MERGE_SLOTS>;
 var<private> cap_sin: array<f32, MERGE_SLOTS>;
 var<private> cap_count: u32;
+// Whether any offered cap was absorbed (sh_exp::overlap::CapList: else settling is a no-op).
+var<private> caps_absorbed: bool;
 
 // Absorbs the cap (axis, cos) `cap` with sin `sin_b` into one of the first `limit` listed
 // caps (sh_exp::overlap::absorb: only + - * / and sqrt, as there).
@@ -228,6 +230,9 @@ fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32) -> bool {
 
 // Merges the listed caps among themselves until the count stops falling (in place).
 fn settle_caps() {
+    if !caps_absorbed {
+        return;
+    }
     loop {
         let before = cap_count;
         var kept = 0u;
@@ -277,6 +282,7 @@ fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh
     if params.overlap >= 0.0 {
         let cap = vec4<f32>(axis, cos_t);
         if absorb(cap_count, cap, sin_t) {
+            caps_absorbed = true;
             return;
         }
         if cap_count < MERGE_SLOTS {

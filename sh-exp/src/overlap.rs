@@ -117,6 +117,9 @@ impl<T: Real> Cap<T> {
 pub struct CapList<T> {
     caps: [Cap<T>; MERGE_SLOTS],
     len: usize,
+    /// Whether any offered cap was absorbed: without that, every pair was already tested
+    /// against an unchanged list and settling would change nothing.
+    absorbed: bool,
 }
 
 impl<T: Real> Default for CapList<T> {
@@ -129,6 +132,7 @@ impl<T: Real> Default for CapList<T> {
         Self {
             caps: [none; MERGE_SLOTS],
             len: 0,
+            absorbed: false,
         }
     }
 }
@@ -138,6 +142,7 @@ impl<T: Real> CapList<T> {
     /// and the caller adds the cap itself.
     pub fn offer(&mut self, cap: Cap<T>, code: T) -> bool {
         if absorb(&mut self.caps[..self.len], cap, code) {
+            self.absorbed = true;
             return true;
         }
         if self.len == MERGE_SLOTS {
@@ -152,6 +157,9 @@ impl<T: Real> CapList<T> {
     /// a merge may now hold or nearly hold caps listed before it (the greedy pass cannot see
     /// that). In place: the settled prefix never overtakes the cap being read.
     pub fn settle(&mut self, code: T) {
+        if !self.absorbed {
+            return;
+        }
         loop {
             let before = self.len;
             let mut kept = 0;
