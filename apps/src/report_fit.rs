@@ -2,7 +2,6 @@
 //! (generated here: a torus knot, a hand with fingers) and on given meshes, for several
 //! sphere counts (issue 16: thin parts must get spheres of their own).
 
-use std::f64::consts::TAU;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -24,20 +23,6 @@ pub struct FitReportArgs {
     /// Where the CSV goes.
     #[arg(long, default_value = "out/report-fit.csv")]
     out: PathBuf,
-}
-
-/// A (2, 3) torus knot of tube radius 0.25 (7% of its bounding-box diagonal across).
-fn torus_knot() -> Mesh {
-    Mesh::tube(
-        |t| {
-            let a = TAU * t;
-            let r = 2.0 + (3.0 * a).cos();
-            DVec3::new(r * (2.0 * a).cos(), r * (2.0 * a).sin(), (3.0 * a).sin())
-        },
-        0.25,
-        16,
-        256,
-    )
 }
 
 /// A palm (a flat box) with five capsule fingers 0.16 across, the thumb turned out.
@@ -76,8 +61,11 @@ pub fn run(args: FitReportArgs) -> Result<()> {
     if args.spheres.is_empty() || args.spheres.iter().any(|&n| n == 0 || n > 4096) {
         return Err(InputError("--spheres: counts in 1..=4096".into()).into());
     }
-    let mut shapes: Vec<(String, Mesh)> =
-        vec![("torus_knot".into(), torus_knot()), ("hand".into(), hand())];
+    let mut shapes: Vec<(String, Mesh)> = vec![
+        // Tube radius 0.25: 7% of its bounding-box diagonal across.
+        ("torus_knot".into(), Mesh::trefoil(0.25, 16, 256)),
+        ("hand".into(), hand()),
+    ];
     for path in &args.mesh {
         shapes.push((
             path.display().to_string(),

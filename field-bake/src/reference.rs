@@ -100,33 +100,30 @@ pub enum ReferenceLight<'a> {
         coeffs: &'a [[f64; 3]],
     },
     /// The environment image, sampled by importance.
-    Image(&'a ImageLight),
+    Image(&'a ImageLight<'a>),
 }
 
 /// An environment image ready for importance sampling: the cumulative weights of its texels.
-pub struct ImageLight {
-    image: LatLongImage,
+pub struct ImageLight<'a> {
+    image: &'a LatLongImage,
     /// Cumulative `max(r, g, b) * solid angle` over texels in row-major order.
     cumulative: Vec<f64>,
 }
 
-impl ImageLight {
+impl<'a> ImageLight<'a> {
     /// Prepares `image` (lat-long, z up; see sh-core's `env`).
-    pub fn new(image: &LatLongImage) -> Self {
+    pub fn new(image: &'a LatLongImage) -> Self {
         let (w, h) = (image.width, image.height);
         let mut total = 0.0;
         let cumulative = (0..w * h)
             .map(|k| {
                 let p = image.pixels[k];
                 let brightest = p[0].max(p[1]).max(p[2]).max(0.0) as f64;
-                total += brightest * texel_solid_angle(k / w, w, h);
+                total += brightest * image.texel_solid_angle(k / w);
                 total
             })
             .collect();
-        Self {
-            image: image.clone(),
-            cumulative,
-        }
+        Self { image, cumulative }
     }
 
     /// A direction drawn with density proportional to the texel weight (uniform in solid
@@ -157,13 +154,6 @@ impl ImageLight {
             [0, 1, 2].map(|c| p[c].max(0.0) as f64 * scale),
         ))
     }
-}
-
-/// The solid angle of a texel in row `j` of a `w x h` lat-long image.
-fn texel_solid_angle(j: usize, w: usize, h: usize) -> f64 {
-    let top = PI * j as f64 / h as f64;
-    let bottom = PI * (j + 1) as f64 / h as f64;
-    TAU / w as f64 * (top.cos() - bottom.cos())
 }
 
 fn shade_points(

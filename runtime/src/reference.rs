@@ -76,8 +76,9 @@ pub fn reference_frame(
     let order = scene.order;
     let coeffs = scene.light.coeffs(order);
     let projected = ReferenceLight::Projected { order, coeffs };
-    let image = ImageLight::new(&scene.light.image);
-    let full_light = ReferenceLight::Image(&image);
+    // Only a full-light reference needs the image's sampling table.
+    let image = (lights == Lights::ProjectedAndFull).then(|| ImageLight::new(&scene.light.image));
+    let full_light = image.as_ref().map(ReferenceLight::Image);
     let blockers: Vec<sphere_fit::Mesh> = scene
         .objects
         .iter()
@@ -105,7 +106,7 @@ pub fn reference_frame(
         radiance: points.iter().map(|(_, n)| unshadowed(*n)).collect(),
         standard_error: vec![[0.0; 3]; points.len()],
     };
-    let mut full_traced = (lights == Lights::ProjectedAndFull).then(|| {
+    let mut full_traced = full_light.as_ref().map(|full_light| {
         // Unoccluded under the image: every vertex the blockers do not shade below.
         let open: Vec<usize> = (0..points.len())
             .filter(|&k| !receiver[k] || blockers.is_empty())
@@ -116,7 +117,7 @@ pub fn reference_frame(
             standard_error: vec![[0.0; 3]; points.len()],
         };
         for (&k, s) in open.iter().zip(shade_unoccluded(
-            &full_light,
+            full_light,
             &open_points,
             rays,
             seed ^ 0xF011,
@@ -146,10 +147,10 @@ pub fn reference_frame(
             &mut projected_traced,
             reference.shade(&projected, &receivers, rays, seed),
         );
-        if let Some(full) = &mut full_traced {
+        if let (Some(full), Some(full_light)) = (&mut full_traced, &full_light) {
             store(
                 full,
-                reference.shade(&full_light, &receivers, rays, seed ^ 0xF011),
+                reference.shade(full_light, &receivers, rays, seed ^ 0xF011),
             );
         }
         let queries: Vec<SurfaceQuery> = blockers.iter().map(SurfaceQuery::new).collect();

@@ -126,17 +126,21 @@ impl LatLongImage {
         }
     }
 
+    /// The exact solid angle of a pixel in row `j`: `dphi (cos theta_top - cos theta_bottom)`.
+    pub fn texel_solid_angle(&self, j: usize) -> f64 {
+        let top = PI * j as f64 / self.height as f64;
+        let bottom = PI * (j + 1) as f64 / self.height as f64;
+        2.0 * PI / self.width as f64 * (top.cos() - bottom.cos())
+    }
+
     /// SH coefficients of each channel, weighting each pixel by its exact solid angle
-    /// `dphi (cos theta_top - cos theta_bottom)`.
+    /// ([`LatLongImage::texel_solid_angle`]).
     pub fn project(&self, order: usize) -> Vec<[f64; 3]> {
         let n = num_coeffs(order);
         let mut coeffs = vec![[0.0; 3]; n];
         let mut basis = vec![0.0; n];
-        let dphi = 2.0 * PI / self.width as f64;
         for j in 0..self.height {
-            let top = PI * j as f64 / self.height as f64;
-            let bottom = PI * (j + 1) as f64 / self.height as f64;
-            let weight = dphi * (top.cos() - bottom.cos());
+            let weight = self.texel_solid_angle(j);
             for i in 0..self.width {
                 let p = self.pixels[j * self.width + i];
                 eval(

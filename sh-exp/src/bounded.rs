@@ -28,27 +28,14 @@ const PENALTY_ANGLES: usize = 257;
 /// Polar angles of the final feasibility shift (denser than the penalty grid).
 const CHECK_ANGLES: usize = 1025;
 
-/// `sqrt((2l+1)/(4 pi)) P_l(cos(pi j / (count - 1)))`: row `j` evaluates a zonal vector there.
+/// `y_l0` at polar angle `pi j / (count - 1)`: row `j` evaluates a zonal vector there.
 fn zonal_basis(order: usize, count: usize) -> Vec<Vec<f64>> {
+    let mut basis = vec![0.0; order * order];
     (0..count)
         .map(|j| {
-            let t = (PI * j as f64 / (count - 1) as f64).cos();
-            let (mut p0, mut p1) = (1.0, t);
-            (0..order)
-                .map(|l| {
-                    let p = match l {
-                        0 => 1.0,
-                        1 => t,
-                        _ => {
-                            let p2 = ((2 * l - 1) as f64 * t * p1 - (l - 1) as f64 * p0) / l as f64;
-                            p0 = p1;
-                            p1 = p2;
-                            p2
-                        }
-                    };
-                    ((2 * l + 1) as f64 / (4.0 * PI)).sqrt() * p
-                })
-                .collect()
+            let theta = PI * j as f64 / (count - 1) as f64;
+            sh_core::eval(order, [theta.sin(), 0.0, theta.cos()], &mut basis);
+            (0..order).map(|l| basis[l * (l + 1)]).collect()
         })
         .collect()
 }

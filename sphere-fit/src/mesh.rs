@@ -280,6 +280,21 @@ impl Mesh {
         mesh
     }
 
+    /// The trefoil, a (2, 3) torus knot `((2 + cos 3a) cos 2a, (2 + cos 3a) sin 2a, sin 3a)`,
+    /// as a tube of `radius`: a long thin shape for coverage tests and reports.
+    pub fn trefoil(radius: f64, around: usize, along: usize) -> Mesh {
+        Mesh::tube(
+            |t| {
+                let a = std::f64::consts::TAU * t;
+                let r = 2.0 + (3.0 * a).cos();
+                DVec3::new(r * (2.0 * a).cos(), r * (2.0 * a).sin(), (3.0 * a).sin())
+            },
+            radius,
+            around,
+            along,
+        )
+    }
+
     /// A capsule along `z`: a cylinder of `radius` and `length` with hemispherical caps.
     pub fn capsule(radius: f64, length: f64, rings: usize, segments: usize) -> Mesh {
         Mesh::revolve(rings, segments, |u, v| {

@@ -341,19 +341,7 @@ fn the_coverage_method_covers_thin_parts() {
         Mesh::load_obj(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/meshes/bunny.obj"))
             .unwrap()
             .0;
-    let knot = Mesh::tube(
-        |t| {
-            let a = std::f64::consts::TAU * t;
-            let r = 2.0 + (3.0 * a).cos();
-            DVec3::new(r * (2.0 * a).cos(), r * (2.0 * a).sin(), (3.0 * a).sin())
-        },
-        0.25,
-        16,
-        256,
-    )
-    .validate()
-    .unwrap()
-    .0;
+    let knot = Mesh::trefoil(0.25, 16, 256).validate().unwrap().0;
     for (name, mesh, count) in [("bunny", bunny, 32), ("torus knot", knot, 64)] {
         let query = SurfaceQuery::new(&mesh);
         let covering = fit(&mesh, count, Method::Coverage, FitParams::default()).unwrap();
