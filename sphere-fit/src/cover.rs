@@ -12,18 +12,21 @@
 //! the interior grid samples it contains. A lazy greedy picks `count` balls maximising the
 //! newly covered surface fraction plus the newly covered interior fraction, minus
 //! [`OUTSIDE_WEIGHT`] times the grid samples it puts outside the mesh; then the medial
-//! method's common inflation (only upward, so coverage never shrinks).
+//! method's common inflation (only upward, so coverage never shrinks). Last, the variational
+//! method's coordinate descent refines centers and radii with the surface samples as a
+//! constraint: no move may leave more of them out of reach than the greedy cover did, so the
+//! refinement only buys back outside and uncovered volume.
 //!
 //! Measured by `prt report fit` (N = 32; surface within 2% of the diagonal, outside and
-//! uncovered volume): bunny 0.989 / 0.080 / 0.058 against the variational fit's 0.861 /
-//! 0.009 / 0.101; the teapot 0.998 against 0.858. The surface is covered at the price of
-//! volume outside the mesh: a trade, not a free win, so it is a method of its own and not
-//! the default.
+//! uncovered volume): bunny 0.967 / 0.035 / 0.071 against the variational fit's 0.861 /
+//! 0.009 / 0.101; the teapot 0.997 / 0.050 / 0.039 against 0.858 / 0.014 / 0.063. The
+//! surface is covered at the price of volume outside the mesh: a trade, not a free win, so
+//! it is a method of its own and not the default.
 
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::fit::{candidate_samples, inflate, SampleGrid, Sphere};
+use crate::fit::{candidate_samples, inflate, variational, SampleGrid, Sphere, SurfaceTerm};
 use crate::metrics::oriented_surface_samples;
 use crate::query::SurfaceQuery;
 use crate::Mesh;
@@ -36,10 +39,11 @@ const COVER_SURFACE_SAMPLES: usize = 6000;
 /// margin).
 const REACH: f64 = 0.012;
 
-/// How much a grid sample outside the mesh costs against one covered inside (measured on the
-/// bunny at N = 32: 1 gives outside 0.118 and surface 0.999; 4 gives 0.078 and 0.991; 10
-/// gives 0.026 and 0.935).
-pub const OUTSIDE_WEIGHT: f64 = 4.0;
+/// How much a grid sample outside the mesh costs against one covered inside (measured by
+/// `prt report fit` on the bunny at N = 32 with the refinement: 4 gives outside 0.050 and
+/// surface within 2% 0.986; 6 gives 0.035 and 0.967; 8 gives 0.025 and 0.961, but the torus
+/// knot at N = 64 drops from 0.995 at 6 to 0.974; 16 gives 0.028 and 0.934).
+pub const OUTSIDE_WEIGHT: f64 = 6.0;
 
 /// Fits `count` spheres by the coverage method (see the module docs).
 pub(crate) fn cover(
@@ -48,6 +52,7 @@ pub(crate) fn cover(
     grid: &SampleGrid,
     count: usize,
     seed: u64,
+    sweeps: usize,
 ) -> Vec<Sphere> {
     let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
     let reach = REACH * (hi - lo).length();
@@ -148,5 +153,7 @@ pub(crate) fn cover(
         }
         chosen.push(candidates[k]);
     }
-    inflate(grid, chosen, count)
+    let start = inflate(grid, chosen, count);
+    let term = SurfaceTerm::new(surface.iter().map(|(p, _)| *p).collect(), reach, &start);
+    variational(grid, start, sweeps, Some(term))
 }

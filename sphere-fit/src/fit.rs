@@ -143,6 +143,19 @@ impl SampleGrid {
         self.cells_in(s.center - r, s.center + r)
     }
 
+    /// Whether the sphere's bounding box lies within the grid: the grid cannot see the
+    /// outside volume of a sphere beyond it.
+    pub(crate) fn holds(&self, s: &Sphere) -> bool {
+        let hi = self.lo
+            + DVec3::new(
+                self.dims[0] as f64,
+                self.dims[1] as f64,
+                self.dims[2] as f64,
+            ) * self.step;
+        (s.center - DVec3::splat(s.radius)).cmpge(self.lo).all()
+            && (s.center + DVec3::splat(s.radius)).cmple(hi).all()
+    }
+
     /// Samples inside the mesh.
     pub fn inside_count(&self) -> usize {
         self.inside.iter().filter(|&&i| i).count()
@@ -177,10 +190,15 @@ pub fn fit(
     }
     Ok(match method {
         Method::Medial => medial(&grid, count, params.seed),
-        Method::Variational => {
-            variational(&grid, medial(&grid, count, params.seed), params.iterations)
+        Method::Variational => variational(
+            &grid,
+            medial(&grid, count, params.seed),
+            params.iterations,
+            None,
+        ),
+        Method::Coverage => {
+            crate::cover::cover(mesh, &query, &grid, count, params.seed, params.iterations)
         }
-        Method::Coverage => crate::cover::cover(mesh, &query, &grid, count, params.seed),
     })
 }
 
@@ -360,6 +378,79 @@ impl Coverage {
     }
 }
 
+/// Surface samples a refinement must keep covered: a sample counts as covered while some
+/// sphere's surface lies within `reach` of it (inside a sphere or just beyond it).
+pub(crate) struct SurfaceTerm {
+    points: Vec<DVec3>,
+    reach: f64,
+    hits: Vec<u32>,
+    uncovered: usize,
+}
+
+impl SurfaceTerm {
+    pub(crate) fn new(points: Vec<DVec3>, reach: f64, spheres: &[Sphere]) -> Self {
+        let hits: Vec<u32> = points
+            .iter()
+            .map(|&p| {
+                spheres
+                    .iter()
+                    .filter(|s| Self::reaches(reach, s, p))
+                    .count() as u32
+            })
+            .collect();
+        let uncovered = hits.iter().filter(|&&h| h == 0).count();
+        Self {
+            points,
+            reach,
+            hits,
+            uncovered,
+        }
+    }
+
+    fn reaches(reach: f64, s: &Sphere, p: DVec3) -> bool {
+        (p - s.center).length_squared() <= (s.radius + reach) * (s.radius + reach)
+    }
+
+    /// The samples a sphere moving within `[lo, hi]` (padded by the reach) may change.
+    fn near(&self, lo: DVec3, hi: DVec3) -> Vec<u32> {
+        let (lo, hi) = (lo - DVec3::splat(self.reach), hi + DVec3::splat(self.reach));
+        (0..self.points.len() as u32)
+            .filter(|&k| {
+                let p = self.points[k as usize];
+                p.cmpge(lo).all() && p.cmple(hi).all()
+            })
+            .collect()
+    }
+
+    /// Change of the uncovered count if `old` became `new`, over the samples `near` them.
+    fn delta(&self, near: &[u32], old: &Sphere, new: &Sphere) -> i64 {
+        near.iter()
+            .map(|&k| {
+                let p = self.points[k as usize];
+                let (was, now) = (
+                    Self::reaches(self.reach, old, p),
+                    Self::reaches(self.reach, new, p),
+                );
+                let hits = self.hits[k as usize];
+                match (was, now) {
+                    (true, false) if hits == 1 => 1,
+                    (false, true) if hits == 0 => -1,
+                    _ => 0,
+                }
+            })
+            .sum()
+    }
+
+    fn apply(&mut self, near: &[u32], old: &Sphere, new: &Sphere, delta: i64) {
+        self.uncovered = (self.uncovered as i64 + delta) as usize;
+        for &k in near {
+            let p = self.points[k as usize];
+            self.hits[k as usize] -= u32::from(Self::reaches(self.reach, old, p));
+            self.hits[k as usize] += u32::from(Self::reaches(self.reach, new, p));
+        }
+    }
+}
+
 /// Variational refinement by coordinate descent on every sphere's center and radius, in two
 /// phases, never letting the outside or uncovered volume exceed the medial start:
 /// 1. lower outside plus uncovered volume together;
@@ -368,8 +459,14 @@ impl Coverage {
 ///    objective: least volume outside while the mesh stays covered).
 ///
 /// Step sizes start at two grid cells and halve when a sweep finds no improvement.
-fn variational(grid: &SampleGrid, start: Vec<Sphere>, sweeps: usize) -> Vec<Sphere> {
+pub(crate) fn variational(
+    grid: &SampleGrid,
+    start: Vec<Sphere>,
+    sweeps: usize,
+    mut surface: Option<SurfaceTerm>,
+) -> Vec<Sphere> {
     let mut spheres = start;
+    let surface_limit = surface.as_ref().map_or(0, |t| t.uncovered as i64);
     let mut coverage = Coverage::new(grid, &spheres);
     let uncovered_limit = coverage.inside_uncovered as i64;
     let outside_limit = coverage.outside_covered as i64;
@@ -397,18 +494,35 @@ fn variational(grid: &SampleGrid, start: Vec<Sphere>, sweeps: usize) -> Vec<Sphe
                         center: old.center,
                         radius: r.max(grid.step * 0.25),
                     }));
+                let reach = DVec3::splat(old.radius + 2.0 * h);
+                let near = surface
+                    .as_ref()
+                    .map(|t| t.near(old.center - reach, old.center + reach));
+                let surface_delta = |new: &Sphere| match (&surface, &near) {
+                    (Some(t), Some(near)) => t.delta(near, &old, new),
+                    _ => 0,
+                };
                 let best = candidates
-                    .map(|new| (coverage.delta(grid, &old, &new), new))
-                    .filter(|((dout, du), _)| {
+                    .map(|new| (coverage.delta(grid, &old, &new), surface_delta(&new), new))
+                    .filter(|(_, _, new)| {
+                        grid.holds(new) || (!grid.holds(&old) && new.radius < old.radius)
+                    })
+                    .filter(|((dout, du), ds, _)| {
                         coverage.inside_uncovered as i64 + du
                             <= phase.uncovered_limit(uncovered_limit)
                             && coverage.outside_covered as i64 + dout <= outside_limit
+                            && surface
+                                .as_ref()
+                                .is_none_or(|t| t.uncovered as i64 + ds <= surface_limit)
                     })
-                    .map(|(delta, new)| (phase.gain(delta.0, delta.1), delta, new))
-                    .min_by_key(|(gain, _, _)| *gain);
-                if let Some((gain, delta, new)) = best {
+                    .map(|(delta, ds, new)| (phase.gain(delta.0, delta.1), delta, ds, new))
+                    .min_by_key(|(gain, _, _, _)| *gain);
+                if let Some((gain, delta, ds, new)) = best {
                     if gain < (0, 0) {
                         coverage.apply(grid, &old, &new, delta);
+                        if let (Some(t), Some(near)) = (surface.as_mut(), &near) {
+                            t.apply(near, &old, &new, ds);
+                        }
                         *sphere = new;
                         improved = true;
                     }
