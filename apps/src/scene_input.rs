@@ -30,6 +30,9 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
         None => scene::default_scene(),
         Some(path) => scene::load(path).map_err(|e| InputError(e.to_string()))?,
     };
+    for note in &scene.notes {
+        eprintln!("prt: note: {note}");
+    }
     if let Some(mode) = &args.overlap {
         scene.culling.overlap = Overlap::parse(mode, args.merge_tolerance.unwrap_or(0.1))
             .map_err(|e| InputError(format!("--overlap {mode}: {e}")))?;

@@ -118,12 +118,13 @@ impl HostData {
                     0
                 };
             let influences = object.vertex_influences();
-            for ((p, n), w) in object
+            for (v, ((p, n), w)) in object
                 .mesh
                 .positions
                 .iter()
                 .zip(&object.normals)
                 .zip(&influences)
+                .enumerate()
             {
                 data.rest_points
                     .push([p.x as f32, p.y as f32, p.z as f32, 0.0]);
@@ -131,7 +132,7 @@ impl HostData {
                     .push([n.x as f32, n.y as f32, n.z as f32, 0.0]);
                 data.influences.push(influence_record(w, layout.bones));
                 data.vertex_info.push([o as u32, flags]);
-                let a = object.albedo.map(|v| v as f32);
+                let a = object.albedo.at(v).map(|x| x as f32);
                 data.albedo.push([a[0], a[1], a[2], 0.0]);
             }
             data.indices.extend(

@@ -93,10 +93,7 @@ pub fn reference_frame(
             object.receiver,
             object.mesh.positions.len(),
         ));
-        albedo.extend(std::iter::repeat_n(
-            object.albedo,
-            object.mesh.positions.len(),
-        ));
+        albedo.extend((0..object.mesh.positions.len()).map(|v| object.albedo.at(v)));
     }
     let unshadowed = |n: DVec3| -> [f64; 3] {
         let transfer = field_bake::transfer::unshadowed_closed_form(order, n);

@@ -81,8 +81,9 @@
 //! file and the key (or the line, for TOML syntax errors).
 
 use std::path::Path;
+use std::sync::Arc;
 
-use glam::{DQuat, DVec3};
+use glam::{DMat4, DQuat, DVec3};
 use serde::Deserialize;
 use sh_core::env::LatLongImage;
 use sh_core::window::Window;
@@ -91,8 +92,8 @@ use sphere_fit::{FitParams, Mesh, Method};
 use crate::animation::{BoneKey, Clip, Track, TransformKey};
 use crate::builtin::{self, degrees_to_quat};
 use crate::{
-    circle_walk, BlockerKind, Camera, Culling, Light, LightWindow, Object, Overlap, Rig, Scene,
-    SceneError, SphereBlocker,
+    circle_walk, Albedo, Animator, BlockerKind, Camera, Culling, GltfRig, Light, LightWindow,
+    Object, Overlap, Rig, Scene, SceneError, SphereBlocker,
 };
 
 #[derive(Deserialize)]
@@ -195,6 +196,10 @@ struct ObjectToml {
     rig: Option<String>,
     clip: Option<String>,
     clip_period: Option<f64>,
+    clip_loop: Option<bool>,
+    clip_speed: Option<f64>,
+    mesh_scale: Option<f64>,
+    mesh_turn_deg: Option<f64>,
     circle: Option<CircleToml>,
     #[serde(default)]
     key: Vec<KeyToml>,
@@ -308,8 +313,9 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
     }
     let duration = frames as f64 / fps;
     let mut objects: Vec<Object> = Vec::new();
+    let mut notes = Vec::new();
     for (k, o) in raw.object.iter().enumerate() {
-        let object = object(o, k, file, folder, duration)?;
+        let object = object(o, k, file, folder, duration, &mut notes)?;
         if objects.iter().any(|p| p.name == object.name) {
             return Err(fail(
                 &format!("object[{k}].name"),
@@ -329,6 +335,7 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
         light,
         culling,
         objects,
+        notes,
     })
 }
 
@@ -526,18 +533,37 @@ fn object(
     file: &str,
     folder: &Path,
     duration: f64,
+    notes: &mut Vec<String>,
 ) -> Result<Object, SceneError> {
     let at = At {
         file,
         prefix: format!("object[{k}] '{}'", o.name),
     };
-    let mesh = object_mesh(o, &at, folder)?;
-    let albedo = o.albedo.unwrap_or([0.8; 3]);
-    if albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
-        return Err(at.fail("albedo", format!("{albedo:?} is not in [0, 1]")));
+    let (mesh, asset) = object_mesh(o, &at, folder)?;
+    let rest_transform = rest_transform(o, &at)?;
+    let mesh = Mesh {
+        positions: mesh
+            .positions
+            .iter()
+            .map(|p| rest_transform.transform_point3(*p))
+            .collect(),
+        triangles: mesh.triangles,
+    };
+    if let Some(asset) = &asset {
+        notes.extend(asset.notes.iter().map(|n| format!("{}: {n}", at.prefix)));
     }
+    let albedo = match (o.albedo, &asset) {
+        (Some(albedo), _) => {
+            if albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
+                return Err(at.fail("albedo", format!("{albedo:?} is not in [0, 1]")));
+            }
+            Albedo::Uniform(albedo)
+        }
+        (None, Some(asset)) => Albedo::PerVertex(asset.albedo.clone()),
+        (None, None) => Albedo::Uniform([0.8; 3]),
+    };
     let track = track(o, &|key, reason| at.fail(key, reason), duration)?;
-    let rig = object_rig(o, &at, &mesh, duration)?;
+    let rig = object_rig(o, &at, &mesh, asset.as_ref(), rest_transform, duration)?;
     let self_shadow = o.self_shadow.unwrap_or(false);
     let kind = blocker_kind(o, &at, rig.is_some())?;
     let emission = object_emission(o, &at, rig.is_some(), kind)?;
@@ -550,7 +576,18 @@ fn object(
             "needs blocker = \"spheres\" or \"field\" (its own spheres cast the shadow)".into(),
         ));
     }
-    let normals = field_bake::transfer::vertex_normals(&mesh);
+    let normals = match &asset {
+        // The file's normals (flat-shaded parts keep their creases), turned like the mesh.
+        Some(asset) => {
+            let turn = glam::DMat3::from_mat4(rest_transform).inverse().transpose();
+            asset
+                .normals
+                .iter()
+                .map(|n| (turn * *n).try_normalize().unwrap_or(DVec3::Z))
+                .collect()
+        }
+        None => field_bake::transfer::vertex_normals(&mesh),
+    };
     Ok(Object {
         name: o.name.clone(),
         mesh,
@@ -567,9 +604,44 @@ fn object(
     })
 }
 
+/// The load-time transform of a file mesh: `mesh_scale` (uniform), then `mesh_turn_deg`
+/// about `z` (e.g. to face a glTF character, whose front is `-y` after import, along `+y`).
+fn rest_transform(o: &ObjectToml, at: &At<'_>) -> Result<DMat4, SceneError> {
+    let file_mesh = o.mesh.ends_with(".obj") || is_gltf(&o.mesh);
+    if !file_mesh && (o.mesh_scale.is_some() || o.mesh_turn_deg.is_some()) {
+        return Err(at.fail(
+            "mesh_scale",
+            "mesh_scale and mesh_turn_deg apply to .obj, .gltf and .glb meshes".into(),
+        ));
+    }
+    let scale = o.mesh_scale.unwrap_or(1.0);
+    if !(scale.is_finite() && scale > 1e-6 && scale < 1e6) {
+        return Err(at.fail("mesh_scale", format!("{scale} is not in (1e-6, 1e6)")));
+    }
+    let turn = o.mesh_turn_deg.unwrap_or(0.0);
+    if !(turn.is_finite() && turn.abs() <= 360.0) {
+        return Err(at.fail("mesh_turn_deg", format!("{turn} is not in [-360, 360]")));
+    }
+    Ok(DMat4::from_rotation_z(turn.to_radians()) * DMat4::from_scale(DVec3::splat(scale)))
+}
+
+fn is_gltf(mesh: &str) -> bool {
+    mesh.ends_with(".gltf") || mesh.ends_with(".glb")
+}
+
 /// The object's mesh: a built-in shape or an OBJ file (relative to the scene's folder),
 /// validated.
-fn object_mesh(o: &ObjectToml, at: &At<'_>, folder: &Path) -> Result<Mesh, SceneError> {
+#[allow(clippy::type_complexity)]
+fn object_mesh(
+    o: &ObjectToml,
+    at: &At<'_>,
+    folder: &Path,
+) -> Result<(Mesh, Option<Arc<gltf_import::Asset>>), SceneError> {
+    if is_gltf(&o.mesh) {
+        let asset = gltf_import::Asset::load(&folder.join(&o.mesh))
+            .map_err(|e| at.fail("mesh", e.to_string()))?;
+        return Ok((asset.mesh.clone(), Some(Arc::new(asset))));
+    }
     let mesh = match o.mesh.as_str() {
         "plane" => {
             let size = o.size.clone().unwrap_or(vec![4.0, 4.0]);
@@ -629,7 +701,7 @@ fn object_mesh(o: &ObjectToml, at: &At<'_>, folder: &Path) -> Result<Mesh, Scene
                 "mesh",
                 format!(
                     "'{other}' is neither a built-in shape (plane, sphere, cuboid, capsule, \
-                     torus, humanoid) nor an .obj file"
+                     torus, humanoid) nor an .obj, .gltf or .glb file"
                 ),
             ))
         }
@@ -642,16 +714,29 @@ fn object_mesh(o: &ObjectToml, at: &At<'_>, folder: &Path) -> Result<Mesh, Scene
     if mesh.triangles.is_empty() {
         return Err(at.fail("mesh", "has no triangles".into()));
     }
-    Ok(mesh)
+    Ok((mesh, None))
 }
 
-/// The object's rig (skeleton, clip and vertex weights), if it has one.
+/// The object's rig (skeleton or glTF node tree, clip and vertex weights), if it has one.
 fn object_rig(
     o: &ObjectToml,
     at: &At<'_>,
     mesh: &Mesh,
+    asset: Option<&Arc<gltf_import::Asset>>,
+    rest_transform: DMat4,
     duration: f64,
 ) -> Result<Option<Rig>, SceneError> {
+    if let Some(asset) = asset {
+        return gltf_rig(o, at, asset, rest_transform);
+    }
+    if o.clip_loop.is_some() || o.clip_speed.is_some() {
+        return Err(at.fail(
+            "clip_loop",
+            "clip_loop and clip_speed are for glTF clips (the built-in clips loop every \
+             clip_period)"
+                .into(),
+        ));
+    }
     Ok(
         match (o.rig.as_deref(), o.clip.as_deref(), o.pose.is_empty()) {
             (None, None, true) => None,
@@ -682,8 +767,7 @@ fn object_rig(
                 };
                 let weights = skeleton.automatic_weights(&mesh.positions, 0.06);
                 Some(Rig {
-                    skeleton,
-                    clip,
+                    animator: Animator::Skeleton { skeleton, clip },
                     weights,
                 })
             }
@@ -692,6 +776,66 @@ fn object_rig(
             }
         },
     )
+}
+
+/// A glTF object's rig: its own skins and node tree, playing `clip` (by name or index).
+fn gltf_rig(
+    o: &ObjectToml,
+    at: &At<'_>,
+    asset: &Arc<gltf_import::Asset>,
+    rest_transform: DMat4,
+) -> Result<Option<Rig>, SceneError> {
+    if o.rig.is_some() || !o.pose.is_empty() || o.clip_period.is_some() {
+        return Err(at.fail(
+            "rig",
+            "a glTF file brings its own skeleton and clips (rig, pose and clip_period are \
+             for the built-in humanoid)"
+                .into(),
+        ));
+    }
+    let clip = match o.clip.as_deref() {
+        None | Some("rest") => None,
+        Some(name) => Some(asset.clip_index(name).ok_or_else(|| {
+            let names: Vec<&str> = asset.clips.iter().map(|c| c.name.as_str()).collect();
+            at.fail(
+                "clip",
+                format!(
+                    "no clip '{name}' in the file (clips: {}; or an index, or \"rest\")",
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ),
+            )
+        })?),
+    };
+    let speed = o.clip_speed.unwrap_or(1.0);
+    if !(speed.is_finite() && speed.abs() < 1e3) {
+        return Err(at.fail("clip_speed", format!("{speed} is not finite")));
+    }
+    if !asset.animated {
+        return if clip.is_some() {
+            Err(at.fail("clip", "the file's clips move nothing of its meshes".into()))
+        } else {
+            Ok(None)
+        };
+    }
+    let wrap = if o.clip_loop.unwrap_or(true) {
+        gltf_import::Wrap::Loop
+    } else {
+        gltf_import::Wrap::Clamp
+    };
+    Ok(Some(Rig {
+        animator: Animator::Gltf(GltfRig {
+            asset: asset.clone(),
+            clip,
+            wrap,
+            speed,
+            rest_transform,
+        }),
+        weights: asset.influences.clone(),
+    }))
 }
 
 /// The clip of an object's `[[object.pose]]` keys on `skeleton`.
@@ -862,14 +1006,9 @@ fn sphere_blocker(
                 radius: o.radius.unwrap_or(0.5),
             }]),
             (None, Some(method)) => sphere_fit::fit(mesh, count, method, params),
-            (Some(r), Some(method)) => fit_per_bone(
-                mesh,
-                &r.weights,
-                r.skeleton.bones.len(),
-                count,
-                method,
-                params,
-            ),
+            (Some(r), Some(method)) => {
+                fit_per_bone(mesh, &r.weights, r.bone_count(), count, method, params)
+            }
         }
         .map_err(|e| at.fail("spheres", e.to_string()))?;
         let bindings = sphere_fit::bind(mesh, &weights, &spheres)

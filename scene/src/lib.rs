@@ -201,15 +201,95 @@ pub struct SphereBlocker {
     pub bindings: Vec<Binding>,
 }
 
-/// A skeleton with its clip and per-vertex weights.
+/// What poses a rigged object's bones.
+#[derive(Clone, Debug)]
+pub enum Animator {
+    /// A built-in skeleton (bones rotating about their heads) and its clip.
+    Skeleton {
+        /// The bones.
+        skeleton: Skeleton,
+        /// The animation clip.
+        clip: Clip,
+    },
+    /// A glTF asset's node tree and one of its clips.
+    Gltf(GltfRig),
+}
+
+/// A glTF character's animation as the scene plays it.
+#[derive(Clone, Debug)]
+pub struct GltfRig {
+    /// The imported file (shared: the mesh and bones are also the object's).
+    pub asset: std::sync::Arc<gltf_import::Asset>,
+    /// The clip played (`None`: the rest pose).
+    pub clip: Option<usize>,
+    /// Past the clip's end: loop or hold.
+    pub wrap: gltf_import::Wrap,
+    /// Clip seconds per scene second.
+    pub speed: f64,
+    /// The import's rest transform (`mesh_scale`, `mesh_turn_deg`), applied to the rest
+    /// mesh, so bones are conjugated by it.
+    pub rest_transform: DMat4,
+}
+
+impl GltfRig {
+    /// Rest-to-posed bone matrices (object space) at scene time `t`.
+    pub fn pose(&self, t: f64) -> Vec<DMat4> {
+        let (m, inverse) = (self.rest_transform, self.rest_transform.inverse());
+        let clip_time = self
+            .clip
+            .map_or(0.0, |c| self.asset.clips[c].time(t * self.speed, self.wrap));
+        self.asset
+            .bone_matrices(self.clip, clip_time)
+            .into_iter()
+            .map(|b| m * b * inverse)
+            .collect()
+    }
+}
+
+/// A rigged object's bones and per-vertex weights.
 #[derive(Clone, Debug)]
 pub struct Rig {
-    /// The bones.
-    pub skeleton: Skeleton,
-    /// The animation clip.
-    pub clip: Clip,
+    /// What poses the bones.
+    pub animator: Animator,
     /// Per vertex `(bone, weight)`, weights summing to one.
     pub weights: Vec<Vec<(u32, f64)>>,
+}
+
+impl Rig {
+    /// Bones.
+    pub fn bone_count(&self) -> usize {
+        match &self.animator {
+            Animator::Skeleton { skeleton, .. } => skeleton.bones.len(),
+            Animator::Gltf(g) => g.asset.bones.len(),
+        }
+    }
+
+    /// Rest-to-posed bone matrices in object space at time `t`.
+    pub fn pose(&self, t: f64) -> Vec<DMat4> {
+        match &self.animator {
+            Animator::Skeleton { skeleton, clip } => skeleton.pose(clip, t),
+            Animator::Gltf(g) => g.pose(t),
+        }
+    }
+}
+
+/// Diffuse albedo: one per object, or one per vertex (a glTF material's texture).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Albedo {
+    /// Every vertex alike.
+    Uniform([f64; 3]),
+    /// Per vertex.
+    PerVertex(Vec<[f64; 3]>),
+}
+
+impl Albedo {
+    /// The albedo of vertex `v`.
+    pub fn at(&self, v: usize) -> [f64; 3] {
+        match self {
+            Albedo::Uniform(a) => *a,
+            Albedo::PerVertex(list) => list[v],
+        }
+    }
 }
 
 /// One object of the scene.
@@ -222,7 +302,7 @@ pub struct Object {
     /// Area-weighted rest normals.
     pub normals: Vec<DVec3>,
     /// Diffuse albedo per channel.
-    pub albedo: [f64; 3],
+    pub albedo: Albedo,
     /// Shaded with shadows (false: unshadowed diffuse).
     pub receiver: bool,
     /// A local light's RGB radiance (its mesh is the light's shape; it blocks nothing).
@@ -251,7 +331,7 @@ impl Object {
 
     /// Bones (one for a rigid object).
     pub fn bone_count(&self) -> usize {
-        self.rig.as_ref().map_or(1, |r| r.skeleton.bones.len())
+        self.rig.as_ref().map_or(1, Rig::bone_count)
     }
 
     /// Rest-to-world bone matrices at time `t`.
@@ -259,12 +339,7 @@ impl Object {
         let placement = self.track.at(t);
         match &self.rig {
             None => vec![placement],
-            Some(rig) => rig
-                .skeleton
-                .pose(&rig.clip, t)
-                .into_iter()
-                .map(|m| placement * m)
-                .collect(),
+            Some(rig) => rig.pose(t).into_iter().map(|m| placement * m).collect(),
         }
     }
 
@@ -367,6 +442,8 @@ pub struct Scene {
     pub culling: Culling,
     /// Every object.
     pub objects: Vec<Object>,
+    /// What loading changed or left out (glTF imports), for the user to read.
+    pub notes: Vec<String>,
 }
 
 impl Scene {
