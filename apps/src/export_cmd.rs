@@ -69,6 +69,26 @@ pub fn run(args: ExportArgs) -> Result<()> {
         spheres.push(json!({"object": object.name, "spheres": posed}));
     }
     write(args.out.join("scene.obj"), obj)?;
+    let posed: Vec<_> = scene.objects.iter().map(|o| o.posed(t)).collect();
+    let meshes: Vec<gltf_import::export::MeshOut<'_>> = scene
+        .objects
+        .iter()
+        .zip(&posed)
+        .map(|(o, (positions, normals))| gltf_import::export::MeshOut {
+            name: &o.name,
+            positions,
+            normals,
+            albedo: (0..positions.len()).map(|v| o.albedo.at(v)).collect(),
+            triangles: &o.mesh.triangles,
+        })
+        .collect();
+    write(
+        args.out.join("scene.gltf"),
+        gltf_import::export::to_gltf(
+            &meshes,
+            &format!("prt export: {} frame {}", scene.source, args.frame),
+        ),
+    )?;
     let env_name = if args.exr { "env.exr" } else { "env.pfm" };
     scene
         .light
@@ -98,7 +118,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
             "length": "meters (scene units), z up",
             "radiance": "linear RGB in the scene light's units (built-in sky: sun lobe peak 10, zenith sky 0.15 to 0.5)",
         },
-        "files": {"geometry": "scene.obj", "environment": env_name, "camera": "camera.json", "spheres": "spheres.json"},
+        "files": {"geometry": "scene.obj", "posed_gltf": "scene.gltf", "environment": env_name, "camera": "camera.json", "spheres": "spheres.json"},
         "environment": {
             "layout": "lat-long (equirectangular)",
             "width": scene.light.image.width,

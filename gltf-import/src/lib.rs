@@ -3,7 +3,8 @@
 //! Reads a `.gltf` (embedded or external buffers) or `.glb` file with the `gltf` crate and
 //! turns the node tree of its default scene into one [`Asset`]: a rest mesh in the scene's
 //! z-up metres, per-vertex normals and albedo, per-vertex bone influences, and the clips,
-//! which pose the bones at any time ([`Asset::bone_matrices`]).
+//! which pose the bones at any time ([`Asset::bone_matrices`]). [`export::to_gltf`] writes
+//! posed meshes back as glTF (for `prt export`), in the same axis convention.
 //!
 //! Design decisions:
 //! - **Axes.** glTF is y-up with its front along `+z`; scenes are z-up. Import applies
@@ -33,6 +34,7 @@
 
 mod clip;
 mod data;
+pub mod export;
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -258,7 +260,20 @@ fn gltf_error(file: &str, e: gltf::Error) -> GltfError {
             GltfError::new(file, &path.to_string(), format!("{error}{more}"))
         }
         gltf::Error::Deserialize(e) => GltfError::new(file, "json", e.to_string()),
-        gltf::Error::Binary(e) => GltfError::new(file, "glb", format!("{e:?}")),
+        gltf::Error::Binary(e) => {
+            let reason = match e {
+                gltf::binary::Error::Length { length, length_read } => format!(
+                    "the header says {length} bytes, the file has {length_read} (truncated?)"
+                ),
+                gltf::binary::Error::ChunkLength {
+                    length,
+                    length_read,
+                    ..
+                } => format!("{e}: {length} bytes, {length_read} present (truncated?)"),
+                other => other.to_string(),
+            };
+            GltfError::new(file, "glb", reason)
+        }
         other => GltfError::new(file, "file", other.to_string()),
     }
 }
