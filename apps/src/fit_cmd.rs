@@ -1,16 +1,12 @@
-//! `prt fit`: sphere sets from a mesh, written as versioned JSON.
-//!
-//! Schema (`"format": "prt-spheres"`, `"version": 1`):
-//! `{"format", "version", "source": {"path", "fnv1a64"}, "method", "resolution", "seed",
-//!   "spheres": [[cx, cy, cz, r], ...],
-//!   "tree": [{"sphere": [cx, cy, cz, r], "leaf": i | null, "children": [a, b] | null}, ...]
-//!           (root last),
-//!   "bindings": [[[bone, weight], ...] per sphere] | null,
-//!   "metrics": {"outside", "uncovered", "standard_error", "hausdorff"} | null,
-//!   "warnings": [...]}`;
-//! lengths in the mesh's units, metric fractions of the mesh volume (Hausdorff: of the
-//! bounding-box diagonal). `--weights FILE` reads `{"weights": [[[bone, weight], ...], ...]}`,
-//! one list per OBJ vertex in file order.
+//! `prt fit`: sphere sets from a mesh (OBJ, glTF, GLB), written as versioned JSON in the
+//! schema of `scene::sphere_file` (`"format": "prt-spheres"`, `"version": 1`), which scenes
+//! read back with `spheres_file`. Here `"tree"` is
+//! `[{"sphere": [cx, cy, cz, r], "leaf": i | null, "children": [a, b] | null}, ...]` (root
+//! last) and `"metrics"` `{"outside", "uncovered", "standard_error", "hausdorff", ...}`
+//! (fractions of the mesh volume; Hausdorff of the bounding-box diagonal). A skinned glTF
+//! is fitted bone by bone and its spheres bound by the file's own weights; for an OBJ,
+//! `--weights FILE` reads `{"weights": [[[bone, weight], ...], ...]}`, one list per vertex
+//! in file order.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -35,7 +31,7 @@ enum FitMethod {
 
 #[derive(Args)]
 pub struct FitArgs {
-    /// The mesh (OBJ).
+    /// The mesh (OBJ, glTF or GLB).
     mesh: PathBuf,
     /// Exactly this many spheres.
     #[arg(long)]
@@ -79,7 +75,15 @@ pub fn run(args: FitArgs) -> Result<()> {
         mesh,
         warnings,
         fingerprint,
+        skin,
     } = crate::mesh_input::read_mesh(&args.mesh)?;
+    if skin.is_some() && args.weights.is_some() {
+        return Err(InputError(format!(
+            "--weights: {} brings its own skin weights",
+            args.mesh.display()
+        ))
+        .into());
+    }
     let params = FitParams {
         resolution: args.resolution,
         seed: args.seed,
@@ -93,12 +97,21 @@ pub fn run(args: FitArgs) -> Result<()> {
     ));
     bar.enable_steady_tick(std::time::Duration::from_millis(120));
     let started = Instant::now();
-    let spheres = fit(&mesh, args.spheres, method, params)
-        .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?;
+    let spheres = match &skin {
+        None => fit(&mesh, args.spheres, method, params),
+        Some((weights, bones)) => {
+            sphere_fit::skin::fit_per_bone(&mesh, weights, *bones, args.spheres, method, params)
+        }
+    }
+    .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?;
     let fit_seconds = started.elapsed().as_secs_f64();
     let tree = sphere_fit::SphereTree::build(&spheres);
-    let bindings = match &args.weights {
-        Some(path) => {
+    let bindings = match (&args.weights, &skin) {
+        (_, Some((weights, _))) => Some(
+            sphere_fit::bind(&mesh, weights, &spheres)
+                .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?,
+        ),
+        (Some(path), None) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
             let file: WeightsFile = serde_json::from_str(&text)
@@ -107,7 +120,7 @@ pub fn run(args: FitArgs) -> Result<()> {
                 .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
             Some(bindings)
         }
-        None => None,
+        (None, None) => None,
     };
     let metrics = if args.report {
         bar.set_message("measuring quality");
@@ -117,37 +130,42 @@ pub fn run(args: FitArgs) -> Result<()> {
         None
     };
     bar.finish_and_clear();
-    let document = json!({
-        "format": "prt-spheres",
-        "version": 1,
-        "source": { "path": args.mesh.display().to_string(), "fnv1a64": format!("{fingerprint:016x}") },
-        "method": match method {
-            Method::Medial => "medial",
-            Method::Variational => "variational",
-            Method::Coverage => "coverage",
-        },
-        "resolution": args.resolution,
-        "seed": args.seed,
-        "spheres": spheres.iter().map(|s| [s.center.x, s.center.y, s.center.z, s.radius]).collect::<Vec<_>>(),
-        "tree": tree.nodes.iter().map(|n| json!({
+    let source = scene::sphere_file::Source {
+        path: args.mesh.display().to_string(),
+        fnv1a64: format!("{fingerprint:016x}"),
+    };
+    let method_name = match method {
+        Method::Medial => "medial",
+        Method::Variational => "variational",
+        Method::Coverage => "coverage",
+    };
+    let mut file = scene::sphere_file::SphereFile::new(
+        source,
+        method_name,
+        args.resolution,
+        args.seed,
+        &spheres,
+        bindings.as_deref(),
+    );
+    file.tree = json!(tree
+        .nodes
+        .iter()
+        .map(|n| json!({
             "sphere": [n.sphere.center.x, n.sphere.center.y, n.sphere.center.z, n.sphere.radius],
             "leaf": n.leaf,
             "children": n.children,
-        })).collect::<Vec<_>>(),
-        "bindings": bindings.map(|b| b.iter().map(|b| b.bones.clone()).collect::<Vec<_>>()),
-        "metrics": metrics.map(|q| json!({
+        }))
+        .collect::<Vec<_>>());
+    file.metrics = metrics.as_ref().map(|q| {
+        json!({
             "outside": q.outside, "uncovered": q.uncovered,
             "standard_error": q.standard_error, "hausdorff": q.hausdorff,
             "surface_within_1_2_5_percent": q.surface_within,
             "hausdorff_two_sided": q.hausdorff_two_sided,
-        })),
-        "warnings": warnings,
+        })
     });
-    field_bake::format::write_atomically(
-        &args.out,
-        serde_json::to_string_pretty(&document)?.as_bytes(),
-    )
-    .map_err(anyhow::Error::msg)?;
+    file.warnings = warnings;
+    file.write(&args.out).map_err(anyhow::Error::msg)?;
     println!(
         "{} spheres ({:?}) in {fit_seconds:.2} s -> {}",
         spheres.len(),

@@ -9,15 +9,35 @@ use sphere_fit::Mesh;
 
 use crate::InputError;
 
-/// A validated mesh, its warnings (already printed) and the FNV-1a 64 fingerprint of the file.
+/// A validated mesh, its warnings (already printed), the FNV-1a 64 fingerprint of the file,
+/// and for a skinned or animated glTF its per-vertex bone weights and bone count.
 pub struct MeshInput {
     pub mesh: Mesh,
     pub warnings: Vec<String>,
     pub fingerprint: u64,
+    pub skin: Option<(Vec<Vec<(u32, f64)>>, usize)>,
 }
 
+/// An OBJ, or a glTF / GLB file (its rest pose, z-up: see gltf-import).
 pub fn read_mesh(path: &Path) -> Result<MeshInput> {
     let bytes = std::fs::read(path).map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+    let name = path.to_string_lossy();
+    if name.ends_with(".gltf") || name.ends_with(".glb") {
+        let asset = gltf_import::Asset::from_slice(&bytes, &name, path.parent())
+            .map_err(|e| InputError(e.to_string()))?;
+        for note in &asset.notes {
+            eprintln!("prt: note: {}: {note}", path.display());
+        }
+        let skin = asset
+            .animated
+            .then(|| (asset.influences.clone(), asset.bones.len()));
+        return Ok(MeshInput {
+            mesh: asset.mesh,
+            warnings: asset.notes,
+            fingerprint: fnv1a64(&bytes),
+            skin,
+        });
+    }
     let (mesh, report) = Mesh::load_obj(path).map_err(|e| InputError(e.to_string()))?;
     let warnings = report.warnings();
     for w in &warnings {
@@ -27,5 +47,6 @@ pub fn read_mesh(path: &Path) -> Result<MeshInput> {
         mesh,
         warnings,
         fingerprint: fnv1a64(&bytes),
+        skin: None,
     })
 }

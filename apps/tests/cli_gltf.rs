@@ -154,3 +154,89 @@ fn broken_gltf_scenes_are_exit_code_2_naming_the_element() {
         );
     }
 }
+
+/// `prt fit` on the robot fits bone by bone and binds with the file's weights; a scene
+/// reads the file back with `spheres_file`; a file fitted to another mesh is refused.
+#[test]
+fn prt_fit_spheres_load_into_a_scene_by_spheres_file() {
+    let dir = temp_dir("gltf-fit");
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    let robot = assets.join("robot/RobotExpressive.glb");
+    let spheres = dir.join("robot.spheres.json");
+    let (code, out, err) = prt(&[
+        "fit",
+        robot.to_str().unwrap(),
+        "--spheres",
+        "40",
+        "--method",
+        "medial",
+        "--resolution",
+        "32",
+        "--out",
+        spheres.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("40 spheres"), "{out}");
+    let file = scene::sphere_file::SphereFile::read(&spheres).unwrap();
+    let bindings = file.bindings().expect("a skinned glTF's spheres are bound");
+    let bones: std::collections::BTreeSet<u32> = bindings
+        .iter()
+        .flat_map(|b| b.bones.iter().map(|(bone, _)| *bone))
+        .collect();
+    assert!(bones.len() >= 10, "spheres follow many bones: {bones:?}");
+    let bunny = dir.join("bunny.spheres.json");
+    let (code, _, err) = prt(&[
+        "fit",
+        assets.join("meshes/bunny.obj").to_str().unwrap(),
+        "--spheres",
+        "8",
+        "--resolution",
+        "24",
+        "--out",
+        bunny.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::copy(&robot, dir.join("robot.glb")).unwrap();
+    let scene_text = |file: &str| {
+        format!(
+            "frames = 2\n[camera]\neye = [3, -3, 2]\ntarget = [0, 0, 1]\nfov_deg = 40\nwidth = 64\nheight = 36\n\
+             [light]\nsky = \"default\"\n[[object]]\nname = \"ground\"\nmesh = \"plane\"\n\
+             [[object]]\nname = \"robot\"\nmesh = \"robot.glb\"\nmesh_scale = 0.4\nclip = \"Walking\"\n\
+             blocker = \"spheres\"\nspheres_file = \"{file}\"\n"
+        )
+    };
+    let good = dir.join("good.toml");
+    std::fs::write(&good, scene_text("robot.spheres.json")).unwrap();
+    let (code, out, err) = prt(&[
+        "render",
+        "--scene",
+        good.to_str().unwrap(),
+        "--frame",
+        "1",
+        "--out",
+        dir.join("good.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("40 spheres"), "{out}");
+    let loaded = scene::load(&good).unwrap();
+    let robot_object = loaded.objects.iter().find(|o| o.name == "robot").unwrap();
+    let blocker = robot_object.blocker.as_ref().unwrap();
+    // The file's spheres, scaled with the mesh.
+    assert!((blocker.spheres[0].radius - 0.4 * file.spheres[0][3]).abs() < 1e-12);
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, scene_text("bunny.spheres.json")).unwrap();
+    let (code, _, err) = prt(&[
+        "render",
+        "--scene",
+        bad.to_str().unwrap(),
+        "--frame",
+        "0",
+        "--out",
+        dir.join("bad.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("spheres_file") && err.contains("not to this mesh"),
+        "{err}"
+    );
+}

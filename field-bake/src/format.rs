@@ -190,6 +190,20 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// The folder of prt's caches (baked fields, fitted sphere sets): `$PRT_CACHE_DIR` (`off`:
+/// none), else `$XDG_CACHE_HOME/prt`, else `$HOME/.cache/prt`.
+pub fn cache_dir() -> Option<std::path::PathBuf> {
+    use std::path::PathBuf;
+    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
+    match var("PRT_CACHE_DIR") {
+        Some(v) if v == "off" => None,
+        Some(v) => Some(PathBuf::from(v)),
+        None => var("XDG_CACHE_HOME")
+            .map(|x| PathBuf::from(x).join("prt"))
+            .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".cache").join("prt"))),
+    }
+}
+
 /// FNV-1a, 64 bits: the stable fingerprint of a bake's source (a mesh file, or the mesh and
 /// parameters of a cached field).
 pub fn fnv1a64(bytes: &[u8]) -> u64 {

@@ -262,7 +262,10 @@ fn gltf_error(file: &str, e: gltf::Error) -> GltfError {
         gltf::Error::Deserialize(e) => GltfError::new(file, "json", e.to_string()),
         gltf::Error::Binary(e) => {
             let reason = match e {
-                gltf::binary::Error::Length { length, length_read } => format!(
+                gltf::binary::Error::Length {
+                    length,
+                    length_read,
+                } => format!(
                     "the header says {length} bytes, the file has {length_read} (truncated?)"
                 ),
                 gltf::binary::Error::ChunkLength {

@@ -35,15 +35,9 @@ pub struct FieldCache {
 impl FieldCache {
     /// The cache `$PRT_CACHE_DIR` names (`off`: none), else `$XDG_CACHE_HOME/prt` or `~/.cache/prt`.
     pub fn from_env() -> Self {
-        let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
-        let dir = match var("PRT_CACHE_DIR") {
-            Some(v) if v == "off" => None,
-            Some(v) => Some(PathBuf::from(v)),
-            None => var("XDG_CACHE_HOME")
-                .map(|x| PathBuf::from(x).join("prt"))
-                .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".cache").join("prt"))),
-        };
-        Self { dir }
+        Self {
+            dir: field_bake::format::cache_dir(),
+        }
     }
 
     /// The key of a field of `kind` for `mesh` at `order` with `params` (and, for radiance

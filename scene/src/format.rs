@@ -39,6 +39,11 @@
 //! [[object]]           # one or more
 //! name = "walker"      # unique
 //! mesh = "humanoid"    # plane | sphere | cuboid | capsule | torus | humanoid | path/to.obj
+//!                      # | path/to.gltf | path/to.glb (glTF 2.0: meshes, skins, clips and
+//!                      # base colours; y-up turned z-up, see gltf-import)
+//! mesh_scale = 0.4     # file meshes: uniform scale at load (default 1)
+//! mesh_turn_deg = 180  # file meshes: turn about z at load (a glTF character's front,
+//!                      # -y after import, faces +y at 180) (default 0)
 //! size = [6.0, 6.0]    # plane: [x, y]; cuboid: [x, y, z] (full extents)
 //! cells = 64           # plane: cells per side (default 32)
 //! radius = 0.5         # sphere, capsule; torus: tube radius
@@ -55,13 +60,19 @@
 //! field_face = 16      # field: texels per cube-face edge per shell (default 16)
 //! field_rays = 512     # field: rays per sample (default 512)
 //! field_shells = 16    # field: shells from 0.2 R to 8 R (default 16)
-//! spheres = 32         # sphere count of the fitted set (default 16)
+//! spheres = 32         # sphere count of the fitted set (default 16); fits are cached in
+//!                      # the field cache folder, keyed by everything the fit reads
+//! spheres_file = "robot.spheres.json"  # or a `prt fit` file of this object's mesh file
+//!                      # (its fnv1a64 checked; its bindings used, else the mesh's weights)
 //! fit = "medial"       # medial | variational | coverage (default medial); "exact": a built-in
 //!                      # sphere blocks as its own sphere (with spheres = 1)
 //! fit_resolution = 48  # sample grid of the fit (default 48)
 //! self_shadow = true   # its own spheres shadow it (needs blocker = "spheres")
 //! rig = "humanoid"     # the built-in skeleton; weights are computed from bone distance
-//! clip = "walk"        # walk | rest, or give `[[object.pose]]` keys instead
+//! clip = "walk"        # walk | rest, or give `[[object.pose]]` keys instead; for a glTF:
+//!                      # a clip of the file by name or index (default: its rest pose)
+//! clip_loop = true     # glTF clips: loop (default) or hold the last pose
+//! clip_speed = 1.0     # glTF clips: clip seconds per scene second
 //! clip_period = 1.0    # seconds per cycle (default 1)
 //! circle = { radius = 0.7, keys = 36, height = 0.0 }  # go round once over the animation
 //!                      # (facing the way it goes), or:
@@ -77,7 +88,7 @@
 //! # translate = [0, 0, 0]
 //! ```
 //!
-//! Relative OBJ and light paths are relative to the scene file's folder. Errors name the
+//! Relative mesh, sphere-file and light paths are relative to the scene file's folder. Errors name the
 //! file and the key (or the line, for TOML syntax errors).
 
 use std::path::Path;
@@ -91,6 +102,7 @@ use sphere_fit::{FitParams, Mesh, Method};
 
 use crate::animation::{BoneKey, Clip, Track, TransformKey};
 use crate::builtin::{self, degrees_to_quat};
+use crate::sphere_file::{self, SphereFile};
 use crate::{
     circle_walk, Albedo, Animator, BlockerKind, Camera, Culling, GltfRig, Light, LightWindow,
     Object, Overlap, Rig, Scene, SceneError, SphereBlocker,
@@ -187,6 +199,7 @@ struct ObjectToml {
     receiver: Option<bool>,
     blocker: Option<String>,
     spheres: Option<usize>,
+    spheres_file: Option<String>,
     fit: Option<String>,
     fit_resolution: Option<usize>,
     self_shadow: Option<bool>,
@@ -569,7 +582,7 @@ fn object(
     let emission = object_emission(o, &at, rig.is_some(), kind)?;
     let has_field = (kind != BlockerKind::None || emission.is_some()) && rig.is_none();
     let field = field_params(o, &at, has_field)?;
-    let blocker = sphere_blocker(o, &at, &mesh, rig.as_ref(), kind)?;
+    let blocker = sphere_blocker(o, &at, folder, &mesh, rig.as_ref(), rest_transform, kind)?;
     if self_shadow && blocker.is_none() {
         return Err(at.fail(
             "self_shadow",
@@ -959,62 +972,212 @@ fn field_params(
     })
 }
 
-/// The object's fitted sphere set (per bone for a rig), if it blocks light.
+/// Bumped whenever sphere-fit's results change, so cached fits are fitted again.
+const FIT_REVISION: u32 = 2;
+
+/// The object's sphere set, if it blocks light: read from `spheres_file`, or fitted (per
+/// bone for a rig) and cached on disk by the fingerprint of the fit's inputs.
 fn sphere_blocker(
     o: &ObjectToml,
     at: &At<'_>,
+    folder: &Path,
     mesh: &Mesh,
     rig: Option<&Rig>,
+    rest_transform: DMat4,
     kind: BlockerKind,
 ) -> Result<Option<SphereBlocker>, SceneError> {
-    Ok(if kind == BlockerKind::None {
-        None
-    } else {
-        let count = o.spheres.unwrap_or(16);
-        if !(1..=256).contains(&count) {
-            return Err(at.fail("spheres", format!("{count} is not in 1..=256")));
+    if kind == BlockerKind::None {
+        if o.spheres_file.is_some() {
+            return Err(at.fail("spheres_file", "the object blocks nothing (blocker)".into()));
         }
-        let method = match o.fit.as_deref().unwrap_or("medial") {
-            "medial" => Some(Method::Medial),
-            "variational" => Some(Method::Variational),
-            "coverage" => Some(Method::Coverage),
-            "exact" if o.mesh == "sphere" && count == 1 => None,
-            "exact" => {
-                return Err(at.fail(
-                    "fit",
-                    "\"exact\" is for mesh = \"sphere\" with spheres = 1".into(),
-                ))
-            }
-            other => {
-                return Err(at.fail(
-                    "fit",
-                    format!("unknown fit '{other}' (medial, variational, coverage, exact)"),
-                ))
-            }
-        };
-        let params = FitParams {
-            resolution: o.fit_resolution.unwrap_or(48),
-            ..FitParams::default()
-        };
-        let weights = match rig {
-            Some(r) => r.weights.clone(),
-            None => vec![vec![(0, 1.0)]; mesh.positions.len()],
-        };
-        let spheres = match (rig, method) {
-            (_, None) => Ok(vec![sphere_fit::Sphere {
-                center: DVec3::ZERO,
-                radius: o.radius.unwrap_or(0.5),
-            }]),
-            (None, Some(method)) => sphere_fit::fit(mesh, count, method, params),
-            (Some(r), Some(method)) => {
-                fit_per_bone(mesh, &r.weights, r.bone_count(), count, method, params)
-            }
+        return Ok(None);
+    }
+    let weights = match rig {
+        Some(r) => r.weights.clone(),
+        None => vec![vec![(0, 1.0)]; mesh.positions.len()],
+    };
+    let bones = rig.map_or(1, Rig::bone_count);
+    if let Some(file) = &o.spheres_file {
+        return spheres_from_file(o, at, folder, file, mesh, &weights, bones, rest_transform)
+            .map(Some);
+    }
+    let count = o.spheres.unwrap_or(16);
+    if !(1..=256).contains(&count) {
+        return Err(at.fail("spheres", format!("{count} is not in 1..=256")));
+    }
+    let fit_name = o.fit.as_deref().unwrap_or("medial");
+    let method = match fit_name {
+        "medial" => Some(Method::Medial),
+        "variational" => Some(Method::Variational),
+        "coverage" => Some(Method::Coverage),
+        "exact" if o.mesh == "sphere" && count == 1 => None,
+        "exact" => {
+            return Err(at.fail(
+                "fit",
+                "\"exact\" is for mesh = \"sphere\" with spheres = 1".into(),
+            ))
         }
-        .map_err(|e| at.fail("spheres", e.to_string()))?;
+        other => {
+            return Err(at.fail(
+                "fit",
+                format!("unknown fit '{other}' (medial, variational, coverage, exact)"),
+            ))
+        }
+    };
+    let params = FitParams {
+        resolution: o.fit_resolution.unwrap_or(48),
+        ..FitParams::default()
+    };
+    let Some(method) = method else {
+        let spheres = vec![sphere_fit::Sphere {
+            center: DVec3::ZERO,
+            radius: o.radius.unwrap_or(0.5),
+        }];
         let bindings = sphere_fit::bind(mesh, &weights, &spheres)
             .map_err(|e| at.fail("spheres", e.to_string()))?;
-        Some(SphereBlocker { spheres, bindings })
-    })
+        return Ok(Some(SphereBlocker { spheres, bindings }));
+    };
+    // The fit's inputs, fingerprinted: a cached fit is used only for the same inputs.
+    let mut inputs: Vec<u8> = Vec::new();
+    for p in &mesh.positions {
+        p.to_array()
+            .iter()
+            .for_each(|c| inputs.extend(c.to_le_bytes()));
+    }
+    mesh.triangles
+        .iter()
+        .flatten()
+        .for_each(|i| inputs.extend(i.to_le_bytes()));
+    for list in &weights {
+        for (b, w) in list {
+            inputs.extend(b.to_le_bytes());
+            inputs.extend(w.to_le_bytes());
+        }
+    }
+    for v in [
+        count as u64,
+        params.resolution as u64,
+        params.seed,
+        bones as u64,
+        FIT_REVISION as u64,
+    ] {
+        inputs.extend(v.to_le_bytes());
+    }
+    inputs.extend(fit_name.as_bytes());
+    let key = sphere_file::fingerprint(&inputs);
+    let cache = sphere_file::cache_path(&key);
+    if let Some(file) = cache
+        .as_deref()
+        .filter(|p| p.exists())
+        .and_then(|p| SphereFile::read(p).ok())
+        .filter(|f| f.source.fnv1a64 == key && f.spheres.len() == count)
+    {
+        if let Some(bindings) = file.bindings() {
+            return Ok(Some(SphereBlocker {
+                spheres: file.spheres(),
+                bindings,
+            }));
+        }
+    }
+    let spheres = match rig {
+        None => sphere_fit::fit(mesh, count, method, params),
+        Some(r) => sphere_fit::skin::fit_per_bone(mesh, &r.weights, bones, count, method, params),
+    }
+    .map_err(|e| at.fail("spheres", e.to_string()))?;
+    let bindings = sphere_fit::bind(mesh, &weights, &spheres)
+        .map_err(|e| at.fail("spheres", e.to_string()))?;
+    if let Some(path) = cache {
+        // The cache is an optimisation: a folder that cannot be written only costs a fit.
+        let source = sphere_file::Source {
+            path: format!("{} ({})", at.prefix, o.mesh),
+            fnv1a64: key,
+        };
+        let file = SphereFile::new(
+            source,
+            fit_name,
+            params.resolution,
+            params.seed,
+            &spheres,
+            Some(&bindings),
+        );
+        let written = std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))
+            .map_err(|e| e.to_string())
+            .and_then(|_| file.write(&path));
+        if let Err(e) = written {
+            eprintln!("prt: warning: sphere cache {}: {e}", path.display());
+        }
+    }
+    Ok(Some(SphereBlocker { spheres, bindings }))
+}
+
+/// A `prt fit` file's spheres for an object whose mesh is that file's source: its
+/// fingerprint must match the mesh file's bytes; spheres follow the object's rest transform;
+/// the file's bindings are used when it has them (bones checked), else the object's weights.
+#[allow(clippy::too_many_arguments)]
+fn spheres_from_file(
+    o: &ObjectToml,
+    at: &At<'_>,
+    folder: &Path,
+    file: &str,
+    mesh: &Mesh,
+    weights: &[Vec<(u32, f64)>],
+    bones: usize,
+    rest_transform: DMat4,
+) -> Result<SphereBlocker, SceneError> {
+    if o.spheres.is_some() || o.fit.is_some() || o.fit_resolution.is_some() {
+        return Err(at.fail(
+            "spheres_file",
+            "give spheres_file or spheres / fit / fit_resolution, not both".into(),
+        ));
+    }
+    if !(o.mesh.ends_with(".obj") || is_gltf(&o.mesh)) {
+        return Err(at.fail(
+            "spheres_file",
+            "needs a mesh file (.obj, .gltf, .glb) to check the spheres were fitted to it".into(),
+        ));
+    }
+    let mesh_path = folder.join(&o.mesh);
+    let mesh_bytes = std::fs::read(&mesh_path)
+        .map_err(|e| at.fail("mesh", format!("{}: {e}", mesh_path.display())))?;
+    let read = SphereFile::read(&folder.join(file)).map_err(|e| at.fail("spheres_file", e))?;
+    let expected = sphere_file::fingerprint(&mesh_bytes);
+    if read.source.fnv1a64 != expected {
+        return Err(at.fail(
+            "spheres_file",
+            format!(
+                "{file} was fitted to '{}' (fnv1a64 {}), not to this mesh {} (fnv1a64 {expected})",
+                read.source.path,
+                read.source.fnv1a64,
+                mesh_path.display()
+            ),
+        ));
+    }
+    let scale = rest_transform.x_axis.truncate().length();
+    let spheres: Vec<sphere_fit::Sphere> = read
+        .spheres()
+        .into_iter()
+        .map(|s| sphere_fit::Sphere {
+            center: rest_transform.transform_point3(s.center),
+            radius: s.radius * scale,
+        })
+        .collect();
+    let bindings = match read.bindings() {
+        Some(bindings) => {
+            if let Some(k) = bindings
+                .iter()
+                .position(|b| b.bones.iter().any(|(bone, _)| *bone as usize >= bones))
+            {
+                return Err(at.fail(
+                    "spheres_file",
+                    format!("bindings[{k}] names a bone beyond the object's {bones}"),
+                ));
+            }
+            bindings
+        }
+        None => sphere_fit::bind(mesh, weights, &spheres)
+            .map_err(|e| at.fail("spheres_file", e.to_string()))?,
+    };
+    Ok(SphereBlocker { spheres, bindings })
 }
 
 fn axis_angle(r: [f64; 4]) -> Option<DQuat> {
@@ -1094,88 +1257,4 @@ fn track(
             Ok(Track { keys })
         }
     }
-}
-
-/// Fits a rigged mesh part by part: triangles go to the bone with most weight over their
-/// corners, and each part gets spheres in proportion to its elongation (longest over
-/// shortest side of its bounding box; at least one). A single fit over the whole body puts
-/// its spheres where the volume is (the torso) and leaves thin limbs uncovered, so their
-/// shadows would not follow their bones.
-fn fit_per_bone(
-    mesh: &Mesh,
-    weights: &[Vec<(u32, f64)>],
-    bones: usize,
-    count: usize,
-    method: Method,
-    params: FitParams,
-) -> Result<Vec<sphere_fit::Sphere>, sphere_fit::FitError> {
-    let mut parts: Vec<Vec<[u32; 3]>> = vec![Vec::new(); bones];
-    for t in &mesh.triangles {
-        let mut totals = vec![0.0; bones];
-        for &v in t {
-            for &(b, w) in &weights[v as usize] {
-                totals[b as usize] += w;
-            }
-        }
-        let best = (0..bones)
-            .max_by(|&a, &b| totals[a].total_cmp(&totals[b]))
-            .unwrap_or(0);
-        parts[best].push(*t);
-    }
-    let parts: Vec<Mesh> = parts
-        .into_iter()
-        .filter(|p| p.len() >= 4)
-        .map(|triangles| {
-            let mut remap = std::collections::HashMap::new();
-            let mut positions = Vec::new();
-            let triangles = triangles
-                .iter()
-                .map(|t| {
-                    t.map(|v| {
-                        *remap.entry(v).or_insert_with(|| {
-                            positions.push(mesh.positions[v as usize]);
-                            positions.len() as u32 - 1
-                        })
-                    })
-                })
-                .collect();
-            Mesh {
-                positions,
-                triangles,
-            }
-        })
-        .collect();
-    if parts.is_empty() || count < parts.len() {
-        return sphere_fit::fit(mesh, count, method, params);
-    }
-    let elongation: Vec<f64> = parts
-        .iter()
-        .map(|p| {
-            let (lo, hi) = p.bounds().expect("a part has vertices");
-            let side = hi - lo;
-            side.max_element()
-                / side
-                    .min_element()
-                    .max(1e-9 * side.max_element())
-                    .max(1e-300)
-        })
-        .collect();
-    let total: f64 = elongation.iter().sum();
-    // Largest remainder, at least one sphere per part.
-    let spare = (count - parts.len()) as f64;
-    let shares: Vec<f64> = elongation.iter().map(|e| spare * e / total).collect();
-    let mut counts: Vec<usize> = shares.iter().map(|s| 1 + s.floor() as usize).collect();
-    let mut order: Vec<usize> = (0..parts.len()).collect();
-    order.sort_by(|&a, &b| {
-        (shares[b] - shares[b].floor()).total_cmp(&(shares[a] - shares[a].floor()))
-    });
-    let assigned: usize = counts.iter().sum();
-    for &k in order.iter().take(count - assigned) {
-        counts[k] += 1;
-    }
-    let mut spheres = Vec::with_capacity(count);
-    for (part, n) in parts.iter().zip(counts) {
-        spheres.extend(sphere_fit::fit(part, n, method, params)?);
-    }
-    Ok(spheres)
 }

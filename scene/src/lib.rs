@@ -23,6 +23,7 @@ pub mod animation;
 pub mod builtin;
 pub mod format;
 pub mod method;
+pub mod sphere_file;
 pub mod stiff;
 
 use glam::{DMat4, DQuat, DVec3, DVec4};

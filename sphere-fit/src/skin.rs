@@ -109,3 +109,87 @@ pub fn pose(rest: &[Sphere], bindings: &[Binding], bones: &[DMat4]) -> Vec<Spher
         })
         .collect()
 }
+
+/// Fits a rigged mesh part by part: triangles go to the bone with most weight over their
+/// corners, and each part gets spheres in proportion to its elongation (longest over
+/// shortest side of its bounding box; at least one). A single fit over the whole body puts
+/// its spheres where the volume is (the torso) and leaves thin limbs uncovered, so their
+/// shadows would not follow their bones.
+pub fn fit_per_bone(
+    mesh: &Mesh,
+    weights: &[Vec<(u32, f64)>],
+    bones: usize,
+    count: usize,
+    method: crate::Method,
+    params: crate::FitParams,
+) -> Result<Vec<Sphere>, FitError> {
+    let mut parts: Vec<Vec<[u32; 3]>> = vec![Vec::new(); bones];
+    for t in &mesh.triangles {
+        let mut totals = vec![0.0; bones];
+        for &v in t {
+            for &(b, w) in &weights[v as usize] {
+                totals[b as usize] += w;
+            }
+        }
+        let best = (0..bones)
+            .max_by(|&a, &b| totals[a].total_cmp(&totals[b]))
+            .unwrap_or(0);
+        parts[best].push(*t);
+    }
+    let parts: Vec<Mesh> = parts
+        .into_iter()
+        .filter(|p| p.len() >= 4)
+        .map(|triangles| {
+            let mut remap = std::collections::HashMap::new();
+            let mut positions = Vec::new();
+            let triangles = triangles
+                .iter()
+                .map(|t| {
+                    t.map(|v| {
+                        *remap.entry(v).or_insert_with(|| {
+                            positions.push(mesh.positions[v as usize]);
+                            positions.len() as u32 - 1
+                        })
+                    })
+                })
+                .collect();
+            Mesh {
+                positions,
+                triangles,
+            }
+        })
+        .collect();
+    if parts.is_empty() || count < parts.len() {
+        return crate::fit(mesh, count, method, params);
+    }
+    let elongation: Vec<f64> = parts
+        .iter()
+        .map(|p| {
+            let (lo, hi) = p.bounds().expect("a part has vertices");
+            let side = hi - lo;
+            side.max_element()
+                / side
+                    .min_element()
+                    .max(1e-9 * side.max_element())
+                    .max(1e-300)
+        })
+        .collect();
+    let total: f64 = elongation.iter().sum();
+    // Largest remainder, at least one sphere per part.
+    let spare = (count - parts.len()) as f64;
+    let shares: Vec<f64> = elongation.iter().map(|e| spare * e / total).collect();
+    let mut counts: Vec<usize> = shares.iter().map(|s| 1 + s.floor() as usize).collect();
+    let mut order: Vec<usize> = (0..parts.len()).collect();
+    order.sort_by(|&a, &b| {
+        (shares[b] - shares[b].floor()).total_cmp(&(shares[a] - shares[a].floor()))
+    });
+    let assigned: usize = counts.iter().sum();
+    for &k in order.iter().take(count - assigned) {
+        counts[k] += 1;
+    }
+    let mut spheres = Vec::with_capacity(count);
+    for (part, n) in parts.iter().zip(counts) {
+        spheres.extend(crate::fit(part, n, method, params)?);
+    }
+    Ok(spheres)
+}
