@@ -41,7 +41,7 @@ pub enum BakeCommand {
 
 #[derive(Args)]
 pub struct OofArgs {
-    /// The mesh (OBJ).
+    /// The mesh (OBJ, or glTF / GLB in its rest pose).
     mesh: PathBuf,
     /// SH order.
     #[arg(long, default_value_t = 4, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help())]
@@ -65,7 +65,7 @@ pub struct OofArgs {
 
 #[derive(Args)]
 pub struct TransferArgs {
-    /// The mesh (OBJ).
+    /// The mesh (OBJ, or glTF / GLB in its rest pose).
     mesh: PathBuf,
     /// SH order.
     #[arg(long, default_value_t = 4, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help())]

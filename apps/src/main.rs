@@ -90,6 +90,10 @@ fn is_input_error(error: &anyhow::Error) -> bool {
             || e.is::<sphere_fit::FitError>()
             || e.is::<field_bake::FormatError>()
             || e.is::<sh_core::ShError>()
+            || matches!(
+                e.downcast_ref::<runtime::RuntimeError>(),
+                Some(runtime::RuntimeError::Scene(_))
+            )
     })
 }
 

@@ -288,6 +288,9 @@ fn print_setup<B: Backend>(
             runtime::fields::Provenance::Cached(path) => {
                 println!("field of '{name}': cached {}", path.display())
             }
+            runtime::fields::Provenance::File(path) => {
+                println!("field of '{name}': field_file {}", path.display())
+            }
             runtime::fields::Provenance::Baked { rejected: None } => {
                 println!("field of '{name}': baked")
             }

@@ -18,6 +18,8 @@ use sphere_fit::Mesh;
 pub enum Provenance {
     /// Read from this cache file.
     Cached(PathBuf),
+    /// Read from the object's `field_file`.
+    File(PathBuf),
     /// Baked now; `Some(reason)` when a cached file was there and was rejected.
     Baked {
         /// Why a cached file was rejected, if there was one.

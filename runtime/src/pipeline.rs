@@ -473,7 +473,7 @@ impl<B: Backend> FieldStage<B> {
         scene: &Scene,
         layout: &Layout,
         set: &ShellSet<B>,
-    ) -> Result<TransferPart<B>, BackendError> {
+    ) -> Result<TransferPart<B>, RuntimeError> {
         let order = scene.order;
         let n = order * order;
         let v = layout.vertices;
@@ -484,16 +484,22 @@ impl<B: Backend> FieldStage<B> {
                 continue;
             }
             let member = set.member_of(o).expect("a field blocker has a field");
-            let bake = field_bake::transfer::bake_transfer(
-                &object.mesh,
-                order,
-                field_bake::transfer::TransferKind::Shadowed,
-                TRANSFER_RAYS,
-                o as u64,
-            );
+            let baked: Vec<f64> = match &object.baked.transfer {
+                Some(path) => read_transfer_file(object, path, order)?,
+                None => {
+                    field_bake::transfer::bake_transfer(
+                        &object.mesh,
+                        order,
+                        field_bake::transfer::TransferKind::Shadowed,
+                        TRANSFER_RAYS,
+                        o as u64,
+                    )
+                    .transfer
+                }
+            };
             let first = layout.vertex_offsets[o];
             // Baked with the diffuse 1/pi, which shading applies itself.
-            for (k, value) in bake.transfer.iter().enumerate() {
+            for (k, value) in baked.iter().enumerate() {
                 transfer[first * n + k] = (*value * std::f64::consts::PI) as f32;
             }
             let slot = (member * sh_core::rotation::block_offset(order)) as u32;
@@ -961,4 +967,54 @@ pub fn raster_pass(scene: &Scene) -> RasterPass {
         view_projection: m.map(|x| x as f32),
         clear: [0.0; 3],
     }
+}
+
+/// A `transfer_file`: a `prt bake transfer` file of the object's mesh file at the runtime's
+/// order, shadowed, one transfer vector per vertex.
+fn read_transfer_file(
+    object: &scene::Object,
+    path: &std::path::Path,
+    order: usize,
+) -> Result<Vec<f64>, RuntimeError> {
+    use field_bake::format::{BakeFile, Kind};
+    let fail = |reason: String| {
+        RuntimeError::Scene(format!(
+            "object '{}': transfer_file {}: {reason}",
+            object.name,
+            path.display()
+        ))
+    };
+    let file = BakeFile::read(path, Kind::Transfer, Some(order as u32))
+        .map_err(|e| fail(e.to_string()))?;
+    if Some(file.source_hash) != object.baked.mesh_fnv1a64 {
+        return Err(fail(format!(
+            "baked from another mesh (source hash {:016x}, the mesh file's is {:016x})",
+            file.source_hash,
+            object.baked.mesh_fnv1a64.unwrap_or(0)
+        )));
+    }
+    let vertices = object.mesh.positions.len();
+    if file.dims[0] as usize != vertices {
+        return Err(fail(format!(
+            "{} vertices, the mesh has {vertices}",
+            file.dims[0]
+        )));
+    }
+    let shadowed = file.section("shadowed").map(|s| s.to_f64());
+    if shadowed.as_deref() != Some(&[1.0][..]) {
+        return Err(fail(
+            "unshadowed transfer (bake it without --unshadowed: the receiver shadows itself)"
+                .into(),
+        ));
+    }
+    let transfer = file
+        .section("transfer")
+        .ok_or_else(|| fail("no 'transfer' section".into()))?
+        .to_f64();
+    if transfer.len() != vertices * order * order || transfer.iter().any(|v| !v.is_finite()) {
+        return Err(fail(
+            "the transfer section is not one finite vector per vertex".into(),
+        ));
+    }
+    Ok(transfer)
 }

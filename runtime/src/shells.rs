@@ -53,7 +53,13 @@ impl<B: Backend> ShellSet<B> {
             let (Some(radiance), Some(params)) = (select(object), object.field) else {
                 continue;
             };
-            let (field, source) = cache.field(&object.mesh, order, params, radiance);
+            let (field, source) = match &object.baked.field {
+                Some(path) => (
+                    read_field_file(object, path, order, radiance.is_some())?,
+                    Provenance::File(path.clone()),
+                ),
+                None => cache.field(&object.mesh, order, params, radiance),
+            };
             provenance.push((object.name.clone(), source));
             members.push(Member {
                 object: o,
@@ -160,4 +166,36 @@ impl<B: Backend> ShellSet<B> {
         }
         Ok(())
     }
+}
+
+/// A `field_file`: a `prt bake oof` (or `srf`) file of the object's mesh file at the
+/// runtime's order, with as many samples as the object's shells need.
+fn read_field_file(
+    object: &Object,
+    path: &std::path::Path,
+    order: usize,
+    radiance: bool,
+) -> Result<field_bake::oof::ShellField, RuntimeError> {
+    use field_bake::format::{BakeFile, Kind};
+    let fail = |reason: String| {
+        RuntimeError::Scene(format!(
+            "object '{}': field_file {}: {reason}",
+            object.name,
+            path.display()
+        ))
+    };
+    let kind = if radiance {
+        Kind::RadianceField
+    } else {
+        Kind::OcclusionField
+    };
+    let file = BakeFile::read(path, kind, Some(order as u32)).map_err(|e| fail(e.to_string()))?;
+    if Some(file.source_hash) != object.baked.mesh_fnv1a64 {
+        return Err(fail(format!(
+            "baked from another mesh (source hash {:016x}, the mesh file's is {:016x})",
+            file.source_hash,
+            object.baked.mesh_fnv1a64.unwrap_or(0)
+        )));
+    }
+    field_bake::oof::ShellField::from_file(&file).map_err(|e| fail(e.to_string()))
 }

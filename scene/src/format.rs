@@ -68,6 +68,11 @@
 //!                      # sphere blocks as its own sphere (with spheres = 1)
 //! fit_resolution = 48  # sample grid of the fit (default 48)
 //! self_shadow = true   # its own spheres shadow it (needs blocker = "spheres")
+//! transfer_file = "bunny.prtbake"  # a rigid self-shadowing field blocker: its `prt bake
+//!                      # transfer` file instead of the set-up bake (same order, shadowed)
+//! field_file = "bunny.oof"  # a field blocker's `prt bake oof` file (a light's `prt bake
+//!                      # srf`) instead of the set-up bake; both are checked at set-up for
+//!                      # kind, order and source (the FNV-1a 64 of this object's mesh file)
 //! rig = "humanoid"     # the built-in skeleton; weights are computed from bone distance
 //! clip = "walk"        # walk | rest, or give `[[object.pose]]` keys instead; for a glTF:
 //!                      # a clip of the file by name or index (default: its rest pose)
@@ -104,8 +109,8 @@ use crate::animation::{BoneKey, Clip, Track, TransformKey};
 use crate::builtin::{self, degrees_to_quat};
 use crate::sphere_file::{self, SphereFile};
 use crate::{
-    circle_walk, Albedo, Animator, BlockerKind, Camera, Culling, GltfRig, Light, LightWindow,
-    Object, Overlap, Rig, Scene, SceneError, SphereBlocker,
+    circle_walk, Albedo, Animator, BakedFiles, BlockerKind, Camera, Culling, GltfRig, Light,
+    LightWindow, Object, Overlap, Rig, Scene, SceneError, SphereBlocker,
 };
 
 #[derive(Deserialize)]
@@ -200,6 +205,8 @@ struct ObjectToml {
     blocker: Option<String>,
     spheres: Option<usize>,
     spheres_file: Option<String>,
+    transfer_file: Option<String>,
+    field_file: Option<String>,
     fit: Option<String>,
     fit_resolution: Option<usize>,
     self_shadow: Option<bool>,
@@ -589,6 +596,7 @@ fn object(
             "needs blocker = \"spheres\" or \"field\" (its own spheres cast the shadow)".into(),
         ));
     }
+    let baked = baked_files(o, &at, folder, kind, field.is_some())?;
     let normals = match &asset {
         // The file's normals (flat-shaded parts keep their creases), turned like the mesh.
         Some(asset) => {
@@ -614,6 +622,72 @@ fn object(
         field,
         track,
         rig,
+        baked,
+    })
+}
+
+/// The object's `transfer_file` and `field_file`, where they apply.
+fn baked_files(
+    o: &ObjectToml,
+    at: &At<'_>,
+    folder: &Path,
+    kind: BlockerKind,
+    has_field: bool,
+) -> Result<BakedFiles, SceneError> {
+    if o.transfer_file.is_none() && o.field_file.is_none() {
+        return Ok(BakedFiles::default());
+    }
+    let key = if o.transfer_file.is_some() {
+        "transfer_file"
+    } else {
+        "field_file"
+    };
+    if !(o.mesh.ends_with(".obj") || is_gltf(&o.mesh)) {
+        return Err(at.fail(
+            key,
+            "needs a mesh file (.obj, .gltf, .glb): the bake's source is checked against it".into(),
+        ));
+    }
+    if o.mesh_scale.is_some() || o.mesh_turn_deg.is_some() {
+        return Err(at.fail(
+            key,
+            "a bake is of the mesh as its file has it: not with mesh_scale or mesh_turn_deg".into(),
+        ));
+    }
+    if o.transfer_file.is_some() && !(kind == BlockerKind::Field && o.self_shadow == Some(true)) {
+        return Err(at.fail(
+            "transfer_file",
+            "only a rigid self-shadowing receiver (blocker = \"field\", self_shadow = true) \
+             is shaded by baked transfer"
+                .into(),
+        ));
+    }
+    if o.field_file.is_some() && !has_field {
+        return Err(at.fail(
+            "field_file",
+            "only a rigid field blocker or a local light has a field".into(),
+        ));
+    }
+    let mesh_path = folder.join(&o.mesh);
+    let bytes = std::fs::read(&mesh_path)
+        .map_err(|e| at.fail("mesh", format!("{}: {e}", mesh_path.display())))?;
+    let existing =
+        |key: &str, file: &Option<String>| -> Result<Option<std::path::PathBuf>, SceneError> {
+            file.as_ref()
+                .map(|f| {
+                    let path = folder.join(f);
+                    if path.is_file() {
+                        Ok(path)
+                    } else {
+                        Err(at.fail(key, format!("{}: no such file", path.display())))
+                    }
+                })
+                .transpose()
+        };
+    Ok(BakedFiles {
+        transfer: existing("transfer_file", &o.transfer_file)?,
+        field: existing("field_file", &o.field_file)?,
+        mesh_fnv1a64: Some(field_bake::format::fnv1a64(&bytes)),
     })
 }
 

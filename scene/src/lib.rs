@@ -322,6 +322,21 @@ pub struct Object {
     pub track: Track,
     /// Skeleton, clip and weights of a skinned object.
     pub rig: Option<Rig>,
+    /// `prt bake` files to use instead of baking at set-up.
+    pub baked: BakedFiles,
+}
+
+/// `prt bake` files an object brings (`transfer_file`, `field_file`), checked by the runtime
+/// at set-up for kind, order and source: their `source_hash` must be the FNV-1a 64 of the
+/// object's mesh file.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BakedFiles {
+    /// The baked shadowed transfer of a rigid self-shadowing receiver.
+    pub transfer: Option<std::path::PathBuf>,
+    /// The occlusion field of a rigid blocker, or the source radiance field of a light.
+    pub field: Option<std::path::PathBuf>,
+    /// FNV-1a 64 of the mesh file (when a file is given).
+    pub mesh_fnv1a64: Option<u64>,
 }
 
 impl Object {
