@@ -99,16 +99,21 @@ pub fn run(args: FitArgs) -> Result<()> {
     let started = Instant::now();
     let spheres = match &skin {
         None => fit(&mesh, args.spheres, method, params),
-        Some((weights, bones)) => {
-            sphere_fit::skin::fit_per_bone(&mesh, weights, *bones, args.spheres, method, params)
-        }
+        Some(skin) => sphere_fit::skin::fit_per_bone(
+            &mesh,
+            &skin.weights,
+            skin.bones,
+            args.spheres,
+            method,
+            params,
+        ),
     }
     .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?;
     let fit_seconds = started.elapsed().as_secs_f64();
     let tree = sphere_fit::SphereTree::build(&spheres);
     let bindings = match (&args.weights, &skin) {
-        (_, Some((weights, _))) => Some(
-            sphere_fit::bind(&mesh, weights, &spheres)
+        (_, Some(skin)) => Some(
+            sphere_fit::bind(&mesh, &skin.weights, &spheres)
                 .map_err(|e| InputError(format!("{}: {e}", args.mesh.display())))?,
         ),
         (Some(path), None) => {

@@ -15,7 +15,13 @@ pub struct MeshInput {
     pub mesh: Mesh,
     pub warnings: Vec<String>,
     pub fingerprint: u64,
-    pub skin: Option<(Vec<Vec<(u32, f64)>>, usize)>,
+    pub skin: Option<Skin>,
+}
+
+/// A skinned mesh's per-vertex `(bone, weight)` lists and its bone count.
+pub struct Skin {
+    pub weights: Vec<Vec<(u32, f64)>>,
+    pub bones: usize,
 }
 
 /// An OBJ, or a glTF / GLB file (its rest pose, z-up: see gltf-import).
@@ -28,9 +34,10 @@ pub fn read_mesh(path: &Path) -> Result<MeshInput> {
         for note in &asset.notes {
             eprintln!("prt: note: {}: {note}", path.display());
         }
-        let skin = asset
-            .animated
-            .then(|| (asset.influences.clone(), asset.bones.len()));
+        let skin = asset.animated.then(|| Skin {
+            weights: asset.influences.clone(),
+            bones: asset.bones.len(),
+        });
         return Ok(MeshInput {
             mesh: asset.mesh,
             warnings: asset.notes,

@@ -287,9 +287,12 @@ struct Part {
     normals: Vec<DVec3>,
     albedo: Vec<[f64; 3]>,
     triangles: Vec<[u32; 3]>,
-    /// Per vertex `(node, offset key, weight)`.
-    influences: Vec<Vec<(usize, usize, f64)>>,
+    /// Per vertex, its influences.
+    influences: Vec<Influences>,
 }
+
+/// One vertex's `(node, offset key, weight)` triples before bones are numbered.
+type Influences = Vec<(usize, usize, f64)>;
 
 struct Builder<'a> {
     file: &'a str,
@@ -907,14 +910,13 @@ impl<'a> Builder<'a> {
     }
 
     /// The rest placement `R` and per-vertex `(node, offset, weight)` of a skinned primitive.
-    #[allow(clippy::type_complexity)]
     fn skin_influences(
         &mut self,
         primitive: &gltf::Primitive<'_>,
         element: &str,
         count: usize,
         joints: &[(usize, DMat4)],
-    ) -> Result<(DMat4, Vec<Vec<(usize, usize, f64)>>), GltfError> {
+    ) -> Result<(DMat4, Vec<Influences>), GltfError> {
         let reader = primitive.reader(|b| self.buffers.get(b));
         let mut lists: Vec<Vec<(usize, f64)>> = vec![Vec::new(); count];
         let mut sets = 0;

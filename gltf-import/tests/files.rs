@@ -406,7 +406,8 @@ fn normalised_u8_weights_and_more_than_four_influences() {
 #[test]
 fn damaged_files_name_the_element() {
     let good = two_bone("LINEAR", &[[0.0, 0.0, 0.0, 1.0], quarter_z()], &[0.0, 1.0]);
-    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>)> = vec![
+    type Damage = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(&str, Damage)> = vec![
         (
             "accessors[0]",
             Box::new(|d| d["accessors"][0]["count"] = json!(1000)),

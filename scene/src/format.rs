@@ -718,7 +718,6 @@ fn is_gltf(mesh: &str) -> bool {
 
 /// The object's mesh: a built-in shape or an OBJ file (relative to the scene's folder),
 /// validated.
-#[allow(clippy::type_complexity)]
 fn object_mesh(
     o: &ObjectToml,
     at: &At<'_>,
