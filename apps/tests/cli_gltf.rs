@@ -240,3 +240,57 @@ fn prt_fit_spheres_load_into_a_scene_by_spheres_file() {
         "{err}"
     );
 }
+
+/// A rigid glTF (no skin, no clip) is a plain object: it can block by its occlusion field
+/// (PSF) like an OBJ mesh.
+#[test]
+fn a_rigid_gltf_blocks_by_its_occlusion_field() {
+    let dir = temp_dir("gltf-rigid");
+    let cube = sphere_fit::Mesh::cuboid(glam::DVec3::splat(0.25));
+    let normals = field_bake::transfer::vertex_normals(&cube);
+    let text = gltf_import::export::to_gltf(
+        &[gltf_import::export::MeshOut {
+            name: "cube",
+            positions: &cube.positions,
+            normals: &normals,
+            albedo: vec![[0.5, 0.4, 0.3]; cube.positions.len()],
+            triangles: &cube.triangles,
+        }],
+        "cli_gltf test",
+    );
+    std::fs::write(dir.join("cube.gltf"), text).unwrap();
+    let scene = dir.join("rigid.toml");
+    std::fs::write(
+        &scene,
+        "frames = 1\n[camera]\neye = [2, -2, 1.5]\ntarget = [0, 0, 0.3]\nfov_deg = 40\nwidth = 64\nheight = 36\n\
+         [light]\nsky = \"default\"\n[[object]]\nname = \"ground\"\nmesh = \"plane\"\n\
+         [[object]]\nname = \"cube\"\nmesh = \"cube.gltf\"\nblocker = \"field\"\nfield_face = 4\n\
+         field_shells = 4\nfield_rays = 32\nspheres = 2\nfit_resolution = 16\n\
+         [[object.key]]\ntime = 0.0\ntranslate = [0, 0, 0.4]\n",
+    )
+    .unwrap();
+    let (code, out, err) = prt(&[
+        "render",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--frame",
+        "0",
+        "--out",
+        dir.join("rigid.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("cube field (psf)") && out.contains("psf on (1 fields"),
+        "{out}"
+    );
+    let loaded = scene::load(&scene).unwrap();
+    let cube_object = loaded.objects.iter().find(|o| o.name == "cube").unwrap();
+    assert!(cube_object.rig.is_none());
+    // The file's colour (COLOR_0) is the albedo; z-up survives the round trip.
+    assert_eq!(
+        cube_object.albedo.at(0),
+        [0.5f32 as f64, 0.4f32 as f64, 0.3f32 as f64]
+    );
+    let (lo, hi) = cube_object.mesh.bounds().unwrap();
+    assert!((lo.z + 0.25).abs() < 1e-6 && (hi.z - 0.25).abs() < 1e-6);
+}
