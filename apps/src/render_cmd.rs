@@ -55,6 +55,10 @@ pub struct RenderArgs {
     /// Write the last frame's receiver vertices (positions, normals, albedo, radiance) here.
     #[arg(long)]
     pub dump_vertices: Option<PathBuf>,
+    /// Wait for the device after every stage, so each stage's time includes its device
+    /// work (GPU backends otherwise record the whole frame and submit it once).
+    #[arg(long)]
+    pub sync_stages: bool,
 }
 
 /// The light an error budget is measured against.
@@ -184,7 +188,8 @@ fn render<B: Backend>(
         None => scene,
     };
     let setup = Instant::now();
-    let pipeline = FramePipeline::new(backend, scene).context("setting up the pipeline")?;
+    let mut pipeline = FramePipeline::new(backend, scene).context("setting up the pipeline")?;
+    pipeline.set_sync_stages(args.sync_stages);
     print_setup(
         backend,
         scene,
@@ -315,7 +320,10 @@ fn render_frames<B: Backend>(
     } else {
         indicatif::ProgressBar::new(frames.len() as u64)
     };
-    let mut totals = Totals::default();
+    let mut totals = Totals {
+        stages_timed: true,
+        ..Totals::default()
+    };
     if args.reference {
         println!(
             "frame  rmse full  rmse proj  max full   mean ref   ref s.e.   visible  buried  pipeline ms  reference ms"
@@ -369,6 +377,9 @@ fn render_frames<B: Backend>(
             });
         }
         totals.times.accumulate(&result.times);
+        totals.stages_timed &= result.stages_timed;
+        totals.submits.submissions += result.submits.submissions;
+        totals.submits.waits += result.submits.waits;
         totals.pairs.accumulated += result.pairs.accumulated;
         totals.pairs.culled += result.pairs.culled;
         totals.pairs.fields_multiplied += result.pairs.fields_multiplied;
@@ -384,6 +395,9 @@ fn render_frames<B: Backend>(
 #[derive(Default)]
 struct Totals {
     times: StageTimes,
+    /// Whether every frame's stage times hold their device work.
+    stages_timed: bool,
+    submits: runtime::SubmitCounts,
     pairs: PairStats,
     write_seconds: f64,
     /// Per frame with a reference: its errors, shading seconds and ray tracing seconds.
@@ -403,21 +417,35 @@ impl Totals {
     fn print(&self, frames: usize, reference_rays: usize) {
         let Totals {
             times,
+            stages_timed,
+            submits,
             pairs,
             write_seconds,
             errors,
         } = self;
         let count = frames as f64;
-        println!("\nstage            ms/frame   share");
-        for (stage, seconds) in times.iter() {
+        if *stages_timed {
+            println!("\nstage            ms/frame   share");
+            for (stage, seconds) in times.iter() {
+                println!(
+                    "{:<15} {:9.3}  {:5.1}%",
+                    stage.name(),
+                    seconds / count * 1e3,
+                    100.0 * seconds / times.total().max(1e-12)
+                );
+            }
+        } else {
             println!(
-                "{:<15} {:9.3}  {:5.1}%",
-                stage.name(),
-                seconds / count * 1e3,
-                100.0 * seconds / times.total().max(1e-12)
+                "\nstages recorded into one submission: the device's work is timed only as \
+                 a whole (--sync-stages times each stage)"
             );
         }
         println!("{:<15} {:9.3}", "total", times.total() / count * 1e3);
+        println!(
+            "device submissions per frame: {:.1}, host waits: {:.1} (the image readback included)",
+            submits.submissions as f64 / count,
+            submits.waits as f64 / count
+        );
         println!(
             "{:<15} {:9.3}  (not in total)",
             "write image",

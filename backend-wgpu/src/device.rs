@@ -1,11 +1,22 @@
 //! The Backend trait on wgpu: one device and queue, buffers with every usage the pipelines
-//! need, compute pipelines built per kernel and order on demand (cached), one submission
-//! per dispatch, readback through mapped staging buffers.
+//! need, compute pipelines built per kernel and order on demand (cached), readback through
+//! mapped staging buffers.
+//!
+//! Work is recorded, not submitted: dispatches, buffer writes and the raster pass go into
+//! one pending command encoder in program order, and the encoder is submitted only when the
+//! host needs a result (a readback, the raster image, `sync`). A frame is therefore one
+//! submission and one host wait (for its image). Each dispatch's parameter block takes its
+//! own slot of a uniform ring (at the device's uniform offset alignment), uploaded just
+//! before the submission; a write to a buffer while work is pending is a copy recorded in
+//! the encoder (from a staging buffer), so it lands after the dispatches recorded before it.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
 
-use kernel_contract::{AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass};
+use kernel_contract::{
+    AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass, SubmitCounts,
+};
+use wgpu::util::DeviceExt as _;
 
 use gpu_kernels::dispatch as kernels;
 use gpu_kernels::PARAMS_BINDING;
@@ -25,9 +36,24 @@ pub struct WgpuBackend {
     pipelines: RefCell<HashMap<(&'static str, u32), wgpu::ComputePipeline>>,
     tables: RefCell<HashMap<u32, (wgpu::Buffer, wgpu::Buffer, f32)>>,
     raster: RefCell<Option<wgpu::RenderPipeline>>,
+    /// The uniform ring of parameter blocks, [`PARAMS_SLOTS`] slots of `params_stride` bytes.
     params: wgpu::Buffer,
+    params_stride: u64,
     placeholder: wgpu::Buffer,
+    pending: RefCell<Option<Pending>>,
+    counts: Cell<SubmitCounts>,
 }
+
+/// Recorded work not yet submitted.
+struct Pending {
+    encoder: wgpu::CommandEncoder,
+    /// The parameter blocks of the recorded dispatches, slot by slot.
+    params: Vec<u8>,
+    slots: u64,
+}
+
+/// Dispatches one submission holds at most (more are split into several submissions).
+const PARAMS_SLOTS: u64 = 512;
 
 const USAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_DST)
@@ -59,9 +85,11 @@ impl WgpuBackend {
             ..Default::default()
         }))
         .map_err(device_error)?;
+        let params_stride = u64::from(device.limits().min_uniform_buffer_offset_alignment)
+            .max(kernel_contract::layout::PARAMS_BYTES as u64);
         let params = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("params"),
-            size: 32,
+            label: Some("params ring"),
+            size: params_stride * PARAMS_SLOTS,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -79,8 +107,71 @@ impl WgpuBackend {
             tables: RefCell::new(HashMap::new()),
             raster: RefCell::new(None),
             params,
+            params_stride,
             placeholder,
+            pending: RefCell::new(None),
+            counts: Cell::new(SubmitCounts::default()),
         })
+    }
+
+    /// Runs `record` on the pending encoder (started if there is none).
+    pub(crate) fn record<R>(&self, record: impl FnOnce(&mut wgpu::CommandEncoder) -> R) -> R {
+        let mut pending = self.pending.borrow_mut();
+        let pending = pending.get_or_insert_with(|| Pending {
+            encoder: self.device.create_command_encoder(&Default::default()),
+            params: Vec::new(),
+            slots: 0,
+        });
+        record(&mut pending.encoder)
+    }
+
+    /// Submits the pending work (its parameter blocks uploaded first), without waiting.
+    pub(crate) fn submit(&self) {
+        let Some(pending) = self.pending.borrow_mut().take() else {
+            return;
+        };
+        if !pending.params.is_empty() {
+            // Ordered after every earlier submission and before this one.
+            self.queue.write_buffer(&self.params, 0, &pending.params);
+        }
+        self.queue.submit([pending.encoder.finish()]);
+        let mut counts = self.counts.get();
+        counts.submissions += 1;
+        self.counts.set(counts);
+    }
+
+    /// Waits on the host for everything submitted.
+    pub(crate) fn wait(&self) -> Result<(), BackendError> {
+        let mut counts = self.counts.get();
+        counts.waits += 1;
+        self.counts.set(counts);
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(device_error)
+    }
+
+    /// The byte offset of a free parameter slot holding `block`, submitting first when the
+    /// ring is full.
+    fn params_slot(&self, block: &[u32; 8]) -> u64 {
+        if self
+            .pending
+            .borrow()
+            .as_ref()
+            .is_some_and(|p| p.slots == PARAMS_SLOTS)
+        {
+            self.submit();
+        }
+        self.record(|_| ());
+        let mut pending = self.pending.borrow_mut();
+        let pending = pending.as_mut().expect("just started");
+        let offset = pending.slots * self.params_stride;
+        pending.params.resize(offset as usize, 0);
+        pending
+            .params
+            .extend_from_slice(bytemuck::cast_slice(block));
+        pending.slots += 1;
+        offset
     }
 
     fn pipeline(&self, kernel: &Kernel) -> Result<wgpu::ComputePipeline, BackendError> {
@@ -146,39 +237,50 @@ impl WgpuBackend {
         entry
     }
 
-    fn submit_and_wait(&self, encoder: wgpu::CommandEncoder) -> Result<(), BackendError> {
-        self.queue.submit([encoder.finish()]);
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map(|_| ())
-            .map_err(device_error)
+    /// Copies of `buffers` to the host after all recorded work: one submission, one wait.
+    fn read_many(&self, buffers: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>, BackendError> {
+        let staging: Vec<wgpu::Buffer> = buffers
+            .iter()
+            .map(|(buffer, size)| {
+                let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("readback"),
+                    size: *size,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                self.record(|encoder| encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, *size));
+                staging
+            })
+            .collect();
+        self.submit();
+        let (send, receive) = std::sync::mpsc::channel();
+        for (k, s) in staging.iter().enumerate() {
+            let send = send.clone();
+            s.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+                let _ = send.send((k, r));
+            });
+        }
+        self.wait()?;
+        for _ in 0..staging.len() {
+            let (_, mapped) = receive.recv().map_err(device_error)?;
+            mapped.map_err(device_error)?;
+        }
+        staging
+            .iter()
+            .map(|s| {
+                let bytes = s
+                    .slice(..)
+                    .get_mapped_range()
+                    .map_err(device_error)?
+                    .to_vec();
+                s.unmap();
+                Ok(bytes)
+            })
+            .collect()
     }
 
     fn read_bytes(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, BackendError> {
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut encoder = self.device.create_command_encoder(&Default::default());
-        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
-        self.submit_and_wait(encoder)?;
-        let slice = staging.slice(..);
-        let (send, receive) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = send.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(device_error)?;
-        receive
-            .recv()
-            .map_err(device_error)?
-            .map_err(device_error)?;
-        let bytes = slice.get_mapped_range().map_err(device_error)?.to_vec();
-        staging.unmap();
-        Ok(bytes)
+        Ok(self.read_many(&[(buffer, size)])?.remove(0))
     }
 }
 
@@ -219,7 +321,23 @@ impl Backend for WgpuBackend {
                 buffer.words
             )));
         }
-        if !data.is_empty() {
+        if data.is_empty() {
+            return Ok(());
+        }
+        if self.pending.borrow().is_some() {
+            // After the recorded dispatches that read the old contents.
+            let staging = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("upload"),
+                    contents: bytemuck::cast_slice(data),
+                    usage: wgpu::BufferUsages::COPY_SRC,
+                });
+            let size = 4 * data.len() as u64;
+            self.record(|encoder| {
+                encoder.copy_buffer_to_buffer(&staging, 0, &buffer.buffer, 0, size)
+            });
+        } else {
             self.queue
                 .write_buffer(&buffer.buffer, 0, bytemuck::cast_slice(data));
         }
@@ -250,11 +368,7 @@ impl Backend for WgpuBackend {
         }
         let pipeline = self.pipeline(kernel)?;
         let (log_table, ol_table, inside_dc) = self.tables(kernels::module_order(kernel));
-        self.queue.write_buffer(
-            &self.params,
-            0,
-            bytemuck::cast_slice(&kernel.params_block(items, inside_dc)?),
-        );
+        let params_offset = self.params_slot(&kernel.params_block(items, inside_dc)?);
         // Slot k is binding k; an optional binding left out gets the placeholder.
         let mut entries: Vec<wgpu::BindGroupEntry> = dispatch
             .slots()
@@ -268,7 +382,11 @@ impl Backend for WgpuBackend {
             .collect();
         entries.push(wgpu::BindGroupEntry {
             binding: PARAMS_BINDING,
-            resource: self.params.as_entire_binding(),
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &self.params,
+                offset: params_offset,
+                size: std::num::NonZeroU64::new(kernel_contract::layout::PARAMS_BYTES as u64),
+            }),
         });
         if let Some(table) = kernel.table() {
             let buffer = if table == LOG_TABLE {
@@ -287,14 +405,12 @@ impl Backend for WgpuBackend {
             layout: &pipeline.get_bind_group_layout(0),
             entries: &entries,
         });
-        let mut encoder = self.device.create_command_encoder(&Default::default());
-        {
+        self.record(|encoder| {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &group, &[]);
             pass.dispatch_workgroups(items.div_ceil(64), 1, 1);
-        }
-        self.queue.submit([encoder.finish()]);
+        });
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(BackendError::Bindings {
                 kernel: kernel.name(),
@@ -316,10 +432,24 @@ impl Backend for WgpuBackend {
     }
 
     fn sync(&self) -> Result<(), BackendError> {
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map(|_| ())
-            .map_err(device_error)
+        self.submit();
+        self.wait()
+    }
+
+    fn read_buffers(&self, buffers: &[&WgpuBuffer]) -> Result<Vec<Vec<u32>>, BackendError> {
+        let sized: Vec<(&wgpu::Buffer, u64)> = buffers
+            .iter()
+            .map(|b| (&b.buffer, 4 * b.words as u64))
+            .collect();
+        Ok(self
+            .read_many(&sized)?
+            .iter()
+            .map(|bytes| bytemuck::cast_slice(bytes).to_vec())
+            .collect())
+    }
+
+    fn submit_counts(&self) -> SubmitCounts {
+        self.counts.get()
     }
 }
 

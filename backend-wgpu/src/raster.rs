@@ -91,6 +91,7 @@ pub(crate) fn draw(
         usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
+    // A fresh buffer: the queue's write lands before the pending work, none of which reads it.
     backend
         .queue()
         .write_buffer(&camera, 0, bytemuck::cast_slice(&pass.view_projection));
@@ -124,8 +125,7 @@ pub(crate) fn draw(
     });
     let color_view = color.create_view(&Default::default());
     let depth_view = depth.create_view(&Default::default());
-    let mut encoder = device.create_command_encoder(&Default::default());
-    {
+    backend.record(|encoder| {
         let mut render = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("raster"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -161,25 +161,25 @@ pub(crate) fn draw(
             wgpu::IndexFormat::Uint32,
         );
         render.draw_indexed(0..3 * triangles, 0, 0..1);
-    }
-    encoder.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo {
-            texture: &color,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        wgpu::TexelCopyBufferInfo {
-            buffer: &readback,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded),
-                rows_per_image: Some(height),
+        drop(render);
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
             },
-        },
-        extent,
-    );
-    backend.queue().submit([encoder.finish()]);
+            wgpu::TexelCopyBufferInfo {
+                buffer: &readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded),
+                    rows_per_image: Some(height),
+                },
+            },
+            extent,
+        );
+    });
     let bytes = backend.read_raw(&readback, (padded * height) as u64)?;
     let mut image = Image {
         width: width as usize,

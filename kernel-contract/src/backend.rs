@@ -124,6 +124,25 @@ pub struct RasterPass {
     pub clear: [f32; 3],
 }
 
+/// How often a backend has submitted work to its device and waited on the host for it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SubmitCounts {
+    /// Queue submissions.
+    pub submissions: u64,
+    /// Host waits for the device (fences, polls).
+    pub waits: u64,
+}
+
+impl std::ops::Sub for SubmitCounts {
+    type Output = SubmitCounts;
+    fn sub(self, earlier: SubmitCounts) -> SubmitCounts {
+        SubmitCounts {
+            submissions: self.submissions - earlier.submissions,
+            waits: self.waits - earlier.waits,
+        }
+    }
+}
+
 /// A device that runs the pipelines' kernels.
 pub trait Backend {
     /// A buffer of 32-bit words on the device.
@@ -170,4 +189,16 @@ pub trait Backend {
 
     /// Waits for all submitted work.
     fn sync(&self) -> Result<(), BackendError>;
+
+    /// Several buffers' words after all submitted work, in one round trip where the device
+    /// allows it.
+    fn read_buffers(&self, buffers: &[&Self::Buffer]) -> Result<Vec<Vec<u32>>, BackendError> {
+        buffers.iter().map(|b| self.read_buffer(b)).collect()
+    }
+
+    /// Submissions and host waits since the backend was made (zero for a backend without a
+    /// device queue, the CPU).
+    fn submit_counts(&self) -> SubmitCounts {
+        SubmitCounts::default()
+    }
 }

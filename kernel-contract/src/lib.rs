@@ -28,6 +28,6 @@ pub mod backend;
 pub mod kernels;
 pub mod layout;
 
-pub use backend::{AdapterInfo, Backend, BackendError, Image, RasterPass};
+pub use backend::{AdapterInfo, Backend, BackendError, Image, RasterPass, SubmitCounts};
 pub use kernels::{Access, Binding, Dispatch, Element, Extent, Kernel, Presence, GPU_ORDERS};
 pub use layout::{FieldRecord, GpuStruct, FIELD_RECORD_WORDS};

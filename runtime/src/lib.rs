@@ -33,7 +33,9 @@ pub mod timing;
 
 pub use image::ImageFile;
 pub use kernel_contract::{backend, kernels};
-pub use kernel_contract::{AdapterInfo, Backend, BackendError, Dispatch, Kernel, RasterPass};
+pub use kernel_contract::{
+    AdapterInfo, Backend, BackendError, Dispatch, Kernel, RasterPass, SubmitCounts,
+};
 pub use pipeline::{FramePipeline, FrameResult, PairStats, Plan, VertexData};
 
 /// Why the runtime failed.

@@ -124,8 +124,15 @@ pub struct PairStats {
 pub struct FrameResult {
     /// The rasterised frame.
     pub image: Image,
-    /// Wall-clock time per stage.
+    /// Wall-clock time per stage: each stage's device work included when the stages were
+    /// synchronised (or the backend runs on the host); otherwise the host's recording time,
+    /// the device's work showing up where the frame waits for its image (the raster stage).
     pub times: StageTimes,
+    /// Whether [`Self::times`] holds each stage's device work (see there).
+    pub stages_timed: bool,
+    /// Submissions and host waits of the frame (its image readback included; the culling
+    /// counters' readback after it not).
+    pub submits: kernel_contract::SubmitCounts,
     /// Culling counts.
     pub pairs: PairStats,
 }
@@ -623,9 +630,17 @@ pub struct FramePipeline<B: Backend> {
     fields: Option<FieldStage<B>>,
     sources: Option<SourceStage<B>>,
     buffer_bytes: usize,
+    sync_stages: bool,
 }
 
 impl<B: Backend> FramePipeline<B> {
+    /// Whether [`Self::render`] waits for the device after every stage, so that each
+    /// stage's time includes its device work (today's timing on devices without timestamp
+    /// queries), or records the whole frame for one submission (the default).
+    pub fn set_sync_stages(&mut self, sync: bool) {
+        self.sync_stages = sync;
+    }
+
     /// Uploads the scene's static data at the scene's order and method; fields come from
     /// the cache the environment names ([`FieldCache::from_env`]).
     pub fn new(backend: &B, scene: &Scene) -> Result<Self, RuntimeError> {
@@ -698,6 +713,7 @@ impl<B: Backend> FramePipeline<B> {
             fields,
             sources,
             buffer_bytes: alloc.bytes,
+            sync_stages: false,
         })
     }
 
@@ -733,10 +749,14 @@ impl<B: Backend> FramePipeline<B> {
     ) -> Result<FrameResult, RuntimeError> {
         let mut times = StageTimes::default();
         let t = scene.time(frame);
+        let before = backend.submit_counts();
+        let sync = self.sync_stages;
         let mut stage = |stage: Stage, work: &mut dyn FnMut() -> Result<(), RuntimeError>| {
             let start = Instant::now();
             work()?;
-            backend.sync()?;
+            if sync {
+                backend.sync()?;
+            }
             times.add(stage, start.elapsed());
             Ok::<(), RuntimeError>(())
         };
@@ -762,9 +782,12 @@ impl<B: Backend> FramePipeline<B> {
             image = Some(self.raster(backend, scene)?);
             Ok(())
         })?;
+        let submits = backend.submit_counts() - before;
         Ok(FrameResult {
             image: image.expect("the raster stage ran"),
             times,
+            stages_timed: sync || submits.submissions == 0,
+            submits,
             pairs: self.pair_stats(backend)?,
         })
     }
@@ -783,10 +806,14 @@ impl<B: Backend> FramePipeline<B> {
     /// The last frame's culling counts over receiver vertices.
     fn pair_stats(&self, backend: &B) -> Result<PairStats, RuntimeError> {
         let mut pairs = PairStats::default();
-        let read = |b: Option<&B::Buffer>| b.map(|b| backend.read_buffer(b)).transpose();
-        let spheres = read(self.spheres.as_ref().map(|s| &s.stats))?;
-        let fields = read(self.fields.as_ref().map(|f| &f.stats))?;
-        let clamped = backend.read_buffer(&self.receivers.clamped)?;
+        // One round trip for the three counters.
+        let mut wanted = vec![&self.receivers.clamped];
+        wanted.extend(self.spheres.as_ref().map(|s| &s.stats));
+        wanted.extend(self.fields.as_ref().map(|f| &f.stats));
+        let mut read = backend.read_buffers(&wanted)?.into_iter();
+        let clamped = read.next().expect("read");
+        let spheres = self.spheres.as_ref().and_then(|_| read.next());
+        let fields = self.fields.as_ref().and_then(|_| read.next());
         pairs.clamped = clamped[..self.layout.vertices]
             .iter()
             .filter(|c| **c != 0)
