@@ -1,10 +1,18 @@
 //! Instance, device, memory, buffers, compute pipelines, dispatch and readback.
 //!
+//! Work is recorded into one pending command buffer, a memory barrier after every command,
+//! and submitted (then waited on) only when the host needs a result: a readback, `sync`,
+//! a buffer destroyed while work is pending, or a full parameter ring. A frame is one
+//! submission and one wait. Each dispatch's parameter block has its own slot of a
+//! host-visible uniform ring (at `minUniformBufferOffsetAlignment`), written by the host
+//! before the slot is recorded; buffer writes while work is pending are recorded
+//! (`vkCmdUpdateBuffer`), so they land in program order.
+//!
 //! Every Vulkan object is owned by a Rust value whose `Drop` destroys it, and each such value
 //! exists from the moment its first handle is created (later handles start null, which every
 //! `vkDestroy*` and `vkFree*` accepts), so an early return at any step leaks nothing.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
 use std::ffi::{c_void, CStr};
 use std::rc::Rc;
@@ -13,7 +21,9 @@ use std::sync::Mutex;
 use ash::vk;
 use gpu_kernels::dispatch as kernels;
 use kernel_contract::kernels::{LOG_TABLE, PARAMS_BINDING};
-use kernel_contract::{AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass};
+use kernel_contract::{
+    AdapterInfo, Backend, BackendError, Dispatch, Image, Kernel, RasterPass, SubmitCounts,
+};
 
 use crate::spirv;
 
@@ -68,8 +78,18 @@ pub(crate) struct Shared {
     pub(crate) memory: vk::PhysicalDeviceMemoryProperties,
     pub(crate) command_pool: vk::CommandPool,
     pub(crate) fence: vk::Fence,
+    /// Work recorded and not yet submitted (see [`Shared::record`]).
+    pending: RefCell<Option<Batch>>,
+    counts: Cell<SubmitCounts>,
     /// Dropped after the device (field order).
     instance: Instance,
+}
+
+/// A command buffer being recorded and the descriptor pools its sets came from (destroyed
+/// once the submission has completed).
+struct Batch {
+    buffer: vk::CommandBuffer,
+    pools: Vec<vk::DescriptorPool>,
 }
 
 impl Drop for Shared {
@@ -79,6 +99,13 @@ impl Drop for Shared {
         // pool and fence may be null (set-up failed before them), which destroy accepts.
         unsafe {
             let _ = self.device.device_wait_idle();
+            // Recorded work never submitted: its pools go (the command buffer goes with the
+            // command pool).
+            if let Some(batch) = self.pending.get_mut().take() {
+                for pool in batch.pools {
+                    self.device.destroy_descriptor_pool(pool, None);
+                }
+            }
             self.device.destroy_fence(self.fence, None);
             self.device.destroy_command_pool(self.command_pool, None);
             self.device.destroy_device(None);
@@ -112,78 +139,150 @@ impl Shared {
         unsafe { self.device.allocate_memory(&info, None) }.map_err(vk_error("allocate memory"))
     }
 
-    /// Records with `record` into a fresh command buffer, submits it and waits.
-    pub(crate) fn run(&self, record: impl FnOnce(vk::CommandBuffer)) -> Result<(), BackendError> {
-        let info = vk::CommandBufferAllocateInfo::default()
-            .command_pool(self.command_pool)
-            .level(vk::CommandBufferLevel::PRIMARY)
-            .command_buffer_count(1);
-        // SAFETY: the pool belongs to this device; the backend is single-threaded (it holds
-        // `Rc`s), so the pool is never used from two threads.
-        let buffers = unsafe { self.device.allocate_command_buffers(&info) }
-            .map_err(vk_error("allocate command buffer"))?;
-        let result = self.record_and_submit(buffers[0], record);
-        // SAFETY: `record_and_submit` returned after the fence wait (or before any submit),
-        // so the command buffer is not pending.
+    /// Records with `record` into the pending command buffer (begun if there is none),
+    /// followed by a barrier that makes its shader, transfer and attachment writes visible
+    /// to every later command. Nothing is submitted until [`Shared::flush`].
+    pub(crate) fn record(
+        &self,
+        record: impl FnOnce(vk::CommandBuffer),
+    ) -> Result<(), BackendError> {
+        if self.pending.borrow().is_none() {
+            let info = vk::CommandBufferAllocateInfo::default()
+                .command_pool(self.command_pool)
+                .level(vk::CommandBufferLevel::PRIMARY)
+                .command_buffer_count(1);
+            // SAFETY: the pool belongs to this device; the backend is single-threaded (it
+            // holds `Rc`s), so the pool is never used from two threads.
+            let buffer = unsafe { self.device.allocate_command_buffers(&info) }
+                .map_err(vk_error("allocate command buffer"))?[0];
+            let begin = vk::CommandBufferBeginInfo::default()
+                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+            // SAFETY: a freshly allocated primary command buffer in the initial state.
+            if let Err(e) = unsafe { self.device.begin_command_buffer(buffer, &begin) } {
+                // SAFETY: never submitted.
+                unsafe {
+                    self.device
+                        .free_command_buffers(self.command_pool, &[buffer])
+                };
+                return Err(vk_error("begin command buffer")(e));
+            }
+            *self.pending.borrow_mut() = Some(Batch {
+                buffer,
+                pools: Vec::new(),
+            });
+        }
+        let buffer = self.pending.borrow().as_ref().expect("begun above").buffer;
+        record(buffer);
+        self.barrier(
+            buffer,
+            vk::PipelineStageFlags::COMPUTE_SHADER
+                | vk::PipelineStageFlags::VERTEX_INPUT
+                | vk::PipelineStageFlags::VERTEX_SHADER
+                | vk::PipelineStageFlags::TRANSFER,
+            vk::AccessFlags::SHADER_READ
+                | vk::AccessFlags::SHADER_WRITE
+                | vk::AccessFlags::INDEX_READ
+                | vk::AccessFlags::TRANSFER_READ
+                | vk::AccessFlags::TRANSFER_WRITE,
+        );
+        Ok(())
+    }
+
+    /// Keeps `pool` until the pending work that uses its sets has completed.
+    fn keep_pool(&self, pool: vk::DescriptorPool) {
+        self.pending
+            .borrow_mut()
+            .as_mut()
+            .expect("sets are allocated for recorded work")
+            .pools
+            .push(pool);
+    }
+
+    /// Whether work is recorded and not yet submitted.
+    pub(crate) fn has_pending(&self) -> bool {
+        self.pending.borrow().is_some()
+    }
+
+    /// Submits the pending work and waits for it (nothing when nothing is pending).
+    pub(crate) fn flush(&self) -> Result<(), BackendError> {
+        let Some(batch) = self.pending.borrow_mut().take() else {
+            return Ok(());
+        };
+        let result = self.submit_and_wait(batch.buffer);
+        // SAFETY: `submit_and_wait` returned after the fence wait (or before the submit), so
+        // neither the command buffer nor the sets of these pools are in use.
         unsafe {
             self.device
-                .free_command_buffers(self.command_pool, &buffers)
-        };
+                .free_command_buffers(self.command_pool, &[batch.buffer]);
+            for pool in batch.pools {
+                self.device.destroy_descriptor_pool(pool, None);
+            }
+        }
         result
     }
 
-    fn record_and_submit(
+    fn barrier(
         &self,
         buffer: vk::CommandBuffer,
-        record: impl FnOnce(vk::CommandBuffer),
-    ) -> Result<(), BackendError> {
-        let begin = vk::CommandBufferBeginInfo::default()
-            .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-        // SAFETY: a freshly allocated primary command buffer in the initial state.
-        unsafe { self.device.begin_command_buffer(buffer, &begin) }
-            .map_err(vk_error("begin command buffer"))?;
-        record(buffer);
-        // Shader and transfer writes become visible to the host and to later commands.
+        dst_stage: vk::PipelineStageFlags,
+        dst_access: vk::AccessFlags,
+    ) {
         let barrier = vk::MemoryBarrier::default()
-            .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
-            .dst_access_mask(
-                vk::AccessFlags::HOST_READ
-                    | vk::AccessFlags::SHADER_READ
-                    | vk::AccessFlags::INDEX_READ,
-            );
-        // SAFETY: the buffer is recording, outside any render pass (`record` ends its pass).
+            .src_access_mask(
+                vk::AccessFlags::SHADER_WRITE
+                    | vk::AccessFlags::TRANSFER_WRITE
+                    | vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+            )
+            .dst_access_mask(dst_access);
+        // SAFETY: the buffer is recording, outside any render pass (recorders end their
+        // passes).
         unsafe {
             self.device.cmd_pipeline_barrier(
                 buffer,
                 vk::PipelineStageFlags::COMPUTE_SHADER
                     | vk::PipelineStageFlags::TRANSFER
                     | vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-                vk::PipelineStageFlags::HOST
-                    | vk::PipelineStageFlags::COMPUTE_SHADER
-                    | vk::PipelineStageFlags::VERTEX_INPUT
-                    | vk::PipelineStageFlags::VERTEX_SHADER,
+                dst_stage,
                 vk::DependencyFlags::empty(),
                 &[barrier],
                 &[],
                 &[],
             )
         };
+    }
+
+    fn submit_and_wait(&self, buffer: vk::CommandBuffer) -> Result<(), BackendError> {
+        // Everything written becomes visible to the host.
+        self.barrier(
+            buffer,
+            vk::PipelineStageFlags::HOST,
+            vk::AccessFlags::HOST_READ,
+        );
         // SAFETY: the buffer is recording.
         unsafe { self.device.end_command_buffer(buffer) }
             .map_err(vk_error("end command buffer"))?;
         let buffers = [buffer];
         let submit = vk::SubmitInfo::default().command_buffers(&buffers);
         // SAFETY: the buffer is executable, every resource it names lives until the wait
-        // below returns, and the fence is unsignalled (reset after every wait).
+        // below returns (buffers flush before they are destroyed), and the fence is
+        // unsignalled (reset after every wait).
         unsafe { self.device.queue_submit(self.queue, &[submit], self.fence) }
             .map_err(vk_error("queue submit"))?;
         // SAFETY: the fence belongs to this device.
         let waited = unsafe { self.device.wait_for_fences(&[self.fence], true, u64::MAX) }
             .map_err(vk_error("wait for fence"));
+        let mut counts = self.counts.get();
+        counts.submissions += 1;
+        counts.waits += 1;
+        self.counts.set(counts);
         // SAFETY: the fence's submission has completed (or the device is lost, when the
         // reset fails and says so).
         unsafe { self.device.reset_fences(&[self.fence]) }.map_err(vk_error("reset fence"))?;
         waited
+    }
+
+    pub(crate) fn counts(&self) -> SubmitCounts {
+        self.counts.get()
     }
 }
 
@@ -302,9 +401,14 @@ pub struct VulkanBuffer {
 
 impl Drop for VulkanBuffer {
     fn drop(&mut self) {
-        // SAFETY: no submission using the buffer is pending (each is waited on before its
-        // call returns); null handles from a failed creation are accepted, and an unmapped
-        // buffer is not unmapped.
+        // Recorded work may use the buffer: it completes first. A failed flush leaves
+        // nothing pending (the device is lost), so destroying is still allowed.
+        if self.shared.has_pending() {
+            let _ = self.shared.flush();
+        }
+        // SAFETY: no submission using the buffer is pending (flushed above; every
+        // submission is waited on); null handles from a failed creation are accepted, and
+        // an unmapped buffer is not unmapped.
         unsafe {
             if !self.mapped.is_null() {
                 self.shared.device.unmap_memory(self.memory);
@@ -358,7 +462,9 @@ impl VulkanBuffer {
         Ok(this)
     }
 
-    /// Replaces the leading `data.len()` words.
+    /// Replaces the leading `data.len()` words, in program order with recorded work: while
+    /// work is pending, a write of at most 64 KiB is recorded (`vkCmdUpdateBuffer`), a
+    /// larger one waits for the pending work first.
     pub(crate) fn write(&self, data: &[u32]) -> Result<(), BackendError> {
         if data.len() > self.words {
             return Err(BackendError::Device(format!(
@@ -367,20 +473,49 @@ impl VulkanBuffer {
                 self.words
             )));
         }
+        if data.is_empty() {
+            return Ok(());
+        }
+        if self.shared.has_pending() {
+            if data.len() <= UPDATE_WORDS {
+                let device = &self.shared.device;
+                return self.shared.record(|cb| {
+                    // SAFETY: outside a render pass; at most 65536 bytes, a multiple of 4, at
+                    // offset 0 of a buffer with TRANSFER_DST usage that holds them.
+                    unsafe {
+                        device.cmd_update_buffer(cb, self.buffer, 0, bytemuck::cast_slice(data))
+                    }
+                });
+            }
+            self.shared.flush()?;
+        }
         // SAFETY: the mapping holds `words >= data.len()` words; no device work reads or
-        // writes the buffer now (every submission is waited on), and host memory is
-        // coherent.
+        // writes the buffer now (nothing is pending), and host memory is coherent.
         unsafe { std::ptr::copy_nonoverlapping(data.as_ptr(), self.mapped, data.len()) };
         Ok(())
     }
 
-    /// The buffer's words.
-    pub(crate) fn read(&self) -> Vec<u32> {
+    /// Writes `block` at word `offset`, for a parameter slot no recorded work reads yet.
+    fn write_slot(&self, offset: usize, block: &[u32]) {
+        assert!(offset + block.len() <= self.words, "a slot inside the ring");
+        // SAFETY: in bounds (asserted); the caller's slot is read by no pending command, so
+        // the host may write it while other slots are in use; host memory is coherent.
+        unsafe {
+            std::ptr::copy_nonoverlapping(block.as_ptr(), self.mapped.add(offset), block.len())
+        };
+    }
+
+    /// The buffer's words, after all recorded work.
+    pub(crate) fn read(&self) -> Result<Vec<u32>, BackendError> {
+        self.shared.flush()?;
         // SAFETY: the mapping holds `words` initialised words (zeroed at creation) and no
-        // device work writes them now.
-        unsafe { std::slice::from_raw_parts(self.mapped, self.words) }.to_vec()
+        // device work writes them now (nothing is pending).
+        Ok(unsafe { std::slice::from_raw_parts(self.mapped, self.words) }.to_vec())
     }
 }
+
+/// `vkCmdUpdateBuffer` writes at most 65536 bytes.
+const UPDATE_WORDS: usize = 65536 / 4;
 
 /// One order's sphere log table, OL table and inside-sphere DC log.
 type Tables = (Rc<VulkanBuffer>, Rc<VulkanBuffer>, f32);
@@ -413,8 +548,17 @@ struct DescriptorPool<'a> {
 
 impl Drop for DescriptorPool<'_> {
     fn drop(&mut self) {
-        // SAFETY: the submission using its set has completed (`Shared::run` waits).
+        // SAFETY: dropped only before its set was recorded (an error on the way); once
+        // recorded, the pool is handed to the pending batch instead (`into_batch`).
         unsafe { self.shared.device.destroy_descriptor_pool(self.pool, None) };
+    }
+}
+
+impl DescriptorPool<'_> {
+    /// Hands the pool to the pending batch, which destroys it after the submission.
+    fn into_batch(self) {
+        let this = std::mem::ManuallyDrop::new(self);
+        this.shared.keep_pool(this.pool);
     }
 }
 
@@ -426,11 +570,18 @@ pub struct VulkanBackend {
     pipelines: RefCell<HashMap<(&'static str, u32), ComputePipeline>>,
     tables: RefCell<HashMap<u32, Tables>>,
     pub(crate) raster: RefCell<Option<crate::raster::RasterPipeline>>,
+    /// The uniform ring of parameter blocks: [`PARAMS_SLOTS`] slots of `params_stride` words.
     params: VulkanBuffer,
+    params_stride: usize,
+    /// Slots used since the last submission.
+    params_used: Cell<usize>,
     placeholder: VulkanBuffer,
     /// `maxStorageBufferRange`: every buffer may be bound as a storage buffer whole.
     max_storage_range: u64,
 }
+
+/// Dispatches one submission holds at most (more are split into several submissions).
+const PARAMS_SLOTS: usize = 512;
 
 /// Every buffer the pipelines create can be a storage buffer, the index buffer, or a copy end.
 pub(crate) const STORAGE: vk::BufferUsageFlags = vk::BufferUsageFlags::from_raw(
@@ -475,6 +626,8 @@ impl VulkanBackend {
             memory,
             command_pool: vk::CommandPool::null(),
             fence: vk::Fence::null(),
+            pending: RefCell::new(None),
+            counts: Cell::new(SubmitCounts::default()),
             instance,
         };
         let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(family);
@@ -489,7 +642,14 @@ impl VulkanBackend {
         }
         .map_err(vk_error("create fence"))?;
         let shared = Rc::new(shared);
-        let params = VulkanBuffer::new(&shared, 8, vk::BufferUsageFlags::UNIFORM_BUFFER)?;
+        let stride = (properties.limits.min_uniform_buffer_offset_alignment as usize)
+            .max(kernel_contract::layout::PARAMS_BYTES)
+            / 4;
+        let params = VulkanBuffer::new(
+            &shared,
+            stride * PARAMS_SLOTS,
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+        )?;
         let placeholder = VulkanBuffer::new(&shared, 4, STORAGE)?;
         let name = properties
             .device_name_as_c_str()
@@ -508,6 +668,8 @@ impl VulkanBackend {
             tables: RefCell::new(HashMap::new()),
             raster: RefCell::new(None),
             params,
+            params_stride: stride,
+            params_used: Cell::new(0),
             placeholder,
             max_storage_range: properties.limits.max_storage_buffer_range as u64,
         })
@@ -624,16 +786,16 @@ impl VulkanBackend {
         Ok(entry)
     }
 
-    /// Writes a descriptor set of `entries` `(binding, buffer, uniform)` and runs `record`
-    /// with it bound (descriptor pool created and destroyed around the submission).
+    /// Writes a descriptor set of `entries` and records `record` with it (the set's pool
+    /// lives until the pending work completes).
     pub(crate) fn with_descriptors(
         &self,
         set_layout: vk::DescriptorSetLayout,
-        entries: &[(u32, vk::Buffer, bool)],
+        entries: &[Descriptor],
         record: impl FnOnce(vk::CommandBuffer, vk::DescriptorSet),
     ) -> Result<(), BackendError> {
         let device = &self.shared.device;
-        let uniforms = entries.iter().filter(|e| e.2).count() as u32;
+        let uniforms = entries.iter().filter(|e| e.uniform).count() as u32;
         let storage = entries.len() as u32 - uniforms;
         let mut sizes = Vec::new();
         if storage > 0 {
@@ -666,29 +828,54 @@ impl VulkanBackend {
             .map_err(vk_error("allocate descriptor set"))?[0];
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = entries
             .iter()
-            .map(|&(_, buffer, _)| {
+            .map(|e| {
                 [vk::DescriptorBufferInfo {
-                    buffer,
-                    offset: 0,
-                    range: vk::WHOLE_SIZE,
+                    buffer: e.buffer,
+                    offset: e.offset,
+                    range: e.range,
                 }]
             })
             .collect();
         let writes: Vec<vk::WriteDescriptorSet> = entries
             .iter()
             .zip(&infos)
-            .map(|(&(binding, _, uniform), info)| {
+            .map(|(e, info)| {
                 vk::WriteDescriptorSet::default()
                     .dst_set(set)
-                    .dst_binding(binding)
-                    .descriptor_type(descriptor_type(uniform))
+                    .dst_binding(e.binding)
+                    .descriptor_type(descriptor_type(e.uniform))
                     .buffer_info(info)
             })
             .collect();
         // SAFETY: the set is not in use; each write names a binding of its layout with a
         // live buffer of the right usage.
         unsafe { device.update_descriptor_sets(&writes, &[]) };
-        self.shared.run(|cb| record(cb, set))
+        self.shared.record(|cb| record(cb, set))?;
+        pool.into_batch();
+        Ok(())
+    }
+}
+
+/// One buffer of a descriptor set.
+pub(crate) struct Descriptor {
+    pub(crate) binding: u32,
+    pub(crate) buffer: vk::Buffer,
+    /// A uniform buffer (else storage).
+    pub(crate) uniform: bool,
+    pub(crate) offset: u64,
+    pub(crate) range: u64,
+}
+
+impl Descriptor {
+    /// The whole of `buffer` at `binding`.
+    pub(crate) fn whole(binding: u32, buffer: vk::Buffer, uniform: bool) -> Self {
+        Self {
+            binding,
+            buffer,
+            uniform,
+            offset: 0,
+            range: vk::WHOLE_SIZE,
+        }
     }
 }
 
@@ -812,7 +999,7 @@ impl Backend for VulkanBackend {
     }
 
     fn read_buffer(&self, buffer: &VulkanBuffer) -> Result<Vec<u32>, BackendError> {
-        Ok(buffer.read())
+        buffer.read()
     }
 
     fn supports(&self, kernel: &Kernel) -> bool {
@@ -838,7 +1025,16 @@ impl Backend for VulkanBackend {
             None => None,
         };
         let inside_dc = tables.as_ref().map_or(0.0, |t| t.2);
-        self.params.write(&kernel.params_block(items, inside_dc)?)?;
+        let block = kernel.params_block(items, inside_dc)?;
+        if self.params_used.get() == PARAMS_SLOTS {
+            self.shared.flush()?;
+        }
+        if !self.shared.has_pending() {
+            self.params_used.set(0);
+        }
+        let slot = self.params_used.get();
+        self.params_used.set(slot + 1);
+        self.params.write_slot(slot * self.params_stride, &block);
         let (pipeline, layout, set_layout, module_bindings) = self.with_pipeline(kernel, |p| {
             (
                 p.pipeline,
@@ -863,12 +1059,19 @@ impl Backend for VulkanBackend {
                     },
                 )
             });
-        let entries: Vec<(u32, vk::Buffer, bool)> = module_bindings
+        let entries: Vec<Descriptor> = module_bindings
             .into_iter()
             .map(|(binding, uniform)| {
-                let buffer = if binding == PARAMS_BINDING {
-                    self.params.buffer
-                } else if let Some((_, buffer)) = table.filter(|(b, _)| *b == binding) {
+                if binding == PARAMS_BINDING {
+                    return Descriptor {
+                        binding,
+                        buffer: self.params.buffer,
+                        uniform,
+                        offset: (4 * slot * self.params_stride) as u64,
+                        range: kernel_contract::layout::PARAMS_BYTES as u64,
+                    };
+                }
+                let buffer = if let Some((_, buffer)) = table.filter(|(b, _)| *b == binding) {
                     buffer
                 } else {
                     slots
@@ -878,7 +1081,7 @@ impl Backend for VulkanBackend {
                         .unwrap_or(&self.placeholder)
                         .buffer
                 };
-                (binding, buffer, uniform)
+                Descriptor::whole(binding, buffer, uniform)
             })
             .collect();
         let device = &self.shared.device;
@@ -912,7 +1115,11 @@ impl Backend for VulkanBackend {
     }
 
     fn sync(&self) -> Result<(), BackendError> {
-        Ok(())
+        self.shared.flush()
+    }
+
+    fn submit_counts(&self) -> SubmitCounts {
+        self.shared.counts()
     }
 }
 

@@ -9,7 +9,7 @@ use kernel_contract::{BackendError, Image, RasterPass};
 use std::rc::Rc;
 
 use crate::device::{
-    vk_error, Layouts, ShaderModule, Shared, VulkanBackend, VulkanBuffer, STORAGE,
+    vk_error, Descriptor, Layouts, ShaderModule, Shared, VulkanBackend, VulkanBuffer, STORAGE,
 };
 
 const COLOR: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
@@ -318,14 +318,19 @@ pub(crate) fn draw(
             framebuffer: unsafe { device.create_framebuffer(&info, None) }
                 .map_err(vk_error("create framebuffer"))?,
         };
-        let camera = VulkanBuffer::new(&backend.shared, 16, vk::BufferUsageFlags::UNIFORM_BUFFER)?;
+        // TRANSFER_DST: written by a recorded update while compute work is pending.
+        let camera = VulkanBuffer::new(
+            &backend.shared,
+            16,
+            vk::BufferUsageFlags::UNIFORM_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
+        )?;
         camera.write(bytemuck::cast_slice(&pass.view_projection))?;
         let pixels = (pass.width * pass.height) as usize;
         let readback = VulkanBuffer::new(&backend.shared, 4 * pixels, STORAGE)?;
         let entries = [
-            (0, positions.buffer, false),
-            (1, colors.buffer, false),
-            (2, camera.buffer, true),
+            Descriptor::whole(0, positions.buffer, false),
+            Descriptor::whole(1, colors.buffer, false),
+            Descriptor::whole(2, camera.buffer, true),
         ];
         backend.with_descriptors(raster.set_layout(), &entries, |cb, set| {
             let clear = [
@@ -394,7 +399,7 @@ pub(crate) fn draw(
                 );
             }
         })?;
-        let words = readback.read();
+        let words = readback.read()?;
         let floats: &[f32] = bytemuck::cast_slice(&words);
         Ok(Image {
             width: pass.width as usize,
