@@ -324,7 +324,8 @@ pub(crate) struct Layouts {
 
 impl Drop for Layouts {
     fn drop(&mut self) {
-        // SAFETY: no pipeline built with them is pending (every submission is waited on);
+        // SAFETY: no pipeline built with them is pending (every submission is waited on, and
+        // the backend flushes recorded work before its pipelines go);
         // null handles (a failed creation) are accepted.
         unsafe {
             let device = &self.shared.device;
@@ -530,7 +531,8 @@ struct ComputePipeline {
 
 impl Drop for ComputePipeline {
     fn drop(&mut self) {
-        // SAFETY: no dispatch with it is pending (each is waited on).
+        // SAFETY: no dispatch with it is pending (every submission is waited on, and the
+        // backend flushes recorded work before its pipelines go).
         unsafe {
             self.layouts
                 .shared
@@ -578,6 +580,14 @@ pub struct VulkanBackend {
     placeholder: VulkanBuffer,
     /// `maxStorageBufferRange`: every buffer may be bound as a storage buffer whole.
     max_storage_range: u64,
+}
+
+impl Drop for VulkanBackend {
+    fn drop(&mut self) {
+        // Recorded work names the backend's pipelines and tables: it completes before they
+        // are destroyed. A failure here means a lost device, where nothing is pending.
+        let _ = self.shared.flush();
+    }
 }
 
 /// Dispatches one submission holds at most (more are split into several submissions).

@@ -15,10 +15,15 @@
 //!   makes writes and readback plain copies; a sub-allocator or device-local staging would be
 //!   the next step for a discrete GPU, where host-visible memory is slower to read in
 //!   shaders. Render targets use device-local memory.
-//! - Synchronisation: each dispatch and raster pass is one command buffer, submitted with a
-//!   fence that is waited on before returning; the command buffer ends with a barrier that
-//!   makes shader writes visible to the host and to later shaders. `sync` has nothing left to
-//!   wait for. Simple and correct; batching is a later optimisation.
+//! - Synchronisation: dispatches and the raster pass are recorded into one pending command
+//!   buffer, each followed by a memory barrier (shader, transfer and attachment writes to
+//!   every later read); it is submitted with a fence and waited on when the host needs a
+//!   result (a readback, `sync`, a buffer destroyed while work is pending, a full parameter
+//!   ring, the backend dropped), ending with a barrier to the host. A frame is one
+//!   submission and one wait. Parameter blocks take distinct slots of a uniform ring, so the
+//!   host writes a slot no pending command reads; buffer writes while work is pending are
+//!   recorded with `vkCmdUpdateBuffer` (up to 64 KiB; larger ones wait first), so they land in
+//!   program order.
 //! - Lifetime: the device and instance live in a shared, reference-counted part that every
 //!   buffer holds, so they are destroyed after the last buffer whatever order values are
 //!   dropped in.
@@ -37,8 +42,8 @@
 //!   positive (wgpu-hal flips the viewport instead); the conformance suite checks the image is
 //!   upright. Buffers each get their own host-visible, coherent allocation, mapped for life
 //!   (a few dozen per scene, far below `maxMemoryAllocationCount`; writes and readback are
-//!   copies); render targets are device-local. Every dispatch is one command buffer ending in a
-//!   shader/transfer-to-host barrier, submitted with a fence and waited on. The device lives in
+//!   copies); render targets are device-local. A frame is one command buffer with a barrier
+//!   after each command, submitted with a fence and waited on once. The device lives in
 //!   a reference-counted part every buffer holds, so no drop order can use a destroyed device.
 //!   Under `PRT_VULKAN_VALIDATION=1` the Khronos layer is on and every warning or error is
 //!   recorded; the suite fails on any (test-all runs it so), and a test provokes one misuse to

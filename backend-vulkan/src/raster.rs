@@ -28,8 +28,9 @@ pub(crate) struct RasterPipeline {
 
 impl Drop for RasterPipeline {
     fn drop(&mut self) {
-        // SAFETY: no raster pass is pending (each is waited on); null handles (a failed
-        // creation) are accepted. Layouts and module drop after this, in field order.
+        // SAFETY: no raster pass is pending (its image readback waited for the pending work, and
+        // the backend flushes before it is dropped); null handles (a failed creation) are accepted.
+        // Layouts and module drop after this, in field order.
         unsafe {
             self.shared.device.destroy_pipeline(self.pipeline, None);
             self.shared
@@ -190,8 +191,9 @@ struct Target {
 
 impl Drop for Target {
     fn drop(&mut self) {
-        // SAFETY: the raster pass using it has completed (each is waited on); null handles
-        // (a failed creation) are accepted.
+        // SAFETY: the raster pass using it has completed (its image readback waited for the pending
+        // work, and the backend flushes before it is dropped); null handles (a failed creation) are
+        // accepted.
         unsafe {
             let device = &self.shared.device;
             device.destroy_image_view(self.view, None);
@@ -267,7 +269,8 @@ struct Framebuffer<'a> {
 
 impl Drop for Framebuffer<'_> {
     fn drop(&mut self) {
-        // SAFETY: the render pass using it has completed (each is waited on).
+        // SAFETY: the render pass using it has completed (its image readback waited for the pending
+        // work, and the backend flushes before it is dropped).
         unsafe { self.device.destroy_framebuffer(self.framebuffer, None) };
     }
 }
