@@ -65,6 +65,23 @@ fn device_error(e: impl std::fmt::Display) -> BackendError {
 }
 
 impl WgpuBackend {
+    /// Runs on an application's own device and queue (`adapter` names them in
+    /// [`Backend::adapter_info`]). The device needs the adapter's storage-buffer limits for
+    /// large scenes; every feature the kernels use is core WebGPU.
+    pub fn from_device(
+        adapter: wgpu::AdapterInfo,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> Self {
+        Self::on(adapter, device, queue)
+    }
+
+    /// The wgpu buffer behind `buffer`, to bind in the application's own passes (a storage
+    /// buffer of 32-bit words; usage STORAGE | COPY_SRC | COPY_DST | INDEX).
+    pub fn raw_buffer(buffer: &WgpuBuffer) -> &wgpu::Buffer {
+        &buffer.buffer
+    }
+
     /// Opens the first Vulkan adapter (a GPU, or lavapipe).
     pub fn new() -> Result<Self, BackendError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
@@ -85,6 +102,10 @@ impl WgpuBackend {
             ..Default::default()
         }))
         .map_err(device_error)?;
+        Ok(Self::on(info, device, queue))
+    }
+
+    fn on(info: wgpu::AdapterInfo, device: wgpu::Device, queue: wgpu::Queue) -> Self {
         let params_stride = u64::from(device.limits().min_uniform_buffer_offset_alignment)
             .max(kernel_contract::layout::PARAMS_BYTES as u64);
         let params = device.create_buffer(&wgpu::BufferDescriptor {
@@ -99,7 +120,7 @@ impl WgpuBackend {
             usage: USAGE,
             mapped_at_creation: false,
         });
-        Ok(Self {
+        Self {
             device,
             queue,
             info,
@@ -111,7 +132,7 @@ impl WgpuBackend {
             placeholder,
             pending: RefCell::new(None),
             counts: Cell::new(SubmitCounts::default()),
-        })
+        }
     }
 
     /// Runs `record` on the pending encoder (started if there is none).
@@ -477,9 +498,5 @@ impl WgpuBackend {
         size: u64,
     ) -> Result<Vec<u8>, BackendError> {
         self.read_bytes(buffer, size)
-    }
-
-    pub(crate) fn buffer(b: &WgpuBuffer) -> &wgpu::Buffer {
-        &b.buffer
     }
 }

@@ -9,8 +9,13 @@
 //!   backend compiles each module the first time it is needed and caches the pipeline.
 //! - Constant tables (the sphere log table, the OL table) are uploaded once per order from
 //!   sh-exp's f32 tables, the same numbers the CPU backend reads.
-//! - Each dispatch is its own submission with its own bind group; `sync` waits on the device.
-//!   Simple and correct; batching is a later optimisation.
+//! - A frame is recorded, not submitted: dispatches (each with its own bind group and a slot
+//!   of a uniform ring for its parameters), buffer writes and the raster pass go into one
+//!   command encoder, submitted once when the host needs a result; `sync` submits and waits.
+//! - An application that has its own device and queue hands them in
+//!   ([`WgpuBackend::from_device`]) and binds the pipeline's buffers in its own passes
+//!   ([`WgpuBackend::raw_buffer`]); recorded work reaches its queue at the next readback or
+//!   `sync`.
 //! - Readback pads texture rows to `COPY_BYTES_PER_ROW_ALIGNMENT` inside `raster.rs` only.
 //! - The accurate exp (an f64 eigen-decomposition) is CPU-only and reported as unsupported.
 //! - File names follow the other backends': `device.rs`, `raster.rs` (the kernels are

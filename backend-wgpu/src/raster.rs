@@ -102,11 +102,11 @@ pub(crate) fn draw(
         entries: &[
             wgpu::BindGroupEntry {
                 binding: 0,
-                resource: WgpuBackend::buffer(positions).as_entire_binding(),
+                resource: WgpuBackend::raw_buffer(positions).as_entire_binding(),
             },
             wgpu::BindGroupEntry {
                 binding: 1,
-                resource: WgpuBackend::buffer(colors).as_entire_binding(),
+                resource: WgpuBackend::raw_buffer(colors).as_entire_binding(),
             },
             wgpu::BindGroupEntry {
                 binding: 2,
@@ -157,7 +157,7 @@ pub(crate) fn draw(
         render.set_pipeline(&pipeline);
         render.set_bind_group(0, &group, &[]);
         render.set_index_buffer(
-            WgpuBackend::buffer(indices).slice(..),
+            WgpuBackend::raw_buffer(indices).slice(..),
             wgpu::IndexFormat::Uint32,
         );
         render.draw_indexed(0..3 * triangles, 0, 0..1);

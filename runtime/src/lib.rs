@@ -36,7 +36,7 @@ pub use kernel_contract::{backend, kernels};
 pub use kernel_contract::{
     AdapterInfo, Backend, BackendError, Dispatch, Kernel, RasterPass, SubmitCounts,
 };
-pub use pipeline::{FramePipeline, FrameResult, PairStats, Plan, VertexData};
+pub use pipeline::{FrameBuffers, FramePipeline, FrameResult, PairStats, Plan, VertexData};
 
 /// Why the runtime failed.
 #[derive(Debug, thiserror::Error)]

@@ -137,6 +137,18 @@ pub struct FrameResult {
     pub pairs: PairStats,
 }
 
+/// A frame's device buffers, as [`FramePipeline::frame_buffers`] describes them.
+pub struct FrameBuffers<'a, Buffer> {
+    /// Posed positions, `(x, y, z, 0)` per vertex.
+    pub positions: &'a Buffer,
+    /// Posed unit normals, `(x, y, z, 0)` per vertex.
+    pub normals: &'a Buffer,
+    /// Shaded linear radiance, `(r, g, b, 0)` per vertex.
+    pub radiance: &'a Buffer,
+    /// Triangles: three u32 vertex indices each.
+    pub indices: &'a Buffer,
+}
+
 /// Per-vertex results read back from the backend, world space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VertexData {
@@ -934,6 +946,21 @@ impl<B: Backend> FramePipeline<B> {
     /// included): its device memory on a GPU.
     pub fn buffer_bytes(&self) -> usize {
         self.buffer_bytes
+    }
+
+    /// The device buffers a renderer binds to draw the last frame itself, without a
+    /// readback: four f32 per vertex each (all objects, in object order; the offsets in
+    /// [`Self::layout`]), world-space posed positions `(x, y, z, 0)`, unit normals
+    /// `(x, y, z, 0)` and shaded linear radiance `(r, g, b, 0)`; and the triangles, three
+    /// u32 vertex indices each. On the GPU backends, the frame's recorded work reaches the
+    /// device queue at the next `Backend::sync` or readback.
+    pub fn frame_buffers(&self) -> FrameBuffers<'_, B::Buffer> {
+        FrameBuffers {
+            positions: &self.skinning.points,
+            normals: &self.skinning.normals,
+            radiance: &self.receivers.radiance,
+            indices: &self.receivers.indices,
+        }
     }
 
     /// The last rendered frame's vertices (all objects, in object order).
