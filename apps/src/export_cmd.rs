@@ -116,7 +116,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
         "time_s": t,
         "units": {
             "length": "meters (scene units), z up",
-            "radiance": "linear RGB in the scene light's units (built-in sky: sun lobe peak 10, zenith sky 0.15 to 0.5)",
+            "radiance": "linear RGB in the scene light's units (built-in sky: sun lobe peak 20, sky 0.1 (zenith) to 0.4 (horizon))",
         },
         "files": {"geometry": "scene.obj", "posed_gltf": "scene.gltf", "environment": env_name, "camera": "camera.json", "spheres": "spheres.json"},
         "environment": {

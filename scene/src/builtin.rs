@@ -138,9 +138,30 @@ pub fn walk_clip(period: f64) -> Clip {
 }
 
 /// The default sky as radiance per direction (z up): a blue gradient above the horizon, a
-/// dim warm ground below, and a bright sun lobe `10 exp(16 (cos - 1))` toward
-/// `normalize(0.5, -0.35, 0.8)`.
+/// dim warm ground below, and a bright sun lobe `20 exp(24 (cos - 1))` toward
+/// `normalize(-0.7, 0.35, 0.62)` (38 degrees up). The sun stands behind the default camera's
+/// left, so shadows fall toward the camera and to its right, where it sees them, and it gives
+/// about four fifths of a horizontal surface's light, so they are plain at exposure 1
+/// (the first sky, a weaker sun behind the camera, hid its shadows behind their casters).
 pub fn sky(direction: [f64; 3]) -> [f32; 3] {
+    let sun = DVec3::new(-0.7, 0.35, 0.62).normalize();
+    let d = DVec3::from(direction);
+    let lobe = 20.0 * (24.0 * (d.dot(sun) - 1.0)).exp();
+    let base = if d.z >= 0.0 {
+        let t = d.z.sqrt();
+        DVec3::new(0.45, 0.5, 0.58).lerp(DVec3::new(0.15, 0.25, 0.5), t) * 0.7
+    } else {
+        DVec3::new(0.12, 0.11, 0.1) * 0.7
+    };
+    let c = base + DVec3::new(1.0, 0.92, 0.8) * lobe;
+    [c.x as f32, c.y as f32, c.z as f32]
+}
+
+/// The first default sky, kept as `sky = "high-sun"`: the same gradient and ground at full
+/// strength and a weaker sun lobe `10 exp(16 (cos - 1))` toward `normalize(0.5, -0.35, 0.8)`
+/// (53 degrees up). The conformance fixtures are lit by it: their geometry and tolerances
+/// were chosen under it, and a test's light must not change with the default's looks.
+pub fn high_sun_sky(direction: [f64; 3]) -> [f32; 3] {
     let sun = DVec3::new(0.5, -0.35, 0.8).normalize();
     let d = DVec3::from(direction);
     let lobe = 10.0 * (16.0 * (d.dot(sun) - 1.0)).exp();
@@ -157,6 +178,11 @@ pub fn sky(direction: [f64; 3]) -> [f32; 3] {
 /// [`sky`] as a lat-long image (the size the default scene projects from).
 pub fn sky_image() -> LatLongImage {
     LatLongImage::from_fn(512, 256, sky)
+}
+
+/// [`high_sun_sky`] as a lat-long image.
+pub fn high_sun_sky_image() -> LatLongImage {
+    LatLongImage::from_fn(512, 256, high_sun_sky)
 }
 
 /// A rotation of `degrees` about `axis`; `None` for a zero or non-finite axis.

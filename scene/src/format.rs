@@ -18,7 +18,8 @@
 //! far = 100.0
 //!
 //! [light]              # required: exactly one of `sky` and `file`
-//! sky = "default"      # the built-in sky (scene::builtin::sky)
+//! sky = "default"      # the built-in sky (scene::builtin::sky), or "high-sun" (the first
+//!                      # default, a weaker sun 53 degrees up: scene::builtin::high_sun_sky)
 //! # file = "env.hdr"   # a lat-long .hdr, .exr or .pfm (z up, row 0 at the zenith)
 //! intensity = 1.0      # radiance scale (default 1)
 //! rotate_deg = 0.0     # turn the light about z (default 0)
@@ -494,7 +495,16 @@ fn unwindowed_light(
             intensity,
             rotate,
         )),
-        (Some(sky), None) => Err(fail("sky", format!("unknown sky '{sky}' (default)"))),
+        (Some(sky), None) if sky == "high-sun" => Ok(Light::from_image(
+            "builtin high-sun sky".into(),
+            &builtin::high_sun_sky_image(),
+            intensity,
+            rotate,
+        )),
+        (Some(sky), None) => Err(fail(
+            "sky",
+            format!("unknown sky '{sky}' (default, high-sun)"),
+        )),
         (None, Some(path)) => {
             let path = folder.join(path);
             let image = LatLongImage::load(&path).map_err(|e| fail("file", e.to_string()))?;

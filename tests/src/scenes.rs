@@ -31,15 +31,16 @@ impl Edit for str {
     }
 }
 
-/// A test scene under the built-in sky.
+/// A test scene under the built-in high-sun sky (the fixtures' geometry and tolerances were
+/// chosen under it; the default sky's looks may change).
 pub fn parse(header: &str, objects: &str) -> Scene {
     parse_lit(header, 1.0, objects)
 }
 
-/// A test scene under the built-in sky scaled by `sky` (0: local lights only).
+/// A test scene under the built-in high-sun sky scaled by `sky` (0: local lights only).
 pub fn parse_lit(header: &str, sky: f64, objects: &str) -> Scene {
     let text =
-        format!("{header}\n{CAMERA}\n[light]\nsky = \"default\"\nintensity = {sky}\n{objects}");
+        format!("{header}\n{CAMERA}\n[light]\nsky = \"high-sun\"\nintensity = {sky}\n{objects}");
     scene::parse(&text, "<test scene>", Path::new(".")).expect("a valid test scene")
 }
 
