@@ -643,6 +643,8 @@ pub struct FramePipeline<B: Backend> {
     sources: Option<SourceStage<B>>,
     buffer_bytes: usize,
     sync_stages: bool,
+    /// The environment behind the geometry, per pixel ([`background`]).
+    background: Vec<[f32; 3]>,
 }
 
 impl<B: Backend> FramePipeline<B> {
@@ -726,6 +728,7 @@ impl<B: Backend> FramePipeline<B> {
             sources,
             buffer_bytes: alloc.bytes,
             sync_stages: false,
+            background: background(scene),
         })
     }
 
@@ -933,13 +936,23 @@ impl<B: Backend> FramePipeline<B> {
         scene: &Scene,
         colors: &B::Buffer,
     ) -> Result<Image, RuntimeError> {
-        Ok(backend.raster(
-            &raster_pass(scene),
+        let mut pass = raster_pass(scene);
+        pass.clear = BACKGROUND_MARK;
+        let mut image = backend.raster(
+            &pass,
             &self.skinning.points,
             colors,
             &self.receivers.indices,
             self.layout.triangles as u32,
-        )?)
+        )?;
+        // Pixels no triangle covered show the environment (on the host, so every backend
+        // composites the same background).
+        for (pixel, sky) in image.color.iter_mut().zip(&self.background) {
+            if *pixel == BACKGROUND_MARK {
+                *pixel = *sky;
+            }
+        }
+        Ok(image)
     }
 
     /// Bytes of every buffer the pipeline holds on the backend (fields and sources
@@ -1012,7 +1025,32 @@ impl<B: Backend> FramePipeline<B> {
     }
 }
 
-/// The scene camera's raster pass (black background).
+/// The clear colour of the pipeline's raster pass: no shaded radiance is negative, so a
+/// pixel of exactly this value is one no triangle covered.
+const BACKGROUND_MARK: [f32; 3] = [-1.0; 3];
+
+/// What the scene's camera sees of its environment at each pixel center (row-major, row 0
+/// at the top): the light's image itself, not its SH projection.
+pub fn background(scene: &Scene) -> Vec<[f32; 3]> {
+    let camera = &scene.camera;
+    let inverse = camera.view_projection().inverse();
+    let (w, h) = (camera.width, camera.height);
+    let mut out = Vec::with_capacity(w * h);
+    for j in 0..h {
+        for i in 0..w {
+            let x = 2.0 * (i as f64 + 0.5) / w as f64 - 1.0;
+            let y = 1.0 - 2.0 * (j as f64 + 0.5) / h as f64;
+            let near = inverse.project_point3(glam::DVec3::new(x, y, 0.0));
+            let far = inverse.project_point3(glam::DVec3::new(x, y, 1.0));
+            let d = (far - near).normalize_or(glam::DVec3::Z);
+            out.push(scene.light.image.sample(d.to_array()));
+        }
+    }
+    out
+}
+
+/// The scene camera's raster pass (black background; the pipeline's own passes show the
+/// environment behind the geometry instead, see [`background`]).
 pub fn raster_pass(scene: &Scene) -> RasterPass {
     let m = scene.camera.view_projection().to_cols_array();
     RasterPass {

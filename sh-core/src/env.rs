@@ -126,6 +126,28 @@ impl LatLongImage {
         }
     }
 
+    /// The radiance toward unit `direction`, bilinear between pixel centers (wrapping in
+    /// `phi`, clamped at the poles): what a camera sees of the environment.
+    pub fn sample(&self, direction: [f64; 3]) -> [f32; 3] {
+        let [x, y, z] = direction;
+        let theta = z.clamp(-1.0, 1.0).acos();
+        let phi = y.atan2(x).rem_euclid(2.0 * PI);
+        let u = phi / (2.0 * PI) * self.width as f64 - 0.5;
+        let v = (theta / PI * self.height as f64 - 0.5).clamp(0.0, (self.height - 1) as f64);
+        let (u0, v0) = (u.floor(), v.floor());
+        let (fu, fv) = ((u - u0) as f32, (v - v0) as f32);
+        let column = |i: f64| (i as i64).rem_euclid(self.width as i64) as usize;
+        let row = |j: f64| (j as usize).min(self.height - 1);
+        let at = |i: f64, j: f64| self.pixels[row(j) * self.width + column(i)];
+        let (a, b) = (at(u0, v0), at(u0 + 1.0, v0));
+        let (c, d) = (at(u0, v0 + 1.0), at(u0 + 1.0, v0 + 1.0));
+        [0, 1, 2].map(|k| {
+            let top = a[k] + (b[k] - a[k]) * fu;
+            let bottom = c[k] + (d[k] - c[k]) * fu;
+            top + (bottom - top) * fv
+        })
+    }
+
     /// The exact solid angle of a pixel in row `j`: `dphi (cos theta_top - cos theta_bottom)`.
     pub fn texel_solid_angle(&self, j: usize) -> f64 {
         let top = PI * j as f64 / self.height as f64;

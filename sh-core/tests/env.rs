@@ -152,3 +152,32 @@ fn bad_files_give_errors_naming_the_file() {
     assert!(LatLongImage::load(&dir.join("image.png")).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `sample` returns a pixel's value at its center, blends halfway between neighbours, and
+/// wraps across `phi = 0`.
+#[test]
+fn sample_is_bilinear_between_pixel_centers_and_wraps_in_phi() {
+    use sh_core::env::{latlong_direction, LatLongImage};
+    let (w, h) = (8, 4);
+    let image = LatLongImage {
+        width: w,
+        height: h,
+        pixels: (0..w * h)
+            .map(|k| [k as f32, (k % w) as f32, (k / w) as f32])
+            .collect(),
+    };
+    for (i, j) in [(0, 0), (3, 1), (7, 3)] {
+        let got = image.sample(latlong_direction(i, j, w, h));
+        let want = image.pixels[j * w + i];
+        for c in 0..3 {
+            assert!(
+                (got[c] - want[c]).abs() < 1e-4,
+                "({i}, {j}): {got:?} vs {want:?}"
+            );
+        }
+    }
+    // phi = 0 lies halfway between column 7 and column 0 (the wrap).
+    let theta = std::f64::consts::PI * 1.5 / h as f64;
+    let got = image.sample([theta.sin(), 0.0, theta.cos()]);
+    assert!((got[1] - 3.5).abs() < 1e-4, "{got:?}");
+}
