@@ -38,5 +38,7 @@ cargo clippy --workspace --all-targets --features prt/wgpu,prt/vulkan -- -D warn
 # PRT_ALLOW_NO_ADAPTER=1 is set (then it says so loudly).
 cargo test --workspace --all-targets
 cargo test --workspace --doc
+# Every public item's rustdoc builds without a warning (broken links included).
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 # `prt --backend wgpu|vulkan` exist only with their features: their end-to-end tests run here.
 cargo test -p prt --features wgpu,vulkan --test cli_render

@@ -400,13 +400,17 @@ fn matrix<B: Backend>(
                     continue;
                 }
                 memory::reset_peak();
-                let pipeline = match FramePipeline::new(backend, &scene) {
+                let mut pipeline = match FramePipeline::new(backend, &scene) {
                     Err(RuntimeError::Backend(e @ BackendError::TooLarge { .. })) => {
                         left_out.push(format!("{name} {method} order {order} {}: {e}", entry.name));
                         continue;
                     }
                     pipeline => pipeline?,
                 };
+                // The matrix reports every stage (and ns per pair), so GPU frames wait after
+                // each stage; `prt render` shows the one-submission frame (a few % faster on
+                // llvmpipe).
+                pipeline.set_sync_stages(true);
                 // One warm-up frame (shader compilation, first-touch), then timed frames
                 // until a quarter second has passed (at least one, at most 2 or 5).
                 pipeline.render(backend, &scene, 0)?;
