@@ -320,10 +320,7 @@ fn render_frames<B: Backend>(
     } else {
         indicatif::ProgressBar::new(frames.len() as u64)
     };
-    let mut totals = Totals {
-        stages_timed: true,
-        ..Totals::default()
-    };
+    let mut totals = Totals::default();
     if args.reference {
         println!(
             "frame  rmse full  rmse proj  max full   mean ref   ref s.e.   visible  buried  pipeline ms  reference ms"
@@ -377,7 +374,14 @@ fn render_frames<B: Backend>(
             });
         }
         totals.times.accumulate(&result.times);
-        totals.stages_timed &= result.stages_timed;
+        totals.host.accumulate(&result.host);
+        // The clock of the frames (one backend and mode: the same for all but a frame whose
+        // work was split); an untimed frame makes the table untimed.
+        totals.clock = match (totals.clock, result.clock) {
+            (None, clock) => Some(clock),
+            (Some(a), b) if a == b => Some(a),
+            _ => Some(runtime::StageClock::Untimed),
+        };
         totals.submits.submissions += result.submits.submissions;
         totals.submits.waits += result.submits.waits;
         totals.pairs.accumulated += result.pairs.accumulated;
@@ -395,8 +399,10 @@ fn render_frames<B: Backend>(
 #[derive(Default)]
 struct Totals {
     times: StageTimes,
-    /// Whether every frame's stage times hold their device work.
-    stages_timed: bool,
+    /// How the frames' stage times were taken (`None` before the first frame).
+    clock: Option<runtime::StageClock>,
+    /// The host's clock per stage (its total: the frames' wall time).
+    host: StageTimes,
     submits: runtime::SubmitCounts,
     pairs: PairStats,
     write_seconds: f64,
@@ -417,15 +423,20 @@ impl Totals {
     fn print(&self, frames: usize, reference_rays: usize) {
         let Totals {
             times,
-            stages_timed,
+            clock,
+            host,
             submits,
             pairs,
             write_seconds,
             errors,
         } = self;
         let count = frames as f64;
-        if *stages_timed {
-            println!("\nstage            ms/frame   share");
+        let clock = clock.unwrap_or(runtime::StageClock::Host);
+        if clock.per_stage() {
+            println!(
+                "\nstage            ms/frame   share   ({})",
+                clock.describe()
+            );
             for (stage, seconds) in times.iter() {
                 println!(
                     "{:<15} {:9.3}  {:5.1}%",
@@ -441,6 +452,15 @@ impl Totals {
             );
         }
         println!("{:<15} {:9.3}", "total", times.total() / count * 1e3);
+        if clock == runtime::StageClock::DeviceTimestamps {
+            println!(
+                "{:<15} {:9.3}  (host: recording {:.3}, waiting for the image {:.3})",
+                "frame wall",
+                host.total() / count * 1e3,
+                (host.total() - host[runtime::timing::Stage::Raster]) / count * 1e3,
+                host[runtime::timing::Stage::Raster] / count * 1e3
+            );
+        }
         println!(
             "device submissions per frame: {:.1}, host waits: {:.1} (the image readback included)",
             submits.submissions as f64 / count,

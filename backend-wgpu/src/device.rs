@@ -42,6 +42,11 @@ pub struct WgpuBackend {
     placeholder: wgpu::Buffer,
     pending: RefCell<Option<Pending>>,
     counts: Cell<SubmitCounts>,
+    /// Timestamp queries, where the device has them.
+    timestamps: Option<Timestamps>,
+    /// The last submission's timestamps, mapping (read after the next wait).
+    in_flight: RefCell<Option<InFlight>>,
+    device_times: RefCell<Option<Vec<(&'static str, f64)>>>,
 }
 
 /// Recorded work not yet submitted.
@@ -50,7 +55,27 @@ struct Pending {
     /// The parameter blocks of the recorded dispatches, slot by slot.
     params: Vec<u8>,
     slots: u64,
+    /// The name of each timed pass, in order (two queries each).
+    timed: Vec<&'static str>,
 }
+
+/// A query set with a begin and an end timestamp per pass, and its resolve buffer.
+struct Timestamps {
+    queries: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    /// Nanoseconds per tick.
+    period: f64,
+}
+
+/// A submission's resolved timestamps on their way to the host.
+struct InFlight {
+    staging: wgpu::Buffer,
+    names: Vec<&'static str>,
+    mapped: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+}
+
+/// Timed passes per submission (two queries each); more are split into submissions.
+const TIMED_PASSES: u32 = PARAMS_SLOTS as u32 + 1;
 
 /// Dispatches one submission holds at most (more are split into several submissions).
 const PARAMS_SLOTS: u64 = 512;
@@ -99,6 +124,8 @@ impl WgpuBackend {
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("backend-wgpu"),
             required_limits: adapter.limits(),
+            // Stage times inside one submission where the adapter can take timestamps.
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             ..Default::default()
         }))
         .map_err(device_error)?;
@@ -106,6 +133,23 @@ impl WgpuBackend {
     }
 
     fn on(info: wgpu::AdapterInfo, device: wgpu::Device, queue: wgpu::Queue) -> Self {
+        let timestamps = device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
+            .then(|| Timestamps {
+                queries: device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("pass times"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: 2 * TIMED_PASSES,
+                }),
+                resolve: device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("pass times resolve"),
+                    size: 16 * TIMED_PASSES as u64,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                period: f64::from(queue.get_timestamp_period()),
+            });
         let params_stride = u64::from(device.limits().min_uniform_buffer_offset_alignment)
             .max(kernel_contract::layout::PARAMS_BYTES as u64);
         let params = device.create_buffer(&wgpu::BufferDescriptor {
@@ -132,7 +176,55 @@ impl WgpuBackend {
             placeholder,
             pending: RefCell::new(None),
             counts: Cell::new(SubmitCounts::default()),
+            timestamps,
+            in_flight: RefCell::new(None),
+            device_times: RefCell::new(None),
         }
+    }
+
+    /// The query indices of the next timed pass named `name` (none without timestamps),
+    /// submitting first when the query set is full.
+    pub(crate) fn time_pass(&self, name: &'static str) -> Option<(&wgpu::QuerySet, u32)> {
+        let t = self.timestamps.as_ref()?;
+        if self
+            .pending
+            .borrow()
+            .as_ref()
+            .is_some_and(|p| p.timed.len() as u32 == TIMED_PASSES)
+        {
+            self.submit();
+        }
+        self.record(|_| ());
+        let mut pending = self.pending.borrow_mut();
+        let pending = pending.as_mut().expect("just started");
+        pending.timed.push(name);
+        Some((&t.queries, 2 * (pending.timed.len() as u32 - 1)))
+    }
+
+    /// Reads the timestamps of the submission just waited for.
+    fn collect_times(&self) {
+        let Some(flight) = self.in_flight.borrow_mut().take() else {
+            return;
+        };
+        let period = self.timestamps.as_ref().map_or(1.0, |t| t.period);
+        let times = match flight.mapped.try_recv() {
+            Ok(Ok(())) => flight
+                .staging
+                .slice(..)
+                .get_mapped_range()
+                .ok()
+                .map(|bytes| {
+                    let ticks: &[u64] = bytemuck::cast_slice(&bytes);
+                    flight
+                        .names
+                        .iter()
+                        .zip(ticks.chunks_exact(2))
+                        .map(|(name, t)| (*name, t[1].saturating_sub(t[0]) as f64 * period * 1e-9))
+                        .collect()
+                }),
+            _ => None,
+        };
+        *self.device_times.borrow_mut() = times;
     }
 
     /// Runs `record` on the pending encoder (started if there is none).
@@ -142,20 +234,53 @@ impl WgpuBackend {
             encoder: self.device.create_command_encoder(&Default::default()),
             params: Vec::new(),
             slots: 0,
+            timed: Vec::new(),
         });
         record(&mut pending.encoder)
     }
 
     /// Submits the pending work (its parameter blocks uploaded first), without waiting.
     pub(crate) fn submit(&self) {
-        let Some(pending) = self.pending.borrow_mut().take() else {
+        let Some(mut pending) = self.pending.borrow_mut().take() else {
             return;
         };
         if !pending.params.is_empty() {
             // Ordered after every earlier submission and before this one.
             self.queue.write_buffer(&self.params, 0, &pending.params);
         }
+        let flight = match (&self.timestamps, pending.timed.is_empty()) {
+            (Some(t), false) => {
+                let bytes = 16 * pending.timed.len() as u64;
+                let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("pass times readback"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                let queries = 2 * pending.timed.len() as u32;
+                pending
+                    .encoder
+                    .resolve_query_set(&t.queries, 0..queries, &t.resolve, 0);
+                pending
+                    .encoder
+                    .copy_buffer_to_buffer(&t.resolve, 0, &staging, 0, bytes);
+                Some((staging, std::mem::take(&mut pending.timed)))
+            }
+            _ => None,
+        };
         self.queue.submit([pending.encoder.finish()]);
+        if let Some((staging, names)) = flight {
+            // Mapped by the next wait.
+            let (send, mapped) = std::sync::mpsc::channel();
+            staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+                let _ = send.send(r);
+            });
+            *self.in_flight.borrow_mut() = Some(InFlight {
+                staging,
+                names,
+                mapped,
+            });
+        }
         let mut counts = self.counts.get();
         counts.submissions += 1;
         self.counts.set(counts);
@@ -168,8 +293,9 @@ impl WgpuBackend {
         self.counts.set(counts);
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map(|_| ())
-            .map_err(device_error)
+            .map_err(device_error)?;
+        self.collect_times();
+        Ok(())
     }
 
     /// The byte offset of a free parameter slot holding `block`, submitting first when the
@@ -389,6 +515,15 @@ impl Backend for WgpuBackend {
         }
         let pipeline = self.pipeline(kernel)?;
         let (log_table, ol_table, inside_dc) = self.tables(kernels::module_order(kernel));
+        // Room for both the parameter slot and the timed pass in one submission.
+        if self
+            .pending
+            .borrow()
+            .as_ref()
+            .is_some_and(|p| p.slots == PARAMS_SLOTS || p.timed.len() as u32 == TIMED_PASSES)
+        {
+            self.submit();
+        }
         let params_offset = self.params_slot(&kernel.params_block(items, inside_dc)?);
         // Slot k is binding k; an optional binding left out gets the placeholder.
         let mut entries: Vec<wgpu::BindGroupEntry> = dispatch
@@ -426,8 +561,18 @@ impl Backend for WgpuBackend {
             layout: &pipeline.get_bind_group_layout(0),
             entries: &entries,
         });
+        let timed = self.time_pass(kernel.name());
         self.record(|encoder| {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(kernel.name()),
+                timestamp_writes: timed.map(|(query_set, first)| {
+                    wgpu::ComputePassTimestampWrites {
+                        query_set,
+                        beginning_of_pass_write_index: Some(first),
+                        end_of_pass_write_index: Some(first + 1),
+                    }
+                }),
+            });
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &group, &[]);
             pass.dispatch_workgroups(items.div_ceil(64), 1, 1);
@@ -471,6 +616,10 @@ impl Backend for WgpuBackend {
 
     fn submit_counts(&self) -> SubmitCounts {
         self.counts.get()
+    }
+
+    fn device_times(&self) -> Option<Vec<(&'static str, f64)>> {
+        self.device_times.borrow().clone()
     }
 }
 

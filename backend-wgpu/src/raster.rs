@@ -125,6 +125,7 @@ pub(crate) fn draw(
     });
     let color_view = color.create_view(&Default::default());
     let depth_view = depth.create_view(&Default::default());
+    let timed = backend.time_pass("raster");
     backend.record(|encoder| {
         let mut render = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("raster"),
@@ -150,7 +151,11 @@ pub(crate) fn draw(
                 }),
                 stencil_ops: None,
             }),
-            timestamp_writes: None,
+            timestamp_writes: timed.map(|(query_set, first)| wgpu::RenderPassTimestampWrites {
+                query_set,
+                beginning_of_pass_write_index: Some(first),
+                end_of_pass_write_index: Some(first + 1),
+            }),
             occlusion_query_set: None,
             multiview_mask: None,
         });

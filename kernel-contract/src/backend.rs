@@ -196,6 +196,13 @@ pub trait Backend {
         buffers.iter().map(|b| self.read_buffer(b)).collect()
     }
 
+    /// The device time in seconds of each dispatch and raster pass of the last completed
+    /// submission, in recording order with the kernel's name (`"raster"` for the pass),
+    /// where the device has timestamp queries; `None` elsewhere.
+    fn device_times(&self) -> Option<Vec<(&'static str, f64)>> {
+        None
+    }
+
     /// Submissions and host waits since the backend was made (zero for a backend without a
     /// device queue, the CPU).
     fn submit_counts(&self) -> SubmitCounts {

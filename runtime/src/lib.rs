@@ -36,7 +36,9 @@ pub use kernel_contract::{backend, kernels};
 pub use kernel_contract::{
     AdapterInfo, Backend, BackendError, Dispatch, Kernel, RasterPass, SubmitCounts,
 };
-pub use pipeline::{FrameBuffers, FramePipeline, FrameResult, PairStats, Plan, VertexData};
+pub use pipeline::{
+    FrameBuffers, FramePipeline, FrameResult, PairStats, Plan, StageClock, VertexData,
+};
 
 /// Why the runtime failed.
 #[derive(Debug, thiserror::Error)]

@@ -124,17 +124,52 @@ pub struct PairStats {
 pub struct FrameResult {
     /// The rasterised frame.
     pub image: Image,
-    /// Wall-clock time per stage: each stage's device work included when the stages were
-    /// synchronised (or the backend runs on the host); otherwise the host's recording time,
-    /// the device's work showing up where the frame waits for its image (the raster stage).
+    /// Time per stage, as [`Self::clock`] says: each stage's work on the host, or its
+    /// device work (a wait after every stage, or the device's timestamps inside the one
+    /// submission). Untimed frames hold the host's recording time per stage, the device's
+    /// work showing up where the frame waits for its image (the raster stage).
     pub times: StageTimes,
-    /// Whether [`Self::times`] holds each stage's device work (see there).
-    pub stages_timed: bool,
+    /// Where [`Self::times`] came from.
+    pub clock: StageClock,
+    /// The host's clock per stage, whatever [`Self::clock`] is: with one submission, each
+    /// stage's recording time, and the frame's wait for its image in the raster stage; its
+    /// total is the frame's wall time.
+    pub host: StageTimes,
     /// Submissions and host waits of the frame (its image readback included; the culling
     /// counters' readback after it not).
     pub submits: kernel_contract::SubmitCounts,
     /// Culling counts.
     pub pairs: PairStats,
+}
+
+/// How a frame's stage times were taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StageClock {
+    /// On the host, by a backend that runs there (no device queue).
+    Host,
+    /// On the host, waiting for the device after every stage (`set_sync_stages`).
+    HostSynchronised,
+    /// The device's timestamp queries around every pass of the one submission.
+    DeviceTimestamps,
+    /// Not per stage: one submission on a device without timestamps (the total holds).
+    Untimed,
+}
+
+impl StageClock {
+    /// Whether the times are per stage.
+    pub fn per_stage(self) -> bool {
+        self != StageClock::Untimed
+    }
+
+    /// How the output names it.
+    pub fn describe(self) -> &'static str {
+        match self {
+            StageClock::Host => "host clock",
+            StageClock::HostSynchronised => "host clock, a device wait after every stage",
+            StageClock::DeviceTimestamps => "device timestamps, the frame in one submission",
+            StageClock::Untimed => "one submission, no timestamps: the device's time as a whole",
+        }
+    }
 }
 
 /// A frame's device buffers, as [`FramePipeline::frame_buffers`] describes them.
@@ -798,13 +833,63 @@ impl<B: Backend> FramePipeline<B> {
             Ok(())
         })?;
         let submits = backend.submit_counts() - before;
+        let host = times.clone();
+        let (times, clock) = if sync {
+            (times, StageClock::HostSynchronised)
+        } else if submits.submissions == 0 {
+            (times, StageClock::Host)
+        } else {
+            match (submits.submissions, backend.device_times()) {
+                (1, Some(device)) => match self.device_stage_times(&device, &times)? {
+                    Some(device_times) => (device_times, StageClock::DeviceTimestamps),
+                    None => (times, StageClock::Untimed),
+                },
+                _ => (times, StageClock::Untimed),
+            }
+        };
         Ok(FrameResult {
             image: image.expect("the raster stage ran"),
             times,
-            stages_timed: sync || submits.submissions == 0,
+            clock,
+            host,
             submits,
             pairs: self.pair_stats(backend)?,
         })
+    }
+
+    /// Stage times from the device's per-pass times of a frame's one submission, when they
+    /// are exactly this frame's passes in order (host animation keeps its host time).
+    fn device_stage_times(
+        &self,
+        device: &[(&'static str, f64)],
+        host: &StageTimes,
+    ) -> Result<Option<StageTimes>, RuntimeError> {
+        let mut times = StageTimes::default();
+        times[Stage::Animate] = host[Stage::Animate];
+        let mut passes = device.iter();
+        for stage in [
+            Stage::Skin,
+            Stage::Accumulate,
+            Stage::Exp,
+            Stage::Fields,
+            Stage::Sources,
+            Stage::Shade,
+        ] {
+            for d in self.dispatches(stage)? {
+                if d.items() == 0 {
+                    continue;
+                }
+                match passes.next() {
+                    Some((name, seconds)) if *name == d.kernel().name() => times[stage] += seconds,
+                    _ => return Ok(None),
+                }
+            }
+        }
+        match (passes.next(), passes.next()) {
+            (Some(("raster", seconds)), None) => times[Stage::Raster] = *seconds,
+            _ => return Ok(None),
+        }
+        Ok(Some(times))
     }
 
     /// Writes the bone palette of time `t` (host animation).

@@ -40,7 +40,16 @@ fn an_application_device_runs_the_pipeline_and_binds_its_buffers() {
         (1, 1),
         "a frame is one submission and one wait, for its image"
     );
-    assert!(!result.stages_timed);
+    // Stage times come from the device where it has timestamps, else the frame is timed
+    // only as a whole; never from host waits (there were none between stages).
+    assert!(matches!(
+        result.clock,
+        runtime::StageClock::DeviceTimestamps | runtime::StageClock::Untimed
+    ));
+    if result.clock == runtime::StageClock::DeviceTimestamps {
+        let stages = result.times.iter().filter(|(_, s)| *s > 0.0).count();
+        assert!(stages >= 5, "{:?}", result.times);
+    }
     let own = pipeline.vertices(&backend).unwrap();
     // The application reads the radiance buffer with its own encoder and queue.
     let buffers = pipeline.frame_buffers();
