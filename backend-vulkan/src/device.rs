@@ -81,6 +81,11 @@ pub(crate) struct Shared {
     /// Work recorded and not yet submitted (see [`Shared::record`]).
     pending: RefCell<Option<Batch>>,
     counts: Cell<SubmitCounts>,
+    /// Timestamp queries (a begin and an end per timed pass) and nanoseconds per tick,
+    /// where the queue has them.
+    pub(crate) timestamps: Option<(vk::QueryPool, f64)>,
+    /// The last submission's pass times.
+    device_times: RefCell<Option<Vec<(&'static str, f64)>>>,
     /// Dropped after the device (field order).
     instance: Instance,
 }
@@ -90,7 +95,12 @@ pub(crate) struct Shared {
 struct Batch {
     buffer: vk::CommandBuffer,
     pools: Vec<vk::DescriptorPool>,
+    /// The name of each timed pass, in order (two queries each).
+    timed: Vec<&'static str>,
 }
+
+/// Timed passes per submission (two queries each); more are split into submissions.
+const TIMED_PASSES: u32 = PARAMS_SLOTS as u32 + 1;
 
 impl Drop for Shared {
     fn drop(&mut self) {
@@ -105,6 +115,9 @@ impl Drop for Shared {
                 for pool in batch.pools {
                     self.device.destroy_descriptor_pool(pool, None);
                 }
+            }
+            if let Some((pool, _)) = self.timestamps {
+                self.device.destroy_query_pool(pool, None);
             }
             self.device.destroy_fence(self.fence, None);
             self.device.destroy_command_pool(self.command_pool, None);
@@ -166,9 +179,18 @@ impl Shared {
                 };
                 return Err(vk_error("begin command buffer")(e));
             }
+            if let Some((queries, _)) = self.timestamps {
+                // SAFETY: the buffer is recording, outside a render pass; the pool has
+                // 2 * TIMED_PASSES queries.
+                unsafe {
+                    self.device
+                        .cmd_reset_query_pool(buffer, queries, 0, 2 * TIMED_PASSES)
+                };
+            }
             *self.pending.borrow_mut() = Some(Batch {
                 buffer,
                 pools: Vec::new(),
+                timed: Vec::new(),
             });
         }
         let buffer = self.pending.borrow().as_ref().expect("begun above").buffer;
@@ -186,6 +208,53 @@ impl Shared {
                 | vk::AccessFlags::TRANSFER_WRITE,
         );
         Ok(())
+    }
+
+    /// [`Shared::record`] between two timestamps named `name` (where the queue has them;
+    /// a full query pool submits first).
+    pub(crate) fn record_timed(
+        &self,
+        name: &'static str,
+        record: impl FnOnce(vk::CommandBuffer),
+    ) -> Result<(), BackendError> {
+        let Some((queries, _)) = self.timestamps else {
+            return self.record(record);
+        };
+        if self
+            .pending
+            .borrow()
+            .as_ref()
+            .is_some_and(|b| b.timed.len() as u32 == TIMED_PASSES)
+        {
+            self.flush()?;
+        }
+        self.record(|_| ())?;
+        let first = {
+            let mut pending = self.pending.borrow_mut();
+            let batch = pending.as_mut().expect("begun above");
+            batch.timed.push(name);
+            2 * (batch.timed.len() as u32 - 1)
+        };
+        let device = &self.device;
+        self.record(|cb| {
+            // SAFETY: the buffer is recording outside a render pass; `first` and `first + 1`
+            // are queries of the pool, reset at the batch's start and written once.
+            unsafe {
+                device.cmd_write_timestamp(cb, vk::PipelineStageFlags::TOP_OF_PIPE, queries, first);
+                record(cb);
+                device.cmd_write_timestamp(
+                    cb,
+                    vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                    queries,
+                    first + 1,
+                );
+            }
+        })
+    }
+
+    /// The device time of each timed pass of the last submission.
+    pub(crate) fn device_times(&self) -> Option<Vec<(&'static str, f64)>> {
+        self.device_times.borrow().clone()
     }
 
     /// Keeps `pool` until the pending work that uses its sets has completed.
@@ -209,6 +278,29 @@ impl Shared {
             return Ok(());
         };
         let result = self.submit_and_wait(batch.buffer);
+        if let (Ok(()), Some((queries, period)), false) =
+            (&result, self.timestamps, batch.timed.is_empty())
+        {
+            let mut ticks = vec![0u64; 2 * batch.timed.len()];
+            // SAFETY: the submission that wrote these queries has completed (fence waited),
+            // and the slice holds one u64 per query.
+            let read = unsafe {
+                self.device.get_query_pool_results(
+                    queries,
+                    0,
+                    &mut ticks,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
+            };
+            *self.device_times.borrow_mut() = read.ok().map(|()| {
+                batch
+                    .timed
+                    .iter()
+                    .zip(ticks.chunks_exact(2))
+                    .map(|(name, t)| (*name, t[1].saturating_sub(t[0]) as f64 * period * 1e-9))
+                    .collect()
+            });
+        }
         // SAFETY: `submit_and_wait` returned after the fence wait (or before the submit), so
         // neither the command buffer nor the sets of these pools are in use.
         unsafe {
@@ -638,6 +730,8 @@ impl VulkanBackend {
             fence: vk::Fence::null(),
             pending: RefCell::new(None),
             counts: Cell::new(SubmitCounts::default()),
+            timestamps: None,
+            device_times: RefCell::new(None),
             instance,
         };
         let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(family);
@@ -651,6 +745,26 @@ impl VulkanBackend {
                 .create_fence(&vk::FenceCreateInfo::default(), None)
         }
         .map_err(vk_error("create fence"))?;
+        // SAFETY: `physical` was enumerated from this instance.
+        let families = unsafe {
+            shared
+                .instance
+                .instance
+                .get_physical_device_queue_family_properties(physical)
+        };
+        let software = properties.device_type == vk::PhysicalDeviceType::CPU;
+        if properties.limits.timestamp_compute_and_graphics == vk::TRUE
+            && families[family as usize].timestamp_valid_bits > 0
+            && kernel_contract::timestamps_wanted(software)
+        {
+            let info = vk::QueryPoolCreateInfo::default()
+                .query_type(vk::QueryType::TIMESTAMP)
+                .query_count(2 * TIMED_PASSES);
+            // SAFETY: a valid create info of this device.
+            let pool = unsafe { shared.device.create_query_pool(&info, None) }
+                .map_err(vk_error("create query pool"))?;
+            shared.timestamps = Some((pool, f64::from(properties.limits.timestamp_period)));
+        }
         let shared = Rc::new(shared);
         let stride = (properties.limits.min_uniform_buffer_offset_alignment as usize)
             .max(kernel_contract::layout::PARAMS_BYTES)
@@ -800,6 +914,7 @@ impl VulkanBackend {
     /// lives until the pending work completes).
     pub(crate) fn with_descriptors(
         &self,
+        name: &'static str,
         set_layout: vk::DescriptorSetLayout,
         entries: &[Descriptor],
         record: impl FnOnce(vk::CommandBuffer, vk::DescriptorSet),
@@ -860,7 +975,7 @@ impl VulkanBackend {
         // SAFETY: the set is not in use; each write names a binding of its layout with a
         // live buffer of the right usage.
         unsafe { device.update_descriptor_sets(&writes, &[]) };
-        self.shared.record(|cb| record(cb, set))?;
+        self.shared.record_timed(name, |cb| record(cb, set))?;
         pool.into_batch();
         Ok(())
     }
@@ -1095,7 +1210,7 @@ impl Backend for VulkanBackend {
             })
             .collect();
         let device = &self.shared.device;
-        self.with_descriptors(set_layout, &entries, |cb, set| {
+        self.with_descriptors(kernel.name(), set_layout, &entries, |cb, set| {
             // SAFETY: `cb` is recording outside a render pass; the pipeline, its layout and
             // the set (written for that layout) live until the submission completes.
             unsafe {
@@ -1130,6 +1245,10 @@ impl Backend for VulkanBackend {
 
     fn submit_counts(&self) -> SubmitCounts {
         self.shared.counts()
+    }
+
+    fn device_times(&self) -> Option<Vec<(&'static str, f64)>> {
+        self.shared.device_times()
     }
 }
 

@@ -23,7 +23,9 @@
 //!   submission and one wait. Parameter blocks take distinct slots of a uniform ring, so the
 //!   host writes a slot no pending command reads; buffer writes while work is pending are
 //!   recorded with `vkCmdUpdateBuffer` (up to 64 KiB; larger ones wait first), so they land in
-//!   program order.
+//!   program order. Where the queue has timestamps, every pass sits between two
+//!   `vkCmdWriteTimestamp`s, read after the fence (`Backend::device_times`); not on CPU
+//!   devices unless `PRT_DEVICE_TIMESTAMPS=1` (their timestamps undercount compute work).
 //! - Lifetime: the device and instance live in a shared, reference-counted part that every
 //!   buffer holds, so they are destroyed after the last buffer whatever order values are
 //!   dropped in.

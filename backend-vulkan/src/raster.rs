@@ -335,7 +335,7 @@ pub(crate) fn draw(
             Descriptor::whole(1, colors.buffer, false),
             Descriptor::whole(2, camera.buffer, true),
         ];
-        backend.with_descriptors(raster.set_layout(), &entries, |cb, set| {
+        backend.with_descriptors("raster", raster.set_layout(), &entries, |cb, set| {
             let clear = [
                 vk::ClearValue {
                     color: vk::ClearColorValue {

@@ -133,23 +133,23 @@ impl WgpuBackend {
     }
 
     fn on(info: wgpu::AdapterInfo, device: wgpu::Device, queue: wgpu::Queue) -> Self {
-        let timestamps = device
-            .features()
-            .contains(wgpu::Features::TIMESTAMP_QUERY)
-            .then(|| Timestamps {
-                queries: device.create_query_set(&wgpu::QuerySetDescriptor {
-                    label: Some("pass times"),
-                    ty: wgpu::QueryType::Timestamp,
-                    count: 2 * TIMED_PASSES,
-                }),
-                resolve: device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("pass times resolve"),
-                    size: 16 * TIMED_PASSES as u64,
-                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                    mapped_at_creation: false,
-                }),
-                period: f64::from(queue.get_timestamp_period()),
-            });
+        let software = info.device_type == wgpu::DeviceType::Cpu;
+        let timestamps = (device.features().contains(wgpu::Features::TIMESTAMP_QUERY)
+            && kernel_contract::timestamps_wanted(software))
+        .then(|| Timestamps {
+            queries: device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("pass times"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2 * TIMED_PASSES,
+            }),
+            resolve: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("pass times resolve"),
+                size: 16 * TIMED_PASSES as u64,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            period: f64::from(queue.get_timestamp_period()),
+        });
         let params_stride = u64::from(device.limits().min_uniform_buffer_offset_alignment)
             .max(kernel_contract::layout::PARAMS_BYTES as u64);
         let params = device.create_buffer(&wgpu::BufferDescriptor {

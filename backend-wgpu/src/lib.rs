@@ -12,6 +12,10 @@
 //! - A frame is recorded, not submitted: dispatches (each with its own bind group and a slot
 //!   of a uniform ring for its parameters), buffer writes and the raster pass go into one
 //!   command encoder, submitted once when the host needs a result; `sync` submits and waits.
+//! - Where the device has `TIMESTAMP_QUERY`, every pass of a submission is timed (a begin and
+//!   an end query), resolved and read back with the submission's wait
+//!   (`Backend::device_times`); not on CPU adapters unless `PRT_DEVICE_TIMESTAMPS=1` (their
+//!   timestamps undercount compute work).
 //! - An application that has its own device and queue hands them in
 //!   ([`WgpuBackend::from_device`]) and binds the pipeline's buffers in its own passes
 //!   ([`WgpuBackend::raw_buffer`]); recorded work reaches its queue at the next readback or

@@ -124,6 +124,17 @@ pub struct RasterPass {
     pub clear: [f32; 3],
 }
 
+/// Set to `1` to time stages by device timestamps on software devices too (llvmpipe and
+/// other CPU adapters), whose timestamps undercount compute work: measured on llvmpipe, the
+/// accumulate stage reads 4 ms by timestamps against 45 ms by waiting for it. Backends
+/// leave timestamps off on such devices otherwise.
+pub const DEVICE_TIMESTAMPS_ENV: &str = "PRT_DEVICE_TIMESTAMPS";
+
+/// Whether a backend uses timestamp queries on a device (`software`: a CPU adapter).
+pub fn timestamps_wanted(software: bool) -> bool {
+    !software || std::env::var(DEVICE_TIMESTAMPS_ENV).is_ok_and(|v| v == "1")
+}
+
 /// How often a backend has submitted work to its device and waited on the host for it.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SubmitCounts {

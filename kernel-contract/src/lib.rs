@@ -28,6 +28,9 @@ pub mod backend;
 pub mod kernels;
 pub mod layout;
 
-pub use backend::{AdapterInfo, Backend, BackendError, Image, RasterPass, SubmitCounts};
+pub use backend::{
+    timestamps_wanted, AdapterInfo, Backend, BackendError, Image, RasterPass, SubmitCounts,
+    DEVICE_TIMESTAMPS_ENV,
+};
 pub use kernels::{Access, Binding, Dispatch, Element, Extent, Kernel, Presence, GPU_ORDERS};
 pub use layout::{FieldRecord, GpuStruct, FIELD_RECORD_WORDS};

@@ -35,6 +35,7 @@ pub use image::ImageFile;
 pub use kernel_contract::{backend, kernels};
 pub use kernel_contract::{
     AdapterInfo, Backend, BackendError, Dispatch, Kernel, RasterPass, SubmitCounts,
+    DEVICE_TIMESTAMPS_ENV,
 };
 pub use pipeline::{
     FrameBuffers, FramePipeline, FrameResult, PairStats, Plan, StageClock, VertexData,

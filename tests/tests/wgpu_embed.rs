@@ -18,6 +18,7 @@ fn application_device() -> Result<(wgpu::AdapterInfo, wgpu::Device, wgpu::Queue)
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("application"),
         required_limits: adapter.limits(),
+        required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
         ..Default::default()
     }))
     .map_err(|e| e.to_string())?;
@@ -31,6 +32,9 @@ fn an_application_device_runs_the_pipeline_and_binds_its_buffers() {
     else {
         return;
     };
+    // Timestamps on lavapipe too (it undercounts compute, but the path runs): this test is
+    // its own process, so the variable reaches no other test.
+    std::env::set_var(runtime::DEVICE_TIMESTAMPS_ENV, "1");
     let backend = WgpuBackend::from_device(info, device.clone(), queue.clone());
     let scene = scene::default_scene();
     let pipeline = FramePipeline::new(&backend, &scene).unwrap();
@@ -42,13 +46,13 @@ fn an_application_device_runs_the_pipeline_and_binds_its_buffers() {
     );
     // Stage times come from the device where it has timestamps, else the frame is timed
     // only as a whole; never from host waits (there were none between stages).
-    assert!(matches!(
-        result.clock,
-        runtime::StageClock::DeviceTimestamps | runtime::StageClock::Untimed
-    ));
-    if result.clock == runtime::StageClock::DeviceTimestamps {
+    // The application asked for the device's features: timestamps where it has them.
+    if device.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
+        assert_eq!(result.clock, runtime::StageClock::DeviceTimestamps);
         let stages = result.times.iter().filter(|(_, s)| *s > 0.0).count();
-        assert!(stages >= 5, "{:?}", result.times);
+        assert!(stages >= 6, "{:?}", result.times);
+    } else {
+        assert_eq!(result.clock, runtime::StageClock::Untimed);
     }
     let own = pipeline.vertices(&backend).unwrap();
     // The application reads the radiance buffer with its own encoder and queue.
