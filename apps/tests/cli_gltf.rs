@@ -247,7 +247,7 @@ fn prt_fit_spheres_load_into_a_scene_by_spheres_file() {
 fn a_rigid_gltf_blocks_by_its_occlusion_field() {
     let dir = temp_dir("gltf-rigid");
     let cube = sphere_fit::Mesh::cuboid(glam::DVec3::splat(0.25));
-    let normals = field_bake::transfer::vertex_normals(&cube);
+    let normals = cube.vertex_normals();
     let text = gltf_import::export::to_gltf(
         &[gltf_import::export::MeshOut {
             name: "cube",

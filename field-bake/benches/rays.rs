@@ -16,7 +16,7 @@ fn bench_occlusion(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/meshes/bunny.obj");
     let (mesh, _) = Mesh::load_obj(&path).expect("the bunny ships in assets/meshes");
     let scene = RayScene::new(&mesh);
-    let normals = field_bake::transfer::vertex_normals(&mesh);
+    let normals = mesh.vertex_normals();
     let directions = fibonacci_sphere(256);
     let diagonal = mesh.bounds().map(|(lo, hi)| (hi - lo).length()).unwrap();
     let origins: Vec<_> = mesh

@@ -80,22 +80,6 @@ fn barycentric(p: DVec3, [a, b, c]: [DVec3; 3]) -> [f64; 3] {
     [1.0 - v - w, v, w]
 }
 
-/// Area-weighted vertex normals; a vertex on no triangle of non-zero area gets `+z`.
-pub fn vertex_normals(mesh: &Mesh) -> Vec<DVec3> {
-    let mut normals = vec![DVec3::ZERO; mesh.positions.len()];
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        let [a, b, c] = mesh.corners(t);
-        let n = (b - a).cross(c - a);
-        for &i in tri {
-            normals[i as usize] += n;
-        }
-    }
-    normals
-        .iter()
-        .map(|n| n.try_normalize().unwrap_or(DVec3::Z))
-        .collect()
-}
-
 /// The closed-form unshadowed transfer at normal `n`: `(1/pi) max(0, n.w)` projected.
 pub fn unshadowed_closed_form(order: usize, n: DVec3) -> Vec<f64> {
     let lobe: Vec<f64> = clamped_cosine(order)
@@ -118,7 +102,7 @@ pub fn bake_transfer(
 ) -> TransferBake {
     let started = Instant::now();
     let n = num_coeffs(order);
-    let normals = vertex_normals(mesh);
+    let normals = mesh.vertex_normals();
     let base = fibonacci_sphere(directions);
     let scene = (kind != TransferKind::Unshadowed).then(|| RayScene::new(mesh));
     let collect_hits = matches!(kind, TransferKind::Interreflected { .. });

@@ -1,6 +1,6 @@
 //! PRT transfer baking: unshadowed transfer against its closed form, shadowed transfer, interreflection.
 
-use field_bake::transfer::{bake_transfer, unshadowed_closed_form, vertex_normals, TransferKind};
+use field_bake::transfer::{bake_transfer, unshadowed_closed_form, TransferKind};
 use glam::DVec3;
 use sphere_fit::Mesh;
 use std::f64::consts::PI;
@@ -71,7 +71,7 @@ fn shadowed_transfer_on_a_plane_under_a_sphere_matches_the_cap() {
         .iter()
         .position(|p| *p == DVec3::ZERO)
         .unwrap();
-    assert!((vertex_normals(&mesh)[origin] - DVec3::Z).length() < 1e-12);
+    assert!((mesh.vertex_normals()[origin] - DVec3::Z).length() < 1e-12);
     let ours = &bake.transfer[origin * 16..origin * 16 + 16];
     let cos_a = (1.0 - (r / h) * (r / h)).sqrt();
     let (nodes, weights) = sh_core::quadrature::gauss_legendre(16);

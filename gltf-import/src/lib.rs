@@ -747,7 +747,11 @@ impl<'a> Builder<'a> {
                 .iter()
                 .map(|v| (normal_matrix * *v).try_normalize().unwrap_or(DVec3::Z))
                 .collect(),
-            None => area_weighted_normals(&positions, &triangles),
+            None => Mesh {
+                positions: positions.clone(),
+                triangles: triangles.clone(),
+            }
+            .vertex_normals(),
         };
         if let Some(k) = positions.iter().position(|p| !p.is_finite()) {
             return Err(self.fail(element, format!("vertex {k} is not finite after placement")));
@@ -1189,20 +1193,4 @@ fn moves(nodes: &[Node], node: usize, bone: usize) -> bool {
         at = nodes[n].parent;
     }
     false
-}
-
-/// Area-weighted vertex normals (for primitives without NORMAL).
-fn area_weighted_normals(positions: &[DVec3], triangles: &[[u32; 3]]) -> Vec<DVec3> {
-    let mut normals = vec![DVec3::ZERO; positions.len()];
-    for t in triangles {
-        let [a, b, c] = t.map(|i| positions[i as usize]);
-        let n = (b - a).cross(c - a);
-        for &i in t {
-            normals[i as usize] += n;
-        }
-    }
-    normals
-        .into_iter()
-        .map(|n| n.try_normalize().unwrap_or(DVec3::Z))
-        .collect()
 }

@@ -867,14 +867,8 @@ impl<B: Backend> FramePipeline<B> {
         let mut times = StageTimes::default();
         times[Stage::Animate] = host[Stage::Animate];
         let mut passes = device.iter();
-        for stage in [
-            Stage::Skin,
-            Stage::Accumulate,
-            Stage::Exp,
-            Stage::Fields,
-            Stage::Sources,
-            Stage::Shade,
-        ] {
+        // The device's stages: all but the host's animation and the raster pass.
+        for &stage in &Stage::ALL[1..Stage::ALL.len() - 1] {
             for d in self.dispatches(stage)? {
                 if d.items() == 0 {
                     continue;

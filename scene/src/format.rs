@@ -617,7 +617,7 @@ fn object(
                 .map(|n| (turn * *n).try_normalize().unwrap_or(DVec3::Z))
                 .collect()
         }
-        None => field_bake::transfer::vertex_normals(&mesh),
+        None => mesh.vertex_normals(),
     };
     Ok(Object {
         name: o.name.clone(),

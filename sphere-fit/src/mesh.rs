@@ -202,6 +202,22 @@ impl Mesh {
         self.triangles[t].map(|i| self.positions[i as usize])
     }
 
+    /// Area-weighted vertex normals; a vertex on no triangle of non-zero area gets `+z`.
+    pub fn vertex_normals(&self) -> Vec<DVec3> {
+        let mut normals = vec![DVec3::ZERO; self.positions.len()];
+        for (t, tri) in self.triangles.iter().enumerate() {
+            let [a, b, c] = self.corners(t);
+            let n = (b - a).cross(c - a);
+            for &i in tri {
+                normals[i as usize] += n;
+            }
+        }
+        normals
+            .iter()
+            .map(|n| n.try_normalize().unwrap_or(DVec3::Z))
+            .collect()
+    }
+
     /// Signed enclosed volume by the divergence theorem: positive for outward winding
     /// (meaningful for closed, consistently wound meshes).
     pub fn signed_volume(&self) -> f64 {
