@@ -38,7 +38,7 @@ pub use kernel_contract::{
     DEVICE_TIMESTAMPS_ENV,
 };
 pub use pipeline::{
-    FrameBuffers, FramePipeline, FrameResult, PairStats, Plan, StageClock, VertexData,
+    FrameBuffers, FramePipeline, FramePose, FrameResult, PairStats, Plan, StageClock, VertexData,
 };
 
 /// Why the runtime failed.

@@ -142,6 +142,50 @@ pub struct FrameResult {
     pub pairs: PairStats,
 }
 
+/// Every object's rest-to-world bone matrices for one frame (a rigid object: one, its
+/// placement; a rigged one: its skeleton's, placement included), in scene object order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FramePose {
+    /// Per object, its bones.
+    pub bones: Vec<Vec<glam::DMat4>>,
+}
+
+impl FramePose {
+    /// The scene's own animation at time `t` seconds.
+    pub fn of_scene(scene: &Scene, t: f64) -> Self {
+        Self {
+            bones: scene.objects.iter().map(|o| o.bones_at(t)).collect(),
+        }
+    }
+
+    /// Sets object `object`'s placement (a rigid object) or its bones (a rigged one).
+    pub fn set(&mut self, object: usize, bones: Vec<glam::DMat4>) {
+        self.bones[object] = bones;
+    }
+
+    /// One list per object, as many bones as each has, finite.
+    fn check(&self, scene: &Scene) -> Result<(), RuntimeError> {
+        if self.bones.len() != scene.objects.len() {
+            return Err(RuntimeError::Scene(format!(
+                "a pose of {} objects for a scene of {}",
+                self.bones.len(),
+                scene.objects.len()
+            )));
+        }
+        for (object, bones) in scene.objects.iter().zip(&self.bones) {
+            if bones.len() != object.bone_count() || bones.iter().any(|m| !m.is_finite()) {
+                return Err(RuntimeError::Scene(format!(
+                    "object '{}': a pose of {} bones (finite matrices) for its {}",
+                    object.name,
+                    bones.len(),
+                    object.bone_count()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// How a frame's stage times were taken.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StageClock {
@@ -790,15 +834,31 @@ impl<B: Backend> FramePipeline<B> {
         }
     }
 
-    /// Renders frame `frame` of `scene` (the scene the pipeline was built from).
+    /// Renders frame `frame` of `scene` (the scene the pipeline was built from), posed by
+    /// the scene's own animation.
     pub fn render(
         &self,
         backend: &B,
         scene: &Scene,
         frame: usize,
     ) -> Result<FrameResult, RuntimeError> {
+        self.render_pose(
+            backend,
+            scene,
+            &FramePose::of_scene(scene, scene.time(frame)),
+        )
+    }
+
+    /// Renders `scene` in `pose`: the application, not the scene's tracks and clips, places
+    /// every object and poses every bone (a game's own animation system driving the frame).
+    pub fn render_pose(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        pose: &FramePose,
+    ) -> Result<FrameResult, RuntimeError> {
+        pose.check(scene)?;
         let mut times = StageTimes::default();
-        let t = scene.time(frame);
         let before = backend.submit_counts();
         let sync = self.sync_stages;
         let mut stage = |stage: Stage, work: &mut dyn FnMut() -> Result<(), RuntimeError>| {
@@ -810,19 +870,19 @@ impl<B: Backend> FramePipeline<B> {
             times.add(stage, start.elapsed());
             Ok::<(), RuntimeError>(())
         };
-        stage(Stage::Animate, &mut || self.upload_bones(backend, scene, t))?;
+        stage(Stage::Animate, &mut || self.upload_bones(backend, pose))?;
         for step in [Stage::Skin, Stage::Accumulate, Stage::Exp] {
             stage(step, &mut || self.run(backend, step))?;
         }
         stage(Stage::Fields, &mut || {
             if let Some(f) = &self.fields {
-                f.set.upload(backend, scene, self.order, t)?;
+                f.set.upload(backend, scene, self.order, pose)?;
             }
             self.run(backend, Stage::Fields)
         })?;
         stage(Stage::Sources, &mut || {
             if let Some(s) = &self.sources {
-                s.set.upload(backend, scene, self.order, t)?;
+                s.set.upload(backend, scene, self.order, pose)?;
             }
             self.run(backend, Stage::Sources)
         })?;
@@ -886,13 +946,11 @@ impl<B: Backend> FramePipeline<B> {
         Ok(Some(times))
     }
 
-    /// Writes the bone palette of time `t` (host animation).
-    fn upload_bones(&self, backend: &B, scene: &Scene, t: f64) -> Result<(), RuntimeError> {
+    /// Writes the bone palette of `pose`.
+    fn upload_bones(&self, backend: &B, pose: &FramePose) -> Result<(), RuntimeError> {
         let mut palette: Vec<f32> = Vec::with_capacity(16 * self.layout.bones);
-        for object in &scene.objects {
-            for m in object.bones_at(t) {
-                palette.extend(m.to_cols_array().iter().map(|x| *x as f32));
-            }
+        for m in pose.bones.iter().flatten() {
+            palette.extend(m.to_cols_array().iter().map(|x| *x as f32));
         }
         Ok(backend.write_buffer(&self.skinning.bones, words(&palette))?)
     }

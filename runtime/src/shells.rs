@@ -111,19 +111,20 @@ impl<B: Backend> ShellSet<B> {
         self.members.is_empty()
     }
 
-    /// Uploads each member's record and SH rotation (object frame to world) at time `t`.
+    /// Uploads each member's record and SH rotation (object frame to world) in `pose` (a
+    /// rigid member's placement is its one bone).
     pub fn upload(
         &self,
         backend: &B,
         scene: &Scene,
         order: usize,
-        t: f64,
+        pose: &crate::FramePose,
     ) -> Result<(), RuntimeError> {
         let mut records: Vec<FieldRecord> = Vec::new();
         let mut rotations: Vec<f32> = Vec::new();
         for f in &self.members {
             let object = &scene.objects[f.object];
-            let placement = object.track.at(t);
+            let placement = pose.bones[f.object][0];
             let scale = placement.x_axis.truncate().length();
             let linear = glam::DMat3::from_mat4(placement) * (1.0 / scale);
             let rows = [0, 1, 2].map(|r| [0, 1, 2].map(|c| linear.col(c)[r]));
