@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{prt, temp_dir};
+use common::{prt, render_scene, temp_dir};
 
 #[test]
 fn baked_files_load_into_scenes_and_mismatches_are_refused() {
@@ -41,36 +41,23 @@ fn baked_files_load_into_scenes_and_mismatches_are_refused() {
         "-o",
         &at("bunny3.prtbake"),
     ]);
-    bake(&[
-        "bake",
-        "oof",
-        &at("bunny.obj"),
-        "--order",
-        "4",
-        "--face",
-        "6",
-        "--shells",
-        "6",
-        "--rays",
-        "64",
-        "-o",
-        &at("bunny.oof"),
-    ]);
-    bake(&[
-        "bake",
-        "oof",
-        &at("lamp.obj"),
-        "--order",
-        "4",
-        "--face",
-        "6",
-        "--shells",
-        "6",
-        "--rays",
-        "64",
-        "-o",
-        &at("lamp.oof"),
-    ]);
+    for mesh in ["bunny", "lamp"] {
+        bake(&[
+            "bake",
+            "oof",
+            &at(&format!("{mesh}.obj")),
+            "--order",
+            "4",
+            "--face",
+            "6",
+            "--shells",
+            "6",
+            "--rays",
+            "64",
+            "-o",
+            &at(&format!("{mesh}.oof")),
+        ]);
+    }
     let scene = |transfer: &str, field: &str| {
         format!(
             "frames = 1\n[camera]\neye = [0.6, -0.6, 0.4]\ntarget = [0, 0, 0.1]\nfov_deg = 40\nwidth = 64\nheight = 36\n\
@@ -79,19 +66,7 @@ fn baked_files_load_into_scenes_and_mismatches_are_refused() {
              spheres = 4\nfit_resolution = 16\ntransfer_file = \"{transfer}\"\nfield_file = \"{field}\"\n"
         )
     };
-    let render = |name: &str, text: String| {
-        let path = dir.join(format!("{name}.toml"));
-        std::fs::write(&path, text).unwrap();
-        prt(&[
-            "render",
-            "--scene",
-            path.to_str().unwrap(),
-            "--frame",
-            "0",
-            "--out",
-            &at(&format!("{name}.png")),
-        ])
-    };
+    let render = |name: &str, text: String| render_scene(&dir, name, &text);
     let (code, out, err) = render("good", scene("bunny.prtbake", "bunny.oof"));
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("field of 'bunny': field_file"), "{out}");

@@ -7,7 +7,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{prt, temp_dir};
+use common::{prt, render_scene, temp_dir};
 
 fn robot_scene() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/robot.toml")
@@ -136,17 +136,7 @@ fn broken_gltf_scenes_are_exit_code_2_naming_the_element() {
         ),
         ("missing", scene("nowhere.glb", ""), "nowhere.glb"),
     ] {
-        let path = dir.join(format!("{name}.toml"));
-        std::fs::write(&path, text).unwrap();
-        let (code, _, err) = prt(&[
-            "render",
-            "--scene",
-            path.to_str().unwrap(),
-            "--frame",
-            "0",
-            "--out",
-            dir.join("x.png").to_str().unwrap(),
-        ]);
+        let (code, _, err) = render_scene(&dir, name, &text);
         assert_eq!(code, 2, "{name}: {err}");
         assert!(
             err.contains(wanted) && !err.contains("panicked"),

@@ -39,6 +39,22 @@ pub fn temp_dir(tag: &str) -> PathBuf {
     dir
 }
 
+/// Writes `text` as `NAME.toml` in `dir` and renders its frame 0 to `NAME.png` beside it.
+pub fn render_scene(dir: &std::path::Path, name: &str, text: &str) -> (i32, String, String) {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join(format!("{name}.png"));
+    prt(&[
+        "render",
+        "--scene",
+        path.to_str().unwrap(),
+        "--frame",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// A closed tetrahedron as OBJ text, outward winding.
 pub const TETRAHEDRON: &str =
     "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
