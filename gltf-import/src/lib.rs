@@ -305,6 +305,8 @@ struct Builder<'a> {
     /// Distinct bone offsets and the bone list keyed by (node, offset).
     offsets: Vec<DMat4>,
     notes: Vec<String>,
+    /// Primitives whose morph targets were applied at their default weights.
+    morphed: Vec<String>,
     textures: HashMap<usize, Texture>,
 }
 
@@ -419,6 +421,7 @@ impl<'a> Builder<'a> {
             rest_globals,
             offsets: Vec::new(),
             notes: Vec::new(),
+            morphed: Vec::new(),
             textures: HashMap::new(),
         })
     }
@@ -551,6 +554,13 @@ impl<'a> Builder<'a> {
                     .iter()
                     .any(|ch| moves(&self.nodes, ch.node, bones[0].node))
             });
+        if !self.morphed.is_empty() {
+            self.notes.push(format!(
+                "morph targets of {} applied at their default weights (animated weights are \
+                 not)",
+                self.morphed.join(", ")
+            ));
+        }
         Ok(Asset {
             source: self.file.to_string(),
             mesh,
@@ -817,11 +827,7 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        self.notes.push(format!(
-            "{element}: {} morph targets applied with their default weights; animated \
-             morph weights are not applied",
-            targets.len()
-        ));
+        self.morphed.push(element.to_string());
         Ok(())
     }
 
