@@ -56,6 +56,11 @@ pub struct Row {
     pub rmse: f64,
     /// RMSE against the reference under the environment image (what the user sees).
     pub rmse_full: f64,
+    /// [`Row::rmse`] and [`Row::rmse_full`] net of the reference's own noise (its standard
+    /// error, from independent ray groups, taken out in quadrature).
+    pub rmse_net: f64,
+    /// See [`Row::rmse_net`].
+    pub rmse_full_net: f64,
     pub max: f64,
     pub mean_reference: f64,
     pub frame_ms: f64,
@@ -324,6 +329,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             reference_rays: *rays,
             rmse: 0.0,
             rmse_full: 0.0,
+            rmse_net: 0.0,
+            rmse_full_net: 0.0,
             max: 0.0,
             mean_reference: 0.0,
             frame_ms: reference.seconds * 1e3,
@@ -442,6 +449,8 @@ fn matrix<B: Backend>(
                     reference_rays: rays,
                     rmse: stats.rmse,
                     rmse_full: full.rmse,
+                    rmse_net: stats.rmse_net,
+                    rmse_full_net: full.rmse_net,
                     max: stats.max,
                     mean_reference: stats.mean_reference,
                     frame_ms: stages.total() * 1e3,
@@ -467,7 +476,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         write!(csv, ",{name}_ms")?;
     }
     csv.push_str(
-        ",pairs,culled_pairs,ns_per_pair,peak_rss_mb,buffers_mb,clamped_vertices,rmse_full_light\n",
+        ",pairs,culled_pairs,ns_per_pair,peak_rss_mb,buffers_mb,clamped_vertices,rmse_full_light,rmse_net,rmse_full_light_net\n",
     );
     for r in rows {
         write!(
@@ -493,14 +502,16 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         let mb = |b: Option<u64>| b.map(|b| format!("{:.1}", b as f64 / 1e6));
         writeln!(
             csv,
-            ",{},{},{:.2},{},{:.3},{},{:.6e}",
+            ",{},{},{:.2},{},{:.3},{},{:.6e},{:.6e},{:.6e}",
             r.pairs,
             r.culled,
             r.ns_per_pair(),
             mb(r.peak_rss).unwrap_or_default(),
             r.buffer_bytes as f64 / 1e6,
             r.clamped,
-            r.rmse_full
+            r.rmse_full,
+            r.rmse_net,
+            r.rmse_full_net
         )?;
     }
     let temporary = path.with_extension("csv.partial");

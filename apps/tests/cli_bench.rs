@@ -75,6 +75,17 @@ fn quick_bench_writes_every_method_and_the_pareto_front() {
             let x = value(r, name);
             assert!(x.is_finite() && x >= 0.0, "{name} in {r:?}");
         }
+        // Net of the reference's noise: never above the raw error, never negative.
+        for (net, raw) in [
+            ("rmse_net", "rmse"),
+            ("rmse_full_light_net", "rmse_full_light"),
+        ] {
+            let (n, x) = (value(r, net), value(r, raw));
+            assert!(
+                (0.0..=x * (1.0 + 1e-6)).contains(&n),
+                "{net} {n} against {raw} {x}: {r:?}"
+            );
+        }
         if r[column("method")] != "reference" {
             let buffers = value(r, "buffers_mb");
             assert!(buffers > 0.0, "{r:?}");
