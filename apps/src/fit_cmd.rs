@@ -137,7 +137,7 @@ pub fn run(args: FitArgs) -> Result<()> {
     bar.finish_and_clear();
     let source = scene::sphere_file::Source {
         path: args.mesh.display().to_string(),
-        fnv1a64: format!("{fingerprint:016x}"),
+        fnv1a64: scene::sphere_file::hex(fingerprint),
     };
     let method_name = match method {
         Method::Medial => "medial",

@@ -213,17 +213,7 @@ fn prt_fit_spheres_load_into_a_scene_by_spheres_file() {
     let blocker = robot_object.blocker.as_ref().unwrap();
     // The file's spheres, scaled with the mesh.
     assert!((blocker.spheres[0].radius - 0.4 * file.spheres[0][3]).abs() < 1e-12);
-    let bad = dir.join("bad.toml");
-    std::fs::write(&bad, scene_text("bunny.spheres.json")).unwrap();
-    let (code, _, err) = prt(&[
-        "render",
-        "--scene",
-        bad.to_str().unwrap(),
-        "--frame",
-        "0",
-        "--out",
-        dir.join("bad.png").to_str().unwrap(),
-    ]);
+    let (code, _, err) = render_scene(&dir, "bad", &scene_text("bunny.spheres.json"));
     assert_eq!(code, 2, "{err}");
     assert!(
         err.contains("spheres_file") && err.contains("not to this mesh"),
@@ -249,31 +239,21 @@ fn a_rigid_gltf_blocks_by_its_occlusion_field() {
         "cli_gltf test",
     );
     std::fs::write(dir.join("cube.gltf"), text).unwrap();
-    let scene = dir.join("rigid.toml");
-    std::fs::write(
-        &scene,
+    let (code, out, err) = render_scene(
+        &dir,
+        "rigid",
         "frames = 1\n[camera]\neye = [2, -2, 1.5]\ntarget = [0, 0, 0.3]\nfov_deg = 40\nwidth = 64\nheight = 36\n\
          [light]\nsky = \"default\"\n[[object]]\nname = \"ground\"\nmesh = \"plane\"\n\
          [[object]]\nname = \"cube\"\nmesh = \"cube.gltf\"\nblocker = \"field\"\nfield_face = 4\n\
          field_shells = 4\nfield_rays = 32\nspheres = 2\nfit_resolution = 16\n\
          [[object.key]]\ntime = 0.0\ntranslate = [0, 0, 0.4]\n",
-    )
-    .unwrap();
-    let (code, out, err) = prt(&[
-        "render",
-        "--scene",
-        scene.to_str().unwrap(),
-        "--frame",
-        "0",
-        "--out",
-        dir.join("rigid.png").to_str().unwrap(),
-    ]);
+    );
     assert_eq!(code, 0, "{err}");
     assert!(
         out.contains("cube field (psf)") && out.contains("psf on (1 fields"),
         "{out}"
     );
-    let loaded = scene::load(&scene).unwrap();
+    let loaded = scene::load(&dir.join("rigid.toml")).unwrap();
     let cube_object = loaded.objects.iter().find(|o| o.name == "cube").unwrap();
     assert!(cube_object.rig.is_none());
     // The file's colour (COLOR_0) is the albedo; z-up survives the round trip.

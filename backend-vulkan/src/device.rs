@@ -159,6 +159,25 @@ impl Shared {
         &self,
         record: impl FnOnce(vk::CommandBuffer),
     ) -> Result<(), BackendError> {
+        let buffer = self.begin()?;
+        record(buffer);
+        self.barrier(
+            buffer,
+            vk::PipelineStageFlags::COMPUTE_SHADER
+                | vk::PipelineStageFlags::VERTEX_INPUT
+                | vk::PipelineStageFlags::VERTEX_SHADER
+                | vk::PipelineStageFlags::TRANSFER,
+            vk::AccessFlags::SHADER_READ
+                | vk::AccessFlags::SHADER_WRITE
+                | vk::AccessFlags::INDEX_READ
+                | vk::AccessFlags::TRANSFER_READ
+                | vk::AccessFlags::TRANSFER_WRITE,
+        );
+        Ok(())
+    }
+
+    /// The pending command buffer, begun (its timestamp queries reset) if there is none.
+    fn begin(&self) -> Result<vk::CommandBuffer, BackendError> {
         if self.pending.borrow().is_none() {
             let info = vk::CommandBufferAllocateInfo::default()
                 .command_pool(self.command_pool)
@@ -193,21 +212,7 @@ impl Shared {
                 timed: Vec::new(),
             });
         }
-        let buffer = self.pending.borrow().as_ref().expect("begun above").buffer;
-        record(buffer);
-        self.barrier(
-            buffer,
-            vk::PipelineStageFlags::COMPUTE_SHADER
-                | vk::PipelineStageFlags::VERTEX_INPUT
-                | vk::PipelineStageFlags::VERTEX_SHADER
-                | vk::PipelineStageFlags::TRANSFER,
-            vk::AccessFlags::SHADER_READ
-                | vk::AccessFlags::SHADER_WRITE
-                | vk::AccessFlags::INDEX_READ
-                | vk::AccessFlags::TRANSFER_READ
-                | vk::AccessFlags::TRANSFER_WRITE,
-        );
-        Ok(())
+        Ok(self.pending.borrow().as_ref().expect("begun above").buffer)
     }
 
     /// [`Shared::record`] between two timestamps named `name` (where the queue has them;
@@ -228,7 +233,7 @@ impl Shared {
         {
             self.flush()?;
         }
-        self.record(|_| ())?;
+        self.begin()?;
         let first = {
             let mut pending = self.pending.borrow_mut();
             let batch = pending.as_mut().expect("begun above");

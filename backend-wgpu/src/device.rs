@@ -194,9 +194,7 @@ impl WgpuBackend {
         {
             self.submit();
         }
-        self.record(|_| ());
-        let mut pending = self.pending.borrow_mut();
-        let pending = pending.as_mut().expect("just started");
+        let mut pending = self.pending();
         pending.timed.push(name);
         Some((&t.queries, 2 * (pending.timed.len() as u32 - 1)))
     }
@@ -229,14 +227,19 @@ impl WgpuBackend {
 
     /// Runs `record` on the pending encoder (started if there is none).
     pub(crate) fn record<R>(&self, record: impl FnOnce(&mut wgpu::CommandEncoder) -> R) -> R {
-        let mut pending = self.pending.borrow_mut();
-        let pending = pending.get_or_insert_with(|| Pending {
-            encoder: self.device.create_command_encoder(&Default::default()),
-            params: Vec::new(),
-            slots: 0,
-            timed: Vec::new(),
-        });
-        record(&mut pending.encoder)
+        record(&mut self.pending().encoder)
+    }
+
+    /// The pending work, started if there is none.
+    fn pending(&self) -> std::cell::RefMut<'_, Pending> {
+        std::cell::RefMut::map(self.pending.borrow_mut(), |pending| {
+            pending.get_or_insert_with(|| Pending {
+                encoder: self.device.create_command_encoder(&Default::default()),
+                params: Vec::new(),
+                slots: 0,
+                timed: Vec::new(),
+            })
+        })
     }
 
     /// Submits the pending work (its parameter blocks uploaded first), without waiting.
@@ -298,20 +301,13 @@ impl WgpuBackend {
         Ok(())
     }
 
-    /// The byte offset of a free parameter slot holding `block`, submitting first when the
-    /// ring is full.
+    /// The byte offset of a free parameter slot holding `block` (`dispatch` makes room).
     fn params_slot(&self, block: &[u32; 8]) -> u64 {
-        if self
-            .pending
-            .borrow()
-            .as_ref()
-            .is_some_and(|p| p.slots == PARAMS_SLOTS)
-        {
-            self.submit();
-        }
-        self.record(|_| ());
-        let mut pending = self.pending.borrow_mut();
-        let pending = pending.as_mut().expect("just started");
+        let mut pending = self.pending();
+        debug_assert!(
+            pending.slots < PARAMS_SLOTS,
+            "dispatch submits a full ring first"
+        );
         let offset = pending.slots * self.params_stride;
         pending.params.resize(offset as usize, 0);
         pending
@@ -401,16 +397,18 @@ impl WgpuBackend {
             .collect();
         self.submit();
         let (send, receive) = std::sync::mpsc::channel();
-        for (k, s) in staging.iter().enumerate() {
+        for s in &staging {
             let send = send.clone();
             s.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-                let _ = send.send((k, r));
+                let _ = send.send(r);
             });
         }
         self.wait()?;
         for _ in 0..staging.len() {
-            let (_, mapped) = receive.recv().map_err(device_error)?;
-            mapped.map_err(device_error)?;
+            receive
+                .recv()
+                .map_err(device_error)?
+                .map_err(device_error)?;
         }
         staging
             .iter()

@@ -133,14 +133,16 @@ impl Buffers {
             })
     }
 
-    /// Checks that `accessor` has one of the `types` (dimensions, component types; a
-    /// `normalized` flag needed for integer components of colours and weights), is dense,
-    /// and lies within its buffer view and buffer, so the `gltf` reader cannot panic.
+    /// Checks that `accessor` has one of the `types` (dimensions, component types), is
+    /// dense, and lies within its buffer view and buffer, so the `gltf` reader cannot panic.
+    /// `use_` names the use in errors; with `fractions` (colours, weights, texture
+    /// coordinates, rotations) integer components must be `normalized`.
     pub(crate) fn check(
         &self,
         file: &str,
         accessor: &gltf::Accessor<'_>,
         use_: &str,
+        fractions: bool,
         types: &[(Dimensions, DataType)],
     ) -> Result<(), GltfError> {
         let element = format!("accessors[{}]", accessor.index());
@@ -152,9 +154,7 @@ impl Buffers {
                 found.0, found.1
             )));
         }
-        let integer_float = matches!(use_, "WEIGHTS" | "COLOR" | "TEXCOORD" | "rotation")
-            && found.1 != DataType::F32;
-        if integer_float && !accessor.normalized() {
+        if fractions && found.1 != DataType::F32 && !accessor.normalized() {
             return Err(fail("integer components must be normalized here".into()));
         }
         if accessor.sparse().is_some() {

@@ -591,6 +591,7 @@ impl<'a> Builder<'a> {
                     self.file,
                     &accessor,
                     "inverseBindMatrices",
+                    false,
                     &[(Dimensions::Mat4, DataType::F32)],
                 )?;
                 let matrices: Vec<DMat4> = skin
@@ -633,6 +634,7 @@ impl<'a> Builder<'a> {
             self.file,
             &accessor,
             name,
+            false,
             &[(Dimensions::Vec3, DataType::F32)],
         )?;
         let reader = primitive.reader(|b| self.buffers.get(b));
@@ -702,6 +704,7 @@ impl<'a> Builder<'a> {
                     self.file,
                     &accessor,
                     "indices",
+                    false,
                     &[
                         (Dimensions::Scalar, DataType::U8),
                         (Dimensions::Scalar, DataType::U16),
@@ -799,6 +802,7 @@ impl<'a> Builder<'a> {
                     self.file,
                     &accessor,
                     "morph target",
+                    false,
                     &[(Dimensions::Vec3, DataType::F32)],
                 )?;
                 if accessor.count() != positions.len() {
@@ -853,7 +857,8 @@ impl<'a> Builder<'a> {
                 .into_iter()
                 .flat_map(|d| [DataType::F32, DataType::U8, DataType::U16].map(|t| (d, t)))
                 .collect();
-            self.buffers.check(self.file, &accessor, "COLOR", &types)?;
+            self.buffers
+                .check(self.file, &accessor, "COLOR", true, &types)?;
             let colors: Vec<[f32; 3]> = reader
                 .read_colors(0)
                 .map(|c| c.into_rgb_f32().collect())
@@ -877,6 +882,7 @@ impl<'a> Builder<'a> {
                 self.file,
                 &accessor,
                 "TEXCOORD",
+                true,
                 &[
                     (Dimensions::Vec2, DataType::F32),
                     (Dimensions::Vec2, DataType::U8),
@@ -941,6 +947,7 @@ impl<'a> Builder<'a> {
                 self.file,
                 &j,
                 "JOINTS",
+                false,
                 &[
                     (Dimensions::Vec4, DataType::U8),
                     (Dimensions::Vec4, DataType::U16),
@@ -950,6 +957,7 @@ impl<'a> Builder<'a> {
                 self.file,
                 &w,
                 "WEIGHTS",
+                true,
                 &[
                     (Dimensions::Vec4, DataType::F32),
                     (Dimensions::Vec4, DataType::U8),
@@ -1093,6 +1101,7 @@ impl<'a> Builder<'a> {
                     self.file,
                     &sampler.input(),
                     "animation input",
+                    false,
                     &[(Dimensions::Scalar, DataType::F32)],
                 )?;
                 let output_types: Vec<(Dimensions, DataType)> = match property {
@@ -1112,8 +1121,13 @@ impl<'a> Builder<'a> {
                 } else {
                     "animation output"
                 };
-                self.buffers
-                    .check(self.file, &sampler.output(), use_, &output_types)?;
+                self.buffers.check(
+                    self.file,
+                    &sampler.output(),
+                    use_,
+                    property == Property::Rotation,
+                    &output_types,
+                )?;
                 let reader = channel.reader(|b| self.buffers.get(b));
                 let times: Vec<f64> = reader
                     .read_inputs()

@@ -501,13 +501,8 @@ fn fuzzed_damage_never_panics() {
         &[0.0, 1.0],
     );
     let text = good.to_string();
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
+    let mut rng = sh_core::sampling::SplitMix64::new(0x9E37_79B9_7F4A_7C15);
+    let mut next = move || rng.next_u64();
     let numbers = [
         "-1",
         "0",

@@ -68,13 +68,8 @@ fn the_robot_imports_with_its_clips_and_poses_finitely() {
 fn damaged_glb_bytes_never_panic() {
     let good = robot_bytes();
     let json_length = u32::from_le_bytes(good[12..16].try_into().unwrap()) as usize;
-    let mut state = 0x2545_F491_4F6C_DD1Du64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state as usize
-    };
+    let mut rng = sh_core::sampling::SplitMix64::new(0x2545_F491_4F6C_DD1D);
+    let mut next = move || rng.next_u64() as usize;
     let (mut accepted, mut refused) = (0, 0);
     for round in 0..240 {
         let mut bytes = good.clone();

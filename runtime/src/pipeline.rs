@@ -870,28 +870,33 @@ impl<B: Backend> FramePipeline<B> {
             times.add(stage, start.elapsed());
             Ok::<(), RuntimeError>(())
         };
+        // Every pass recorded, with its stage, to read device timestamps against.
+        let mut passes: Vec<(Stage, &'static str)> = Vec::new();
         stage(Stage::Animate, &mut || self.upload_bones(backend, pose))?;
         for step in [Stage::Skin, Stage::Accumulate, Stage::Exp] {
-            stage(step, &mut || self.run(backend, step))?;
+            stage(step, &mut || self.run(backend, step, &mut passes))?;
         }
         stage(Stage::Fields, &mut || {
             if let Some(f) = &self.fields {
                 f.set.upload(backend, scene, self.order, pose)?;
             }
-            self.run(backend, Stage::Fields)
+            self.run(backend, Stage::Fields, &mut passes)
         })?;
         stage(Stage::Sources, &mut || {
             if let Some(s) = &self.sources {
                 s.set.upload(backend, scene, self.order, pose)?;
             }
-            self.run(backend, Stage::Sources)
+            self.run(backend, Stage::Sources, &mut passes)
         })?;
-        stage(Stage::Shade, &mut || self.run(backend, Stage::Shade))?;
+        stage(Stage::Shade, &mut || {
+            self.run(backend, Stage::Shade, &mut passes)
+        })?;
         let mut image = None;
         stage(Stage::Raster, &mut || {
             image = Some(self.raster(backend, scene)?);
             Ok(())
         })?;
+        passes.push((Stage::Raster, "raster"));
         let submits = backend.submit_counts() - before;
         let host = times.clone();
         let (times, clock) = if sync {
@@ -900,7 +905,7 @@ impl<B: Backend> FramePipeline<B> {
             (times, StageClock::Host)
         } else {
             match (submits.submissions, backend.device_times()) {
-                (1, Some(device)) => match self.device_stage_times(&device, &times)? {
+                (1, Some(device)) => match Self::device_stage_times(&device, &passes, &times) {
                     Some(device_times) => (device_times, StageClock::DeviceTimestamps),
                     None => (times, StageClock::Untimed),
                 },
@@ -918,32 +923,24 @@ impl<B: Backend> FramePipeline<B> {
     }
 
     /// Stage times from the device's per-pass times of a frame's one submission, when they
-    /// are exactly this frame's passes in order (host animation keeps its host time).
+    /// are exactly the `passes` the frame recorded (host animation keeps its host time).
     fn device_stage_times(
-        &self,
         device: &[(&'static str, f64)],
+        passes: &[(Stage, &'static str)],
         host: &StageTimes,
-    ) -> Result<Option<StageTimes>, RuntimeError> {
+    ) -> Option<StageTimes> {
+        if device.len() != passes.len() {
+            return None;
+        }
         let mut times = StageTimes::default();
         times[Stage::Animate] = host[Stage::Animate];
-        let mut passes = device.iter();
-        // The device's stages: all but the host's animation and the raster pass.
-        for &stage in &Stage::ALL[1..Stage::ALL.len() - 1] {
-            for d in self.dispatches(stage)? {
-                if d.items() == 0 {
-                    continue;
-                }
-                match passes.next() {
-                    Some((name, seconds)) if *name == d.kernel().name() => times[stage] += seconds,
-                    _ => return Ok(None),
-                }
+        for ((name, seconds), (stage, recorded)) in device.iter().zip(passes) {
+            if name != recorded {
+                return None;
             }
+            times[*stage] += seconds;
         }
-        match (passes.next(), passes.next()) {
-            (Some(("raster", seconds)), None) => times[Stage::Raster] = *seconds,
-            _ => return Ok(None),
-        }
-        Ok(Some(times))
+        Some(times)
     }
 
     /// Writes the bone palette of `pose`.
@@ -986,9 +983,18 @@ impl<B: Backend> FramePipeline<B> {
         Ok(pairs)
     }
 
-    fn run(&self, backend: &B, stage: Stage) -> Result<(), RuntimeError> {
+    /// Dispatches `stage`'s kernels, noting each that runs (some items) in `passes`.
+    fn run(
+        &self,
+        backend: &B,
+        stage: Stage,
+        passes: &mut Vec<(Stage, &'static str)>,
+    ) -> Result<(), RuntimeError> {
         for d in self.dispatches(stage)? {
             backend.dispatch(&d)?;
+            if d.items() > 0 {
+                passes.push((stage, d.kernel().name()));
+            }
         }
         Ok(())
     }

@@ -599,14 +599,29 @@ fn object(
     let emission = object_emission(o, &at, rig.is_some(), kind)?;
     let has_field = (kind != BlockerKind::None || emission.is_some()) && rig.is_none();
     let field = field_params(o, &at, has_field)?;
-    let blocker = sphere_blocker(o, &at, folder, &mesh, rig.as_ref(), rest_transform, kind)?;
+    // The mesh file's fingerprint, read once for every file checked against it.
+    let mesh_fnv1a64 = mesh_file_fingerprint(o, &at, folder)?;
+    let spheres_source = o
+        .spheres_file
+        .as_ref()
+        .zip(mesh_fnv1a64)
+        .map(|(file, hash)| (folder.join(file), hash));
+    let blocker = sphere_blocker(
+        o,
+        &at,
+        &mesh,
+        rig.as_ref(),
+        rest_transform,
+        kind,
+        spheres_source,
+    )?;
     if self_shadow && blocker.is_none() {
         return Err(at.fail(
             "self_shadow",
             "needs blocker = \"spheres\" or \"field\" (its own spheres cast the shadow)".into(),
         ));
     }
-    let baked = baked_files(o, &at, folder, kind, field.is_some())?;
+    let baked = baked_files(o, &at, folder, kind, field.is_some(), mesh_fnv1a64)?;
     let normals = match &asset {
         // The file's normals (flat-shaded parts keep their creases), turned like the mesh.
         Some(asset) => {
@@ -636,6 +651,35 @@ fn object(
     })
 }
 
+/// The FNV-1a 64 of the object's mesh file when `spheres_file`, `transfer_file` or
+/// `field_file` is checked against it (`None` when none is given); those need a mesh file.
+fn mesh_file_fingerprint(
+    o: &ObjectToml,
+    at: &At<'_>,
+    folder: &Path,
+) -> Result<Option<u64>, SceneError> {
+    let key = [
+        ("spheres_file", &o.spheres_file),
+        ("transfer_file", &o.transfer_file),
+        ("field_file", &o.field_file),
+    ]
+    .into_iter()
+    .find_map(|(key, file)| file.as_ref().map(|_| key));
+    let Some(key) = key else {
+        return Ok(None);
+    };
+    if !(o.mesh.ends_with(".obj") || is_gltf(&o.mesh)) {
+        return Err(at.fail(
+            key,
+            "needs a mesh file (.obj, .gltf, .glb): what it holds is checked against it".into(),
+        ));
+    }
+    let path = folder.join(&o.mesh);
+    let bytes =
+        std::fs::read(&path).map_err(|e| at.fail("mesh", format!("{}: {e}", path.display())))?;
+    Ok(Some(field_bake::format::fnv1a64(&bytes)))
+}
+
 /// The object's `transfer_file` and `field_file`, where they apply.
 fn baked_files(
     o: &ObjectToml,
@@ -643,6 +687,7 @@ fn baked_files(
     folder: &Path,
     kind: BlockerKind,
     has_field: bool,
+    mesh_fnv1a64: Option<u64>,
 ) -> Result<BakedFiles, SceneError> {
     if o.transfer_file.is_none() && o.field_file.is_none() {
         return Ok(BakedFiles::default());
@@ -652,12 +697,6 @@ fn baked_files(
     } else {
         "field_file"
     };
-    if !(o.mesh.ends_with(".obj") || is_gltf(&o.mesh)) {
-        return Err(at.fail(
-            key,
-            "needs a mesh file (.obj, .gltf, .glb): the bake's source is checked against it".into(),
-        ));
-    }
     if o.mesh_scale.is_some() || o.mesh_turn_deg.is_some() {
         return Err(at.fail(
             key,
@@ -678,9 +717,6 @@ fn baked_files(
             "only a rigid field blocker or a local light has a field".into(),
         ));
     }
-    let mesh_path = folder.join(&o.mesh);
-    let bytes = std::fs::read(&mesh_path)
-        .map_err(|e| at.fail("mesh", format!("{}: {e}", mesh_path.display())))?;
     let existing =
         |key: &str, file: &Option<String>| -> Result<Option<std::path::PathBuf>, SceneError> {
             file.as_ref()
@@ -697,7 +733,7 @@ fn baked_files(
     Ok(BakedFiles {
         transfer: existing("transfer_file", &o.transfer_file)?,
         field: existing("field_file", &o.field_file)?,
-        mesh_fnv1a64: Some(field_bake::format::fnv1a64(&bytes)),
+        mesh_fnv1a64,
     })
 }
 
@@ -1060,14 +1096,15 @@ const FIT_REVISION: u32 = 2;
 
 /// The object's sphere set, if it blocks light: read from `spheres_file`, or fitted (per
 /// bone for a rig) and cached on disk by the fingerprint of the fit's inputs.
+/// `spheres_source`: the `spheres_file` path and the mesh file's fingerprint.
 fn sphere_blocker(
     o: &ObjectToml,
     at: &At<'_>,
-    folder: &Path,
     mesh: &Mesh,
     rig: Option<&Rig>,
     rest_transform: DMat4,
     kind: BlockerKind,
+    spheres_source: Option<(std::path::PathBuf, u64)>,
 ) -> Result<Option<SphereBlocker>, SceneError> {
     if kind == BlockerKind::None {
         if o.spheres_file.is_some() {
@@ -1080,9 +1117,18 @@ fn sphere_blocker(
         None => vec![vec![(0, 1.0)]; mesh.positions.len()],
     };
     let bones = rig.map_or(1, Rig::bone_count);
-    if let Some(file) = &o.spheres_file {
-        return spheres_from_file(o, at, folder, file, mesh, &weights, bones, rest_transform)
-            .map(Some);
+    if let Some((file, mesh_fnv1a64)) = &spheres_source {
+        return spheres_from_file(
+            o,
+            at,
+            file,
+            *mesh_fnv1a64,
+            mesh,
+            &weights,
+            bones,
+            rest_transform,
+        )
+        .map(Some);
     }
     let count = o.spheres.unwrap_or(16);
     if !(1..=256).contains(&count) {
@@ -1147,7 +1193,7 @@ fn sphere_blocker(
         inputs.extend(v.to_le_bytes());
     }
     inputs.extend(fit_name.as_bytes());
-    let key = sphere_file::fingerprint(&inputs);
+    let key = sphere_file::hex(field_bake::format::fnv1a64(&inputs));
     let cache = sphere_file::cache_path(&key);
     if let Some(file) = cache
         .as_deref()
@@ -1200,8 +1246,8 @@ fn sphere_blocker(
 fn spheres_from_file(
     o: &ObjectToml,
     at: &At<'_>,
-    folder: &Path,
-    file: &str,
+    file: &Path,
+    mesh_fnv1a64: u64,
     mesh: &Mesh,
     weights: &[Vec<(u32, f64)>],
     bones: usize,
@@ -1213,25 +1259,17 @@ fn spheres_from_file(
             "give spheres_file or spheres / fit / fit_resolution, not both".into(),
         ));
     }
-    if !(o.mesh.ends_with(".obj") || is_gltf(&o.mesh)) {
-        return Err(at.fail(
-            "spheres_file",
-            "needs a mesh file (.obj, .gltf, .glb) to check the spheres were fitted to it".into(),
-        ));
-    }
-    let mesh_path = folder.join(&o.mesh);
-    let mesh_bytes = std::fs::read(&mesh_path)
-        .map_err(|e| at.fail("mesh", format!("{}: {e}", mesh_path.display())))?;
-    let read = SphereFile::read(&folder.join(file)).map_err(|e| at.fail("spheres_file", e))?;
-    let expected = sphere_file::fingerprint(&mesh_bytes);
+    let read = SphereFile::read(file).map_err(|e| at.fail("spheres_file", e))?;
+    let expected = sphere_file::hex(mesh_fnv1a64);
     if read.source.fnv1a64 != expected {
         return Err(at.fail(
             "spheres_file",
             format!(
-                "{file} was fitted to '{}' (fnv1a64 {}), not to this mesh {} (fnv1a64 {expected})",
+                "{} was fitted to '{}' (fnv1a64 {}), not to this mesh {} (fnv1a64 {expected})",
+                file.display(),
                 read.source.path,
                 read.source.fnv1a64,
-                mesh_path.display()
+                o.mesh
             ),
         ));
     }

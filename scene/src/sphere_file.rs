@@ -161,9 +161,9 @@ impl SphereFile {
     }
 }
 
-/// The 16-hex-digit fingerprint written in `source.fnv1a64`.
-pub fn fingerprint(bytes: &[u8]) -> String {
-    format!("{:016x}", field_bake::format::fnv1a64(bytes))
+/// A fingerprint as `source.fnv1a64` writes it: 16 hex digits.
+pub fn hex(fnv1a64: u64) -> String {
+    format!("{fnv1a64:016x}")
 }
 
 /// The cache file of a scene's fit with fingerprint `key` (none without a cache folder).
