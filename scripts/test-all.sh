@@ -25,6 +25,18 @@ if ! ls /usr/share/vulkan/explicit_layer.d/VkLayer_khronos_validation.json >/dev
         echo "test-all: cannot install the validation layer; the Vulkan tests will fail" >&2
     fi
 fi
+# `prt view`'s tests open a real window on an X server in memory (Xvfb) and need the X
+# libraries winit loads at run time.
+if ! command -v Xvfb >/dev/null || ! ls /usr/lib/*/libxkbcommon-x11.so.0 >/dev/null 2>&1; then
+    echo "test-all: installing xvfb and the X client libraries"
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb libxkbcommon-x11-0 \
+            libx11-xcb1 libxcursor1 libxi6 libxrandr2 >/dev/null
+    else
+        echo "test-all: cannot install Xvfb; the window tests will fail" >&2
+    fi
+fi
 export PRT_VULKAN_VALIDATION=1
 
 # Mesa's loader warns on every device open without a runtime dir; give it one.
@@ -32,7 +44,7 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 
 cargo fmt --all --check
 # Lints: [workspace.lints] (unsafe_op_in_unsafe_fn, missing_docs) and clippy, as errors.
-cargo clippy --workspace --all-targets --features prt/wgpu,prt/vulkan -- -D warnings
+cargo clippy --workspace --all-targets --features prt/view,prt/vulkan -- -D warnings
 # Test profile is optimised (Cargo.toml), so numerical tests run at release speed. The
 # conformance suite fails when the GPU backends find no adapter, unless
 # PRT_ALLOW_NO_ADAPTER=1 is set (then it says so loudly).
@@ -40,5 +52,6 @@ cargo test --workspace --all-targets
 cargo test --workspace --doc
 # Every public item's rustdoc builds without a warning (broken links included).
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
-# `prt --backend wgpu|vulkan` exist only with their features: their end-to-end tests run here.
-cargo test -p prt --features wgpu,vulkan --test cli_render
+# `prt --backend wgpu|vulkan` and `prt view` exist only with their features: their
+# end-to-end tests run here (the window's under Xvfb, on lavapipe).
+cargo test -p prt --features view,vulkan --test cli_render --test cli_view

@@ -18,6 +18,8 @@ mod report_fit;
 mod report_remedies;
 mod scene_input;
 mod sh_cmd;
+#[cfg(feature = "view")]
+mod view_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -53,6 +55,10 @@ enum Command {
     },
     /// Fits a sphere set to a mesh (for SHEXP blockers).
     Fit(fit_cmd::FitArgs),
+    /// Shows a scene live in a window: orbit camera, animation controls, method, order and
+    /// exp switched while running, stage times and the error against the reference.
+    #[cfg(feature = "view")]
+    View(view_cmd::ViewArgs),
     /// Reports that measure error against run time.
     Report {
         #[command(subcommand)]
@@ -112,6 +118,8 @@ fn main() {
         Command::Bench(args) => bench_cmd::run(args),
         Command::Sh { command } => sh_cmd::run(command),
         Command::Fit(args) => fit_cmd::run(args),
+        #[cfg(feature = "view")]
+        Command::View(args) => view_cmd::run(args),
         Command::Bake { command } => bake_cmd::run(command),
         Command::Report {
             command: ReportCommand::Exp(args),

@@ -622,12 +622,21 @@ impl Backend for WgpuBackend {
 }
 
 impl WgpuBackend {
-    pub(crate) fn device(&self) -> &wgpu::Device {
+    /// The device the backend runs on (its own, or the application's).
+    pub fn device(&self) -> &wgpu::Device {
         &self.device
     }
 
-    pub(crate) fn queue(&self) -> &wgpu::Queue {
+    /// The queue the backend submits to.
+    pub fn queue(&self) -> &wgpu::Queue {
         &self.queue
+    }
+
+    /// Submits the recorded work without waiting, so that what the application submits to
+    /// [`Self::queue`] next runs after it (a renderer drawing [`Self::raw_buffer`]s of the
+    /// frame just shaded). A no-op when nothing is recorded.
+    pub fn submit_recorded(&self) {
+        self.submit();
     }
 
     pub(crate) fn raster_pipeline(&self) -> wgpu::RenderPipeline {

@@ -857,48 +857,18 @@ impl<B: Backend> FramePipeline<B> {
         scene: &Scene,
         pose: &FramePose,
     ) -> Result<FrameResult, RuntimeError> {
-        pose.check(scene)?;
         let mut times = StageTimes::default();
         let before = backend.submit_counts();
-        let sync = self.sync_stages;
-        let mut stage = |stage: Stage, work: &mut dyn FnMut() -> Result<(), RuntimeError>| {
-            let start = Instant::now();
-            work()?;
-            if sync {
-                backend.sync()?;
-            }
-            times.add(stage, start.elapsed());
-            Ok::<(), RuntimeError>(())
-        };
         // Every pass recorded, with its stage, to read device timestamps against.
         let mut passes: Vec<(Stage, &'static str)> = Vec::new();
-        stage(Stage::Animate, &mut || self.upload_bones(backend, pose))?;
-        for step in [Stage::Skin, Stage::Accumulate, Stage::Exp] {
-            stage(step, &mut || self.run(backend, step, &mut passes))?;
-        }
-        stage(Stage::Fields, &mut || {
-            if let Some(f) = &self.fields {
-                f.set.upload(backend, scene, self.order, pose)?;
-            }
-            self.run(backend, Stage::Fields, &mut passes)
-        })?;
-        stage(Stage::Sources, &mut || {
-            if let Some(s) = &self.sources {
-                s.set.upload(backend, scene, self.order, pose)?;
-            }
-            self.run(backend, Stage::Sources, &mut passes)
-        })?;
-        stage(Stage::Shade, &mut || {
-            self.run(backend, Stage::Shade, &mut passes)
-        })?;
-        let mut image = None;
-        stage(Stage::Raster, &mut || {
-            image = Some(self.raster(backend, scene)?);
-            Ok(())
-        })?;
+        self.record_stages(backend, scene, pose, &mut times, &mut passes)?;
+        let start = Instant::now();
+        let image = self.raster(backend, scene)?;
+        times.add(Stage::Raster, start.elapsed());
         passes.push((Stage::Raster, "raster"));
         let submits = backend.submit_counts() - before;
         let host = times.clone();
+        let sync = self.sync_stages;
         let (times, clock) = if sync {
             (times, StageClock::HostSynchronised)
         } else if submits.submissions == 0 {
@@ -913,12 +883,70 @@ impl<B: Backend> FramePipeline<B> {
             }
         };
         Ok(FrameResult {
-            image: image.expect("the raster stage ran"),
+            image,
             times,
             clock,
             host,
             submits,
             pairs: self.pair_stats(backend)?,
+        })
+    }
+
+    /// Records every stage of `pose`'s frame up to shading, and no raster pass and no
+    /// readback: the frame's [`Self::frame_buffers`] then hold its posed vertices and shaded
+    /// radiance for the application's own passes (on the GPU backends, once the recorded work
+    /// is submitted), or [`Self::raster_view`] draws them from any camera. Returns the host's
+    /// time per stage (recording only, unless [`Self::set_sync_stages`] is on).
+    pub fn shade_pose(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        pose: &FramePose,
+    ) -> Result<StageTimes, RuntimeError> {
+        let mut times = StageTimes::default();
+        self.record_stages(backend, scene, pose, &mut times, &mut Vec::new())?;
+        Ok(times)
+    }
+
+    /// Animation, skinning, SHEXP, fields, sources and shading of one frame, each stage's
+    /// host time added to `times` and each recorded pass noted in `passes`.
+    fn record_stages(
+        &self,
+        backend: &B,
+        scene: &Scene,
+        pose: &FramePose,
+        times: &mut StageTimes,
+        passes: &mut Vec<(Stage, &'static str)>,
+    ) -> Result<(), RuntimeError> {
+        pose.check(scene)?;
+        let sync = self.sync_stages;
+        let mut stage = |stage: Stage, work: &mut dyn FnMut() -> Result<(), RuntimeError>| {
+            let start = Instant::now();
+            work()?;
+            if sync {
+                backend.sync()?;
+            }
+            times.add(stage, start.elapsed());
+            Ok::<(), RuntimeError>(())
+        };
+        stage(Stage::Animate, &mut || self.upload_bones(backend, pose))?;
+        for step in [Stage::Skin, Stage::Accumulate, Stage::Exp] {
+            stage(step, &mut || self.run(backend, step, passes))?;
+        }
+        stage(Stage::Fields, &mut || {
+            if let Some(f) = &self.fields {
+                f.set.upload(backend, scene, self.order, pose)?;
+            }
+            self.run(backend, Stage::Fields, passes)
+        })?;
+        stage(Stage::Sources, &mut || {
+            if let Some(s) = &self.sources {
+                s.set.upload(backend, scene, self.order, pose)?;
+            }
+            self.run(backend, Stage::Sources, passes)
+        })?;
+        stage(Stage::Shade, &mut || {
+            self.run(backend, Stage::Shade, passes)
         })
     }
 
@@ -952,8 +980,8 @@ impl<B: Backend> FramePipeline<B> {
         Ok(backend.write_buffer(&self.skinning.bones, words(&palette))?)
     }
 
-    /// The last frame's culling counts over receiver vertices.
-    fn pair_stats(&self, backend: &B) -> Result<PairStats, RuntimeError> {
+    /// The last frame's culling counts over receiver vertices (one readback).
+    pub fn pair_stats(&self, backend: &B) -> Result<PairStats, RuntimeError> {
         let mut pairs = PairStats::default();
         // One round trip for the three counters.
         let mut wanted = vec![&self.receivers.clamped];
@@ -1068,9 +1096,27 @@ impl<B: Backend> FramePipeline<B> {
         }
     }
 
-    /// The raster pass of the last shaded frame.
+    /// The raster pass of the last shaded frame, from the scene's camera, the environment
+    /// behind the geometry.
     pub fn raster(&self, backend: &B, scene: &Scene) -> Result<Image, RuntimeError> {
         self.raster_with(backend, scene, &self.receivers.radiance)
+    }
+
+    /// The last shaded frame from `pass`'s camera (any camera, any size; `pass.clear` is
+    /// ignored): pixels no triangle covers are exactly [`BACKGROUND_MARK`], for the caller
+    /// to fill with what it shows behind the scene (a viewer's orbiting camera).
+    pub fn raster_view(&self, backend: &B, pass: &RasterPass) -> Result<Image, RuntimeError> {
+        let pass = RasterPass {
+            clear: BACKGROUND_MARK,
+            ..pass.clone()
+        };
+        Ok(backend.raster(
+            &pass,
+            &self.skinning.points,
+            &self.receivers.radiance,
+            &self.receivers.indices,
+            self.layout.triangles as u32,
+        )?)
     }
 
     fn raster_with(
@@ -1170,7 +1216,7 @@ impl<B: Backend> FramePipeline<B> {
 
 /// The clear colour of the pipeline's raster pass: no shaded radiance is negative, so a
 /// pixel of exactly this value is one no triangle covered.
-const BACKGROUND_MARK: [f32; 3] = [-1.0; 3];
+pub const BACKGROUND_MARK: [f32; 3] = [-1.0; 3];
 
 /// What the scene's camera sees of its environment at each pixel center (row-major, row 0
 /// at the top): the light's image itself, not its SH projection.

@@ -100,10 +100,37 @@ impl CaseReport {
     }
 }
 
-fn channel_stats(a: &[u8], b: &[u8]) -> (u8, u8, f64, usize, Vec<u8>) {
+/// Two tone-mapped 8-bit RGB images of one size, channel by channel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelReport {
+    /// The largest channel difference, 8-bit steps.
+    pub max: u8,
+    /// The 99.9th percentile channel difference.
+    pub p999: u8,
+    /// Fraction of channels within [`NEAR`].
+    pub within_near: f64,
+    /// Pixels with a channel beyond [`FAR`].
+    pub beyond_far: usize,
+}
+
+impl PixelReport {
+    /// Whether the images agree as the conformance suite requires of two backends
+    /// (`allowance` pixels beyond [`FAR`], from [`edge_pixel_allowance`]).
+    pub fn passed(&self, allowance: usize) -> bool {
+        self.within_near >= PIXEL_FRACTION && self.beyond_far <= allowance
+    }
+}
+
+/// Compares `a` and `b` (RGB bytes, one size) as the conformance suite compares frames.
+pub fn compare_pixels(a: &[u8], b: &[u8]) -> PixelReport {
+    channel_stats(a, b).0
+}
+
+fn channel_stats(a: &[u8], b: &[u8]) -> (PixelReport, Vec<u8>) {
     let mut diffs: Vec<u8> = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).collect();
-    let near = diffs.iter().filter(|d| **d <= NEAR).count() as f64 / diffs.len().max(1) as f64;
-    let beyond = diffs
+    let within_near =
+        diffs.iter().filter(|d| **d <= NEAR).count() as f64 / diffs.len().max(1) as f64;
+    let beyond_far = diffs
         .chunks_exact(3)
         .filter(|p| p.iter().any(|d| *d > FAR))
         .count();
@@ -111,7 +138,15 @@ fn channel_stats(a: &[u8], b: &[u8]) -> (u8, u8, f64, usize, Vec<u8>) {
     diffs.sort_unstable();
     let max = diffs.last().copied().unwrap_or(0);
     let p999 = diffs[((diffs.len() as f64 * 0.999) as usize).min(diffs.len().saturating_sub(1))];
-    (max, p999, near, beyond, image)
+    (
+        PixelReport {
+            max,
+            p999,
+            within_near,
+            beyond_far,
+        },
+        image,
+    )
 }
 
 fn write_png(path: &std::path::Path, width: usize, height: usize, rgb: &[u8]) {
@@ -183,11 +218,11 @@ pub fn compare_with_cpu<B: Backend>(
         }
         let exposure = scene.exposure as f32;
         let (ei, ai) = (tone_map(&e.image, exposure), tone_map(&a.image, exposure));
-        let (max, p999, near, beyond, diff) = channel_stats(&ei, &ai);
-        report.beyond_far = report.beyond_far.max(beyond);
-        report.max_pixel = report.max_pixel.max(max);
-        report.p999_pixel = report.p999_pixel.max(p999);
-        report.within_near = report.within_near.min(near);
+        let (pixels, diff) = channel_stats(&ei, &ai);
+        report.beyond_far = report.beyond_far.max(pixels.beyond_far);
+        report.max_pixel = report.max_pixel.max(pixels.max);
+        report.p999_pixel = report.p999_pixel.max(pixels.p999);
+        report.within_near = report.within_near.min(pixels.within_near);
         if !report.passed() {
             let dir = artifacts_dir(backend);
             let Image { width, height, .. } = e.image;
