@@ -48,6 +48,10 @@ pub struct ViewArgs {
     /// Rays per vertex of the reference the R key traces.
     #[arg(long, default_value_t = 256)]
     pub reference_rays: usize,
+    /// Keys the run presses itself, one before each drawn frame after the first, named as
+    /// the F1 help names them (e.g. "M ] E R": next method, order +1, next exp, reference).
+    #[arg(long)]
+    pub keys: Option<String>,
 }
 
 pub fn run(args: ViewArgs) -> Result<()> {
@@ -80,6 +84,19 @@ pub fn run(args: ViewArgs) -> Result<()> {
             .into());
         }
     }
+    let keys = args
+        .keys
+        .as_deref()
+        .unwrap_or("")
+        .split_whitespace()
+        .map(|k| {
+            viewer::controls::action_named(k).ok_or_else(|| {
+                InputError(format!(
+                    "--keys: '{k}' is no key of the viewer's (F1 in the window lists them)"
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let source = match args.backend.as_str() {
         "cpu" => SourceKind::Cpu,
         _ => SourceKind::Wgpu,
@@ -93,6 +110,7 @@ pub fn run(args: ViewArgs) -> Result<()> {
         overlay: !args.no_overlay,
         vsync: !args.no_vsync,
         reference_rays: args.reference_rays,
+        keys,
     };
     let summary = viewer::run(scene, options).map_err(|e| match e {
         // Keep the runtime's error in the chain: a scene it cannot run is bad input.
@@ -122,6 +140,21 @@ pub fn run(args: ViewArgs) -> Result<()> {
         .map(|(s, t)| format!("{} {:.2}", s.name(), t * 1e3))
         .collect();
     println!("host ms per frame by stage: {}", stages.join(", "));
+    println!("{}", summary.settings);
+    if let Some(p) = summary.pairs {
+        println!(
+            "last frame: {} pairs accumulated, {} culled; {} field pairs multiplied, {} culled; \
+             {} vertices clamped",
+            p.accumulated, p.culled, p.fields_multiplied, p.fields_culled, p.clamped
+        );
+    }
+    if let Some(e) = &summary.reference {
+        println!(
+            "frame {} against the reference ({} rays per vertex, {:.2} s): RMSE {:.4e} under the \
+             full light, {:.4e} under the projected light",
+            e.frame, e.rays, e.seconds, e.full.rmse, e.projected.rmse
+        );
+    }
     if let Some(path) = &summary.screenshot {
         println!("screenshot: {}", path.display());
     }

@@ -257,6 +257,43 @@ fn a_played_run_with_the_overlay_prints_its_frame_rate() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Keys pressed by the run: method, order, exp switched while running (the pipeline set up
+/// again each time), then the frame traced against the reference.
+#[test]
+fn scripted_keys_switch_settings_and_trace_the_reference() {
+    let Some(server) = xvfb() else { return };
+    let (code, out, err) = prt_on(
+        Some(&server.display),
+        &[
+            "view",
+            "--frame",
+            "10",
+            "--frames",
+            "6",
+            "--keys",
+            "M ] E 1 R",
+            "--reference-rays",
+            "128",
+        ],
+    );
+    assert_eq!(code, 0, "{out}\n{err}");
+    for expected in [
+        "blockers: PSF (rigid), SHEXP (deforming); exp ps; order 5; spheres off, fields on",
+        "frame 10 against the reference (128 rays per vertex",
+    ] {
+        assert!(out.contains(expected), "'{expected}' in\n{out}");
+    }
+    // With the sphere blockers off, no vertex-sphere pair is left to accumulate.
+    assert!(out.contains("last frame: 0 pairs accumulated"), "{out}");
+    let rmse: f64 = out
+        .split("RMSE ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .expect("an RMSE");
+    assert!(rmse.is_finite() && rmse > 0.0 && rmse < 0.2, "{rmse}");
+}
+
 #[test]
 fn without_a_display_view_says_so() {
     let (code, out, err) = prt_on(None, &["view", "--frames", "1"]);
@@ -275,6 +312,7 @@ fn bad_view_arguments_are_input_errors() {
             "a .png file",
         ),
         (&["view", "--screenshot", "x.png"][..], "--frames"),
+        (&["view", "--keys", "M Q"][..], "'Q' is no key"),
     ] {
         let (code, out, err) = prt_on(None, args);
         assert_eq!(code, 2, "{args:?}: {out}\n{err}");

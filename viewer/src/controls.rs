@@ -141,6 +141,15 @@ pub fn action_for(key: &Key) -> Option<Action> {
         .map(|b| b.action)
 }
 
+/// The action of a key named as the help names it (`M`, `]`, `Space`, `Left`, `PgUp`,
+/// `F1`, `Esc`; any case), for scripted runs (`prt view --keys`).
+pub fn action_named(label: &str) -> Option<Action> {
+    BINDINGS
+        .iter()
+        .find(|b| b.key.label().eq_ignore_ascii_case(label))
+        .map(|b| b.action)
+}
+
 /// The help lines: the mouse, then every binding, `per_line` to a line.
 pub fn help_lines(per_line: usize) -> Vec<String> {
     let mut lines = vec!["mouse: left drag orbit, right drag pan, wheel zoom".to_string()];
@@ -179,6 +188,11 @@ mod tests {
             Some(Action::NextMethod)
         );
         assert_eq!(action_for(&Key::Character("q".into())), None);
+        for b in BINDINGS {
+            assert_eq!(action_named(&b.key.label()), Some(b.action), "{:?}", b.key);
+        }
+        assert_eq!(action_named("space"), Some(Action::PlayPause));
+        assert_eq!(action_named("nope"), None);
         let help = help_lines(6).join("\n");
         assert!(
             help.contains("M method") && help.contains("Esc quit"),

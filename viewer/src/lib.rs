@@ -48,9 +48,10 @@ use winit::event_loop::{ActiveEventLoop, EventLoop};
 use winit::window::{Window, WindowId};
 
 pub use camera::Orbit;
+pub use controls::Action;
 pub use frames::{ReferenceError, SourceKind};
 
-use controls::{action_for, Action};
+use controls::action_for;
 use draw::Gpu;
 use frames::Source;
 use overlay::TextPainter;
@@ -96,6 +97,9 @@ pub struct Options {
     pub vsync: bool,
     /// Rays per vertex of the reference the `R` key traces.
     pub reference_rays: usize,
+    /// Keys pressed by the run itself, one before each drawn frame after the first (a
+    /// scripted run: `prt view --keys "M ] R"`).
+    pub keys: Vec<Action>,
 }
 
 /// What a run did, for the caller to print.
@@ -115,6 +119,12 @@ pub struct Summary {
     pub stages: StageTimes,
     /// Where the screenshot went.
     pub screenshot: Option<PathBuf>,
+    /// The settings at the end (method, exp, order, blocker kinds).
+    pub settings: String,
+    /// The last frame's culling counts.
+    pub pairs: Option<PairStats>,
+    /// The last reference error the `R` key traced.
+    pub reference: Option<ReferenceError>,
 }
 
 /// Opens the window and shows `scene` until it is closed (or `options.frames` are drawn).
@@ -450,8 +460,14 @@ impl App {
         Ok(())
     }
 
-    /// Draws one frame; false when the run is over.
-    fn redraw(&mut self) -> Result<bool, ViewerError> {
+    /// Draws one frame (after the scripted key for it); false when the run is over.
+    fn redraw(&mut self, event_loop: &ActiveEventLoop) -> Result<bool, ViewerError> {
+        let drawn = self.running.as_ref().map_or(0, |r| r.drawn);
+        if drawn > 0 {
+            if let Some(&action) = self.options.keys.get(drawn - 1) {
+                self.act(action, event_loop)?;
+            }
+        }
         let frames = self.base.frames.max(1);
         let limit = self.options.frames;
         let fps = self.base.fps;
@@ -524,7 +540,13 @@ impl App {
         }
         if last {
             let end = Instant::now();
-            self.summary = Some(summary(r, end, self.options.screenshot.clone()));
+            r.pairs = Some(r.source.pairs()?);
+            self.summary = Some(summary(
+                r,
+                end,
+                self.options.screenshot.clone(),
+                settings.describe(),
+            ));
             return Ok(false);
         }
         Ok(true)
@@ -535,7 +557,7 @@ fn gpu_kernels_max_order() -> usize {
     *backend_wgpu::ORDERS.end() as usize
 }
 
-fn summary(r: &Running, end: Instant, screenshot: Option<PathBuf>) -> Summary {
+fn summary(r: &Running, end: Instant, screenshot: Option<PathBuf>, settings: String) -> Summary {
     let since = |t: Option<Instant>| t.map_or(0.0, |t| (end - t).as_secs_f64());
     Summary {
         frames: r.drawn,
@@ -545,6 +567,9 @@ fn summary(r: &Running, end: Instant, screenshot: Option<PathBuf>) -> Summary {
         size: r.gpu.size(),
         stages: r.stages.clone(),
         screenshot,
+        settings,
+        pairs: r.pairs,
+        reference: r.reference,
     }
 }
 
@@ -611,7 +636,10 @@ fn overlay_lines(r: &Running, settings: &Settings, frames: usize) -> Vec<String>
             .filter(|s| stages[**s] > 0.0)
             .map(|s| format!("{} {:.1}", s.name(), stages[*s] * 1e3))
             .collect();
-        lines.push(format!("ms ({clock}): {}", per_stage.join("  ")));
+        lines.push(format!("stage ms ({clock}):"));
+        for chunk in per_stage.chunks(5) {
+            lines.push(format!("  {}", chunk.join("  ")));
+        }
     }
     if let Some(p) = r.pairs {
         lines.push(format!(
@@ -704,7 +732,7 @@ impl ApplicationHandler for App {
                 }
                 Ok(())
             }
-            WindowEvent::RedrawRequested => match self.redraw() {
+            WindowEvent::RedrawRequested => match self.redraw(event_loop) {
                 Ok(true) => {
                     if let Some(r) = &self.running {
                         r.window.request_redraw();
