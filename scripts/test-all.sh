@@ -27,11 +27,11 @@ if ! ls /usr/share/vulkan/explicit_layer.d/VkLayer_khronos_validation.json >/dev
 fi
 # `prt view`'s tests open a real window on an X server in memory (Xvfb) and need the X
 # libraries winit loads at run time.
-if ! command -v Xvfb >/dev/null || ! ls /usr/lib/*/libxkbcommon-x11.so.0 >/dev/null 2>&1; then
+if ! command -v Xvfb >/dev/null || ! command -v xauth >/dev/null || ! ls /usr/lib/*/libxkbcommon-x11.so.0 >/dev/null 2>&1; then
     echo "test-all: installing xvfb and the X client libraries"
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
         apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb libxkbcommon-x11-0 \
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb xauth libxkbcommon-x11-0 \
             libx11-xcb1 libxcursor1 libxi6 libxrandr2 >/dev/null
     else
         echo "test-all: cannot install Xvfb; the window tests will fail" >&2
@@ -44,7 +44,7 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 
 cargo fmt --all --check
 # Lints: [workspace.lints] (unsafe_op_in_unsafe_fn, missing_docs) and clippy, as errors.
-cargo clippy --workspace --all-targets --features prt/view,prt/vulkan -- -D warnings
+cargo clippy --workspace --all-targets --features prt/view,prt/vulkan,prt-examples/wgpu -- -D warnings
 # Test profile is optimised (Cargo.toml), so numerical tests run at release speed. The
 # conformance suite fails when the GPU backends find no adapter, unless
 # PRT_ALLOW_NO_ADAPTER=1 is set (then it says so loudly).
@@ -55,3 +55,5 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 # `prt --backend wgpu|vulkan` and `prt view` exist only with their features: their
 # end-to-end tests run here (the window's under Xvfb, on lavapipe).
 cargo test -p prt --features view,vulkan --test cli_render --test cli_view
+# The embedding example (its own device, window, pass and shader) runs for a few frames.
+xvfb-run -a cargo run --example embed --features wgpu -- --frames 10
