@@ -111,9 +111,10 @@ impl App {
                 )
                 .map_err(|e| e.to_string())?,
         );
-        // The application's own device: any backend wgpu offers here.
+        // The application's own device, on Vulkan, Metal or DX12 (GL lacks vertex-stage
+        // storage buffers, which this shader reads).
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::all(),
+            backends: wgpu::Backends::PRIMARY,
             ..wgpu::InstanceDescriptor::new_with_display_handle(Box::new(
                 event_loop.owned_display_handle(),
             ))

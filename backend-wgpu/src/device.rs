@@ -28,7 +28,7 @@ pub struct WgpuBuffer {
     words: usize,
 }
 
-/// The wgpu backend (Vulkan, headless).
+/// The wgpu backend (Vulkan, Metal or DX12; its own device or the application's).
 pub struct WgpuBackend {
     device: wgpu::Device,
     queue: wgpu::Queue,
@@ -107,10 +107,17 @@ impl WgpuBackend {
         &buffer.buffer
     }
 
-    /// Opens the first Vulkan adapter (a GPU, or lavapipe).
+    /// The graphics APIs an instance opens: `WGPU_BACKEND` where set (e.g. `vulkan`,
+    /// `metal`, `dx12`), else every primary API of the platform (Vulkan, Metal, DX12). GL is
+    /// left out: GLES has no storage buffers in the vertex stage, which the raster pass reads.
+    pub fn instance_backends() -> wgpu::Backends {
+        wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY)
+    }
+
+    /// Opens the best adapter of [`Self::instance_backends`] (a GPU, or lavapipe).
     pub fn new() -> Result<Self, BackendError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::VULKAN,
+            backends: Self::instance_backends(),
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
@@ -119,7 +126,12 @@ impl WgpuBackend {
             compatible_surface: None,
             apply_limit_buckets: false,
         }))
-        .map_err(|e| BackendError::NoAdapter(format!("wgpu found no Vulkan adapter: {e}")))?;
+        .map_err(|e| {
+            BackendError::NoAdapter(format!(
+                "wgpu found no adapter for {:?}: {e}",
+                Self::instance_backends()
+            ))
+        })?;
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("backend-wgpu"),

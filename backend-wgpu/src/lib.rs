@@ -1,4 +1,4 @@
-//! # backend-wgpu: the pipelines on wgpu (Vulkan), headless
+//! # backend-wgpu: the pipelines on wgpu (Vulkan, Metal, DX12), headless or on your device
 //!
 //! [`WgpuBackend`] implements [`kernel_contract::Backend`] with wgpu 30: every kernel of
 //! `kernel_contract::kernels` is a WGSL compute shader, and the raster pass a render pipeline.
@@ -20,6 +20,10 @@
 //!   ([`WgpuBackend::from_device`]) and binds the pipeline's buffers in its own passes
 //!   ([`WgpuBackend::raw_buffer`]); recorded work reaches its queue at the next readback or
 //!   `sync`.
+//! - [`WgpuBackend::new`] opens the best adapter of every primary API the platform has
+//!   (Vulkan, Metal, DX12; `WGPU_BACKEND` chooses), not GL: GLES has no vertex-stage storage
+//!   buffers, which the raster pass reads. Metal and DX12 are compiled in on their
+//!   platforms; this project's CI runs Vulkan (lavapipe).
 //! - Readback pads texture rows to `COPY_BYTES_PER_ROW_ALIGNMENT` inside `raster.rs` only.
 //! - The accurate exp (an f64 eigen-decomposition) is CPU-only and reported as unsupported.
 //! - File names follow the other backends': `device.rs`, `raster.rs` (the kernels are

@@ -321,7 +321,7 @@ impl App {
                 .map_err(|e| ViewerError::Window(e.to_string()))?,
         );
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::all(),
+            backends: backend_wgpu::WgpuBackend::instance_backends(),
             ..wgpu::InstanceDescriptor::new_with_display_handle(Box::new(
                 event_loop.owned_display_handle(),
             ))
