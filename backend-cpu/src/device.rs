@@ -10,8 +10,12 @@ use crate::kernels::{self, Bound};
 use crate::raster::{draw, Frame};
 
 /// The CPU backend (rayon's global thread pool).
-#[derive(Clone, Debug, Default)]
-pub struct CpuBackend;
+#[derive(Debug, Default)]
+pub struct CpuBackend {
+    /// The last raster pass's framebuffer, reused by the next one of the same size (a fresh
+    /// one every frame cost more in page faults than in drawing).
+    frame: std::sync::Mutex<Option<Frame>>,
+}
 
 /// A buffer of 32-bit words in host memory.
 #[derive(Debug)]
@@ -23,7 +27,7 @@ pub struct CpuBuffer {
 impl CpuBackend {
     /// The backend on rayon's global pool.
     pub fn new() -> Self {
-        Self
+        Self::default()
     }
 }
 
@@ -146,12 +150,37 @@ impl Backend for CpuBackend {
         }
         let clip = kernels::to_clip(&pass.view_projection, positions);
         let rgb: Vec<[f32; 3]> = colors.iter().map(|c| [c[0], c[1], c[2]]).collect();
-        let mut frame = Frame::new(pass.width as usize, pass.height as usize, pass.clear);
-        draw(&mut frame, &clip, &rgb, indices);
+        if !matches!(pass.samples, 1 | kernel_contract::MSAA_SAMPLES) {
+            return Err(BackendError::Bindings {
+                kernel: "raster",
+                reason: format!("{} samples per pixel (1 or 4)", pass.samples),
+            });
+        }
+        let mut kept = self.frame.lock().expect("frame lock");
+        let frame = match kept.as_mut() {
+            Some(frame) => {
+                frame.reset(
+                    pass.width as usize,
+                    pass.height as usize,
+                    pass.samples as usize,
+                    pass.clear,
+                );
+                frame
+            }
+            None => kept.insert(Frame::new(
+                pass.width as usize,
+                pass.height as usize,
+                pass.samples as usize,
+                pass.clear,
+            )),
+        };
+        draw(frame, &clip, &rgb, indices);
+        let (color, coverage) = frame.resolve();
         Ok(Image {
             width: frame.width,
             height: frame.height,
-            color: frame.color,
+            color,
+            coverage,
         })
     }
 

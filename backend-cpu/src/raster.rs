@@ -16,31 +16,81 @@
 //!   (`z >= 0`) and far (`z <= w`) planes; x and y need no clipping (edge functions and the
 //!   screen bounds already confine coverage).
 //! - Triangles are drawn in input order within each row band, so ties in depth keep the first.
+//! - Multisampling (`samples` = 4): coverage, the fill rule and the depth test are evaluated at
+//!   each of the standard sample positions (`kernel_contract::STANDARD_SAMPLE_POSITIONS_4X`,
+//!   exact on the 1/256 grid); the colour is interpolated once per pixel at its center, even
+//!   when the center lies outside the triangle (GPUs shade a multisampled pixel there unless
+//!   asked for centroid or sample shading), and stored in every sample the triangle wins. The
+//!   resolve is the mean of the samples; coverage is the fraction some triangle wrote.
 
 use rayon::prelude::*;
 
-/// A framebuffer of linear RGB and depth.
+/// A framebuffer of linear RGB and depth, `samples` of each per pixel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
     /// Pixels per row.
     pub width: usize,
     /// Rows.
     pub height: usize,
-    /// Row-major, row 0 at the top.
+    /// Samples per pixel (1, or 4 at the standard positions).
+    pub samples: usize,
+    /// Per sample, row-major by pixel (row 0 at the top), then sample order.
     pub color: Vec<[f32; 3]>,
-    /// Depth per pixel (NDC z), cleared to the far plane.
+    /// Depth per sample (NDC z), cleared to the far plane.
     pub depth: Vec<f32>,
+    /// Whether a triangle wrote each sample.
+    pub covered: Vec<bool>,
 }
 
 impl Frame {
     /// A frame cleared to `clear` and the far depth.
-    pub fn new(width: usize, height: usize, clear: [f32; 3]) -> Self {
+    pub fn new(width: usize, height: usize, samples: usize, clear: [f32; 3]) -> Self {
+        let n = width * height * samples;
         Self {
             width,
             height,
-            color: vec![clear; width * height],
-            depth: vec![1.0; width * height],
+            samples,
+            color: vec![clear; n],
+            depth: vec![1.0; n],
+            covered: vec![false; n],
         }
+    }
+
+    /// Clears the frame for a pass of this size, reusing its memory.
+    pub fn reset(&mut self, width: usize, height: usize, samples: usize, clear: [f32; 3]) {
+        let n = width * height * samples;
+        (self.width, self.height, self.samples) = (width, height, samples);
+        self.color.clear();
+        self.color.resize(n, clear);
+        self.depth.clear();
+        self.depth.resize(n, 1.0);
+        self.covered.clear();
+        self.covered.resize(n, false);
+    }
+
+    /// Per pixel, the mean colour of its samples and the fraction covered.
+    pub fn resolve(&self) -> (Vec<[f32; 3]>, Vec<f32>) {
+        let s = self.samples;
+        let scale = 1.0 / s as f32;
+        let color = self
+            .color
+            .chunks_exact(s)
+            .map(|samples| {
+                let mut sum = [0.0f32; 3];
+                for c in samples {
+                    for k in 0..3 {
+                        sum[k] += c[k];
+                    }
+                }
+                sum.map(|v| v * scale)
+            })
+            .collect();
+        let coverage = self
+            .covered
+            .chunks_exact(s)
+            .map(|c| c.iter().filter(|x| **x).count() as f32 * scale)
+            .collect();
+        (color, coverage)
     }
 }
 
@@ -139,19 +189,25 @@ fn setup(v: [ClipVertex; 3], width: usize, height: usize) -> Option<ScreenTriang
 }
 
 impl ScreenTriangle {
-    /// Draws the triangle's pixels in rows `row_start..` of the band `color`/`depth`.
+    /// Draws the triangle's samples in rows `band_start..` of the band's samples
+    /// (`offsets`: the sample positions in 1/256 pixel from the pixel's corner).
     fn draw_band(
         &self,
         width: usize,
         band_start: usize,
-        color: &mut [[f32; 3]],
-        depth: &mut [f32],
+        offsets: &[[i64; 2]],
+        band: (&mut [[f32; 3]], &mut [f32], &mut [bool]),
     ) {
-        let band_rows = depth.len() / width;
+        let (color, depth, covered) = band;
+        let samples = offsets.len();
+        let band_rows = depth.len() / (width * samples);
         let (row_lo, row_hi) = (
             self.rows.0.max(band_start),
             self.rows.1.min(band_start + band_rows),
         );
+        if row_lo >= row_hi {
+            return;
+        }
         let (x, y) = (self.x, self.y);
         let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
         // Orient counter-clockwise in screen space (y down) so all edge functions are positive
@@ -165,7 +221,7 @@ impl ScreenTriangle {
             (px[a], py[a], px[b], py[b])
         });
         // Top-left rule: with y down and this orientation, a top edge goes right (dy = 0,
-        // dx > 0) and a left edge goes up (dy < 0). Other edges exclude their pixels.
+        // dx > 0) and a left edge goes up (dy < 0). Other edges exclude their samples.
         let bias: [i64; 3] = edges.map(|(x0, y0, x1, y1)| {
             let (dx, dy) = (x1 - x0, y1 - y0);
             let top_left = (dy == 0 && dx > 0) || dy < 0;
@@ -175,49 +231,86 @@ impl ScreenTriangle {
                 -1
             }
         });
-        let half = 1i64 << (SUBPIXEL_BITS - 1);
+        // Edge functions are affine in the sample position: e(x, y) = a x + b y + c. They
+        // step by `a` per 1/256 pixel across and `b` down, so each sample is the pixel
+        // corner's value plus a constant per edge and sample.
+        let a: [i64; 3] = edges.map(|(_, y0, _, y1)| -(y1 - y0));
+        let b: [i64; 3] = edges.map(|(x0, _, x1, _)| x1 - x0);
+        let edge = |k: usize, cx: i64, cy: i64| {
+            let (x0, y0, _, _) = edges[k];
+            // Positive to the right of the edge's direction in y-down screen space.
+            b[k] * (cy - y0) + a[k] * (cx - x0)
+        };
+        // On the stack: this runs per triangle and band.
+        let mut steps = [[0i64; 3]; 4];
+        for (step, [ox, oy]) in steps.iter_mut().zip(offsets) {
+            *step = std::array::from_fn(|k| a[k] * ox + b[k] * oy);
+        }
+        let sample_step = &steps[..samples];
+        let center_step: [i64; 3] = std::array::from_fn(|k| (a[k] + b[k]) * half_step());
+        // The most any sample adds to an edge: a pixel whose best sample is outside an edge
+        // is skipped whole.
+        let best: [i64; 3] =
+            std::array::from_fn(|k| sample_step.iter().map(|d| d[k]).max().unwrap_or(0));
+        let (o0, o1, o2) = (order[0], order[1], order[2]);
         let step = 1i64 << SUBPIXEL_BITS;
+        let area = area as f32;
         for row in row_lo..row_hi {
-            let cy = row as i64 * step + half;
-            for col in self.columns.0..self.columns.1 {
-                let cx = col as i64 * step + half;
-                let mut w = [0i64; 3];
-                let mut inside = true;
+            let (first, last) = self.columns;
+            let corner_y = row as i64 * step;
+            let mut corner: [i64; 3] =
+                std::array::from_fn(|k| edge(k, first as i64 * step, corner_y));
+            for col in first..last {
+                let here = corner;
                 for k in 0..3 {
-                    let (x0, y0, x1, y1) = edges[k];
-                    // Positive to the right of the edge's direction in y-down screen space.
-                    let e = (x1 - x0) * (cy - y0) - (y1 - y0) * (cx - x0);
-                    if e + bias[k] < 0 {
-                        inside = false;
-                        break;
+                    corner[k] += a[k] * step;
+                }
+                if (0..3).any(|k| here[k] + best[k] + bias[k] < 0) {
+                    continue;
+                }
+                let mut rgb: Option<[f32; 3]> = None;
+                for (s, d) in sample_step.iter().enumerate() {
+                    let w: [i64; 3] = std::array::from_fn(|k| here[k] + d[k]);
+                    if (0..3).any(|k| w[k] + bias[k] < 0) {
+                        continue;
                     }
-                    w[k] = e;
+                    let bary = w.map(|v| v as f32 / area);
+                    let z = bary[0] * self.depth[o0]
+                        + bary[1] * self.depth[o1]
+                        + bary[2] * self.depth[o2];
+                    let slot = ((row - band_start) * width + col) * samples + s;
+                    // Written so a NaN depth fails the test.
+                    let passes = z < depth[slot] && (0.0..=1.0).contains(&z);
+                    if !passes {
+                        continue;
+                    }
+                    // The pixel's colour, once, at its center (extrapolated when the center
+                    // lies outside the triangle).
+                    let rgb = *rgb.get_or_insert_with(|| {
+                        let bary: [f32; 3] =
+                            std::array::from_fn(|k| (here[k] + center_step[k]) as f32 / area);
+                        let inv_w = bary[0] * self.inv_w[o0]
+                            + bary[1] * self.inv_w[o1]
+                            + bary[2] * self.inv_w[o2];
+                        std::array::from_fn(|c| {
+                            (bary[0] * self.color_over_w[o0][c]
+                                + bary[1] * self.color_over_w[o1][c]
+                                + bary[2] * self.color_over_w[o2][c])
+                                / inv_w
+                        })
+                    });
+                    depth[slot] = z;
+                    color[slot] = rgb;
+                    covered[slot] = true;
                 }
-                if !inside {
-                    continue;
-                }
-                let b = w.map(|v| v as f32 / area as f32);
-                let (b0, b1, b2) = (b[0], b[1], b[2]);
-                let (o0, o1, o2) = (order[0], order[1], order[2]);
-                let z = b0 * self.depth[o0] + b1 * self.depth[o1] + b2 * self.depth[o2];
-                let slot = (row - band_start) * width + col;
-                // Written so a NaN depth fails the test.
-                let passes = z < depth[slot] && (0.0..=1.0).contains(&z);
-                if !passes {
-                    continue;
-                }
-                let inv_w = b0 * self.inv_w[o0] + b1 * self.inv_w[o1] + b2 * self.inv_w[o2];
-                let rgb = std::array::from_fn(|c| {
-                    (b0 * self.color_over_w[o0][c]
-                        + b1 * self.color_over_w[o1][c]
-                        + b2 * self.color_over_w[o2][c])
-                        / inv_w
-                });
-                depth[slot] = z;
-                color[slot] = rgb;
             }
         }
     }
+}
+
+/// Half a pixel in grid units.
+const fn half_step() -> i64 {
+    1i64 << (SUBPIXEL_BITS - 1)
 }
 
 /// Draws indexed triangles with per-vertex colors into `frame`.
@@ -240,16 +333,38 @@ pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles
             }
         }
     }
-    // Bands of rows in parallel; within a band triangles keep their input order.
+    let step = SUBPIXEL;
+    let offsets: Vec<[i64; 2]> = kernel_contract::sample_positions(frame.samples as u32)
+        .iter()
+        .map(|[sx, sy]| [(sx * step) as i64, (sy * step) as i64])
+        .collect();
+    assert_eq!(offsets.len(), frame.samples, "1 or 4 samples per pixel");
+    // Bands of rows in parallel; within a band triangles keep their input order. Each band
+    // gets the triangles whose rows reach it.
     const BAND: usize = 16;
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); height.div_ceil(BAND)];
+    for (k, t) in prepared.iter().enumerate() {
+        if t.rows.0 < t.rows.1 {
+            for bin in &mut bins[t.rows.0 / BAND..=(t.rows.1 - 1) / BAND] {
+                bin.push(k as u32);
+            }
+        }
+    }
+    let chunk = BAND * width * frame.samples;
     frame
         .color
-        .par_chunks_mut(BAND * width)
-        .zip(frame.depth.par_chunks_mut(BAND * width))
+        .par_chunks_mut(chunk)
+        .zip(frame.depth.par_chunks_mut(chunk))
+        .zip(frame.covered.par_chunks_mut(chunk))
         .enumerate()
-        .for_each(|(band, (color, depth))| {
-            for t in &prepared {
-                t.draw_band(width, band * BAND, color, depth);
+        .for_each(|(band, ((color, depth), covered))| {
+            for &t in &bins[band] {
+                prepared[t as usize].draw_band(
+                    width,
+                    band * BAND,
+                    &offsets,
+                    (&mut *color, &mut *depth, &mut *covered),
+                );
             }
         });
 }

@@ -25,7 +25,7 @@ fn shared_edges_cover_each_pixel_exactly_once() {
     let fans: Vec<[u32; 3]> = vec![[4, 0, 5], [4, 5, 1], [4, 1, 2], [4, 2, 3], [4, 3, 0]];
     let mut coverage = vec![0u32; w * h];
     for t in &fans {
-        let mut frame = Frame::new(w, h, [0.0; 3]);
+        let mut frame = Frame::new(w, h, 1, [0.0; 3]);
         draw(&mut frame, &clip, &colors, &[*t]);
         for (c, px) in coverage.iter_mut().zip(&frame.color) {
             *c += u32::from(px[0] > 0.0);
@@ -51,7 +51,7 @@ fn attributes_are_perspective_correct() {
         .map(|p| [p[0], p[1], 0.5 * p[2], p[2]])
         .collect();
     let colors: Vec<[f32; 3]> = world.iter().map(|p| [p[0], p[1], p[2]]).collect();
-    let mut frame = Frame::new(w, h, [f32::NAN; 3]);
+    let mut frame = Frame::new(w, h, 1, [f32::NAN; 3]);
     draw(&mut frame, &clip, &colors, &[[0, 1, 2]]);
     // Plane through the world points: n . P = c.
     let sub = |a: [f32; 3], b: [f32; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -106,7 +106,7 @@ fn nearer_triangles_win_whatever_the_order_and_the_near_plane_clips() {
         [0.0, 1.0, 0.0],
     ];
     for triangles in [vec![[0, 1, 2], [3, 4, 5]], vec![[3, 4, 5], [0, 1, 2]]] {
-        let mut frame = Frame::new(w, h, [0.0; 3]);
+        let mut frame = Frame::new(w, h, 1, [0.0; 3]);
         draw(&mut frame, &clip, &colors, &triangles);
         assert!(
             frame.color.iter().all(|c| *c == [0.0, 1.0, 0.0]),
@@ -120,7 +120,7 @@ fn nearer_triangles_win_whatever_the_order_and_the_near_plane_clips() {
         [1.0, -1.0, -0.5, 1.0],
         [0.0, 1.0, -0.5, 1.0],
     ];
-    let mut frame = Frame::new(w, h, [0.0; 3]);
+    let mut frame = Frame::new(w, h, 1, [0.0; 3]);
     draw(&mut frame, &behind, &[[1.0; 3]; 3], &[[0, 1, 2]]);
     assert!(frame.color.iter().all(|c| *c == [0.0; 3]));
     let crossing = vec![
@@ -132,4 +132,113 @@ fn nearer_triangles_win_whatever_the_order_and_the_near_plane_clips() {
     assert!(frame.depth.iter().all(|d| (0.0..=1.0).contains(d)));
     let lit = frame.color.iter().filter(|c| c[0] > 0.0).count();
     assert!(lit > 0 && lit < w * h / 2, "{lit}");
+}
+
+/// A point in NDC at `(x, y)` pixels from the frame's top-left corner.
+fn at(x: f32, y: f32, w: usize, h: usize) -> [f32; 4] {
+    [x / w as f32 * 2.0 - 1.0, 1.0 - y / h as f32 * 2.0, 0.5, 1.0]
+}
+
+/// With 4x MSAA the fill rule holds sample by sample: a fan whose edges pass through pixel
+/// centers (never through a sample) covers every sample inside the polygon exactly once.
+#[test]
+fn msaa_shared_edges_cover_each_sample_exactly_once() {
+    let (w, h) = (24, 24);
+    let c = |i: usize, j: usize| at(i as f32 + 0.5, j as f32 + 0.5, w, h);
+    let clip = vec![c(3, 3), c(20, 3), c(20, 20), c(3, 20), c(11, 12), c(14, 3)];
+    let colors = vec![[1.0; 3]; clip.len()];
+    let fans: Vec<[u32; 3]> = vec![[4, 0, 5], [4, 5, 1], [4, 1, 2], [4, 2, 3], [4, 3, 0]];
+    let mut count = vec![0u32; 4 * w * h];
+    for t in &fans {
+        let mut frame = Frame::new(w, h, 4, [0.0; 3]);
+        draw(&mut frame, &clip, &colors, &[*t]);
+        for (n, covered) in count.iter_mut().zip(&frame.covered) {
+            *n += u32::from(*covered);
+        }
+    }
+    let positions = kernel_contract::STANDARD_SAMPLE_POSITIONS_4X;
+    for j in 0..h {
+        for i in 0..w {
+            for (s, [sx, sy]) in positions.iter().enumerate() {
+                let (x, y) = (i as f32 + sx, j as f32 + sy);
+                let inside = x > 3.5 && x < 20.5 && y > 3.5 && y < 20.5;
+                assert_eq!(
+                    count[4 * (j * w + i) + s],
+                    u32::from(inside),
+                    "pixel ({i}, {j}) sample {s}"
+                );
+            }
+        }
+    }
+}
+
+/// The samples sit at the standard positions: a vertical edge through the pixel centers of a
+/// column covers its two left samples (0.375 and 0.125 across), so the resolve is half the
+/// colour there and the coverage one half; a sliver around one sample covers that one only.
+#[test]
+fn msaa_samples_sit_at_the_standard_positions() {
+    let (w, h) = (16, 8);
+    // Everything left of x = 8.5 pixels.
+    let clip = vec![
+        at(-10.0, -10.0, w, h),
+        at(8.5, -10.0, w, h),
+        at(8.5, 40.0, w, h),
+    ];
+    let mut frame = Frame::new(w, h, 4, [0.0; 3]);
+    draw(&mut frame, &clip, &[[0.8; 3]; 3], &[[0, 1, 2]]);
+    let (color, coverage) = frame.resolve();
+    for j in 1..h - 1 {
+        let row = j * w;
+        assert_eq!(coverage[row + 7], 1.0);
+        assert_eq!(coverage[row + 8], 0.5, "row {j}");
+        assert!(
+            (color[row + 8][0] - 0.4).abs() < 1e-6,
+            "{:?}",
+            color[row + 8]
+        );
+        assert_eq!(coverage[row + 9], 0.0);
+    }
+    for (s, [sx, sy]) in kernel_contract::STANDARD_SAMPLE_POSITIONS_4X
+        .iter()
+        .enumerate()
+    {
+        let (x, y) = (2.0 + sx, 3.0 + sy);
+        let sliver = vec![
+            at(x - 0.05, y - 0.05, w, h),
+            at(x + 0.05, y - 0.05, w, h),
+            at(x, y + 0.05, w, h),
+        ];
+        let mut frame = Frame::new(w, h, 4, [0.0; 3]);
+        draw(&mut frame, &sliver, &[[1.0; 3]; 3], &[[0, 1, 2]]);
+        let covered: Vec<usize> = (0..4 * w * h).filter(|k| frame.covered[*k]).collect();
+        assert_eq!(covered, vec![4 * (3 * w + 2) + s], "sample {s}");
+    }
+}
+
+/// A multisampled pixel is shaded once at its center, extrapolated when the center lies
+/// outside the triangle (as GPUs do without centroid interpolation), and that colour goes to
+/// every sample it covers.
+#[test]
+fn msaa_shades_once_at_the_pixel_center() {
+    let (w, h) = (16, 16);
+    // Colour = x in pixels; the triangle's right edge at x = 8.2 cuts column 8 left of its
+    // center (8.5): samples at 8.125 are covered, the colour is taken at 8.5.
+    let points = [(-4.0f32, -4.0f32), (8.2, -4.0), (8.2, 30.0)];
+    let clip: Vec<[f32; 4]> = points.iter().map(|(x, y)| at(*x, *y, w, h)).collect();
+    let colors: Vec<[f32; 3]> = points.iter().map(|(x, _)| [*x, 0.0, 0.0]).collect();
+    let mut frame = Frame::new(w, h, 4, [0.0; 3]);
+    draw(&mut frame, &clip, &colors, &[[0, 1, 2]]);
+    let pixel = 4 * (8 * w + 8);
+    let covered: Vec<bool> = frame.covered[pixel..pixel + 4].to_vec();
+    // Only sample 2 (x offset 0.125) lies left of 8.2.
+    assert_eq!(covered, vec![false, false, true, false]);
+    assert!(
+        (frame.color[pixel + 2][0] - 8.5).abs() < 1e-3,
+        "{:?}",
+        frame.color[pixel + 2]
+    );
+    // One sample at one pixel width: the resolve is a quarter of it.
+    let (color, coverage) = frame.resolve();
+    assert_eq!(coverage[8 * w + 8], 0.25);
+    assert!((color[8 * w + 8][0] - 8.5 / 4.0).abs() < 1e-3);
 }

@@ -668,7 +668,8 @@ pub struct VulkanBackend {
     driver: String,
     pipelines: RefCell<HashMap<(&'static str, u32), ComputePipeline>>,
     tables: RefCell<HashMap<u32, Tables>>,
-    pub(crate) raster: RefCell<Option<crate::raster::RasterPipeline>>,
+    /// Raster pipelines by samples per pixel.
+    pub(crate) raster: RefCell<std::collections::HashMap<u32, crate::raster::RasterPipeline>>,
     /// The uniform ring of parameter blocks: [`PARAMS_SLOTS`] slots of `params_stride` words.
     params: VulkanBuffer,
     params_stride: usize,
@@ -795,7 +796,7 @@ impl VulkanBackend {
             shared,
             pipelines: RefCell::new(HashMap::new()),
             tables: RefCell::new(HashMap::new()),
-            raster: RefCell::new(None),
+            raster: RefCell::new(std::collections::HashMap::new()),
             params,
             params_stride: stride,
             params_used: Cell::new(0),

@@ -1,10 +1,14 @@
 //! The raster pass on Vulkan: a render pass with an `R32G32B32A32_SFLOAT` color and a
 //! `D32_SFLOAT` depth attachment (cleared to 1, `less`), vertices pulled from the storage
 //! buffers by index, no culling, a positive-height viewport (naga flips clip `y`), and a
-//! tightly packed copy of the color image into a host-visible buffer.
+//! tightly packed copy of the color image into a host-visible buffer. With 4x MSAA the color
+//! and depth attachments have 4 samples (the device's standard sample locations) and the
+//! subpass resolves the color into a one-sample image of the same format (4x is a required
+//! sample count of float color attachments). The clear alpha is 0 and the fragment's 1, so
+//! the resolved alpha is each pixel's coverage.
 
 use ash::vk;
-use kernel_contract::{BackendError, Image, RasterPass};
+use kernel_contract::{BackendError, Image, RasterPass, MSAA_SAMPLES};
 
 use std::rc::Rc;
 
@@ -40,9 +44,20 @@ impl Drop for RasterPipeline {
     }
 }
 
+fn sample_flags(samples: u32) -> vk::SampleCountFlags {
+    if samples == MSAA_SAMPLES {
+        vk::SampleCountFlags::TYPE_4
+    } else {
+        vk::SampleCountFlags::TYPE_1
+    }
+}
+
 impl RasterPipeline {
-    fn new(shared: &Rc<Shared>) -> Result<Self, BackendError> {
+    /// The pipeline for `samples` samples per pixel (1 or 4).
+    pub(crate) fn new(shared: &Rc<Shared>, samples: u32) -> Result<Self, BackendError> {
         let device = &shared.device;
+        let count = sample_flags(samples);
+        let multisampled = samples > 1;
         let mut this = Self {
             shared: shared.clone(),
             render_pass: vk::RenderPass::null(),
@@ -55,19 +70,27 @@ impl RasterPipeline {
             .insert(ShaderModule::new(shared, crate::spirv::RASTER)?)
             .module;
         {
-            let attachments = [
-                vk::AttachmentDescription::default()
-                    .format(COLOR)
-                    .samples(vk::SampleCountFlags::TYPE_1)
-                    .load_op(vk::AttachmentLoadOp::CLEAR)
-                    .store_op(vk::AttachmentStoreOp::STORE)
-                    .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
-                    .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
-                    .initial_layout(vk::ImageLayout::UNDEFINED)
-                    .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL),
+            let color = vk::AttachmentDescription::default()
+                .format(COLOR)
+                .samples(count)
+                .load_op(vk::AttachmentLoadOp::CLEAR)
+                .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
+                .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
+                .initial_layout(vk::ImageLayout::UNDEFINED);
+            let mut attachments = vec![
+                if multisampled {
+                    // Only the resolve is kept.
+                    color
+                        .store_op(vk::AttachmentStoreOp::DONT_CARE)
+                        .final_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+                } else {
+                    color
+                        .store_op(vk::AttachmentStoreOp::STORE)
+                        .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)
+                },
                 vk::AttachmentDescription::default()
                     .format(DEPTH)
-                    .samples(vk::SampleCountFlags::TYPE_1)
+                    .samples(count)
                     .load_op(vk::AttachmentLoadOp::CLEAR)
                     .store_op(vk::AttachmentStoreOp::DONT_CARE)
                     .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
@@ -75,19 +98,41 @@ impl RasterPipeline {
                     .initial_layout(vk::ImageLayout::UNDEFINED)
                     .final_layout(vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL),
             ];
+            if multisampled {
+                attachments.push(
+                    vk::AttachmentDescription::default()
+                        .format(COLOR)
+                        .samples(vk::SampleCountFlags::TYPE_1)
+                        .load_op(vk::AttachmentLoadOp::DONT_CARE)
+                        .store_op(vk::AttachmentStoreOp::STORE)
+                        .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
+                        .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
+                        .initial_layout(vk::ImageLayout::UNDEFINED)
+                        .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL),
+                );
+            }
             let color_ref = [vk::AttachmentReference {
                 attachment: 0,
+                layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+            }];
+            let resolve_ref = [vk::AttachmentReference {
+                attachment: 2,
                 layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
             }];
             let depth_ref = vk::AttachmentReference {
                 attachment: 1,
                 layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
             };
-            let subpass = [vk::SubpassDescription::default()
+            let mut subpass = vk::SubpassDescription::default()
                 .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
                 .color_attachments(&color_ref)
-                .depth_stencil_attachment(&depth_ref)];
-            // The color writes finish before the copy that follows the pass.
+                .depth_stencil_attachment(&depth_ref);
+            if multisampled {
+                subpass = subpass.resolve_attachments(&resolve_ref);
+            }
+            let subpass = [subpass];
+            // The color writes (and the resolve, done as a color write) finish before the
+            // copy that follows the pass.
             let dependencies = [vk::SubpassDependency::default()
                 .src_subpass(0)
                 .dst_subpass(vk::SUBPASS_EXTERNAL)
@@ -135,8 +180,8 @@ impl RasterPipeline {
                 .cull_mode(vk::CullModeFlags::NONE)
                 .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
                 .line_width(1.0);
-            let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-                .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+            let multisample =
+                vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(count);
             let depth = vk::PipelineDepthStencilStateCreateInfo::default()
                 .depth_test_enable(true)
                 .depth_write_enable(true)
@@ -210,6 +255,7 @@ impl Target {
         usage: vk::ImageUsageFlags,
         aspect: vk::ImageAspectFlags,
         extent: vk::Extent2D,
+        samples: vk::SampleCountFlags,
     ) -> Result<Self, BackendError> {
         let shared = &backend.shared;
         let device = &shared.device;
@@ -225,7 +271,7 @@ impl Target {
             .extent(extent.into())
             .mip_levels(1)
             .array_layers(1)
-            .samples(vk::SampleCountFlags::TYPE_1)
+            .samples(samples)
             .tiling(vk::ImageTiling::OPTIMAL)
             .usage(usage)
             .initial_layout(vk::ImageLayout::UNDEFINED);
@@ -283,32 +329,58 @@ pub(crate) fn draw(
     indices: &VulkanBuffer,
     triangles: u32,
 ) -> Result<Image, BackendError> {
-    if backend.raster.borrow().is_none() {
-        *backend.raster.borrow_mut() = Some(RasterPipeline::new(&backend.shared)?);
+    if !matches!(pass.samples, 1 | MSAA_SAMPLES) {
+        return Err(BackendError::Bindings {
+            kernel: "raster",
+            reason: format!("{} samples per pixel (1 or 4)", pass.samples),
+        });
+    }
+    if !backend.raster.borrow().contains_key(&pass.samples) {
+        let pipeline = RasterPipeline::new(&backend.shared, pass.samples)?;
+        backend.raster.borrow_mut().insert(pass.samples, pipeline);
     }
     let raster = backend.raster.borrow();
-    let raster = raster.as_ref().expect("built above");
+    let raster = raster.get(&pass.samples).expect("built above");
     let device = &backend.shared.device;
     let extent = vk::Extent2D {
         width: pass.width,
         height: pass.height,
     };
+    let count = sample_flags(pass.samples);
+    // The image copied out: the pass's own color attachment, or the resolve of its samples.
     let color = Target::new(
         backend,
         COLOR,
         vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
         vk::ImageAspectFlags::COLOR,
         extent,
+        vk::SampleCountFlags::TYPE_1,
     )?;
+    let multisampled = if pass.samples > 1 {
+        Some(Target::new(
+            backend,
+            COLOR,
+            vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
+            vk::ImageAspectFlags::COLOR,
+            extent,
+            count,
+        )?)
+    } else {
+        None
+    };
     let depth = Target::new(
         backend,
         DEPTH,
         vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
         vk::ImageAspectFlags::DEPTH,
         extent,
+        count,
     )?;
     {
-        let views = [color.view, depth.view];
+        let views = match &multisampled {
+            Some(samples) => vec![samples.view, depth.view, color.view],
+            None => vec![color.view, depth.view],
+        };
         let info = vk::FramebufferCreateInfo::default()
             .render_pass(raster.render_pass)
             .attachments(&views)
@@ -339,7 +411,8 @@ pub(crate) fn draw(
             let clear = [
                 vk::ClearValue {
                     color: vk::ClearColorValue {
-                        float32: [pass.clear[0], pass.clear[1], pass.clear[2], 1.0],
+                        // Alpha 0: the resolve's alpha counts the covered samples.
+                        float32: [pass.clear[0], pass.clear[1], pass.clear[2], 0.0],
                     },
                 },
                 vk::ClearValue {
@@ -411,6 +484,7 @@ pub(crate) fn draw(
                 .chunks_exact(4)
                 .map(|p| [p[0], p[1], p[2]])
                 .collect(),
+            coverage: floats[..4 * pixels].chunks_exact(4).map(|p| p[3]).collect(),
         })
     }
 }

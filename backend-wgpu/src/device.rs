@@ -35,7 +35,8 @@ pub struct WgpuBackend {
     info: wgpu::AdapterInfo,
     pipelines: RefCell<HashMap<(&'static str, u32), wgpu::ComputePipeline>>,
     tables: RefCell<HashMap<u32, (wgpu::Buffer, wgpu::Buffer, f32)>>,
-    raster: RefCell<Option<wgpu::RenderPipeline>>,
+    /// Raster pipelines by samples per pixel.
+    raster: RefCell<HashMap<u32, wgpu::RenderPipeline>>,
     /// The uniform ring of parameter blocks, [`PARAMS_SLOTS`] slots of `params_stride` bytes.
     params: wgpu::Buffer,
     params_stride: u64,
@@ -182,7 +183,7 @@ impl WgpuBackend {
             info,
             pipelines: RefCell::new(HashMap::new()),
             tables: RefCell::new(HashMap::new()),
-            raster: RefCell::new(None),
+            raster: RefCell::new(HashMap::new()),
             params,
             params_stride,
             placeholder,
@@ -651,12 +652,12 @@ impl WgpuBackend {
         self.submit();
     }
 
-    pub(crate) fn raster_pipeline(&self) -> wgpu::RenderPipeline {
-        if let Some(p) = self.raster.borrow().as_ref() {
+    pub(crate) fn raster_pipeline(&self, samples: u32) -> wgpu::RenderPipeline {
+        if let Some(p) = self.raster.borrow().get(&samples) {
             return p.clone();
         }
-        let p = crate::raster::pipeline(&self.device);
-        *self.raster.borrow_mut() = Some(p.clone());
+        let p = crate::raster::raster_pipeline(&self.device, samples);
+        self.raster.borrow_mut().insert(samples, p.clone());
         p
     }
 

@@ -1,14 +1,33 @@
 //! The raster pass on wgpu: vertices pulled from the storage buffers by index, transformed by
-//! the camera, drawn into an `Rgba32Float` target with a `Depth32Float` depth buffer
-//! (`less`, cleared to 1), no culling; wgpu's NDC (y up, depth 0..1) and its rasterisation
-//! rules (pixel centers at +0.5, top-left fill) are the CPU rasterizer's. Readback rows are
-//! padded to `COPY_BYTES_PER_ROW_ALIGNMENT` here and nowhere else.
+//! the camera, drawn into a colour target with a `Depth32Float` depth buffer (`less`,
+//! cleared to 1), no culling; wgpu's NDC (y up, depth 0..1) and its rasterisation rules
+//! (pixel centers at +0.5, top-left fill, the standard 4x sample positions) are the CPU
+//! rasterizer's. One sample per pixel draws into `Rgba32Float`; 4x MSAA into `Rgba16Float`,
+//! resolved to it (WebGPU guarantees multisampling and resolve for `Rgba16Float` but not for
+//! `Rgba32Float`; half precision is 5e-4 relative, far below an 8-bit step after tone
+//! mapping). Alpha is 1 where a triangle wrote and 0 where cleared, so the resolve's alpha
+//! is each pixel's coverage. Readback rows are padded to `COPY_BYTES_PER_ROW_ALIGNMENT` here
+//! and nowhere else.
 
-use kernel_contract::{BackendError, Image, RasterPass};
+use kernel_contract::{BackendError, Image, RasterPass, MSAA_SAMPLES};
 
 use crate::device::{WgpuBackend, WgpuBuffer};
 
-pub(crate) fn pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
+/// The colour format a pass of `samples` samples per pixel draws and resolves into.
+pub fn raster_color_format(samples: u32) -> wgpu::TextureFormat {
+    if samples == MSAA_SAMPLES {
+        wgpu::TextureFormat::Rgba16Float
+    } else {
+        wgpu::TextureFormat::Rgba32Float
+    }
+}
+
+/// The raster pass's render pipeline for `samples` samples per pixel (1 or 4): gpu-kernels'
+/// `raster` shader (bindings: positions, colors as four f32 per vertex; the camera's
+/// view-projection as a uniform), colour in [`raster_color_format`], `Depth32Float`. An
+/// application drawing the pipeline's vertices itself with the toolkit's rules uses it too
+/// (`prt view` does).
+pub fn raster_pipeline(device: &wgpu::Device, samples: u32) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("raster"),
         source: wgpu::ShaderSource::Wgsl(gpu_kernels::raster_source().into()),
@@ -34,13 +53,16 @@ pub(crate) fn pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
             stencil: Default::default(),
             bias: Default::default(),
         }),
-        multisample: Default::default(),
+        multisample: wgpu::MultisampleState {
+            count: samples,
+            ..Default::default()
+        },
         fragment: Some(wgpu::FragmentState {
             module: &module,
             entry_point: Some("fragment_main"),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
-                format: wgpu::TextureFormat::Rgba32Float,
+                format: raster_color_format(samples),
                 blend: None,
                 write_mask: wgpu::ColorWrites::ALL,
             })],
@@ -58,32 +80,45 @@ pub(crate) fn draw(
     indices: &WgpuBuffer,
     triangles: u32,
 ) -> Result<Image, BackendError> {
+    if !matches!(pass.samples, 1 | MSAA_SAMPLES) {
+        return Err(BackendError::Bindings {
+            kernel: "raster",
+            reason: format!("{} samples per pixel (1 or 4)", pass.samples),
+        });
+    }
     let device = backend.device();
     let (width, height) = (pass.width, pass.height);
+    let samples = pass.samples;
+    let format = raster_color_format(samples);
     let extent = wgpu::Extent3d {
         width,
         height,
         depth_or_array_layers: 1,
     };
-    let target = |format, usage| {
+    let target = |format, usage, sample_count| {
         device.create_texture(&wgpu::TextureDescriptor {
             label: Some("raster target"),
             size: extent,
             mip_level_count: 1,
-            sample_count: 1,
+            sample_count,
             dimension: wgpu::TextureDimension::D2,
             format,
             usage,
             view_formats: &[],
         })
     };
+    // The image read back: the pass's own target, or the resolve of its samples.
     let color = target(
-        wgpu::TextureFormat::Rgba32Float,
+        format,
         wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        1,
     );
+    let multisampled =
+        (samples > 1).then(|| target(format, wgpu::TextureUsages::RENDER_ATTACHMENT, samples));
     let depth = target(
         wgpu::TextureFormat::Depth32Float,
         wgpu::TextureUsages::RENDER_ATTACHMENT,
+        samples,
     );
     let camera = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("camera"),
@@ -95,7 +130,7 @@ pub(crate) fn draw(
     backend
         .queue()
         .write_buffer(&camera, 0, bytemuck::cast_slice(&pass.view_projection));
-    let pipeline = backend.raster_pipeline();
+    let pipeline = backend.raster_pipeline(samples);
     let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("raster"),
         layout: &pipeline.get_bind_group_layout(0),
@@ -114,7 +149,8 @@ pub(crate) fn draw(
             },
         ],
     });
-    let row = 16 * width;
+    let texel = format.block_copy_size(None).expect("a colour format");
+    let row = texel * width;
     let padded =
         row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
     let readback = device.create_buffer(&wgpu::BufferDescriptor {
@@ -124,23 +160,29 @@ pub(crate) fn draw(
         mapped_at_creation: false,
     });
     let color_view = color.create_view(&Default::default());
+    let multisampled_view = multisampled.map(|t| t.create_view(&Default::default()));
     let depth_view = depth.create_view(&Default::default());
     let timed = backend.time_pass("raster");
     backend.record(|encoder| {
         let mut render = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("raster"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &color_view,
-                resolve_target: None,
+                view: multisampled_view.as_ref().unwrap_or(&color_view),
+                resolve_target: multisampled_view.as_ref().map(|_| &color_view),
                 depth_slice: None,
                 ops: wgpu::Operations {
+                    // Alpha 0: the resolve's alpha counts the samples triangles covered.
                     load: wgpu::LoadOp::Clear(wgpu::Color {
                         r: pass.clear[0] as f64,
                         g: pass.clear[1] as f64,
                         b: pass.clear[2] as f64,
-                        a: 1.0,
+                        a: 0.0,
                     }),
-                    store: wgpu::StoreOp::Store,
+                    store: if multisampled_view.is_some() {
+                        wgpu::StoreOp::Discard
+                    } else {
+                        wgpu::StoreOp::Store
+                    },
                 },
             })],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -186,16 +228,27 @@ pub(crate) fn draw(
         );
     });
     let bytes = backend.read_raw(&readback, (padded * height) as u64)?;
+    let pixels = (width * height) as usize;
     let mut image = Image {
         width: width as usize,
         height: height as usize,
-        color: Vec::with_capacity((width * height) as usize),
+        color: Vec::with_capacity(pixels),
+        coverage: Vec::with_capacity(pixels),
     };
     for r in 0..height as usize {
-        let line: &[f32] = bytemuck::cast_slice(&bytes[r * padded as usize..][..row as usize]);
-        image
-            .color
-            .extend(line.chunks_exact(4).map(|p| [p[0], p[1], p[2]]));
+        let line = &bytes[r * padded as usize..][..row as usize];
+        let texels: Vec<f32> = if format == wgpu::TextureFormat::Rgba16Float {
+            bytemuck::cast_slice::<u8, u16>(line)
+                .iter()
+                .map(|h| half::f16::from_bits(*h).to_f32())
+                .collect()
+        } else {
+            bytemuck::cast_slice::<u8, f32>(line).to_vec()
+        };
+        for p in texels.chunks_exact(4) {
+            image.color.push([p[0], p[1], p[2]]);
+            image.coverage.push(p[3]);
+        }
     }
     Ok(image)
 }

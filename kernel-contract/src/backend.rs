@@ -15,8 +15,12 @@ pub struct Image {
     pub width: usize,
     /// Rows.
     pub height: usize,
-    /// Row-major, row 0 at the top.
+    /// Row-major, row 0 at the top: the mean of the pixel's samples (samples no triangle
+    /// covered hold the pass's clear colour).
     pub color: Vec<[f32; 3]>,
+    /// Per pixel, the fraction of its samples some triangle covered (0 background, 1 fully
+    /// covered; quarters with 4x MSAA): what compositing over a background needs.
+    pub coverage: Vec<f32>,
 }
 
 /// What runs the kernels.
@@ -111,7 +115,8 @@ impl BackendError {
 }
 
 /// The raster pass: indexed triangles with per-vertex linear RGB, depth-tested, into a
-/// `width x height` image cleared to `clear` (rules: `backend-cpu`'s `raster` module).
+/// `width x height` image cleared to `clear` (rules: `backend-cpu`'s `raster` module), with
+/// `samples` samples per pixel resolved to their mean.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RasterPass {
     /// Pixels per row.
@@ -122,6 +127,34 @@ pub struct RasterPass {
     pub view_projection: [f32; 16],
     /// Linear RGB of the background.
     pub clear: [f32; 3],
+    /// Samples per pixel: 1 (at the pixel center) or [`MSAA_SAMPLES`] (at
+    /// [`STANDARD_SAMPLE_POSITIONS_4X`]).
+    pub samples: u32,
+}
+
+/// The multisampled raster pass's samples per pixel.
+pub const MSAA_SAMPLES: u32 = 4;
+
+/// Where the 4 samples of a pixel lie, from its top-left corner in pixels (y down): the
+/// standard positions of Vulkan (`standardSampleLocations`), D3D and Metal, which the GPU
+/// backends get from their devices and the CPU rasterizer uses. All are multiples of 1/16,
+/// exact on the rasterizer's 1/256 grid. Coverage and depth are taken at each sample;
+/// colour is interpolated once per pixel at its center (no sample shading, no centroid), as
+/// GPUs shade a multisampled pixel.
+pub const STANDARD_SAMPLE_POSITIONS_4X: [[f32; 2]; 4] = [
+    [0.375, 0.125],
+    [0.875, 0.375],
+    [0.125, 0.625],
+    [0.625, 0.875],
+];
+
+/// The sample positions of a pass of `samples` samples per pixel (1: the center).
+pub fn sample_positions(samples: u32) -> &'static [[f32; 2]] {
+    if samples == MSAA_SAMPLES {
+        &STANDARD_SAMPLE_POSITIONS_4X
+    } else {
+        &[[0.5, 0.5]]
+    }
 }
 
 /// Set to `1` to time stages by device timestamps on software devices too (llvmpipe and

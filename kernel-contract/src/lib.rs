@@ -29,8 +29,8 @@ pub mod kernels;
 pub mod layout;
 
 pub use backend::{
-    timestamps_wanted, AdapterInfo, Backend, BackendError, Image, RasterPass, SubmitCounts,
-    DEVICE_TIMESTAMPS_ENV,
+    sample_positions, timestamps_wanted, AdapterInfo, Backend, BackendError, Image, RasterPass,
+    SubmitCounts, DEVICE_TIMESTAMPS_ENV, MSAA_SAMPLES, STANDARD_SAMPLE_POSITIONS_4X,
 };
 pub use kernels::{Access, Binding, Dispatch, Element, Extent, Kernel, Presence, GPU_ORDERS};
 pub use layout::{FieldRecord, GpuStruct, FIELD_RECORD_WORDS};

@@ -1102,12 +1102,13 @@ impl<B: Backend> FramePipeline<B> {
         self.raster_with(backend, scene, &self.receivers.radiance)
     }
 
-    /// The last shaded frame from `pass`'s camera (any camera, any size; `pass.clear` is
-    /// ignored): pixels no triangle covers are exactly [`BACKGROUND_MARK`], for the caller
-    /// to fill with what it shows behind the scene (a viewer's orbiting camera).
+    /// The last shaded frame from `pass`'s camera (any camera, any size, any sample count;
+    /// `pass.clear` is ignored): cleared to black, so each pixel's colour is premultiplied by
+    /// its [`Image::coverage`] and the caller composites what it shows behind the scene as
+    /// `color + (1 - coverage) * background` (a viewer's orbiting camera).
     pub fn raster_view(&self, backend: &B, pass: &RasterPass) -> Result<Image, RuntimeError> {
         let pass = RasterPass {
-            clear: BACKGROUND_MARK,
+            clear: [0.0; 3],
             ..pass.clone()
         };
         Ok(backend.raster(
@@ -1125,20 +1126,27 @@ impl<B: Backend> FramePipeline<B> {
         scene: &Scene,
         colors: &B::Buffer,
     ) -> Result<Image, RuntimeError> {
-        let mut pass = raster_pass(scene);
-        pass.clear = BACKGROUND_MARK;
         let mut image = backend.raster(
-            &pass,
+            &raster_pass(scene),
             &self.skinning.points,
             colors,
             &self.receivers.indices,
             self.layout.triangles as u32,
         )?;
-        // Pixels no triangle covered show the environment (on the host, so every backend
-        // composites the same background).
-        for (pixel, sky) in image.color.iter_mut().zip(&self.background) {
-            if *pixel == BACKGROUND_MARK {
-                *pixel = *sky;
+        // The environment shows where triangles leave a pixel's samples uncovered (on the
+        // host, so every backend composites the same background); the raster pass cleared
+        // to black, so the colour is already weighted by its coverage.
+        for ((pixel, sky), coverage) in image
+            .color
+            .iter_mut()
+            .zip(&self.background)
+            .zip(&image.coverage)
+        {
+            let behind = 1.0 - coverage;
+            if behind > 0.0 {
+                for k in 0..3 {
+                    pixel[k] += behind * sky[k];
+                }
             }
         }
         Ok(image)
@@ -1214,10 +1222,6 @@ impl<B: Backend> FramePipeline<B> {
     }
 }
 
-/// The clear colour of the pipeline's raster pass: no shaded radiance is negative, so a
-/// pixel of exactly this value is one no triangle covered.
-pub const BACKGROUND_MARK: [f32; 3] = [-1.0; 3];
-
 /// What the scene's camera sees of its environment at each pixel center (row-major, row 0
 /// at the top): the light's image itself, not its SH projection.
 pub fn background(scene: &Scene) -> Vec<[f32; 3]> {
@@ -1247,6 +1251,7 @@ pub fn raster_pass(scene: &Scene) -> RasterPass {
         height: scene.camera.height as u32,
         view_projection: m.map(|x| x as f32),
         clear: [0.0; 3],
+        samples: scene.camera.samples,
     }
 }
 

@@ -7,6 +7,7 @@ fn blank(width: usize, height: usize) -> Image {
         width,
         height,
         color: vec![[0.0; 3]; width * height],
+        coverage: vec![1.0; width * height],
     }
 }
 

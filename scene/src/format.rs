@@ -16,6 +16,8 @@
 //! height = 360
 //! near = 0.05           # clip planes (defaults 0.05 and 100)
 //! far = 100.0
+//! samples = 4           # anti-aliasing: 4 (4x MSAA, standard sample positions) or 1
+//!                       # (default 4)
 //!
 //! [light]              # required: exactly one of `sky` and `file`
 //! sky = "default"      # the built-in sky (scene::builtin::sky), or "high-sun" (the first
@@ -140,6 +142,7 @@ struct CameraToml {
     height: usize,
     near: Option<f64>,
     far: Option<f64>,
+    samples: Option<u32>,
 }
 
 #[derive(Deserialize)]
@@ -419,6 +422,13 @@ fn camera(c: &CameraToml, file: &str) -> Result<Camera, SceneError> {
             format!("near {near} and far {far} need 0 < near < far"),
         ));
     }
+    let samples = c.samples.unwrap_or(4);
+    if !matches!(samples, 1 | 4) {
+        return Err(fail(
+            "samples",
+            format!("{samples} samples per pixel: 1 or 4 (4x MSAA)"),
+        ));
+    }
     Ok(Camera {
         eye,
         target,
@@ -428,6 +438,7 @@ fn camera(c: &CameraToml, file: &str) -> Result<Camera, SceneError> {
         height: c.height,
         near,
         far,
+        samples,
     })
 }
 

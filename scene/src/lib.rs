@@ -68,6 +68,9 @@ pub struct Camera {
     pub near: f64,
     /// Far plane distance.
     pub far: f64,
+    /// Samples per pixel of the raster pass: 4 (4x MSAA at the standard positions, the
+    /// default) or 1 (one at the pixel center, aliased).
+    pub samples: u32,
 }
 
 impl Camera {

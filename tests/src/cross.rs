@@ -123,6 +123,9 @@ pub fn default_scene_matches_cpu<B: Backend>(backend: &B) {
     let mut unculled = scene.clone();
     unculled.culling.min_angle_deg = 0.0;
     unculled.culling.horizon = false;
+    // One sample per pixel: the raster pass without MSAA (the default is 4x).
+    let mut one_sample = scene.clone();
+    one_sample.camera.samples = 1;
     check(&[
         compare_with_cpu(backend, "default_scene", &scene, &[0, 23, 51], RADIANCE),
         compare_with_cpu(
@@ -130,6 +133,13 @@ pub fn default_scene_matches_cpu<B: Backend>(backend: &B) {
             "default_scene_no_culling",
             &unculled,
             &[0],
+            RADIANCE,
+        ),
+        compare_with_cpu(
+            backend,
+            "default_scene_one_sample",
+            &one_sample,
+            &[23],
             RADIANCE,
         ),
     ]);

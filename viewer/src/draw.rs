@@ -1,13 +1,14 @@
 //! The window's GPU side: the device (shared with the wgpu backend), the surface, and three
-//! passes per frame: the pipeline's raster shader (gpu-kernels' `raster` section) drawing the
-//! frame's device buffers into an `Rgba32Float` target cleared to the background mark, or a
-//! host frame written into that target; `present` (background, tone map) into the surface;
-//! `overlay` (the text panel). A screenshot copies the surface texture before it is shown.
+//! passes per frame: the backend's raster pipeline (`backend_wgpu::raster_pipeline`, 4x MSAA
+//! as the scene asks) drawing the frame's device buffers into its colour target cleared to
+//! transparent black and resolved, or a host frame (colour and coverage) written into an
+//! `Rgba32Float` texture; `present` (background behind the uncovered part of each pixel,
+//! tone map) into the surface; `overlay` (the text panel). A screenshot copies the surface
+//! texture before it is shown.
 
 use std::path::Path;
 
 use runtime::image::Image;
-use runtime::pipeline::BACKGROUND_MARK;
 
 use crate::overlay::Panel;
 use crate::ViewerError;
@@ -35,13 +36,16 @@ pub enum FrameImage<'a> {
     Host(&'a Image),
 }
 
-/// The float target and depth buffer at the surface's size.
+/// The raster targets at the surface's size: the resolved (or only) colour target, the
+/// multisampled one, depth, and the texture host frames are written into.
 struct Targets {
     width: u32,
     height: u32,
-    color: wgpu::Texture,
     color_view: wgpu::TextureView,
+    multisampled_view: Option<wgpu::TextureView>,
     depth_view: wgpu::TextureView,
+    host: wgpu::Texture,
+    host_view: wgpu::TextureView,
 }
 
 /// The device, the surface and the viewer's passes.
@@ -55,6 +59,7 @@ pub struct Gpu {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     encode_srgb: bool,
+    samples: u32,
     raster: wgpu::RenderPipeline,
     present: wgpu::RenderPipeline,
     overlay: wgpu::RenderPipeline,
@@ -79,6 +84,7 @@ impl Gpu {
         (width, height): (u32, u32),
         vsync: bool,
         environment: &sh_core::env::LatLongImage,
+        samples: u32,
     ) -> Result<Self, ViewerError> {
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
@@ -129,44 +135,9 @@ impl Gpu {
                 source: wgpu::ShaderSource::Wgsl(source.into()),
             })
         };
-        let raster_module = module("raster", gpu_kernels::raster_source());
         let view_module = module("view", VIEW_SHADER);
-        let raster = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("raster"),
-            layout: None,
-            vertex: wgpu::VertexState {
-                module: &raster_module,
-                entry_point: Some("vertex_main"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            // The backend's raster pass (backend-wgpu `raster.rs`): no culling, less, cleared to 1.
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &raster_module,
-                entry_point: Some("fragment_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: wgpu::TextureFormat::Rgba32Float,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        // The backend's own raster pass (same shader, rules and sample positions).
+        let raster = backend_wgpu::raster_pipeline(&device, samples);
         let screen_pass = |label, entry, blend| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
@@ -219,6 +190,7 @@ impl Gpu {
             surface,
             config,
             encode_srgb,
+            samples,
             raster,
             present,
             overlay,
@@ -300,36 +272,48 @@ impl Gpu {
                 height,
                 depth_or_array_layers: 1,
             };
-            let texture = |label, format, usage| {
+            let texture = |label, format, usage, sample_count| {
                 self.device.create_texture(&wgpu::TextureDescriptor {
                     label: Some(label),
                     size: extent,
                     mip_level_count: 1,
-                    sample_count: 1,
+                    sample_count,
                     dimension: wgpu::TextureDimension::D2,
                     format,
                     usage,
                     view_formats: &[],
                 })
             };
+            let format = backend_wgpu::raster_color_format(self.samples);
+            let attachment = wgpu::TextureUsages::RENDER_ATTACHMENT;
             let color = texture(
                 "frame",
-                wgpu::TextureFormat::Rgba32Float,
-                wgpu::TextureUsages::RENDER_ATTACHMENT
-                    | wgpu::TextureUsages::TEXTURE_BINDING
-                    | wgpu::TextureUsages::COPY_DST,
+                format,
+                attachment | wgpu::TextureUsages::TEXTURE_BINDING,
+                1,
             );
+            let multisampled = (self.samples > 1)
+                .then(|| texture("frame samples", format, attachment, self.samples));
             let depth = texture(
                 "depth",
                 wgpu::TextureFormat::Depth32Float,
-                wgpu::TextureUsages::RENDER_ATTACHMENT,
+                attachment,
+                self.samples,
+            );
+            let host = texture(
+                "host frame",
+                wgpu::TextureFormat::Rgba32Float,
+                wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                1,
             );
             self.targets = Some(Targets {
                 width,
                 height,
                 color_view: color.create_view(&Default::default()),
+                multisampled_view: multisampled.map(|t| t.create_view(&Default::default())),
                 depth_view: depth.create_view(&Default::default()),
-                color,
+                host_view: host.create_view(&Default::default()),
+                host,
             });
         }
     }
@@ -380,7 +364,7 @@ impl Gpu {
         let mut encoder = self.device.create_command_encoder(&Default::default());
         self.ensure_targets();
         let targets = self.targets.as_ref().expect("made above");
-        match frame {
+        let shown_view = match frame {
             FrameImage::Device {
                 positions,
                 radiance,
@@ -405,21 +389,21 @@ impl Gpu {
                         },
                     ],
                 });
-                let mark = f64::from(BACKGROUND_MARK[0]);
+                let multisampled = targets.multisampled_view.as_ref();
                 let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                     label: Some("raster"),
                     color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &targets.color_view,
-                        resolve_target: None,
+                        view: multisampled.unwrap_or(&targets.color_view),
+                        resolve_target: multisampled.map(|_| &targets.color_view),
                         depth_slice: None,
                         ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(wgpu::Color {
-                                r: mark,
-                                g: mark,
-                                b: mark,
-                                a: 1.0,
-                            }),
-                            store: wgpu::StoreOp::Store,
+                            // Transparent black: the resolved alpha is the coverage.
+                            load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                            store: if multisampled.is_some() {
+                                wgpu::StoreOp::Discard
+                            } else {
+                                wgpu::StoreOp::Store
+                            },
                         },
                     })],
                     depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -438,6 +422,8 @@ impl Gpu {
                 pass.set_bind_group(0, &group, &[]);
                 pass.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..3 * triangles, 0, 0..1);
+                drop(pass);
+                &targets.color_view
             }
             FrameImage::Host(image) => {
                 if (image.width, image.height) != (width as usize, height as usize) {
@@ -449,20 +435,22 @@ impl Gpu {
                 let texels: Vec<f32> = image
                     .color
                     .iter()
-                    .flat_map(|c| [c[0], c[1], c[2], 1.0])
+                    .zip(&image.coverage)
+                    .flat_map(|(c, a)| [c[0], c[1], c[2], *a])
                     .collect();
                 self.queue.write_texture(
-                    targets.color.as_image_copy(),
+                    targets.host.as_image_copy(),
                     bytemuck::cast_slice(&texels),
                     wgpu::TexelCopyBufferLayout {
                         offset: 0,
                         bytes_per_row: Some(16 * width),
                         rows_per_image: Some(height),
                     },
-                    targets.color.size(),
+                    targets.host.size(),
                 );
+                &targets.host_view
             }
-        }
+        };
         let surface_view = surface_texture.texture.create_view(&Default::default());
         let present_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("present"),
@@ -470,7 +458,7 @@ impl Gpu {
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&targets.color_view),
+                    resource: wgpu::BindingResource::TextureView(shown_view),
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,

@@ -11,10 +11,11 @@
 //!
 //! Design decisions:
 //! - **The window shows what `prt render` writes.** The window's passes are the host's code
-//!   in WGSL (`view.wgsl`): the raster pass is gpu-kernels' `raster` shader into an
-//!   `Rgba32Float` target cleared to [`runtime::pipeline::BACKGROUND_MARK`], then one pass
-//!   fills the marked pixels with the environment through each pixel center and tone-maps
-//!   (exposure, Reinhard, sRGB) into a unorm surface. A still window at the scene's camera
+//!   in WGSL (`view.wgsl`): the raster pass is the backend's own pipeline
+//!   (`backend_wgpu::raster_pipeline`, 4x MSAA where the scene asks) cleared to transparent
+//!   black, then one pass puts the environment through each pixel center behind the part of
+//!   the pixel no triangle covered (the resolved alpha) and tone-maps (exposure, Reinhard,
+//!   sRGB) into a unorm surface. A still window at the scene's camera
 //!   is therefore the headless frame, which the Xvfb test checks within the conformance
 //!   suite's pixel tolerance (`--screenshot FILE --frames N`).
 //! - **A setting changes the scene, then the pipeline is set up again** (fields and fitted
@@ -336,6 +337,7 @@ impl App {
             (size.width, size.height),
             self.options.vsync,
             &self.base.light.image,
+            self.base.camera.samples,
         )?;
         if self.options.screenshot.is_some() && !gpu.can_screenshot() {
             return Err(ViewerError::Device(
@@ -499,6 +501,7 @@ impl App {
             height,
             view_projection: view_projection.to_cols_array().map(|x| x as f32),
             clear: [0.0; 3],
+            samples: camera.samples,
         };
         let last = limit.is_some_and(|n| r.drawn + 1 >= n);
         let screenshot = if last {

@@ -1,6 +1,7 @@
 // The viewer's own passes after the pipeline's raster pass (whose shader is gpu-kernels'
-// `raster` section): `present` fills the pixels no triangle covered with the environment and
-// tone-maps the linear frame into the surface; `overlay` blends the text panel over it.
+// `raster` section): `present` puts the environment behind the part of each pixel no
+// triangle covered (the frame is premultiplied by its coverage, in alpha) and tone-maps the
+// linear result into the surface; `overlay` blends the text panel over it.
 // Both are the host's code in WGSL: `runtime::pipeline::background` (the ray through each
 // pixel center), `sh_core::env::LatLongImage::sample` (bilinear, wrapping in phi, clamped in
 // theta) and `runtime::image::tone_map` (exposure, Reinhard, sRGB), so the window shows the
@@ -20,7 +21,6 @@ struct Present {
 @group(0) @binding(2) var<uniform> present: Present;
 
 const PI: f32 = 3.14159265358979;
-const BACKGROUND_MARK: f32 = -1.0;
 
 @vertex
 fn fullscreen(@builtin(vertex_index) v: u32) -> @builtin(position) vec4<f32> {
@@ -79,8 +79,10 @@ fn encode(v: f32) -> f32 {
 @fragment
 fn present_main(@builtin(position) position: vec4<f32>) -> @location(0) vec4<f32> {
     let pixel = vec2<i32>(position.xy);
-    var rgb = textureLoad(frame, pixel, 0).rgb;
-    if rgb.x == BACKGROUND_MARK && rgb.y == BACKGROUND_MARK && rgb.z == BACKGROUND_MARK {
+    let shaded = textureLoad(frame, pixel, 0);
+    var rgb = shaded.rgb;
+    let behind = 1.0 - shaded.a;
+    if behind > 0.0 {
         let size = vec2<f32>(textureDimensions(frame));
         let x = 2.0 * position.x / size.x - 1.0;
         let y = 1.0 - 2.0 * position.y / size.y;
@@ -92,7 +94,7 @@ fn present_main(@builtin(position) position: vec4<f32>) -> @location(0) vec4<f32
         if length2 > 0.0 {
             dir = d / sqrt(length2);
         }
-        rgb = environment_at(dir);
+        rgb = rgb + behind * environment_at(dir);
     }
     return vec4<f32>(encode(rgb.x), encode(rgb.y), encode(rgb.z), 1.0);
 }
