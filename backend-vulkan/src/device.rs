@@ -80,6 +80,11 @@ pub(crate) struct Shared {
     pub(crate) fence: vk::Fence,
     /// Work recorded and not yet submitted (see [`Shared::record`]).
     pending: RefCell<Option<Batch>>,
+    /// The compute dispatches' descriptor sets, written once and reused (see [`SetCache`]).
+    sets: RefCell<SetCache>,
+    /// Storage buffers live in device-local memory, written and read through staging copies
+    /// (a device with separate memory: see [`MEMORY_ENV`]); else host-visible and mapped.
+    pub(crate) device_local: bool,
     counts: Cell<SubmitCounts>,
     /// Timestamp queries (a begin and an end per timed pass) and nanoseconds per tick,
     /// where the queue has them.
@@ -95,6 +100,8 @@ pub(crate) struct Shared {
 struct Batch {
     buffer: vk::CommandBuffer,
     pools: Vec<vk::DescriptorPool>,
+    /// Staging buffers of the recorded copies, dropped once the submission completes.
+    staging: Vec<VulkanBuffer>,
     /// The name of each timed pass, in order (two queries each).
     timed: Vec<&'static str>,
 }
@@ -115,6 +122,10 @@ impl Drop for Shared {
                 for pool in batch.pools {
                     self.device.destroy_descriptor_pool(pool, None);
                 }
+            }
+            // The cached sets go with their pools.
+            for pool in self.sets.get_mut().pools.drain(..) {
+                self.device.destroy_descriptor_pool(pool, None);
             }
             if let Some((pool, _)) = self.timestamps {
                 self.device.destroy_query_pool(pool, None);
@@ -209,6 +220,7 @@ impl Shared {
             *self.pending.borrow_mut() = Some(Batch {
                 buffer,
                 pools: Vec::new(),
+                staging: Vec::new(),
                 timed: Vec::new(),
             });
         }
@@ -263,6 +275,16 @@ impl Shared {
     }
 
     /// Keeps `pool` until the pending work that uses its sets has completed.
+    /// Keeps `staging` until the pending work (whose copy reads or writes it) completes.
+    fn keep_staging(&self, staging: VulkanBuffer) {
+        self.pending
+            .borrow_mut()
+            .as_mut()
+            .expect("staging is kept for recorded copies")
+            .staging
+            .push(staging);
+    }
+
     fn keep_pool(&self, pool: vk::DescriptorPool) {
         self.pending
             .borrow_mut()
@@ -315,6 +337,8 @@ impl Shared {
                 self.device.destroy_descriptor_pool(pool, None);
             }
         }
+        // The staging buffers' copies have completed (or never ran).
+        drop(batch.staging);
         result
     }
 
@@ -504,6 +528,7 @@ impl Drop for VulkanBuffer {
         if self.shared.has_pending() {
             let _ = self.shared.flush();
         }
+        self.shared.forget_sets_of(self.buffer);
         // SAFETY: no submission using the buffer is pending (flushed above; every
         // submission is waited on); null handles from a failed creation are accepted, and
         // an unmapped buffer is not unmapped.
@@ -518,10 +543,22 @@ impl Drop for VulkanBuffer {
 }
 
 impl VulkanBuffer {
+    /// A zeroed buffer of `words` words: in device-local memory (not mapped) when the
+    /// device keeps storage buffers there and this is one, else host-visible and mapped.
     pub(crate) fn new(
         shared: &Rc<Shared>,
         words: usize,
         usage: vk::BufferUsageFlags,
+    ) -> Result<Self, BackendError> {
+        let staged = shared.device_local && usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER);
+        Self::with_memory(shared, words, usage, staged)
+    }
+
+    fn with_memory(
+        shared: &Rc<Shared>,
+        words: usize,
+        usage: vk::BufferUsageFlags,
+        device_local: bool,
     ) -> Result<Self, BackendError> {
         let words = words.max(1);
         let mut this = Self {
@@ -532,6 +569,11 @@ impl VulkanBuffer {
             words,
         };
         let device = &shared.device;
+        let usage = if device_local {
+            usage | vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST
+        } else {
+            usage
+        };
         let info = vk::BufferCreateInfo::default()
             .size(4 * words as u64)
             .usage(usage)
@@ -541,13 +583,26 @@ impl VulkanBuffer {
             unsafe { device.create_buffer(&info, None) }.map_err(vk_error("create buffer"))?;
         // SAFETY: the buffer was just created on this device.
         let needs = unsafe { device.get_buffer_memory_requirements(this.buffer) };
-        this.memory = shared.allocate(
-            needs,
-            &[vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT],
-        )?;
+        this.memory = if device_local {
+            shared.allocate(needs, &[vk::MemoryPropertyFlags::DEVICE_LOCAL])?
+        } else {
+            shared.allocate(
+                needs,
+                &[vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT],
+            )?
+        };
         // SAFETY: fresh memory of a type the buffer allows, large enough, bound once.
         unsafe { device.bind_buffer_memory(this.buffer, this.memory, 0) }
             .map_err(vk_error("bind buffer memory"))?;
+        if device_local {
+            let buffer = this.buffer;
+            // Zeroed on the device, in order with the work recorded after it.
+            shared.record(|cb| {
+                // SAFETY: outside a render pass; the whole of a TRANSFER_DST buffer.
+                unsafe { device.cmd_fill_buffer(cb, buffer, 0, vk::WHOLE_SIZE, 0) }
+            })?;
+            return Ok(this);
+        }
         // SAFETY: host-visible memory, not mapped yet.
         let mapped = unsafe {
             device.map_memory(this.memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
@@ -560,9 +615,40 @@ impl VulkanBuffer {
         Ok(this)
     }
 
+    /// A host-visible, mapped buffer to copy through.
+    fn staging(shared: &Rc<Shared>, words: usize) -> Result<Self, BackendError> {
+        Self::with_memory(
+            shared,
+            words,
+            vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST,
+            false,
+        )
+    }
+
+    /// Records a copy of the leading `words` words from `from` to `to`.
+    fn record_copy(
+        &self,
+        from: vk::Buffer,
+        to: vk::Buffer,
+        words: usize,
+    ) -> Result<(), BackendError> {
+        let device = &self.shared.device;
+        self.shared.record(|cb| {
+            let region = vk::BufferCopy {
+                src_offset: 0,
+                dst_offset: 0,
+                size: 4 * words as u64,
+            };
+            // SAFETY: outside a render pass; both buffers hold `words` words and have the
+            // transfer usages; the staging side is kept until the submission completes.
+            unsafe { device.cmd_copy_buffer(cb, from, to, &[region]) }
+        })
+    }
+
     /// Replaces the leading `data.len()` words, in program order with recorded work: while
-    /// work is pending, a write of at most 64 KiB is recorded (`vkCmdUpdateBuffer`), a
-    /// larger one waits for the pending work first.
+    /// work is pending (or always, for a device-local buffer), a write of at most 64 KiB is
+    /// recorded (`vkCmdUpdateBuffer`); a larger one is a recorded copy from a staging buffer
+    /// into a device-local buffer, and waits for the pending work first into a mapped one.
     pub(crate) fn write(&self, data: &[u32]) -> Result<(), BackendError> {
         if data.len() > self.words {
             return Err(BackendError::Device(format!(
@@ -574,7 +660,17 @@ impl VulkanBuffer {
         if data.is_empty() {
             return Ok(());
         }
-        if self.shared.has_pending() {
+        if self.mapped.is_null() && data.len() > UPDATE_WORDS {
+            // Device-local: through a staging buffer, recorded in program order.
+            let staging = Self::staging(&self.shared, data.len())?;
+            // SAFETY: the fresh staging mapping holds `data.len()` words; no device work
+            // uses it yet.
+            unsafe { std::ptr::copy_nonoverlapping(data.as_ptr(), staging.mapped, data.len()) };
+            self.record_copy(staging.buffer, self.buffer, data.len())?;
+            self.shared.keep_staging(staging);
+            return Ok(());
+        }
+        if self.shared.has_pending() || self.mapped.is_null() {
             if data.len() <= UPDATE_WORDS {
                 let device = &self.shared.device;
                 return self.shared.record(|cb| {
@@ -605,6 +701,12 @@ impl VulkanBuffer {
 
     /// The buffer's words, after all recorded work.
     pub(crate) fn read(&self) -> Result<Vec<u32>, BackendError> {
+        if self.mapped.is_null() {
+            // Device-local: copied to a staging buffer after the recorded work.
+            let staging = Self::staging(&self.shared, self.words)?;
+            self.record_copy(self.buffer, staging.buffer, self.words)?;
+            return staging.read();
+        }
         self.shared.flush()?;
         // SAFETY: the mapping holds `words` initialised words (zeroed at creation) and no
         // device work writes them now (nothing is pending).
@@ -661,6 +763,128 @@ impl DescriptorPool<'_> {
     }
 }
 
+/// The descriptor sets of compute dispatches, one per pipeline layout and set of buffers,
+/// written once and bound again every frame (a frame dispatches the same kernels on the
+/// same buffers; only the parameter block's place in the ring changes, and that is a
+/// dynamic offset). A buffer's sets are freed when the buffer is destroyed, so a handle
+/// the driver hands out again never finds a stale set.
+#[derive(Default)]
+pub(crate) struct SetCache {
+    /// Pools of [`SETS_PER_POOL`] sets, freed one by one (`FREE_DESCRIPTOR_SET`).
+    pools: Vec<vk::DescriptorPool>,
+    sets: HashMap<SetKey, (vk::DescriptorPool, vk::DescriptorSet)>,
+}
+
+/// A set's layout and, per binding, its buffer, offset and range.
+type SetKey = (vk::DescriptorSetLayout, Vec<(u32, vk::Buffer, u64, u64)>);
+
+/// Sets per pool of the cache, and the storage descriptors a set may hold on average.
+const SETS_PER_POOL: u32 = 256;
+const STORAGE_PER_SET: u32 = 24;
+
+impl Shared {
+    /// The cached set of `entries` for `layout`, allocated and written the first time.
+    fn cached_set(
+        &self,
+        layout: vk::DescriptorSetLayout,
+        entries: &[Descriptor],
+    ) -> Result<vk::DescriptorSet, BackendError> {
+        let key: SetKey = (
+            layout,
+            entries
+                .iter()
+                .map(|e| (e.binding, e.buffer, e.offset, e.range))
+                .collect(),
+        );
+        let mut cache = self.sets.borrow_mut();
+        if let Some((_, set)) = cache.sets.get(&key) {
+            return Ok(*set);
+        }
+        let layouts = [layout];
+        let mut allocated = None;
+        if let Some(&pool) = cache.pools.last() {
+            let info = vk::DescriptorSetAllocateInfo::default()
+                .descriptor_pool(pool)
+                .set_layouts(&layouts);
+            // SAFETY: a live pool of this device and a live layout; a full pool returns an
+            // error, not undefined behaviour.
+            if let Ok(sets) = unsafe { self.device.allocate_descriptor_sets(&info) } {
+                allocated = Some((pool, sets[0]));
+            }
+        }
+        let (pool, set) = match allocated {
+            Some(found) => found,
+            None => {
+                let sizes = [
+                    vk::DescriptorPoolSize {
+                        ty: vk::DescriptorType::STORAGE_BUFFER,
+                        descriptor_count: SETS_PER_POOL * STORAGE_PER_SET,
+                    },
+                    vk::DescriptorPoolSize {
+                        ty: vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC,
+                        descriptor_count: SETS_PER_POOL,
+                    },
+                ];
+                let info = vk::DescriptorPoolCreateInfo::default()
+                    .flags(vk::DescriptorPoolCreateFlags::FREE_DESCRIPTOR_SET)
+                    .max_sets(SETS_PER_POOL)
+                    .pool_sizes(&sizes);
+                // SAFETY: a valid create info of this device.
+                let pool = unsafe { self.device.create_descriptor_pool(&info, None) }
+                    .map_err(vk_error("create descriptor pool"))?;
+                cache.pools.push(pool);
+                let info = vk::DescriptorSetAllocateInfo::default()
+                    .descriptor_pool(pool)
+                    .set_layouts(&layouts);
+                // SAFETY: a fresh pool with room for a set of any compute layout.
+                let set = unsafe { self.device.allocate_descriptor_sets(&info) }
+                    .map_err(vk_error("allocate descriptor set"))?[0];
+                (pool, set)
+            }
+        };
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = entries
+            .iter()
+            .map(|e| {
+                [vk::DescriptorBufferInfo {
+                    buffer: e.buffer,
+                    offset: e.offset,
+                    range: e.range,
+                }]
+            })
+            .collect();
+        let writes: Vec<vk::WriteDescriptorSet> = entries
+            .iter()
+            .zip(&infos)
+            .map(|(e, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(e.binding)
+                    .descriptor_type(compute_descriptor_type(e.binding, e.uniform))
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set is new (no command buffer uses it); each write names a binding of
+        // its layout with a live buffer of the right usage.
+        unsafe { self.device.update_descriptor_sets(&writes, &[]) };
+        cache.sets.insert(key, (pool, set));
+        Ok(set)
+    }
+
+    /// Frees the cached sets that bind `buffer` (it is being destroyed, nothing pending).
+    fn forget_sets_of(&self, buffer: vk::Buffer) {
+        let mut cache = self.sets.borrow_mut();
+        cache.sets.retain(|(_, bindings), (pool, set)| {
+            if bindings.iter().all(|b| b.1 != buffer) {
+                return true;
+            }
+            // SAFETY: no submission is pending (the buffer's drop flushed first), so no
+            // command buffer uses the set; its pool allows freeing single sets.
+            let _ = unsafe { self.device.free_descriptor_sets(*pool, &[*set]) };
+            false
+        });
+    }
+}
+
 /// The Vulkan backend.
 pub struct VulkanBackend {
     pub(crate) shared: Rc<Shared>,
@@ -692,6 +916,22 @@ impl Drop for VulkanBackend {
 const PARAMS_SLOTS: usize = 512;
 
 /// Every buffer the pipelines create can be a storage buffer, the index buffer, or a copy end.
+/// Where storage buffers live: `device-local` (staging copies for writes and reads) or
+/// `host-visible` (mapped for life); unset, device-local on discrete GPUs only.
+pub const MEMORY_ENV: &str = "PRT_VULKAN_MEMORY";
+
+/// Whether storage buffers go to device-local memory on a device of `device_type`.
+fn device_local_buffers(device_type: vk::PhysicalDeviceType) -> Result<bool, BackendError> {
+    match std::env::var(MEMORY_ENV).as_deref() {
+        Ok("device-local") => Ok(true),
+        Ok("host-visible") => Ok(false),
+        Ok(other) => Err(BackendError::Device(format!(
+            "{MEMORY_ENV}={other}: device-local or host-visible"
+        ))),
+        Err(_) => Ok(device_type == vk::PhysicalDeviceType::DISCRETE_GPU),
+    }
+}
+
 pub(crate) const STORAGE: vk::BufferUsageFlags = vk::BufferUsageFlags::from_raw(
     vk::BufferUsageFlags::STORAGE_BUFFER.as_raw()
         | vk::BufferUsageFlags::INDEX_BUFFER.as_raw()
@@ -708,6 +948,24 @@ impl VulkanBackend {
 
     /// [`Self::new`] with the validation layer on or off whatever the environment says.
     pub fn with_validation(validation: bool) -> Result<Self, BackendError> {
+        Self::with_options(validation, None)
+    }
+
+    /// [`Self::new`] with storage buffers in device-local memory (staging copies) or in
+    /// host-visible memory, whatever the device and [`MEMORY_ENV`] say.
+    pub fn with_device_local_buffers(device_local: bool) -> Result<Self, BackendError> {
+        Self::with_options(
+            std::env::var(VALIDATION_ENV).is_ok_and(|v| v == "1"),
+            Some(device_local),
+        )
+    }
+
+    /// Whether storage buffers live in device-local memory (written and read by copies).
+    pub fn device_local_buffers(&self) -> bool {
+        self.shared.device_local
+    }
+
+    fn with_options(validation: bool, device_local: Option<bool>) -> Result<Self, BackendError> {
         let instance = create_instance(validation)?;
         let (physical, family) = choose_device(&instance.instance)?;
         // SAFETY: `physical` was enumerated from this instance.
@@ -735,6 +993,11 @@ impl VulkanBackend {
             command_pool: vk::CommandPool::null(),
             fence: vk::Fence::null(),
             pending: RefCell::new(None),
+            sets: RefCell::new(SetCache::default()),
+            device_local: match device_local {
+                Some(chosen) => chosen,
+                None => device_local_buffers(properties.device_type)?,
+            },
             counts: Cell::new(SubmitCounts::default()),
             timestamps: None,
             device_times: RefCell::new(None),
@@ -805,6 +1068,12 @@ impl VulkanBackend {
         })
     }
 
+    /// Descriptor sets the compute dispatches hold, written once and bound again each frame
+    /// (one per kernel and set of buffers; freed with their buffers).
+    pub fn cached_descriptor_sets(&self) -> usize {
+        self.shared.sets.borrow().sets.len()
+    }
+
     /// What the validation layer reported so far (empty without [`VALIDATION_ENV`]).
     pub fn validation_messages(&self) -> Vec<String> {
         self.shared
@@ -872,7 +1141,7 @@ impl VulkanBackend {
             .map(|&(binding, uniform)| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(binding)
-                    .descriptor_type(descriptor_type(uniform))
+                    .descriptor_type(compute_descriptor_type(binding, uniform))
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
@@ -1010,6 +1279,16 @@ impl Descriptor {
     }
 }
 
+/// A compute kernel's binding: the parameter block is a dynamic uniform buffer (its slot in
+/// the ring is the dispatch's dynamic offset, so the set stays the same), the rest storage.
+fn compute_descriptor_type(binding: u32, uniform: bool) -> vk::DescriptorType {
+    if uniform && binding == PARAMS_BINDING {
+        vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC
+    } else {
+        descriptor_type(uniform)
+    }
+}
+
 /// Uniform or storage buffer.
 fn descriptor_type(uniform: bool) -> vk::DescriptorType {
     if uniform {
@@ -1133,6 +1412,28 @@ impl Backend for VulkanBackend {
         buffer.read()
     }
 
+    fn read_buffers(&self, buffers: &[&VulkanBuffer]) -> Result<Vec<Vec<u32>>, BackendError> {
+        // Device-local buffers' copies are recorded together: one submission, one wait.
+        let staged: Vec<Option<VulkanBuffer>> = buffers
+            .iter()
+            .map(|b| {
+                if b.mapped.is_null() {
+                    let staging = VulkanBuffer::staging(&self.shared, b.words)?;
+                    b.record_copy(b.buffer, staging.buffer, b.words)?;
+                    Ok(Some(staging))
+                } else {
+                    Ok(None)
+                }
+            })
+            .collect::<Result<_, BackendError>>()?;
+        self.shared.flush()?;
+        buffers
+            .iter()
+            .zip(&staged)
+            .map(|(b, s)| s.as_ref().unwrap_or(b).read())
+            .collect()
+    }
+
     fn supports(&self, kernel: &Kernel) -> bool {
         kernels::unsupported(kernel).is_none()
     }
@@ -1194,11 +1495,12 @@ impl Backend for VulkanBackend {
             .into_iter()
             .map(|(binding, uniform)| {
                 if binding == PARAMS_BINDING {
+                    // The slot is the dynamic offset at bind time.
                     return Descriptor {
                         binding,
                         buffer: self.params.buffer,
                         uniform,
-                        offset: (4 * slot * self.params_stride) as u64,
+                        offset: 0,
                         range: kernel_contract::layout::PARAMS_BYTES as u64,
                     };
                 }
@@ -1216,9 +1518,14 @@ impl Backend for VulkanBackend {
             })
             .collect();
         let device = &self.shared.device;
-        self.with_descriptors(kernel.name(), set_layout, &entries, |cb, set| {
+        let set = self.shared.cached_set(set_layout, &entries)?;
+        let params_offset = (4 * slot * self.params_stride) as u32;
+        self.shared.record_timed(kernel.name(), |cb| {
             // SAFETY: `cb` is recording outside a render pass; the pipeline, its layout and
-            // the set (written for that layout) live until the submission completes.
+            // the cached set (written for that layout, freed only when one of its buffers is
+            // destroyed, after the pending work completes) outlive the submission; the
+            // dynamic offset is a slot of the ring, a multiple of the uniform offset
+            // alignment (the stride is).
             unsafe {
                 device.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, pipeline);
                 device.cmd_bind_descriptor_sets(
@@ -1227,7 +1534,7 @@ impl Backend for VulkanBackend {
                     layout,
                     0,
                     &[set],
-                    &[],
+                    &[params_offset],
                 );
                 device.cmd_dispatch(cb, items.div_ceil(64), 1, 1);
             }

@@ -9,12 +9,19 @@
 //!   this crate's build script; set `g` / binding `b` as in WGSL; naga's
 //!   `ADJUST_COORDINATE_SPACE` negates clip `y`, so the viewport is an ordinary
 //!   positive-height one (see `build.rs`).
-//! - Memory: every buffer has its own allocation in host-visible, host-coherent memory,
-//!   mapped for its whole life. The pipelines create a few dozen buffers, far below
-//!   `maxMemoryAllocationCount` (at least 4096 on every driver), and host-visible memory
-//!   makes writes and readback plain copies; a sub-allocator or device-local staging would be
-//!   the next step for a discrete GPU, where host-visible memory is slower to read in
-//!   shaders. Render targets use device-local memory.
+//! - Memory: every buffer has its own allocation (the pipelines create a few dozen, far
+//!   below `maxMemoryAllocationCount`, at least 4096 on every driver). On a discrete GPU
+//!   storage buffers live in device-local memory (shaders read host-visible memory across
+//!   the bus there): zeroed with `vkCmdFillBuffer`, written with `vkCmdUpdateBuffer` (up to
+//!   64 KiB) or a recorded copy from a staging buffer kept until the submission completes,
+//!   read through a staging copy (`read_buffers`: every copy in one submission). On unified
+//!   memory (integrated GPUs, lavapipe) they are host-visible and coherent, mapped for life,
+//!   so writes and readback are plain copies. `PRT_VULKAN_MEMORY=device-local|host-visible`
+//!   chooses (the suite runs the staging path on lavapipe that way). Uniform buffers (the
+//!   parameter ring, the camera) stay host-visible; render targets are device-local.
+//! - Descriptor sets: a compute dispatch's set is written once per pipeline layout and set of
+//!   buffers and bound again every frame (the parameter block's slot in the ring is a
+//!   dynamic offset), freed when one of its buffers is destroyed; the default scene holds 9.
 //! - Synchronisation: dispatches and the raster pass are recorded into one pending command
 //!   buffer, each followed by a memory barrier (shader, transfer and attachment writes to
 //!   every later read); it is submitted with a fence and waited on when the host needs a
@@ -57,4 +64,4 @@ mod spirv {
     include!(concat!(env!("OUT_DIR"), "/spirv/spirv.rs"));
 }
 
-pub use device::{VulkanBackend, VulkanBuffer, VALIDATION_ENV};
+pub use device::{VulkanBackend, VulkanBuffer, MEMORY_ENV, VALIDATION_ENV};
