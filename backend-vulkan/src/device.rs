@@ -842,30 +842,9 @@ impl Shared {
                 (pool, set)
             }
         };
-        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = entries
-            .iter()
-            .map(|e| {
-                [vk::DescriptorBufferInfo {
-                    buffer: e.buffer,
-                    offset: e.offset,
-                    range: e.range,
-                }]
-            })
-            .collect();
-        let writes: Vec<vk::WriteDescriptorSet> = entries
-            .iter()
-            .zip(&infos)
-            .map(|(e, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(set)
-                    .dst_binding(e.binding)
-                    .descriptor_type(compute_descriptor_type(e.binding, e.uniform))
-                    .buffer_info(info)
-            })
-            .collect();
-        // SAFETY: the set is new (no command buffer uses it); each write names a binding of
+        // SAFETY: the set is new (no command buffer uses it); each entry names a binding of
         // its layout with a live buffer of the right usage.
-        unsafe { self.device.update_descriptor_sets(&writes, &[]) };
+        unsafe { write_set(&self.device, set, entries, compute_descriptor_type) };
         cache.sets.insert(key, (pool, set));
         Ok(set)
     }
@@ -1226,30 +1205,9 @@ impl VulkanBackend {
         // SAFETY: the pool has room for exactly this set of this layout.
         let set = unsafe { device.allocate_descriptor_sets(&info) }
             .map_err(vk_error("allocate descriptor set"))?[0];
-        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = entries
-            .iter()
-            .map(|e| {
-                [vk::DescriptorBufferInfo {
-                    buffer: e.buffer,
-                    offset: e.offset,
-                    range: e.range,
-                }]
-            })
-            .collect();
-        let writes: Vec<vk::WriteDescriptorSet> = entries
-            .iter()
-            .zip(&infos)
-            .map(|(e, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(set)
-                    .dst_binding(e.binding)
-                    .descriptor_type(descriptor_type(e.uniform))
-                    .buffer_info(info)
-            })
-            .collect();
-        // SAFETY: the set is not in use; each write names a binding of its layout with a
+        // SAFETY: the set is not in use; each entry names a binding of its layout with a
         // live buffer of the right usage.
-        unsafe { device.update_descriptor_sets(&writes, &[]) };
+        unsafe { write_set(device, set, entries, |_, uniform| descriptor_type(uniform)) };
         self.shared.record_timed(name, |cb| record(cb, set))?;
         pool.into_batch();
         Ok(())
@@ -1277,6 +1235,42 @@ impl Descriptor {
             range: vk::WHOLE_SIZE,
         }
     }
+}
+
+/// Writes `entries` into `set`, each binding of the type `kind(binding, uniform)` gives.
+///
+/// # Safety
+/// No pending command buffer may use `set`, and each entry must name a binding of the
+/// set's layout, of that type, with a live buffer of the right usage.
+unsafe fn write_set(
+    device: &ash::Device,
+    set: vk::DescriptorSet,
+    entries: &[Descriptor],
+    kind: impl Fn(u32, bool) -> vk::DescriptorType,
+) {
+    let infos: Vec<[vk::DescriptorBufferInfo; 1]> = entries
+        .iter()
+        .map(|e| {
+            [vk::DescriptorBufferInfo {
+                buffer: e.buffer,
+                offset: e.offset,
+                range: e.range,
+            }]
+        })
+        .collect();
+    let writes: Vec<vk::WriteDescriptorSet> = entries
+        .iter()
+        .zip(&infos)
+        .map(|(e, info)| {
+            vk::WriteDescriptorSet::default()
+                .dst_set(set)
+                .dst_binding(e.binding)
+                .descriptor_type(kind(e.binding, e.uniform))
+                .buffer_info(info)
+        })
+        .collect();
+    // SAFETY: the caller's contract; the infos outlive the call.
+    unsafe { device.update_descriptor_sets(&writes, &[]) };
 }
 
 /// A compute kernel's binding: the parameter block is a dynamic uniform buffer (its slot in
