@@ -770,6 +770,18 @@ fn light_section(rows: &[Row]) -> String {
     doc
 }
 
+/// `a` and `b` in scientific notation with as few digits (3 to 9) as tell them apart: two
+/// backends' errors of one method can differ in the fifth digit only (f32 rounding).
+fn distinct_digits(a: f64, b: f64) -> (String, String) {
+    for digits in 3..=9 {
+        let (x, y) = (format!("{a:.digits$e}"), format!("{b:.digits$e}"));
+        if x != y || digits == 9 {
+            return (x, y);
+        }
+    }
+    unreachable!("the loop returns at 9 digits")
+}
+
 fn budget_section(rows: &[Row]) -> String {
     let mut doc = String::new();
     let cells = default_cells(rows);
@@ -785,7 +797,10 @@ fn budget_section(rows: &[Row]) -> String {
     front.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
     for (k, r) in front.iter().enumerate() {
         let range = match k.checked_sub(1).map(|j| front[j]) {
-            Some(cheaper) => format!("{:.3e} <= budget < {:.3e}", r.rmse, cheaper.rmse),
+            Some(cheaper) => {
+                let (low, high) = distinct_digits(r.rmse, cheaper.rmse);
+                format!("{low} <= budget < {high}")
+            }
             None => format!("{:.3e} <= budget", r.rmse),
         };
         let _ = writeln!(doc, "| {range} | {} | {:.2} |", r.label(), r.frame_ms);
@@ -947,4 +962,19 @@ fn culling_section(rows: &[Row]) -> String {
         );
     }
     doc
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn budget_bounds_get_the_digits_that_tell_them_apart() {
+        assert_eq!(
+            super::distinct_digits(3.6532e-2, 4.1e-2),
+            ("3.653e-2".to_string(), "4.100e-2".to_string())
+        );
+        assert_eq!(
+            super::distinct_digits(3.65301e-2, 3.65325e-2),
+            ("3.6530e-2".to_string(), "3.6533e-2".to_string())
+        );
+    }
 }
