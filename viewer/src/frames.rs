@@ -70,6 +70,17 @@ impl Source {
                     gpu.device.clone(),
                     gpu.queue.clone(),
                 );
+                // The backend says what it runs (the accurate exp is the CPU's alone).
+                let exp = runtime::Kernel::Exp {
+                    order: scene.order as u32,
+                    method: scene.method,
+                };
+                if !backend.supports(&exp) {
+                    return Err(RuntimeError::Scene(format!(
+                        "the {} exp does not run on wgpu (--backend cpu runs it)",
+                        scene.method.name()
+                    )));
+                }
                 let mut pipeline = FramePipeline::new(&backend, scene)?;
                 pipeline.set_sync_stages(sync_stages);
                 Source::Wgpu(backend, pipeline)
@@ -80,11 +91,6 @@ impl Source {
                 Source::Cpu(backend, pipeline)
             }
         })
-    }
-
-    /// Whether the backend runs `scene`'s exp method.
-    pub fn supports(kind: SourceKind, scene: &Scene) -> bool {
-        kind == SourceKind::Cpu || scene.method != sh_exp::methods::ExpMethod::Accurate
     }
 
     /// The pipeline's plan, for the overlay.

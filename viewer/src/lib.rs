@@ -171,7 +171,7 @@ enum MethodMode {
 }
 
 /// What the keys change.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Settings {
     mode: MethodMode,
     exp: ExpMethod,
@@ -345,12 +345,6 @@ impl App {
             ));
         }
         let scene = self.settings.scene(&self.base);
-        if !Source::supports(self.options.source, &scene) {
-            return Err(ViewerError::Device(format!(
-                "the {} exp runs on the CPU backend only (--backend cpu)",
-                scene.method.name()
-            )));
-        }
         let source = Source::new(self.options.source, &gpu, &scene, self.settings.sync_stages)?;
         let frames = self.base.frames.max(1);
         Ok(Running {
@@ -411,7 +405,7 @@ impl App {
             }
             Action::NextExp => settings.exp = next_exp(settings.exp, kind),
             Action::OrderDown => settings.order = (settings.order - 1).max(2),
-            Action::OrderUp => settings.order = (settings.order + 1).min(gpu_kernels_max_order()),
+            Action::OrderUp => settings.order = (settings.order + 1).min(max_gpu_order()),
             Action::ToggleSpheres => settings.spheres = !settings.spheres,
             Action::ToggleFields => settings.fields = !settings.fields,
             Action::ToggleSyncStages => settings.sync_stages = !settings.sync_stages,
@@ -441,13 +435,7 @@ impl App {
             }
             Action::Quit => event_loop.exit(),
         }
-        let changed = settings.mode != self.settings.mode
-            || settings.exp != self.settings.exp
-            || settings.order != self.settings.order
-            || settings.spheres != self.settings.spheres
-            || settings.fields != self.settings.fields
-            || settings.sync_stages != self.settings.sync_stages;
-        if changed {
+        if settings != self.settings {
             let start = Instant::now();
             let scene = settings.scene(&self.base);
             r.source = Source::new(kind, &r.gpu, &scene, settings.sync_stages)?;
@@ -556,7 +544,7 @@ impl App {
     }
 }
 
-fn gpu_kernels_max_order() -> usize {
+fn max_gpu_order() -> usize {
     *backend_wgpu::ORDERS.end() as usize
 }
 
