@@ -1,5 +1,6 @@
 //! Buffers and dispatch of the CPU backend.
 
+use rayon::prelude::*;
 use std::sync::RwLock;
 
 use kernel_contract::{
@@ -149,7 +150,7 @@ impl Backend for CpuBackend {
             });
         }
         let clip = kernels::to_clip(&pass.view_projection, positions);
-        let rgb: Vec<[f32; 3]> = colors.iter().map(|c| [c[0], c[1], c[2]]).collect();
+        let rgb: Vec<[f32; 3]> = colors.par_iter().map(|c| [c[0], c[1], c[2]]).collect();
         if !matches!(pass.samples, 1 | kernel_contract::MSAA_SAMPLES) {
             return Err(BackendError::Bindings {
                 kernel: "raster",

@@ -74,7 +74,7 @@ impl Frame {
         let scale = 1.0 / s as f32;
         let color = self
             .color
-            .chunks_exact(s)
+            .par_chunks_exact(s)
             .map(|samples| {
                 let mut sum = [0.0f32; 3];
                 for c in samples {
@@ -87,7 +87,7 @@ impl Frame {
             .collect();
         let coverage = self
             .covered
-            .chunks_exact(s)
+            .par_chunks_exact(s)
             .map(|c| c.iter().filter(|x| **x).count() as f32 * scale)
             .collect();
         (color, coverage)
@@ -131,7 +131,19 @@ fn clip_polygon(
 pub const SUBPIXEL_BITS: u32 = 8;
 const SUBPIXEL: f32 = (1 << SUBPIXEL_BITS) as f32;
 
-/// A triangle ready to scan: snapped screen positions, `1/w`, depth, attributes over `w`.
+/// A vertex on screen: snapped position, `1/w`, depth and attributes over `w`, and whether
+/// it lies between the near and far planes (a triangle of three such needs no clipping).
+#[derive(Clone, Copy, Debug)]
+struct ScreenVertex {
+    x: i64,
+    y: i64,
+    inv_w: f32,
+    depth: f32,
+    color_over_w: [f32; 3],
+    unclipped: bool,
+}
+
+/// A triangle ready to scan: its vertices on screen and the pixels it may touch.
 struct ScreenTriangle {
     x: [i64; 3],
     y: [i64; 3],
@@ -143,30 +155,50 @@ struct ScreenTriangle {
     columns: (usize, usize),
 }
 
-fn setup(v: [ClipVertex; 3], width: usize, height: usize) -> Option<ScreenTriangle> {
-    let mut x = [0i64; 3];
-    let mut y = [0i64; 3];
-    let mut inv_w = [0f32; 3];
-    let mut depth = [0f32; 3];
-    let mut color_over_w = [[0f32; 3]; 3];
-    for k in 0..3 {
-        let [cx, cy, cz, cw] = v[k].clip;
-        let iw = 1.0 / cw;
-        let sx = (cx * iw + 1.0) * 0.5 * width as f32;
-        let sy = (1.0 - cy * iw) * 0.5 * height as f32;
-        x[k] = (sx * SUBPIXEL).round() as i64;
-        y[k] = (sy * SUBPIXEL).round() as i64;
-        inv_w[k] = iw;
-        depth[k] = cz * iw;
-        color_over_w[k] = v[k].color.map(|c| c * iw);
+/// `v.round() as i64` (half away from zero) without a call into libm: the x86-64 baseline
+/// has no rounding instruction, and this runs twice per vertex. Exact: `v - trunc(v)` is
+/// representable for every finite `v`, and NaN gives 0 as `as` does.
+#[inline]
+fn round_half_away(v: f32) -> i64 {
+    let whole = v as i64;
+    let fraction = v - whole as f32;
+    if fraction >= 0.5 {
+        whole + 1
+    } else if fraction <= -0.5 {
+        whole - 1
+    } else {
+        whole
     }
+}
+
+fn project(v: ClipVertex, width: usize, height: usize) -> ScreenVertex {
+    let [cx, cy, cz, cw] = v.clip;
+    let iw = 1.0 / cw;
+    let sx = (cx * iw + 1.0) * 0.5 * width as f32;
+    let sy = (1.0 - cy * iw) * 0.5 * height as f32;
+    ScreenVertex {
+        x: round_half_away(sx * SUBPIXEL),
+        y: round_half_away(sy * SUBPIXEL),
+        inv_w: iw,
+        depth: cz * iw,
+        color_over_w: v.color.map(|c| c * iw),
+        // The tests the clipping makes: such a vertex passes both planes unchanged.
+        unclipped: cz >= 0.0 && cw - cz >= 0.0,
+    }
+}
+
+/// The triangle of three projected vertices, `None` when it has no area or touches no pixel.
+#[inline]
+fn assemble(v: [ScreenVertex; 3], width: usize, height: usize) -> Option<ScreenTriangle> {
+    let x = v.map(|v| v.x);
+    let y = v.map(|v| v.y);
     let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
     if area == 0 {
         return None;
     }
     let to_pixel = |v: i64| v as f32 / SUBPIXEL;
-    let (min_x, max_x) = (x.iter().min().copied()?, x.iter().max().copied()?);
-    let (min_y, max_y) = (y.iter().min().copied()?, y.iter().max().copied()?);
+    let (min_x, max_x) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
+    let (min_y, max_y) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
     let clamp_col = |v: f32| (v.max(0.0) as usize).min(width);
     let clamp_row = |v: f32| (v.max(0.0) as usize).min(height);
     let columns = (
@@ -177,12 +209,15 @@ fn setup(v: [ClipVertex; 3], width: usize, height: usize) -> Option<ScreenTriang
         clamp_row(to_pixel(min_y) - 0.5),
         clamp_row((to_pixel(max_y) + 0.5).ceil()),
     );
+    if rows.0 >= rows.1 || columns.0 >= columns.1 {
+        return None;
+    }
     Some(ScreenTriangle {
         x,
         y,
-        inv_w,
-        depth,
-        color_over_w,
+        inv_w: v.map(|v| v.inv_w),
+        depth: v.map(|v| v.depth),
+        color_over_w: v.map(|v| v.color_over_w),
         rows,
         columns,
     })
@@ -313,43 +348,88 @@ const fn half_step() -> i64 {
     1i64 << (SUBPIXEL_BITS - 1)
 }
 
+/// Triangles of one band in one run of the input, in input order.
+#[derive(Clone, Copy)]
+enum Binned {
+    /// An input triangle that needs no clipping, by index: assembled again when drawn (cheap
+    /// from its projected vertices, and the frame never holds a record per triangle).
+    Whole(u32),
+    /// A piece of a clipped triangle, by index into its run's pieces.
+    Piece(u32),
+}
+
+/// A run of input triangles binned to bands, and the pieces of those it had to clip.
+struct Run {
+    bins: Vec<Vec<Binned>>,
+    pieces: Vec<ScreenTriangle>,
+}
+
+/// Input triangles per run of the parallel binning.
+const RUN: usize = 1 << 14;
+/// Rows per band of the parallel drawing.
+const BAND: usize = 16;
+
 /// Draws indexed triangles with per-vertex colors into `frame`.
 pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles: &[[u32; 3]]) {
     let (width, height) = (frame.width, frame.height);
-    let mut prepared = Vec::with_capacity(triangles.len());
-    for t in triangles {
-        let polygon: Vec<ClipVertex> = t
-            .iter()
-            .map(|&i| ClipVertex {
-                clip: clip[i as usize],
-                color: colors[i as usize],
-            })
-            .collect();
-        let polygon = clip_polygon(polygon, |v| v.clip[2]);
-        let polygon = clip_polygon(polygon, |v| v.clip[3] - v.clip[2]);
-        for k in 1..polygon.len().saturating_sub(1) {
-            if let Some(s) = setup([polygon[0], polygon[k], polygon[k + 1]], width, height) {
-                prepared.push(s);
+    let vertex = |i: u32| ClipVertex {
+        clip: clip[i as usize],
+        color: colors[i as usize],
+    };
+    let projected: Vec<ScreenVertex> = (0..clip.len().min(colors.len()) as u32)
+        .into_par_iter()
+        .map(|i| project(vertex(i), width, height))
+        .collect();
+    let bands = height.div_ceil(BAND);
+    // Runs of triangles binned in parallel; each band then reads the runs in order, so
+    // triangles keep their input order within a band.
+    let runs: Vec<Run> = triangles
+        .par_chunks(RUN)
+        .enumerate()
+        .map(|(r, chunk)| {
+            let mut run = Run {
+                bins: (0..bands).map(|_| Vec::new()).collect(),
+                pieces: Vec::new(),
+            };
+            let bin = |rows: (usize, usize), entry: Binned, bins: &mut [Vec<Binned>]| {
+                for b in &mut bins[rows.0 / BAND..=(rows.1 - 1) / BAND] {
+                    b.push(entry);
+                }
+            };
+            for (k, t) in chunk.iter().enumerate() {
+                let corners = t.map(|i| projected[i as usize]);
+                if corners.iter().all(|v| v.unclipped) {
+                    if let Some(s) = assemble(corners, width, height) {
+                        bin(s.rows, Binned::Whole((r * RUN + k) as u32), &mut run.bins);
+                    }
+                    continue;
+                }
+                // Clipped against the near and far planes, drawn as the fan of its polygon.
+                let polygon = clip_polygon(t.map(vertex).to_vec(), |v| v.clip[2]);
+                let polygon = clip_polygon(polygon, |v| v.clip[3] - v.clip[2]);
+                for k in 1..polygon.len().saturating_sub(1) {
+                    let corners =
+                        [polygon[0], polygon[k], polygon[k + 1]].map(|v| project(v, width, height));
+                    if let Some(s) = assemble(corners, width, height) {
+                        let rows = s.rows;
+                        run.pieces.push(s);
+                        bin(
+                            rows,
+                            Binned::Piece(run.pieces.len() as u32 - 1),
+                            &mut run.bins,
+                        );
+                    }
+                }
             }
-        }
-    }
+            run
+        })
+        .collect();
     let step = SUBPIXEL;
     let offsets: Vec<[i64; 2]> = kernel_contract::sample_positions(frame.samples as u32)
         .iter()
         .map(|[sx, sy]| [(sx * step) as i64, (sy * step) as i64])
         .collect();
     assert_eq!(offsets.len(), frame.samples, "1 or 4 samples per pixel");
-    // Bands of rows in parallel; within a band triangles keep their input order. Each band
-    // gets the triangles whose rows reach it.
-    const BAND: usize = 16;
-    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); height.div_ceil(BAND)];
-    for (k, t) in prepared.iter().enumerate() {
-        if t.rows.0 < t.rows.1 {
-            for bin in &mut bins[t.rows.0 / BAND..=(t.rows.1 - 1) / BAND] {
-                bin.push(k as u32);
-            }
-        }
-    }
     let chunk = BAND * width * frame.samples;
     frame
         .color
@@ -358,13 +438,24 @@ pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles
         .zip(frame.covered.par_chunks_mut(chunk))
         .enumerate()
         .for_each(|(band, ((color, depth), covered))| {
-            for &t in &bins[band] {
-                prepared[t as usize].draw_band(
-                    width,
-                    band * BAND,
-                    &offsets,
-                    (&mut *color, &mut *depth, &mut *covered),
-                );
+            for run in &runs {
+                for entry in &run.bins[band] {
+                    let whole;
+                    let triangle = match *entry {
+                        Binned::Whole(t) => {
+                            let corners = triangles[t as usize].map(|i| projected[i as usize]);
+                            whole = assemble(corners, width, height).expect("binned");
+                            &whole
+                        }
+                        Binned::Piece(p) => &run.pieces[p as usize],
+                    };
+                    triangle.draw_band(
+                        width,
+                        band * BAND,
+                        &offsets,
+                        (&mut *color, &mut *depth, &mut *covered),
+                    );
+                }
             }
         });
 }
