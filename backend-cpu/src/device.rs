@@ -1,6 +1,7 @@
 //! Buffers and dispatch of the CPU backend.
 
 use rayon::prelude::*;
+use sh_core::lanes::Isa;
 use std::sync::RwLock;
 
 use kernel_contract::{
@@ -11,11 +12,19 @@ use crate::kernels::{self, Bound};
 use crate::raster::{draw, Frame};
 
 /// The CPU backend (rayon's global thread pool).
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct CpuBackend {
     /// The last raster pass's framebuffer, reused by the next one of the same size (a fresh
     /// one every frame cost more in page faults than in drawing).
     frame: std::sync::Mutex<Option<Frame>>,
+    /// The instruction set of the kernels that have lanes paths.
+    isa: Isa,
+}
+
+impl Default for CpuBackend {
+    fn default() -> Self {
+        Self::with_isa(Isa::active())
+    }
 }
 
 /// A buffer of 32-bit words in host memory.
@@ -26,9 +35,25 @@ pub struct CpuBuffer {
 }
 
 impl CpuBackend {
-    /// The backend on rayon's global pool.
+    /// The backend on rayon's global pool, its kernels on [`Isa::active`] (the best
+    /// instruction set this CPU has, unless `PRT_CPU_ISA` names another).
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The backend with its kernels on `isa` (the conformance suite runs the scalar path
+    /// beside the vectorised one). Panics when this CPU lacks `isa` ([`Isa::available`]).
+    pub fn with_isa(isa: Isa) -> Self {
+        assert!(isa.available(), "this CPU cannot run {}", isa.name());
+        Self {
+            frame: Default::default(),
+            isa,
+        }
+    }
+
+    /// The instruction set the kernels run on.
+    pub fn isa(&self) -> Isa {
+        self.isa
     }
 }
 
@@ -48,7 +73,11 @@ impl Backend for CpuBackend {
     fn adapter_info(&self) -> AdapterInfo {
         AdapterInfo {
             backend: "cpu",
-            device: format!("CPU, {} rayon threads", rayon::current_num_threads()),
+            device: format!(
+                "CPU ({} kernels), {} rayon threads",
+                self.isa.name(),
+                rayon::current_num_threads()
+            ),
             driver: "backend-cpu".into(),
         }
     }
@@ -118,7 +147,7 @@ impl Backend for CpuBackend {
                 .map(|(name, g)| (*name, g.as_mut_slice()))
                 .collect(),
         );
-        kernels::run(kernel, &mut bound, items)
+        kernels::run(kernel, &mut bound, items, self.isa)
     }
 
     fn raster(

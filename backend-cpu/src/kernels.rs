@@ -5,16 +5,15 @@
 use field_bake::oof::{shell_lookup, ShellLayout};
 use kernel_contract::kernels::{
     AccumulateParams, FieldRecord, CLAMP_TOLERANCE, FIELD_RECORD_WORDS, FLAG_BAKED_TRANSFER,
-    FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW,
+    FLAG_EMISSIVE, FLAG_RECEIVER,
 };
 use kernel_contract::{BackendError, Kernel};
 use rayon::prelude::*;
+use sh_core::lanes::Isa;
 use sh_core::rotation::{apply_packed, block_offset};
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to};
 use sh_core::{num_coeffs, product};
 use sh_exp::methods::{exp, ExpMethod};
-use sh_exp::overlap::CapList;
-use sh_exp::spheres::{add_listed_caps, offer_sphere};
 use sh_exp::tables::HasTables;
 
 /// A dispatch's buffers by binding name: inputs as word slices, outputs to be taken once
@@ -132,13 +131,18 @@ pub fn prepare(kernel: &Kernel) -> Result<(), BackendError> {
 }
 
 /// Runs `kernel` on `items` items with the buffers `bound` holds.
-pub fn run(kernel: &Kernel, bound: &mut Bound<'_>, items: usize) -> Result<(), BackendError> {
+pub fn run(
+    kernel: &Kernel,
+    bound: &mut Bound<'_>,
+    items: usize,
+    isa: Isa,
+) -> Result<(), BackendError> {
     let order = checked_order(kernel)?;
     match *kernel {
         Kernel::SkinVertices => run_skin_vertices(bound, items),
         Kernel::SkinSpheres => run_skin_spheres(bound, items),
         Kernel::BoundClusters => run_bound_clusters(bound, items),
-        Kernel::AccumulateLog(params) => run_accumulate_log(bound, &params, order, items),
+        Kernel::AccumulateLog(params) => run_accumulate_log(bound, &params, order, items, isa),
         Kernel::Exp { method, .. } => {
             let n = num_coeffs(order);
             exp_all(
@@ -206,6 +210,7 @@ fn run_accumulate_log(
     params: &AccumulateParams,
     order: usize,
     items: usize,
+    isa: Isa,
 ) -> Result<(), BackendError> {
     let clusters = params.clusters as usize;
     let (spheres, records, bounds) = (
@@ -221,7 +226,8 @@ fn run_accumulate_log(
     }
     check_clusters(bound.kernel, records, spheres.len() / 4, clusters)?;
     let n = num_coeffs(order);
-    accumulate_log(
+    crate::accumulate::accumulate_log(
+        isa,
         params,
         order,
         [bound.floats("points")?, bound.floats("normals")?],
@@ -471,78 +477,6 @@ fn bound_clusters(spheres: &[f32], clusters: &[u32], out: &mut [f32]) {
         }
         b.copy_from_slice(&[center[0], center[1], center[2], radius]);
     });
-}
-
-/// Whether a sphere (or bound) `(c, r)` seen from `p` with normal `n` is culled: too small
-/// (`r < d sin(min_angle)`) or wholly below the tangent plane.
-#[inline]
-fn culled(offset: [f32; 3], dist: f32, r: f32, n: &[f32], params: &AccumulateParams) -> bool {
-    r < dist * params.min_sin
-        || (params.horizon && offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2] < -r)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn accumulate_log(
-    params: &AccumulateParams,
-    order: usize,
-    [points, normals]: [&[f32]; 2],
-    info: &[u32],
-    spheres: &[f32],
-    clusters: &[u32],
-    bounds: &[f32],
-    log: &mut [f32],
-    stats: &mut [u32],
-) {
-    let n = num_coeffs(order);
-    let table = &f32::tables(order).spheres;
-    let overlap = params.overlap.code() as f32;
-    log.par_chunks_mut(n)
-        .zip(stats.par_chunks_mut(2))
-        .enumerate()
-        .for_each(|(i, (out, stat))| {
-            out.fill(0.0);
-            stat.fill(0);
-            let (object, flags) = (info[2 * i], info[2 * i + 1]);
-            if flags & FLAG_RECEIVER == 0 {
-                return;
-            }
-            let p = &points[4 * i..][..3];
-            let normal = &normals[4 * i..][..3];
-            let (mut accumulated, mut skipped) = (0u32, 0u32);
-            let mut caps = CapList::default();
-            for (c, bound) in clusters.chunks_exact(4).zip(bounds.chunks_exact(4)) {
-                let (first, count, owner) = (c[0] as usize, c[1], c[2]);
-                let own = owner == object;
-                if own && flags & FLAG_SELF_SHADOW == 0 {
-                    skipped += count;
-                    continue;
-                }
-                let offset = [bound[0] - p[0], bound[1] - p[1], bound[2] - p[2]];
-                let dist =
-                    (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-                if dist > bound[3] && culled(offset, dist, bound[3], normal, params) {
-                    skipped += count;
-                    continue;
-                }
-                for s in spheres[4 * first..4 * (first + count as usize)].chunks_exact(4) {
-                    let offset = [s[0] - p[0], s[1] - p[1], s[2] - p[2]];
-                    let dist =
-                        (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2])
-                            .sqrt();
-                    let r = s[3];
-                    if culled(offset, dist, r, normal, params)
-                        || (own && dist < (1.0 + params.self_margin) * r)
-                    {
-                        skipped += 1;
-                        continue;
-                    }
-                    offer_sphere(order, table, offset, dist, r, overlap, &mut caps, out);
-                    accumulated += 1;
-                }
-            }
-            add_listed_caps(order, table, &mut caps, overlap, out);
-            stat.copy_from_slice(&[accumulated, skipped]);
-        });
 }
 
 /// Decodes and checks `count` field records against their sample and rotation buffers.

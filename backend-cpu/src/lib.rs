@@ -11,10 +11,17 @@
 //!   rotation, `exp` by each method, generated products), so the reference backend is the
 //!   SH library itself, not a second implementation of it.
 //! - File names follow the other backends': `device.rs` (the trait: buffers, dispatch,
-//!   sync), `kernels.rs` (the kernels), `raster.rs` (the raster pass).
+//!   sync), `kernels.rs` (the kernels), `raster.rs` (the raster pass); `accumulate.rs` holds
+//!   the SHEXP accumulate kernel, the one with a lanes path beside its scalar one.
+//! - SIMD with run-time dispatch (issue 19): kernels with a lanes path ([`sh_core::lanes`])
+//!   are compiled once per instruction set (`#[target_feature]`) and the backend picks one
+//!   when it is made ([`CpuBackend::with_isa`], by default the best the CPU has), so one
+//!   portable binary runs AVX2 where the CPU has it; the scalar path stays the reference
+//!   that the conformance suite compares against.
 //! - Work is synchronous: `dispatch` returns when the kernel is done; `sync` has nothing to
 //!   wait for.
 
+mod accumulate;
 mod device;
 pub mod kernels;
 pub mod raster;

@@ -28,7 +28,7 @@ fn sectoral(m: usize) -> f64 {
 /// Source of `generated/eval.rs`.
 pub fn eval_source() -> String {
     let mut out = header("eval: SH basis polynomials, orders 1..=8");
-    out.push_str("use crate::Real;\n");
+    out.push_str("use crate::Arith;\n");
     for order in 1..=8 {
         out.push_str(&eval_function(order));
     }
@@ -45,7 +45,7 @@ pub(crate) fn eval_function(order: usize) -> String {
     .unwrap();
     writeln!(s, "#[inline]").unwrap();
     let unused = if order == 1 { "_" } else { "" };
-    writeln!(s, "pub fn eval_order{order}<T: Real>({unused}x: T, {unused}y: T, {unused}z: T, o: &mut [T; {n}]) {{").unwrap();
+    writeln!(s, "pub fn eval_order{order}<T: Arith>({unused}x: T, {unused}y: T, {unused}z: T, o: &mut [T; {n}]) {{").unwrap();
     if order >= 3 {
         writeln!(s, "    let z2 = z * z;").unwrap();
     }

@@ -247,7 +247,7 @@ pub(crate) fn function(plan: &ProductPlan, square: bool) -> String {
     writeln!(s, "#[inline]").unwrap();
     writeln!(
         s,
-        "pub fn {name}_order{order}<T: Real>({inputs}, c: &mut [T; {n}]) {{"
+        "pub fn {name}_order{order}<T: Arith>({inputs}, c: &mut [T; {n}]) {{"
     )
     .unwrap();
     s.push_str(&emit_body(plan, square));
@@ -263,7 +263,7 @@ pub fn product_source() -> String {
         orders.start(),
         orders.end()
     ));
-    out.push_str("use crate::Real;\n");
+    out.push_str("use crate::Arith;\n");
     for order in orders {
         out.push_str(&function(&plan_product(order), false));
         out.push_str(&function(&plan_square(order), true));

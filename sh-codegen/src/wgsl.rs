@@ -51,7 +51,7 @@ fn rust_to_wgsl(rust: &str) -> String {
     out
 }
 
-/// `eval_order4<T: Real>(x: T, y: T, z: T, o: &mut [T; 16]) {` and the product/square
+/// `eval_order4<T: Arith>(x: T, y: T, z: T, o: &mut [T; 16]) {` and the product/square
 /// signatures, as WGSL functions returning their output array.
 fn signature_to_wgsl(signature: &str) -> String {
     let name_end = signature.find('<').expect("generic signature");

@@ -49,6 +49,7 @@ mod error;
 pub mod gaunt;
 mod generated;
 pub mod index;
+pub mod lanes;
 pub mod product;
 pub mod quadrature;
 mod real;
@@ -61,7 +62,7 @@ pub use basis::{eval, eval_batch, eval_direction, eval_recurrence};
 pub use error::ShError;
 pub use index::{index, num_coeffs, GENERATED_ORDERS, MAX_ORDER};
 pub use product::{product, product_matrix, product_sparse, square};
-pub use real::Real;
+pub use real::{Arith, Real};
 pub use rotation::{rotate_z, Rotation};
 
 /// Converts coefficients between our Condon-Shortley basis and the basis without it

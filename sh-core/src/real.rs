@@ -1,7 +1,26 @@
-//! The scalar trait that lets every kernel run in `f32` (runtime) and `f64` (bake, reference).
+//! The scalar traits: [`Arith`] (what straight-line generated code needs, for scalars and
+//! SIMD lanes alike) and [`Real`] (a floating-point scalar: every kernel runs in `f32`,
+//! runtime, and `f64`, bake and reference).
 
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// What the generated basis and product code needs: `+ - *` and constants. Implemented by
+/// `f32`, `f64` and [`crate::lanes::Lanes`], so one generated body serves a scalar and a SIMD
+/// batch of directions or vectors.
+pub trait Arith:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// From f64 (rounded for f32; splat across lanes).
+    fn from_f64(x: f64) -> Self;
+}
 
 /// A floating-point scalar: implemented for `f32` and `f64` only.
 ///
@@ -24,6 +43,7 @@ pub trait Real:
     + SubAssign
     + MulAssign
     + DivAssign
+    + Arith
 {
     /// 0.
     const ZERO: Self;
@@ -31,8 +51,6 @@ pub trait Real:
     const ONE: Self;
     /// Machine epsilon of the type.
     const EPSILON: Self;
-    /// From f64 (rounded for f32).
-    fn from_f64(x: f64) -> Self;
     /// To f64.
     fn to_f64(self) -> f64;
     /// Square root.
@@ -61,14 +79,17 @@ pub trait Real:
 
 macro_rules! impl_real {
     ($t:ty) => {
-        impl Real for $t {
-            const ZERO: Self = 0.0;
-            const ONE: Self = 1.0;
-            const EPSILON: Self = <$t>::EPSILON;
+        impl Arith for $t {
             #[inline(always)]
             fn from_f64(x: f64) -> Self {
                 x as $t
             }
+        }
+
+        impl Real for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            const EPSILON: Self = <$t>::EPSILON;
             #[inline(always)]
             fn to_f64(self) -> f64 {
                 self as f64

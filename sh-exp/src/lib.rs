@@ -12,6 +12,7 @@
 //! - [`methods`]: `exp` by `accurate`, `ps`, `ol` and `hyb`, generic over `f32` and `f64`.
 //! - [`bounded`]: the ringing-free sphere log (`f <= 0` everywhere), a measured candidate.
 //! - [`overlap`]: caps inside another dropped, near-coincident caps merged, per receiver.
+//! - [`lanes`]: the per-receiver step (cap list, logs) in SIMD lanes for the CPU kernels.
 //! - [`spheres`]: a point and its spheres: accumulated log and visibility (the CPU reference
 //!   of the runtime kernels).
 //! - [`truth`]: the exact visibility of the union of the caps, projected (the ground truth).
@@ -51,6 +52,7 @@
 //!     of them against the exact union of caps.
 
 pub mod bounded;
+pub mod lanes;
 pub mod logexp;
 pub mod methods;
 pub mod overlap;

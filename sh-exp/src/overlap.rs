@@ -119,7 +119,7 @@ pub struct CapList<T> {
     len: usize,
     /// Whether any offered cap was absorbed: without that, every pair was already tested
     /// against an unchanged list and settling would change nothing.
-    absorbed: bool,
+    pub(crate) absorbed: bool,
 }
 
 impl<T: Real> Default for CapList<T> {
@@ -151,6 +151,12 @@ impl<T: Real> CapList<T> {
         self.caps[self.len] = cap;
         self.len += 1;
         true
+    }
+
+    /// Appends `cap` without testing it (a list copied from [`crate::lanes::LaneCapList`]).
+    pub(crate) fn push(&mut self, cap: Cap<T>) {
+        self.caps[self.len] = cap;
+        self.len += 1;
     }
 
     /// Merges the listed caps among themselves until the count stops falling: a cap grown by

@@ -173,7 +173,7 @@ fn artifacts_dir<B: Backend>(backend: &B) -> PathBuf {
     dir
 }
 
-/// Renders `frames` of `scene` on `backend` and on the CPU and compares them.
+/// Renders `frames` of `scene` on `backend` and on the CPU's scalar path and compares them.
 pub fn compare_with_cpu<B: Backend>(
     backend: &B,
     case: &str,
@@ -181,7 +181,8 @@ pub fn compare_with_cpu<B: Backend>(
     frames: &[usize],
     tolerance: Tolerance,
 ) -> CaseReport {
-    let cpu = CpuBackend::new();
+    // The reference is the scalar path (the vectorised kernels are compared with it too).
+    let cpu = CpuBackend::with_isa(sh_core::lanes::Isa::Scalar);
     let expected = FramePipeline::new(&cpu, scene).expect("cpu pipeline");
     let actual = FramePipeline::new(backend, scene).expect("backend pipeline");
     let mut report = CaseReport {

@@ -124,6 +124,31 @@ pub fn gpu_backend<B, E: std::fmt::Display>(
     }
 }
 
+/// The environment variable that lets a CPU without a vector instruction set pass the
+/// lanes-path tests (then a loud notice instead of a run: the scalar path against itself
+/// proves nothing).
+pub const ALLOW_NO_SIMD: &str = "PRT_ALLOW_NO_SIMD";
+
+/// The CPU backend on the best instruction set this CPU has, for the suite that holds its
+/// lanes paths to the scalar reference; a failure when that is the scalar path itself, unless
+/// `PRT_ALLOW_NO_SIMD=1` (then `None` and a notice on stderr).
+pub fn lanes_backend() -> Option<backend_cpu::CpuBackend> {
+    let isa = sh_core::lanes::Isa::detected();
+    if isa != sh_core::lanes::Isa::Scalar {
+        return Some(backend_cpu::CpuBackend::with_isa(isa));
+    }
+    if std::env::var(ALLOW_NO_SIMD).is_ok_and(|v| v == "1") {
+        eprintln!(
+            "\n!!!!!!!! CPU lanes paths NOT TESTED: this CPU has no AVX2; {ALLOW_NO_SIMD}=1 \
+             allowed it. !!!!!!!!\n"
+        );
+        return None;
+    }
+    panic!(
+        "this CPU has no AVX2: the lanes paths cannot run (set {ALLOW_NO_SIMD}=1 to skip loudly)"
+    )
+}
+
 pub use cross::*;
 pub use psf::*;
 pub use shexp::*;

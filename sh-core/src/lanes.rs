@@ -1,0 +1,380 @@
+//! SIMD lanes and the instruction set chosen at run time.
+//!
+//! [`Lanes<N>`] is `N` `f32`s operated on element-wise. It holds no intrinsics: every operation
+//! is a loop over a fixed-size array that LLVM turns into one vector instruction when the
+//! caller is compiled for a vector instruction set. The kernels that use it are compiled
+//! several times, once per [`Isa`] (`#[target_feature]` wrappers around one `#[inline(always)]`
+//! body), and [`Isa::active`] picks one when the program runs, so a single portable binary
+//! uses AVX2 where the machine has it and a scalar build elsewhere. The same
+//! body instantiated without a target feature is the scalar path the tests compare against.
+//!
+//! Why not `std::simd` (nightly only) or a SIMD crate: the kernels need `+ - * /`, `sqrt`,
+//! `min`, `max`, compares and selects, which arrays give portably, and the generated SH
+//! code is generic over [`Arith`], which `Lanes` implements, so one generated body
+//! evaluates a basis or a product for `N` directions at once.
+//!
+//! No operation fuses a multiply and an add: a lane computes exactly what the scalar code
+//! computes, operation for operation, so decisions taken in lanes (a cap inside another, a
+//! sphere culled) match the scalar path bit for bit.
+
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+use std::sync::OnceLock;
+
+use crate::Arith;
+
+/// `N` lanes of `f32`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(transparent)]
+pub struct Lanes<const N: usize>(pub [f32; N]);
+
+/// `N` lanes of a comparison's result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(transparent)]
+pub struct Mask<const N: usize>(pub [bool; N]);
+
+macro_rules! elementwise {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl<const N: usize> $trait for Lanes<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                let mut out = self;
+                for k in 0..N {
+                    out.0[k] = self.0[k] $op other.0[k];
+                }
+                out
+            }
+        }
+    };
+}
+elementwise!(Add, add, +);
+elementwise!(Sub, sub, -);
+elementwise!(Mul, mul, *);
+elementwise!(Div, div, /);
+
+impl<const N: usize> Neg for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        let mut out = self;
+        for v in &mut out.0 {
+            *v = -*v;
+        }
+        out
+    }
+}
+
+impl<const N: usize> AddAssign for Lanes<N> {
+    #[inline(always)]
+    fn add_assign(&mut self, other: Self) {
+        *self = *self + other;
+    }
+}
+
+impl<const N: usize> SubAssign for Lanes<N> {
+    #[inline(always)]
+    fn sub_assign(&mut self, other: Self) {
+        *self = *self - other;
+    }
+}
+
+impl<const N: usize> MulAssign for Lanes<N> {
+    #[inline(always)]
+    fn mul_assign(&mut self, other: Self) {
+        *self = *self * other;
+    }
+}
+
+impl<const N: usize> Arith for Lanes<N> {
+    #[inline(always)]
+    fn from_f64(x: f64) -> Self {
+        Self::splat(x as f32)
+    }
+}
+
+impl<const N: usize> Default for Lanes<N> {
+    fn default() -> Self {
+        Self::splat(0.0)
+    }
+}
+
+impl<const N: usize> Lanes<N> {
+    /// Every lane `v`.
+    #[inline(always)]
+    pub fn splat(v: f32) -> Self {
+        Self([v; N])
+    }
+
+    /// Lane `k` is `f(k)`.
+    #[inline(always)]
+    pub fn from_fn(f: impl FnMut(usize) -> f32) -> Self {
+        Self(std::array::from_fn(f))
+    }
+
+    /// Square roots.
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        let mut out = self;
+        for v in &mut out.0 {
+            *v = v.sqrt();
+        }
+        out
+    }
+
+    /// Lane-wise `f32::max`.
+    #[inline(always)]
+    pub fn max(self, other: Self) -> Self {
+        let mut out = self;
+        for k in 0..N {
+            out.0[k] = self.0[k].max(other.0[k]);
+        }
+        out
+    }
+
+    /// Lane-wise `f32::min`.
+    #[inline(always)]
+    pub fn min(self, other: Self) -> Self {
+        let mut out = self;
+        for k in 0..N {
+            out.0[k] = self.0[k].min(other.0[k]);
+        }
+        out
+    }
+
+    /// `self < other` per lane.
+    #[inline(always)]
+    pub fn lt(self, other: Self) -> Mask<N> {
+        let mut out = Mask([false; N]);
+        for k in 0..N {
+            out.0[k] = self.0[k] < other.0[k];
+        }
+        out
+    }
+
+    /// `self <= other` per lane.
+    #[inline(always)]
+    pub fn le(self, other: Self) -> Mask<N> {
+        let mut out = Mask([false; N]);
+        for k in 0..N {
+            out.0[k] = self.0[k] <= other.0[k];
+        }
+        out
+    }
+
+    /// `self > other` per lane.
+    #[inline(always)]
+    pub fn gt(self, other: Self) -> Mask<N> {
+        other.lt(self)
+    }
+
+    /// `self >= other` per lane.
+    #[inline(always)]
+    pub fn ge(self, other: Self) -> Mask<N> {
+        other.le(self)
+    }
+
+    /// The sum of the lanes, in lane order.
+    #[inline(always)]
+    pub fn sum(self) -> f32 {
+        self.0.iter().sum()
+    }
+
+    /// `atan2(y, x)` for `y, x >= 0`, not both 0: the angle in `[0, pi/2]` (Cephes' `atanf`
+    /// polynomial after reducing the ratio to `[0, 1]` and then to `|t| <= tan(pi/8)`; within
+    /// 3 ulp of `f32::atan2` over the quadrant, which a test checks).
+    #[inline(always)]
+    pub fn atan2_first_quadrant(y: Self, x: Self) -> Self {
+        let (small, large) = (y.min(x), y.max(x));
+        let swapped = y.gt(x);
+        let t = small / large.max(Self::splat(f32::MIN_POSITIVE));
+        // atan(s / l) = pi/4 + atan((s - l) / (s + l)), for s / l > tan(pi/8).
+        let high = t.gt(Self::splat(0.414_213_57));
+        let r = high.select((small - large) / (small + large), t);
+        let z = r * r;
+        let poly = (((Self::splat(8.053_744_5e-2) * z - Self::splat(1.387_768_6e-1)) * z
+            + Self::splat(1.997_771_1e-1))
+            * z
+            - Self::splat(3.333_295e-1))
+            * z
+            * r
+            + r;
+        let angle = high.select(Self::splat(std::f32::consts::FRAC_PI_4) + poly, poly);
+        swapped.select(Self::splat(std::f32::consts::FRAC_PI_2) - angle, angle)
+    }
+}
+
+impl<const N: usize> std::ops::Not for Mask<N> {
+    type Output = Self;
+    /// Set where unset.
+    #[inline(always)]
+    fn not(self) -> Self {
+        let mut out = self;
+        for set in &mut out.0 {
+            *set = !*set;
+        }
+        out
+    }
+}
+
+impl<const N: usize> Mask<N> {
+    /// Lane `k` is `f(k)`.
+    #[inline(always)]
+    pub fn from_fn(f: impl FnMut(usize) -> bool) -> Self {
+        Self(std::array::from_fn(f))
+    }
+
+    /// `a` where set, else `b`.
+    #[inline(always)]
+    pub fn select(self, a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+        Lanes(std::array::from_fn(
+            |k| if self.0[k] { a.0[k] } else { b.0[k] },
+        ))
+    }
+
+    /// Both set.
+    #[inline(always)]
+    pub fn and(self, other: Self) -> Self {
+        let mut out = self;
+        for k in 0..N {
+            out.0[k] &= other.0[k];
+        }
+        out
+    }
+
+    /// Either set.
+    #[inline(always)]
+    pub fn or(self, other: Self) -> Self {
+        let mut out = self;
+        for k in 0..N {
+            out.0[k] |= other.0[k];
+        }
+        out
+    }
+
+    /// Lane `k` as bit `k` (`N <= 64`).
+    #[inline(always)]
+    pub fn bits(self) -> u64 {
+        let mut bits = 0;
+        for k in 0..N {
+            bits |= u64::from(self.0[k]) << k;
+        }
+        bits
+    }
+}
+
+/// An instruction set the CPU kernels are compiled for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Isa {
+    /// The target's baseline (SSE2 on x86-64), no lanes: the reference path.
+    Scalar,
+    /// x86-64 AVX2 with FMA (x86-64-v3), lanes of 8. (An AVX-512 build of the same code
+    /// measured slower on this project's 2-core AVX-512 VM, 437 against 266 ms for the
+    /// accumulate stage of the 1M-receiver series, so it is not offered.)
+    Avx2,
+}
+
+impl Isa {
+    /// Every instruction set, weakest first.
+    pub const ALL: [Isa; 2] = [Isa::Scalar, Isa::Avx2];
+
+    /// The name `PRT_CPU_ISA` takes and reports print.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Scalar => "scalar",
+            Isa::Avx2 => "avx2",
+        }
+    }
+
+    /// Whether this CPU can run code compiled for `self`.
+    pub fn available(self) -> bool {
+        match self {
+            Isa::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The best instruction set this CPU has.
+    pub fn detected() -> Isa {
+        Isa::ALL
+            .into_iter()
+            .rev()
+            .find(|isa| isa.available())
+            .unwrap_or(Isa::Scalar)
+    }
+
+    /// The instruction set the kernels run: [`Isa::detected`], or the one the environment
+    /// variable `PRT_CPU_ISA` (`scalar`, `avx2`) names when this CPU has it
+    /// (benchmarks and tests compare the paths that way). Decided once per process.
+    pub fn active() -> Isa {
+        static ACTIVE: OnceLock<Isa> = OnceLock::new();
+        *ACTIVE.get_or_init(|| {
+            let asked = std::env::var("PRT_CPU_ISA").ok();
+            match asked.as_deref().and_then(Isa::parse) {
+                Some(isa) if isa.available() => isa,
+                _ => Isa::detected(),
+            }
+        })
+    }
+
+    /// Parses a [`Isa::name`].
+    pub fn parse(name: &str) -> Option<Isa> {
+        Isa::ALL.into_iter().find(|isa| isa.name() == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_compute_what_scalars_compute() {
+        let a = Lanes::<8>::from_fn(|k| 0.3 + k as f32);
+        let b = Lanes::<8>::from_fn(|k| 1.7 - 0.25 * k as f32);
+        let c = (a * b + a - b / a).sqrt().max(b).min(a);
+        for k in 0..8 {
+            let (x, y) = (a.0[k], b.0[k]);
+            assert_eq!(c.0[k], (x * y + x - y / x).sqrt().max(y).min(x));
+        }
+        assert_eq!(
+            a.lt(b).bits(),
+            (0..8).fold(0, |m, k| m | (u64::from(a.0[k] < b.0[k]) << k))
+        );
+    }
+
+    #[test]
+    fn the_quadrant_arc_tangent_is_within_three_ulp_of_libm() {
+        let mut worst = 0u32;
+        for i in 0..=20_000 {
+            let angle = std::f32::consts::FRAC_PI_2 * i as f32 / 20_000.0;
+            let (y, x) = (angle.sin().max(0.0), angle.cos().max(0.0));
+            let got = Lanes::<4>::atan2_first_quadrant(Lanes::splat(y), Lanes::splat(x)).0[0];
+            let want = y.atan2(x);
+            let ulps = (got.to_bits() as i64 - want.to_bits() as i64).unsigned_abs() as u32;
+            worst = worst.max(if want == 0.0 {
+                u32::from(got != 0.0)
+            } else {
+                ulps
+            });
+        }
+        assert!(worst <= 3, "{worst} ulp");
+        let edge = Lanes::<4>::atan2_first_quadrant(
+            Lanes([0.0, 1.0, 1e-30, 1.0]),
+            Lanes([1.0, 0.0, 1.0, 1e-30]),
+        );
+        assert_eq!(edge.0[0], 0.0);
+        assert_eq!(edge.0[1], std::f32::consts::FRAC_PI_2);
+        assert!(edge.0[2] < 1e-29 && edge.0[3] <= std::f32::consts::FRAC_PI_2);
+    }
+
+    #[test]
+    fn the_active_set_is_one_this_cpu_has() {
+        assert!(Isa::active().available());
+        assert!(Isa::active() <= Isa::detected());
+        for isa in Isa::ALL {
+            assert_eq!(Isa::parse(isa.name()), Some(isa));
+        }
+    }
+}
