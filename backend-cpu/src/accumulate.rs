@@ -237,22 +237,49 @@ fn receiver_lanes<const N: usize, const ORDER: usize, const COEFFS: usize>(
         own: 0,
         len: 0,
     };
-    for (c, bound) in inputs
+    let splat = Lanes::<N>::splat;
+    let (p, normal, params) = (state.receiver.p, state.receiver.normal, inputs.params);
+    let self_shadow = state.receiver.flags & FLAG_SELF_SHADOW != 0;
+    for (records, bounds) in inputs
         .clusters
-        .chunks_exact(4)
-        .zip(inputs.bounds.chunks_exact(4))
+        .chunks(4 * N)
+        .zip(inputs.bounds.chunks(4 * N))
     {
-        let Some((first, count, own)) = state.receiver.live_cluster(inputs.params, c, bound) else {
-            state.counts[1] += c[1];
-            continue;
-        };
-        for s in first..first + count {
-            pending.spheres[pending.len] = s as u32;
-            pending.own |= u64::from(own) << pending.len;
-            pending.len += 1;
-            if pending.len == N {
-                state.run(&pending, out);
-                (pending.len, pending.own) = (0, 0);
+        // `Receiver::live_cluster` for `N` clusters at once, in its order of operations.
+        let live = records.len() / 4;
+        let mut soa = [[0.0f32; N]; 4];
+        for l in 0..N {
+            let at = 4 * if l < live { l } else { 0 };
+            for (row, v) in soa.iter_mut().zip(&bounds[at..at + 4]) {
+                row[l] = *v;
+            }
+        }
+        let [bx, by, bz, br] = soa.map(Lanes);
+        let offset = [bx - splat(p[0]), by - splat(p[1]), bz - splat(p[2])];
+        let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
+        let mut culled = br.lt(dist * splat(params.min_sin)).bits();
+        if params.horizon {
+            let height = offset[0] * splat(normal[0])
+                + offset[1] * splat(normal[1])
+                + offset[2] * splat(normal[2]);
+            culled |= height.lt(-br).bits();
+        }
+        culled &= dist.gt(br).bits();
+        for (l, c) in records.chunks_exact(4).enumerate() {
+            let (first, count) = (c[0] as usize, c[1] as usize);
+            let own = c[2] == state.receiver.object;
+            if (own && !self_shadow) || culled >> l & 1 != 0 {
+                state.counts[1] += c[1];
+                continue;
+            }
+            for s in first..first + count {
+                pending.spheres[pending.len] = s as u32;
+                pending.own |= u64::from(own) << pending.len;
+                pending.len += 1;
+                if pending.len == N {
+                    state.run(&pending, out);
+                    (pending.len, pending.own) = (0, 0);
+                }
             }
         }
     }

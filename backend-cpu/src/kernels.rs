@@ -4,14 +4,12 @@
 
 use field_bake::oof::{shell_lookup, ShellLayout};
 use kernel_contract::kernels::{
-    AccumulateParams, FieldRecord, CLAMP_TOLERANCE, FIELD_RECORD_WORDS, FLAG_BAKED_TRANSFER,
-    FLAG_EMISSIVE, FLAG_RECEIVER,
+    AccumulateParams, FieldRecord, FIELD_RECORD_WORDS, FLAG_EMISSIVE, FLAG_RECEIVER,
 };
 use kernel_contract::{BackendError, Kernel};
 use rayon::prelude::*;
 use sh_core::lanes::Isa;
 use sh_core::rotation::{apply_packed, block_offset};
-use sh_core::zonal::{clamped_cosine, rotate_zonal_to};
 use sh_core::{num_coeffs, product};
 use sh_exp::methods::{exp, ExpMethod};
 use sh_exp::tables::HasTables;
@@ -164,7 +162,7 @@ pub fn run(
             local_lights,
             transfer,
             ..
-        } => run_shade(bound, order, local_lights, transfer, items),
+        } => run_shade(bound, order, local_lights, transfer, items, isa),
     }
 }
 
@@ -337,6 +335,7 @@ fn run_shade(
     local_lights: bool,
     transfer: bool,
     items: usize,
+    isa: Isa,
 ) -> Result<(), BackendError> {
     let n = num_coeffs(order);
     let local = if local_lights {
@@ -349,14 +348,18 @@ fn run_shade(
     } else {
         None
     };
-    shade(
+    let inputs = crate::shade::ShadeInputs {
         order,
-        &bound.floats("visibility")?[..n * items],
-        bound.floats("normals")?,
-        bound.floats("albedo")?,
-        &bound.floats("light")?[..3 * n],
+        visibility: &bound.floats("visibility")?[..n * items],
+        normals: bound.floats("normals")?,
+        albedo: bound.floats("albedo")?,
+        light: &bound.floats("light")?[..3 * n],
         local,
         baked,
+    };
+    crate::shade::shade(
+        isa,
+        &inputs,
         &mut bound.output_floats("out_radiance")?[..4 * items],
         &mut bound.output("out_clamped")?[..items],
     );
@@ -691,72 +694,6 @@ fn turn_transfer(
                 &transfer[n * i..][..n],
                 world,
             ),
-        });
-}
-
-#[allow(clippy::too_many_arguments)]
-fn shade(
-    order: usize,
-    visibility: &[f32],
-    normals: &[f32],
-    albedo: &[f32],
-    light: &[f32],
-    local: Option<(&[f32], &[f32])>,
-    baked: Option<(&[u32], &[f32])>,
-    out: &mut [f32],
-    clamped: &mut [u32],
-) {
-    let n = num_coeffs(order);
-    let zonal: Vec<f32> = clamped_cosine(order).iter().map(|&c| c as f32).collect();
-    let inv_pi = std::f32::consts::FRAC_1_PI;
-    out.par_chunks_mut(4)
-        .zip(clamped.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (rgb, was_clamped))| {
-            let normal = &normals[4 * i..][..3];
-            let (mut lobe, mut weighted) = ([0.0f32; 64], [0.0f32; 64]);
-            rotate_zonal_to(order, &zonal, [normal[0], normal[1], normal[2]], &mut lobe);
-            let mut cosine = lobe;
-            if let Some((info, transfer)) = baked {
-                if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
-                    cosine[..n].copy_from_slice(&transfer[n * i..][..n]);
-                }
-            }
-            product(
-                order,
-                &visibility[n * i..][..n],
-                &cosine[..n],
-                &mut weighted[..n],
-            );
-            let a = &albedo[4 * i..][..3];
-            let dot = |l: &[f32], with: &[f32]| -> f32 {
-                l.iter().zip(&with[..n]).map(|(x, y)| x * y).sum()
-            };
-            *was_clamped = 0;
-            for c in 0..3 {
-                let mut incident = dot(&light[c * n..][..n], &weighted);
-                let mut unshadowed = dot(&light[c * n..][..n], &lobe);
-                if let Some((vertex_light, _)) = local {
-                    let s = &vertex_light[(3 * i + c) * n..][..n];
-                    incident += dot(s, &weighted);
-                    unshadowed += dot(s, &lobe);
-                }
-                let scale = a[c] * inv_pi;
-                let (value, bound) = (scale * incident, scale * unshadowed);
-                let kept = value.clamp(0.0, bound.max(0.0));
-                if (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3) {
-                    *was_clamped = 1;
-                }
-                rgb[c] = kept;
-            }
-            if let Some((_, emission)) = local {
-                let e = &emission[4 * i..][..3];
-                if e.iter().any(|x| *x > 0.0) {
-                    rgb[..3].copy_from_slice(e);
-                    *was_clamped = 0;
-                }
-            }
-            rgb[3] = 0.0;
         });
 }
 

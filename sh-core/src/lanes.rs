@@ -254,9 +254,17 @@ impl<const N: usize> Mask<N> {
     /// Lane `k` as bit `k` (`N <= 64`).
     #[inline(always)]
     pub fn bits(self) -> u64 {
+        // Eight lanes at a time: their bytes (0 or 1) as one word, times a constant that
+        // moves byte `i` to bit `56 + i` with no two partial products on the same bit, so
+        // nothing carries (a loop of shifts compiled to 11% of the accumulate kernel).
         let mut bits = 0;
-        for k in 0..N {
-            bits |= u64::from(self.0[k]) << k;
+        for (group, lanes) in self.0.chunks(8).enumerate() {
+            let mut bytes = [0u8; 8];
+            for (byte, &set) in bytes.iter_mut().zip(lanes) {
+                *byte = u8::from(set);
+            }
+            let packed = u64::from_le_bytes(bytes).wrapping_mul(0x0102_0408_1020_4080) >> 56;
+            bits |= packed << (8 * group);
         }
         bits
     }
@@ -342,6 +350,11 @@ mod tests {
             a.lt(b).bits(),
             (0..8).fold(0, |m, k| m | (u64::from(a.0[k] < b.0[k]) << k))
         );
+        // Every pattern of 12 lanes (a full group of eight and a partial one).
+        for pattern in 0..4096u64 {
+            let mask = Mask::<12>::from_fn(|k| pattern >> k & 1 != 0);
+            assert_eq!(mask.bits(), pattern);
+        }
     }
 
     #[test]

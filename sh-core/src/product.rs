@@ -7,7 +7,7 @@
 use crate::gaunt::expanded_entries;
 use crate::generated::product as gen;
 use crate::index::num_coeffs;
-use crate::Real;
+use crate::{Arith, Real};
 
 macro_rules! dispatch_generated {
     ($order:expr, $fallback:expr, $( $n:literal => $call:expr ),* ) => {
@@ -31,6 +31,31 @@ pub fn product<T: Real>(order: usize, a: &[T], b: &[T], out: &mut [T]) {
         5 => gen::product_order5(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
         6 => gen::product_order6(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap())
     )
+}
+
+/// [`product`] for an order known at compile time (`COEFFS = order * order`, orders in
+/// [`crate::GENERATED_ORDERS`]), over any [`Arith`]: with [`crate::lanes::Lanes`], `N`
+/// products at once by the same generated code, operation for operation.
+#[inline(always)]
+pub fn product_generated<T: Arith, const COEFFS: usize>(
+    a: &[T; COEFFS],
+    b: &[T; COEFFS],
+    out: &mut [T; COEFFS],
+) {
+    macro_rules! by_size {
+        ($($n:literal => $f:ident),*) => {
+            match COEFFS {
+                $($n => gen::$f(
+                    (&a[..]).try_into().unwrap(),
+                    (&b[..]).try_into().unwrap(),
+                    (&mut out[..]).try_into().unwrap(),
+                ),)*
+                _ => panic!("no generated product with {COEFFS} coefficients"),
+            }
+        };
+    }
+    by_size!(4 => product_order2, 9 => product_order3, 16 => product_order4,
+             25 => product_order5, 36 => product_order6)
 }
 
 /// `out = f * f` (cheaper than [`product`]: symmetric terms are computed once).

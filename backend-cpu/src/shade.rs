@@ -1,0 +1,340 @@
+//! The `shade` kernel: per vertex, the visibility times the clamped cosine turned to the
+//! normal (or the baked transfer vector), dotted with the light, clamped into
+//! `[0, unshadowed]` (semantics: `kernel_contract::kernels`), in two builds:
+//!
+//! - the scalar path, vertex by vertex: the reference;
+//! - the lanes path: 8 vertices at once through the same generated basis and product code
+//!   instantiated for [`Lanes`] (orders with a generated product, 2..=6; others run the
+//!   scalar path). Every lane computes the scalar operations in the scalar order, so the
+//!   radiance is the same bit for bit, and so is the clamped count.
+
+use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
+use rayon::prelude::*;
+use sh_core::basis::{eval_order2, eval_order3, eval_order4, eval_order5, eval_order6};
+use sh_core::lanes::{Isa, Lanes};
+use sh_core::product::product_generated;
+use sh_core::zonal::{clamped_cosine, rotate_zonal_to, ZONAL_TO_FULL};
+use sh_core::{num_coeffs, product};
+
+/// One dispatch's inputs.
+pub(crate) struct ShadeInputs<'a> {
+    pub order: usize,
+    pub visibility: &'a [f32],
+    pub normals: &'a [f32],
+    pub albedo: &'a [f32],
+    pub light: &'a [f32],
+    /// Per-vertex local light (`3 n` per vertex) and emission (4 per vertex).
+    pub local: Option<(&'a [f32], &'a [f32])>,
+    /// Vertex info (for the baked-transfer flag) and world-space transfer vectors.
+    pub baked: Option<(&'a [u32], &'a [f32])>,
+}
+
+/// Lanes of the vectorised path.
+const LANES: usize = 8;
+
+/// The kernel over every vertex on `isa`.
+pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped: &mut [u32]) {
+    assert!(
+        isa.available(),
+        "{} is not available on this CPU",
+        isa.name()
+    );
+    let zonal: Vec<f32> = clamped_cosine(inputs.order)
+        .iter()
+        .map(|&c| c as f32)
+        .collect();
+    out.par_chunks_mut(4 * LANES)
+        .zip(clamped.par_chunks_mut(LANES))
+        .enumerate()
+        .for_each(|(group, (rgb, was_clamped))| {
+            let first = group * LANES;
+            let full = was_clamped.len() == LANES;
+            match isa {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
+                Isa::Avx2 if full && (2..=6).contains(&inputs.order) => unsafe {
+                    group_avx2(inputs, &zonal, first, rgb, was_clamped)
+                },
+                _ => {
+                    for (k, (rgb, c)) in rgb.chunks_exact_mut(4).zip(was_clamped).enumerate() {
+                        *c = vertex_scalar(inputs, &zonal, first + k, rgb);
+                    }
+                }
+            }
+        });
+}
+
+/// The reference: one vertex; returns whether its radiance was clamped.
+fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f32]) -> u32 {
+    let n = num_coeffs(inputs.order);
+    let normal = &inputs.normals[4 * i..][..3];
+    let (mut lobe, mut weighted) = ([0.0f32; 64], [0.0f32; 64]);
+    rotate_zonal_to(
+        inputs.order,
+        zonal,
+        [normal[0], normal[1], normal[2]],
+        &mut lobe,
+    );
+    let mut cosine = lobe;
+    if let Some((info, transfer)) = inputs.baked {
+        if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
+            cosine[..n].copy_from_slice(&transfer[n * i..][..n]);
+        }
+    }
+    product(
+        inputs.order,
+        &inputs.visibility[n * i..][..n],
+        &cosine[..n],
+        &mut weighted[..n],
+    );
+    let a = &inputs.albedo[4 * i..][..3];
+    let dot = |l: &[f32], with: &[f32]| -> f32 {
+        let mut sum = 0.0;
+        for (x, y) in l.iter().zip(&with[..n]) {
+            sum += x * y;
+        }
+        sum
+    };
+    let mut was_clamped = 0;
+    for c in 0..3 {
+        let light = &inputs.light[c * n..][..n];
+        let mut incident = dot(light, &weighted);
+        let mut unshadowed = dot(light, &lobe);
+        if let Some((vertex_light, _)) = inputs.local {
+            let s = &vertex_light[(3 * i + c) * n..][..n];
+            incident += dot(s, &weighted);
+            unshadowed += dot(s, &lobe);
+        }
+        let scale = a[c] * std::f32::consts::FRAC_1_PI;
+        let (value, bound) = (scale * incident, scale * unshadowed);
+        let kept = value.clamp(0.0, bound.max(0.0));
+        if (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3) {
+            was_clamped = 1;
+        }
+        rgb[c] = kept;
+    }
+    if let Some((_, emission)) = inputs.local {
+        let e = &emission[4 * i..][..3];
+        if e.iter().any(|x| *x > 0.0) {
+            rgb[..3].copy_from_slice(e);
+            was_clamped = 0;
+        }
+    }
+    rgb[3] = 0.0;
+    was_clamped
+}
+
+/// Eight vertices on the lanes path, compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn group_avx2(
+    inputs: &ShadeInputs<'_>,
+    zonal: &[f32],
+    first: usize,
+    rgb: &mut [f32],
+    clamped: &mut [u32],
+) {
+    match inputs.order {
+        2 => group_lanes::<LANES, 4>(inputs, zonal, first, rgb, clamped),
+        3 => group_lanes::<LANES, 9>(inputs, zonal, first, rgb, clamped),
+        4 => group_lanes::<LANES, 16>(inputs, zonal, first, rgb, clamped),
+        5 => group_lanes::<LANES, 25>(inputs, zonal, first, rgb, clamped),
+        6 => group_lanes::<LANES, 36>(inputs, zonal, first, rgb, clamped),
+        _ => unreachable!("the lanes path runs orders 2..=6"),
+    }
+}
+
+/// `N` vertices from `first`: the scalar path's operations, lane by lane.
+#[inline(always)]
+fn group_lanes<const N: usize, const COEFFS: usize>(
+    inputs: &ShadeInputs<'_>,
+    zonal: &[f32],
+    first: usize,
+    rgb: &mut [f32],
+    clamped: &mut [u32],
+) {
+    let n = COEFFS;
+    // Coefficient `k` of `N` consecutive vectors of `n` floats from vertex `first`.
+    #[inline(always)]
+    fn gather<const N: usize, const COEFFS: usize>(
+        data: &[f32],
+        first: usize,
+        stride: usize,
+    ) -> [Lanes<N>; COEFFS] {
+        let mut out = [Lanes([0.0; N]); COEFFS];
+        for l in 0..N {
+            let v = &data[(first + l) * stride..][..COEFFS];
+            for (k, x) in v.iter().enumerate() {
+                out[k].0[l] = *x;
+            }
+        }
+        out
+    }
+    let mut normal = [Lanes([0.0f32; N]); 3];
+    for l in 0..N {
+        let v = &inputs.normals[4 * (first + l)..][..3];
+        for (axis, x) in normal.iter_mut().zip(v) {
+            axis.0[l] = *x;
+        }
+    }
+    let mut basis = [Lanes([0.0f32; N]); COEFFS];
+    {
+        let [x, y, z] = normal;
+        let basis = &mut basis[..];
+        match COEFFS {
+            4 => eval_order2(x, y, z, basis.try_into().unwrap()),
+            9 => eval_order3(x, y, z, basis.try_into().unwrap()),
+            16 => eval_order4(x, y, z, basis.try_into().unwrap()),
+            25 => eval_order5(x, y, z, basis.try_into().unwrap()),
+            36 => eval_order6(x, y, z, basis.try_into().unwrap()),
+            _ => unreachable!("the lanes path runs orders 2..=6"),
+        }
+    }
+    // `rotate_zonal_to`: a zeroed vector plus `scale * basis` (the same bits).
+    let mut lobe = basis;
+    let mut l = 0;
+    while l * l < n {
+        let scale = Lanes::splat(zonal[l] * ZONAL_TO_FULL[l] as f32);
+        for b in &mut lobe[l * l..(l + 1) * (l + 1)] {
+            *b = Lanes::splat(0.0) + scale * *b;
+        }
+        l += 1;
+    }
+    let mut cosine = lobe;
+    if let Some((info, transfer)) = inputs.baked {
+        for l in 0..N {
+            let i = first + l;
+            if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
+                for (k, c) in cosine.iter_mut().enumerate() {
+                    c.0[l] = transfer[n * i + k];
+                }
+            }
+        }
+    }
+    let visibility = gather::<N, COEFFS>(inputs.visibility, first, n);
+    let mut weighted = [Lanes([0.0f32; N]); COEFFS];
+    product_generated(&visibility, &cosine, &mut weighted);
+    #[inline(always)]
+    fn dot<const N: usize>(light: &[f32], with: &[Lanes<N>]) -> Lanes<N> {
+        let mut sum = Lanes::splat(0.0);
+        for (x, y) in light.iter().zip(with) {
+            sum += Lanes::splat(*x) * *y;
+        }
+        sum
+    }
+    let mut was_clamped = [false; N];
+    let mut result = [[0.0f32; 4]; N];
+    for c in 0..3 {
+        let light = &inputs.light[c * n..][..n];
+        let mut incident = dot(light, &weighted);
+        let mut unshadowed = dot(light, &lobe);
+        if let Some((vertex_light, _)) = inputs.local {
+            // Each lane's own light: dotted per lane, in the scalar order.
+            let own = gather::<N, COEFFS>(&vertex_light[c * n..], first, 3 * n);
+            let mut extra_incident = Lanes::splat(0.0);
+            let mut extra_unshadowed = Lanes::splat(0.0);
+            for k in 0..n {
+                extra_incident += own[k] * weighted[k];
+                extra_unshadowed += own[k] * lobe[k];
+            }
+            incident += extra_incident;
+            unshadowed += extra_unshadowed;
+        }
+        let mut scale = [0.0f32; N];
+        for (l, s) in scale.iter_mut().enumerate() {
+            *s = inputs.albedo[4 * (first + l) + c] * std::f32::consts::FRAC_1_PI;
+        }
+        let scale = Lanes(scale);
+        let (value, bound) = (scale * incident, scale * unshadowed);
+        for l in 0..N {
+            let (value, bound) = (value.0[l], bound.0[l]);
+            let kept = value.clamp(0.0, bound.max(0.0));
+            if (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3) {
+                was_clamped[l] = true;
+            }
+            result[l][c] = kept;
+        }
+    }
+    for l in 0..N {
+        let mut out = result[l];
+        let mut flag = u32::from(was_clamped[l]);
+        if let Some((_, emission)) = inputs.local {
+            let e = &emission[4 * (first + l)..][..3];
+            if e.iter().any(|x| *x > 0.0) {
+                out[..3].copy_from_slice(e);
+                flag = 0;
+            }
+        }
+        out[3] = 0.0;
+        rgb[4 * l..4 * l + 4].copy_from_slice(&out);
+        clamped[l] = flag;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sh_core::sampling::SplitMix64;
+
+    /// Random inputs for `count` vertices at `order`, with baked and emissive vertices.
+    fn run(isa: Isa, order: usize, count: usize, local: bool) -> (Vec<f32>, Vec<u32>) {
+        let n = num_coeffs(order);
+        let mut rng = SplitMix64::new(order as u64 * 31 + count as u64);
+        let mut v = |len: usize, lo: f64, hi: f64| -> Vec<f32> {
+            (0..len).map(|_| rng.range(lo, hi) as f32).collect()
+        };
+        // Plausible vectors (a DC and smaller higher bands), so some vertices clamp and
+        // some do not.
+        let dc = |mut x: Vec<f32>, value: f32| {
+            x.iter_mut().step_by(n).for_each(|c| *c = value);
+            x
+        };
+        let visibility = dc(v(n * count, -0.6, 0.6), 2.5);
+        let light = dc(v(3 * n, -0.3, 0.3), 1.0);
+        let albedo = v(4 * count, 0.1, 0.9);
+        let transfer = v(n * count, -0.5, 1.0);
+        let vertex_light = v(3 * n * count, -0.1, 0.4);
+        let emission: Vec<f32> = (0..4 * count)
+            .map(|k| if k % 44 == 0 { 2.0 } else { 0.0 })
+            .collect();
+        let mut rng = SplitMix64::new(5);
+        let normals: Vec<f32> = (0..count)
+            .flat_map(|_| {
+                let d = rng.direction();
+                [d[0] as f32, d[1] as f32, d[2] as f32, 0.0]
+            })
+            .collect();
+        let info: Vec<u32> = (0..count)
+            .flat_map(|i| [0, if i % 3 == 0 { FLAG_BAKED_TRANSFER } else { 0 }])
+            .collect();
+        let inputs = ShadeInputs {
+            order,
+            visibility: &visibility,
+            normals: &normals,
+            albedo: &albedo,
+            light: &light,
+            local: local.then_some((&vertex_light[..], &emission[..])),
+            baked: Some((&info, &transfer)),
+        };
+        let (mut out, mut clamped) = (vec![0.0; 4 * count], vec![0; count]);
+        shade(isa, &inputs, &mut out, &mut clamped);
+        (out, clamped)
+    }
+
+    #[test]
+    fn the_lanes_path_shades_as_the_scalar_path_bit_for_bit() {
+        let best = Isa::detected();
+        if best == Isa::Scalar {
+            panic!("this CPU has no AVX2: the lanes path cannot be compared");
+        }
+        for order in 2..=8 {
+            for local in [false, true] {
+                let (a, ca) = run(Isa::Scalar, order, 203, local);
+                let (b, cb) = run(best, order, 203, local);
+                assert_eq!(a, b, "order {order}, local lights {local}");
+                assert_eq!(ca, cb, "order {order}, local lights {local}");
+                assert!(ca.iter().any(|&c| c == 1) && ca.iter().any(|&c| c == 0));
+            }
+        }
+    }
+}
