@@ -333,7 +333,7 @@ mod tests {
                 let (b, cb) = run(best, order, 203, local);
                 assert_eq!(a, b, "order {order}, local lights {local}");
                 assert_eq!(ca, cb, "order {order}, local lights {local}");
-                assert!(ca.iter().any(|&c| c == 1) && ca.iter().any(|&c| c == 0));
+                assert!(ca.contains(&1) && ca.contains(&0));
             }
         }
     }
