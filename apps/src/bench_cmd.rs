@@ -128,6 +128,11 @@ fn sphere_object(k: usize, radius: f64, at: [f64; 3]) -> String {
 
 /// A 4 m plane of `cells` x `cells` cells under `spheres` exact spheres in a grid 0.8 m up.
 fn series_scene(cells: usize, spheres: usize) -> Result<Scene> {
+    bench_scene(&series_text(cells, spheres))
+}
+
+/// The scene file of [`series_scene`].
+fn series_text(cells: usize, spheres: usize) -> String {
     let mut text = format!(
         "frames = 1\n{HEADER}[[object]]\nname = \"ground\"\nmesh = \"plane\"\nsize = [4.0, 4.0]\ncells = {cells}\n"
     );
@@ -138,7 +143,7 @@ fn series_scene(cells: usize, spheres: usize) -> Result<Scene> {
         let at = |t: usize| -1.5 + 3.0 * (t as f64 + 0.5) / side as f64;
         text.push_str(&sphere_object(k, radius, [at(i), at(j), 0.8]));
     }
-    bench_scene(&text)
+    text
 }
 
 /// A sparse scene: a 20 m plane (127 x 127 cells) under 256 spheres of radius 0.1 m
@@ -966,6 +971,22 @@ fn culling_section(rows: &[Row]) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_shipped_million_receiver_scene_is_the_series_cell() {
+        // assets/scenes/bench/plane_1m.toml times the 1M cell of the vertex series by hand:
+        // the same text but its comments and 10 frames instead of 1.
+        let shipped = include_str!("../../assets/scenes/bench/plane_1m.toml");
+        let body: String = shipped
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_eq!(
+            body.replacen("frames = 10", "frames = 1", 1),
+            super::series_text(999, 8)
+        );
+    }
+
     #[test]
     fn budget_bounds_get_the_digits_that_tell_them_apart() {
         assert_eq!(
