@@ -28,7 +28,7 @@ fn quick_bench_writes_every_method_and_the_pareto_front() {
         "## Scaling in receiver vertices",
         "## Stiff cases",
         "## Culling, sparse scene",
-        "- cpu: CPU, ",
+        "- cpu: CPU (",
         "(bench.csv)",
     ] {
         assert!(out.contains(section), "no {section:?} in\n{out}");

@@ -29,6 +29,24 @@ fn culled(offset: [f32; 3], dist: f32, r: f32, n: &[f32], params: &AccumulatePar
         || (params.horizon && offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2] < -r)
 }
 
+/// [`culled`] for `N` spheres (or bounds) at once, as bits, in its order of operations.
+#[inline(always)]
+fn culled_lanes<const N: usize>(
+    offset: [Lanes<N>; 3],
+    dist: Lanes<N>,
+    r: Lanes<N>,
+    n: &[f32],
+    params: &AccumulateParams,
+) -> u64 {
+    let splat = Lanes::<N>::splat;
+    let mut culled = r.lt(dist * splat(params.min_sin)).bits();
+    if params.horizon {
+        let height = offset[0] * splat(n[0]) + offset[1] * splat(n[1]) + offset[2] * splat(n[2]);
+        culled |= height.lt(-r).bits();
+    }
+    culled
+}
+
 /// One dispatch's inputs.
 struct Inputs<'a> {
     params: &'a AccumulateParams,
@@ -170,13 +188,7 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize> LaneState<'_, N, O
         let offset = [cx - splat(p[0]), cy - splat(p[1]), cz - splat(p[2])];
         let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
         // `culled`, then the self margin, in their scalar order of operations.
-        let mut skip = r.lt(dist * splat(params.min_sin)).bits();
-        if params.horizon {
-            let height = offset[0] * splat(normal[0])
-                + offset[1] * splat(normal[1])
-                + offset[2] * splat(normal[2]);
-            skip |= height.lt(-r).bits();
-        }
+        let mut skip = culled_lanes(offset, dist, r, normal, params);
         if pending.own != 0 {
             skip |= pending.own & dist.lt(splat(1.0 + params.self_margin) * r).bits();
         }
@@ -257,14 +269,7 @@ fn receiver_lanes<const N: usize, const ORDER: usize, const COEFFS: usize>(
         let [bx, by, bz, br] = soa.map(Lanes);
         let offset = [bx - splat(p[0]), by - splat(p[1]), bz - splat(p[2])];
         let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-        let mut culled = br.lt(dist * splat(params.min_sin)).bits();
-        if params.horizon {
-            let height = offset[0] * splat(normal[0])
-                + offset[1] * splat(normal[1])
-                + offset[2] * splat(normal[2]);
-            culled |= height.lt(-br).bits();
-        }
-        culled &= dist.gt(br).bits();
+        let culled = culled_lanes(offset, dist, br, normal, params) & dist.gt(br).bits();
         for (l, c) in records.chunks_exact(4).enumerate() {
             let (first, count) = (c[0] as usize, c[1] as usize);
             let own = c[2] == state.receiver.object;
