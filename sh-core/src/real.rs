@@ -27,23 +27,7 @@ pub trait Arith:
 /// Generated code writes constants as `T::from_f64(c)`; for `f32` the conversion is folded at
 /// compile time, so the two instantiations cost the same as hand-written code.
 pub trait Real:
-    Copy
-    + Debug
-    + Default
-    + PartialOrd
-    + Send
-    + Sync
-    + 'static
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-    + Neg<Output = Self>
-    + AddAssign
-    + SubAssign
-    + MulAssign
-    + DivAssign
-    + Arith
+    Arith + Debug + Default + PartialOrd + Send + Sync + 'static + Div<Output = Self> + DivAssign
 {
     /// 0.
     const ZERO: Self;
