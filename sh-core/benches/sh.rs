@@ -7,6 +7,8 @@
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use sh_core::lanes::{Isa, Lanes};
+use sh_core::product::product_generated;
 use sh_core::{eval, eval_recurrence, num_coeffs, product, product_sparse, square, Rotation};
 use std::hint::black_box;
 use std::time::Duration;
@@ -122,6 +124,47 @@ fn bench_product(c: &mut Criterion) {
     group.finish();
 }
 
+/// Eight products at once through the generated code on `Lanes<8>`, compiled for AVX2 (the
+/// CPU kernels' lanes path): the time of one iteration is that of 8 products.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn product_lanes_avx2<const COEFFS: usize>(
+    a: &[Lanes<8>; COEFFS],
+    b: &[Lanes<8>; COEFFS],
+    out: &mut [Lanes<8>; COEFFS],
+) {
+    product_generated(a, b, out)
+}
+
+fn bench_product_lanes<const COEFFS: usize>(c: &mut Criterion) {
+    if !Isa::Avx2.available() {
+        eprintln!("!!! product/lanes8 left out: this CPU has no AVX2");
+        return;
+    }
+    let order = (COEFFS as f64).sqrt() as usize;
+    let lanes = |seed: f32| -> [Lanes<8>; COEFFS] {
+        std::array::from_fn(|i| Lanes::from_fn(|l| ((i as f32 + seed + l as f32) * 0.7).sin()))
+    };
+    let (a, b) = (lanes(1.0), lanes(2.0));
+    let mut out = [Lanes::splat(0.0); COEFFS];
+    let mut group = c.benchmark_group("product");
+    group.throughput(criterion::Throughput::Elements(8));
+    group.bench_with_input(BenchmarkId::new("lanes8", order), &order, |bench, _| {
+        // SAFETY: AVX2 and FMA were detected above.
+        bench.iter(|| unsafe {
+            product_lanes_avx2(black_box(&a), black_box(&b), black_box(&mut out))
+        })
+    });
+    group.finish();
+}
+
+fn bench_products_lanes(c: &mut Criterion) {
+    bench_product_lanes::<9>(c);
+    bench_product_lanes::<16>(c);
+    bench_product_lanes::<25>(c);
+    bench_product_lanes::<36>(c);
+}
+
 fn bench_square(c: &mut Criterion) {
     let mut group = c.benchmark_group("square");
     for order in 2..=8 {
@@ -151,5 +194,5 @@ fn config() -> Criterion {
         .measurement_time(Duration::from_secs(1))
 }
 
-criterion_group! { name = benches; config = config(); targets = bench_eval, bench_rotate, bench_product, bench_square }
+criterion_group! { name = benches; config = config(); targets = bench_eval, bench_rotate, bench_product, bench_products_lanes, bench_square }
 criterion_main!(benches);
