@@ -2,9 +2,10 @@
 //! overlap list (semantics: `kernel_contract::kernels`), in two builds of one algorithm:
 //!
 //! - the scalar path, sphere by sphere with [`sh_exp::spheres`]'s functions: the reference;
-//! - the lanes path ([`sh_exp::lanes`]): the cull tests and caps of `N` spheres of a cluster
-//!   at once, the overlap list tested `N` listed caps at a time, the logs added `N` caps at a
-//!   time. It takes the scalar path's decisions bit for bit (which sphere is culled, what the
+//! - the lanes path ([`sh_exp::lanes`]): the cull tests of `N` cluster bounds at once, then
+//!   the cull tests and caps of `N` spheres of the live clusters at once (across clusters:
+//!   a bone's cluster often holds one or two), the overlap list tested `N` listed caps at a
+//!   time, the logs added `N` caps at a time. It takes the scalar path's decisions bit for bit (which sphere is culled, what the
 //!   list keeps) and sums in another order, so the log agrees to f32 rounding.
 //!
 //! The lanes path is compiled per instruction set by `#[target_feature]` wrappers; the
@@ -319,10 +320,9 @@ fn receiver_lanes_of<const N: usize>(
     }
 }
 
-/// The lanes path for a run of receivers, compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn receivers_avx2(
+/// A run of receivers from `first` on the lanes path (`LANES`) or the scalar one.
+#[inline(always)]
+fn receivers<const LANES: bool>(
     inputs: &Inputs<'_>,
     order: usize,
     first: usize,
@@ -335,8 +335,26 @@ fn receivers_avx2(
         .zip(stats.chunks_exact_mut(2))
         .enumerate()
     {
-        s.copy_from_slice(&receiver_lanes_of::<8>(inputs, order, first + k, o));
+        let counts = if LANES {
+            receiver_lanes_of::<8>(inputs, order, first + k, o)
+        } else {
+            receiver_scalar(inputs, order, first + k, o)
+        };
+        s.copy_from_slice(&counts);
     }
+}
+
+/// [`receivers`] on the lanes path, compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn receivers_avx2(
+    inputs: &Inputs<'_>,
+    order: usize,
+    first: usize,
+    out: &mut [f32],
+    stats: &mut [u32],
+) {
+    receivers::<true>(inputs, order, first, out, stats)
 }
 
 /// Receivers per parallel task (one call into the instruction-set wrapper per run).
@@ -383,15 +401,7 @@ pub(crate) fn accumulate_log(
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
                 Isa::Avx2 => unsafe { receivers_avx2(&inputs, order, first, out, stat) },
-                _ => {
-                    for (k, (o, s)) in out
-                        .chunks_exact_mut(n)
-                        .zip(stat.chunks_exact_mut(2))
-                        .enumerate()
-                    {
-                        s.copy_from_slice(&receiver_scalar(&inputs, order, first + k, o));
-                    }
-                }
+                _ => receivers::<false>(&inputs, order, first, out, stat),
             }
         });
 }

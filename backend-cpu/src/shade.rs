@@ -10,7 +10,7 @@
 
 use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
 use rayon::prelude::*;
-use sh_core::basis::{eval_order2, eval_order3, eval_order4, eval_order5, eval_order6};
+use sh_core::basis::eval_generated;
 use sh_core::lanes::{Isa, Lanes};
 use sh_core::product::product_generated;
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to, ZONAL_TO_FULL};
@@ -106,21 +106,36 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
             unshadowed += dot(s, &lobe);
         }
         let scale = a[c] * std::f32::consts::FRAC_1_PI;
-        let (value, bound) = (scale * incident, scale * unshadowed);
-        let kept = value.clamp(0.0, bound.max(0.0));
-        if (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3) {
-            was_clamped = 1;
-        }
-        rgb[c] = kept;
+        let clamped;
+        (rgb[c], clamped) = clamp_channel(scale * incident, scale * unshadowed);
+        was_clamped |= u32::from(clamped);
     }
+    emit(inputs, i, rgb, was_clamped)
+}
+
+/// The safety net: a channel's radiance clamped into `[0, unshadowed]`, and whether that
+/// moved it by more than the contract's tolerance.
+#[inline(always)]
+fn clamp_channel(value: f32, bound: f32) -> (f32, bool) {
+    let kept = value.clamp(0.0, bound.max(0.0));
+    (
+        kept,
+        (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3),
+    )
+}
+
+/// The last step of a vertex: an emissive vertex shows its emission (and is never counted
+/// as clamped), `rgb[3]` is cleared; returns the clamped flag.
+#[inline(always)]
+fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], was_clamped: u32) -> u32 {
+    rgb[3] = 0.0;
     if let Some((_, emission)) = inputs.local {
         let e = &emission[4 * i..][..3];
         if e.iter().any(|x| *x > 0.0) {
             rgb[..3].copy_from_slice(e);
-            was_clamped = 0;
+            return 0;
         }
     }
-    rgb[3] = 0.0;
     was_clamped
 }
 
@@ -178,18 +193,8 @@ fn group_lanes<const N: usize, const COEFFS: usize>(
         }
     }
     let mut basis = [Lanes([0.0f32; N]); COEFFS];
-    {
-        let [x, y, z] = normal;
-        let basis = &mut basis[..];
-        match COEFFS {
-            4 => eval_order2(x, y, z, basis.try_into().unwrap()),
-            9 => eval_order3(x, y, z, basis.try_into().unwrap()),
-            16 => eval_order4(x, y, z, basis.try_into().unwrap()),
-            25 => eval_order5(x, y, z, basis.try_into().unwrap()),
-            36 => eval_order6(x, y, z, basis.try_into().unwrap()),
-            _ => unreachable!("the lanes path runs orders 2..=6"),
-        }
-    }
+    let [x, y, z] = normal;
+    eval_generated(x, y, z, &mut basis);
     // `rotate_zonal_to`: a zeroed vector plus `scale * basis` (the same bits).
     let mut lobe = basis;
     let mut l = 0;
@@ -222,8 +227,7 @@ fn group_lanes<const N: usize, const COEFFS: usize>(
         }
         sum
     }
-    let mut was_clamped = [false; N];
-    let mut result = [[0.0f32; 4]; N];
+    let mut was_clamped = [0u32; N];
     for c in 0..3 {
         let light = &inputs.light[c * n..][..n];
         let mut incident = dot(light, &weighted);
@@ -247,27 +251,18 @@ fn group_lanes<const N: usize, const COEFFS: usize>(
         let scale = Lanes(scale);
         let (value, bound) = (scale * incident, scale * unshadowed);
         for l in 0..N {
-            let (value, bound) = (value.0[l], bound.0[l]);
-            let kept = value.clamp(0.0, bound.max(0.0));
-            if (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3) {
-                was_clamped[l] = true;
-            }
-            result[l][c] = kept;
+            let moved;
+            (rgb[4 * l + c], moved) = clamp_channel(value.0[l], bound.0[l]);
+            was_clamped[l] |= u32::from(moved);
         }
     }
     for l in 0..N {
-        let mut out = result[l];
-        let mut flag = u32::from(was_clamped[l]);
-        if let Some((_, emission)) = inputs.local {
-            let e = &emission[4 * (first + l)..][..3];
-            if e.iter().any(|x| *x > 0.0) {
-                out[..3].copy_from_slice(e);
-                flag = 0;
-            }
-        }
-        out[3] = 0.0;
-        rgb[4 * l..4 * l + 4].copy_from_slice(&out);
-        clamped[l] = flag;
+        clamped[l] = emit(
+            inputs,
+            first + l,
+            &mut rgb[4 * l..4 * l + 4],
+            was_clamped[l],
+        );
     }
 }
 

@@ -12,7 +12,7 @@ pub use crate::generated::eval::{
     eval_order8,
 };
 use crate::index::{check_order, num_coeffs};
-use crate::{Real, ShError};
+use crate::{Arith, Real, ShError};
 
 /// Normalisation `K_lm = sqrt((2l+1)/(4 pi) (l-m)!/(l+m)!)`, `m >= 0`, in f64.
 pub fn normalization(l: usize, m: usize) -> f64 {
@@ -61,6 +61,23 @@ mod outlined {
         eval4 => eval_order4, 16; eval5 => eval_order5, 25; eval6 => eval_order6, 36;
         eval7 => eval_order7, 49; eval8 => eval_order8, 64;
     }
+}
+
+/// [`eval`] for an order known at compile time (`COEFFS = order * order`, orders 2..=8),
+/// over any [`Arith`]: with [`crate::lanes::Lanes`], `N` directions at once by the same
+/// generated code, operation for operation.
+#[inline(always)]
+pub fn eval_generated<T: Arith, const COEFFS: usize>(x: T, y: T, z: T, out: &mut [T; COEFFS]) {
+    macro_rules! by_size {
+        ($($n:literal => $f:ident),*) => {
+            match COEFFS {
+                $($n => gen::$f(x, y, z, (&mut out[..]).try_into().unwrap()),)*
+                _ => panic!("no generated basis with {COEFFS} coefficients"),
+            }
+        };
+    }
+    by_size!(4 => eval_order2, 9 => eval_order3, 16 => eval_order4, 25 => eval_order5,
+             36 => eval_order6, 49 => eval_order7, 64 => eval_order8)
 }
 
 /// Evaluates the basis at many unit directions; `out` holds `dirs.len()` rows of `order*order`.

@@ -7,7 +7,7 @@
 //!   [`absorb`], in list order. The lanes compute the scalar tests operation for operation,
 //!   so the list comes out bit for bit as [`CapList`]'s (a test holds them to that).
 //! - [`LogBatch`] adds the logs of caps `N` at a time: the half-angle by
-//!   [`Lanes::atan2_first_quadrant`], the table's linear interpolation per lane, the basis by
+//!   [`Lanes::atan2_first_quadrant`], the table's own lookup per lane, the basis by
 //!   the generated code instantiated for [`Lanes`], and the sums kept per lane until the
 //!   receiver is done. Sums in another order than the scalar path's: the log agrees to f32
 //!   rounding, not bit for bit.
@@ -15,14 +15,12 @@
 //! The callers compile these per instruction set ([`sh_core::lanes::Isa`]) by inlining them
 //! into `#[target_feature]` functions; everything here is `#[inline(always)]` for that.
 
-use sh_core::basis::{
-    eval_order2, eval_order3, eval_order4, eval_order5, eval_order6, eval_order7, eval_order8,
-};
+use sh_core::basis::eval_generated;
 use sh_core::lanes::Lanes;
 use sh_core::zonal::ZONAL_TO_FULL;
 
 use crate::overlap::{absorb, Cap, CapList, MERGE_SLOTS};
-use crate::tables::{SphereLogTable, THETA_INTERVALS};
+use crate::tables::SphereLogTable;
 
 /// [`CapList`] as structure of arrays (see the module docs).
 pub struct LaneCapList {
@@ -207,26 +205,18 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize> LogBatch<N, ORDER,
             self.sin[k] = 0.0;
         }
         let theta = Lanes::<N>::atan2_first_quadrant(Lanes(self.sin), Lanes(self.cos));
-        let scale = THETA_INTERVALS as f32 / std::f32::consts::FRAC_PI_2;
-        let x = (theta * Lanes::splat(scale))
-            .max(Lanes::splat(0.0))
-            .min(Lanes::splat(THETA_INTERVALS as f32));
+        // The table's own lookup per lane (a gather: the rows differ per cap).
         let mut zonal = [Lanes::<N>::splat(0.0); 8];
+        let mut row = [0.0f32; 8];
         for lane in 0..self.len {
-            let x = x.0[lane];
-            let k = (x as usize).min(THETA_INTERVALS - 1);
-            let t = x - k as f32;
-            let (lo, hi) = (
-                &table.values[k * ORDER..][..ORDER],
-                &table.values[(k + 1) * ORDER..][..ORDER],
-            );
+            table.lookup(theta.0[lane], &mut row[..ORDER]);
             for l in 0..ORDER {
-                zonal[l].0[lane] = lo[l] + t * (hi[l] - lo[l]);
+                zonal[l].0[lane] = row[l];
             }
         }
         let mut basis = [Lanes::<N>::splat(0.0); COEFFS];
         let [ax, ay, az] = self.axis.map(Lanes);
-        eval_lanes::<N, COEFFS>(ax, ay, az, &mut basis);
+        eval_generated(ax, ay, az, &mut basis);
         for l in 0..ORDER {
             let weight = zonal[l] * Lanes::splat(ZONAL_TO_FULL[l] as f32);
             let band = l * l..(l + 1) * (l + 1);
@@ -245,26 +235,6 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize> LogBatch<N, ORDER,
             *o += s.sum();
         }
     }
-}
-
-/// The generated basis of order `sqrt(COEFFS)` for `N` directions at once.
-#[inline(always)]
-fn eval_lanes<const N: usize, const COEFFS: usize>(
-    x: Lanes<N>,
-    y: Lanes<N>,
-    z: Lanes<N>,
-    out: &mut [Lanes<N>; COEFFS],
-) {
-    macro_rules! by_size {
-        ($($n:literal => $f:ident),*) => {
-            match COEFFS {
-                $($n => $f(x, y, z, (&mut out[..]).try_into().unwrap()),)*
-                _ => unreachable!("SHEXP orders are 2..=8"),
-            }
-        };
-    }
-    by_size!(4 => eval_order2, 9 => eval_order3, 16 => eval_order4, 25 => eval_order5,
-             36 => eval_order6, 49 => eval_order7, 64 => eval_order8)
 }
 
 #[cfg(test)]

@@ -70,17 +70,7 @@ impl Source {
                     gpu.device.clone(),
                     gpu.queue.clone(),
                 );
-                // The backend says what it runs (the accurate exp is the CPU's alone).
-                let exp = runtime::Kernel::Exp {
-                    order: scene.order as u32,
-                    method: scene.method,
-                };
-                if !backend.supports(&exp) {
-                    return Err(RuntimeError::Scene(format!(
-                        "the {} exp does not run on wgpu (--backend cpu runs it)",
-                        scene.method.name()
-                    )));
-                }
+                // A kernel the backend lacks (the accurate exp) fails here, by name.
                 let mut pipeline = FramePipeline::new(&backend, scene)?;
                 pipeline.set_sync_stages(sync_stages);
                 Source::Wgpu(backend, pipeline)
