@@ -15,7 +15,9 @@
 
 use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW};
 use rayon::prelude::*;
-use sh_core::lanes::{Isa, Lanes};
+#[cfg(target_arch = "x86_64")]
+use sh_core::avx2::Avx2;
+use sh_core::lanes::{Isa, LaneBasis, Lanes, Portable};
 use sh_core::num_coeffs;
 use sh_exp::lanes::{LaneCapList, LogBatch};
 use sh_exp::overlap::{Cap, CapList};
@@ -160,15 +162,17 @@ struct Pending<const N: usize> {
 }
 
 /// A receiver's state on the lanes path.
-struct LaneState<'a, const N: usize, const ORDER: usize, const COEFFS: usize> {
+struct LaneState<'a, const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>> {
     inputs: &'a Inputs<'a>,
     receiver: Receiver<'a>,
     list: LaneCapList,
-    batch: LogBatch<N, ORDER, COEFFS>,
+    batch: LogBatch<N, ORDER, COEFFS, M>,
     counts: [u32; 2],
 }
 
-impl<const N: usize, const ORDER: usize, const COEFFS: usize> LaneState<'_, N, ORDER, COEFFS> {
+impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>
+    LaneState<'_, N, ORDER, COEFFS, M>
+{
     /// Tests the pending spheres in lanes and offers the caps of those kept, in order.
     #[inline(always)]
     fn run(&mut self, pending: &Pending<N>, out: &mut [f32]) {
@@ -229,7 +233,8 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize> LaneState<'_, N, O
 /// The lanes path (see the module docs): the spheres of the live clusters, `N` at a time
 /// across clusters (a bone's cluster often holds one or two).
 #[inline(always)]
-fn receiver_lanes<const N: usize, const ORDER: usize, const COEFFS: usize>(
+fn receiver_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>(
+    math: M,
     inputs: &Inputs<'_>,
     i: usize,
     out: &mut [f32],
@@ -238,11 +243,11 @@ fn receiver_lanes<const N: usize, const ORDER: usize, const COEFFS: usize>(
     if receiver.flags & FLAG_RECEIVER == 0 {
         return [0, 0];
     }
-    let mut state = LaneState::<N, ORDER, COEFFS> {
+    let mut state = LaneState::<N, ORDER, COEFFS, M> {
         inputs,
         receiver,
         list: LaneCapList::default(),
-        batch: LogBatch::new(),
+        batch: LogBatch::new(math),
         counts: [0, 0],
     };
     let mut pending = Pending::<N> {
@@ -302,27 +307,30 @@ fn receiver_lanes<const N: usize, const ORDER: usize, const COEFFS: usize>(
 
 /// The lanes path of order `order`, lanes of `N` (orders `2..=8`).
 #[inline(always)]
-fn receiver_lanes_of<const N: usize>(
+fn receiver_lanes_of<const N: usize, M: LaneBasis<N>>(
+    math: M,
     inputs: &Inputs<'_>,
     order: usize,
     i: usize,
     out: &mut [f32],
 ) -> [u32; 2] {
     match order {
-        2 => receiver_lanes::<N, 2, 4>(inputs, i, out),
-        3 => receiver_lanes::<N, 3, 9>(inputs, i, out),
-        4 => receiver_lanes::<N, 4, 16>(inputs, i, out),
-        5 => receiver_lanes::<N, 5, 25>(inputs, i, out),
-        6 => receiver_lanes::<N, 6, 36>(inputs, i, out),
-        7 => receiver_lanes::<N, 7, 49>(inputs, i, out),
-        8 => receiver_lanes::<N, 8, 64>(inputs, i, out),
+        2 => receiver_lanes::<N, 2, 4, M>(math, inputs, i, out),
+        3 => receiver_lanes::<N, 3, 9, M>(math, inputs, i, out),
+        4 => receiver_lanes::<N, 4, 16, M>(math, inputs, i, out),
+        5 => receiver_lanes::<N, 5, 25, M>(math, inputs, i, out),
+        6 => receiver_lanes::<N, 6, 36, M>(math, inputs, i, out),
+        7 => receiver_lanes::<N, 7, 49, M>(math, inputs, i, out),
+        8 => receiver_lanes::<N, 8, 64, M>(math, inputs, i, out),
         _ => receiver_scalar(inputs, order, i, out),
     }
 }
 
-/// A run of receivers from `first` on the lanes path (`LANES`) or the scalar one.
+/// A run of receivers from `first` on the lanes path (`lanes` evaluating its bases) or, with
+/// `None`, the scalar one.
 #[inline(always)]
-fn receivers<const LANES: bool>(
+fn receivers<M: LaneBasis<8>>(
+    lanes: Option<M>,
     inputs: &Inputs<'_>,
     order: usize,
     first: usize,
@@ -335,10 +343,9 @@ fn receivers<const LANES: bool>(
         .zip(stats.chunks_exact_mut(2))
         .enumerate()
     {
-        let counts = if LANES {
-            receiver_lanes_of::<8>(inputs, order, first + k, o)
-        } else {
-            receiver_scalar(inputs, order, first + k, o)
+        let counts = match lanes {
+            Some(math) => receiver_lanes_of::<8, M>(math, inputs, order, first + k, o),
+            None => receiver_scalar(inputs, order, first + k, o),
         };
         s.copy_from_slice(&counts);
     }
@@ -354,7 +361,9 @@ fn receivers_avx2(
     out: &mut [f32],
     stats: &mut [u32],
 ) {
-    receivers::<true>(inputs, order, first, out, stats)
+    // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
+    let avx2 = unsafe { Avx2::new_unchecked() };
+    receivers(Some(avx2), inputs, order, first, out, stats)
 }
 
 /// Receivers per parallel task (one call into the instruction-set wrapper per run).
@@ -401,7 +410,7 @@ pub(crate) fn accumulate_log(
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
                 Isa::Avx2 => unsafe { receivers_avx2(&inputs, order, first, out, stat) },
-                _ => receivers::<false>(&inputs, order, first, out, stat),
+                _ => receivers::<Portable>(None, &inputs, order, first, out, stat),
             }
         });
 }

@@ -10,9 +10,9 @@
 
 use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
 use rayon::prelude::*;
-use sh_core::basis::eval_generated;
-use sh_core::lanes::{Isa, Lanes};
-use sh_core::product::product_generated;
+#[cfg(target_arch = "x86_64")]
+use sh_core::avx2::Avx2;
+use sh_core::lanes::{Isa, LaneBasis, Lanes};
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to, ZONAL_TO_FULL};
 use sh_core::{num_coeffs, product};
 
@@ -149,19 +149,22 @@ fn group_avx2(
     rgb: &mut [f32],
     clamped: &mut [u32],
 ) {
+    // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
+    let avx2 = unsafe { Avx2::new_unchecked() };
     match inputs.order {
-        2 => group_lanes::<LANES, 4>(inputs, zonal, first, rgb, clamped),
-        3 => group_lanes::<LANES, 9>(inputs, zonal, first, rgb, clamped),
-        4 => group_lanes::<LANES, 16>(inputs, zonal, first, rgb, clamped),
-        5 => group_lanes::<LANES, 25>(inputs, zonal, first, rgb, clamped),
-        6 => group_lanes::<LANES, 36>(inputs, zonal, first, rgb, clamped),
+        2 => group_lanes::<LANES, 4, _>(avx2, inputs, zonal, first, rgb, clamped),
+        3 => group_lanes::<LANES, 9, _>(avx2, inputs, zonal, first, rgb, clamped),
+        4 => group_lanes::<LANES, 16, _>(avx2, inputs, zonal, first, rgb, clamped),
+        5 => group_lanes::<LANES, 25, _>(avx2, inputs, zonal, first, rgb, clamped),
+        6 => group_lanes::<LANES, 36, _>(avx2, inputs, zonal, first, rgb, clamped),
         _ => unreachable!("the lanes path runs orders 2..=6"),
     }
 }
 
 /// `N` vertices from `first`: the scalar path's operations, lane by lane.
 #[inline(always)]
-fn group_lanes<const N: usize, const COEFFS: usize>(
+fn group_lanes<const N: usize, const COEFFS: usize, M: LaneBasis<N>>(
+    math: M,
     inputs: &ShadeInputs<'_>,
     zonal: &[f32],
     first: usize,
@@ -194,7 +197,7 @@ fn group_lanes<const N: usize, const COEFFS: usize>(
     }
     let mut basis = [Lanes([0.0f32; N]); COEFFS];
     let [x, y, z] = normal;
-    eval_generated(x, y, z, &mut basis);
+    math.eval(x, y, z, &mut basis);
     // `rotate_zonal_to`: a zeroed vector plus `scale * basis` (the same bits).
     let mut lobe = basis;
     let mut l = 0;
@@ -218,7 +221,7 @@ fn group_lanes<const N: usize, const COEFFS: usize>(
     }
     let visibility = gather::<N, COEFFS>(inputs.visibility, first, n);
     let mut weighted = [Lanes([0.0f32; N]); COEFFS];
-    product_generated(&visibility, &cosine, &mut weighted);
+    math.product(&visibility, &cosine, &mut weighted);
     #[inline(always)]
     fn dot<const N: usize>(light: &[f32], with: &[Lanes<N>]) -> Lanes<N> {
         let mut sum = Lanes::splat(0.0);

@@ -2,7 +2,7 @@
 //! associated Legendre recurrence with folded constants (explicit polynomials up to `z^2`),
 //! times `Re/Im (x + i y)^m` built by complex multiplication.
 
-use crate::{header, literal};
+use crate::{header, literal, INLINE_NOTE};
 use sh_core::basis::normalization;
 use std::fmt::Write;
 
@@ -28,6 +28,7 @@ fn sectoral(m: usize) -> f64 {
 /// Source of `generated/eval.rs`.
 pub fn eval_source() -> String {
     let mut out = header("eval: SH basis polynomials, orders 1..=8");
+    out.push_str(INLINE_NOTE);
     out.push_str("use crate::Arith;\n");
     for order in 1..=8 {
         out.push_str(&eval_function(order));
@@ -43,7 +44,7 @@ pub(crate) fn eval_function(order: usize) -> String {
         "\n/// Writes all {n} basis functions of order {order} at the unit direction `(x, y, z)`."
     )
     .unwrap();
-    writeln!(s, "#[inline]").unwrap();
+    writeln!(s, "#[inline(always)]").unwrap();
     let unused = if order == 1 { "_" } else { "" };
     writeln!(s, "pub fn eval_order{order}<T: Arith>({unused}x: T, {unused}y: T, {unused}z: T, o: &mut [T; {n}]) {{").unwrap();
     if order >= 3 {

@@ -28,6 +28,19 @@ pub(crate) fn header(what: &str) -> String {
     )
 }
 
+/// Why the eval and product bodies are `#[inline(always)]`, written at the top of their files.
+/// A body called from a `#[target_feature]` kernel must be inlined into it to be compiled
+/// for that instruction set: an out-of-line copy is compiled for the baseline (measured: the
+/// AVX2 kernels ran the order 4..6 products as SSE2 code called out of line). sh-core's own
+/// scalar entry points call them through `#[inline(never)]` wrappers, one per order, so a
+/// runtime dispatch over orders does not inline every body into one function.
+pub(crate) const INLINE_NOTE: &str = "\
+// Every body is `#[inline(always)]` so that it compiles for the instruction set of the kernel
+// that calls it (a `#[target_feature]` wrapper); sh-core's dispatching entry points call them
+// through `#[inline(never)]` wrappers, one per order.
+
+";
+
 /// Formats an f64 constant so it round-trips exactly and is a valid Rust float literal.
 pub(crate) fn literal(x: f64) -> String {
     let s = format!("{x:?}");

@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-use crate::{header, literal};
+use crate::{header, literal, INLINE_NOTE};
 use sh_core::gaunt::unique_entries;
 use sh_core::num_coeffs;
 
@@ -244,7 +244,7 @@ pub(crate) fn function(plan: &ProductPlan, square: bool) -> String {
         plan.multiplies
     )
     .unwrap();
-    writeln!(s, "#[inline]").unwrap();
+    writeln!(s, "#[inline(always)]").unwrap();
     writeln!(
         s,
         "pub fn {name}_order{order}<T: Arith>({inputs}, c: &mut [T; {n}]) {{"
@@ -263,6 +263,7 @@ pub fn product_source() -> String {
         orders.start(),
         orders.end()
     ));
+    out.push_str(INLINE_NOTE);
     out.push_str("use crate::Arith;\n");
     for order in orders {
         out.push_str(&function(&plan_product(order), false));

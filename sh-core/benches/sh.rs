@@ -7,8 +7,7 @@
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use sh_core::lanes::{Isa, Lanes};
-use sh_core::product::product_generated;
+use sh_core::lanes::{Isa, LaneBasis, Lanes};
 use sh_core::{eval, eval_recurrence, num_coeffs, product, product_sparse, square, Rotation};
 use std::hint::black_box;
 use std::time::Duration;
@@ -42,6 +41,20 @@ fn bench_eval(c: &mut Criterion) {
                     let start = std::time::Instant::now();
                     for _ in 0..iters {
                         sh_core::eval_batch(order, black_box(&dirs), black_box(&mut rows));
+                    }
+                    start.elapsed() / 256
+                })
+            },
+        );
+        group.bench_with_input(
+            BenchmarkId::new("batch-lanes-per-direction", order),
+            &order,
+            |b, &order| {
+                let isa = Isa::active();
+                b.iter_custom(|iters| {
+                    let start = std::time::Instant::now();
+                    for _ in 0..iters {
+                        sh_core::eval_batch_f32(isa, order, black_box(&dirs), black_box(&mut rows));
                     }
                     start.elapsed() / 256
                 })
@@ -124,23 +137,11 @@ fn bench_product(c: &mut Criterion) {
     group.finish();
 }
 
-/// Eight products at once through the generated code on `Lanes<8>`, compiled for AVX2 (the
-/// CPU kernels' lanes path): the time of one iteration is that of 8 products.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn product_lanes_avx2<const COEFFS: usize>(
-    a: &[Lanes<8>; COEFFS],
-    b: &[Lanes<8>; COEFFS],
-    out: &mut [Lanes<8>; COEFFS],
-) {
-    product_generated(a, b, out)
-}
-
 fn bench_product_lanes<const COEFFS: usize>(c: &mut Criterion) {
-    if !Isa::Avx2.available() {
+    let Some(avx2) = sh_core::avx2::Avx2::detect() else {
         eprintln!("!!! product/lanes8 left out: this CPU has no AVX2");
         return;
-    }
+    };
     let order = (COEFFS as f64).sqrt() as usize;
     let lanes = |seed: f32| -> [Lanes<8>; COEFFS] {
         std::array::from_fn(|i| Lanes::from_fn(|l| ((i as f32 + seed + l as f32) * 0.7).sin()))
@@ -150,10 +151,7 @@ fn bench_product_lanes<const COEFFS: usize>(c: &mut Criterion) {
     let mut group = c.benchmark_group("product");
     group.throughput(criterion::Throughput::Elements(8));
     group.bench_with_input(BenchmarkId::new("lanes8", order), &order, |bench, _| {
-        // SAFETY: AVX2 and FMA were detected above.
-        bench.iter(|| unsafe {
-            product_lanes_avx2(black_box(&a), black_box(&b), black_box(&mut out))
-        })
+        bench.iter(|| avx2.product(black_box(&a), black_box(&b), black_box(&mut out)))
     });
     group.finish();
 }

@@ -12,6 +12,7 @@ pub use crate::generated::eval::{
     eval_order8,
 };
 use crate::index::{check_order, num_coeffs};
+use crate::lanes::Isa;
 use crate::{Arith, Real, ShError};
 
 /// Normalisation `K_lm = sqrt((2l+1)/(4 pi) (l-m)!/(l+m)!)`, `m >= 0`, in f64.
@@ -56,6 +57,18 @@ mod outlined {
             }
         )*};
     }
+    /// One order's rows of [`super::eval_batch`].
+    #[inline(never)]
+    pub fn rows<T: Real, const COEFFS: usize>(dirs: &[[T; 3]], out: &mut [T]) {
+        for (d, row) in dirs.iter().zip(out.chunks_exact_mut(COEFFS)) {
+            let row: &mut [T; COEFFS] = row.try_into().unwrap();
+            if COEFFS == 1 {
+                gen::eval_order1(d[0], d[1], d[2], (&mut row[..]).try_into().unwrap());
+            } else {
+                super::eval_generated(d[0], d[1], d[2], row);
+            }
+        }
+    }
     outlined! {
         eval1 => eval_order1, 1; eval2 => eval_order2, 4; eval3 => eval_order3, 9;
         eval4 => eval_order4, 16; eval5 => eval_order5, 25; eval6 => eval_order6, 36;
@@ -81,32 +94,54 @@ pub fn eval_generated<T: Arith, const COEFFS: usize>(x: T, y: T, z: T, out: &mut
 }
 
 /// Evaluates the basis at many unit directions; `out` holds `dirs.len()` rows of `order*order`.
-/// The order is dispatched once, outside the loop.
+/// The order is dispatched once, outside the loop (each order's loop runs out of line).
 pub fn eval_batch<T: Real>(order: usize, dirs: &[[T; 3]], out: &mut [T]) {
     let n = num_coeffs(order);
     assert_eq!(out.len(), dirs.len() * n, "eval_batch: output length");
-    macro_rules! rows {
-        ($f:path) => {
-            for (d, row) in dirs.iter().zip(out.chunks_exact_mut(n)) {
-                $f(d[0], d[1], d[2], row.try_into().unwrap());
-            }
-        };
-    }
     match order {
-        1 => rows!(gen::eval_order1),
-        2 => rows!(gen::eval_order2),
-        3 => rows!(gen::eval_order3),
-        4 => rows!(gen::eval_order4),
-        5 => rows!(gen::eval_order5),
-        6 => rows!(gen::eval_order6),
-        7 => rows!(gen::eval_order7),
-        8 => rows!(gen::eval_order8),
+        1 => outlined::rows::<T, 1>(dirs, out),
+        2 => outlined::rows::<T, 4>(dirs, out),
+        3 => outlined::rows::<T, 9>(dirs, out),
+        4 => outlined::rows::<T, 16>(dirs, out),
+        5 => outlined::rows::<T, 25>(dirs, out),
+        6 => outlined::rows::<T, 36>(dirs, out),
+        7 => outlined::rows::<T, 49>(dirs, out),
+        8 => outlined::rows::<T, 64>(dirs, out),
         _ => {
             for (d, row) in dirs.iter().zip(out.chunks_exact_mut(n)) {
                 eval_recurrence(order, *d, row);
             }
         }
     }
+}
+
+/// [`eval_batch`] for `f32` on the instruction set `isa` ([`Isa::active`] for the best this
+/// CPU has): with [`Isa::Avx2`], 8 directions at a time through the same generated code in
+/// AVX registers ([`crate::avx2`]), then written out as rows. The values are bit for bit those
+/// of [`eval_batch`] (the lanes do not fuse multiplies and adds). `isa` must be [`Isa::available`].
+pub fn eval_batch_f32(isa: Isa, order: usize, dirs: &[[f32; 3]], out: &mut [f32]) {
+    assert!(
+        isa.available(),
+        "eval_batch_f32: {} is not available",
+        isa.name()
+    );
+    let n = num_coeffs(order);
+    assert_eq!(out.len(), dirs.len() * n, "eval_batch_f32: output length");
+    macro_rules! by_order {
+        ($($order:literal => $n:literal),*) => {
+            match (isa, order) {
+                $(
+                    #[cfg(target_arch = "x86_64")]
+                    (Isa::Avx2, $order) => {
+                        // SAFETY: AVX2 and FMA are available (asserted above).
+                        unsafe { crate::avx2::eval_rows::<$n>(dirs, out) }
+                    }
+                )*
+                _ => eval_batch(order, dirs, out),
+            }
+        };
+    }
+    by_order!(2 => 4, 3 => 9, 4 => 16, 5 => 25, 6 => 36, 7 => 49, 8 => 64)
 }
 
 /// Checked evaluation for user input: normalises `dir`, rejects zero, NaN and infinite vectors.

@@ -92,6 +92,56 @@ impl<const N: usize> Arith for Lanes<N> {
     }
 }
 
+/// How a lanes body runs the generated basis and product on [`Lanes`]: [`Portable`] by
+/// `Lanes` arithmetic (any `N`, any target), or [`crate::avx2::Avx2`] on AVX registers
+/// (`N = 8`; LLVM does not reliably turn `Lanes` arithmetic on long bodies back into vector
+/// code, see [`crate::avx2`]). Both give each lane bit for bit the scalar code's result.
+pub trait LaneBasis<const N: usize>: Copy {
+    /// [`crate::basis::eval_generated`] at `N` unit directions.
+    fn eval<const COEFFS: usize>(
+        self,
+        x: Lanes<N>,
+        y: Lanes<N>,
+        z: Lanes<N>,
+        out: &mut [Lanes<N>; COEFFS],
+    );
+
+    /// [`crate::product::product_generated`] of `N` pairs.
+    fn product<const COEFFS: usize>(
+        self,
+        a: &[Lanes<N>; COEFFS],
+        b: &[Lanes<N>; COEFFS],
+        out: &mut [Lanes<N>; COEFFS],
+    );
+}
+
+/// [`LaneBasis`] by the generated code over [`Lanes`] arithmetic.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Portable;
+
+impl<const N: usize> LaneBasis<N> for Portable {
+    #[inline(always)]
+    fn eval<const COEFFS: usize>(
+        self,
+        x: Lanes<N>,
+        y: Lanes<N>,
+        z: Lanes<N>,
+        out: &mut [Lanes<N>; COEFFS],
+    ) {
+        crate::basis::eval_generated(x, y, z, out)
+    }
+
+    #[inline(always)]
+    fn product<const COEFFS: usize>(
+        self,
+        a: &[Lanes<N>; COEFFS],
+        b: &[Lanes<N>; COEFFS],
+        out: &mut [Lanes<N>; COEFFS],
+    ) {
+        crate::product::product_generated(a, b, out)
+    }
+}
+
 impl<const N: usize> Default for Lanes<N> {
     fn default() -> Self {
         Self::splat(0.0)

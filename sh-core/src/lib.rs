@@ -43,6 +43,8 @@
 //! - **Lat-long convention**: z up, row 0 at `theta = 0`, `phi = 2 pi (i + 0.5) / W`; per-pixel
 //!   weights are exact solid angles. Cube maps use the OpenGL/Vulkan face orientation.
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx2;
 pub mod basis;
 pub mod env;
 mod error;
@@ -58,7 +60,7 @@ pub mod sampling;
 pub mod window;
 pub mod zonal;
 
-pub use basis::{eval, eval_batch, eval_direction, eval_recurrence};
+pub use basis::{eval, eval_batch, eval_batch_f32, eval_direction, eval_recurrence};
 pub use error::ShError;
 pub use index::{index, num_coeffs, GENERATED_ORDERS, MAX_ORDER};
 pub use product::{product, product_matrix, product_sparse, square};

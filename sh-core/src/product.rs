@@ -20,17 +20,46 @@ macro_rules! dispatch_generated {
 
 /// `out = a * b`, the projection of the pointwise product onto order `order`.
 /// All three slices must hold at least `order*order` coefficients.
+///
+/// Each generated order runs out of line (the bodies are `#[inline(always)]` so that lanes
+/// kernels compile them for their instruction set; inlining all five into this dispatch would
+/// make one huge function). When the order is known at compile time, use
+/// [`product_generated`].
 #[inline]
 pub fn product<T: Real>(order: usize, a: &[T], b: &[T], out: &mut [T]) {
     let n = num_coeffs(order);
     let (a, b, out) = (&a[..n], &b[..n], &mut out[..n]);
     dispatch_generated!(order, product_sparse(order, a, b, out),
-        2 => gen::product_order2(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
-        3 => gen::product_order3(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
-        4 => gen::product_order4(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
-        5 => gen::product_order5(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
-        6 => gen::product_order6(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap())
+        2 => outlined::product2(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        3 => outlined::product3(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        4 => outlined::product4(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        5 => outlined::product5(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap()),
+        6 => outlined::product6(a.try_into().unwrap(), b.try_into().unwrap(), out.try_into().unwrap())
     )
+}
+
+mod outlined {
+    use super::gen;
+    use crate::Real;
+    macro_rules! outlined {
+        ($($product:ident, $square:ident => $fp:ident, $fs:ident, $n:literal;)*) => {$(
+            #[inline(never)]
+            pub fn $product<T: Real>(a: &[T; $n], b: &[T; $n], c: &mut [T; $n]) {
+                gen::$fp(a, b, c)
+            }
+            #[inline(never)]
+            pub fn $square<T: Real>(f: &[T; $n], c: &mut [T; $n]) {
+                gen::$fs(f, c)
+            }
+        )*};
+    }
+    outlined! {
+        product2, square2 => product_order2, square_order2, 4;
+        product3, square3 => product_order3, square_order3, 9;
+        product4, square4 => product_order4, square_order4, 16;
+        product5, square5 => product_order5, square_order5, 25;
+        product6, square6 => product_order6, square_order6, 36;
+    }
 }
 
 /// [`product`] for an order known at compile time (`COEFFS = order * order`, orders in
@@ -64,11 +93,11 @@ pub fn square<T: Real>(order: usize, f: &[T], out: &mut [T]) {
     let n = num_coeffs(order);
     let (f, out) = (&f[..n], &mut out[..n]);
     dispatch_generated!(order, product_sparse(order, f, f, out),
-        2 => gen::square_order2(f.try_into().unwrap(), out.try_into().unwrap()),
-        3 => gen::square_order3(f.try_into().unwrap(), out.try_into().unwrap()),
-        4 => gen::square_order4(f.try_into().unwrap(), out.try_into().unwrap()),
-        5 => gen::square_order5(f.try_into().unwrap(), out.try_into().unwrap()),
-        6 => gen::square_order6(f.try_into().unwrap(), out.try_into().unwrap())
+        2 => outlined::square2(f.try_into().unwrap(), out.try_into().unwrap()),
+        3 => outlined::square3(f.try_into().unwrap(), out.try_into().unwrap()),
+        4 => outlined::square4(f.try_into().unwrap(), out.try_into().unwrap()),
+        5 => outlined::square5(f.try_into().unwrap(), out.try_into().unwrap()),
+        6 => outlined::square6(f.try_into().unwrap(), out.try_into().unwrap())
     )
 }
 

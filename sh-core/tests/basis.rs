@@ -3,6 +3,7 @@
 mod common;
 
 use common::*;
+use sh_core::lanes::Isa;
 use sh_core::quadrature::SphereQuadrature;
 use sh_core::{eval, eval_direction, eval_recurrence, num_coeffs, MAX_ORDER};
 
@@ -112,6 +113,27 @@ fn batch_evaluation_matches_single() {
         let mut single = [0f32; 25];
         eval(5, *d, &mut single);
         assert_eq!(row, single);
+    }
+}
+
+#[test]
+fn lanes_batch_evaluation_is_the_scalar_batch_bit_for_bit() {
+    let mut rng = Rng::new(4);
+    // 8 full groups of lanes and a remainder of 5.
+    let dirs: Vec<[f32; 3]> = (0..69).map(|_| rng.direction().map(|v| v as f32)).collect();
+    let best = Isa::detected();
+    assert!(
+        best != Isa::Scalar,
+        "this CPU has no AVX2: the lanes batch cannot be compared"
+    );
+    for isa in [Isa::Scalar, best] {
+        for order in 1..=MAX_ORDER {
+            let n = num_coeffs(order);
+            let (mut lanes, mut scalar) = (vec![0f32; dirs.len() * n], vec![0f32; dirs.len() * n]);
+            sh_core::eval_batch_f32(isa, order, &dirs, &mut lanes);
+            sh_core::eval_batch(order, &dirs, &mut scalar);
+            assert_eq!(lanes, scalar, "{} at order {order}", isa.name());
+        }
     }
 }
 

@@ -8,15 +8,15 @@
 //!   so the list comes out bit for bit as [`CapList`]'s (a test holds them to that).
 //! - [`LogBatch`] adds the logs of caps `N` at a time: the half-angle by
 //!   [`Lanes::atan2_first_quadrant`], the table's own lookup per lane, the basis by
-//!   the generated code instantiated for [`Lanes`], and the sums kept per lane until the
+//!   the generated code through a [`LaneBasis`] (AVX registers in the CPU backend's AVX2
+//!   kernel), and the sums kept per lane until the
 //!   receiver is done. Sums in another order than the scalar path's: the log agrees to f32
 //!   rounding, not bit for bit.
 //!
 //! The callers compile these per instruction set ([`sh_core::lanes::Isa`]) by inlining them
 //! into `#[target_feature]` functions; everything here is `#[inline(always)]` for that.
 
-use sh_core::basis::eval_generated;
-use sh_core::lanes::Lanes;
+use sh_core::lanes::{LaneBasis, Lanes};
 use sh_core::zonal::ZONAL_TO_FULL;
 
 use crate::overlap::{absorb, Cap, CapList, MERGE_SLOTS};
@@ -111,11 +111,11 @@ impl LaneCapList {
 
     /// Queues the log of every cap of the settled list (see [`CapList::settle`]) in `batch`.
     #[inline(always)]
-    pub fn add_settled<const N: usize, const ORDER: usize, const COEFFS: usize>(
+    pub fn add_settled<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>(
         &self,
         code: f32,
         table: &SphereLogTable<f32>,
-        batch: &mut LogBatch<N, ORDER, COEFFS>,
+        batch: &mut LogBatch<N, ORDER, COEFFS, M>,
     ) {
         if !self.absorbed {
             // Settling would change nothing (see `CapList`).
@@ -144,7 +144,8 @@ impl LaneCapList {
 /// Caps waiting for their logs, and the per-lane sums of the logs added so far (see the
 /// module docs). `ORDER` in `2..=8` and `COEFFS = ORDER * ORDER` (stable Rust cannot size an
 /// array by `ORDER * ORDER`; [`LogBatch::new`] checks it).
-pub struct LogBatch<const N: usize, const ORDER: usize, const COEFFS: usize> {
+pub struct LogBatch<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>> {
+    math: M,
     axis: [[f32; N]; 3],
     cos: [f32; N],
     sin: [f32; N],
@@ -152,20 +153,15 @@ pub struct LogBatch<const N: usize, const ORDER: usize, const COEFFS: usize> {
     sums: [Lanes<N>; COEFFS],
 }
 
-impl<const N: usize, const ORDER: usize, const COEFFS: usize> Default
-    for LogBatch<N, ORDER, COEFFS>
+impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>
+    LogBatch<N, ORDER, COEFFS, M>
 {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl<const N: usize, const ORDER: usize, const COEFFS: usize> LogBatch<N, ORDER, COEFFS> {
-    /// An empty batch.
+    /// An empty batch whose bases `math` evaluates.
     #[inline(always)]
-    pub fn new() -> Self {
+    pub fn new(math: M) -> Self {
         assert!(COEFFS == ORDER * ORDER && (2..=8).contains(&ORDER));
         Self {
+            math,
             axis: [[0.0; N]; 3],
             cos: [1.0; N],
             sin: [0.0; N],
@@ -216,7 +212,7 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize> LogBatch<N, ORDER,
         }
         let mut basis = [Lanes::<N>::splat(0.0); COEFFS];
         let [ax, ay, az] = self.axis.map(Lanes);
-        eval_generated(ax, ay, az, &mut basis);
+        self.math.eval(ax, ay, az, &mut basis);
         for l in 0..ORDER {
             let weight = zonal[l] * Lanes::splat(ZONAL_TO_FULL[l] as f32);
             let band = l * l..(l + 1) * (l + 1);
@@ -241,6 +237,7 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize> LogBatch<N, ORDER,
 mod tests {
     use super::*;
     use crate::tables::HasTables;
+    use sh_core::lanes::Portable;
     use sh_core::sampling::SplitMix64;
 
     fn random_cap(rng: &mut SplitMix64, spread: f64) -> Cap<f32> {
@@ -280,10 +277,11 @@ mod tests {
     }
 
     fn batch_log<const N: usize, const ORDER: usize, const COEFFS: usize>(
+        math: impl LaneBasis<N>,
         caps: &[Cap<f32>],
     ) -> Vec<f32> {
         let table = &f32::tables(ORDER).spheres;
-        let mut batch = LogBatch::<N, ORDER, COEFFS>::new();
+        let mut batch = LogBatch::<N, ORDER, COEFFS, _>::new(math);
         for &cap in caps {
             batch.push(table, cap);
         }
@@ -294,6 +292,9 @@ mod tests {
 
     #[test]
     fn batched_logs_match_the_scalar_sum_to_rounding() {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = sh_core::avx2::Avx2::detect()
+            .expect("this CPU has no AVX2: the AVX2 log batch cannot be compared");
         let mut rng = SplitMix64::new(20);
         for count in [1, 3, 8, 9, 17, 40] {
             let caps: Vec<Cap<f32>> = (0..count).map(|_| random_cap(&mut rng, 2.0)).collect();
@@ -315,11 +316,18 @@ mod tests {
                     );
                 }
             };
-            check(2, batch_log::<8, 2, 4>(&caps));
-            check(4, batch_log::<8, 4, 16>(&caps));
-            check(4, batch_log::<16, 4, 16>(&caps));
-            check(6, batch_log::<8, 6, 36>(&caps));
-            check(8, batch_log::<16, 8, 64>(&caps));
+            check(2, batch_log::<8, 2, 4>(Portable, &caps));
+            check(4, batch_log::<8, 4, 16>(Portable, &caps));
+            check(4, batch_log::<16, 4, 16>(Portable, &caps));
+            check(6, batch_log::<8, 6, 36>(Portable, &caps));
+            check(8, batch_log::<16, 8, 64>(Portable, &caps));
+            #[cfg(target_arch = "x86_64")]
+            {
+                check(2, batch_log::<8, 2, 4>(avx2, &caps));
+                check(4, batch_log::<8, 4, 16>(avx2, &caps));
+                check(6, batch_log::<8, 6, 36>(avx2, &caps));
+                check(8, batch_log::<8, 8, 64>(avx2, &caps));
+            }
         }
     }
 }

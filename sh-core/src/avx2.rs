@@ -1,0 +1,280 @@
+//! The generated basis and product on AVX2 registers, 8 at once, for kernels compiled for
+//! [`Isa::Avx2`].
+//!
+//! Why explicit vectors and not the generated code over [`Lanes`]: `Lanes` arithmetic is
+//! loops over arrays that LLVM must turn back into vector instructions (its SLP vectoriser),
+//! and it gives up on long, deep bodies: measured, the AVX2 kernels ran the order 5 and 6
+//! products and the order 3..8 bases largely as scalar code (order 6: 8 products in 12.6 us,
+//! against 1.2 us here). Here every operation of the generated body is one AVX instruction
+//! whatever the body's size.
+//!
+//! The entry point is the [`Avx2`] token, made only where the CPU has AVX2 and FMA
+//! ([`Avx2::detect`]); its [`LaneBasis`] methods call this module's
+//! `#[target_feature(enable = "avx2,fma")]` functions, which inline into a caller's kernel
+//! compiled for AVX2. The register type is private to this module and never leaves those
+//! functions, which is what makes its operator impls sound. Multiplies and adds are not fused,
+//! so each lane is bit for bit the scalar generated code's result.
+//!
+//! [`Isa::Avx2`]: crate::lanes::Isa::Avx2
+
+use std::arch::x86_64::{
+    __m256, _mm256_add_ps, _mm256_blend_ps, _mm256_mul_ps, _mm256_permute2f128_ps,
+    _mm256_permutevar8x32_ps, _mm256_set1_ps, _mm256_setr_epi32, _mm256_shuffle_ps, _mm256_sub_ps,
+    _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm256_xor_ps,
+};
+use std::ops::{Add, AddAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+use crate::basis::eval_generated;
+use crate::lanes::{Isa, LaneBasis, Lanes};
+use crate::product::product_generated;
+use crate::Arith;
+
+/// 8 lanes in one AVX register. Values of this type exist only inside this module's
+/// `#[target_feature(enable = "avx2,fma")]` functions, so the CPU running an operator has AVX.
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+struct V8(__m256);
+
+impl V8 {
+    #[inline(always)]
+    fn load(lanes: Lanes<8>) -> V8 {
+        // SAFETY: `Lanes<8>` is `repr(transparent)` over `[f32; 8]`, the size of `__m256`;
+        // both accept every bit pattern.
+        V8(unsafe { std::mem::transmute::<[f32; 8], __m256>(lanes.0) })
+    }
+
+    #[inline(always)]
+    fn store(self) -> Lanes<8> {
+        // SAFETY: as in `load`.
+        Lanes(unsafe { std::mem::transmute::<__m256, [f32; 8]>(self.0) })
+    }
+}
+
+macro_rules! operator {
+    ($trait:ident, $method:ident, $assign_trait:ident, $assign:ident, $intrinsic:ident) => {
+        impl $trait for V8 {
+            type Output = V8;
+            #[inline(always)]
+            fn $method(self, other: V8) -> V8 {
+                // SAFETY: a `V8` exists only while an AVX2 function of this module runs, so
+                // this CPU has AVX (see the type's doc).
+                V8(unsafe { $intrinsic(self.0, other.0) })
+            }
+        }
+        impl $assign_trait for V8 {
+            #[inline(always)]
+            fn $assign(&mut self, other: V8) {
+                *self = $trait::$method(*self, other);
+            }
+        }
+    };
+}
+operator!(Add, add, AddAssign, add_assign, _mm256_add_ps);
+operator!(Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
+operator!(Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
+
+impl Neg for V8 {
+    type Output = V8;
+    #[inline(always)]
+    fn neg(self) -> V8 {
+        // Flipping the sign bit is what scalar negation does, also for zeros and NaNs.
+        // SAFETY: as for the operators above.
+        V8(unsafe { _mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)) })
+    }
+}
+
+impl Arith for V8 {
+    #[inline(always)]
+    fn from_f64(x: f64) -> V8 {
+        // SAFETY: as for the operators above.
+        V8(unsafe { _mm256_set1_ps(x as f32) })
+    }
+}
+
+/// Proof that this CPU has AVX2 and FMA: the [`LaneBasis`] that evaluates the generated basis
+/// and product on AVX registers, for lanes bodies generic over how they evaluate.
+#[derive(Clone, Copy, Debug)]
+pub struct Avx2(());
+
+impl Avx2 {
+    /// The token, where this CPU has AVX2 and FMA.
+    pub fn detect() -> Option<Avx2> {
+        Isa::Avx2.available().then_some(Avx2(()))
+    }
+
+    /// The token without the check, for code that already runs under
+    /// `#[target_feature(enable = "avx2,fma")]`.
+    ///
+    /// # Safety
+    /// This CPU must have AVX2 and FMA.
+    #[inline(always)]
+    pub unsafe fn new_unchecked() -> Avx2 {
+        Avx2(())
+    }
+}
+
+impl LaneBasis<8> for Avx2 {
+    #[inline(always)]
+    fn eval<const COEFFS: usize>(
+        self,
+        x: Lanes<8>,
+        y: Lanes<8>,
+        z: Lanes<8>,
+        out: &mut [Lanes<8>; COEFFS],
+    ) {
+        // SAFETY: an `Avx2` exists only on a CPU with AVX2 and FMA (its constructors).
+        unsafe { eval8(x, y, z, out) }
+    }
+
+    #[inline(always)]
+    fn product<const COEFFS: usize>(
+        self,
+        a: &[Lanes<8>; COEFFS],
+        b: &[Lanes<8>; COEFFS],
+        out: &mut [Lanes<8>; COEFFS],
+    ) {
+        // SAFETY: as in `eval`.
+        unsafe { product8(a, b, out) }
+    }
+}
+
+/// The basis of order `sqrt(COEFFS)` (2..=8) at 8 unit directions, lane `k` of
+/// `(x, y, z)` being direction `k`: lane `k` of `out[i]` is basis function `i` there, bit for
+/// bit [`crate::eval`]'s value.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(crate) fn eval8<const COEFFS: usize>(
+    x: Lanes<8>,
+    y: Lanes<8>,
+    z: Lanes<8>,
+    out: &mut [Lanes<8>; COEFFS],
+) {
+    let mut basis = [V8::from_f64(0.0); COEFFS];
+    eval_generated(V8::load(x), V8::load(y), V8::load(z), &mut basis);
+    for (out, value) in out.iter_mut().zip(basis) {
+        *out = value.store();
+    }
+}
+
+/// 8 products at once at order `sqrt(COEFFS)` (2..=6): lane `k` of `out` is the product of
+/// lane `k` of `a` and `b`, bit for bit [`crate::product`]'s.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(crate) fn product8<const COEFFS: usize>(
+    a: &[Lanes<8>; COEFFS],
+    b: &[Lanes<8>; COEFFS],
+    out: &mut [Lanes<8>; COEFFS],
+) {
+    let (a, b) = (a.map(V8::load), b.map(V8::load));
+    let mut product = [V8::from_f64(0.0); COEFFS];
+    product_generated(&a, &b, &mut product);
+    for (out, value) in out.iter_mut().zip(product) {
+        *out = value.store();
+    }
+}
+
+/// Rows of [`crate::eval_batch_f32`] on AVX2, 8 directions per [`eval8`]; the last
+/// `dirs.len() % 8` go through the scalar body (the same operations).
+#[target_feature(enable = "avx2,fma")]
+pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32]) {
+    let mut groups = dirs.chunks_exact(8);
+    let mut rows = out.chunks_exact_mut(8 * COEFFS);
+    for (group, rows) in (&mut groups).zip(&mut rows) {
+        let [x, y, z] = deinterleave3(group.try_into().unwrap());
+        let mut basis = [Lanes::splat(0.0); COEFFS];
+        eval8(x, y, z, &mut basis);
+        // Coefficient-major lanes to direction-major rows by in-register transposes of blocks
+        // of 8 coefficients (element by element, the extracts cost as much as the
+        // evaluation); a last single coefficient by extracts, a last block of 2..7 padded.
+        let whole = COEFFS / 8 * 8;
+        for start in (0..whole).step_by(8) {
+            let block: &[Lanes<8>; 8] = basis[start..start + 8].try_into().unwrap();
+            for (k, row) in transpose8(block).iter().enumerate() {
+                let at = k * COEFFS + start;
+                rows[at..at + 8].copy_from_slice(&row.0);
+            }
+        }
+        match COEFFS - whole {
+            0 => {}
+            1 => {
+                for (k, value) in basis[whole].0.iter().enumerate() {
+                    rows[k * COEFFS + whole] = *value;
+                }
+            }
+            width => {
+                let block: [Lanes<8>; 8] =
+                    std::array::from_fn(|j| basis.get(whole + j).copied().unwrap_or_default());
+                for (k, row) in transpose8(&block).iter().enumerate() {
+                    let at = k * COEFFS + whole;
+                    rows[at..at + width].copy_from_slice(&row.0[..width]);
+                }
+            }
+        }
+    }
+    let tail = groups.remainder();
+    let tail_out = rows.into_remainder();
+    for (d, row) in tail.iter().zip(tail_out.chunks_exact_mut(COEFFS)) {
+        eval_generated::<f32, COEFFS>(d[0], d[1], d[2], row.try_into().unwrap());
+    }
+}
+
+/// `[x, y, z]` of 8 directions stored one after the other: three loads, two blends and one
+/// permute per axis (instead of 24 single-element inserts).
+#[target_feature(enable = "avx2,fma")]
+fn deinterleave3(dirs: &[[f32; 3]; 8]) -> [Lanes<8>; 3] {
+    let flat = dirs.as_flattened();
+    let load = |at: usize| V8::load(Lanes(flat[at..at + 8].try_into().unwrap())).0;
+    let (m0, m1, m2) = (load(0), load(8), load(16));
+    // Lane i of `gathered` holds one of the axis' floats, in an order that `order` undoes.
+    let axis = |gathered: __m256, order: [i32; 8]| {
+        let order = _mm256_setr_epi32(
+            order[0], order[1], order[2], order[3], order[4], order[5], order[6], order[7],
+        );
+        V8(_mm256_permutevar8x32_ps(gathered, order)).store()
+    };
+    let x = _mm256_blend_ps::<0x24>(_mm256_blend_ps::<0x92>(m0, m1), m2);
+    let y = _mm256_blend_ps::<0x49>(_mm256_blend_ps::<0x24>(m0, m1), m2);
+    let z = _mm256_blend_ps::<0x92>(_mm256_blend_ps::<0x49>(m0, m1), m2);
+    [
+        axis(x, [0, 3, 6, 1, 4, 7, 2, 5]),
+        axis(y, [1, 4, 7, 2, 5, 0, 3, 6]),
+        axis(z, [2, 5, 0, 3, 6, 1, 4, 7]),
+    ]
+}
+
+/// The 8x8 transpose: lane `j` of row `k` of the result is lane `k` of `block[j]`.
+#[target_feature(enable = "avx2,fma")]
+fn transpose8(block: &[Lanes<8>; 8]) -> [Lanes<8>; 8] {
+    let r = block.map(|lanes| V8::load(lanes).0);
+    let t = [
+        _mm256_unpacklo_ps(r[0], r[1]),
+        _mm256_unpackhi_ps(r[0], r[1]),
+        _mm256_unpacklo_ps(r[2], r[3]),
+        _mm256_unpackhi_ps(r[2], r[3]),
+        _mm256_unpacklo_ps(r[4], r[5]),
+        _mm256_unpackhi_ps(r[4], r[5]),
+        _mm256_unpacklo_ps(r[6], r[7]),
+        _mm256_unpackhi_ps(r[6], r[7]),
+    ];
+    let u = [
+        _mm256_shuffle_ps::<0x44>(t[0], t[2]),
+        _mm256_shuffle_ps::<0xEE>(t[0], t[2]),
+        _mm256_shuffle_ps::<0x44>(t[1], t[3]),
+        _mm256_shuffle_ps::<0xEE>(t[1], t[3]),
+        _mm256_shuffle_ps::<0x44>(t[4], t[6]),
+        _mm256_shuffle_ps::<0xEE>(t[4], t[6]),
+        _mm256_shuffle_ps::<0x44>(t[5], t[7]),
+        _mm256_shuffle_ps::<0xEE>(t[5], t[7]),
+    ];
+    [
+        _mm256_permute2f128_ps::<0x20>(u[0], u[4]),
+        _mm256_permute2f128_ps::<0x20>(u[1], u[5]),
+        _mm256_permute2f128_ps::<0x20>(u[2], u[6]),
+        _mm256_permute2f128_ps::<0x20>(u[3], u[7]),
+        _mm256_permute2f128_ps::<0x31>(u[0], u[4]),
+        _mm256_permute2f128_ps::<0x31>(u[1], u[5]),
+        _mm256_permute2f128_ps::<0x31>(u[2], u[6]),
+        _mm256_permute2f128_ps::<0x31>(u[3], u[7]),
+    ]
+    .map(|row| V8(row).store())
+}
