@@ -31,9 +31,12 @@ pub struct BenchArgs {
     /// Output folder for bench.csv and the plots.
     #[arg(long, default_value = "bench")]
     pub out: PathBuf,
-    /// The reduced matrix: orders 2, 4, 6 and three sizes per series.
+    /// The reduced matrix: orders 2, 4, 6 and three sizes per series, without the crowd.
     #[arg(long)]
     pub quick: bool,
+    /// Only these series (default: all): default, vertices, spheres, stiff, culling, crowd.
+    #[arg(long, value_delimiter = ',')]
+    pub series: Option<Vec<String>>,
     /// Rays per vertex of the reference (its noise is the floor of every error figure).
     /// Scenes with many vertices get fewer (at most 2^26 rays a frame, at least 64 each).
     #[arg(long, default_value_t = 1024)]
@@ -164,7 +167,18 @@ fn sparse_scene(culling: &str) -> Result<Scene> {
     bench_scene(&text)
 }
 
-fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
+/// The crowd scene file (20 glTF robots on a shared ground), shipped in the repository.
+const CROWD_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/scenes/crowd.toml");
+
+/// Characters of the crowd scene (its objects other than the ground).
+const CROWD_SIZE: usize = 20;
+
+/// The series of the matrix, as `--series` names them.
+const SERIES: [&str; 6] = [
+    "default", "vertices", "spheres", "stiff", "culling", "crowd",
+];
+
+fn scenes(quick: bool, crowd: bool) -> Result<Vec<BenchScene>> {
     let orders: Vec<usize> = if quick {
         vec![2, 4, 6]
     } else {
@@ -241,6 +255,17 @@ fn scenes(quick: bool) -> Result<Vec<BenchScene>> {
             scene,
         ));
     }
+    // The crowd (full matrix only: 160k receivers, each order's reference traces ~67M rays).
+    if crowd && !quick {
+        out.push(entry(
+            "crowd".into(),
+            "crowd",
+            CROWD_SIZE,
+            SHEXP_METHODS,
+            &[2, 4, 6],
+            scene::load(Path::new(CROWD_SCENE))?,
+        ));
+    }
     for (culling, toml) in [
         ("full", ""),
         ("horizon", "[culling]\nmin_angle_deg = 0.0\n"),
@@ -290,9 +315,32 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if args.reference_rays == 0 {
         return Err(InputError("--reference-rays must be at least 1".into()).into());
     }
+    if let Some(series) = &args.series {
+        for name in series {
+            if !SERIES.contains(&name.as_str()) {
+                return Err(InputError(format!(
+                    "--series {name}: no such series (series: {})",
+                    SERIES.join(", ")
+                ))
+                .into());
+            }
+            if args.quick && name == "crowd" {
+                return Err(InputError(
+                    "--series crowd: the crowd is in the full matrix only (drop --quick)".into(),
+                )
+                .into());
+            }
+        }
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let scenes = scenes(args.quick)?;
+    let wanted = |series: &str| {
+        args.series
+            .as_ref()
+            .is_none_or(|list| list.iter().any(|name| name == series))
+    };
+    let mut scenes = scenes(args.quick, wanted("crowd"))?;
+    scenes.retain(|s| wanted(s.series));
     let cells: usize = scenes
         .iter()
         .map(|s| s.methods.len() * s.orders.len())
@@ -652,6 +700,7 @@ fn report(rows: &[Row], args: &BenchArgs, devices: &[AdapterInfo], left_out: &[S
     doc.push_str(&scaling_section(rows));
     doc.push_str(&stiff_section(rows));
     doc.push_str(&culling_section(rows));
+    doc.push_str(&crowd_section(rows));
     if !left_out.is_empty() {
         let _ = writeln!(
             doc,
@@ -964,6 +1013,59 @@ fn culling_section(rows: &[Row]) -> String {
             r.frame_ms,
             r.rmse,
             saved
+        );
+    }
+    doc
+}
+
+fn crowd_section(rows: &[Row]) -> String {
+    let mut doc = String::new();
+    let crowd: Vec<&Row> = rows.iter().filter(|r| r.series == "crowd").collect();
+    let Some(first) = crowd.first() else {
+        return doc;
+    };
+    let reference = |order: usize| {
+        crowd
+            .iter()
+            .find(|r| r.method == "reference" && r.order == order)
+            .map_or(0.0, |r| r.frame_ms)
+    };
+    let _ = writeln!(
+        doc,
+        "\n## Crowd: {CROWD_SIZE} walking glTF robots on a shared ground\n\n\
+         `assets/scenes/crowd.toml`, frame 0: {} vertices, 32 spheres per robot, each robot \
+         self-shadowing and shadowing the ground and the others (the workload of Sloan et al. \
+         2007: 20 characters at 85 fps on a GeForce 8800 GTX). Milliseconds per frame by \
+         stage; rmse against the ray-traced reference under the full light ({} rays per \
+         receiver).\n\n\
+         | backend | method | order | frame ms | fps | skin | accumulate | exp | shade | raster \
+         | pairs | culled | rmse full | rmse projected | clamped | reference s |\n\
+         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
+         | ---: | ---: | ---: | ---: |",
+        first.vertices, first.reference_rays,
+    );
+    for r in crowd.iter().filter(|r| r.method != "reference") {
+        let stage = |s: Stage| format!("{:.1}", r.stages[s] * 1e3);
+        let _ = writeln!(
+            doc,
+            "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {} | {} | {} | {} | {:.1}% | {:.3e} | \
+             {:.3e} | {} | {:.1} |",
+            r.backend,
+            r.method,
+            r.order,
+            r.frame_ms,
+            1e3 / r.frame_ms.max(1e-9),
+            stage(Stage::Skin),
+            stage(Stage::Accumulate),
+            stage(Stage::Exp),
+            stage(Stage::Shade),
+            stage(Stage::Raster),
+            r.pairs,
+            100.0 * r.culled as f64 / (r.pairs + r.culled).max(1) as f64,
+            r.rmse_full,
+            r.rmse,
+            r.clamped,
+            reference(r.order) / 1e3,
         );
     }
     doc

@@ -138,4 +138,9 @@ fn quick_bench_writes_every_method_and_the_pareto_front() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("not compiled in"));
+    for (series, says) in [("nope", "no such series"), ("crowd", "full matrix only")] {
+        let (code, _, err) = prt(&["bench", "--quick", "--series", series]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(says), "--series {series}: {err}");
+    }
 }

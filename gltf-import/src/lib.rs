@@ -715,7 +715,7 @@ impl<'a> Builder<'a> {
                     .read_indices()
                     .map(|i| i.into_u32().collect())
                     .unwrap_or_default();
-                if indices.len() % 3 != 0 {
+                if !indices.len().is_multiple_of(3) {
                     return Err(self.fail(
                         &format!("accessors[{}]", accessor.index()),
                         format!("{} indices, not a multiple of 3", indices.len()),

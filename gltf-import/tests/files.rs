@@ -27,7 +27,7 @@ impl Doc {
         count: usize,
         normalized: bool,
     ) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         self.views

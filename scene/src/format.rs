@@ -81,9 +81,11 @@
 //!                      # a clip of the file by name or index (default: its rest pose)
 //! clip_loop = true     # glTF clips: loop (default) or hold the last pose
 //! clip_speed = 1.0     # glTF clips: clip seconds per scene second
+//! clip_offset = 0.0    # glTF clips: clip seconds at scene time 0 (default 0)
 //! clip_period = 1.0    # seconds per cycle (default 1)
 //! circle = { radius = 0.7, keys = 36, height = 0.0 }  # go round once over the animation
-//!                      # (facing the way it goes), or:
+//!                      # (facing the way it goes), counter-clockwise about `center = [x, y]`
+//!                      # (default the origin) from `phase_deg` (from +x, default 0), or:
 //! # [[object.key]]     # keyframes of the object's placement
 //! # time = 0.0
 //! # translate = [0, 0, 0]
@@ -173,6 +175,8 @@ struct CircleToml {
     radius: f64,
     keys: Option<usize>,
     height: Option<f64>,
+    center: Option<[f64; 2]>,
+    phase_deg: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -222,6 +226,7 @@ struct ObjectToml {
     clip_period: Option<f64>,
     clip_loop: Option<bool>,
     clip_speed: Option<f64>,
+    clip_offset: Option<f64>,
     mesh_scale: Option<f64>,
     mesh_turn_deg: Option<f64>,
     circle: Option<CircleToml>,
@@ -872,11 +877,11 @@ fn object_rig(
     if let Some(asset) = asset {
         return gltf_rig(o, at, asset, rest_transform);
     }
-    if o.clip_loop.is_some() || o.clip_speed.is_some() {
+    if o.clip_loop.is_some() || o.clip_speed.is_some() || o.clip_offset.is_some() {
         return Err(at.fail(
             "clip_loop",
-            "clip_loop and clip_speed are for glTF clips (the built-in clips loop every \
-             clip_period)"
+            "clip_loop, clip_speed and clip_offset are for glTF clips (the built-in clips loop \
+             every clip_period)"
                 .into(),
         ));
     }
@@ -957,6 +962,10 @@ fn gltf_rig(
     if !(speed.is_finite() && speed.abs() < 1e3) {
         return Err(at.fail("clip_speed", format!("{speed} is not finite")));
     }
+    let offset = o.clip_offset.unwrap_or(0.0);
+    if !(offset.is_finite() && offset.abs() < 1e9) {
+        return Err(at.fail("clip_offset", format!("{offset} is not finite")));
+    }
     if !asset.animated {
         return if clip.is_some() {
             Err(at.fail("clip", "the file's clips move nothing of its meshes".into()))
@@ -975,6 +984,7 @@ fn gltf_rig(
             clip,
             wrap,
             speed,
+            offset,
             rest_transform,
         }),
         weights: asset.influences.clone(),
@@ -1349,7 +1359,15 @@ fn track(
             if !(height.is_finite() && height.abs() < 1e9) {
                 return Err(fail("circle.height", format!("{height} is not finite")));
             }
-            let mut track = circle_walk(c.radius, duration, keys);
+            let center = c.center.unwrap_or([0.0; 2]);
+            if center.iter().any(|v| !(v.is_finite() && v.abs() < 1e9)) {
+                return Err(fail("circle.center", format!("{center:?} must be finite")));
+            }
+            let phase = c.phase_deg.unwrap_or(0.0);
+            if !(phase.is_finite() && phase.abs() < 1e9) {
+                return Err(fail("circle.phase_deg", format!("{phase} is not finite")));
+            }
+            let mut track = circle_walk(c.radius, center, phase.to_radians(), duration, keys);
             track.keys.iter_mut().for_each(|k| k.translate.z = height);
             Ok(track)
         }

@@ -230,6 +230,8 @@ pub struct GltfRig {
     pub wrap: gltf_import::Wrap,
     /// Clip seconds per scene second.
     pub speed: f64,
+    /// Clip seconds at scene time 0 (so copies of one character need not walk in step).
+    pub offset: f64,
     /// The import's rest transform (`mesh_scale`, `mesh_turn_deg`), applied to the rest
     /// mesh, so bones are conjugated by it.
     pub rest_transform: DMat4,
@@ -239,9 +241,9 @@ impl GltfRig {
     /// Rest-to-posed bone matrices (object space) at scene time `t`.
     pub fn pose(&self, t: f64) -> Vec<DMat4> {
         let (m, inverse) = (self.rest_transform, self.rest_transform.inverse());
-        let clip_time = self
-            .clip
-            .map_or(0.0, |c| self.asset.clips[c].time(t * self.speed, self.wrap));
+        let clip_time = self.clip.map_or(0.0, |c| {
+            self.asset.clips[c].time(self.offset + t * self.speed, self.wrap)
+        });
         self.asset
             .bone_matrices(self.clip, clip_time)
             .into_iter()
@@ -519,17 +521,22 @@ pub fn default_scene() -> Scene {
 /// The default scene in the scene format (also a worked example of it).
 pub const DEFAULT_SCENE_TOML: &str = include_str!("default_scene.toml");
 
-/// Keys of a walk around a circle: one turn of `radius` over `duration` seconds, facing
-/// the direction of travel (the humanoid faces `+y`).
-pub fn circle_walk(radius: f64, duration: f64, keys: usize) -> Track {
+/// Keys of a walk around a circle: one turn of `radius` about `center` over `duration`
+/// seconds, counter-clockwise from the angle `phase` (radians from `+x`), facing the
+/// direction of travel (the humanoid faces `+y`).
+pub fn circle_walk(radius: f64, center: [f64; 2], phase: f64, duration: f64, keys: usize) -> Track {
     Track {
         keys: (0..=keys)
             .map(|k| {
                 let s = k as f64 / keys as f64;
-                let angle = std::f64::consts::TAU * s;
+                let angle = phase + std::f64::consts::TAU * s;
                 TransformKey {
                     time: duration * s,
-                    translate: DVec3::new(radius * angle.cos(), radius * angle.sin(), 0.0),
+                    translate: DVec3::new(
+                        center[0] + radius * angle.cos(),
+                        center[1] + radius * angle.sin(),
+                        0.0,
+                    ),
                     // Tangent of a counter-clockwise circle is angle + 90 degrees; +y is at 90.
                     rotate: DQuat::from_rotation_z(angle),
                     scale: 1.0,

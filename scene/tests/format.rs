@@ -67,6 +67,19 @@ fn default_scene_has_moving_rigid_blockers_and_a_local_light() {
     assert!((p.z - 0.45).abs() < 1e-9 && (p.truncate().truncate().length() - 1.3).abs() < 0.05);
 }
 
+#[test]
+fn a_circle_walks_about_its_center_from_its_phase() {
+    let text = format!(
+        "frames = 48\nfps = 24\n{MINIMAL}circle = {{ radius = 2.0, center = [1.0, -3.0], phase_deg = 90.0 }}\n"
+    );
+    let scene = parse(&text, "circle.toml", Path::new(".")).unwrap();
+    let track = &scene.objects[0].track;
+    // At 0 s on +y of the centre, a quarter of the 2 s turn later on -x of it.
+    let at = |t: f64| track.at(t).w_axis.truncate();
+    assert!((at(0.0) - glam::DVec3::new(1.0, -1.0, 0.0)).length() < 1e-9);
+    assert!((at(0.5) - glam::DVec3::new(-1.0, -3.0, 0.0)).length() < 0.05);
+}
+
 /// `text` with `from` replaced by `to`; fails when `from` does not occur.
 fn edit(text: &str, from: &str, to: &str) -> String {
     assert!(
@@ -115,6 +128,18 @@ fn bad_scenes_name_the_file_and_key() {
                 "sky = \"default\"\nwindow = \"hanning\"\nwindow_width = -1.0",
             ),
             "light.window_width",
+        ),
+        (
+            format!("{MINIMAL}circle = {{ radius = 1.0, center = [0.0, nan] }}\n"),
+            "circle.center",
+        ),
+        (
+            format!("{MINIMAL}circle = {{ radius = 1.0, phase_deg = inf }}\n"),
+            "circle.phase_deg",
+        ),
+        (
+            format!("{MINIMAL}rig = \"humanoid\"\nclip = \"walk\"\nclip_offset = 0.5\n"),
+            "clip_loop",
         ),
         (
             format!("{MINIMAL}[culling]\noverlap = \"union\"\n"),

@@ -5,7 +5,8 @@
 use std::fmt::Write;
 
 use crate::{header, literal};
-use sh_core::rotation::{block_offset, recurrence_weights, BAND1_PERMUTATION};
+use sh_core::rotation::{block_offset, recurrence_weights, Rotation, BAND1_PERMUTATION};
+use sh_core::MAX_ORDER;
 
 /// Name of entry `(a, b)` (offset indices `0..2l+1`) of band `l` in the basis without the
 /// Condon-Shortley phase; band 1 entries are the permuted matrix entries `r{a}{b}`.
@@ -126,12 +127,59 @@ fn rotation_function(order: usize) -> String {
     s
 }
 
+/// Band `l` of the quarter turn about `+x` (`D(Rx(90 deg))`, as `Rotation` builds it in f64),
+/// and its transpose: the fixed factors of the one-shot z-y-z rotation, written with their
+/// zero entries (about half) left out.
+fn quarter_turn_functions(rx90: &Rotation<f64>, l: usize) -> String {
+    let size = 2 * l + 1;
+    let band = rx90.band(l);
+    let mut s = String::new();
+    for (name, what, transposed) in [
+        ("x90", "`out = X f`", false),
+        ("x90t", "`out = X^T f`", true),
+    ] {
+        writeln!(
+            s,
+            "\n/// {what} for band {l}, `X` the quarter turn about `+x`; `f` and `out` hold \
+             the band's {size} coefficients, `m = -{l}..={l}`."
+        )
+        .unwrap();
+        writeln!(s, "#[inline(always)]").unwrap();
+        writeln!(
+            s,
+            "pub fn {name}_band{l}<T: Arith>(f: &[T; {size}], out: &mut [T; {size}]) {{"
+        )
+        .unwrap();
+        for a in 0..size {
+            let terms: Vec<String> = (0..size)
+                .filter_map(|b| {
+                    let v = if transposed {
+                        band[b * size + a]
+                    } else {
+                        band[a * size + b]
+                    };
+                    (v.abs() > 1e-12).then(|| format!("T::from_f64({}) * f[{b}]", literal(v)))
+                })
+                .collect();
+            writeln!(s, "    out[{a}] = {};", terms.join(" + ")).unwrap();
+        }
+        writeln!(s, "}}").unwrap();
+    }
+    s
+}
+
 /// Source of `generated/rotation.rs`.
 pub fn rotation_source() -> String {
     let mut out = header("rotation: SH rotation band matrices, orders 2..=8");
-    out.push_str("use crate::Real;\n");
+    out.push_str("use crate::{Arith, Real};\n");
     for order in 2..=8 {
         out.push_str(&rotation_function(order));
+    }
+    let quarter = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
+    let rx90 = Rotation::from_matrix_recurrence(MAX_ORDER, quarter);
+    // Bands 1 and 2 of the one-shot rotation come from the matrix directly.
+    for l in 3..MAX_ORDER {
+        out.push_str(&quarter_turn_functions(&rx90, l));
     }
     out
 }

@@ -90,6 +90,12 @@ fn bench_rotate(c: &mut Criterion) {
                 })
             },
         );
+        // One rotation applied once without band matrices (z-y-z turns), as XMSHRotate.
+        group.bench_with_input(BenchmarkId::new("once", order), &order, |b, &order| {
+            b.iter(|| {
+                sh_core::rotate_once(order, black_box(matrix), black_box(&f), black_box(&mut out))
+            })
+        });
         let mut reused = r.clone();
         group.bench_with_input(BenchmarkId::new("rebuild+apply", order), &order, |b, _| {
             b.iter(|| {

@@ -207,6 +207,147 @@ impl<T: Real> Rotation<T> {
     }
 }
 
+/// `out = D(m) f` for a rotation applied once, without building band matrices (what
+/// DirectXMath's `XMSHRotate` does; [`Rotation`] pays off from two vectors per rotation on).
+/// Bands 1 and 2 come from `m` itself (their matrices are linear and quadratic in it); the
+/// higher bands rotate by `m`'s z-y-z Euler angles, the
+/// turn about `y` as a turn about `z` between two fixed quarter turns about `x`
+/// (`D(Ry(b)) = X^T D(Rz(b)) X`, `X = D(Rx(90 deg))`, generated sparse code), and each turn
+/// about `z` mixes only `m` with `-m`. `m` (row-major) must be a rotation; `order` in
+/// `1..=8`. Agrees with [`Rotation::apply`] to rounding (tests hold them together, also at
+/// and near the Euler angles' singular poses).
+pub fn rotate_once<T: Real>(order: usize, m: [[T; 3]; 3], f: &[T], out: &mut [T]) {
+    match order {
+        1 => out[0] = f[0],
+        2 => once::rotate::<T, 2, 4>(&m, f, out),
+        3 => once::rotate::<T, 3, 9>(&m, f, out),
+        4 => once::rotate::<T, 4, 16>(&m, f, out),
+        5 => once::rotate::<T, 5, 25>(&m, f, out),
+        6 => once::rotate::<T, 6, 36>(&m, f, out),
+        7 => once::rotate::<T, 7, 49>(&m, f, out),
+        _ => once::rotate::<T, 8, 64>(&m, f, out),
+    }
+}
+
+mod once {
+    use super::{gen, BAND1_PERMUTATION};
+    use crate::Real;
+
+    /// `(cos k phi, sin k phi)` for `k = 0..8` from `(cos phi, sin phi)`.
+    #[inline(always)]
+    fn multiples<T: Real>(c: T, s: T, order: usize) -> [[T; 2]; 8] {
+        let mut out = [[T::ONE, T::ZERO]; 8];
+        for k in 1..order {
+            let [cp, sp] = out[k - 1];
+            out[k] = [cp * c - sp * s, sp * c + cp * s];
+        }
+        out
+    }
+
+    /// The turn about `z` of band `L` (`SIZE = 2L + 1` coefficients, `m = -L..=L`), as
+    /// [`super::rotate_z`] does it.
+    #[inline(always)]
+    fn turn_z<T: Real, const L: usize, const SIZE: usize>(
+        trig: &[[T; 2]; 8],
+        band: &mut [T; SIZE],
+    ) {
+        for k in 1..=L {
+            let [c, s] = trig[k];
+            let (a, b) = (band[L + k], band[L - k]);
+            band[L + k] = a * c - b * s;
+            band[L - k] = a * s + b * c;
+        }
+    }
+
+    /// Band `L` of the z-y-z rotation: `x` and `xt` are its generated quarter turn and
+    /// transpose.
+    #[inline(always)]
+    fn band<T: Real, const L: usize, const SIZE: usize>(
+        x: impl Fn(&[T; SIZE], &mut [T; SIZE]),
+        xt: impl Fn(&[T; SIZE], &mut [T; SIZE]),
+        [alpha, beta, gamma]: [&[[T; 2]; 8]; 3],
+        f: &[T],
+        out: &mut [T],
+    ) {
+        let mut band: [T; SIZE] = f[L * L..L * L + SIZE].try_into().unwrap();
+        let mut turned = [T::ZERO; SIZE];
+        turn_z::<T, L, SIZE>(gamma, &mut band);
+        x(&band, &mut turned);
+        turn_z::<T, L, SIZE>(beta, &mut turned);
+        xt(&turned, &mut band);
+        turn_z::<T, L, SIZE>(alpha, &mut band);
+        out[L * L..L * L + SIZE].copy_from_slice(&band);
+    }
+
+    #[inline(never)]
+    pub(super) fn rotate<T: Real, const ORDER: usize, const N: usize>(
+        m: &[[T; 3]; 3],
+        f: &[T],
+        out: &mut [T],
+    ) {
+        let (f, out): (&[T; N], &mut [T; N]) = (
+            f[..N].try_into().unwrap(),
+            (&mut out[..N]).try_into().unwrap(),
+        );
+        out[0] = f[0];
+        if ORDER == 2 {
+            // Band 1 is (y, z, x) up to the Condon-Shortley signs: `P m P^T`, signed.
+            for (a, &row) in BAND1_PERMUTATION.iter().enumerate() {
+                let mut acc = T::ZERO;
+                for (b, &col) in BAND1_PERMUTATION.iter().enumerate() {
+                    let v = m[row][col] * f[1 + b];
+                    acc = if (a + b) % 2 == 1 { acc - v } else { acc + v };
+                }
+                out[1 + a] = acc;
+            }
+            return;
+        }
+        // Bands 1 and 2 by their matrices, quadratic in `m` (cheaper than three turns, and
+        // independent of the Euler angles' square root and division, so the two overlap).
+        let mut low = [T::ZERO; 35];
+        gen::rotation_blocks_order3(m, &mut low);
+        super::apply_blocks::<T, 3, 9>(&low, &f[..9], &mut out[..9]);
+        if ORDER == 3 {
+            return;
+        }
+        // m = Rz(alpha) Ry(beta) Rz(gamma): m[2][2] = cos beta and (m02, m12) = sin beta
+        // (cos alpha, sin alpha). Gamma is then solved from Rz(gamma) = Ry(beta)^T
+        // Rz(alpha)^T m rather than read from m's last row, so that an error in alpha (large
+        // near the poles, where only alpha + gamma is defined) is taken back by gamma and
+        // the three turns compose to m to rounding at every pose; that column is a unit
+        // vector to rounding, so it needs no normalising.
+        let (cb, sb) = (m[2][2], (m[0][2] * m[0][2] + m[1][2] * m[1][2]).sqrt());
+        let (ca, sa) = if sb > T::ZERO {
+            let inv = T::ONE / sb;
+            (m[0][2] * inv, m[1][2] * inv)
+        } else {
+            (T::ONE, T::ZERO)
+        };
+        let (cg, sg) = (
+            cb * (ca * m[0][0] + sa * m[1][0]) - sb * m[2][0],
+            ca * m[1][0] - sa * m[0][0],
+        );
+        let (alpha, beta, gamma) = (
+            multiples(ca, sa, ORDER),
+            multiples(cb, sb, ORDER),
+            multiples(cg, sg, ORDER),
+        );
+        let turns = [&alpha, &beta, &gamma];
+        macro_rules! bands {
+            ($($l:literal, $size:literal => $x:ident, $xt:ident;)*) => {$(
+                if ORDER > $l {
+                    band::<T, $l, $size>(gen::$x, gen::$xt, turns, f, out);
+                }
+            )*};
+        }
+        bands! {
+            3, 7 => x90_band3, x90t_band3;
+            4, 9 => x90_band4, x90t_band4; 5, 11 => x90_band5, x90t_band5;
+            6, 13 => x90_band6, x90t_band6; 7, 15 => x90_band7, x90t_band7;
+        }
+    }
+}
+
 /// The block-diagonal product with the order fixed at compile time, so every band loop has a
 /// constant trip count and unrolls.
 #[inline]

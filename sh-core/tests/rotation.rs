@@ -133,3 +133,58 @@ fn generated_band_matrices_match_the_recurrence() {
         );
     }
 }
+
+/// Rotations about `z` by `angle`, then the pole-flipping half turn about `x` times one.
+fn singular_poses() -> Vec<[[f64; 3]; 3]> {
+    let z = |a: f64| {
+        [
+            [a.cos(), -a.sin(), 0.0],
+            [a.sin(), a.cos(), 0.0],
+            [0.0, 0.0, 1.0],
+        ]
+    };
+    let flip = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]];
+    let tilt = |b: f64| {
+        [
+            [b.cos(), 0.0, b.sin()],
+            [0.0, 1.0, 0.0],
+            [-b.sin(), 0.0, b.cos()],
+        ]
+    };
+    let mut out = Vec::new();
+    for a in [0.0, 0.3, -2.0, 3.1] {
+        out.push(z(a));
+        out.push(mat_mul(&z(a), &flip));
+        // Within the threshold of the pole and just outside it.
+        for b in [1e-7, 1e-5, 2e-4, std::f64::consts::PI - 1e-6] {
+            out.push(mat_mul(&z(a), &mat_mul(&tilt(b), &z(0.7))));
+        }
+    }
+    out
+}
+
+#[test]
+fn one_shot_rotation_is_the_band_matrices_applied() {
+    let mut rng = Rng::new(14);
+    let mut poses: Vec<[[f64; 3]; 3]> = (0..40).map(|_| rng.rotation()).collect();
+    poses.extend(singular_poses());
+    for order in 1..=MAX_ORDER {
+        let n = num_coeffs(order);
+        for m in &poses {
+            let f = rng.coeffs(n);
+            let want = rotate(order, *m, &f);
+            let mut got = vec![0.0; n];
+            sh_core::rotate_once(order, *m, &f, &mut got);
+            let err = max_abs_diff(&got, &want);
+            assert!(err < 1e-9, "f64, order {order}: {err:e} for {m:?}");
+            // f32, the runtime precision.
+            let m32 = m.map(|row| row.map(|v| v as f32));
+            let f32s: Vec<f32> = f.iter().map(|&v| v as f32).collect();
+            let mut got32 = vec![0.0f32; n];
+            sh_core::rotate_once(order, m32, &f32s, &mut got32);
+            let got32: Vec<f64> = got32.iter().map(|&v| v as f64).collect();
+            let err = max_abs_diff(&got32, &want);
+            assert!(err < 2e-5, "f32, order {order}: {err:e} for {m:?}");
+        }
+    }
+}
