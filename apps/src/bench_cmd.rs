@@ -694,13 +694,25 @@ fn report(rows: &[Row], args: &BenchArgs, devices: &[AdapterInfo], left_out: &[S
          [scaling in spheres](scaling_spheres.png).\n\n\
          ![error against time](error_vs_time.png)\n"
     );
-    doc.push_str(&front_section(rows, args.reference_rays));
-    doc.push_str(&light_section(rows));
-    doc.push_str(&budget_section(rows));
-    doc.push_str(&scaling_section(rows));
-    doc.push_str(&stiff_section(rows));
-    doc.push_str(&culling_section(rows));
-    doc.push_str(&crowd_section(rows));
+    // Only the sections of the series that ran (`--series`).
+    let ran = |series: &str| rows.iter().any(|r| r.series == series);
+    if ran("default") {
+        doc.push_str(&front_section(rows, args.reference_rays));
+        doc.push_str(&light_section(rows));
+        doc.push_str(&budget_section(rows));
+    }
+    if ran("vertices") || ran("spheres") {
+        doc.push_str(&scaling_section(rows));
+    }
+    if ran("stiff") {
+        doc.push_str(&stiff_section(rows));
+    }
+    if ran("culling") {
+        doc.push_str(&culling_section(rows));
+    }
+    if ran("crowd") {
+        doc.push_str(&crowd_section(rows));
+    }
     if !left_out.is_empty() {
         let _ = writeln!(
             doc,
