@@ -170,9 +170,6 @@ fn sparse_scene(culling: &str) -> Result<Scene> {
 /// The crowd scene file (20 glTF robots on a shared ground), shipped in the repository.
 const CROWD_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/scenes/crowd.toml");
 
-/// Characters of the crowd scene (its objects other than the ground).
-const CROWD_SIZE: usize = 20;
-
 /// The series of the matrix, as `--series` names them.
 const SERIES: [&str; 6] = [
     "default", "vertices", "spheres", "stiff", "culling", "crowd",
@@ -257,13 +254,16 @@ fn scenes(quick: bool, crowd: bool) -> Result<Vec<BenchScene>> {
     }
     // The crowd (full matrix only: 160k receivers, each order's reference traces ~67M rays).
     if crowd && !quick {
+        let scene = scene::load(Path::new(CROWD_SCENE))?;
+        // The series' size: its characters (every blocker; the ground blocks nothing).
+        let characters = scene.objects.iter().filter(|o| o.blocks()).count();
         out.push(entry(
             "crowd".into(),
             "crowd",
-            CROWD_SIZE,
+            characters,
             SHEXP_METHODS,
             &[2, 4, 6],
-            scene::load(Path::new(CROWD_SCENE))?,
+            scene,
         ));
     }
     for (culling, toml) in [
@@ -1044,9 +1044,9 @@ fn crowd_section(rows: &[Row]) -> String {
     };
     let _ = writeln!(
         doc,
-        "\n## Crowd: {CROWD_SIZE} walking glTF robots on a shared ground\n\n\
-         `assets/scenes/crowd.toml`, frame 0: {} vertices, 32 spheres per robot, each robot \
-         self-shadowing and shadowing the ground and the others (the workload of Sloan et al. \
+        "\n## Crowd: {} walking glTF robots on a shared ground\n\n\
+         `assets/scenes/crowd.toml`, frame 0: {} vertices, each robot blocking by its fitted \
+         sphere set, self-shadowing and shadowing the ground and the others (the workload of Sloan et al. \
          2007: 20 characters at 85 fps on a GeForce 8800 GTX). Milliseconds per frame by \
          stage; rmse against the ray-traced reference under the full light ({} rays per \
          receiver).\n\n\
@@ -1054,7 +1054,7 @@ fn crowd_section(rows: &[Row]) -> String {
          | pairs | culled | rmse full | rmse projected | clamped | reference s |\n\
          | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
          | ---: | ---: | ---: | ---: |",
-        first.vertices, first.reference_rays,
+        first.size, first.vertices, first.reference_rays,
     );
     for r in crowd.iter().filter(|r| r.method != "reference") {
         let stage = |s: Stage| format!("{:.1}", r.stages[s] * 1e3);

@@ -5,8 +5,9 @@
 //! - the lanes path ([`sh_exp::lanes`]): the cull tests of `N` cluster bounds at once, then
 //!   the cull tests and caps of `N` spheres of the live clusters at once (across clusters:
 //!   a bone's cluster often holds one or two), the overlap list tested `N` listed caps at a
-//!   time, the logs added `N` caps at a time. It takes the scalar path's decisions bit for bit (which sphere is culled, what the
-//!   list keeps) and sums in another order, so the log agrees to f32 rounding.
+//!   time, the logs added `N` caps at a time. It takes the scalar path's decisions bit for
+//!   bit (which sphere is culled, what the list keeps) and sums in another order, so the log
+//!   agrees to f32 rounding.
 //!
 //! The lanes path is compiled per instruction set by `#[target_feature]` wrappers; the
 //! backend picks one when it is made ([`crate::CpuBackend::with_isa`], by default

@@ -185,7 +185,7 @@ pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32])
         eval8(x, y, z, &mut basis);
         // Coefficient-major lanes to direction-major rows by in-register transposes of blocks
         // of 8 coefficients (element by element, the extracts cost as much as the
-        // evaluation); a last single coefficient by extracts, a last block of 2..7 padded.
+        // evaluation); a last block of 1..7 padded.
         let whole = COEFFS / 8 * 8;
         for start in (0..whole).step_by(8) {
             let block: &[Lanes<8>; 8] = basis[start..start + 8].try_into().unwrap();
@@ -196,11 +196,6 @@ pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32])
         }
         match COEFFS - whole {
             0 => {}
-            1 => {
-                for (k, value) in basis[whole].0.iter().enumerate() {
-                    rows[k * COEFFS + whole] = *value;
-                }
-            }
             width => {
                 let block: [Lanes<8>; 8] =
                     std::array::from_fn(|j| basis.get(whole + j).copied().unwrap_or_default());

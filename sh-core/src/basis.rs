@@ -61,12 +61,7 @@ mod outlined {
     #[inline(never)]
     pub fn rows<T: Real, const COEFFS: usize>(dirs: &[[T; 3]], out: &mut [T]) {
         for (d, row) in dirs.iter().zip(out.chunks_exact_mut(COEFFS)) {
-            let row: &mut [T; COEFFS] = row.try_into().unwrap();
-            if COEFFS == 1 {
-                gen::eval_order1(d[0], d[1], d[2], (&mut row[..]).try_into().unwrap());
-            } else {
-                super::eval_generated(d[0], d[1], d[2], row);
-            }
+            super::eval_generated::<T, COEFFS>(d[0], d[1], d[2], row.try_into().unwrap());
         }
     }
     outlined! {
@@ -76,7 +71,7 @@ mod outlined {
     }
 }
 
-/// [`eval`] for an order known at compile time (`COEFFS = order * order`, orders 2..=8),
+/// [`eval`] for an order known at compile time (`COEFFS = order * order`, orders 1..=8),
 /// over any [`Arith`]: with [`crate::lanes::Lanes`], `N` directions at once by the same
 /// generated code, operation for operation.
 #[inline(always)]
@@ -89,7 +84,7 @@ pub fn eval_generated<T: Arith, const COEFFS: usize>(x: T, y: T, z: T, out: &mut
             }
         };
     }
-    by_size!(4 => eval_order2, 9 => eval_order3, 16 => eval_order4, 25 => eval_order5,
+    by_size!(1 => eval_order1, 4 => eval_order2, 9 => eval_order3, 16 => eval_order4, 25 => eval_order5,
              36 => eval_order6, 49 => eval_order7, 64 => eval_order8)
 }
 

@@ -210,8 +210,8 @@ impl<T: Real> Rotation<T> {
 /// `out = D(m) f` for a rotation applied once, without building band matrices (what
 /// DirectXMath's `XMSHRotate` does; [`Rotation`] pays off from two vectors per rotation on).
 /// Bands 1 and 2 come from `m` itself (their matrices are linear and quadratic in it); the
-/// higher bands rotate by `m`'s z-y-z Euler angles, the
-/// turn about `y` as a turn about `z` between two fixed quarter turns about `x`
+/// higher bands rotate by `m`'s z-y-z Euler angles, the turn about `y` as a turn about `z`
+/// between two fixed quarter turns about `x`
 /// (`D(Ry(b)) = X^T D(Rz(b)) X`, `X = D(Rx(90 deg))`, generated sparse code), and each turn
 /// about `z` mixes only `m` with `-m`. `m` (row-major) must be a rotation; `order` in
 /// `1..=8`. Agrees with [`Rotation::apply`] to rounding (tests hold them together, also at
@@ -230,10 +230,11 @@ pub fn rotate_once<T: Real>(order: usize, m: [[T; 3]; 3], f: &[T], out: &mut [T]
 }
 
 mod once {
-    use super::{gen, BAND1_PERMUTATION};
+    use super::gen;
     use crate::Real;
 
-    /// `(cos k phi, sin k phi)` for `k = 0..8` from `(cos phi, sin phi)`.
+    /// `(cos k phi, sin k phi)` for `k = 0..order` from `(cos phi, sin phi)`, by the
+    /// angle-addition recurrence.
     #[inline(always)]
     fn multiples<T: Real>(c: T, s: T, order: usize) -> [[T; 2]; 8] {
         let mut out = [[T::ONE, T::ZERO]; 8];
@@ -244,18 +245,16 @@ mod once {
         out
     }
 
-    /// The turn about `z` of band `L` (`SIZE = 2L + 1` coefficients, `m = -L..=L`), as
-    /// [`super::rotate_z`] does it.
+    /// The turn about `z` of band `l` (its `2l + 1` coefficients, `m = -l..=l`), as
+    /// [`super::rotate_z`] does it per band (here on tabulated multiples: the three turns of
+    /// a band share them).
     #[inline(always)]
-    fn turn_z<T: Real, const L: usize, const SIZE: usize>(
-        trig: &[[T; 2]; 8],
-        band: &mut [T; SIZE],
-    ) {
-        for k in 1..=L {
+    fn turn_z<T: Real>(l: usize, trig: &[[T; 2]; 8], band: &mut [T]) {
+        for k in 1..=l {
             let [c, s] = trig[k];
-            let (a, b) = (band[L + k], band[L - k]);
-            band[L + k] = a * c - b * s;
-            band[L - k] = a * s + b * c;
+            let (a, b) = (band[l + k], band[l - k]);
+            band[l + k] = a * c - b * s;
+            band[l - k] = a * s + b * c;
         }
     }
 
@@ -271,11 +270,11 @@ mod once {
     ) {
         let mut band: [T; SIZE] = f[L * L..L * L + SIZE].try_into().unwrap();
         let mut turned = [T::ZERO; SIZE];
-        turn_z::<T, L, SIZE>(gamma, &mut band);
+        turn_z(L, gamma, &mut band);
         x(&band, &mut turned);
-        turn_z::<T, L, SIZE>(beta, &mut turned);
+        turn_z(L, beta, &mut turned);
         xt(&turned, &mut band);
-        turn_z::<T, L, SIZE>(alpha, &mut band);
+        turn_z(L, alpha, &mut band);
         out[L * L..L * L + SIZE].copy_from_slice(&band);
     }
 
@@ -289,24 +288,17 @@ mod once {
             f[..N].try_into().unwrap(),
             (&mut out[..N]).try_into().unwrap(),
         );
-        out[0] = f[0];
+        // Bands 1 and 2 by their matrices, linear and quadratic in `m` (cheaper than three
+        // turns, and independent of the Euler angles' square root and division, so the two
+        // overlap).
         if ORDER == 2 {
-            // Band 1 is (y, z, x) up to the Condon-Shortley signs: `P m P^T`, signed.
-            for (a, &row) in BAND1_PERMUTATION.iter().enumerate() {
-                let mut acc = T::ZERO;
-                for (b, &col) in BAND1_PERMUTATION.iter().enumerate() {
-                    let v = m[row][col] * f[1 + b];
-                    acc = if (a + b) % 2 == 1 { acc - v } else { acc + v };
-                }
-                out[1 + a] = acc;
-            }
-            return;
+            let mut low = [T::ZERO; 10];
+            gen::rotation_blocks_order2(m, &mut low);
+            return super::apply_blocks::<T, 2, 4>(&low, f, out);
         }
-        // Bands 1 and 2 by their matrices, quadratic in `m` (cheaper than three turns, and
-        // independent of the Euler angles' square root and division, so the two overlap).
         let mut low = [T::ZERO; 35];
         gen::rotation_blocks_order3(m, &mut low);
-        super::apply_blocks::<T, 3, 9>(&low, &f[..9], &mut out[..9]);
+        super::apply_blocks::<T, 3, 9>(&low, f, out);
         if ORDER == 3 {
             return;
         }
