@@ -1,27 +1,31 @@
 //! The `accumulate_log` kernel: per receiver, every sphere's log visibility through the
 //! overlap list (semantics: `kernel_contract::kernels`), in two builds of one algorithm:
 //!
-//! - the scalar path, sphere by sphere with [`sh_exp::spheres`]'s functions: the reference;
-//! - the lanes path ([`sh_exp::lanes`]): the cull tests of `N` cluster bounds at once, then
-//!   the cull tests and caps of `N` spheres of the live clusters at once (across clusters:
-//!   a bone's cluster often holds one or two), the overlap list tested `N` listed caps at a
-//!   time, the logs added `N` caps at a time. It takes the scalar path's decisions bit for
-//!   bit (which sphere is culled, what the list keeps) and sums in another order, so the log
-//!   agrees to f32 rounding.
+//! - the scalar path, receiver by receiver and sphere by sphere with [`sh_exp::spheres`]'s
+//!   functions: the reference;
+//! - the lanes path ([`sh_exp::lanes`]): 8 neighbouring receivers at once, one per lane. The
+//!   group walks the cluster records once: each cluster's cull test for the 8 receivers, then
+//!   each sphere of a live cluster culled, turned into 8 caps and offered to the 8 overlap
+//!   lists, every step a vector operation; at the end the listed caps' logs are added slot by
+//!   slot. It takes the scalar path's decisions bit for bit (which sphere is culled, what each
+//!   list keeps; a test checks the pair counts) and sums in another order, so the log agrees
+//!   to f32 rounding.
 //!
-//! The lanes path is compiled per instruction set by `#[target_feature]` wrappers; the
-//! backend picks one when it is made ([`crate::CpuBackend::with_isa`], by default
-//! [`Isa::active`]; `PRT_CPU_ISA=scalar` forces the reference). Lanes of 8 (AVX2): most
-//! receivers list fewer than 16 caps, so 16 lanes would run half empty.
+//! The lanes path is written once over [`LaneMath`] and compiled per instruction set by
+//! `#[target_feature]` wrappers; the backend picks one when it is made
+//! ([`crate::CpuBackend::with_isa`], by default [`Isa::active`]; `PRT_CPU_ISA=scalar` forces
+//! the reference). On AVX2 every lane operation is one instruction on an AVX register
+//! ([`Avx2`]): the same body on [`Lanes`] loops compiled to 128-bit halves with shuffles and
+//! spills (1M-receiver plane, order 4: 132 against 67 ms per frame).
 
 use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW};
 use rayon::prelude::*;
 #[cfg(target_arch = "x86_64")]
 use sh_core::avx2::Avx2;
-use sh_core::lanes::{Isa, LaneBasis, Lanes, Portable};
+use sh_core::lanes::{Isa, LaneMath, Lanes, Portable};
 use sh_core::num_coeffs;
-use sh_exp::lanes::{LaneCapList, LogBatch};
-use sh_exp::overlap::{Cap, CapList};
+use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists};
+use sh_exp::overlap::CapList;
 use sh_exp::spheres::{add_listed_caps, offer_sphere};
 use sh_exp::tables::{HasTables, SphereLogTable};
 
@@ -33,20 +37,20 @@ fn culled(offset: [f32; 3], dist: f32, r: f32, n: &[f32], params: &AccumulatePar
         || (params.horizon && offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2] < -r)
 }
 
-/// [`culled`] for `N` spheres (or bounds) at once, as bits, in its order of operations.
+/// [`culled`] in `N` lanes at once, as bits, in its order of operations.
 #[inline(always)]
-fn culled_lanes<const N: usize>(
-    offset: [Lanes<N>; 3],
-    dist: Lanes<N>,
-    r: Lanes<N>,
-    n: &[f32],
+fn culled_lanes<const N: usize, M: LaneMath<N>>(
+    m: M,
+    offset: [M::V; 3],
+    dist: M::V,
+    r: M::V,
+    n: [M::V; 3],
     params: &AccumulateParams,
 ) -> u64 {
-    let splat = Lanes::<N>::splat;
-    let mut culled = r.lt(dist * splat(params.min_sin)).bits();
+    let mut culled = m.lt(r, dist * m.splat(params.min_sin));
     if params.horizon {
-        let height = offset[0] * splat(n[0]) + offset[1] * splat(n[1]) + offset[2] * splat(n[2]);
-        culled |= height.lt(-r).bits();
+        let height = offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2];
+        culled |= m.lt(height, -r);
     }
     culled
 }
@@ -154,183 +158,204 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
     counts
 }
 
-/// Spheres of live clusters waiting to be tested `N` at a time.
-struct Pending<const N: usize> {
-    spheres: [u32; N],
-    /// Bit `l`: sphere `l` belongs to the receiver's own object.
-    own: u64,
-    len: usize,
+/// `N` receivers' points, normals, objects and flags as lanes.
+struct Group<const N: usize, M: LaneMath<N>> {
+    m: M,
+    p: [M::V; 3],
+    normal: [M::V; 3],
+    object: [u32; N],
+    /// Lanes that are receivers (a group past the last receiver has fewer).
+    receivers: u64,
+    self_shadow: u64,
 }
 
-/// A receiver's state on the lanes path.
-struct LaneState<'a, const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>> {
-    inputs: &'a Inputs<'a>,
-    receiver: Receiver<'a>,
-    list: LaneCapList,
-    batch: LogBatch<N, ORDER, COEFFS, M>,
-    counts: [u32; 2],
-}
-
-impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>
-    LaneState<'_, N, ORDER, COEFFS, M>
-{
-    /// Tests the pending spheres in lanes and offers the caps of those kept, in order.
+impl<const N: usize, M: LaneMath<N>> Group<N, M> {
+    /// Receivers `first..first + count` (`count <= N`); lanes past them repeat the last
+    /// (unused).
     #[inline(always)]
-    fn run(&mut self, pending: &Pending<N>, out: &mut [f32]) {
-        let (p, normal) = (self.receiver.p, self.receiver.normal);
-        let (params, spheres) = (self.inputs.params, self.inputs.spheres);
-        let (code, table) = (self.inputs.overlap, self.inputs.table);
-        let splat = Lanes::<N>::splat;
-        // Structure of arrays; lanes past the pending spheres repeat the first (unused).
-        let mut soa = [[0.0f32; N]; 4];
+    fn new(m: M, inputs: &Inputs<'_>, first: usize, count: usize) -> Self {
+        let mut soa = [[0.0f32; N]; 6];
+        let (mut object, mut receivers, mut self_shadow) = ([0; N], 0, 0);
         for l in 0..N {
-            let s = 4 * pending.spheres[if l < pending.len { l } else { 0 }] as usize;
-            let sphere = &spheres[s..s + 4];
-            for (row, v) in soa.iter_mut().zip(sphere) {
-                row[l] = *v;
+            let i = first + l.min(count - 1);
+            for k in 0..3 {
+                soa[k][l] = inputs.points[4 * i + k];
+                soa[3 + k][l] = inputs.normals[4 * i + k];
             }
+            object[l] = inputs.info[2 * i];
+            let flags = inputs.info[2 * i + 1];
+            if l < count && flags & FLAG_RECEIVER != 0 {
+                receivers |= 1 << l;
+            }
+            self_shadow |= u64::from(flags & FLAG_SELF_SHADOW != 0) << l;
         }
-        let [cx, cy, cz, r] = soa.map(Lanes);
-        let offset = [cx - splat(p[0]), cy - splat(p[1]), cz - splat(p[2])];
-        let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-        // `culled`, then the self margin, in their scalar order of operations.
-        let mut skip = culled_lanes(offset, dist, r, normal, params);
-        if pending.own != 0 {
-            skip |= pending.own & dist.lt(splat(1.0 + params.self_margin) * r).bits();
+        let [px, py, pz, nx, ny, nz] = soa.map(|row| m.load(Lanes(row)));
+        Self {
+            m,
+            p: [px, py, pz],
+            normal: [nx, ny, nz],
+            object,
+            receivers,
+            self_shadow,
         }
-        // `Cap::of_sphere`, lane by lane the same operations.
-        let inv = splat(1.0) / dist;
-        let sin = (r * inv).min(splat(1.0));
-        let cos = ((splat(1.0) - sin) * (splat(1.0) + sin))
-            .max(splat(0.0))
-            .sqrt();
-        let axis = [offset[0] * inv, offset[1] * inv, offset[2] * inv];
-        for l in 0..pending.len {
-            if skip >> l & 1 != 0 {
-                self.counts[1] += 1;
-                continue;
-            }
-            self.counts[0] += 1;
-            let (radius, d) = (r.0[l], dist.0[l]);
-            if radius <= 0.0 {
-                continue;
-            }
-            if d < radius {
-                out[0] += table.inside_dc;
-                continue;
-            }
-            let cap = Cap {
-                axis: [axis[0].0[l], axis[1].0[l], axis[2].0[l]],
-                cos: cos.0[l],
-                sin: sin.0[l],
-            };
-            if code < 0.0 || !self.list.offer::<N>(cap, code) {
-                self.batch.push(table, cap);
-            }
+    }
+
+    /// The offsets from each receiver to the point `c` and their lengths.
+    #[inline(always)]
+    fn offsets(&self, c: &[f32]) -> ([M::V; 3], M::V) {
+        let m = self.m;
+        let offset = [
+            m.splat(c[0]) - self.p[0],
+            m.splat(c[1]) - self.p[1],
+            m.splat(c[2]) - self.p[2],
+        ];
+        let dist = m.sqrt(offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]);
+        (offset, dist)
+    }
+}
+
+/// Per-lane pair counts `[accumulated, culled]`.
+struct Counts<const N: usize>([[u32; N]; 2]);
+
+impl<const N: usize> Counts<N> {
+    #[inline(always)]
+    fn add(&mut self, which: usize, lanes: u64, amount: u32) {
+        for (l, c) in self.0[which].iter_mut().enumerate() {
+            *c += (lanes >> l & 1) as u32 * amount;
         }
     }
 }
 
-/// The lanes path (see the module docs): the spheres of the live clusters, `N` at a time
-/// across clusters (a bone's cluster often holds one or two).
+/// The lanes path (see the module docs) for receivers `first..first + count` (`count <= N`):
+/// the blockers walked once for the group, each step over the group's lanes. `lists` is
+/// scratch the caller keeps between groups.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn receiver_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>(
-    math: M,
+fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>(
+    m: M,
     inputs: &Inputs<'_>,
-    i: usize,
+    first: usize,
+    count: usize,
+    lists: &mut ReceiverLists<N>,
     out: &mut [f32],
-) -> [u32; 2] {
-    let receiver = Receiver::new(inputs, i);
-    if receiver.flags & FLAG_RECEIVER == 0 {
-        return [0, 0];
-    }
-    let mut state = LaneState::<N, ORDER, COEFFS, M> {
-        inputs,
-        receiver,
-        list: LaneCapList::default(),
-        batch: LogBatch::new(math),
-        counts: [0, 0],
-    };
-    let mut pending = Pending::<N> {
-        spheres: [0; N],
-        own: 0,
-        len: 0,
-    };
-    let splat = Lanes::<N>::splat;
-    let (p, normal, params) = (state.receiver.p, state.receiver.normal, inputs.params);
-    let self_shadow = state.receiver.flags & FLAG_SELF_SHADOW != 0;
-    for (records, bounds) in inputs
+    stats: &mut [u32],
+) {
+    let group = Group::<N, M>::new(m, inputs, first, count);
+    let (params, table, code) = (inputs.params, inputs.table, inputs.overlap);
+    let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m);
+    let mut counts = Counts::<N>([[0; N]; 2]);
+    lists.clear();
+    for (c, bound) in inputs
         .clusters
-        .chunks(4 * N)
-        .zip(inputs.bounds.chunks(4 * N))
+        .chunks_exact(4)
+        .zip(inputs.bounds.chunks_exact(4))
     {
-        // `Receiver::live_cluster` for `N` clusters at once, in its order of operations.
-        let live = records.len() / 4;
-        let mut soa = [[0.0f32; N]; 4];
-        for l in 0..N {
-            let at = 4 * if l < live { l } else { 0 };
-            for (row, v) in soa.iter_mut().zip(&bounds[at..at + 4]) {
-                row[l] = *v;
-            }
+        let (first_sphere, spheres, owner) = (c[0] as usize, c[1], c[2]);
+        let mut own = 0u64;
+        for (l, &object) in group.object.iter().enumerate() {
+            own |= u64::from(object == owner) << l;
         }
-        let [bx, by, bz, br] = soa.map(Lanes);
-        let offset = [bx - splat(p[0]), by - splat(p[1]), bz - splat(p[2])];
-        let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-        let culled = culled_lanes(offset, dist, br, normal, params) & dist.gt(br).bits();
-        for (l, c) in records.chunks_exact(4).enumerate() {
-            let (first, count) = (c[0] as usize, c[1] as usize);
-            let own = c[2] == state.receiver.object;
-            if (own && !self_shadow) || culled >> l & 1 != 0 {
-                state.counts[1] += c[1];
+        // `Receiver::live_cluster` in every lane, in its order of operations.
+        let mut live = group.receivers & !(own & !group.self_shadow);
+        if live != 0 {
+            let (offset, dist) = group.offsets(bound);
+            let r = m.splat(bound[3]);
+            live &= !(culled_lanes(m, offset, dist, r, group.normal, params) & m.lt(r, dist));
+        }
+        counts.add(1, group.receivers & !live, spheres);
+        if live == 0 {
+            continue;
+        }
+        let range = first_sphere..first_sphere + spheres as usize;
+        for s in inputs.spheres[4 * range.start..4 * range.end].chunks_exact(4) {
+            let (offset, dist) = group.offsets(s);
+            let r = m.splat(s[3]);
+            // `culled`, then the self margin, in their scalar order of operations.
+            let mut skip = culled_lanes(m, offset, dist, r, group.normal, params);
+            if own & live != 0 {
+                skip |= own & m.lt(dist, m.splat(1.0 + params.self_margin) * r);
+            }
+            let kept = live & !skip;
+            counts.add(1, live & skip, 1);
+            counts.add(0, kept, 1);
+            if kept == 0 || s[3] <= 0.0 {
                 continue;
             }
-            for s in first..first + count {
-                pending.spheres[pending.len] = s as u32;
-                pending.own |= u64::from(own) << pending.len;
-                pending.len += 1;
-                if pending.len == N {
-                    state.run(&pending, out);
-                    (pending.len, pending.own) = (0, 0);
-                }
+            let inside = kept & m.lt(dist, r);
+            if inside != 0 {
+                sums.add_dc(table.inside_dc, inside);
+            }
+            let capped = kept & !inside;
+            if capped == 0 {
+                continue;
+            }
+            let caps = sphere_caps(m, offset, dist, r);
+            let direct = if code < 0.0 {
+                capped
+            } else {
+                lists.offer(m, &caps, capped, code)
+            };
+            if direct != 0 {
+                sums.add(table, &caps, direct);
             }
         }
     }
-    if pending.len > 0 {
-        state.run(&pending, out);
-    }
-    let code = inputs.overlap;
     if code >= 0.0 {
-        state.list.add_settled(code, inputs.table, &mut state.batch);
+        lists.settle(code);
+        lists.add_logs(table, &mut sums);
     }
-    state.batch.finish(inputs.table, out);
-    state.counts
+    let sums = sums.lanes();
+    for (l, (o, s)) in out
+        .chunks_exact_mut(COEFFS)
+        .zip(stats.chunks_exact_mut(2))
+        .enumerate()
+    {
+        for (o, sum) in o.iter_mut().zip(&sums) {
+            *o = sum.0[l];
+        }
+        s.copy_from_slice(&[counts.0[0][l], counts.0[1][l]]);
+    }
 }
 
-/// The lanes path of order `order`, lanes of `N` (orders `2..=8`).
+/// The lanes path of order `order` for a group of at most `N` receivers (orders `2..=8`).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn receiver_lanes_of<const N: usize, M: LaneBasis<N>>(
+fn group_lanes_of<const N: usize, M: LaneMath<N>>(
     math: M,
     inputs: &Inputs<'_>,
     order: usize,
-    i: usize,
+    first: usize,
+    count: usize,
+    lists: &mut ReceiverLists<N>,
     out: &mut [f32],
-) -> [u32; 2] {
+    stats: &mut [u32],
+) {
+    let args = (inputs, first, count, lists, &mut *out, &mut *stats);
     match order {
-        2 => receiver_lanes::<N, 2, 4, M>(math, inputs, i, out),
-        3 => receiver_lanes::<N, 3, 9, M>(math, inputs, i, out),
-        4 => receiver_lanes::<N, 4, 16, M>(math, inputs, i, out),
-        5 => receiver_lanes::<N, 5, 25, M>(math, inputs, i, out),
-        6 => receiver_lanes::<N, 6, 36, M>(math, inputs, i, out),
-        7 => receiver_lanes::<N, 7, 49, M>(math, inputs, i, out),
-        8 => receiver_lanes::<N, 8, 64, M>(math, inputs, i, out),
-        _ => receiver_scalar(inputs, order, i, out),
+        2 => group_lanes::<N, 2, 4, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
+        3 => group_lanes::<N, 3, 9, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
+        4 => group_lanes::<N, 4, 16, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
+        5 => group_lanes::<N, 5, 25, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
+        6 => group_lanes::<N, 6, 36, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
+        7 => group_lanes::<N, 7, 49, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
+        8 => group_lanes::<N, 8, 64, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
+        _ => {
+            for (k, (o, s)) in out
+                .chunks_exact_mut(num_coeffs(order))
+                .zip(stats.chunks_exact_mut(2))
+                .enumerate()
+            {
+                o.fill(0.0);
+                s.copy_from_slice(&receiver_scalar(inputs, order, first + k, o));
+            }
+        }
     }
 }
 
-/// A run of receivers from `first` on the lanes path (`lanes` evaluating its bases) or, with
-/// `None`, the scalar one.
+/// A run of receivers from `first` on the lanes path (`lanes` evaluating its bases, groups
+/// of 8) or, with `None`, the scalar one.
 #[inline(always)]
-fn receivers<M: LaneBasis<8>>(
+fn receivers<M: LaneMath<8>>(
     lanes: Option<M>,
     inputs: &Inputs<'_>,
     order: usize,
@@ -339,16 +364,28 @@ fn receivers<M: LaneBasis<8>>(
     stats: &mut [u32],
 ) {
     let n = num_coeffs(order);
-    for (k, (o, s)) in out
-        .chunks_exact_mut(n)
-        .zip(stats.chunks_exact_mut(2))
-        .enumerate()
-    {
-        let counts = match lanes {
-            Some(math) => receiver_lanes_of::<8, M>(math, inputs, order, first + k, o),
-            None => receiver_scalar(inputs, order, first + k, o),
-        };
-        s.copy_from_slice(&counts);
+    match lanes {
+        Some(math) => {
+            let mut lists = ReceiverLists::<8>::default();
+            for (g, (o, s)) in out
+                .chunks_mut(8 * n)
+                .zip(stats.chunks_mut(2 * 8))
+                .enumerate()
+            {
+                let count = s.len() / 2;
+                group_lanes_of(math, inputs, order, first + 8 * g, count, &mut lists, o, s);
+            }
+        }
+        None => {
+            for (k, (o, s)) in out
+                .chunks_exact_mut(n)
+                .zip(stats.chunks_exact_mut(2))
+                .enumerate()
+            {
+                o.fill(0.0);
+                s.copy_from_slice(&receiver_scalar(inputs, order, first + k, o));
+            }
+        }
     }
 }
 
@@ -405,7 +442,6 @@ pub(crate) fn accumulate_log(
         .zip(stats.par_chunks_mut(2 * RUN))
         .enumerate()
         .for_each(|(run, (out, stat))| {
-            out.fill(0.0);
             let first = run * RUN;
             match isa {
                 #[cfg(target_arch = "x86_64")]
@@ -414,4 +450,143 @@ pub(crate) fn accumulate_log(
                 _ => receivers::<Portable>(None, &inputs, order, first, out, stat),
             }
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sh_core::sampling::SplitMix64;
+    use sh_exp::overlap::Overlap;
+
+    /// A random scene: 61 receivers of 3 objects (some not receivers, some self-shadowing),
+    /// clusters of 1..4 spheres owned by those objects (radius 0 and huge ones among them),
+    /// and the cluster bounds.
+    struct Case {
+        points: Vec<f32>,
+        normals: Vec<f32>,
+        info: Vec<u32>,
+        spheres: Vec<f32>,
+        clusters: Vec<u32>,
+        bounds: Vec<f32>,
+    }
+
+    fn case(rng: &mut SplitMix64, spread: f64) -> Case {
+        let receivers = 61;
+        let mut c = Case {
+            points: vec![],
+            normals: vec![],
+            info: vec![],
+            spheres: vec![],
+            clusters: vec![],
+            bounds: vec![],
+        };
+        for i in 0..receivers {
+            // Neighbouring receivers, as a mesh's vertices are.
+            let at = [0.05 * i as f64, rng.range(-0.1, 0.1), 0.0];
+            c.points.extend(at.iter().map(|v| *v as f32).chain([1.0]));
+            let n = rng.direction();
+            let n = [0.3 * n[0], 0.3 * n[1], 1.0];
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            c.normals
+                .extend(n.iter().map(|v| (v / len) as f32).chain([0.0]));
+            let flags = match rng.next_u64() % 5 {
+                0 => 0,
+                1 | 2 => FLAG_RECEIVER | FLAG_SELF_SHADOW,
+                _ => FLAG_RECEIVER,
+            };
+            c.info.extend([(rng.next_u64() % 3) as u32, flags]);
+        }
+        let clusters = 1 + rng.next_u64() % 12;
+        for _ in 0..clusters {
+            let first = c.spheres.len() / 4;
+            let count = 1 + rng.next_u64() % 4;
+            let center = [
+                rng.range(0.0, 3.0),
+                spread * rng.range(-1.0, 1.0),
+                rng.range(-0.3, 1.2),
+            ];
+            let mut bound = [center[0], center[1], center[2], 0.0];
+            for _ in 0..count {
+                let r = match rng.next_u64() % 9 {
+                    0 => 0.0,
+                    1 => 0.8,
+                    _ => rng.range(0.02, 0.3),
+                };
+                let s = [
+                    center[0] + spread * rng.range(-0.2, 0.2),
+                    center[1] + spread * rng.range(-0.2, 0.2),
+                    center[2] + spread * rng.range(-0.2, 0.2),
+                ];
+                let reach = ((s[0] - center[0]).powi(2)
+                    + (s[1] - center[1]).powi(2)
+                    + (s[2] - center[2]).powi(2))
+                .sqrt()
+                    + r;
+                bound[3] = f64::max(bound[3], reach);
+                c.spheres.extend([s[0], s[1], s[2], r].map(|v| v as f32));
+            }
+            c.clusters
+                .extend([first as u32, count as u32, (rng.next_u64() % 3) as u32, 0]);
+            c.bounds.extend(bound.map(|v| v as f32));
+        }
+        c
+    }
+
+    /// The lanes path against the scalar reference: the same pair counts, the log to f32
+    /// rounding, at every order, every overlap mode, with and without the horizon.
+    #[test]
+    fn the_lanes_path_counts_as_the_scalar_path_and_sums_to_rounding() {
+        if !Isa::Avx2.available() {
+            panic!("this CPU has no AVX2: the lanes path cannot be compared");
+        }
+        let mut rng = SplitMix64::new(0xACC);
+        for round in 0..60 {
+            let order = 2 + round % 7;
+            let c = case(&mut rng, [0.2, 1.0, 3.0][round % 3]);
+            let overlap = [
+                Overlap::Sum,
+                Overlap::Contained,
+                Overlap::DEFAULT,
+                Overlap::Merge { tolerance: 0.5 },
+            ][round % 4];
+            let params = AccumulateParams {
+                order: order as u32,
+                clusters: (c.clusters.len() / 4) as u32,
+                min_sin: [0.0, 0.05, 0.2][round % 3] as f32,
+                self_margin: 0.1,
+                horizon: round % 5 != 0,
+                overlap,
+            };
+            let n = num_coeffs(order);
+            let receivers = c.info.len() / 2;
+            let run = |isa: Isa| {
+                let (mut log, mut stats) = (vec![f32::NAN; n * receivers], vec![7; 2 * receivers]);
+                accumulate_log(
+                    isa,
+                    &params,
+                    order,
+                    [&c.points, &c.normals],
+                    &c.info,
+                    &c.spheres,
+                    &c.clusters,
+                    &c.bounds,
+                    &mut log,
+                    &mut stats,
+                );
+                (log, stats)
+            };
+            let (want, want_stats) = run(Isa::Scalar);
+            let (got, got_stats) = run(Isa::Avx2);
+            assert_eq!(got_stats, want_stats, "round {round}: pair counts");
+            for (i, (g, w)) in got.chunks(n).zip(want.chunks(n)).enumerate() {
+                let size = w.iter().map(|v| v.abs()).fold(1.0f32, f32::max);
+                for (a, b) in g.iter().zip(w) {
+                    assert!(
+                        (a - b).abs() <= 2e-5 * size,
+                        "round {round}, receiver {i}: {a} against {b}"
+                    );
+                }
+            }
+        }
+    }
 }

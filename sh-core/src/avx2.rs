@@ -18,14 +18,18 @@
 //! [`Isa::Avx2`]: crate::lanes::Isa::Avx2
 
 use std::arch::x86_64::{
-    __m256, _mm256_add_ps, _mm256_blend_ps, _mm256_mul_ps, _mm256_permute2f128_ps,
-    _mm256_permutevar8x32_ps, _mm256_set1_ps, _mm256_setr_epi32, _mm256_shuffle_ps, _mm256_sub_ps,
-    _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm256_xor_ps,
+    __m256, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_and_si256, _mm256_blend_ps,
+    _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32, _mm256_cvttps_epi32,
+    _mm256_div_ps, _mm256_i32gather_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps,
+    _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps,
+    _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_shuffle_ps,
+    _mm256_sqrt_ps, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm256_xor_ps,
+    _CMP_GE_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO,
 };
-use std::ops::{Add, AddAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 use crate::basis::eval_generated;
-use crate::lanes::{Isa, LaneBasis, Lanes};
+use crate::lanes::{Isa, LaneBasis, LaneMath, Lanes};
 use crate::product::product_generated;
 use crate::Arith;
 
@@ -91,6 +95,55 @@ impl Arith for V8 {
     }
 }
 
+/// 8 lanes in one AVX register: [`Avx2`]'s [`LaneMath::V`]. Only [`Avx2`]'s methods make one
+/// (no `Default`, no [`Arith`]: no constructor without the token), and the token exists only
+/// on a CPU with AVX2 and FMA, so the CPU running an operator has AVX. (The generated code's
+/// register type above is a separate, private one: it needs [`Arith::from_f64`], which makes a
+/// value without the token.)
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+pub struct F32x8(__m256);
+
+macro_rules! public_operator {
+    ($trait:ident, $method:ident, $assign_trait:ident, $assign:ident, $intrinsic:ident) => {
+        impl $trait for F32x8 {
+            type Output = F32x8;
+            #[inline(always)]
+            fn $method(self, other: F32x8) -> F32x8 {
+                // SAFETY: an `F32x8` exists only on a CPU with AVX (see the type's doc).
+                F32x8(unsafe { $intrinsic(self.0, other.0) })
+            }
+        }
+        impl $assign_trait for F32x8 {
+            #[inline(always)]
+            fn $assign(&mut self, other: F32x8) {
+                *self = $trait::$method(*self, other);
+            }
+        }
+    };
+}
+public_operator!(Add, add, AddAssign, add_assign, _mm256_add_ps);
+public_operator!(Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
+public_operator!(Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
+
+impl Div for F32x8 {
+    type Output = F32x8;
+    #[inline(always)]
+    fn div(self, other: F32x8) -> F32x8 {
+        // SAFETY: as for the operators above.
+        F32x8(unsafe { _mm256_div_ps(self.0, other.0) })
+    }
+}
+
+impl Neg for F32x8 {
+    type Output = F32x8;
+    #[inline(always)]
+    fn neg(self) -> F32x8 {
+        // SAFETY: as for the operators above.
+        F32x8(unsafe { _mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)) })
+    }
+}
+
 /// Proof that this CPU has AVX2 and FMA: the [`LaneBasis`] that evaluates the generated basis
 /// and product on AVX registers, for lanes bodies generic over how they evaluate.
 #[derive(Clone, Copy, Debug)]
@@ -135,6 +188,112 @@ impl LaneBasis<8> for Avx2 {
     ) {
         // SAFETY: as in `eval`.
         unsafe { product8(a, b, out) }
+    }
+}
+
+impl LaneMath<8> for Avx2 {
+    type V = F32x8;
+
+    #[inline(always)]
+    fn splat(self, v: f32) -> F32x8 {
+        // SAFETY: an `Avx2` exists only on a CPU with AVX2 and FMA (its constructors); so do
+        // the intrinsics of every method below.
+        F32x8(unsafe { _mm256_set1_ps(v) })
+    }
+
+    #[inline(always)]
+    fn load(self, lanes: Lanes<8>) -> F32x8 {
+        F32x8(V8::load(lanes).0)
+    }
+
+    #[inline(always)]
+    fn store(self, v: F32x8) -> Lanes<8> {
+        V8(v.0).store()
+    }
+
+    #[inline(always)]
+    fn sqrt(self, v: F32x8) -> F32x8 {
+        // SAFETY: see `splat`.
+        F32x8(unsafe { _mm256_sqrt_ps(v.0) })
+    }
+
+    /// As LLVM lowers [`f32::min`] (what the scalar path runs): `minps(b, a)`, and `b` where
+    /// `a` is NaN. (The operand order decides which zero comes out of `min(-0, 0)`.)
+    #[inline(always)]
+    fn min(self, a: F32x8, b: F32x8) -> F32x8 {
+        // SAFETY: see `splat`.
+        F32x8(unsafe {
+            let nan = _mm256_cmp_ps::<_CMP_UNORD_Q>(a.0, a.0);
+            _mm256_blendv_ps(_mm256_min_ps(b.0, a.0), b.0, nan)
+        })
+    }
+
+    /// As [`LaneMath::min`], with `maxps`.
+    #[inline(always)]
+    fn max(self, a: F32x8, b: F32x8) -> F32x8 {
+        // SAFETY: see `splat`.
+        F32x8(unsafe {
+            let nan = _mm256_cmp_ps::<_CMP_UNORD_Q>(a.0, a.0);
+            _mm256_blendv_ps(_mm256_max_ps(b.0, a.0), b.0, nan)
+        })
+    }
+
+    #[inline(always)]
+    fn lt(self, a: F32x8, b: F32x8) -> u64 {
+        // SAFETY: see `splat`.
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(a.0, b.0)) as u64 }
+    }
+
+    #[inline(always)]
+    fn le(self, a: F32x8, b: F32x8) -> u64 {
+        // SAFETY: see `splat`.
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(a.0, b.0)) as u64 }
+    }
+
+    #[inline(always)]
+    fn select(self, bits: u64, a: F32x8, b: F32x8) -> F32x8 {
+        // SAFETY: see `splat`.
+        F32x8(unsafe {
+            let lane_bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+            let set = _mm256_and_si256(_mm256_set1_epi32(bits as i32), lane_bits);
+            let mask = _mm256_castsi256_ps(_mm256_cmpeq_epi32(set, lane_bits));
+            _mm256_blendv_ps(b.0, a.0, mask)
+        })
+    }
+
+    #[inline(always)]
+    fn trunc(self, v: F32x8) -> F32x8 {
+        // SAFETY: see `splat`.
+        F32x8(unsafe { _mm256_round_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(v.0) })
+    }
+
+    /// By AVX2 gathers, one per value of the row (a load of 8 values per lane and 8x8
+    /// transposes measured no faster).
+    #[inline(always)]
+    fn gather_rows<const W: usize>(self, values: &[f32], rows: F32x8, out: &mut [F32x8; W]) {
+        let whole_rows = (values.len() / W.max(1)) as f32;
+        // SAFETY: see `splat`.
+        let inside = unsafe {
+            let low = _mm256_cmp_ps::<_CMP_GE_OQ>(rows.0, _mm256_set1_ps(0.0));
+            let high = _mm256_cmp_ps::<_CMP_LT_OQ>(rows.0, _mm256_set1_ps(whole_rows));
+            _mm256_movemask_ps(_mm256_and_ps(low, high))
+        };
+        assert!(
+            inside == 0xFF,
+            "a gathered row is outside the {} values",
+            values.len()
+        );
+        // SAFETY: every lane's row `r` satisfies `0 <= r < len / W` (checked above, NaN
+        // failing), so its truncation `k` reads `values[k * W + w]` with `w < W` in bounds;
+        // the CPU has AVX2 (see `splat`).
+        unsafe {
+            let first =
+                _mm256_mullo_epi32(_mm256_cvttps_epi32(rows.0), _mm256_set1_epi32(W as i32));
+            for (w, o) in out.iter_mut().enumerate() {
+                let index = _mm256_add_epi32(first, _mm256_set1_epi32(w as i32));
+                *o = F32x8(_mm256_i32gather_ps::<4>(values.as_ptr(), index));
+            }
+        }
     }
 }
 

@@ -13,6 +13,10 @@
 //! code is generic over [`Arith`], which `Lanes` implements, so one generated body
 //! evaluates a basis or a product for `N` directions at once.
 //!
+//! [`LaneMath`] is the same arithmetic in registers for kernels whose every step is a lane
+//! operation (the CPU backend's accumulate kernel): [`Lanes`] under [`Portable`], an AVX
+//! register under [`crate::avx2::Avx2`], one instruction per operation.
+//!
 //! No operation fuses a multiply and an add: a lane computes exactly what the scalar code
 //! computes, operation for operation, so decisions taken in lanes (a cap inside another, a
 //! sphere culled) match the scalar path bit for bit.
@@ -139,6 +143,129 @@ impl<const N: usize> LaneBasis<N> for Portable {
         out: &mut [Lanes<N>; COEFFS],
     ) {
         crate::product::product_generated(a, b, out)
+    }
+}
+
+/// Lane arithmetic in registers, for kernels whose every step runs on lanes (the CPU
+/// backend's accumulate kernel): [`Portable`] computes on [`Lanes`] (LLVM's vectoriser turns
+/// the loops into vector code where it can), [`crate::avx2::Avx2`] on AVX registers, one
+/// instruction per operation (measured: `Lanes` loops of a long kernel came out as 128-bit
+/// halves with shuffles and spills). Every operation is the scalar one per lane (no fused
+/// multiply-add; `min`, `max` as [`f32::min`], [`f32::max`], NaN included; compares false
+/// on NaN), so lanes take the scalar path's decisions bit for bit.
+pub trait LaneMath<const N: usize>: LaneBasis<N> {
+    /// `N` lanes of `f32` in registers.
+    type V: Copy
+        + Add<Output = Self::V>
+        + Sub<Output = Self::V>
+        + Mul<Output = Self::V>
+        + Div<Output = Self::V>
+        + Neg<Output = Self::V>
+        + AddAssign
+        + SubAssign
+        + MulAssign;
+
+    /// Every lane `v`.
+    fn splat(self, v: f32) -> Self::V;
+    /// From memory.
+    fn load(self, lanes: Lanes<N>) -> Self::V;
+    /// To memory.
+    fn store(self, v: Self::V) -> Lanes<N>;
+    /// Square roots.
+    fn sqrt(self, v: Self::V) -> Self::V;
+    /// Lane-wise [`f32::min`].
+    fn min(self, a: Self::V, b: Self::V) -> Self::V;
+    /// Lane-wise [`f32::max`].
+    fn max(self, a: Self::V, b: Self::V) -> Self::V;
+    /// Bit `k` set where `a < b` in lane `k`.
+    fn lt(self, a: Self::V, b: Self::V) -> u64;
+    /// Bit `k` set where `a <= b` in lane `k`.
+    fn le(self, a: Self::V, b: Self::V) -> u64;
+    /// `a` in the lanes whose bit is set in `bits`, else `b`.
+    fn select(self, bits: u64, a: Self::V, b: Self::V) -> Self::V;
+    /// Rounded toward zero to an integer value.
+    fn trunc(self, v: Self::V) -> Self::V;
+    /// Lane `k` of `out[w]` is `values[rows[k] * W + w]`: row `rows[k]` of a table of rows of
+    /// `W` values, a different row per lane (`rows` whole numbers in `[0, 2^24)`). Panics when
+    /// a row is past the end of `values`.
+    fn gather_rows<const W: usize>(self, values: &[f32], rows: Self::V, out: &mut [Self::V; W]);
+
+    /// [`Lanes::atan2_first_quadrant`] in registers, operation for operation.
+    #[inline(always)]
+    fn atan2_first_quadrant(self, y: Self::V, x: Self::V) -> Self::V {
+        let (small, large) = (self.min(y, x), self.max(y, x));
+        let swapped = self.lt(x, y);
+        let t = small / self.max(large, self.splat(f32::MIN_POSITIVE));
+        let high = self.lt(self.splat(0.414_213_57), t);
+        let r = self.select(high, (small - large) / (small + large), t);
+        let z = r * r;
+        let poly = (((self.splat(8.053_744_5e-2) * z - self.splat(1.387_768_6e-1)) * z
+            + self.splat(1.997_771_1e-1))
+            * z
+            - self.splat(3.333_295e-1))
+            * z
+            * r
+            + r;
+        let angle = self.select(high, self.splat(std::f32::consts::FRAC_PI_4) + poly, poly);
+        self.select(
+            swapped,
+            self.splat(std::f32::consts::FRAC_PI_2) - angle,
+            angle,
+        )
+    }
+}
+
+impl<const N: usize> LaneMath<N> for Portable {
+    type V = Lanes<N>;
+
+    #[inline(always)]
+    fn splat(self, v: f32) -> Lanes<N> {
+        Lanes::splat(v)
+    }
+    #[inline(always)]
+    fn load(self, lanes: Lanes<N>) -> Lanes<N> {
+        lanes
+    }
+    #[inline(always)]
+    fn store(self, v: Lanes<N>) -> Lanes<N> {
+        v
+    }
+    #[inline(always)]
+    fn sqrt(self, v: Lanes<N>) -> Lanes<N> {
+        v.sqrt()
+    }
+    #[inline(always)]
+    fn min(self, a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+        a.min(b)
+    }
+    #[inline(always)]
+    fn max(self, a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+        a.max(b)
+    }
+    #[inline(always)]
+    fn lt(self, a: Lanes<N>, b: Lanes<N>) -> u64 {
+        a.lt(b).bits()
+    }
+    #[inline(always)]
+    fn le(self, a: Lanes<N>, b: Lanes<N>) -> u64 {
+        a.le(b).bits()
+    }
+    #[inline(always)]
+    fn select(self, bits: u64, a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+        Mask::from_fn(|k| bits >> k & 1 != 0).select(a, b)
+    }
+    #[inline(always)]
+    fn trunc(self, v: Lanes<N>) -> Lanes<N> {
+        Lanes(v.0.map(f32::trunc))
+    }
+    #[inline(always)]
+    fn gather_rows<const W: usize>(self, values: &[f32], rows: Lanes<N>, out: &mut [Lanes<N>; W]) {
+        for (k, &row) in rows.0.iter().enumerate() {
+            let row = &values[row as usize * W..][..W];
+            for (o, v) in out.iter_mut().zip(row) {
+                o.0[k] = *v;
+            }
+        }
     }
 }
 

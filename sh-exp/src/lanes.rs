@@ -1,235 +1,361 @@
-//! The per-receiver step of SHEXP in SIMD lanes (issue 19): what [`crate::spheres`] does for
-//! one receiver, with the work spread over lanes of caps instead of done one cap at a time.
+//! The per-receiver step of SHEXP for `N` receivers at once (issue 19): what
+//! [`crate::spheres`] does for one receiver, with lane `l` of every vector standing for
+//! receiver `l`. One sphere seen from `N` neighbouring receivers is `N` caps ([`CapLanes`]);
+//! the kernel walks the blockers once for the group, and every step is a vector operation over
+//! the group.
 //!
-//! - [`LaneCapList`] is [`CapList`] stored as structure of arrays. Offering a cap tests it
-//!   against `N` listed caps per instruction for the two cheap outcomes (apart, or one inside
-//!   the other); only the listed caps a test does not rule out go through the scalar
-//!   [`absorb`], in list order. The lanes compute the scalar tests operation for operation,
-//!   so the list comes out bit for bit as [`CapList`]'s (a test holds them to that).
-//! - [`LogBatch`] adds the logs of caps `N` at a time: the half-angle by
-//!   [`Lanes::atan2_first_quadrant`], the table's own lookup per lane, the basis by
-//!   the generated code through a [`LaneBasis`] (AVX registers in the CPU backend's AVX2
-//!   kernel), and the sums kept per lane until the
-//!   receiver is done. Sums in another order than the scalar path's: the log agrees to f32
-//!   rounding, not bit for bit.
+//! - [`ReceiverLists`] holds the `N` receivers' overlap lists ([`CapList`]) slot by slot: slot
+//!   `j` of every list is one vector, so offering a sphere tests it against slot `j` of all
+//!   `N` lists per instruction. Only the lanes a test does not rule out (apart, or one cap
+//!   inside the other) go through the scalar [`absorb`], and a lane stops at the first slot
+//!   that absorbs its cap, as the scalar loop does. The lanes compute the scalar tests
+//!   operation for operation, so every list comes out bit for bit as [`CapList`]'s (a test
+//!   holds them to that); a list that absorbed a cap is settled by [`CapList::settle`] itself.
+//! - [`LogSums`] adds the caps' logs: the half-angle by [`Lanes::atan2_first_quadrant`], the
+//!   table's interpolation per lane, the basis by the generated code through a [`LaneBasis`]
+//!   (AVX registers in the CPU backend's AVX2 kernel), and one running sum per receiver and
+//!   coefficient, so no horizontal sum is needed. Sums in another order than the scalar
+//!   path's: the log agrees to f32 rounding, not bit for bit.
+//!
+//! Why receivers in lanes and not caps: a receiver of the 1M-vertex plane sees 8 caps, most
+//! receivers of a character fewer than 16, and lanes over one receiver's caps ran half empty
+//! and paid a horizontal sum per coefficient and receiver (23 ns per pair there). Neighbouring
+//! receivers see the same blockers, so their lanes are nearly all busy.
 //!
 //! The callers compile these per instruction set ([`sh_core::lanes::Isa`]) by inlining them
 //! into `#[target_feature]` functions; everything here is `#[inline(always)]` for that.
 
-use sh_core::lanes::{LaneBasis, Lanes};
+use sh_core::lanes::{LaneMath, Lanes};
 use sh_core::zonal::ZONAL_TO_FULL;
 
 use crate::overlap::{absorb, Cap, CapList, MERGE_SLOTS};
-use crate::tables::SphereLogTable;
+use crate::tables::{SphereLogTable, THETA_INTERVALS};
 
-/// [`CapList`] as structure of arrays (see the module docs).
-pub struct LaneCapList {
-    axis: [[f32; MERGE_SLOTS]; 3],
-    cos: [f32; MERGE_SLOTS],
-    sin: [f32; MERGE_SLOTS],
-    len: usize,
-    absorbed: bool,
+/// `N` caps: lane `l` is one blocker seen from receiver `l`, in registers `V`
+/// ([`LaneMath::V`]) or in memory ([`Lanes`]).
+#[derive(Clone, Copy, Debug)]
+pub struct CapLanes<V> {
+    /// Unit axes.
+    pub axis: [V; 3],
+    /// `cos` of the half-angles.
+    pub cos: V,
+    /// `sin` of the half-angles.
+    pub sin: V,
 }
 
-impl Default for LaneCapList {
-    fn default() -> Self {
-        Self {
-            axis: [[0.0; MERGE_SLOTS]; 3],
-            cos: [0.0; MERGE_SLOTS],
-            sin: [0.0; MERGE_SLOTS],
-            len: 0,
-            absorbed: false,
-        }
+/// [`Cap::of_sphere`] in every lane, operation for operation: the caps of spheres of `radius`
+/// whose centers are `offset` (at length `dist`) from the receivers.
+#[inline(always)]
+pub fn sphere_caps<const N: usize, M: LaneMath<N>>(
+    m: M,
+    offset: [M::V; 3],
+    dist: M::V,
+    radius: M::V,
+) -> CapLanes<M::V> {
+    let one = m.splat(1.0);
+    let inv = one / dist;
+    let sin = m.min(radius * inv, one);
+    let cos = m.sqrt(m.max((one - sin) * (one + sin), m.splat(0.0)));
+    CapLanes {
+        axis: [offset[0] * inv, offset[1] * inv, offset[2] * inv],
+        cos,
+        sin,
     }
 }
 
-impl LaneCapList {
-    fn get(&self, j: usize) -> Cap<f32> {
-        Cap {
-            axis: [self.axis[0][j], self.axis[1][j], self.axis[2][j]],
-            cos: self.cos[j],
-            sin: self.sin[j],
-        }
+/// `caps` in memory.
+#[inline(always)]
+fn stored<const N: usize, M: LaneMath<N>>(m: M, caps: &CapLanes<M::V>) -> CapLanes<Lanes<N>> {
+    CapLanes {
+        axis: caps.axis.map(|a| m.store(a)),
+        cos: m.store(caps.cos),
+        sin: m.store(caps.sin),
     }
+}
 
-    fn set(&mut self, j: usize, cap: Cap<f32>) {
-        for (k, a) in cap.axis.iter().enumerate() {
-            self.axis[k][j] = *a;
-        }
-        self.cos[j] = cap.cos;
-        self.sin[j] = cap.sin;
-    }
-
-    /// As [`CapList::offer`]: `false` when the list is full and the caller adds the cap.
+impl<const N: usize> CapLanes<Lanes<N>> {
+    /// To registers.
     #[inline(always)]
-    pub fn offer<const N: usize>(&mut self, cap: Cap<f32>, code: f32) -> bool {
-        const { assert!(MERGE_SLOTS.is_multiple_of(N)) };
-        #[inline(always)]
-        fn load<const N: usize>(row: &[f32; MERGE_SLOTS], at: usize) -> Lanes<N> {
-            let mut v = Lanes([0.0; N]);
-            v.0.copy_from_slice(&row[at..at + N]);
-            v
+    pub fn load<M: LaneMath<N>>(&self, m: M) -> CapLanes<M::V> {
+        CapLanes {
+            axis: self.axis.map(|a| m.load(a)),
+            cos: m.load(self.cos),
+            sin: m.load(self.sin),
         }
-        let splat = Lanes::<N>::splat;
-        let mut at = 0;
-        while at < self.len {
-            // The scalar tests of `absorb`, in its order of operations.
-            let dot = load(&self.axis[0], at) * splat(cap.axis[0])
-                + load(&self.axis[1], at) * splat(cap.axis[1])
-                + load(&self.axis[2], at) * splat(cap.axis[2]);
-            let cos_sep = dot.max(splat(-1.0)).min(splat(1.0));
-            let cos_cos = load(&self.cos, at) * splat(cap.cos);
-            let sin_sin = load(&self.sin, at) * splat(cap.sin);
-            let inside = cos_sep.ge(cos_cos + sin_sin);
-            // Not `gt`: a NaN must fall through to `absorb` as it does in the scalar loop.
-            let near = !cos_sep.le(cos_cos - sin_sin);
-            let candidates = if code > 0.0 { inside.or(near) } else { inside };
-            let live = self.len - at;
-            let mut bits = candidates.bits();
-            if live < N {
-                bits &= (1 << live) - 1;
+    }
+
+    /// Lane `l`'s cap.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> Cap<f32> {
+        Cap {
+            axis: [self.axis[0].0[l], self.axis[1].0[l], self.axis[2].0[l]],
+            cos: self.cos.0[l],
+            sin: self.sin.0[l],
+        }
+    }
+
+    /// Sets lane `l` to `cap`.
+    #[inline(always)]
+    pub fn set_lane(&mut self, l: usize, cap: Cap<f32>) {
+        for (a, v) in self.axis.iter_mut().zip(cap.axis) {
+            a.0[l] = v;
+        }
+        self.cos.0[l] = cap.cos;
+        self.sin.0[l] = cap.sin;
+    }
+}
+
+/// The overlap lists of `N` receivers, slot-major (see the module docs).
+pub struct ReceiverLists<const N: usize> {
+    slots: [CapLanes<Lanes<N>>; MERGE_SLOTS],
+    /// Bit `l` of `filled[j]`: receiver `l` lists a cap in slot `j`.
+    filled: [u64; MERGE_SLOTS],
+    len: [usize; N],
+    /// The longest list's length: slots past it are empty in every lane.
+    longest: usize,
+    /// Bit `l`: receiver `l`'s list absorbed a cap (without that, settling changes nothing).
+    absorbed: u64,
+}
+
+impl<const N: usize> Default for ReceiverLists<N> {
+    fn default() -> Self {
+        let empty = CapLanes {
+            axis: [Lanes::splat(0.0); 3],
+            cos: Lanes::splat(1.0),
+            sin: Lanes::splat(0.0),
+        };
+        Self {
+            slots: [empty; MERGE_SLOTS],
+            filled: [0; MERGE_SLOTS],
+            len: [0; N],
+            longest: 0,
+            absorbed: 0,
+        }
+    }
+}
+
+impl<const N: usize> ReceiverLists<N> {
+    /// Empties every list (the slots' old values stay, unread, for the next group).
+    #[inline(always)]
+    pub fn clear(&mut self) {
+        self.filled[..self.longest].fill(0);
+        self.len = [0; N];
+        self.longest = 0;
+        self.absorbed = 0;
+    }
+
+    /// Offers lane `l` of `caps` to receiver `l`'s list for every bit `l` of `lanes`, as
+    /// [`CapList::offer`] (`code` from [`crate::overlap::Overlap::code`], at least 0). Returns
+    /// the lanes whose list was full: their caller adds those caps' logs itself.
+    #[inline(always)]
+    pub fn offer<M: LaneMath<N>>(
+        &mut self,
+        m: M,
+        caps: &CapLanes<M::V>,
+        lanes: u64,
+        code: f32,
+    ) -> u64 {
+        const { assert!(N <= 64) };
+        let mut offering = lanes;
+        let mut stored_caps: Option<CapLanes<Lanes<N>>> = None;
+        for j in 0..self.longest {
+            let live = offering & self.filled[j];
+            if live == 0 {
+                continue;
             }
+            let held = self.slots[j].load(m);
+            // The scalar tests of `absorb`, in its order of operations.
+            let dot = held.axis[0] * caps.axis[0]
+                + held.axis[1] * caps.axis[1]
+                + held.axis[2] * caps.axis[2];
+            let cos_sep = m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0));
+            let cos_cos = held.cos * caps.cos;
+            let sin_sin = held.sin * caps.sin;
+            let inside = m.le(cos_cos + sin_sin, cos_sep);
+            // Not `lt` reversed: a NaN must fall through to `absorb` as it does in the
+            // scalar loop.
+            let near = !m.le(cos_sep, cos_cos - sin_sin);
+            let candidates = if code > 0.0 { inside | near } else { inside };
+            let mut bits = candidates & live;
             while bits != 0 {
-                let j = at + bits.trailing_zeros() as usize;
+                let l = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let mut held = [self.get(j)];
-                if absorb(&mut held, cap, code) {
-                    self.set(j, held[0]);
-                    self.absorbed = true;
-                    return true;
+                let mut one = [self.slots[j].lane(l)];
+                let cap = stored_caps.get_or_insert_with(|| stored(m, caps)).lane(l);
+                if absorb(&mut one, cap, code) {
+                    self.slots[j].set_lane(l, one[0]);
+                    self.absorbed |= 1 << l;
+                    offering &= !(1 << l);
                 }
             }
-            at += N;
-        }
-        if self.len == MERGE_SLOTS {
-            return false;
-        }
-        self.set(self.len, cap);
-        self.len += 1;
-        true
-    }
-
-    /// Queues the log of every cap of the settled list (see [`CapList::settle`]) in `batch`.
-    #[inline(always)]
-    pub fn add_settled<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>(
-        &self,
-        code: f32,
-        table: &SphereLogTable<f32>,
-        batch: &mut LogBatch<N, ORDER, COEFFS, M>,
-    ) {
-        if !self.absorbed {
-            // Settling would change nothing (see `CapList`).
-            for j in 0..self.len {
-                batch.push(table, self.get(j));
+            if offering == 0 {
+                return 0;
             }
-            return;
         }
-        for cap in self.settled(code).caps() {
-            batch.push(table, *cap);
+        // Appends: one blend where every offering list has the same length (neighbouring
+        // receivers usually do), else lane by lane.
+        let j = self.len[offering.trailing_zeros() as usize];
+        let same = self.filled[j.min(MERGE_SLOTS - 1)] & offering == 0
+            && (j == 0 || self.filled[j - 1] & offering == offering);
+        if same {
+            // (A full list fails `same`: its slot `MERGE_SLOTS - 1` is filled.)
+            let held = self.slots[j].load(m);
+            let take = |new, old| m.select(offering, new, old);
+            let merged = CapLanes {
+                axis: [
+                    take(caps.axis[0], held.axis[0]),
+                    take(caps.axis[1], held.axis[1]),
+                    take(caps.axis[2], held.axis[2]),
+                ],
+                cos: take(caps.cos, held.cos),
+                sin: take(caps.sin, held.sin),
+            };
+            self.slots[j] = stored(m, &merged);
+            self.filled[j] |= offering;
+            for (l, len) in self.len.iter_mut().enumerate() {
+                *len += (offering >> l & 1) as usize;
+            }
+            self.longest = self.longest.max(j + 1);
+            return 0;
         }
+        let caps = stored_caps.unwrap_or_else(|| stored(m, caps));
+        let mut full = 0;
+        while offering != 0 {
+            let l = offering.trailing_zeros() as usize;
+            offering &= offering - 1;
+            let j = self.len[l];
+            if j == MERGE_SLOTS {
+                full |= 1 << l;
+                continue;
+            }
+            self.slots[j].set_lane(l, caps.lane(l));
+            self.filled[j] |= 1 << l;
+            self.len[l] = j + 1;
+            self.longest = self.longest.max(j + 1);
+        }
+        full
     }
 
-    /// The list as a [`CapList`], settled (see [`CapList::settle`]).
-    pub fn settled(&self, code: f32) -> CapList<f32> {
+    /// Receiver `l`'s list as a [`CapList`] (unsettled).
+    pub fn list(&self, l: usize) -> CapList<f32> {
         let mut list = CapList::default();
-        for j in 0..self.len {
-            list.push(self.get(j));
+        for slot in &self.slots[..self.len[l]] {
+            list.push(slot.lane(l));
         }
-        list.absorbed = self.absorbed;
-        list.settle(code);
+        list.absorbed = self.absorbed >> l & 1 != 0;
         list
     }
+
+    /// Settles every list that absorbed a cap (see [`CapList::settle`]), lane by lane.
+    #[inline(always)]
+    pub fn settle(&mut self, code: f32) {
+        let mut lanes = self.absorbed;
+        while lanes != 0 {
+            let l = lanes.trailing_zeros() as usize;
+            lanes &= lanes - 1;
+            let mut list = self.list(l);
+            list.settle(code);
+            let caps = list.caps();
+            for (slot, cap) in self.slots.iter_mut().zip(caps) {
+                slot.set_lane(l, *cap);
+            }
+            for filled in &mut self.filled[caps.len()..self.len[l]] {
+                *filled &= !(1 << l);
+            }
+            self.len[l] = caps.len();
+        }
+        self.absorbed = 0;
+    }
+
+    /// Adds the log of every listed cap into `sums` (settle first).
+    #[inline(always)]
+    pub fn add_logs<const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>(
+        &self,
+        table: &SphereLogTable<f32>,
+        sums: &mut LogSums<N, ORDER, COEFFS, M>,
+    ) {
+        for (slot, &filled) in self.slots[..self.longest].iter().zip(&self.filled) {
+            if filled != 0 {
+                let caps = slot.load(sums.math);
+                sums.add(table, &caps, filled);
+            }
+        }
+    }
 }
 
-/// Caps waiting for their logs, and the per-lane sums of the logs added so far (see the
-/// module docs). `ORDER` in `2..=8` and `COEFFS = ORDER * ORDER` (stable Rust cannot size an
-/// array by `ORDER * ORDER`; [`LogBatch::new`] checks it).
-pub struct LogBatch<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>> {
+/// The log sums of `N` receivers (see the module docs). `ORDER` in `2..=8` and
+/// `COEFFS = ORDER * ORDER` (stable Rust cannot size an array by `ORDER * ORDER`;
+/// [`LogSums::new`] checks it).
+pub struct LogSums<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>> {
     math: M,
-    axis: [[f32; N]; 3],
-    cos: [f32; N],
-    sin: [f32; N],
-    len: usize,
-    sums: [Lanes<N>; COEFFS],
+    sums: [M::V; COEFFS],
 }
 
-impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneBasis<N>>
-    LogBatch<N, ORDER, COEFFS, M>
+impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
+    LogSums<N, ORDER, COEFFS, M>
 {
-    /// An empty batch whose bases `math` evaluates.
+    /// Zero sums whose lanes `math` computes.
     #[inline(always)]
     pub fn new(math: M) -> Self {
         assert!(COEFFS == ORDER * ORDER && (2..=8).contains(&ORDER));
         Self {
             math,
-            axis: [[0.0; N]; 3],
-            cos: [1.0; N],
-            sin: [0.0; N],
-            len: 0,
-            sums: [Lanes::splat(0.0); COEFFS],
+            sums: [math.splat(0.0); COEFFS],
         }
     }
 
-    /// Queues the log of `cap`; a full batch of `N` is added at once.
+    /// Adds `value` to the DC of the receivers of `lanes` (the log of total occlusion).
     #[inline(always)]
-    pub fn push(&mut self, table: &SphereLogTable<f32>, cap: Cap<f32>) {
-        let k = self.len;
-        for (a, v) in self.axis.iter_mut().zip(cap.axis) {
-            a[k] = v;
-        }
-        self.cos[k] = cap.cos;
-        self.sin[k] = cap.sin;
-        self.len += 1;
-        if self.len == N {
-            self.flush(table);
-        }
+    pub fn add_dc(&mut self, value: f32, lanes: u64) {
+        let m = self.math;
+        self.sums[0] += m.select(lanes, m.splat(value), m.splat(0.0));
     }
 
-    /// Adds the queued caps' logs into the sums.
+    /// Adds to receiver `l` the log of lane `l` of `caps`, for every bit `l` of `lanes`.
     #[inline(always)]
-    fn flush(&mut self, table: &SphereLogTable<f32>) {
-        if self.len == 0 {
-            return;
-        }
-        // Lanes past the queued caps hold a valid, weightless cap (their zonal values are
-        // zeroed below), so no NaN enters a sum.
-        for k in self.len..N {
-            self.axis[0][k] = 0.0;
-            self.axis[1][k] = 0.0;
-            self.axis[2][k] = 1.0;
-            self.cos[k] = 1.0;
-            self.sin[k] = 0.0;
-        }
-        let theta = Lanes::<N>::atan2_first_quadrant(Lanes(self.sin), Lanes(self.cos));
-        // The table's own lookup per lane (a gather: the rows differ per cap).
-        let mut zonal = [Lanes::<N>::splat(0.0); 8];
-        let mut row = [0.0f32; 8];
-        for lane in 0..self.len {
-            table.lookup(theta.0[lane], &mut row[..ORDER]);
-            for l in 0..ORDER {
-                zonal[l].0[lane] = row[l];
-            }
-        }
+    pub fn add(&mut self, table: &SphereLogTable<f32>, caps: &CapLanes<M::V>, lanes: u64) {
+        assert_eq!(table.order, ORDER, "a sphere table of another order");
+        let m = self.math;
+        let (zero, one) = (m.splat(0.0), m.splat(1.0));
+        // Lanes not added hold a valid, weightless cap, so no NaN can enter a sum.
+        let keep = |v, empty| m.select(lanes, v, empty);
+        let axis = [
+            keep(caps.axis[0], zero),
+            keep(caps.axis[1], zero),
+            keep(caps.axis[2], one),
+        ];
+        let theta = m.atan2_first_quadrant(keep(caps.sin, zero), keep(caps.cos, one));
+        // `SphereLogTable::lookup` in every lane: the rows below and above, interpolated.
+        let intervals = THETA_INTERVALS as f32;
+        let x = m.min(
+            m.max(
+                theta * m.splat(intervals / std::f32::consts::FRAC_PI_2),
+                zero,
+            ),
+            m.splat(intervals),
+        );
+        let below = m.min(m.trunc(x), m.splat(intervals - 1.0));
+        let t = x - below;
+        let (mut lo, mut hi) = ([zero; ORDER], [zero; ORDER]);
+        m.gather_rows(&table.values, below, &mut lo);
+        m.gather_rows(&table.values, below + one, &mut hi);
         let mut basis = [Lanes::<N>::splat(0.0); COEFFS];
-        let [ax, ay, az] = self.axis.map(Lanes);
-        self.math.eval(ax, ay, az, &mut basis);
-        for l in 0..ORDER {
-            let weight = zonal[l] * Lanes::splat(ZONAL_TO_FULL[l] as f32);
-            let band = l * l..(l + 1) * (l + 1);
-            for (sum, b) in self.sums[band.clone()].iter_mut().zip(&basis[band]) {
-                *sum += weight * *b;
+        let [ax, ay, az] = axis.map(|a| m.store(a));
+        m.eval(ax, ay, az, &mut basis);
+        for band in 0..ORDER {
+            let zonal = lo[band] + t * (hi[band] - lo[band]);
+            let weight = keep(zonal * m.splat(ZONAL_TO_FULL[band] as f32), zero);
+            let range = band * band..(band + 1) * (band + 1);
+            for (sum, b) in self.sums[range.clone()].iter_mut().zip(&basis[range]) {
+                *sum += weight * m.load(*b);
             }
         }
-        self.len = 0;
     }
 
-    /// Adds every queued log and the per-lane sums into `out[..ORDER * ORDER]`.
+    /// The sums in memory: lane `l` of coefficient `i` is receiver `l`'s log coefficient `i`.
     #[inline(always)]
-    pub fn finish(&mut self, table: &SphereLogTable<f32>, out: &mut [f32]) {
-        self.flush(table);
-        for (o, s) in out[..COEFFS].iter_mut().zip(&self.sums) {
-            *o += s.sum();
-        }
+    pub fn lanes(&self) -> [Lanes<N>; COEFFS] {
+        self.sums.map(|s| self.math.store(s))
     }
 }
 
@@ -252,81 +378,158 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_lane_list_takes_the_scalar_lists_decisions_bit_for_bit() {
-        let mut rng = SplitMix64::new(19);
-        for case in 0..400 {
-            let code = [0.0f32, 0.1, 0.5][case % 3];
-            let spread = [0.05, 0.3, 2.0][case % 5 % 3];
-            let count = 1 + case % 48;
-            let (mut scalar, mut lanes8, mut lanes16) = (
-                CapList::default(),
-                LaneCapList::default(),
-                LaneCapList::default(),
-            );
-            for _ in 0..count {
-                let cap = random_cap(&mut rng, spread);
-                let taken = scalar.offer(cap, code);
-                assert_eq!(lanes8.offer::<8>(cap, code), taken, "case {case}");
-                assert_eq!(lanes16.offer::<16>(cap, code), taken, "case {case}");
+    fn caps_of<const N: usize>(rng: &mut SplitMix64, spread: f64) -> CapLanes<Lanes<N>> {
+        let mut caps = CapLanes {
+            axis: [Lanes::splat(0.0); 3],
+            cos: Lanes::splat(1.0),
+            sin: Lanes::splat(0.0),
+        };
+        for l in 0..N {
+            caps.set_lane(l, random_cap(rng, spread));
+        }
+        caps
+    }
+
+    /// `N` receivers offered `count` caps each (lane `l` offered only where `offered` says),
+    /// against `N` scalar lists offered the same: every answer and list bit for bit, before
+    /// and after settling.
+    fn lists_match<const N: usize, M: LaneMath<N>>(m: M, rng: &mut SplitMix64, case: usize) {
+        let code = [0.0f32, 0.1, 0.5][case % 3];
+        let spread = [0.05, 0.3, 2.0][case % 5 % 3];
+        let count = 1 + case % 48;
+        let mut scalar: Vec<CapList<f32>> = (0..N).map(|_| CapList::default()).collect();
+        let mut lanes = ReceiverLists::<N>::default();
+        // A used set first: clearing must forget it.
+        lanes.offer(m, &caps_of::<N>(rng, spread).load(m), (1 << N) - 1, code);
+        lanes.clear();
+        for _ in 0..count {
+            let caps = caps_of::<N>(rng, spread);
+            // Every lane, or a random subset (lists of different lengths).
+            let offered = if case.is_multiple_of(2) {
+                (1u64 << N) - 1
+            } else {
+                rng.next_u64() & ((1u64 << N) - 1) | 1
+            };
+            let full = lanes.offer(m, &caps.load(m), offered, code);
+            for (l, list) in scalar.iter_mut().enumerate() {
+                if offered >> l & 1 != 0 {
+                    let taken = list.offer(caps.lane(l), code);
+                    assert_eq!(full >> l & 1 == 0, taken, "case {case}, lane {l}");
+                } else {
+                    assert_eq!(full >> l & 1, 0, "case {case}, lane {l} not offered");
+                }
             }
-            scalar.settle(code);
-            assert_eq!(lanes8.settled(code).caps(), scalar.caps(), "case {case}");
-            assert_eq!(lanes16.settled(code).caps(), scalar.caps(), "case {case}");
         }
-    }
-
-    fn batch_log<const N: usize, const ORDER: usize, const COEFFS: usize>(
-        math: impl LaneBasis<N>,
-        caps: &[Cap<f32>],
-    ) -> Vec<f32> {
-        let table = &f32::tables(ORDER).spheres;
-        let mut batch = LogBatch::<N, ORDER, COEFFS, _>::new(math);
-        for &cap in caps {
-            batch.push(table, cap);
+        for (l, list) in scalar.iter().enumerate() {
+            assert_eq!(
+                lanes.list(l).caps(),
+                list.caps(),
+                "case {case}, lane {l} offered"
+            );
         }
-        let mut out = vec![0.0; ORDER * ORDER];
-        batch.finish(table, &mut out);
-        out
+        lanes.settle(code);
+        for (l, list) in scalar.iter_mut().enumerate() {
+            list.settle(code);
+            assert_eq!(
+                lanes.list(l).caps(),
+                list.caps(),
+                "case {case}, lane {l} settled"
+            );
+        }
     }
 
     #[test]
-    fn batched_logs_match_the_scalar_sum_to_rounding() {
+    fn the_receiver_lists_take_the_scalar_lists_decisions_bit_for_bit() {
         #[cfg(target_arch = "x86_64")]
         let avx2 = sh_core::avx2::Avx2::detect()
-            .expect("this CPU has no AVX2: the AVX2 log batch cannot be compared");
+            .expect("this CPU has no AVX2: the AVX2 receiver lists cannot be compared");
+        let mut rng = SplitMix64::new(19);
+        for case in 0..300 {
+            lists_match::<8, _>(Portable, &mut rng, case);
+            lists_match::<16, _>(Portable, &mut rng, case);
+            #[cfg(target_arch = "x86_64")]
+            lists_match::<8, _>(avx2, &mut rng, case);
+        }
+    }
+
+    /// Receiver `l` gets `caps[l]` (lanes past a receiver's caps offered nothing).
+    fn lane_logs<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>(
+        m: M,
+        caps: &[Vec<Cap<f32>>],
+    ) -> Vec<Vec<f32>> {
+        let table = &f32::tables(ORDER).spheres;
+        let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m);
+        let longest = caps.iter().map(Vec::len).max().unwrap_or(0);
+        for k in 0..longest {
+            let mut lanes = CapLanes {
+                axis: [Lanes::splat(f32::NAN); 3],
+                cos: Lanes::splat(f32::NAN),
+                sin: Lanes::splat(f32::NAN),
+            };
+            let mut bits = 0;
+            for (l, list) in caps.iter().enumerate() {
+                if let Some(cap) = list.get(k) {
+                    lanes.set_lane(l, *cap);
+                    bits |= 1 << l;
+                }
+            }
+            sums.add(table, &lanes.load(m), bits);
+        }
+        sums.add_dc(table.inside_dc, 0b10);
+        let sums = sums.lanes();
+        (0..N)
+            .map(|l| sums.iter().map(|s| s.0[l]).collect())
+            .collect()
+    }
+
+    #[test]
+    fn lane_logs_match_the_scalar_sum_to_rounding() {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = sh_core::avx2::Avx2::detect()
+            .expect("this CPU has no AVX2: the AVX2 log sums cannot be compared");
         let mut rng = SplitMix64::new(20);
-        for count in [1, 3, 8, 9, 17, 40] {
-            let caps: Vec<Cap<f32>> = (0..count).map(|_| random_cap(&mut rng, 2.0)).collect();
-            let scalar = |order: usize| {
+        for case in 0..6 {
+            // Receivers with 0 .. 40 caps, NaN in every lane not offered.
+            let caps: Vec<Vec<Cap<f32>>> = (0..16)
+                .map(|l| {
+                    let count = (l * 7 + case * 5) % 41;
+                    (0..count).map(|_| random_cap(&mut rng, 2.0)).collect()
+                })
+                .collect();
+            let scalar = |order: usize, l: usize| {
                 let table = &f32::tables(order).spheres;
                 let mut out = vec![0.0f32; order * order];
-                for c in &caps {
+                for c in &caps[l] {
                     crate::spheres::add_cap_log(order, table, c.axis, c.half_angle(), &mut out);
+                }
+                if l == 1 {
+                    out[0] += table.inside_dc;
                 }
                 out
             };
-            let check = |order: usize, got: Vec<f32>| {
-                let want = scalar(order);
-                let size = want.iter().map(|v| v.abs()).fold(1.0f32, f32::max);
-                for (g, w) in got.iter().zip(&want) {
-                    assert!(
-                        (g - w).abs() <= 1e-5 * size,
-                        "order {order}, {count} caps: {g} vs {w}"
-                    );
+            let check = |order: usize, got: Vec<Vec<f32>>| {
+                for (l, got) in got.iter().enumerate() {
+                    let want = scalar(order, l);
+                    let size = want.iter().map(|v| v.abs()).fold(1.0f32, f32::max);
+                    for (g, w) in got.iter().zip(&want) {
+                        assert!(
+                            (g - w).abs() <= 1e-5 * size,
+                            "order {order}, receiver {l}: {g} vs {w}"
+                        );
+                    }
                 }
             };
-            check(2, batch_log::<8, 2, 4>(Portable, &caps));
-            check(4, batch_log::<8, 4, 16>(Portable, &caps));
-            check(4, batch_log::<16, 4, 16>(Portable, &caps));
-            check(6, batch_log::<8, 6, 36>(Portable, &caps));
-            check(8, batch_log::<16, 8, 64>(Portable, &caps));
+            check(2, lane_logs::<8, 2, 4, _>(Portable, &caps[..8]));
+            check(4, lane_logs::<8, 4, 16, _>(Portable, &caps[..8]));
+            check(4, lane_logs::<16, 4, 16, _>(Portable, &caps));
+            check(6, lane_logs::<8, 6, 36, _>(Portable, &caps[..8]));
+            check(8, lane_logs::<16, 8, 64, _>(Portable, &caps));
             #[cfg(target_arch = "x86_64")]
             {
-                check(2, batch_log::<8, 2, 4>(avx2, &caps));
-                check(4, batch_log::<8, 4, 16>(avx2, &caps));
-                check(6, batch_log::<8, 6, 36>(avx2, &caps));
-                check(8, batch_log::<8, 8, 64>(avx2, &caps));
+                check(2, lane_logs::<8, 2, 4, _>(avx2, &caps[..8]));
+                check(4, lane_logs::<8, 4, 16, _>(avx2, &caps[..8]));
+                check(6, lane_logs::<8, 6, 36, _>(avx2, &caps[..8]));
+                check(8, lane_logs::<8, 8, 64, _>(avx2, &caps[..8]));
             }
         }
     }

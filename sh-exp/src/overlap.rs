@@ -153,7 +153,7 @@ impl<T: Real> CapList<T> {
         true
     }
 
-    /// Appends `cap` without testing it (a list copied from [`crate::lanes::LaneCapList`]).
+    /// Appends `cap` without testing it (a list copied from [`crate::lanes::ReceiverLists`]).
     pub(crate) fn push(&mut self, cap: Cap<T>) {
         self.caps[self.len] = cap;
         self.len += 1;

@@ -1,0 +1,105 @@
+//! The lane arithmetic ([`LaneMath`]): every operation of the AVX2 registers lane for lane the
+//! scalar one, bit for bit, NaNs and signed zeros included (the kernels' decisions rest on it).
+
+use sh_core::lanes::{LaneMath, Lanes, Portable};
+
+/// Values that tell the operations apart: signed zeros, NaN, infinities, tiny and ordinary.
+const SPECIAL: [f32; 12] = [
+    0.0,
+    -0.0,
+    f32::NAN,
+    f32::INFINITY,
+    f32::NEG_INFINITY,
+    1.0,
+    -1.0,
+    f32::MIN_POSITIVE,
+    2.5,
+    -3.75,
+    0.414_213_57,
+    1e-30,
+];
+
+/// Every pair of special values, 8 lanes at a time, through `m` and through scalars.
+fn check<M: LaneMath<8>>(m: M) {
+    let bits = |v: Lanes<8>| v.0.map(f32::to_bits);
+    let pairs: Vec<(f32, f32)> = SPECIAL
+        .iter()
+        .flat_map(|&a| SPECIAL.iter().map(move |&b| (a, b)))
+        .collect();
+    for chunk in pairs.chunks(8) {
+        let a = Lanes::<8>::from_fn(|k| chunk.get(k).map_or(0.5, |p| p.0));
+        let b = Lanes::<8>::from_fn(|k| chunk.get(k).map_or(-0.5, |p| p.1));
+        let (va, vb) = (m.load(a), m.load(b));
+        let lane = |f: fn(f32, f32) -> f32| Lanes::<8>::from_fn(|k| f(a.0[k], b.0[k]));
+        assert_eq!(bits(m.store(va + vb)), bits(lane(|x, y| x + y)));
+        assert_eq!(bits(m.store(va - vb)), bits(lane(|x, y| x - y)));
+        assert_eq!(bits(m.store(va * vb)), bits(lane(|x, y| x * y)));
+        assert_eq!(bits(m.store(va / vb)), bits(lane(|x, y| x / y)));
+        assert_eq!(bits(m.store(-va)), bits(lane(|x, _| -x)));
+        assert_eq!(
+            bits(m.store(m.min(va, vb))),
+            bits(lane(f32::min)),
+            "min {a:?} {b:?}"
+        );
+        assert_eq!(
+            bits(m.store(m.max(va, vb))),
+            bits(lane(f32::max)),
+            "max {a:?} {b:?}"
+        );
+        assert_eq!(bits(m.store(m.sqrt(va))), bits(lane(|x, _| x.sqrt())));
+        assert_eq!(bits(m.store(m.trunc(va))), bits(lane(|x, _| x.trunc())));
+        let mask = |f: fn(f32, f32) -> bool| {
+            (0..8).fold(0u64, |bits, k| bits | u64::from(f(a.0[k], b.0[k])) << k)
+        };
+        assert_eq!(m.lt(va, vb), mask(|x, y| x < y));
+        assert_eq!(m.le(va, vb), mask(|x, y| x <= y));
+        for select in [0u64, 0xFF, 0b1010_0110, 1] {
+            let want = Lanes::<8>::from_fn(|k| if select >> k & 1 != 0 { a.0[k] } else { b.0[k] });
+            assert_eq!(bits(m.store(m.select(select, va, vb))), bits(want));
+        }
+    }
+    // The quadrant arc tangent: as `Lanes` computes it.
+    let y = Lanes::<8>::from_fn(|k| [0.0, 0.1, 0.5, 1.0, 2.0, 1e-20, 0.3, 7.0][k]);
+    let x = Lanes::<8>::from_fn(|k| [1.0, 1.0, 0.4, 1.0, 0.0, 1.0, 0.3, 1e-3][k]);
+    assert_eq!(
+        bits(m.store(m.atan2_first_quadrant(m.load(y), m.load(x)))),
+        bits(Lanes::atan2_first_quadrant(y, x))
+    );
+    // Rows of a table of width 3.
+    let values: Vec<f32> = (0..30).map(|v| v as f32).collect();
+    let rows = Lanes::<8>::from_fn(|k| [0.0, 9.0, 3.0, 3.0, 5.0, 1.0, 8.0, 2.0][k]);
+    let mut out = [m.splat(0.0); 3];
+    m.gather_rows(&values, m.load(rows), &mut out);
+    for (w, o) in out.iter().enumerate() {
+        assert_eq!(m.store(*o), Lanes::from_fn(|k| 3.0 * rows.0[k] + w as f32));
+    }
+}
+
+#[test]
+fn portable_lanes_compute_what_scalars_compute() {
+    check(Portable);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn avx2_registers_compute_what_scalars_compute() {
+    let avx2 = sh_core::avx2::Avx2::detect().expect("this CPU has no AVX2: nothing to compare");
+    check(avx2);
+}
+
+/// A row past the table's end panics instead of reading out of bounds (the AVX2 gather
+/// reads memory unchecked).
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn a_row_past_the_table_panics() {
+    let avx2 = sh_core::avx2::Avx2::detect().expect("this CPU has no AVX2: nothing to compare");
+    let values = [0.0f32; 12];
+    for bad in [4.0, -1.0, f32::NAN, 1e9] {
+        let rows = Lanes::<8>::from_fn(|k| if k == 5 { bad } else { 1.0 });
+        let caught = std::panic::catch_unwind(|| {
+            let mut out = [avx2.splat(0.0); 3];
+            avx2.gather_rows(&values, avx2.load(rows), &mut out);
+        });
+        assert!(caught.is_err(), "row {bad} was read");
+    }
+}
