@@ -9,7 +9,7 @@ use kernel_contract::{
 };
 
 use crate::kernels::{self, Bound};
-use crate::raster::{draw, Frame};
+use crate::raster::{draw, Frame, Vertices};
 
 /// The CPU backend (rayon's global thread pool).
 #[derive(Debug)]
@@ -172,14 +172,16 @@ impl Backend for CpuBackend {
         }
         let indices: &[[u32; 3]] = bytemuck::cast_slice(&indices[..3 * triangles]);
         let limit = positions.len().min(colors.len());
-        if let Some(bad) = indices.iter().flatten().find(|&&i| i as usize >= limit) {
+        let beyond = |i: &u32| *i as usize >= limit;
+        if let Some(bad) = indices
+            .par_chunks(1 << 16)
+            .find_map_first(|chunk| chunk.iter().flatten().copied().find(beyond))
+        {
             return Err(BackendError::Bindings {
                 kernel: "raster",
                 reason: format!("index {bad} beyond the {limit} vertices"),
             });
         }
-        let clip = kernels::to_clip(&pass.view_projection, positions);
-        let rgb: Vec<[f32; 3]> = colors.par_iter().map(|c| [c[0], c[1], c[2]]).collect();
         if !matches!(pass.samples, 1 | kernel_contract::MSAA_SAMPLES) {
             return Err(BackendError::Bindings {
                 kernel: "raster",
@@ -204,7 +206,11 @@ impl Backend for CpuBackend {
                 pass.clear,
             )),
         };
-        draw(frame, &clip, &rgb, indices);
+        let vertices = Vertices::Transformed {
+            positions,
+            view_projection: &pass.view_projection,
+        };
+        draw(frame, vertices, colors, indices);
         let (color, coverage) = frame.resolve();
         Ok(Image {
             width: frame.width,

@@ -697,10 +697,3 @@ fn turn_transfer(
         });
 }
 
-/// Clip-space positions of `positions` (`w` ignored) under the column-major `m`.
-pub fn to_clip(m: &[f32; 16], positions: &[[f32; 4]]) -> Vec<[f32; 4]> {
-    positions
-        .par_iter()
-        .map(|p| transform(m, [p[0], p[1], p[2], 1.0]))
-        .collect()
-}

@@ -26,7 +26,7 @@
 use rayon::prelude::*;
 
 /// A framebuffer of linear RGB and depth, `samples` of each per pixel.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Frame {
     /// Pixels per row.
     pub width: usize,
@@ -40,6 +40,9 @@ pub struct Frame {
     pub depth: Vec<f32>,
     /// Whether a triangle wrote each sample.
     pub covered: Vec<bool>,
+    /// The last draw's snapped vertex positions, kept for the next (a fresh 24 MB per frame
+    /// of the 1M-vertex plane cost more in page faults than the projection).
+    screen: Vec<ScreenPoint>,
 }
 
 impl Frame {
@@ -53,6 +56,7 @@ impl Frame {
             color: vec![clear; n],
             depth: vec![1.0; n],
             covered: vec![false; n],
+            screen: Vec::new(),
         }
     }
 
@@ -140,6 +144,72 @@ fn clip_polygon(
 pub const SUBPIXEL_BITS: u32 = 8;
 const SUBPIXEL: f32 = (1 << SUBPIXEL_BITS) as f32;
 
+/// A draw's vertices, four floats each.
+#[derive(Clone, Copy, Debug)]
+pub enum Vertices<'a> {
+    /// Clip-space positions.
+    Clip(&'a [[f32; 4]]),
+    /// Positions (`w` ignored) under a column-major view-projection, applied per vertex as
+    /// a vertex shader does.
+    Transformed {
+        /// Positions `(x, y, z, _)`.
+        positions: &'a [[f32; 4]],
+        /// Column-major 4x4 matrix.
+        view_projection: &'a [f32; 16],
+    },
+}
+
+impl Vertices<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Vertices::Clip(clip) => clip.len(),
+            Vertices::Transformed { positions, .. } => positions.len(),
+        }
+    }
+
+    #[inline]
+    fn clip(&self, i: usize) -> [f32; 4] {
+        match self {
+            Vertices::Clip(clip) => clip[i],
+            Vertices::Transformed {
+                positions,
+                view_projection: m,
+            } => {
+                let p = positions[i];
+                std::array::from_fn(|r| m[r] * p[0] + m[4 + r] * p[1] + m[8 + r] * p[2] + m[12 + r])
+            }
+        }
+    }
+}
+
+/// A vertex colour: `[r, g, b]`, or `[r, g, b, _]` as the GPU buffers hold it.
+pub trait Rgb: Copy + Sync {
+    /// The colour's `[r, g, b]`.
+    fn rgb(self) -> [f32; 3];
+}
+
+impl Rgb for [f32; 3] {
+    fn rgb(self) -> [f32; 3] {
+        self
+    }
+}
+
+impl Rgb for [f32; 4] {
+    fn rgb(self) -> [f32; 3] {
+        [self[0], self[1], self[2]]
+    }
+}
+
+/// What binning needs of a vertex: its snapped position and whether it lies between the
+/// near and far planes ([`ScreenVertex`] without the attributes, which only the few
+/// triangles that hold a sample need).
+#[derive(Clone, Copy, Debug)]
+struct ScreenPoint {
+    x: i64,
+    y: i64,
+    unclipped: bool,
+}
+
 /// A vertex on screen: snapped position, `1/w`, depth and attributes over `w`, and whether
 /// it lies between the near and far planes (a triangle of three such needs no clipping).
 #[derive(Clone, Copy, Debug)]
@@ -196,11 +266,51 @@ fn project(v: ClipVertex, width: usize, height: usize) -> ScreenVertex {
     }
 }
 
-/// The triangle of three projected vertices, `None` when it has no area or touches no pixel.
+/// Whether some sample position (`offsets` from each pixel's corner, in grid units) lies in
+/// the box `[min_x, max_x] x [min_y, max_y]` (grid units, inclusive).
 #[inline]
-fn assemble(v: [ScreenVertex; 3], width: usize, height: usize) -> Option<ScreenTriangle> {
-    let x = v.map(|v| v.x);
-    let y = v.map(|v| v.y);
+fn box_holds_a_sample(min: [i64; 2], max: [i64; 2], offsets: &[[i64; 2]]) -> bool {
+    let step = 1i64 << SUBPIXEL_BITS;
+    // Some `k step + o` in `[lo, hi]`: the largest one at most `hi` is at least `lo`.
+    let spans = |lo: i64, hi: i64, o: i64| (hi - o).div_euclid(step) * step + o >= lo;
+    offsets
+        .iter()
+        .any(|&[ox, oy]| spans(min[0], max[0], ox) && spans(min[1], max[1], oy))
+}
+
+/// The triangle of three projected vertices, `None` when it has no area or its bounding box
+/// holds no sample (most triangles of a mesh finer than the pixels: measured, 2M triangles
+/// over 320 x 180 pixels).
+#[inline]
+fn assemble(
+    v: [ScreenVertex; 3],
+    width: usize,
+    height: usize,
+    offsets: &[[i64; 2]],
+) -> Option<ScreenTriangle> {
+    let (rows, columns) = bounds(v.map(|v| [v.x, v.y]), width, height, offsets)?;
+    Some(ScreenTriangle {
+        x: v.map(|v| v.x),
+        y: v.map(|v| v.y),
+        inv_w: v.map(|v| v.inv_w),
+        depth: v.map(|v| v.depth),
+        color_over_w: v.map(|v| v.color_over_w),
+        rows,
+        columns,
+    })
+}
+
+/// The rows and columns a triangle with these snapped corners may touch, `None` when it has
+/// no area or its bounding box holds no sample.
+#[inline]
+fn bounds(
+    corners: [[i64; 2]; 3],
+    width: usize,
+    height: usize,
+    offsets: &[[i64; 2]],
+) -> Option<((usize, usize), (usize, usize))> {
+    let x = corners.map(|c| c[0]);
+    let y = corners.map(|c| c[1]);
     let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
     if area == 0 {
         return None;
@@ -208,6 +318,9 @@ fn assemble(v: [ScreenVertex; 3], width: usize, height: usize) -> Option<ScreenT
     let to_pixel = |v: i64| v as f32 / SUBPIXEL;
     let (min_x, max_x) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
     let (min_y, max_y) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
+    if !box_holds_a_sample([min_x, min_y], [max_x, max_y], offsets) {
+        return None;
+    }
     let clamp_col = |v: f32| (v.max(0.0) as usize).min(width);
     let clamp_row = |v: f32| (v.max(0.0) as usize).min(height);
     let columns = (
@@ -221,15 +334,7 @@ fn assemble(v: [ScreenVertex; 3], width: usize, height: usize) -> Option<ScreenT
     if rows.0 >= rows.1 || columns.0 >= columns.1 {
         return None;
     }
-    Some(ScreenTriangle {
-        x,
-        y,
-        inv_w: v.map(|v| v.inv_w),
-        depth: v.map(|v| v.depth),
-        color_over_w: v.map(|v| v.color_over_w),
-        rows,
-        columns,
-    })
+    Some((rows, columns))
 }
 
 impl ScreenTriangle {
@@ -379,16 +484,43 @@ const RUN: usize = 1 << 14;
 const BAND: usize = 16;
 
 /// Draws indexed triangles with per-vertex colors into `frame`.
-pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles: &[[u32; 3]]) {
+pub fn draw<C: Rgb>(
+    frame: &mut Frame,
+    vertices: Vertices<'_>,
+    colors: &[C],
+    triangles: &[[u32; 3]],
+) {
     let (width, height) = (frame.width, frame.height);
     let vertex = |i: u32| ClipVertex {
-        clip: clip[i as usize],
-        color: colors[i as usize],
+        clip: vertices.clip(i as usize),
+        color: colors[i as usize].rgb(),
     };
-    let projected: Vec<ScreenVertex> = (0..clip.len().min(colors.len()) as u32)
-        .into_par_iter()
-        .map(|i| project(vertex(i), width, height))
+    let step = SUBPIXEL;
+    let offsets: Vec<[i64; 2]> = kernel_contract::sample_positions(frame.samples as u32)
+        .iter()
+        .map(|[sx, sy]| [(sx * step) as i64, (sy * step) as i64])
         .collect();
+    assert_eq!(offsets.len(), frame.samples, "1 or 4 samples per pixel");
+    let offsets = &offsets[..];
+    let count = vertices.len().min(colors.len());
+    let mut screen = std::mem::take(&mut frame.screen);
+    screen.resize(
+        count,
+        ScreenPoint {
+            x: 0,
+            y: 0,
+            unclipped: false,
+        },
+    );
+    screen.par_iter_mut().enumerate().for_each(|(i, point)| {
+        let v = project(vertex(i as u32), width, height);
+        *point = ScreenPoint {
+            x: v.x,
+            y: v.y,
+            unclipped: v.unclipped,
+        };
+    });
+    let screen_ref = &screen;
     let bands = height.div_ceil(BAND);
     // Runs of triangles binned in parallel; each band then reads the runs in order, so
     // triangles keep their input order within a band.
@@ -406,10 +538,11 @@ pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles
                 }
             };
             for (k, t) in chunk.iter().enumerate() {
-                let corners = t.map(|i| projected[i as usize]);
+                let corners = t.map(|i| screen_ref[i as usize]);
                 if corners.iter().all(|v| v.unclipped) {
-                    if let Some(s) = assemble(corners, width, height) {
-                        bin(s.rows, Binned::Whole((r * RUN + k) as u32), &mut run.bins);
+                    let snapped = corners.map(|c| [c.x, c.y]);
+                    if let Some((rows, _)) = bounds(snapped, width, height, offsets) {
+                        bin(rows, Binned::Whole((r * RUN + k) as u32), &mut run.bins);
                     }
                     continue;
                 }
@@ -419,7 +552,7 @@ pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles
                 for k in 1..polygon.len().saturating_sub(1) {
                     let corners =
                         [polygon[0], polygon[k], polygon[k + 1]].map(|v| project(v, width, height));
-                    if let Some(s) = assemble(corners, width, height) {
+                    if let Some(s) = assemble(corners, width, height, offsets) {
                         let rows = s.rows;
                         run.pieces.push(s);
                         bin(
@@ -433,12 +566,6 @@ pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles
             run
         })
         .collect();
-    let step = SUBPIXEL;
-    let offsets: Vec<[i64; 2]> = kernel_contract::sample_positions(frame.samples as u32)
-        .iter()
-        .map(|[sx, sy]| [(sx * step) as i64, (sy * step) as i64])
-        .collect();
-    assert_eq!(offsets.len(), frame.samples, "1 or 4 samples per pixel");
     let chunk = BAND * width * frame.samples;
     frame
         .color
@@ -452,8 +579,11 @@ pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles
                     let whole;
                     let triangle = match *entry {
                         Binned::Whole(t) => {
-                            let corners = triangles[t as usize].map(|i| projected[i as usize]);
-                            whole = assemble(corners, width, height).expect("binned");
+                            // The binned triangle again, with its attributes (projected the
+                            // same way, so the same snapped corners).
+                            let corners = triangles[t as usize]
+                                .map(|i| project(vertex(i), width, height));
+                            whole = assemble(corners, width, height, offsets).expect("binned");
                             &whole
                         }
                         Binned::Piece(p) => &run.pieces[p as usize],
@@ -461,10 +591,11 @@ pub fn draw(frame: &mut Frame, clip: &[[f32; 4]], colors: &[[f32; 3]], triangles
                     triangle.draw_band(
                         width,
                         band * BAND,
-                        &offsets,
+                        offsets,
                         (&mut *color, &mut *depth, &mut *covered),
                     );
                 }
             }
         });
+    frame.screen = screen;
 }

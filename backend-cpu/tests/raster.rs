@@ -1,6 +1,6 @@
 //! The reference rasterizer's rules: pixel centers, the top-left fill rule, clipping, depth and perspective-correct attributes.
 
-use backend_cpu::raster::{draw, Frame};
+use backend_cpu::raster::{draw, Frame, Vertices};
 
 /// Screen pixel (i, j) center in NDC for a `w x h` frame.
 fn ndc(i: usize, j: usize, w: usize, h: usize) -> (f32, f32) {
@@ -26,7 +26,7 @@ fn shared_edges_cover_each_pixel_exactly_once() {
     let mut coverage = vec![0u32; w * h];
     for t in &fans {
         let mut frame = Frame::new(w, h, 1, [0.0; 3]);
-        draw(&mut frame, &clip, &colors, &[*t]);
+        draw(&mut frame, Vertices::Clip(&clip), &colors, &[*t]);
         for (c, px) in coverage.iter_mut().zip(&frame.color) {
             *c += u32::from(px[0] > 0.0);
         }
@@ -52,7 +52,7 @@ fn attributes_are_perspective_correct() {
         .collect();
     let colors: Vec<[f32; 3]> = world.iter().map(|p| [p[0], p[1], p[2]]).collect();
     let mut frame = Frame::new(w, h, 1, [f32::NAN; 3]);
-    draw(&mut frame, &clip, &colors, &[[0, 1, 2]]);
+    draw(&mut frame, Vertices::Clip(&clip), &colors, &[[0, 1, 2]]);
     // Plane through the world points: n . P = c.
     let sub = |a: [f32; 3], b: [f32; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     let (u, v) = (sub(world[1], world[0]), sub(world[2], world[0]));
@@ -107,7 +107,7 @@ fn nearer_triangles_win_whatever_the_order_and_the_near_plane_clips() {
     ];
     for triangles in [vec![[0, 1, 2], [3, 4, 5]], vec![[3, 4, 5], [0, 1, 2]]] {
         let mut frame = Frame::new(w, h, 1, [0.0; 3]);
-        draw(&mut frame, &clip, &colors, &triangles);
+        draw(&mut frame, Vertices::Clip(&clip), &colors, &triangles);
         assert!(
             frame.color.iter().all(|c| *c == [0.0, 1.0, 0.0]),
             "the z = 0.3 triangle covers the screen"
@@ -121,14 +121,14 @@ fn nearer_triangles_win_whatever_the_order_and_the_near_plane_clips() {
         [0.0, 1.0, -0.5, 1.0],
     ];
     let mut frame = Frame::new(w, h, 1, [0.0; 3]);
-    draw(&mut frame, &behind, &[[1.0; 3]; 3], &[[0, 1, 2]]);
+    draw(&mut frame, Vertices::Clip(&behind), &[[1.0; 3]; 3], &[[0, 1, 2]]);
     assert!(frame.color.iter().all(|c| *c == [0.0; 3]));
     let crossing = vec![
         [-1.0, -1.0, -0.5, 1.0],
         [1.0, -1.0, 0.5, 1.0],
         [-1.0, 1.0, 0.5, 1.0],
     ];
-    draw(&mut frame, &crossing, &[[1.0; 3]; 3], &[[0, 1, 2]]);
+    draw(&mut frame, Vertices::Clip(&crossing), &[[1.0; 3]; 3], &[[0, 1, 2]]);
     assert!(frame.depth.iter().all(|d| (0.0..=1.0).contains(d)));
     let lit = frame.color.iter().filter(|c| c[0] > 0.0).count();
     assert!(lit > 0 && lit < w * h / 2, "{lit}");
@@ -151,7 +151,7 @@ fn msaa_shared_edges_cover_each_sample_exactly_once() {
     let mut count = vec![0u32; 4 * w * h];
     for t in &fans {
         let mut frame = Frame::new(w, h, 4, [0.0; 3]);
-        draw(&mut frame, &clip, &colors, &[*t]);
+        draw(&mut frame, Vertices::Clip(&clip), &colors, &[*t]);
         for (n, covered) in count.iter_mut().zip(&frame.covered) {
             *n += u32::from(*covered);
         }
@@ -185,7 +185,7 @@ fn msaa_samples_sit_at_the_standard_positions() {
         at(8.5, 40.0, w, h),
     ];
     let mut frame = Frame::new(w, h, 4, [0.0; 3]);
-    draw(&mut frame, &clip, &[[0.8; 3]; 3], &[[0, 1, 2]]);
+    draw(&mut frame, Vertices::Clip(&clip), &[[0.8; 3]; 3], &[[0, 1, 2]]);
     let (color, coverage) = frame.resolve();
     for j in 1..h - 1 {
         let row = j * w;
@@ -209,7 +209,7 @@ fn msaa_samples_sit_at_the_standard_positions() {
             at(x, y + 0.05, w, h),
         ];
         let mut frame = Frame::new(w, h, 4, [0.0; 3]);
-        draw(&mut frame, &sliver, &[[1.0; 3]; 3], &[[0, 1, 2]]);
+        draw(&mut frame, Vertices::Clip(&sliver), &[[1.0; 3]; 3], &[[0, 1, 2]]);
         let covered: Vec<usize> = (0..4 * w * h).filter(|k| frame.covered[*k]).collect();
         assert_eq!(covered, vec![4 * (3 * w + 2) + s], "sample {s}");
     }
@@ -227,7 +227,7 @@ fn msaa_shades_once_at_the_pixel_center() {
     let clip: Vec<[f32; 4]> = points.iter().map(|(x, y)| at(*x, *y, w, h)).collect();
     let colors: Vec<[f32; 3]> = points.iter().map(|(x, _)| [*x, 0.0, 0.0]).collect();
     let mut frame = Frame::new(w, h, 4, [0.0; 3]);
-    draw(&mut frame, &clip, &colors, &[[0, 1, 2]]);
+    draw(&mut frame, Vertices::Clip(&clip), &colors, &[[0, 1, 2]]);
     let pixel = 4 * (8 * w + 8);
     let covered: Vec<bool> = frame.covered[pixel..pixel + 4].to_vec();
     // Only sample 2 (x offset 0.125) lies left of 8.2.
