@@ -11,7 +11,6 @@ use rayon::prelude::*;
 use sh_core::lanes::Isa;
 use sh_core::rotation::{apply_packed, block_offset};
 use sh_core::{num_coeffs, product};
-use sh_exp::methods::{exp, ExpMethod};
 use sh_exp::tables::HasTables;
 
 /// A dispatch's buffers by binding name: inputs as word slices, outputs to be taken once
@@ -143,7 +142,8 @@ pub fn run(
         Kernel::AccumulateLog(params) => run_accumulate_log(bound, &params, order, items, isa),
         Kernel::Exp { method, .. } => {
             let n = num_coeffs(order);
-            exp_all(
+            crate::exp::exp_all(
+                isa,
                 order,
                 method,
                 &bound.floats("log_visibility")?[..n * items],
@@ -416,30 +416,61 @@ fn skin_vertices(
     points: &mut [f32],
     normals: &mut [f32],
 ) {
+    // Runs of vertices per task: one vertex per task spent more in splitting than in work.
+    const RUN: usize = 1024;
     points
-        .par_chunks_mut(4)
-        .zip(normals.par_chunks_mut(4))
+        .par_chunks_mut(4 * RUN)
+        .zip(normals.par_chunks_mut(4 * RUN))
         .enumerate()
-        .for_each(|(i, (p, n))| {
-            let influence = &influences[8 * i..][..8];
-            let rp = &rest_points[4 * i..][..4];
-            let rn = &rest_normals[4 * i..][..4];
-            let (mut sp, mut sn) = ([0.0f32; 3], [0.0f32; 3]);
-            blend(influence, bones, [rp[0], rp[1], rp[2], 1.0], |w, _, t| {
-                (0..3).for_each(|c| sp[c] += w * t[c]);
-            });
-            blend(influence, bones, [rn[0], rn[1], rn[2], 0.0], |w, _, t| {
-                (0..3).for_each(|c| sn[c] += w * t[c]);
-            });
-            let length = (sn[0] * sn[0] + sn[1] * sn[1] + sn[2] * sn[2]).sqrt();
-            let sn = if length > 0.0 {
-                sn.map(|c| c / length)
-            } else {
-                [rn[0], rn[1], rn[2]]
-            };
-            p.copy_from_slice(&[sp[0], sp[1], sp[2], 0.0]);
-            n.copy_from_slice(&[sn[0], sn[1], sn[2], 0.0]);
+        .for_each(|(run, (points, normals))| {
+            let first = run * RUN;
+            for (k, (p, n)) in points
+                .chunks_exact_mut(4)
+                .zip(normals.chunks_exact_mut(4))
+                .enumerate()
+            {
+                skin_vertex(
+                    first + k,
+                    rest_points,
+                    rest_normals,
+                    influences,
+                    bones,
+                    p,
+                    n,
+                );
+            }
         });
+}
+
+/// One vertex of [`skin_vertices`].
+#[inline(always)]
+fn skin_vertex(
+    i: usize,
+    rest_points: &[f32],
+    rest_normals: &[f32],
+    influences: &[u32],
+    bones: &[f32],
+    p: &mut [f32],
+    n: &mut [f32],
+) {
+    let influence = &influences[8 * i..][..8];
+    let rp = &rest_points[4 * i..][..4];
+    let rn = &rest_normals[4 * i..][..4];
+    let (mut sp, mut sn) = ([0.0f32; 3], [0.0f32; 3]);
+    blend(influence, bones, [rp[0], rp[1], rp[2], 1.0], |w, _, t| {
+        (0..3).for_each(|c| sp[c] += w * t[c]);
+    });
+    blend(influence, bones, [rn[0], rn[1], rn[2], 0.0], |w, _, t| {
+        (0..3).for_each(|c| sn[c] += w * t[c]);
+    });
+    let length = (sn[0] * sn[0] + sn[1] * sn[1] + sn[2] * sn[2]).sqrt();
+    let sn = if length > 0.0 {
+        sn.map(|c| c / length)
+    } else {
+        [rn[0], rn[1], rn[2]]
+    };
+    p.copy_from_slice(&[sp[0], sp[1], sp[2], 0.0]);
+    n.copy_from_slice(&[sn[0], sn[1], sn[2], 0.0]);
 }
 
 fn column_scale(m: &[f32]) -> f32 {
@@ -669,13 +700,6 @@ fn gather_sources(
         });
 }
 
-fn exp_all(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
-    let n = num_coeffs(order);
-    out.par_chunks_mut(n)
-        .zip(log.par_chunks(n))
-        .for_each(|(v, f)| exp(order, f, method, v));
-}
-
 fn turn_transfer(
     order: usize,
     transfer: &[f32],
@@ -696,4 +720,3 @@ fn turn_transfer(
             ),
         });
 }
-

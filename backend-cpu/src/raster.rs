@@ -581,8 +581,8 @@ pub fn draw<C: Rgb>(
                         Binned::Whole(t) => {
                             // The binned triangle again, with its attributes (projected the
                             // same way, so the same snapped corners).
-                            let corners = triangles[t as usize]
-                                .map(|i| project(vertex(i), width, height));
+                            let corners =
+                                triangles[t as usize].map(|i| project(vertex(i), width, height));
                             whole = assemble(corners, width, height, offsets).expect("binned");
                             &whole
                         }

@@ -121,14 +121,24 @@ fn nearer_triangles_win_whatever_the_order_and_the_near_plane_clips() {
         [0.0, 1.0, -0.5, 1.0],
     ];
     let mut frame = Frame::new(w, h, 1, [0.0; 3]);
-    draw(&mut frame, Vertices::Clip(&behind), &[[1.0; 3]; 3], &[[0, 1, 2]]);
+    draw(
+        &mut frame,
+        Vertices::Clip(&behind),
+        &[[1.0; 3]; 3],
+        &[[0, 1, 2]],
+    );
     assert!(frame.color.iter().all(|c| *c == [0.0; 3]));
     let crossing = vec![
         [-1.0, -1.0, -0.5, 1.0],
         [1.0, -1.0, 0.5, 1.0],
         [-1.0, 1.0, 0.5, 1.0],
     ];
-    draw(&mut frame, Vertices::Clip(&crossing), &[[1.0; 3]; 3], &[[0, 1, 2]]);
+    draw(
+        &mut frame,
+        Vertices::Clip(&crossing),
+        &[[1.0; 3]; 3],
+        &[[0, 1, 2]],
+    );
     assert!(frame.depth.iter().all(|d| (0.0..=1.0).contains(d)));
     let lit = frame.color.iter().filter(|c| c[0] > 0.0).count();
     assert!(lit > 0 && lit < w * h / 2, "{lit}");
@@ -185,7 +195,12 @@ fn msaa_samples_sit_at_the_standard_positions() {
         at(8.5, 40.0, w, h),
     ];
     let mut frame = Frame::new(w, h, 4, [0.0; 3]);
-    draw(&mut frame, Vertices::Clip(&clip), &[[0.8; 3]; 3], &[[0, 1, 2]]);
+    draw(
+        &mut frame,
+        Vertices::Clip(&clip),
+        &[[0.8; 3]; 3],
+        &[[0, 1, 2]],
+    );
     let (color, coverage) = frame.resolve();
     for j in 1..h - 1 {
         let row = j * w;
@@ -209,7 +224,12 @@ fn msaa_samples_sit_at_the_standard_positions() {
             at(x, y + 0.05, w, h),
         ];
         let mut frame = Frame::new(w, h, 4, [0.0; 3]);
-        draw(&mut frame, Vertices::Clip(&sliver), &[[1.0; 3]; 3], &[[0, 1, 2]]);
+        draw(
+            &mut frame,
+            Vertices::Clip(&sliver),
+            &[[1.0; 3]; 3],
+            &[[0, 1, 2]],
+        );
         let covered: Vec<usize> = (0..4 * w * h).filter(|k| frame.covered[*k]).collect();
         assert_eq!(covered, vec![4 * (3 * w + 2) + s], "sample {s}");
     }

@@ -30,7 +30,7 @@ use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 use crate::basis::eval_generated;
 use crate::lanes::{Isa, LaneBasis, LaneMath, Lanes};
-use crate::product::product_generated;
+use crate::product::{product_generated, square_generated};
 use crate::Arith;
 
 /// 8 lanes in one AVX register. Values of this type exist only inside this module's
@@ -189,6 +189,12 @@ impl LaneBasis<8> for Avx2 {
         // SAFETY: as in `eval`.
         unsafe { product8(a, b, out) }
     }
+
+    #[inline(always)]
+    fn square<const COEFFS: usize>(self, f: &[Lanes<8>; COEFFS], out: &mut [Lanes<8>; COEFFS]) {
+        // SAFETY: as in `eval`.
+        unsafe { square8(f, out) }
+    }
 }
 
 impl LaneMath<8> for Avx2 {
@@ -328,6 +334,18 @@ pub(crate) fn product8<const COEFFS: usize>(
     let mut product = [V8::from_f64(0.0); COEFFS];
     product_generated(&a, &b, &mut product);
     for (out, value) in out.iter_mut().zip(product) {
+        *out = value.store();
+    }
+}
+
+/// 8 squares at once at order `sqrt(COEFFS)` (2..=6), bit for bit [`crate::square`]'s.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(crate) fn square8<const COEFFS: usize>(f: &[Lanes<8>; COEFFS], out: &mut [Lanes<8>; COEFFS]) {
+    let f = f.map(V8::load);
+    let mut square = [V8::from_f64(0.0); COEFFS];
+    square_generated(&f, &mut square);
+    for (out, value) in out.iter_mut().zip(square) {
         *out = value.store();
     }
 }

@@ -117,6 +117,9 @@ pub trait LaneBasis<const N: usize>: Copy {
         b: &[Lanes<N>; COEFFS],
         out: &mut [Lanes<N>; COEFFS],
     );
+
+    /// [`crate::product::square_generated`] of `N` vectors.
+    fn square<const COEFFS: usize>(self, f: &[Lanes<N>; COEFFS], out: &mut [Lanes<N>; COEFFS]);
 }
 
 /// [`LaneBasis`] by the generated code over [`Lanes`] arithmetic.
@@ -143,6 +146,11 @@ impl<const N: usize> LaneBasis<N> for Portable {
         out: &mut [Lanes<N>; COEFFS],
     ) {
         crate::product::product_generated(a, b, out)
+    }
+
+    #[inline(always)]
+    fn square<const COEFFS: usize>(self, f: &[Lanes<N>; COEFFS], out: &mut [Lanes<N>; COEFFS]) {
+        crate::product::square_generated(f, out)
     }
 }
 

@@ -87,6 +87,25 @@ pub fn product_generated<T: Arith, const COEFFS: usize>(
              25 => product_order5, 36 => product_order6)
 }
 
+/// [`square`] for an order known at compile time (`COEFFS = order * order`, orders in
+/// [`crate::GENERATED_ORDERS`]), over any [`Arith`], as [`product_generated`].
+#[inline(always)]
+pub fn square_generated<T: Arith, const COEFFS: usize>(f: &[T; COEFFS], out: &mut [T; COEFFS]) {
+    macro_rules! by_size {
+        ($($n:literal => $f:ident),*) => {
+            match COEFFS {
+                $($n => gen::$f(
+                    (&f[..]).try_into().unwrap(),
+                    (&mut out[..]).try_into().unwrap(),
+                ),)*
+                _ => panic!("no generated square of {COEFFS} coefficients"),
+            }
+        };
+    }
+    by_size!(4 => square_order2, 9 => square_order3, 16 => square_order4,
+             25 => square_order5, 36 => square_order6)
+}
+
 /// `out = f * f` (cheaper than [`product`]: symmetric terms are computed once).
 #[inline]
 pub fn square<T: Real>(order: usize, f: &[T], out: &mut [T]) {

@@ -28,8 +28,10 @@
 use sh_core::lanes::{LaneMath, Lanes};
 use sh_core::zonal::ZONAL_TO_FULL;
 
+use crate::logexp::SQRT_4PI;
+use crate::methods::ExpMethod;
 use crate::overlap::{absorb, Cap, CapList, MERGE_SLOTS};
-use crate::tables::{SphereLogTable, THETA_INTERVALS};
+use crate::tables::{OlTable, SphereLogTable, OL_ENTRIES, OL_MAX_NORM, THETA_INTERVALS};
 
 /// `N` caps: lane `l` is one blocker seen from receiver `l`, in registers `V`
 /// ([`LaneMath::V`]) or in memory ([`Lanes`]).
@@ -200,15 +202,16 @@ impl<const N: usize> ReceiverLists<N> {
         if same {
             // (A full list fails `same`: its slot `MERGE_SLOTS - 1` is filled.)
             let held = self.slots[j].load(m);
-            let take = |new, old| m.select(offering, new, old);
+            // (No closure here or below: a closure is compiled without the kernel's target
+            // features, and intrinsics in it become calls.)
             let merged = CapLanes {
                 axis: [
-                    take(caps.axis[0], held.axis[0]),
-                    take(caps.axis[1], held.axis[1]),
-                    take(caps.axis[2], held.axis[2]),
+                    m.select(offering, caps.axis[0], held.axis[0]),
+                    m.select(offering, caps.axis[1], held.axis[1]),
+                    m.select(offering, caps.axis[2], held.axis[2]),
                 ],
-                cos: take(caps.cos, held.cos),
-                sin: take(caps.sin, held.sin),
+                cos: m.select(offering, caps.cos, held.cos),
+                sin: m.select(offering, caps.sin, held.sin),
             };
             self.slots[j] = stored(m, &merged);
             self.filled[j] |= offering;
@@ -318,13 +321,16 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
         let m = self.math;
         let (zero, one) = (m.splat(0.0), m.splat(1.0));
         // Lanes not added hold a valid, weightless cap, so no NaN can enter a sum.
-        let keep = |v, empty| m.select(lanes, v, empty);
         let axis = [
-            keep(caps.axis[0], zero),
-            keep(caps.axis[1], zero),
-            keep(caps.axis[2], one),
+            m.select(lanes, caps.axis[0], zero),
+            m.select(lanes, caps.axis[1], zero),
+            m.select(lanes, caps.axis[2], one),
         ];
-        let theta = m.atan2_first_quadrant(keep(caps.sin, zero), keep(caps.cos, one));
+        let (sin, cos) = (
+            m.select(lanes, caps.sin, zero),
+            m.select(lanes, caps.cos, one),
+        );
+        let theta = m.atan2_first_quadrant(sin, cos);
         // `SphereLogTable::lookup` in every lane: the rows below and above, interpolated.
         let intervals = THETA_INTERVALS as f32;
         let x = m.min(
@@ -344,7 +350,7 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
         m.eval(ax, ay, az, &mut basis);
         for band in 0..ORDER {
             let zonal = lo[band] + t * (hi[band] - lo[band]);
-            let weight = keep(zonal * m.splat(ZONAL_TO_FULL[band] as f32), zero);
+            let weight = m.select(lanes, zonal * m.splat(ZONAL_TO_FULL[band] as f32), zero);
             let range = band * band..(band + 1) * (band + 1);
             for (sum, b) in self.sums[range.clone()].iter_mut().zip(&basis[range]) {
                 *sum += weight * m.load(*b);
@@ -356,6 +362,138 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
     #[inline(always)]
     pub fn lanes(&self) -> [Lanes<N>; COEFFS] {
         self.sums.map(|s| self.math.store(s))
+    }
+}
+
+/// `exp` of `N` receivers' logs at once, lane `l` of `f` receiver `l`'s, by `method` (PS, OL
+/// or HYB, at an order with generated products: `COEFFS` 4..=36), each lane as
+/// [`crate::methods::exp_with`] computes it: the same operations, so the same scaling steps
+/// per lane, to f32 rounding (the DC's `exp` is the scalar one per lane). Lanes that need
+/// fewer squarings than the group's most keep their value through the extra rounds.
+#[inline(always)]
+pub fn exp_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
+    m: M,
+    f: &[Lanes<N>; COEFFS],
+    method: ExpMethod,
+    table: &OlTable<f32>,
+    out: &mut [Lanes<N>; COEFFS],
+) {
+    let dc = Lanes::<N>::from_fn(|l| (f[0].0[l] * (1.0 / SQRT_4PI) as f32).exp());
+    let mut sum = m.splat(0.0);
+    for v in &f[1..] {
+        let v = m.load(*v);
+        sum += v * v;
+    }
+    let norm = m.sqrt(sum);
+    let mut hat = *f;
+    hat[0] = Lanes::splat(0.0);
+    let (threshold, series_terms) = match method {
+        ExpMethod::Ol => (None, None),
+        ExpMethod::Hyb { threshold } => (Some(threshold), None),
+        ExpMethod::Ps { terms } => (Some(1.0), Some(terms)),
+        ExpMethod::Accurate => panic!("the accurate exp has no lanes path"),
+    };
+    // `scaled`'s halvings, lane by lane: `steps[l]` of them where lane `l` needs them.
+    let (mut norm, mut steps) = (norm, [0u32; N]);
+    if let Some(threshold) = threshold {
+        let limit = m.splat(threshold as f32);
+        let mut scale = m.splat(1.0);
+        for _ in 0..64 {
+            let more = m.lt(limit, norm);
+            if more == 0 {
+                break;
+            }
+            norm = m.select(more, norm * m.splat(0.5), norm);
+            scale = m.select(more, scale * m.splat(0.5), scale);
+            for (l, s) in steps.iter_mut().enumerate() {
+                *s += (more >> l & 1) as u32;
+            }
+        }
+        // (A scale of 1 leaves a lane exactly as the scalar path, which skips it.)
+        for h in &mut hat[1..] {
+            *h = m.store(m.load(*h) * scale);
+        }
+    }
+    match series_terms {
+        None => ol_lanes(m, table, &hat, norm, out),
+        Some(terms) => series_lanes(m, &hat, terms, out),
+    }
+    let rounds = steps.iter().copied().max().unwrap_or(0);
+    let mut squared = [Lanes::splat(0.0); COEFFS];
+    for round in 0..rounds {
+        m.square(out, &mut squared);
+        let active = steps
+            .iter()
+            .enumerate()
+            .fold(0u64, |bits, (l, &s)| bits | u64::from(s > round) << l);
+        for (o, s) in out.iter_mut().zip(&squared) {
+            *o = m.store(m.select(active, m.load(*s), m.load(*o)));
+        }
+    }
+    let dc = m.load(dc);
+    for o in out.iter_mut() {
+        *o = m.store(m.load(*o) * dc);
+    }
+}
+
+/// `ol` of [`crate::methods`] in lanes (the table's lookup per lane by gathers).
+#[inline(always)]
+fn ol_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
+    m: M,
+    table: &OlTable<f32>,
+    hat: &[Lanes<N>; COEFFS],
+    norm: M::V,
+    out: &mut [Lanes<N>; COEFFS],
+) {
+    let last = (OL_ENTRIES - 1) as f32;
+    let x = m.min(
+        m.max(
+            norm * m.splat(((OL_ENTRIES - 1) as f64 / OL_MAX_NORM) as f32),
+            m.splat(0.0),
+        ),
+        m.splat(last),
+    );
+    let below = m.min(m.trunc(x), m.splat(last - 1.0));
+    let t = x - below;
+    let (a, b) = (
+        lerp_rows(m, &table.a, below, t),
+        lerp_rows(m, &table.b, below, t),
+    );
+    for (o, h) in out.iter_mut().zip(hat) {
+        *o = m.store(b * m.load(*h));
+    }
+    out[0] = m.store(a * m.splat(SQRT_4PI as f32));
+}
+
+/// Per lane, `values[k] + t (values[k + 1] - values[k])` for `k` lane of `below`. (A
+/// function, not a closure: a closure is compiled without the kernel's target features.)
+#[inline(always)]
+fn lerp_rows<const N: usize, M: LaneMath<N>>(m: M, values: &[f32], below: M::V, t: M::V) -> M::V {
+    let (mut lo, mut hi) = ([m.splat(0.0)], [m.splat(0.0)]);
+    m.gather_rows(values, below, &mut lo);
+    m.gather_rows(values, below + m.splat(1.0), &mut hi);
+    lo[0] + t * (hi[0] - lo[0])
+}
+
+/// `series` of [`crate::methods`] in lanes.
+#[inline(always)]
+fn series_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
+    m: M,
+    hat: &[Lanes<N>; COEFFS],
+    terms: usize,
+    out: &mut [Lanes<N>; COEFFS],
+) {
+    let one = SQRT_4PI as f32;
+    *out = [Lanes::splat(0.0); COEFFS];
+    out[0] = Lanes::splat(one);
+    let mut tmp = [Lanes::splat(0.0); COEFFS];
+    for k in (1..=terms).rev() {
+        m.product(hat, out, &mut tmp);
+        let inv = m.splat((1.0 / k as f64) as f32);
+        for (o, t) in out.iter_mut().zip(&tmp) {
+            *o = m.store(m.load(*t) * inv);
+        }
+        out[0] = m.store(m.load(out[0]) + m.splat(one));
     }
 }
 
@@ -530,6 +668,64 @@ mod tests {
                 check(4, lane_logs::<8, 4, 16, _>(avx2, &caps[..8]));
                 check(6, lane_logs::<8, 6, 36, _>(avx2, &caps[..8]));
                 check(8, lane_logs::<8, 8, 64, _>(avx2, &caps[..8]));
+            }
+        }
+    }
+
+    /// Lane `l` of a group of random logs (tiny to huge norms, DCs of total occlusion)
+    /// against the scalar `exp_with`, every method with a lanes path and order with generated
+    /// products, on `m`.
+    fn exp_matches<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>(
+        m: M,
+        rng: &mut SplitMix64,
+    ) {
+        let table = &f32::tables(ORDER).ol;
+        for method in [ExpMethod::Ol, ExpMethod::HYB, ExpMethod::PS] {
+            let mut f = [Lanes::<N>::splat(0.0); COEFFS];
+            for l in 0..N {
+                let size = [0.0, 0.01, 0.3, 2.0, 9.0, 20.0][l % 6];
+                for (i, c) in f.iter_mut().enumerate() {
+                    c.0[l] = (size * rng.range(-1.0, 1.0)) as f32;
+                    if i == 0 {
+                        c.0[l] -= 4.0 * size as f32;
+                    }
+                }
+            }
+            let mut got = [Lanes::<N>::splat(f32::NAN); COEFFS];
+            exp_lanes(m, &f, method, table, &mut got);
+            for l in 0..N {
+                let log: Vec<f32> = f.iter().map(|c| c.0[l]).collect();
+                let mut want = vec![0.0f32; COEFFS];
+                crate::methods::exp_with(ORDER, &log, method, table, &mut want);
+                let size = want.iter().map(|v| v.abs()).fold(1e-6f32, f32::max);
+                for (i, w) in want.iter().enumerate() {
+                    let g = got[i].0[l];
+                    assert!(
+                        (g - w).abs() <= 2e-5 * size || g == *w,
+                        "{method:?} order {ORDER} lane {l} coefficient {i}: {g} vs {w}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exp_in_lanes_matches_the_scalar_exp_to_rounding() {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = sh_core::avx2::Avx2::detect()
+            .expect("this CPU has no AVX2: the AVX2 exp cannot be compared");
+        let mut rng = SplitMix64::new(21);
+        for _ in 0..20 {
+            exp_matches::<8, 2, 4, _>(Portable, &mut rng);
+            exp_matches::<8, 4, 16, _>(Portable, &mut rng);
+            exp_matches::<16, 6, 36, _>(Portable, &mut rng);
+            #[cfg(target_arch = "x86_64")]
+            {
+                exp_matches::<8, 2, 4, _>(avx2, &mut rng);
+                exp_matches::<8, 3, 9, _>(avx2, &mut rng);
+                exp_matches::<8, 4, 16, _>(avx2, &mut rng);
+                exp_matches::<8, 5, 25, _>(avx2, &mut rng);
+                exp_matches::<8, 6, 36, _>(avx2, &mut rng);
             }
         }
     }

@@ -196,6 +196,7 @@ impl<T: Real> CapList<T> {
 /// `cos sep <= cos(a + b)`. The bounding cap has half-angle `t = (sep + a + b) / 2`, with
 /// `cos 2t` and `sin 2t` by the angle-sum formulas and `t < pi/2` when `sin 2t > 0`; its
 /// axis is `sin(sep - (t - a)) A + sin(t - a) B`, normalised.
+#[inline]
 pub fn absorb<T: Real>(listed: &mut [Cap<T>], cap: Cap<T>, code: T) -> bool {
     let half = T::from_f64(0.5);
     for held in listed {

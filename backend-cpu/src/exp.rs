@@ -1,0 +1,89 @@
+//! The `exp` kernel: every receiver's visibility from its log (semantics:
+//! `kernel_contract::kernels`), in two builds:
+//!
+//! - the scalar path, receiver by receiver with [`sh_exp::methods::exp`]: the reference;
+//! - the lanes path ([`sh_exp::lanes::exp_lanes`]): 8 receivers at once, their products and
+//!   squarings by the generated code on AVX registers, each lane the scalar operations (so
+//!   the same scaling steps), agreeing to f32 rounding. For PS, OL and HYB at orders 2..=6
+//!   (the orders with generated products); the accurate exp and orders 7, 8 stay scalar.
+
+use rayon::prelude::*;
+#[cfg(target_arch = "x86_64")]
+use sh_core::avx2::Avx2;
+use sh_core::lanes::{Isa, LaneMath, Lanes};
+use sh_core::num_coeffs;
+use sh_exp::lanes::exp_lanes;
+use sh_exp::methods::{exp, ExpMethod};
+use sh_exp::tables::{HasTables, OlTable};
+
+/// Receivers per parallel task.
+const RUN: usize = 256;
+
+/// `N` receivers at a time (a last group of fewer on the scalar path).
+#[inline(always)]
+fn run_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
+    m: M,
+    method: ExpMethod,
+    table: &OlTable<f32>,
+    log: &[f32],
+    out: &mut [f32],
+) {
+    let order = (COEFFS as f64).sqrt() as usize;
+    for (f, v) in log.chunks(N * COEFFS).zip(out.chunks_mut(N * COEFFS)) {
+        if f.len() < N * COEFFS {
+            for (f, v) in f.chunks_exact(COEFFS).zip(v.chunks_exact_mut(COEFFS)) {
+                exp(order, f, method, v);
+            }
+            continue;
+        }
+        let lanes: [Lanes<N>; COEFFS] =
+            std::array::from_fn(|i| Lanes::from_fn(|l| f[l * COEFFS + i]));
+        let mut visibility = [Lanes::splat(0.0); COEFFS];
+        exp_lanes(m, &lanes, method, table, &mut visibility);
+        for (l, row) in v.chunks_exact_mut(COEFFS).enumerate() {
+            for (o, c) in row.iter_mut().zip(&visibility) {
+                *o = c.0[l];
+            }
+        }
+    }
+}
+
+/// A run of receivers on the lanes path, compiled for AVX2 and FMA (orders 2..=6).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_avx2(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
+    // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
+    let m = unsafe { Avx2::new_unchecked() };
+    let table = &f32::tables(order).ol;
+    match order {
+        2 => run_lanes::<8, 4, _>(m, method, table, log, out),
+        3 => run_lanes::<8, 9, _>(m, method, table, log, out),
+        4 => run_lanes::<8, 16, _>(m, method, table, log, out),
+        5 => run_lanes::<8, 25, _>(m, method, table, log, out),
+        6 => run_lanes::<8, 36, _>(m, method, table, log, out),
+        _ => unreachable!("the caller checks the order"),
+    }
+}
+
+/// The kernel over every receiver, on `isa` (one this CPU has).
+pub(crate) fn exp_all(isa: Isa, order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
+    assert!(
+        isa.available(),
+        "{} is not available on this CPU",
+        isa.name()
+    );
+    let n = num_coeffs(order);
+    let lanes = isa == Isa::Avx2 && method != ExpMethod::Accurate && (2..=6).contains(&order);
+    out.par_chunks_mut(n * RUN)
+        .zip(log.par_chunks(n * RUN))
+        .for_each(|(v, f)| match lanes {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
+            true => unsafe { run_avx2(order, method, f, v) },
+            _ => {
+                for (v, f) in v.chunks_exact_mut(n).zip(f.chunks_exact(n)) {
+                    exp(order, f, method, v);
+                }
+            }
+        });
+}
