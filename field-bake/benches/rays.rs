@@ -28,7 +28,7 @@ fn bench_occlusion(c: &mut Criterion) {
     let rays = (origins.len() * directions.len()) as u64;
     let mut group = c.benchmark_group("occlusion_rays");
     group.throughput(Throughput::Elements(rays));
-    group.bench_with_input(BenchmarkId::new("cwbvh", "bunny"), &(), |b, _| {
+    group.bench_with_input(BenchmarkId::new("bvh8", "bunny"), &(), |b, _| {
         b.iter(|| {
             origins
                 .par_iter()

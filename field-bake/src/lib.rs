@@ -2,7 +2,9 @@
 //!
 //! - [`format`](mod@format): the versioned, checksummed file format of baked data (atomic writes, typed
 //!   errors for truncated, corrupt, wrong-kind, wrong-version and wrong-order files).
-//! - [`rays`]: the ray-casting layer on obvhs (compressed wide BVH), batched occlusion queries
+//! - [`bvh8`]: an 8-wide BVH (obvhs's binary BVH collapsed) with AVX2 box tests and 4-wide
+//!   triangle tests, what [`rays`] traces on.
+//! - [`rays`]: the ray-casting layer, batched occlusion queries
 //!   with rayon, deterministic direction sets.
 //! - [`transfer`]: static PRT transfer per vertex (Sloan 2002), unshadowed and shadowed,
 //!   `T_i = (1/pi) integral y_i(w) V(w) max(0, n.w) dw`.
@@ -30,6 +32,7 @@
 //!   fields store the per-unit-radiance projection of the light's shape (the complement of its
 //!   visibility) and the RGB radiance beside it. Optional f16 storage.
 
+pub mod bvh8;
 pub mod format;
 pub mod oof;
 pub mod rays;
