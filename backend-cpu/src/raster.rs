@@ -40,9 +40,9 @@ pub struct Frame {
     pub depth: Vec<f32>,
     /// Whether a triangle wrote each sample.
     pub covered: Vec<bool>,
-    /// The last draw's snapped vertex positions, kept for the next (a fresh 24 MB per frame
-    /// of the 1M-vertex plane cost more in page faults than the projection).
-    screen: Vec<ScreenPoint>,
+    /// The last draw's projected vertices, kept for the next (a fresh 48 MB per frame of the
+    /// 1M-vertex plane cost more in page faults than the projection).
+    screen: Vec<ScreenVertex>,
 }
 
 impl Frame {
@@ -200,19 +200,9 @@ impl Rgb for [f32; 4] {
     }
 }
 
-/// What binning needs of a vertex: its snapped position and whether it lies between the
-/// near and far planes ([`ScreenVertex`] without the attributes, which only the few
-/// triangles that hold a sample need).
-#[derive(Clone, Copy, Debug)]
-struct ScreenPoint {
-    x: i64,
-    y: i64,
-    unclipped: bool,
-}
-
 /// A vertex on screen: snapped position, `1/w`, depth and attributes over `w`, and whether
 /// it lies between the near and far planes (a triangle of three such needs no clipping).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 struct ScreenVertex {
     x: i64,
     y: i64,
@@ -504,22 +494,11 @@ pub fn draw<C: Rgb>(
     let offsets = &offsets[..];
     let count = vertices.len().min(colors.len());
     let mut screen = std::mem::take(&mut frame.screen);
-    screen.resize(
-        count,
-        ScreenPoint {
-            x: 0,
-            y: 0,
-            unclipped: false,
-        },
-    );
-    screen.par_iter_mut().enumerate().for_each(|(i, point)| {
-        let v = project(vertex(i as u32), width, height);
-        *point = ScreenPoint {
-            x: v.x,
-            y: v.y,
-            unclipped: v.unclipped,
-        };
-    });
+    screen.resize(count, ScreenVertex::default());
+    screen
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(i, v)| *v = project(vertex(i as u32), width, height));
     let screen_ref = &screen;
     let bands = height.div_ceil(BAND);
     // Runs of triangles binned in parallel; each band then reads the runs in order, so
@@ -579,10 +558,7 @@ pub fn draw<C: Rgb>(
                     let whole;
                     let triangle = match *entry {
                         Binned::Whole(t) => {
-                            // The binned triangle again, with its attributes (projected the
-                            // same way, so the same snapped corners).
-                            let corners =
-                                triangles[t as usize].map(|i| project(vertex(i), width, height));
+                            let corners = triangles[t as usize].map(|i| screen_ref[i as usize]);
                             whole = assemble(corners, width, height, offsets).expect("binned");
                             &whole
                         }

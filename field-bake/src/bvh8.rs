@@ -5,8 +5,10 @@
 //! Why not obvhs's compressed wide BVH (what the rays layer used before): its 8-bit
 //! quantised boxes suit a GPU's memory bandwidth, but a CPU pays for decoding them at every
 //! node, and its traversal is compiled for the baseline SSE2 (a generic function of another
-//! crate that LLVM did not inline into an AVX2 caller). Measured on the bunny, 2 threads:
-//! 6.1 M occlusion rays/s there, see the closing note of issue 19 for this module's figure.
+//! crate that LLVM did not inline into an AVX2 caller). Measured on the bunny
+//! (`cargo bench -p field-bake --bench rays`, 2 threads): 6.1 M occlusion rays/s there, 12.2
+//! here (Embree 4 through embreex: 9.4 in the next run). A leaf's triangles are tested 4 at a
+//! time ([`Packet`], SSE: the baseline of x86-64), lane for lane obvhs's own test.
 //!
 //! Correctness does not rest on the boxes' rounding: a slab test widened by a few ulp keeps
 //! every box that holds a hit, and the triangle test is obvhs's own, so occlusion and the
