@@ -22,7 +22,7 @@ use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW
 use rayon::prelude::*;
 #[cfg(target_arch = "x86_64")]
 use sh_core::avx2::Avx2;
-use sh_core::lanes::{Isa, LaneMath, Lanes, Portable};
+use sh_core::lanes::{Isa, LaneMath, Lanes};
 use sh_core::num_coeffs;
 use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists};
 use sh_exp::overlap::CapList;
@@ -339,24 +339,15 @@ fn group_lanes_of<const N: usize, M: LaneMath<N>>(
         6 => group_lanes::<N, 6, 36, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
         7 => group_lanes::<N, 7, 49, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
         8 => group_lanes::<N, 8, 64, M>(math, args.0, args.1, args.2, args.3, args.4, args.5),
-        _ => {
-            for (k, (o, s)) in out
-                .chunks_exact_mut(num_coeffs(order))
-                .zip(stats.chunks_exact_mut(2))
-                .enumerate()
-            {
-                o.fill(0.0);
-                s.copy_from_slice(&receiver_scalar(inputs, order, first + k, o));
-            }
-        }
+        _ => receivers_scalar(inputs, order, first, out, stats),
     }
 }
 
-/// A run of receivers from `first` on the lanes path (`lanes` evaluating its bases, groups
-/// of 8) or, with `None`, the scalar one.
+/// A run of receivers from `first` on the lanes path, groups of 8 (`math` computing the
+/// lanes).
 #[inline(always)]
-fn receivers<M: LaneMath<8>>(
-    lanes: Option<M>,
+fn receivers_lanes<M: LaneMath<8>>(
+    math: M,
     inputs: &Inputs<'_>,
     order: usize,
     first: usize,
@@ -364,32 +355,37 @@ fn receivers<M: LaneMath<8>>(
     stats: &mut [u32],
 ) {
     let n = num_coeffs(order);
-    match lanes {
-        Some(math) => {
-            let mut lists = ReceiverLists::<8>::default();
-            for (g, (o, s)) in out
-                .chunks_mut(8 * n)
-                .zip(stats.chunks_mut(2 * 8))
-                .enumerate()
-            {
-                let count = s.len() / 2;
-                group_lanes_of(math, inputs, order, first + 8 * g, count, &mut lists, o, s);
-            }
-        }
-        None => {
-            for (k, (o, s)) in out
-                .chunks_exact_mut(n)
-                .zip(stats.chunks_exact_mut(2))
-                .enumerate()
-            {
-                o.fill(0.0);
-                s.copy_from_slice(&receiver_scalar(inputs, order, first + k, o));
-            }
-        }
+    let mut lists = ReceiverLists::<8>::default();
+    for (g, (o, s)) in out
+        .chunks_mut(8 * n)
+        .zip(stats.chunks_mut(2 * 8))
+        .enumerate()
+    {
+        let count = s.len() / 2;
+        group_lanes_of(math, inputs, order, first + 8 * g, count, &mut lists, o, s);
     }
 }
 
-/// [`receivers`] on the lanes path, compiled for AVX2 and FMA.
+/// A run of receivers from `first` on the scalar path.
+fn receivers_scalar(
+    inputs: &Inputs<'_>,
+    order: usize,
+    first: usize,
+    out: &mut [f32],
+    stats: &mut [u32],
+) {
+    let n = num_coeffs(order);
+    for (k, (o, s)) in out
+        .chunks_exact_mut(n)
+        .zip(stats.chunks_exact_mut(2))
+        .enumerate()
+    {
+        o.fill(0.0);
+        s.copy_from_slice(&receiver_scalar(inputs, order, first + k, o));
+    }
+}
+
+/// [`receivers_lanes`] compiled for AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn receivers_avx2(
@@ -401,7 +397,7 @@ fn receivers_avx2(
 ) {
     // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
     let avx2 = unsafe { Avx2::new_unchecked() };
-    receivers(Some(avx2), inputs, order, first, out, stats)
+    receivers_lanes(avx2, inputs, order, first, out, stats)
 }
 
 /// Receivers per parallel task (one call into the instruction-set wrapper per run).
@@ -447,7 +443,7 @@ pub(crate) fn accumulate_log(
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
                 Isa::Avx2 => unsafe { receivers_avx2(&inputs, order, first, out, stat) },
-                _ => receivers::<Portable>(None, &inputs, order, first, out, stat),
+                _ => receivers_scalar(&inputs, order, first, out, stat),
             }
         });
 }
