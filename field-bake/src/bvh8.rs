@@ -8,7 +8,7 @@
 //! crate that LLVM did not inline into an AVX2 caller). Measured on the bunny
 //! (`cargo bench -p field-bake --bench rays`, 2 threads): 6.1 M occlusion rays/s there, 12.2
 //! here (Embree 4 through embreex: 9.4 in the next run). A leaf's triangles are tested 4 at a
-//! time ([`Packet`], SSE: the baseline of x86-64), lane for lane obvhs's own test.
+//! time (SSE, the baseline of x86-64), lane for lane obvhs's own test.
 //!
 //! Correctness does not rest on the boxes' rounding: a slab test widened by a few ulp keeps
 //! every box that holds a hit, and the triangle test is obvhs's own, so occlusion and the

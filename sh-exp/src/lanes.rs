@@ -12,7 +12,7 @@
 //!   operation for operation, so every list comes out bit for bit as [`CapList`]'s (a test
 //!   holds them to that); a list that absorbed a cap is settled by [`CapList::settle`] itself.
 //! - [`LogSums`] adds the caps' logs: the half-angle by [`Lanes::atan2_first_quadrant`], the
-//!   table's interpolation per lane, the basis by the generated code through a [`LaneBasis`]
+//!   table's interpolation per lane, the basis by the generated code through a [`LaneBasis`](sh_core::lanes::LaneBasis)
 //!   (AVX registers in the CPU backend's AVX2 kernel), and one running sum per receiver and
 //!   coefficient, so no horizontal sum is needed. Sums in another order than the scalar
 //!   path's: the log agrees to f32 rounding, not bit for bit.
