@@ -54,28 +54,29 @@ impl V8 {
     }
 }
 
+/// The operators of a register type (`V8` here, `F32x8` below): a value of either exists
+/// only where the CPU has AVX (see the types' docs), which is what makes them sound.
 macro_rules! operator {
-    ($trait:ident, $method:ident, $assign_trait:ident, $assign:ident, $intrinsic:ident) => {
-        impl $trait for V8 {
-            type Output = V8;
+    ($ty:ident, $trait:ident, $method:ident, $assign_trait:ident, $assign:ident, $intrinsic:ident) => {
+        impl $trait for $ty {
+            type Output = $ty;
             #[inline(always)]
-            fn $method(self, other: V8) -> V8 {
-                // SAFETY: a `V8` exists only while an AVX2 function of this module runs, so
-                // this CPU has AVX (see the type's doc).
-                V8(unsafe { $intrinsic(self.0, other.0) })
+            fn $method(self, other: $ty) -> $ty {
+                // SAFETY: a value of this type exists only on a CPU with AVX (see its doc).
+                $ty(unsafe { $intrinsic(self.0, other.0) })
             }
         }
-        impl $assign_trait for V8 {
+        impl $assign_trait for $ty {
             #[inline(always)]
-            fn $assign(&mut self, other: V8) {
+            fn $assign(&mut self, other: $ty) {
                 *self = $trait::$method(*self, other);
             }
         }
     };
 }
-operator!(Add, add, AddAssign, add_assign, _mm256_add_ps);
-operator!(Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
-operator!(Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
+operator!(V8, Add, add, AddAssign, add_assign, _mm256_add_ps);
+operator!(V8, Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
+operator!(V8, Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
 
 impl Neg for V8 {
     type Output = V8;
@@ -104,27 +105,9 @@ impl Arith for V8 {
 #[repr(transparent)]
 pub struct F32x8(__m256);
 
-macro_rules! public_operator {
-    ($trait:ident, $method:ident, $assign_trait:ident, $assign:ident, $intrinsic:ident) => {
-        impl $trait for F32x8 {
-            type Output = F32x8;
-            #[inline(always)]
-            fn $method(self, other: F32x8) -> F32x8 {
-                // SAFETY: an `F32x8` exists only on a CPU with AVX (see the type's doc).
-                F32x8(unsafe { $intrinsic(self.0, other.0) })
-            }
-        }
-        impl $assign_trait for F32x8 {
-            #[inline(always)]
-            fn $assign(&mut self, other: F32x8) {
-                *self = $trait::$method(*self, other);
-            }
-        }
-    };
-}
-public_operator!(Add, add, AddAssign, add_assign, _mm256_add_ps);
-public_operator!(Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
-public_operator!(Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
+operator!(F32x8, Add, add, AddAssign, add_assign, _mm256_add_ps);
+operator!(F32x8, Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
+operator!(F32x8, Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
 
 impl Div for F32x8 {
     type Output = F32x8;
