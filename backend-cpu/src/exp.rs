@@ -19,16 +19,16 @@ use sh_exp::tables::{HasTables, OlTable};
 /// Receivers per parallel task.
 const RUN: usize = 256;
 
-/// `N` receivers at a time (a last group of fewer on the scalar path).
+/// `N` receivers at a time (a last group of fewer on the scalar path); `COEFFS = order^2`.
 #[inline(always)]
 fn run_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
     m: M,
+    order: usize,
     method: ExpMethod,
     table: &OlTable<f32>,
     log: &[f32],
     out: &mut [f32],
 ) {
-    let order = (COEFFS as f64).sqrt() as usize;
     for (f, v) in log.chunks(N * COEFFS).zip(out.chunks_mut(N * COEFFS)) {
         if f.len() < N * COEFFS {
             for (f, v) in f.chunks_exact(COEFFS).zip(v.chunks_exact_mut(COEFFS)) {
@@ -56,11 +56,11 @@ fn run_avx2(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
     let m = unsafe { Avx2::new_unchecked() };
     let table = &f32::tables(order).ol;
     match order {
-        2 => run_lanes::<8, 4, _>(m, method, table, log, out),
-        3 => run_lanes::<8, 9, _>(m, method, table, log, out),
-        4 => run_lanes::<8, 16, _>(m, method, table, log, out),
-        5 => run_lanes::<8, 25, _>(m, method, table, log, out),
-        6 => run_lanes::<8, 36, _>(m, method, table, log, out),
+        2 => run_lanes::<8, 4, _>(m, order, method, table, log, out),
+        3 => run_lanes::<8, 9, _>(m, order, method, table, log, out),
+        4 => run_lanes::<8, 16, _>(m, order, method, table, log, out),
+        5 => run_lanes::<8, 25, _>(m, order, method, table, log, out),
+        6 => run_lanes::<8, 36, _>(m, order, method, table, log, out),
         _ => unreachable!("the caller checks the order"),
     }
 }

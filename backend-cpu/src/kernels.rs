@@ -389,7 +389,7 @@ fn check_clusters(
 
 /// `m * (x, y, z, w)` for a column-major 4x4 matrix, as a shader writes it.
 #[inline]
-fn transform(m: &[f32], v: [f32; 4]) -> [f32; 4] {
+pub(crate) fn transform(m: &[f32; 16], v: [f32; 4]) -> [f32; 4] {
     std::array::from_fn(|r| m[r] * v[0] + m[4 + r] * v[1] + m[8 + r] * v[2] + m[12 + r] * v[3])
 }
 
@@ -402,7 +402,9 @@ fn blend(
     for k in 0..4 {
         let w = f32::from_bits(influence[4 + k]);
         if w != 0.0 {
-            let m = &bones[16 * influence[k] as usize..][..16];
+            let m: &[f32; 16] = bones[16 * influence[k] as usize..][..16]
+                .try_into()
+                .expect("16 floats");
             each(w, m, transform(m, v));
         }
     }

@@ -176,7 +176,7 @@ impl Vertices<'_> {
                 view_projection: m,
             } => {
                 let p = positions[i];
-                std::array::from_fn(|r| m[r] * p[0] + m[4 + r] * p[1] + m[8 + r] * p[2] + m[12 + r])
+                crate::kernels::transform(m, [p[0], p[1], p[2], 1.0])
             }
         }
     }

@@ -266,7 +266,7 @@ impl Bvh8 {
                 let packets =
                     node.packet[k] as usize..(node.packet[k] as usize + count.div_ceil(4));
                 for (p, packet) in self.packets[packets].iter().enumerate() {
-                    let Some((t, lane)) = S::nearest_in(packet, &probe) else {
+                    let Some((t, lane)) = nearest_in_packet(packet, &probe) else {
                         continue;
                     };
                     let at = first + 4 * p + lane;
@@ -308,38 +308,44 @@ impl RaySlab {
 /// The children (bits) whose boxes the ray enters between `tmin` and `tmax`.
 trait SlabTest {
     fn hits(node: &Node, ray: &RaySlab, tmax: f32) -> u32;
-
-    /// The packet's nearest hit `(distance, lane)` closer than `ray.tmax`: obvhs's
-    /// `Triangle::intersect` per lane, operation for operation (4 lanes at once where SSE
-    /// is there, the baseline of x86-64).
-    #[inline(always)]
-    fn nearest_in(packet: &Packet, ray: &Ray) -> Option<(f32, usize)> {
-        nearest_in_packet(packet, ray)
-    }
 }
 
-/// [`SlabTest::nearest_in`] one lane at a time.
+/// The packet's nearest hit `(distance, lane)` closer than `ray.tmax`: obvhs's
+/// `Triangle::intersect` per lane, operation for operation, from the packet's `v0`, `e1`,
+/// `e2` and `n` (exactly what it derives from the corners); here one lane at a time.
 #[cfg(not(target_arch = "x86_64"))]
 #[inline(always)]
 fn nearest_in_packet(packet: &Packet, ray: &Ray) -> Option<(f32, usize)> {
     let mut best: Option<(f32, usize)> = None;
     for l in 0..packet.lanes as usize {
-        let corner = |c: &[[f32; 4]; 3]| Vec3A::new(c[0][l], c[1][l], c[2][l]);
-        let (v0, e1, e2) = (corner(&packet.v0), corner(&packet.e1), corner(&packet.e2));
-        let triangle = Triangle {
-            v0,
-            v1: v0 - e1,
-            v2: v0 + e2,
-        };
-        let t = triangle.intersect(ray);
-        if t < best.map_or(ray.tmax, |b| b.0) {
+        let lane = |c: &[[f32; 4]; 3]| Vec3A::new(c[0][l], c[1][l], c[2][l]);
+        let (v0, e1, e2, n) = (
+            lane(&packet.v0),
+            lane(&packet.e1),
+            lane(&packet.e2),
+            lane(&packet.n),
+        );
+        let c = v0 - ray.origin;
+        let r = ray.direction.cross(c);
+        let inv_det = 1.0 / n.dot(ray.direction);
+        let u = r.dot(e2) * inv_det;
+        let v = r.dot(e1) * inv_det;
+        let w = 1.0 - u - v;
+        // As obvhs: every sign bit of u, v, w clear (so -0 misses), and det not 0.
+        let signs = u.to_bits() | v.to_bits() | w.to_bits();
+        let t = n.dot(c) * inv_det;
+        if inv_det != 0.0
+            && signs & 0x8000_0000 == 0
+            && t >= ray.tmin
+            && t < best.map_or(ray.tmax, |b| b.0)
+        {
             best = Some((t, l));
         }
     }
     best
 }
 
-/// [`SlabTest::nearest_in`] on 4 SSE lanes.
+/// [`nearest_in_packet`] on 4 SSE lanes (the x86-64 build).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn nearest_in_packet(packet: &Packet, ray: &Ray) -> Option<(f32, usize)> {

@@ -74,19 +74,24 @@ macro_rules! operator {
         }
     };
 }
-operator!(V8, Add, add, AddAssign, add_assign, _mm256_add_ps);
-operator!(V8, Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
-operator!(V8, Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
-
-impl Neg for V8 {
-    type Output = V8;
-    #[inline(always)]
-    fn neg(self) -> V8 {
-        // Flipping the sign bit is what scalar negation does, also for zeros and NaNs.
-        // SAFETY: as for the operators above.
-        V8(unsafe { _mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)) })
-    }
+/// `+ - *` (with their assignments) and negation of a register type.
+macro_rules! operators {
+    ($ty:ident) => {
+        operator!($ty, Add, add, AddAssign, add_assign, _mm256_add_ps);
+        operator!($ty, Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
+        operator!($ty, Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
+        impl Neg for $ty {
+            type Output = $ty;
+            #[inline(always)]
+            fn neg(self) -> $ty {
+                // Flipping the sign bit is what scalar negation does, also for zeros and NaNs.
+                // SAFETY: as for the operators above.
+                $ty(unsafe { _mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)) })
+            }
+        }
+    };
 }
+operators!(V8);
 
 impl Arith for V8 {
     #[inline(always)]
@@ -105,9 +110,7 @@ impl Arith for V8 {
 #[repr(transparent)]
 pub struct F32x8(__m256);
 
-operator!(F32x8, Add, add, AddAssign, add_assign, _mm256_add_ps);
-operator!(F32x8, Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
-operator!(F32x8, Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
+operators!(F32x8);
 
 impl Div for F32x8 {
     type Output = F32x8;
@@ -115,15 +118,6 @@ impl Div for F32x8 {
     fn div(self, other: F32x8) -> F32x8 {
         // SAFETY: as for the operators above.
         F32x8(unsafe { _mm256_div_ps(self.0, other.0) })
-    }
-}
-
-impl Neg for F32x8 {
-    type Output = F32x8;
-    #[inline(always)]
-    fn neg(self) -> F32x8 {
-        // SAFETY: as for the operators above.
-        F32x8(unsafe { _mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)) })
     }
 }
 

@@ -198,12 +198,13 @@ pub trait LaneMath<const N: usize>: LaneBasis<N> {
     /// a row is past the end of `values`.
     fn gather_rows<const W: usize>(self, values: &[f32], rows: Self::V, out: &mut [Self::V; W]);
 
-    /// [`Lanes::atan2_first_quadrant`] in registers, operation for operation.
+    /// [`Lanes::atan2_first_quadrant`] (which is this on [`Portable`]) in registers.
     #[inline(always)]
     fn atan2_first_quadrant(self, y: Self::V, x: Self::V) -> Self::V {
         let (small, large) = (self.min(y, x), self.max(y, x));
         let swapped = self.lt(x, y);
         let t = small / self.max(large, self.splat(f32::MIN_POSITIVE));
+        // atan(s / l) = pi/4 + atan((s - l) / (s + l)), for s / l > tan(pi/8).
         let high = self.lt(self.splat(0.414_213_57), t);
         let r = self.select(high, (small - large) / (small + large), t);
         let z = r * r;
@@ -369,22 +370,7 @@ impl<const N: usize> Lanes<N> {
     /// 3 ulp of `f32::atan2` over the quadrant, which a test checks).
     #[inline(always)]
     pub fn atan2_first_quadrant(y: Self, x: Self) -> Self {
-        let (small, large) = (y.min(x), y.max(x));
-        let swapped = y.gt(x);
-        let t = small / large.max(Self::splat(f32::MIN_POSITIVE));
-        // atan(s / l) = pi/4 + atan((s - l) / (s + l)), for s / l > tan(pi/8).
-        let high = t.gt(Self::splat(0.414_213_57));
-        let r = high.select((small - large) / (small + large), t);
-        let z = r * r;
-        let poly = (((Self::splat(8.053_744_5e-2) * z - Self::splat(1.387_768_6e-1)) * z
-            + Self::splat(1.997_771_1e-1))
-            * z
-            - Self::splat(3.333_295e-1))
-            * z
-            * r
-            + r;
-        let angle = high.select(Self::splat(std::f32::consts::FRAC_PI_4) + poly, poly);
-        swapped.select(Self::splat(std::f32::consts::FRAC_PI_2) - angle, angle)
+        LaneMath::<N>::atan2_first_quadrant(Portable, y, x)
     }
 }
 
