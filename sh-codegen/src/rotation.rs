@@ -49,8 +49,11 @@ fn rotation_function(order: usize) -> String {
         "\n/// Band matrices of order {order} for the rotation `m` (row-major), packed by band."
     )
     .unwrap();
-    writeln!(s, "#[inline]").unwrap();
-    writeln!(s, "pub fn rotation_blocks_order{order}<T: Real>(m: &[[T; 3]; 3], out: &mut [T; {size_total}]) {{").unwrap();
+    // Orders 2 and 3 are bands 0..=2 of the one-shot rotation, whose AVX lanes body must
+    // inline them (out of line, every register operation would be a call).
+    let inline = if order <= 3 { "#[inline(always)]" } else { "#[inline]" };
+    writeln!(s, "{inline}").unwrap();
+    writeln!(s, "pub fn rotation_blocks_order{order}<T: Arith>(m: &[[T; 3]; 3], out: &mut [T; {size_total}]) {{").unwrap();
     for (a, row) in BAND1_PERMUTATION.iter().enumerate() {
         for (b, col) in BAND1_PERMUTATION.iter().enumerate() {
             writeln!(s, "    let r{a}{b} = m[{row}][{col}];").unwrap();
@@ -106,7 +109,7 @@ fn rotation_function(order: usize) -> String {
             }
         }
     }
-    writeln!(s, "    out[0] = T::ONE;").unwrap();
+    writeln!(s, "    out[0] = T::from_f64(1.0);").unwrap();
     for l in 1..order {
         let size = 2 * l + 1;
         for a in 0..size {
@@ -171,7 +174,7 @@ fn quarter_turn_functions(rx90: &Rotation<f64>, l: usize) -> String {
 /// Source of `generated/rotation.rs`.
 pub fn rotation_source() -> String {
     let mut out = header("rotation: SH rotation band matrices, orders 2..=8");
-    out.push_str("use crate::{Arith, Real};\n");
+    out.push_str("use crate::Arith;\n");
     for order in 2..=8 {
         out.push_str(&rotation_function(order));
     }

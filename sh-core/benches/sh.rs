@@ -96,6 +96,43 @@ fn bench_rotate(c: &mut Criterion) {
                 sh_core::rotate_once(order, black_box(matrix), black_box(&f), black_box(&mut out))
             })
         });
+        // 256 vectors, each by its own rotation (the peers' workload): one criterion
+        // iteration = one rotation.
+        let mats: Vec<[[f32; 3]; 3]> = (0..256)
+            .map(|i| {
+                let t = i as f32 * 0.37;
+                let q = [
+                    t.sin() * 0.6,
+                    (t * 1.3).cos() * 0.5,
+                    (t * 0.7).sin() * 0.4,
+                    0.5,
+                ];
+                let len = q.iter().map(|v| v * v).sum::<f32>().sqrt();
+                sh_core::rotation::quaternion_matrix(q.map(|v| v / len))
+            })
+            .collect();
+        let inputs = coeffs(256 * num_coeffs(order), 3.0);
+        let mut outputs = vec![0f32; inputs.len()];
+        for (name, isa) in [
+            ("once-batch-per-rotation", Isa::Scalar),
+            ("once-batch-lanes-per-rotation", Isa::active()),
+        ] {
+            group.bench_with_input(BenchmarkId::new(name, order), &order, |b, &order| {
+                b.iter_custom(|iters| {
+                    let start = std::time::Instant::now();
+                    for _ in 0..iters {
+                        sh_core::rotate_once_batch_f32(
+                            isa,
+                            order,
+                            black_box(&mats),
+                            black_box(&inputs),
+                            black_box(&mut outputs),
+                        );
+                    }
+                    start.elapsed() / 256
+                })
+            });
+        }
         let mut reused = r.clone();
         group.bench_with_input(BenchmarkId::new("rebuild+apply", order), &order, |b, _| {
             b.iter(|| {

@@ -19,12 +19,14 @@
 
 use std::arch::x86_64::{
     __m256, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_and_si256, _mm256_blend_ps,
-    _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32, _mm256_cvttps_epi32,
-    _mm256_div_ps, _mm256_i32gather_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps,
-    _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps,
-    _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_shuffle_ps,
+    _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32, _mm256_cmpgt_epi32,
+    _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps, _mm256_maskload_ps,
+    _mm256_maskstore_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps,
+    _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps, _mm256_round_ps,
+    _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps, _mm256_shuffle_ps,
     _mm256_sqrt_ps, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm256_xor_ps,
-    _CMP_GE_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO,
+    _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC,
+    _MM_FROUND_TO_ZERO,
 };
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
@@ -367,6 +369,119 @@ pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32])
     }
 }
 
+/// Rows of [`crate::rotation::rotate_once_batch_f32`] on AVX2, 8 rotations per pass, one per
+/// lane: rows to lanes and back by in-register transposes of 8 coefficients at a time (the
+/// last block of a row by masked loads and stores), the matrices' entries by gathers, the
+/// Euler angles on lanes as [`crate::rotation::once::euler_turns`] computes them (the same
+/// correctly rounded square root and division; a select for its branch). The last
+/// `mats.len() % 8` rows go through the scalar body.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) fn rotate_rows<const ORDER: usize, const COEFFS: usize>(
+    mats: &[[[f32; 3]; 3]],
+    f: &[f32],
+    out: &mut [f32],
+) {
+    let groups = mats.len() / 8;
+    // Lane k of the gathers reads matrix k of a group; row k of a block, row k of the group.
+    let matrix_index = _mm256_setr_epi32(0, 9, 18, 27, 36, 45, 54, 63);
+    let tail_mask = {
+        let width = (COEFFS % 8) as i32;
+        _mm256_cmpgt_epi32(
+            _mm256_set1_epi32(width),
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        )
+    };
+    for group in 0..groups {
+        let flat = mats[group * 8..group * 8 + 8].as_flattened().as_flattened();
+        // (Loops, not `from_fn` closures: closures do not inherit the target features.)
+        let mut m = [[V8::from_f64(0.0); 3]; 3];
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, entry) in row.iter_mut().enumerate() {
+                // SAFETY: `flat` holds 72 values; the gather reads `i * 3 + j` plus up to 63.
+                *entry = V8(unsafe {
+                    _mm256_i32gather_ps::<4>(flat.as_ptr().add(i * 3 + j), matrix_index)
+                });
+            }
+        }
+        let turns = euler_turns8(&m);
+        let input = &f[group * 8 * COEFFS..(group + 1) * 8 * COEFFS];
+        let mut lanes = [V8::from_f64(0.0); COEFFS];
+        for start in (0..COEFFS).step_by(8) {
+            let mut rows = [_mm256_setzero_ps(); 8];
+            for (k, row) in rows.iter_mut().enumerate() {
+                let at = k * COEFFS + start;
+                *row = if start + 8 <= COEFFS {
+                    V8::load(Lanes(input[at..at + 8].try_into().unwrap())).0
+                } else {
+                    let values = &input[at..at + COEFFS % 8];
+                    // SAFETY: the mask enables `COEFFS % 8` lanes, which `values` holds.
+                    unsafe { _mm256_maskload_ps(values.as_ptr(), tail_mask) }
+                };
+            }
+            let columns = transpose8_registers(rows);
+            for (c, column) in columns.into_iter().take(COEFFS - start).enumerate() {
+                lanes[start + c] = V8(column);
+            }
+        }
+        let mut rotated = [V8::from_f64(0.0); COEFFS];
+        crate::rotation::once::rotate::<V8, ORDER, COEFFS>(&m, turns, &lanes, &mut rotated);
+        let rows_out = &mut out[group * 8 * COEFFS..(group + 1) * 8 * COEFFS];
+        for start in (0..COEFFS).step_by(8) {
+            let mut block = [rotated[0].0; 8];
+            for (c, slot) in block.iter_mut().enumerate().take(COEFFS - start) {
+                *slot = rotated[start + c].0;
+            }
+            for (k, row) in transpose8_registers(block).into_iter().enumerate() {
+                let at = k * COEFFS + start;
+                if start + 8 <= COEFFS {
+                    let slot: &mut [f32; 8] = (&mut rows_out[at..at + 8]).try_into().unwrap();
+                    *slot = V8(row).store().0;
+                } else {
+                    let slot = &mut rows_out[at..at + COEFFS % 8];
+                    // SAFETY: the mask enables `COEFFS % 8` lanes, which `slot` holds.
+                    unsafe { _mm256_maskstore_ps(slot.as_mut_ptr(), tail_mask, row) }
+                }
+            }
+        }
+    }
+    for ((m, f), out) in mats[groups * 8..]
+        .iter()
+        .zip(f[groups * 8 * COEFFS..].chunks_exact(COEFFS))
+        .zip(out[groups * 8 * COEFFS..].chunks_exact_mut(COEFFS))
+    {
+        crate::rotation::rotate_once(ORDER, *m, f, out);
+    }
+}
+
+/// [`crate::rotation::once::euler_turns`] of 8 rotations, operation for operation.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn euler_turns8(m: &[[V8; 3]; 3]) -> [V8; 6] {
+    let (cb, sb) = (
+        m[2][2],
+        V8(_mm256_sqrt_ps((m[0][2] * m[0][2] + m[1][2] * m[1][2]).0)),
+    );
+    let positive = _mm256_cmp_ps::<_CMP_GT_OQ>(sb.0, _mm256_setzero_ps());
+    let inv = V8(_mm256_div_ps(_mm256_set1_ps(1.0), sb.0));
+    let (ca, sa) = (
+        V8(_mm256_blendv_ps(
+            _mm256_set1_ps(1.0),
+            (m[0][2] * inv).0,
+            positive,
+        )),
+        V8(_mm256_blendv_ps(
+            _mm256_setzero_ps(),
+            (m[1][2] * inv).0,
+            positive,
+        )),
+    );
+    let (cg, sg) = (
+        cb * (ca * m[0][0] + sa * m[1][0]) - sb * m[2][0],
+        ca * m[1][0] - sa * m[0][0],
+    );
+    [ca, sa, cb, sb, cg, sg]
+}
+
 /// `[x, y, z]` of 8 directions stored one after the other: three loads, two blends and one
 /// permute per axis (instead of 24 single-element inserts).
 #[target_feature(enable = "avx2,fma")]
@@ -394,7 +509,13 @@ fn deinterleave3(dirs: &[[f32; 3]; 8]) -> [Lanes<8>; 3] {
 /// The 8x8 transpose: lane `j` of row `k` of the result is lane `k` of `block[j]`.
 #[target_feature(enable = "avx2,fma")]
 fn transpose8(block: &[Lanes<8>; 8]) -> [Lanes<8>; 8] {
-    let r = block.map(|lanes| V8::load(lanes).0);
+    transpose8_registers(block.map(|lanes| V8::load(lanes).0)).map(|row| V8(row).store())
+}
+
+/// [`transpose8`] on registers.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn transpose8_registers(r: [__m256; 8]) -> [__m256; 8] {
     let t = [
         _mm256_unpacklo_ps(r[0], r[1]),
         _mm256_unpackhi_ps(r[0], r[1]),
@@ -425,5 +546,4 @@ fn transpose8(block: &[Lanes<8>; 8]) -> [Lanes<8>; 8] {
         _mm256_permute2f128_ps::<0x31>(u[2], u[6]),
         _mm256_permute2f128_ps::<0x31>(u[3], u[7]),
     ]
-    .map(|row| V8(row).store())
 }

@@ -65,7 +65,7 @@ pub use error::ShError;
 pub use index::{index, num_coeffs, GENERATED_ORDERS, MAX_ORDER};
 pub use product::{product, product_matrix, product_sparse, square};
 pub use real::{Arith, Real};
-pub use rotation::{rotate_once, rotate_z, Rotation};
+pub use rotation::{rotate_once, rotate_once_batch_f32, rotate_z, Rotation};
 
 /// Converts coefficients between our Condon-Shortley basis and the basis without it
 /// (`y_lm -> (-1)^m y_lm`); the map is its own inverse.

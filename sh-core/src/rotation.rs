@@ -12,7 +12,7 @@
 
 use crate::generated::rotation as gen;
 use crate::index::{check_order, num_coeffs};
-use crate::{Real, ShError};
+use crate::{Arith, Real, ShError};
 
 /// The row-major rotation matrix of the unit quaternion `[x, y, z, w]`.
 pub fn quaternion_matrix<T: Real>([x, y, z, w]: [T; 4]) -> [[T; 3]; 3] {
@@ -215,93 +215,87 @@ impl<T: Real> Rotation<T> {
 /// (`D(Ry(b)) = X^T D(Rz(b)) X`, `X = D(Rx(90 deg))`, generated sparse code), and each turn
 /// about `z` mixes only `m` with `-m`. `m` (row-major) must be a rotation; `order` in
 /// `1..=8`. Agrees with [`Rotation::apply`] to rounding (tests hold them together, also at
-/// and near the Euler angles' singular poses).
+/// and near the Euler angles' singular poses). [`rotate_once_batch_f32`] rotates many
+/// vectors, each by its own rotation, 8 at a time on AVX2.
 pub fn rotate_once<T: Real>(order: usize, m: [[T; 3]; 3], f: &[T], out: &mut [T]) {
-    match order {
-        1 => out[0] = f[0],
-        2 => once::rotate::<T, 2, 4>(&m, f, out),
-        3 => once::rotate::<T, 3, 9>(&m, f, out),
-        4 => once::rotate::<T, 4, 16>(&m, f, out),
-        5 => once::rotate::<T, 5, 25>(&m, f, out),
-        6 => once::rotate::<T, 6, 36>(&m, f, out),
-        7 => once::rotate::<T, 7, 49>(&m, f, out),
-        _ => once::rotate::<T, 8, 64>(&m, f, out),
+    macro_rules! by_order {
+        ($($order:literal => $n:literal),*) => {
+            match order {
+                1 => out[0] = f[0],
+                $($order => once::rotate_one::<T, $order, $n>(&m, f, out),)*
+                _ => unreachable!("rotate_once: order {order} is not in 1..=8"),
+            }
+        };
     }
+    by_order!(2 => 4, 3 => 9, 4 => 16, 5 => 25, 6 => 36, 7 => 49, 8 => 64)
 }
 
-mod once {
+/// [`rotate_once`] of many vectors, each by its own rotation: row `i` of `out` (`num_coeffs
+/// (order)` values) is row `i` of `f` rotated by `mats[i]`. With [`Isa::Avx2`] 8 rotations
+/// run at once, one per AVX lane (their rows transposed in registers), the rest one by one;
+/// every row is bit for bit [`rotate_once`]'s (the lanes run the same operations, unfused).
+///
+/// # Panics
+/// When `isa` is not available on this CPU, `order` is not in `1..=8`, or the lengths of
+/// `f` and `out` are not `mats.len()` rows.
+///
+/// [`Isa::Avx2`]: crate::lanes::Isa::Avx2
+pub fn rotate_once_batch_f32(
+    isa: crate::lanes::Isa,
+    order: usize,
+    mats: &[[[f32; 3]; 3]],
+    f: &[f32],
+    out: &mut [f32],
+) {
+    assert!(
+        isa.available(),
+        "rotate_once_batch_f32: {} is not available",
+        isa.name()
+    );
+    check_order(order).expect("rotate_once_batch_f32: order");
+    let n = num_coeffs(order);
+    assert_eq!(
+        f.len(),
+        mats.len() * n,
+        "rotate_once_batch_f32: input length"
+    );
+    assert_eq!(
+        out.len(),
+        mats.len() * n,
+        "rotate_once_batch_f32: output length"
+    );
+    macro_rules! by_order {
+        ($($order:literal => $n:literal),*) => {
+            match (isa, order) {
+                $(
+                    #[cfg(target_arch = "x86_64")]
+                    (crate::lanes::Isa::Avx2, $order) => {
+                        // SAFETY: AVX2 and FMA are available (asserted above).
+                        unsafe { crate::avx2::rotate_rows::<$order, $n>(mats, f, out) }
+                    }
+                )*
+                _ => {
+                    for ((m, f), out) in mats.iter().zip(f.chunks_exact(n)).zip(out.chunks_exact_mut(n)) {
+                        rotate_once(order, *m, f, out);
+                    }
+                }
+            }
+        };
+    }
+    by_order!(2 => 4, 3 => 9, 4 => 16, 5 => 25, 6 => 36, 7 => 49, 8 => 64)
+}
+
+/// The one-shot rotation in two parts: [`euler_turns`] (square root, division and a branch,
+/// on [`Real`]) and [`rotate`] (multiplies and adds only, on [`Arith`], so AVX registers run
+/// it 8 rotations at a time).
+pub(crate) mod once {
     use super::gen;
-    use crate::Real;
+    use crate::{Arith, Real};
 
-    /// `(cos k phi, sin k phi)` for `k = 0..order` from `(cos phi, sin phi)`, by the
-    /// angle-addition recurrence.
+    /// `(cos, sin)` of `m`'s z-y-z Euler angles `alpha, beta, gamma`, as `[ca, sa, cb, sb,
+    /// cg, sg]`.
     #[inline(always)]
-    fn multiples<T: Real>(c: T, s: T, order: usize) -> [[T; 2]; 8] {
-        let mut out = [[T::ONE, T::ZERO]; 8];
-        for k in 1..order {
-            let [cp, sp] = out[k - 1];
-            out[k] = [cp * c - sp * s, sp * c + cp * s];
-        }
-        out
-    }
-
-    /// The turn about `z` of band `l` (its `2l + 1` coefficients, `m = -l..=l`), as
-    /// [`super::rotate_z`] does it per band (here on tabulated multiples: the three turns of
-    /// a band share them).
-    #[inline(always)]
-    fn turn_z<T: Real>(l: usize, trig: &[[T; 2]; 8], band: &mut [T]) {
-        for k in 1..=l {
-            let [c, s] = trig[k];
-            let (a, b) = (band[l + k], band[l - k]);
-            band[l + k] = a * c - b * s;
-            band[l - k] = a * s + b * c;
-        }
-    }
-
-    /// Band `L` of the z-y-z rotation: `x` and `xt` are its generated quarter turn and
-    /// transpose.
-    #[inline(always)]
-    fn band<T: Real, const L: usize, const SIZE: usize>(
-        x: impl Fn(&[T; SIZE], &mut [T; SIZE]),
-        xt: impl Fn(&[T; SIZE], &mut [T; SIZE]),
-        [alpha, beta, gamma]: [&[[T; 2]; 8]; 3],
-        f: &[T],
-        out: &mut [T],
-    ) {
-        let mut band: [T; SIZE] = f[L * L..L * L + SIZE].try_into().unwrap();
-        let mut turned = [T::ZERO; SIZE];
-        turn_z(L, gamma, &mut band);
-        x(&band, &mut turned);
-        turn_z(L, beta, &mut turned);
-        xt(&turned, &mut band);
-        turn_z(L, alpha, &mut band);
-        out[L * L..L * L + SIZE].copy_from_slice(&band);
-    }
-
-    #[inline(never)]
-    pub(super) fn rotate<T: Real, const ORDER: usize, const N: usize>(
-        m: &[[T; 3]; 3],
-        f: &[T],
-        out: &mut [T],
-    ) {
-        let (f, out): (&[T; N], &mut [T; N]) = (
-            f[..N].try_into().unwrap(),
-            (&mut out[..N]).try_into().unwrap(),
-        );
-        // Bands 1 and 2 by their matrices, linear and quadratic in `m` (cheaper than three
-        // turns, and independent of the Euler angles' square root and division, so the two
-        // overlap).
-        if ORDER == 2 {
-            let mut low = [T::ZERO; 10];
-            gen::rotation_blocks_order2(m, &mut low);
-            return super::apply_blocks::<T, 2, 4>(&low, f, out);
-        }
-        let mut low = [T::ZERO; 35];
-        gen::rotation_blocks_order3(m, &mut low);
-        super::apply_blocks::<T, 3, 9>(&low, f, out);
-        if ORDER == 3 {
-            return;
-        }
+    pub(crate) fn euler_turns<T: Real>(m: &[[T; 3]; 3]) -> [T; 6] {
         // m = Rz(alpha) Ry(beta) Rz(gamma): m[2][2] = cos beta and (m02, m12) = sin beta
         // (cos alpha, sin alpha). Gamma is then solved from Rz(gamma) = Ry(beta)^T
         // Rz(alpha)^T m rather than read from m's last row, so that an error in alpha (large
@@ -319,16 +313,92 @@ mod once {
             cb * (ca * m[0][0] + sa * m[1][0]) - sb * m[2][0],
             ca * m[1][0] - sa * m[0][0],
         );
+        [ca, sa, cb, sb, cg, sg]
+    }
+
+    /// [`rotate`] of one vector (its own function per order, as the generated bodies are long).
+    #[inline(never)]
+    pub(super) fn rotate_one<T: Real, const ORDER: usize, const N: usize>(
+        m: &[[T; 3]; 3],
+        f: &[T],
+        out: &mut [T],
+    ) {
+        rotate::<T, ORDER, N>(
+            m,
+            euler_turns(m),
+            f[..N].try_into().unwrap(),
+            (&mut out[..N]).try_into().unwrap(),
+        );
+    }
+
+    /// `(cos k phi, sin k phi)` for `k = 0..order` from `(cos phi, sin phi)`, by the
+    /// angle-addition recurrence.
+    #[inline(always)]
+    fn multiples<T: Arith>(c: T, s: T, order: usize) -> [[T; 2]; 8] {
+        let mut out = [[T::from_f64(1.0), T::from_f64(0.0)]; 8];
+        for k in 1..order {
+            let [cp, sp] = out[k - 1];
+            out[k] = [cp * c - sp * s, sp * c + cp * s];
+        }
+        out
+    }
+
+    /// The turn about `z` of band `l` (its `2l + 1` coefficients, `m = -l..=l`), as
+    /// [`super::rotate_z`] does it per band (here on tabulated multiples: the three turns of
+    /// a band share them).
+    #[inline(always)]
+    fn turn_z<T: Arith>(l: usize, trig: &[[T; 2]; 8], band: &mut [T]) {
+        for k in 1..=l {
+            let [c, s] = trig[k];
+            let (a, b) = (band[l + k], band[l - k]);
+            band[l + k] = a * c - b * s;
+            band[l - k] = a * s + b * c;
+        }
+    }
+
+    /// `out = D(m) f`, `[ca, sa, cb, sb, cg, sg]` being [`euler_turns`]`(m)`.
+    #[inline(always)]
+    pub(crate) fn rotate<T: Arith, const ORDER: usize, const N: usize>(
+        m: &[[T; 3]; 3],
+        [ca, sa, cb, sb, cg, sg]: [T; 6],
+        f: &[T; N],
+        out: &mut [T; N],
+    ) {
+        // Bands 1 and 2 by their matrices, linear and quadratic in `m` (cheaper than three
+        // turns, and independent of the Euler angles' square root and division, so the two
+        // overlap).
+        let zero = T::from_f64(0.0);
+        if ORDER == 2 {
+            let mut low = [zero; 10];
+            gen::rotation_blocks_order2(m, &mut low);
+            return super::apply_blocks::<T, 2, 4>(&low, f, out);
+        }
+        let mut low = [zero; 35];
+        gen::rotation_blocks_order3(m, &mut low);
+        super::apply_blocks::<T, 3, 9>(&low, f, out);
+        if ORDER == 3 {
+            return;
+        }
         let (alpha, beta, gamma) = (
             multiples(ca, sa, ORDER),
             multiples(cb, sb, ORDER),
             multiples(cg, sg, ORDER),
         );
-        let turns = [&alpha, &beta, &gamma];
+        // Band by band: gamma's turn, the quarter turn, beta's, the quarter turn back,
+        // alpha's. (A macro, not a function taking the generated quarter turns as `impl Fn`:
+        // the AVX lanes body must inline them, and the `Fn` shims stayed out of line.)
         macro_rules! bands {
             ($($l:literal, $size:literal => $x:ident, $xt:ident;)*) => {$(
                 if ORDER > $l {
-                    band::<T, $l, $size>(gen::$x, gen::$xt, turns, f, out);
+                    let range = $l * $l..$l * $l + $size;
+                    let mut band: [T; $size] = f[range.clone()].try_into().unwrap();
+                    let mut turned = band;
+                    turn_z($l, &gamma, &mut band);
+                    gen::$x(&band, &mut turned);
+                    turn_z($l, &beta, &mut turned);
+                    gen::$xt(&turned, &mut band);
+                    turn_z($l, &alpha, &mut band);
+                    out[range].copy_from_slice(&band);
                 }
             )*};
         }
@@ -341,9 +411,14 @@ mod once {
 }
 
 /// The block-diagonal product with the order fixed at compile time, so every band loop has a
-/// constant trip count and unrolls.
-#[inline]
-fn apply_blocks<T: Real, const ORDER: usize, const N: usize>(blocks: &[T], f: &[T], out: &mut [T]) {
+/// constant trip count and unrolls. Always inlined: the one-shot rotation's AVX lanes body
+/// runs it on registers.
+#[inline(always)]
+fn apply_blocks<T: Arith, const ORDER: usize, const N: usize>(
+    blocks: &[T],
+    f: &[T],
+    out: &mut [T],
+) {
     let f: &[T; N] = f[..N].try_into().unwrap();
     let out: &mut [T; N] = (&mut out[..N]).try_into().unwrap();
     let blocks = &blocks[..block_offset(ORDER)];
@@ -353,7 +428,7 @@ fn apply_blocks<T: Real, const ORDER: usize, const N: usize>(blocks: &[T], f: &[
         let start = l * l;
         let block = &blocks[block_offset(l)..block_offset(l) + size * size];
         for (r, row) in block.chunks_exact(size).enumerate() {
-            let mut acc = T::ZERO;
+            let mut acc = T::from_f64(0.0);
             for c in 0..size {
                 acc += row[c] * f[start + c];
             }

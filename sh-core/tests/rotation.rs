@@ -188,3 +188,41 @@ fn one_shot_rotation_is_the_band_matrices_applied() {
         }
     }
 }
+
+#[test]
+fn batched_one_shot_rotation_is_the_one_shot_rotation_bit_for_bit() {
+    let mut rng = Rng::new(15);
+    // 43 rotations: five groups of 8 and a tail of 3, the singular poses among them.
+    let mut poses: Vec<[[f32; 3]; 3]> = singular_poses()
+        .into_iter()
+        .chain((0..43).map(|_| rng.rotation()))
+        .take(43)
+        .map(|m| m.map(|row| row.map(|v| v as f32)))
+        .collect();
+    poses.rotate_left(5);
+    for isa in sh_core::lanes::Isa::ALL
+        .into_iter()
+        .filter(|isa| isa.available())
+    {
+        for order in 1..=MAX_ORDER {
+            let n = num_coeffs(order);
+            let f: Vec<f32> = rng
+                .coeffs(n * poses.len())
+                .iter()
+                .map(|&v| v as f32)
+                .collect();
+            let mut got = vec![f32::NAN; f.len()];
+            sh_core::rotate_once_batch_f32(isa, order, &poses, &f, &mut got);
+            for (i, m) in poses.iter().enumerate() {
+                let mut want = vec![0.0f32; n];
+                sh_core::rotate_once(order, *m, &f[i * n..(i + 1) * n], &mut want);
+                assert_eq!(
+                    &got[i * n..(i + 1) * n],
+                    &want[..],
+                    "{} order {order}, rotation {i}: {m:?}",
+                    isa.name()
+                );
+            }
+        }
+    }
+}
