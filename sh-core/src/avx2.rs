@@ -24,8 +24,8 @@ use std::arch::x86_64::{
     _mm256_maskstore_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps,
     _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps, _mm256_round_ps,
     _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps, _mm256_shuffle_ps,
-    _mm256_sqrt_ps, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm256_xor_ps,
-    _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC,
+    _mm256_sqrt_ps, _mm256_storeu_si256, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
+    _mm256_xor_ps, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC,
     _MM_FROUND_TO_ZERO,
 };
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -277,6 +277,70 @@ impl LaneMath<8> for Avx2 {
             for (w, o) in out.iter_mut().enumerate() {
                 let index = _mm256_add_epi32(first, _mm256_set1_epi32(w as i32));
                 *o = F32x8(_mm256_i32gather_ps::<4>(values.as_ptr(), index));
+            }
+        }
+    }
+
+    /// By one unaligned load of the two rows per lane and in-register 8x8 transposes (per
+    /// lane the two rows are `2 W` adjacent values); measured on the 1M-receiver plane at
+    /// order 4, the 8 gathers of two [`LaneMath::gather_rows`] took a fifth of the
+    /// accumulate kernel's time.
+    #[inline(always)]
+    fn gather_row_pairs<const W: usize>(
+        self,
+        values: &[f32],
+        rows: F32x8,
+        lo: &mut [F32x8; W],
+        hi: &mut [F32x8; W],
+    ) {
+        let whole_rows = (values.len() / W.max(1)) as f32;
+        // SAFETY: see `splat`.
+        let inside = unsafe {
+            let low = _mm256_cmp_ps::<_CMP_GE_OQ>(rows.0, _mm256_set1_ps(0.0));
+            let high = _mm256_cmp_ps::<_CMP_LT_OQ>(rows.0, _mm256_set1_ps(whole_rows - 1.0));
+            _mm256_movemask_ps(_mm256_and_ps(low, high))
+        };
+        assert!(
+            inside == 0xFF,
+            "a gathered row pair is outside the {} values",
+            values.len()
+        );
+        let mut starts = [0i32; 8];
+        // SAFETY: see `splat`; `starts` has room for 8 `i32`.
+        unsafe {
+            let first =
+                _mm256_mullo_epi32(_mm256_cvttps_epi32(rows.0), _mm256_set1_epi32(W as i32));
+            _mm256_storeu_si256(starts.as_mut_ptr().cast(), first);
+        }
+        for block in 0..(2 * W).div_ceil(8) {
+            let mut loaded = [self.splat(0.0); 8];
+            for (load, &start) in loaded.iter_mut().zip(&starts) {
+                // In bounds: every row and the next are inside `values` (checked above).
+                let at = start as usize + 8 * block;
+                let available = values.len() - at;
+                *load = if available >= 8 {
+                    F32x8(V8::load(Lanes(values[at..at + 8].try_into().unwrap())).0)
+                } else {
+                    let tail = &values[at..];
+                    // SAFETY: the mask enables the `available` lanes `tail` holds.
+                    F32x8(unsafe {
+                        let mask = _mm256_cmpgt_epi32(
+                            _mm256_set1_epi32(available as i32),
+                            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                        );
+                        _mm256_maskload_ps(tail.as_ptr(), mask)
+                    })
+                };
+            }
+            // SAFETY: see `splat`.
+            let columns = unsafe { transpose8_registers(loaded.map(|v| v.0)) };
+            for (c, column) in columns.into_iter().enumerate() {
+                let w = 8 * block + c;
+                if w < W {
+                    lo[w] = F32x8(column);
+                } else if w < 2 * W {
+                    hi[w - W] = F32x8(column);
+                }
             }
         }
     }

@@ -198,6 +198,22 @@ pub trait LaneMath<const N: usize>: LaneBasis<N> {
     /// a row is past the end of `values`.
     fn gather_rows<const W: usize>(self, values: &[f32], rows: Self::V, out: &mut [Self::V; W]);
 
+    /// Rows `rows[k]` and `rows[k] + 1` of a table of rows of `W` values, the two ends of an
+    /// interpolation: [`LaneMath::gather_rows`] of `rows` into `lo` and of `rows + 1` into
+    /// `hi`. (One call, as the two rows are adjacent in memory: [`crate::avx2::Avx2`] loads
+    /// them per lane in one go.) Panics when a row is past the end of `values`.
+    #[inline(always)]
+    fn gather_row_pairs<const W: usize>(
+        self,
+        values: &[f32],
+        rows: Self::V,
+        lo: &mut [Self::V; W],
+        hi: &mut [Self::V; W],
+    ) {
+        self.gather_rows(values, rows, lo);
+        self.gather_rows(values, rows + self.splat(1.0), hi);
+    }
+
     /// [`Lanes::atan2_first_quadrant`] (which is this on [`Portable`]) in registers.
     #[inline(always)]
     fn atan2_first_quadrant(self, y: Self::V, x: Self::V) -> Self::V {

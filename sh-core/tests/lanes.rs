@@ -73,6 +73,25 @@ fn check<M: LaneMath<8>>(m: M) {
     for (w, o) in out.iter().enumerate() {
         assert_eq!(m.store(*o), Lanes::from_fn(|k| 3.0 * rows.0[k] + w as f32));
     }
+    row_pairs::<M, 1>(m);
+    row_pairs::<M, 3>(m);
+    row_pairs::<M, 4>(m);
+    row_pairs::<M, 5>(m);
+    row_pairs::<M, 8>(m);
+}
+
+/// Row pairs of a table of width `W` (the last pair among them, read where fewer than 8
+/// values follow a row), against the rows one by one.
+fn row_pairs<M: LaneMath<8>, const W: usize>(m: M) {
+    let values: Vec<f32> = (0..10 * W).map(|v| v as f32 * 0.5).collect();
+    let rows = Lanes::<8>::from_fn(|k| [0.0, 8.0, 3.0, 3.0, 7.0, 1.0, 8.0, 2.0][k]);
+    let (mut lo, mut hi) = ([m.splat(0.0); W], [m.splat(0.0); W]);
+    m.gather_row_pairs(&values, m.load(rows), &mut lo, &mut hi);
+    for w in 0..W {
+        let at = |row: f32| values[row as usize * W + w];
+        assert_eq!(m.store(lo[w]), Lanes::from_fn(|k| at(rows.0[k])), "W {W}");
+        assert_eq!(m.store(hi[w]), Lanes::from_fn(|k| at(rows.0[k] + 1.0)), "W {W}");
+    }
 }
 
 #[test]
@@ -101,5 +120,12 @@ fn a_row_past_the_table_panics() {
             avx2.gather_rows(&values, avx2.load(rows), &mut out);
         });
         assert!(caught.is_err(), "row {bad} was read");
+        // A pair needs the next row too: the last row has none.
+        let rows = Lanes::<8>::from_fn(|k| if k == 5 { bad.min(3.0) } else { 1.0 });
+        let caught = std::panic::catch_unwind(|| {
+            let (mut lo, mut hi) = ([avx2.splat(0.0); 3], [avx2.splat(0.0); 3]);
+            avx2.gather_row_pairs(&values, avx2.load(rows), &mut lo, &mut hi);
+        });
+        assert!(caught.is_err(), "row pair {} was read", bad.min(3.0));
     }
 }

@@ -343,8 +343,7 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
         let below = m.min(m.trunc(x), m.splat(intervals - 1.0));
         let t = x - below;
         let (mut lo, mut hi) = ([zero; ORDER], [zero; ORDER]);
-        m.gather_rows(&table.values, below, &mut lo);
-        m.gather_rows(&table.values, below + one, &mut hi);
+        m.gather_row_pairs(&table.values, below, &mut lo, &mut hi);
         let mut basis = [Lanes::<N>::splat(0.0); COEFFS];
         let [ax, ay, az] = axis.map(|a| m.store(a));
         m.eval(ax, ay, az, &mut basis);
