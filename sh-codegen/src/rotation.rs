@@ -51,7 +51,11 @@ fn rotation_function(order: usize) -> String {
     .unwrap();
     // Orders 2 and 3 are bands 0..=2 of the one-shot rotation, whose AVX lanes body must
     // inline them (out of line, every register operation would be a call).
-    let inline = if order <= 3 { "#[inline(always)]" } else { "#[inline]" };
+    let inline = if order <= 3 {
+        "#[inline(always)]"
+    } else {
+        "#[inline]"
+    };
     writeln!(s, "{inline}").unwrap();
     writeln!(s, "pub fn rotation_blocks_order{order}<T: Arith>(m: &[[T; 3]; 3], out: &mut [T; {size_total}]) {{").unwrap();
     for (a, row) in BAND1_PERMUTATION.iter().enumerate() {

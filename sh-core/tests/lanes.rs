@@ -90,7 +90,11 @@ fn row_pairs<M: LaneMath<8>, const W: usize>(m: M) {
     for w in 0..W {
         let at = |row: f32| values[row as usize * W + w];
         assert_eq!(m.store(lo[w]), Lanes::from_fn(|k| at(rows.0[k])), "W {W}");
-        assert_eq!(m.store(hi[w]), Lanes::from_fn(|k| at(rows.0[k] + 1.0)), "W {W}");
+        assert_eq!(
+            m.store(hi[w]),
+            Lanes::from_fn(|k| at(rows.0[k] + 1.0)),
+            "W {W}"
+        );
     }
 }
 
