@@ -25,7 +25,7 @@ use sh_core::avx2::Avx2;
 use sh_core::lanes::{Isa, LaneMath, Lanes};
 use sh_core::num_coeffs;
 use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists};
-use sh_exp::overlap::CapList;
+use sh_exp::overlap::{CapList, MERGE_SLOTS};
 use sh_exp::spheres::{add_listed_caps, offer_sphere};
 use sh_exp::tables::{HasTables, SphereLogTable};
 
@@ -257,15 +257,28 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
         }
         // `Receiver::live_cluster` in every lane, in its order of operations.
         let mut live = group.receivers & !(own & !group.self_shadow);
-        if live != 0 {
-            let (offset, dist) = group.offsets(bound);
-            let r = m.splat(bound[3]);
-            live &= !(culled_lanes(m, offset, dist, r, group.normal, params) & m.lt(r, dist));
+        if live == 0 {
+            counts.add(1, group.receivers, spheres);
+            continue;
         }
+        let (bound_offset, bound_dist) = group.offsets(bound);
+        let bound_r = m.splat(bound[3]);
+        let outside_bound = m.lt(bound_r, bound_dist);
+        live &= !(culled_lanes(m, bound_offset, bound_dist, bound_r, group.normal, params)
+            & outside_bound);
         counts.add(1, group.receivers & !live, spheres);
         if live == 0 {
             continue;
         }
+        // A cluster of several spheres tests the listed caps against its bound first, and
+        // its spheres skip the slots apart from it (an overlap list's tests grow with the
+        // square of the caps a receiver sees: the crowd's receivers see hundreds).
+        let near = if code >= 0.0 && spheres > 1 && lists.longest() > 0 {
+            let bound_cap = sphere_caps(m, bound_offset, bound_dist, bound_r);
+            lists.slots_near(m, &bound_cap, !outside_bound)
+        } else {
+            [u64::MAX; MERGE_SLOTS]
+        };
         let range = first_sphere..first_sphere + spheres as usize;
         for s in inputs.spheres[4 * range.start..4 * range.end].chunks_exact(4) {
             let (offset, dist) = group.offsets(s);
@@ -293,7 +306,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             let direct = if code < 0.0 {
                 capped
             } else {
-                lists.offer(m, &caps, capped, code)
+                lists.offer_near(m, &caps, capped, code, &near)
             };
             if direct != 0 {
                 sums.add(table, &caps, direct);

@@ -107,6 +107,15 @@ impl<const N: usize> CapLanes<Lanes<N>> {
     }
 }
 
+/// Every slot near in every lane: [`ReceiverLists::offer`]'s test of all slots.
+const ALL_SLOTS_NEAR: [u64; MERGE_SLOTS] = [u64::MAX; MERGE_SLOTS];
+
+/// How far apart, in `cos(a + b) - cos(sep)`, a listed cap and a cluster's bounding cap must
+/// be for [`ReceiverLists::slots_near`] to leave the slot out. A cap within the bound is then
+/// apart from the listed one by at least about `BOUND_MARGIN^2 / 2` = 5e-5 in the same
+/// measure, hundreds of times the f32 rounding of the overlap test.
+pub const BOUND_MARGIN: f32 = 1e-2;
+
 /// The overlap lists of `N` receivers, slot-major (see the module docs).
 pub struct ReceiverLists<const N: usize> {
     slots: [CapLanes<Lanes<N>>; MERGE_SLOTS],
@@ -137,6 +146,12 @@ impl<const N: usize> Default for ReceiverLists<N> {
 }
 
 impl<const N: usize> ReceiverLists<N> {
+    /// The longest list's length.
+    #[inline(always)]
+    pub fn longest(&self) -> usize {
+        self.longest
+    }
+
     /// Empties every list (the slots' old values stay, unread, for the next group).
     #[inline(always)]
     pub fn clear(&mut self) {
@@ -157,11 +172,26 @@ impl<const N: usize> ReceiverLists<N> {
         lanes: u64,
         code: f32,
     ) -> u64 {
+        self.offer_near(m, caps, lanes, code, &ALL_SLOTS_NEAR)
+    }
+
+    /// [`ReceiverLists::offer`] that tests lane `l` only against the slots `j` with bit `l`
+    /// of `near[j]` set: the others must be apart from the cap (see
+    /// [`ReceiverLists::slots_near`]), so skipping them changes no decision.
+    #[inline(always)]
+    pub fn offer_near<M: LaneMath<N>>(
+        &mut self,
+        m: M,
+        caps: &CapLanes<M::V>,
+        lanes: u64,
+        code: f32,
+        near: &[u64; MERGE_SLOTS],
+    ) -> u64 {
         const { assert!(N <= 64) };
         let mut offering = lanes;
         let mut stored_caps: Option<CapLanes<Lanes<N>>> = None;
         for j in 0..self.longest {
-            let live = offering & self.filled[j];
+            let live = offering & self.filled[j] & near[j];
             if live == 0 {
                 continue;
             }
@@ -237,6 +267,35 @@ impl<const N: usize> ReceiverLists<N> {
             self.longest = self.longest.max(j + 1);
         }
         full
+    }
+
+    /// Per slot, the lanes whose listed cap may touch a cap inside `bound` (the cap of a
+    /// cluster's bounding sphere, lane `l` seen from receiver `l`; `inside` the lanes whose
+    /// receiver is within it, where every slot counts): a slot whose cap is apart from
+    /// `bound` by more than [`BOUND_MARGIN`] in the cosine of the gap is apart from every
+    /// cap within `bound`, with room to spare for f32 rounding, so [`absorb`] would pass it
+    /// by. Slots empty in a lane count as near there (caps appended later, from the same
+    /// cluster, are tested).
+    #[inline(always)]
+    pub fn slots_near<M: LaneMath<N>>(
+        &self,
+        m: M,
+        bound: &CapLanes<M::V>,
+        inside: u64,
+    ) -> [u64; MERGE_SLOTS] {
+        let mut near = ALL_SLOTS_NEAR;
+        for (j, near) in near.iter_mut().enumerate().take(self.longest) {
+            let held = self.slots[j].load(m);
+            let dot = held.axis[0] * bound.axis[0]
+                + held.axis[1] * bound.axis[1]
+                + held.axis[2] * bound.axis[2];
+            let cos_sep = m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0));
+            let cos_sum = held.cos * bound.cos - held.sin * bound.sin;
+            let apart = m.lt(cos_sep + m.splat(BOUND_MARGIN), cos_sum);
+            // A lane's empty slot may be filled by a cap of the cluster: near.
+            *near = !apart | inside | !self.filled[j];
+        }
+        near
     }
 
     /// Receiver `l`'s list as a [`CapList`] (unsettled).
@@ -572,6 +631,95 @@ mod tests {
                 list.caps(),
                 "case {case}, lane {l} settled"
             );
+        }
+    }
+
+    /// Clusters of spheres within a bounding sphere, seen from `N` receivers at the origin
+    /// (each lane its own scene): offered cluster by cluster with the slots apart from the
+    /// cluster's bound skipped ([`ReceiverLists::slots_near`]), every list bit for bit the
+    /// scalar list offered every cap.
+    fn cluster_lists_match<const N: usize, M: LaneMath<N>>(
+        m: M,
+        rng: &mut SplitMix64,
+        case: usize,
+    ) {
+        let code = [0.0f32, 0.1, 0.5][case % 3];
+        let spread = [0.2, 0.6, 1.5][case % 5 % 3];
+        let mut scalar: Vec<CapList<f32>> = (0..N).map(|_| CapList::default()).collect();
+        let mut lanes = ReceiverLists::<N>::default();
+        let lane_vec = |f: &mut dyn FnMut(usize) -> f32| Lanes::<N>::from_fn(f);
+        for _ in 0..1 + case % 12 {
+            // Per lane a bound (center, radius) and up to 6 spheres inside it.
+            let mut bound = [[0.0f64; 4]; N];
+            for b in &mut bound {
+                let d = rng.direction();
+                let dist = rng.range(0.3, 6.0);
+                let axis = [spread * d[0], spread * d[1], 1.0];
+                let norm = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+                *b = [
+                    dist * axis[0] / norm,
+                    dist * axis[1] / norm,
+                    dist * axis[2] / norm,
+                    rng.range(0.05, 1.0),
+                ];
+            }
+            let center = |v: &[f64; 4]| [v[0] as f32, v[1] as f32, v[2] as f32];
+            let offsets = |c: &[[f32; 3]; N]| {
+                let offset = [0, 1, 2].map(|k| m.load(lane_vec(&mut |l| c[l][k])));
+                let dist =
+                    m.sqrt(offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]);
+                (offset, dist)
+            };
+            let (offset, dist) = offsets(&bound.map(|b| center(&b)));
+            let radius = m.load(lane_vec(&mut |l| bound[l][3] as f32));
+            let bound_cap = sphere_caps(m, offset, dist, radius);
+            let near = lanes.slots_near(m, &bound_cap, !m.lt(radius, dist) & ((1 << N) - 1));
+            for _ in 0..1 + rng.next_u64() % 6 {
+                let mut sphere = [[0.0f32; 4]; N];
+                for (s, b) in sphere.iter_mut().zip(&bound) {
+                    let r = b[3] * rng.range(0.05, 0.9);
+                    let d = rng.direction();
+                    let at = (b[3] - r) * rng.range(0.0, 1.0);
+                    *s = [0, 1, 2, 3].map(|k| {
+                        if k < 3 {
+                            (b[k] + at * d[k]) as f32
+                        } else {
+                            r as f32
+                        }
+                    });
+                }
+                let (offset, dist) = offsets(&sphere.map(|s| [s[0], s[1], s[2]]));
+                let radius = m.load(lane_vec(&mut |l| sphere[l][3]));
+                // Receivers inside a sphere list nothing (as in the kernel).
+                let outside = m.lt(radius, dist) & ((1 << N) - 1);
+                let caps = sphere_caps(m, offset, dist, radius);
+                let full = lanes.offer_near(m, &caps, outside, code, &near);
+                let stored = stored(m, &caps);
+                for (l, list) in scalar.iter_mut().enumerate() {
+                    if outside >> l & 1 != 0 {
+                        let taken = list.offer(stored.lane(l), code);
+                        assert_eq!(full >> l & 1 == 0, taken, "case {case}, lane {l}");
+                    }
+                }
+            }
+        }
+        lanes.settle(code);
+        for (l, list) in scalar.iter_mut().enumerate() {
+            list.settle(code);
+            assert_eq!(lanes.list(l).caps(), list.caps(), "case {case}, lane {l}");
+        }
+    }
+
+    #[test]
+    fn skipping_the_slots_apart_from_a_cluster_changes_no_list() {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = sh_core::avx2::Avx2::detect()
+            .expect("this CPU has no AVX2: the AVX2 receiver lists cannot be compared");
+        let mut rng = SplitMix64::new(23);
+        for case in 0..400 {
+            cluster_lists_match::<8, _>(Portable, &mut rng, case);
+            #[cfg(target_arch = "x86_64")]
+            cluster_lists_match::<8, _>(avx2, &mut rng, case);
         }
     }
 
