@@ -173,9 +173,17 @@ var<private> cap_count: u32;
 var<private> caps_absorbed: bool;
 
 // Absorbs the cap (axis, cos) `cap` with sin `sin_b` into one of the first `limit` listed
-// caps (sh_exp::overlap::absorb: only + - * / and sqrt, as there).
-fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32) -> bool {
-    for (var k = 0u; k < limit; k++) {
+// caps whose bit is set in `near` (sh_exp::overlap::absorb: only + - * / and sqrt, as
+// there; the caps left out are apart from it, see `near_caps`).
+fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32, near: u32) -> bool {
+    // MERGE_SLOTS is 32: one bit per listed cap, in the order of the list.
+    var todo = near;
+    if limit < 32u {
+        todo &= (1u << limit) - 1u;
+    }
+    while todo != 0u {
+        let k = firstTrailingBit(todo);
+        todo &= todo - 1u;
         let held = caps[k];
         let sin_a = cap_sin[k];
         let cos_sep = clamp(held.x * cap.x + held.y * cap.y + held.z * cap.z, -1.0, 1.0);
@@ -239,7 +247,7 @@ fn settle_caps() {
         for (var read = 0u; read < before; read++) {
             let cap = caps[read];
             let sin_b = cap_sin[read];
-            if !absorb(kept, cap, sin_b) {
+            if !absorb(kept, cap, sin_b, 0xffffffffu) {
                 caps[kept] = cap;
                 cap_sin[kept] = sin_b;
                 kept += 1u;
@@ -265,8 +273,26 @@ fn add_cap_log(axis: vec3<f32>, theta: f32, out: ptr<function, Sh>) {
     add_rotated_zonal(zonal, axis, out);
 }
 
-// One sphere at a receiver (sh_exp::spheres::offer_sphere).
-fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh>) {
+// The listed caps that may touch a cap inside the bound cap (axis, cos) `bound` with sin
+// `sin_b`, as bits: those apart from it by more than BOUND_MARGIN are left out (every cap
+// within the bound is apart from them: sh_exp::overlap::BOUND_MARGIN), caps listed later
+// are in.
+fn near_caps(bound: vec4<f32>, sin_b: f32) -> u32 {
+    var near = 0xffffffffu;
+    for (var k = 0u; k < cap_count; k++) {
+        let held = caps[k];
+        let cos_sep = clamp(held.x * bound.x + held.y * bound.y + held.z * bound.z, -1.0, 1.0);
+        let cos_sum = held.w * bound.w - cap_sin[k] * sin_b;
+        if cos_sep + BOUND_MARGIN < cos_sum {
+            near &= ~(1u << k);
+        }
+    }
+    return near;
+}
+
+// One sphere at a receiver (sh_exp::spheres::offer_sphere), tested against the listed caps
+// of `near`.
+fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, near: u32, out: ptr<function, Sh>) {
     if radius <= 0.0 {
         return;
     }
@@ -281,7 +307,7 @@ fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, out: ptr<function, Sh
     let axis = vec3<f32>(offset.x * inv, offset.y * inv, offset.z * inv);
     if params.overlap >= 0.0 {
         let cap = vec4<f32>(axis, cos_t);
-        if absorb(cap_count, cap, sin_t) {
+        if absorb(cap_count, cap, sin_t, near) {
             caps_absorbed = true;
             return;
         }
@@ -324,6 +350,16 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 skipped += count;
                 continue;
             }
+            // A cluster of several spheres outside the receiver's reach tests the listed
+            // caps against its bound once; its spheres skip the caps apart from it.
+            var near = 0xffffffffu;
+            let bradius = bounds[4u * c + 3u];
+            if params.overlap >= 0.0 && count > 1u && cap_count > 0u && bradius < bdist {
+                let inv = 1.0 / bdist;
+                let sin_b = min(bradius * inv, 1.0);
+                let cos_b = sqrt(max((1.0 - sin_b) * (1.0 + sin_b), 0.0));
+                near = near_caps(vec4<f32>(boffset * inv, cos_b), sin_b);
+            }
             for (var s = first; s < first + count; s++) {
                 let offset = vec3<f32>(spheres[4u * s], spheres[4u * s + 1u], spheres[4u * s + 2u]) - p;
                 let dist = sqrt(dot(offset, offset));
@@ -332,7 +368,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                     skipped += 1u;
                     continue;
                 }
-                offer_sphere(offset, dist, r, &out);
+                offer_sphere(offset, dist, r, near, &out);
                 accumulated += 1u;
             }
         }

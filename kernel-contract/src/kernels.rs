@@ -38,6 +38,9 @@
 //!   sh-exp's sphere log table at `asin(r/d)` rotated to `(c - p)/d`, after the caps
 //!   `(axis (c - p)/d, asin(r/d))` went through sh-exp's overlap list (`overlap`: caps inside
 //!   another dropped, near-coincident ones merged, then settled; see `sh_exp::overlap`).
+//!   While it offers a cluster's spheres, a kernel may leave out the listed caps apart from
+//!   the cluster's bounding cap by more than `sh_exp::overlap::BOUND_MARGIN`: no decision
+//!   changes.
 //!   Stats: pairs accumulated, pairs culled.
 //! - `exp`: sh-exp's `exp` by the method (DC isolated; OL, HYB, PS; `accurate` only on the
 //!   CPU backend, which says so).
@@ -103,7 +106,10 @@ pub const EXP_HYB: u32 = 1;
 pub const EXP_PS: u32 = 2;
 
 /// The f32 constants the WGSL kernels share with the host, as `(name, value)`.
-pub const SHARED_F32_CONSTANTS: [(&str, f32); 1] = [("CLAMP_TOLERANCE", CLAMP_TOLERANCE)];
+pub const SHARED_F32_CONSTANTS: [(&str, f32); 2] = [
+    ("CLAMP_TOLERANCE", CLAMP_TOLERANCE),
+    ("BOUND_MARGIN", sh_exp::overlap::BOUND_MARGIN),
+];
 
 /// The named constants the WGSL kernels share with the host, as `(name, value)`.
 pub const SHARED_CONSTANTS: [(&str, u32); 8] = [

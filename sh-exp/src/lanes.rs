@@ -30,7 +30,7 @@ use sh_core::zonal::ZONAL_TO_FULL;
 
 use crate::logexp::SQRT_4PI;
 use crate::methods::ExpMethod;
-use crate::overlap::{absorb, Cap, CapList, MERGE_SLOTS};
+use crate::overlap::{absorb, Cap, CapList, BOUND_MARGIN, MERGE_SLOTS};
 use crate::tables::{OlTable, SphereLogTable, OL_ENTRIES, OL_MAX_NORM, THETA_INTERVALS};
 
 /// `N` caps: lane `l` is one blocker seen from receiver `l`, in registers `V`
@@ -109,12 +109,6 @@ impl<const N: usize> CapLanes<Lanes<N>> {
 
 /// Every slot near in every lane: [`ReceiverLists::offer`]'s test of all slots.
 const ALL_SLOTS_NEAR: [u64; MERGE_SLOTS] = [u64::MAX; MERGE_SLOTS];
-
-/// How far apart, in `cos(a + b) - cos(sep)`, a listed cap and a cluster's bounding cap must
-/// be for [`ReceiverLists::slots_near`] to leave the slot out. A cap within the bound is then
-/// apart from the listed one by at least about `BOUND_MARGIN^2 / 2` = 5e-5 in the same
-/// measure, hundreds of times the f32 rounding of the overlap test.
-pub const BOUND_MARGIN: f32 = 1e-2;
 
 /// The overlap lists of `N` receivers, slot-major (see the module docs).
 pub struct ReceiverLists<const N: usize> {

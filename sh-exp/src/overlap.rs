@@ -42,6 +42,14 @@ pub enum Overlap {
 /// Caps a receiver's list holds; more are added without merging.
 pub const MERGE_SLOTS: usize = 32;
 
+/// How far apart, in `cos(a + b) - cos(sep)`, a listed cap and a cluster's bounding cap must
+/// be for a kernel to skip that listed cap while it offers the cluster's spheres (the CPU
+/// lanes' `ReceiverLists::slots_near`, the GPU kernels' near mask). A cap within the bound is
+/// then apart from the listed one by at least about `BOUND_MARGIN^2 / 2` = 5e-5 in the same
+/// measure, hundreds of times the f32 rounding of [`absorb`]'s tests, which would pass it by:
+/// skipping it changes no decision.
+pub const BOUND_MARGIN: f32 = 1e-2;
+
 impl Overlap {
     /// The default: merge within 10% of the solid angle (chosen by `prt report exp`).
     pub const DEFAULT: Overlap = Overlap::Merge { tolerance: 0.1 };
