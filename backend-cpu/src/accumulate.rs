@@ -314,7 +314,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
         }
     }
     if code >= 0.0 {
-        lists.settle(code);
+        lists.settle(m, code);
         lists.add_logs(table, &mut sums);
     }
     let sums = sums.lanes();

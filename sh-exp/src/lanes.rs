@@ -189,31 +189,9 @@ impl<const N: usize> ReceiverLists<N> {
             if live == 0 {
                 continue;
             }
-            let held = self.slots[j].load(m);
-            // The scalar tests of `absorb`, in its order of operations.
-            let dot = held.axis[0] * caps.axis[0]
-                + held.axis[1] * caps.axis[1]
-                + held.axis[2] * caps.axis[2];
-            let cos_sep = m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0));
-            let cos_cos = held.cos * caps.cos;
-            let sin_sin = held.sin * caps.sin;
-            let inside = m.le(cos_cos + sin_sin, cos_sep);
-            // Not `lt` reversed: a NaN must fall through to `absorb` as it does in the
-            // scalar loop.
-            let near = !m.le(cos_sep, cos_cos - sin_sin);
-            let candidates = if code > 0.0 { inside | near } else { inside };
-            let mut bits = candidates & live;
-            while bits != 0 {
-                let l = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let mut one = [self.slots[j].lane(l)];
-                let cap = stored_caps.get_or_insert_with(|| stored(m, caps)).lane(l);
-                if absorb(&mut one, cap, code) {
-                    self.slots[j].set_lane(l, one[0]);
-                    self.absorbed |= 1 << l;
-                    offering &= !(1 << l);
-                }
-            }
+            let absorbed = self.absorb_into(m, j, caps, &mut stored_caps, live, code);
+            self.absorbed |= absorbed;
+            offering &= !absorbed;
             if offering == 0 {
                 return 0;
             }
@@ -302,23 +280,99 @@ impl<const N: usize> ReceiverLists<N> {
         list
     }
 
-    /// Settles every list that absorbed a cap (see [`CapList::settle`]), lane by lane.
+    /// [`absorb`] of lane `l` of `caps` into slot `j` of list `l`, for every bit `l` of
+    /// `live`: the lanes that absorbed. The scalar tests run on all lanes at once, and only
+    /// the lanes they do not rule out (apart, or one cap inside the other) go through the
+    /// scalar function; `stored_caps` is `caps` in memory, made on first need.
     #[inline(always)]
-    pub fn settle(&mut self, code: f32) {
+    fn absorb_into<M: LaneMath<N>>(
+        &mut self,
+        m: M,
+        j: usize,
+        caps: &CapLanes<M::V>,
+        stored_caps: &mut Option<CapLanes<Lanes<N>>>,
+        live: u64,
+        code: f32,
+    ) -> u64 {
+        let held = self.slots[j].load(m);
+        // The scalar tests of `absorb`, in its order of operations.
+        let dot =
+            held.axis[0] * caps.axis[0] + held.axis[1] * caps.axis[1] + held.axis[2] * caps.axis[2];
+        let cos_sep = m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0));
+        let cos_cos = held.cos * caps.cos;
+        let sin_sin = held.sin * caps.sin;
+        let inside = m.le(cos_cos + sin_sin, cos_sep);
+        // Not `lt` reversed: a NaN must fall through to `absorb` as it does in the
+        // scalar loop.
+        let near = !m.le(cos_sep, cos_cos - sin_sin);
+        let candidates = if code > 0.0 { inside | near } else { inside };
+        let mut bits = candidates & live;
+        let mut absorbed = 0;
+        while bits != 0 {
+            let l = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let mut one = [self.slots[j].lane(l)];
+            let cap = stored_caps.get_or_insert_with(|| stored(m, caps)).lane(l);
+            if absorb(&mut one, cap, code) {
+                self.slots[j].set_lane(l, one[0]);
+                absorbed |= 1 << l;
+            }
+        }
+        absorbed
+    }
+
+    /// Settles every list that absorbed a cap, as [`CapList::settle`] does, on lanes: pass
+    /// after pass, each listed cap (the same slot in every list at once) is offered to the
+    /// caps kept before it in its list, through the lanes' tests; a list whose length fell
+    /// goes on to another pass. Every list comes out bit for bit as [`CapList::settle`]'s.
+    #[inline(always)]
+    pub fn settle<M: LaneMath<N>>(&mut self, m: M, code: f32) {
         let mut lanes = self.absorbed;
         while lanes != 0 {
-            let l = lanes.trailing_zeros() as usize;
-            lanes &= lanes - 1;
-            let mut list = self.list(l);
-            list.settle(code);
-            let caps = list.caps();
-            for (slot, cap) in self.slots.iter_mut().zip(caps) {
-                slot.set_lane(l, *cap);
+            // `kept[j]`: the lanes whose settled prefix reaches past slot `j`.
+            let mut kept = [0u64; MERGE_SLOTS];
+            let mut kept_len = [0usize; N];
+            let mut fell = 0u64;
+            for read in 0..self.longest {
+                let active = lanes & self.filled[read];
+                if active == 0 {
+                    continue;
+                }
+                // (The slot is read before any write: every write goes to a slot at most
+                // `read`, and a lane writes slot `read` only with what it read there.)
+                let cap = self.slots[read];
+                let registers = cap.load(m);
+                let mut stored_caps = Some(cap);
+                let mut offering = active;
+                for j in 0..read {
+                    let live = offering & kept[j];
+                    if live == 0 {
+                        continue;
+                    }
+                    offering &= !self.absorb_into(m, j, &registers, &mut stored_caps, live, code);
+                    if offering == 0 {
+                        break;
+                    }
+                }
+                fell |= active & !offering;
+                while offering != 0 {
+                    let l = offering.trailing_zeros() as usize;
+                    offering &= offering - 1;
+                    let to = kept_len[l];
+                    if to != read {
+                        self.slots[to].set_lane(l, cap.lane(l));
+                    }
+                    kept[to] |= 1 << l;
+                    kept_len[l] = to + 1;
+                }
             }
-            for filled in &mut self.filled[caps.len()..self.len[l]] {
-                *filled &= !(1 << l);
+            for l in (0..N).filter(|&l| lanes >> l & 1 != 0) {
+                for filled in &mut self.filled[kept_len[l]..self.len[l]] {
+                    *filled &= !(1 << l);
+                }
+                self.len[l] = kept_len[l];
             }
-            self.len[l] = caps.len();
+            lanes = fell;
         }
         self.absorbed = 0;
     }
@@ -617,7 +671,7 @@ mod tests {
                 "case {case}, lane {l} offered"
             );
         }
-        lanes.settle(code);
+        lanes.settle(m, code);
         for (l, list) in scalar.iter_mut().enumerate() {
             list.settle(code);
             assert_eq!(
@@ -697,7 +751,7 @@ mod tests {
                 }
             }
         }
-        lanes.settle(code);
+        lanes.settle(m, code);
         for (l, list) in scalar.iter_mut().enumerate() {
             list.settle(code);
             assert_eq!(lanes.list(l).caps(), list.caps(), "case {case}, lane {l}");
