@@ -184,8 +184,8 @@ impl<const N: usize> ReceiverLists<N> {
         const { assert!(N <= 64) };
         let mut offering = lanes;
         let mut stored_caps: Option<CapLanes<Lanes<N>>> = None;
-        for j in 0..self.longest {
-            let live = offering & self.filled[j] & near[j];
+        for (j, &near) in near.iter().enumerate().take(self.longest) {
+            let live = offering & self.filled[j] & near;
             if live == 0 {
                 continue;
             }
