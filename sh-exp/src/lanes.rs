@@ -344,8 +344,8 @@ impl<const N: usize> ReceiverLists<N> {
                 let registers = cap.load(m);
                 let mut stored_caps = Some(cap);
                 let mut offering = active;
-                for j in 0..read {
-                    let live = offering & kept[j];
+                for (j, &kept_past) in kept.iter().enumerate().take(read) {
+                    let live = offering & kept_past;
                     if live == 0 {
                         continue;
                     }
