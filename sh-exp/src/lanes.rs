@@ -107,6 +107,49 @@ impl<const N: usize> CapLanes<Lanes<N>> {
     }
 }
 
+/// The lanes of `lanes` (overlapping caps, neither inside the other) whose merge [`absorb`]
+/// would refuse for growing the larger cap's solid angle by more than `code`, by a test with
+/// one square root and no division: [`absorb`]'s merge costs three and two, lane by lane,
+/// and refuses most of the crowd's overlapping caps. Conservative: a lane within
+/// [`MERGE_TEST_MARGIN`] of the limit is left to [`absorb`], so no decision changes.
+///
+/// With `2t = sep + a + b` the bounding cap's angle (`cos 2t` as [`absorb`] computes it),
+/// the growth test `1 - cos t > (1 + code) (1 - cos a_L) =: allowed` reads, for
+/// `c = 1 - allowed > 0` and `2t` in `(0, pi)`, `cos 2t < 2 c^2 - 1`; with `allowed = A / q`
+/// (`A = (1 + code) sin^2 a_L`, `q = 1 + cos a_L`) that is
+/// `(cos 2t + 1) q^2 < 2 (q - A)^2`. Lanes with `2t` outside `(0, pi)` are refused by
+/// [`absorb`] in any case.
+#[inline(always)]
+fn merge_refused<const N: usize, M: LaneMath<N>>(
+    m: M,
+    held: &CapLanes<M::V>,
+    cap: &CapLanes<M::V>,
+    cos_sep: M::V,
+    cos_sum: M::V,
+    code: f32,
+    lanes: u64,
+) -> u64 {
+    let (zero, one) = (m.splat(0.0), m.splat(1.0));
+    let sin_sum = held.sin * cap.cos + held.cos * cap.sin;
+    let sin_sep = m.sqrt(m.max((one - cos_sep) * (one + cos_sep), zero));
+    let cos_twice = cos_sep * cos_sum - sin_sep * sin_sum;
+    let held_larger = m.lt(cap.sin, held.sin);
+    let larger_sin = m.select(held_larger, held.sin, cap.sin);
+    let larger_cos = m.select(held_larger, held.cos, cap.cos);
+    let a = (one + m.splat(code)) * larger_sin * larger_sin;
+    let q = one + larger_cos;
+    let room = q - a;
+    let grows_too_much = m.lt(
+        (cos_twice + one + m.splat(MERGE_TEST_MARGIN)) * q * q,
+        m.splat(2.0) * room * room,
+    );
+    lanes & m.lt(a, q) & grows_too_much
+}
+
+/// How far inside the merge's growth limit, in `cos 2t`, [`merge_refused`] must find a lane
+/// to refuse it itself (f32 rounding of the two computations is about 1e-7).
+const MERGE_TEST_MARGIN: f32 = 1e-4;
+
 /// Every slot near in every lane: [`ReceiverLists::offer`]'s test of all slots.
 const ALL_SLOTS_NEAR: [u64; MERGE_SLOTS] = [u64::MAX; MERGE_SLOTS];
 
@@ -307,6 +350,10 @@ impl<const N: usize> ReceiverLists<N> {
         let near = !m.le(cos_sep, cos_cos - sin_sin);
         let candidates = if code > 0.0 { inside | near } else { inside };
         let mut bits = candidates & live;
+        let merging = bits & !inside;
+        if merging != 0 {
+            bits &= !merge_refused(m, &held, caps, cos_sep, cos_cos - sin_sin, code, merging);
+        }
         let mut absorbed = 0;
         while bits != 0 {
             let l = bits.trailing_zeros() as usize;
