@@ -207,14 +207,21 @@ fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32, near: u32) -> bool {
         if sin_twice <= 0.0 {
             continue;
         }
-        let cos_t = sqrt(max(0.5 * (1.0 + cos_twice), 0.0));
-        let sin_t = sqrt(max(0.5 * (1.0 - cos_twice), 0.0));
         var larger_cos = cap.w;
         var larger_sin = sin_b;
         if sin_a > sin_b {
             larger_cos = held.w;
             larger_sin = sin_a;
         }
+        // sh_exp::overlap::merge_clearly_too_large: refused without cos_t and the divisions.
+        let a_grow = (1.0 + params.overlap) * larger_sin * larger_sin;
+        let q = 1.0 + larger_cos;
+        let room = q - a_grow;
+        if a_grow < q && (cos_twice + 1.0 + MERGE_TEST_MARGIN) * q * q < 2.0 * room * room {
+            continue;
+        }
+        let cos_t = sqrt(max(0.5 * (1.0 + cos_twice), 0.0));
+        let sin_t = sqrt(max(0.5 * (1.0 - cos_twice), 0.0));
         let grown = sin_t * sin_t / (1.0 + cos_t);
         let allowed = (1.0 + params.overlap) * larger_sin * larger_sin / (1.0 + larger_cos);
         if grown > allowed {

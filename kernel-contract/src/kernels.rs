@@ -106,9 +106,10 @@ pub const EXP_HYB: u32 = 1;
 pub const EXP_PS: u32 = 2;
 
 /// The f32 constants the WGSL kernels share with the host, as `(name, value)`.
-pub const SHARED_F32_CONSTANTS: [(&str, f32); 2] = [
+pub const SHARED_F32_CONSTANTS: [(&str, f32); 3] = [
     ("CLAMP_TOLERANCE", CLAMP_TOLERANCE),
     ("BOUND_MARGIN", sh_exp::overlap::BOUND_MARGIN),
+    ("MERGE_TEST_MARGIN", sh_exp::overlap::MERGE_TEST_MARGIN),
 ];
 
 /// The named constants the WGSL kernels share with the host, as `(name, value)`.

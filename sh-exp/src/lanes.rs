@@ -30,7 +30,7 @@ use sh_core::zonal::ZONAL_TO_FULL;
 
 use crate::logexp::SQRT_4PI;
 use crate::methods::ExpMethod;
-use crate::overlap::{absorb, Cap, CapList, BOUND_MARGIN, MERGE_SLOTS};
+use crate::overlap::{absorb, Cap, CapList, BOUND_MARGIN, MERGE_SLOTS, MERGE_TEST_MARGIN};
 use crate::tables::{OlTable, SphereLogTable, OL_ENTRIES, OL_MAX_NORM, THETA_INTERVALS};
 
 /// `N` caps: lane `l` is one blocker seen from receiver `l`, in registers `V`
@@ -108,17 +108,10 @@ impl<const N: usize> CapLanes<Lanes<N>> {
 }
 
 /// The lanes of `lanes` (overlapping caps, neither inside the other) whose merge [`absorb`]
-/// would refuse for growing the larger cap's solid angle by more than `code`, by a test with
-/// one square root and no division: [`absorb`]'s merge costs three and two, lane by lane,
-/// and refuses most of the crowd's overlapping caps. Conservative: a lane within
-/// [`MERGE_TEST_MARGIN`] of the limit is left to [`absorb`], so no decision changes.
-///
-/// With `2t = sep + a + b` the bounding cap's angle (`cos 2t` as [`absorb`] computes it),
-/// the growth test `1 - cos t > (1 + code) (1 - cos a_L) =: allowed` reads, for
-/// `c = 1 - allowed > 0` and `2t` in `(0, pi)`, `cos 2t < 2 c^2 - 1`; with `allowed = A / q`
-/// (`A = (1 + code) sin^2 a_L`, `q = 1 + cos a_L`) that is
-/// `(cos 2t + 1) q^2 < 2 (q - A)^2`. Lanes with `2t` outside `(0, pi)` are refused by
-/// [`absorb`] in any case.
+/// refuses by [`crate::overlap::merge_clearly_too_large`], on lanes (one square root, no
+/// division), so that they skip the scalar call: lane by lane, [`absorb`] refused most of
+/// the crowd's overlapping caps. (Lanes whose `2t` is outside `(0, pi)`, where that test
+/// does not apply, [`absorb`] refuses in any case.)
 #[inline(always)]
 fn merge_refused<const N: usize, M: LaneMath<N>>(
     m: M,
@@ -145,10 +138,6 @@ fn merge_refused<const N: usize, M: LaneMath<N>>(
     );
     lanes & m.lt(a, q) & grows_too_much
 }
-
-/// How far inside the merge's growth limit, in `cos 2t`, [`merge_refused`] must find a lane
-/// to refuse it itself (f32 rounding of the two computations is about 1e-7).
-const MERGE_TEST_MARGIN: f32 = 1e-4;
 
 /// Every slot near in every lane: [`ReceiverLists::offer`]'s test of all slots.
 const ALL_SLOTS_NEAR: [u64; MERGE_SLOTS] = [u64::MAX; MERGE_SLOTS];

@@ -197,6 +197,28 @@ impl<T: Real> CapList<T> {
     }
 }
 
+/// How far inside the merge's growth limit, in `cos 2t`, [`merge_clearly_too_large`] must
+/// find a merge to refuse it (the f32 rounding of the exact test is about 1e-7).
+pub const MERGE_TEST_MARGIN: f32 = 1e-4;
+
+/// Whether the merge into a cap of angle `t` (`cos 2t` given, `2t` in `(0, pi)`) grows the
+/// larger cap (`sin`, `cos` of its half-angle) by more than `code` in solid angle, clearly:
+/// by [`MERGE_TEST_MARGIN`] in `cos 2t`, so that the exact test (`1 - cos t` against
+/// `(1 + code) (1 - cos a)`, which needs `cos t`'s square root and two divisions) would
+/// refuse it too, and skipping it changes no decision. The test: with `c = 1 - allowed > 0`,
+/// `cos t < c` reads `cos 2t < 2 c^2 - 1`, and with `allowed = A / q` (`A = (1 + code)
+/// sin^2 a`, `q = 1 + cos a`) `(cos 2t + 1) q^2 < 2 (q - A)^2`. Also on the CPU's lanes
+/// (`lanes::merge_refused`) and in the WGSL kernel.
+#[inline(always)]
+pub fn merge_clearly_too_large<T: Real>(cos_twice: T, sin_a: T, cos_a: T, code: T) -> bool {
+    let a = (T::ONE + code) * sin_a * sin_a;
+    let q = T::ONE + cos_a;
+    let room = q - a;
+    a < q
+        && (cos_twice + T::ONE + T::from_f64(MERGE_TEST_MARGIN as f64)) * q * q
+            < T::from_f64(2.0) * room * room
+}
+
 /// Tries to absorb `cap` into one of `listed` (see the module docs); `true` when it did.
 ///
 /// With `sep` the angle between the axes and `a`, `b` the half-angles: one cap holds the
@@ -233,10 +255,13 @@ pub fn absorb<T: Real>(listed: &mut [Cap<T>], cap: Cap<T>, code: T) -> bool {
         if sin_twice <= T::ZERO {
             continue;
         }
+        let larger = if held.sin > cap.sin { *held } else { cap };
+        if merge_clearly_too_large(cos_twice, larger.sin, larger.cos, code) {
+            continue;
+        }
         let cos_t = (half * (T::ONE + cos_twice)).max(T::ZERO).sqrt();
         let sin_t = (half * (T::ONE - cos_twice)).max(T::ZERO).sqrt();
         // 1 - cos x = sin^2 x / (1 + cos x): the solid angle over 2 pi, without cancellation.
-        let larger = if held.sin > cap.sin { *held } else { cap };
         let grown = sin_t * sin_t / (T::ONE + cos_t);
         let allowed = (T::ONE + code) * larger.sin * larger.sin / (T::ONE + larger.cos);
         if grown > allowed {
@@ -265,6 +290,45 @@ pub fn absorb<T: Real>(listed: &mut [Cap<T>], cap: Cap<T>, code: T) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The quick refusal only refuses merges the exact growth test refuses (in f32, the
+    /// kernels' precision, with caps near the limit among them), and refuses most of those.
+    #[test]
+    fn the_quick_merge_refusal_agrees_with_the_exact_test() {
+        let mut rng = sh_core::sampling::SplitMix64::new(31);
+        let (mut refused_quickly, mut refused) = (0, 0);
+        for _ in 0..200_000 {
+            let code = [0.1f32, 0.5, 1.0][rng.next_u64() as usize % 3];
+            let a = rng.range(0.1, 80.0).to_radians() as f32;
+            let b = rng.range(0.1, 80.0).to_radians() as f32;
+            let sep = (rng.range(0.0, 1.0) * (a + b) as f64) as f32;
+            let (cos_sep, sin_sep) = (sep.cos(), sep.sin());
+            let (cos_sum, sin_sum) = ((a + b).cos(), (a + b).sin());
+            let cos_twice = cos_sep * cos_sum - sin_sep * sin_sum;
+            let sin_twice = sin_sep * cos_sum + cos_sep * sin_sum;
+            if sin_twice <= 0.0 {
+                continue;
+            }
+            let larger = a.max(b);
+            let cos_t = (0.5 * (1.0 + cos_twice)).max(0.0).sqrt();
+            let sin_t = (0.5 * (1.0 - cos_twice)).max(0.0).sqrt();
+            let grown = sin_t * sin_t / (1.0 + cos_t);
+            let allowed = (1.0 + code) * larger.sin() * larger.sin() / (1.0 + larger.cos());
+            let quick = merge_clearly_too_large(cos_twice, larger.sin(), larger.cos(), code);
+            if quick {
+                assert!(
+                    grown > allowed,
+                    "refused a merge the exact test takes: a {a}, b {b}, sep {sep}, code {code}"
+                );
+                refused_quickly += 1;
+            }
+            refused += usize::from(grown > allowed);
+        }
+        assert!(
+            refused_quickly * 10 > refused * 9,
+            "{refused_quickly} of {refused} refusals"
+        );
+    }
 
     fn cap(axis: [f64; 3], half_angle_deg: f64) -> Cap<f64> {
         let t = half_angle_deg.to_radians();
