@@ -24,8 +24,8 @@ use rayon::prelude::*;
 use sh_core::avx2::Avx2;
 use sh_core::lanes::{Isa, LaneMath, Lanes};
 use sh_core::num_coeffs;
-use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists};
-use sh_exp::overlap::{CapList, MERGE_SLOTS};
+use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists, ALL_SLOTS_NEAR};
+use sh_exp::overlap::CapList;
 use sh_exp::spheres::{add_listed_caps, offer_sphere};
 use sh_exp::tables::{HasTables, SphereLogTable};
 
@@ -277,7 +277,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             let bound_cap = sphere_caps(m, bound_offset, bound_dist, bound_r);
             lists.slots_near(m, &bound_cap, !outside_bound)
         } else {
-            [u64::MAX; MERGE_SLOTS]
+            ALL_SLOTS_NEAR
         };
         let range = first_sphere..first_sphere + spheres as usize;
         for s in inputs.spheres[4 * range.start..4 * range.end].chunks_exact(4) {

@@ -297,6 +297,20 @@ fn near_caps(bound: vec4<f32>, sin_b: f32) -> u32 {
     return near;
 }
 
+// A sphere's cap seen from a point outside it (sh_exp::overlap::Cap::of_sphere): axis and
+// cos of the half-angle, and its sin.
+struct SphereCap {
+    cap: vec4<f32>,
+    sin: f32,
+}
+
+fn sphere_cap(offset: vec3<f32>, dist: f32, radius: f32) -> SphereCap {
+    let inv = 1.0 / dist;
+    let sin_t = min(radius * inv, 1.0);
+    let cos_t = sqrt(max((1.0 - sin_t) * (1.0 + sin_t), 0.0));
+    return SphereCap(vec4<f32>(offset * inv, cos_t), sin_t);
+}
+
 // One sphere at a receiver (sh_exp::spheres::offer_sphere), tested against the listed caps
 // of `near`.
 fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, near: u32, out: ptr<function, Sh>) {
@@ -307,25 +321,20 @@ fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, near: u32, out: ptr<f
         (*out)[0] += params.inside_dc;
         return;
     }
-    // sh_exp::overlap::Cap::of_sphere.
-    let inv = 1.0 / dist;
-    let sin_t = min(radius * inv, 1.0);
-    let cos_t = sqrt(max((1.0 - sin_t) * (1.0 + sin_t), 0.0));
-    let axis = vec3<f32>(offset.x * inv, offset.y * inv, offset.z * inv);
+    let sphere = sphere_cap(offset, dist, radius);
     if params.overlap >= 0.0 {
-        let cap = vec4<f32>(axis, cos_t);
-        if absorb(cap_count, cap, sin_t, near) {
+        if absorb(cap_count, sphere.cap, sphere.sin, near) {
             caps_absorbed = true;
             return;
         }
         if cap_count < MERGE_SLOTS {
-            caps[cap_count] = cap;
-            cap_sin[cap_count] = sin_t;
+            caps[cap_count] = sphere.cap;
+            cap_sin[cap_count] = sphere.sin;
             cap_count += 1u;
             return;
         }
     }
-    add_cap_log(axis, atan2(sin_t, cos_t), out);
+    add_cap_log(sphere.cap.xyz, atan2(sphere.sin, sphere.cap.w), out);
 }
 
 @compute @workgroup_size(64)
@@ -353,19 +362,17 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
             let bc = vec3<f32>(bounds[4u * c], bounds[4u * c + 1u], bounds[4u * c + 2u]);
             let boffset = bc - p;
             let bdist = sqrt(dot(boffset, boffset));
-            if bdist > bounds[4u * c + 3u] && culled(boffset, bdist, bounds[4u * c + 3u], n) {
+            let bradius = bounds[4u * c + 3u];
+            if bdist > bradius && culled(boffset, bdist, bradius, n) {
                 skipped += count;
                 continue;
             }
             // A cluster of several spheres outside the receiver's reach tests the listed
             // caps against its bound once; its spheres skip the caps apart from it.
             var near = 0xffffffffu;
-            let bradius = bounds[4u * c + 3u];
             if params.overlap >= 0.0 && count > 1u && cap_count > 0u && bradius < bdist {
-                let inv = 1.0 / bdist;
-                let sin_b = min(bradius * inv, 1.0);
-                let cos_b = sqrt(max((1.0 - sin_b) * (1.0 + sin_b), 0.0));
-                near = near_caps(vec4<f32>(boffset * inv, cos_b), sin_b);
+                let bound = sphere_cap(boffset, bdist, bradius);
+                near = near_caps(bound.cap, bound.sin);
             }
             for (var s = first; s < first + count; s++) {
                 let offset = vec3<f32>(spheres[4u * s], spheres[4u * s + 1u], spheres[4u * s + 2u]) - p;

@@ -18,15 +18,15 @@
 //! [`Isa::Avx2`]: crate::lanes::Isa::Avx2
 
 use std::arch::x86_64::{
-    __m256, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_and_si256, _mm256_blend_ps,
-    _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32, _mm256_cmpgt_epi32,
-    _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps, _mm256_maskload_ps,
-    _mm256_maskstore_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps,
-    _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps, _mm256_round_ps,
-    _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps, _mm256_shuffle_ps,
-    _mm256_sqrt_ps, _mm256_storeu_si256, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
-    _mm256_xor_ps, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC,
-    _MM_FROUND_TO_ZERO,
+    __m256, __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_and_si256,
+    _mm256_blend_ps, _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32,
+    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps,
+    _mm256_maskload_ps, _mm256_maskstore_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps,
+    _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps,
+    _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps,
+    _mm256_shuffle_ps, _mm256_sqrt_ps, _mm256_storeu_si256, _mm256_sub_ps, _mm256_unpackhi_ps,
+    _mm256_unpacklo_ps, _mm256_xor_ps, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ,
+    _CMP_UNORD_Q, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO,
 };
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
@@ -176,6 +176,20 @@ impl LaneBasis<8> for Avx2 {
     }
 }
 
+impl Avx2 {
+    /// Whether every lane of `rows` is a row number in `0..end` (NaN is not).
+    #[inline(always)]
+    fn rows_below(self, rows: F32x8, end: usize) -> bool {
+        // SAFETY: an `Avx2` exists only on a CPU with AVX2 and FMA (its constructors).
+        let inside = unsafe {
+            let low = _mm256_cmp_ps::<_CMP_GE_OQ>(rows.0, _mm256_set1_ps(0.0));
+            let high = _mm256_cmp_ps::<_CMP_LT_OQ>(rows.0, _mm256_set1_ps(end as f32));
+            _mm256_movemask_ps(_mm256_and_ps(low, high))
+        };
+        inside == 0xFF
+    }
+}
+
 impl LaneMath<8> for Avx2 {
     type V = F32x8;
 
@@ -256,15 +270,8 @@ impl LaneMath<8> for Avx2 {
     /// transposes measured no faster).
     #[inline(always)]
     fn gather_rows<const W: usize>(self, values: &[f32], rows: F32x8, out: &mut [F32x8; W]) {
-        let whole_rows = (values.len() / W.max(1)) as f32;
-        // SAFETY: see `splat`.
-        let inside = unsafe {
-            let low = _mm256_cmp_ps::<_CMP_GE_OQ>(rows.0, _mm256_set1_ps(0.0));
-            let high = _mm256_cmp_ps::<_CMP_LT_OQ>(rows.0, _mm256_set1_ps(whole_rows));
-            _mm256_movemask_ps(_mm256_and_ps(low, high))
-        };
         assert!(
-            inside == 0xFF,
+            self.rows_below(rows, values.len() / W.max(1)),
             "a gathered row is outside the {} values",
             values.len()
         );
@@ -293,15 +300,9 @@ impl LaneMath<8> for Avx2 {
         lo: &mut [F32x8; W],
         hi: &mut [F32x8; W],
     ) {
-        let whole_rows = (values.len() / W.max(1)) as f32;
-        // SAFETY: see `splat`.
-        let inside = unsafe {
-            let low = _mm256_cmp_ps::<_CMP_GE_OQ>(rows.0, _mm256_set1_ps(0.0));
-            let high = _mm256_cmp_ps::<_CMP_LT_OQ>(rows.0, _mm256_set1_ps(whole_rows - 1.0));
-            _mm256_movemask_ps(_mm256_and_ps(low, high))
-        };
+        // The pair's second row must exist too.
         assert!(
-            inside == 0xFF,
+            self.rows_below(rows, (values.len() / W.max(1)).saturating_sub(1)),
             "a gathered row pair is outside the {} values",
             values.len()
         );
@@ -322,18 +323,13 @@ impl LaneMath<8> for Avx2 {
                     F32x8(V8::load(Lanes(values[at..at + 8].try_into().unwrap())).0)
                 } else {
                     let tail = &values[at..];
-                    // SAFETY: the mask enables the `available` lanes `tail` holds.
-                    F32x8(unsafe {
-                        let mask = _mm256_cmpgt_epi32(
-                            _mm256_set1_epi32(available as i32),
-                            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
-                        );
-                        _mm256_maskload_ps(tail.as_ptr(), mask)
-                    })
+                    // SAFETY: the mask enables the `available` lanes `tail` holds; see
+                    // `splat`.
+                    F32x8(unsafe { _mm256_maskload_ps(tail.as_ptr(), first_lanes(available)) })
                 };
             }
             // SAFETY: see `splat`.
-            let columns = unsafe { transpose8_registers(loaded.map(|v| v.0)) };
+            let columns = unsafe { transpose8(loaded.map(|v| v.0)) };
             for (c, column) in columns.into_iter().enumerate() {
                 let w = 8 * block + c;
                 if w < W {
@@ -403,28 +399,8 @@ pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32])
         let [x, y, z] = deinterleave3(group.try_into().unwrap());
         let mut basis = [Lanes::splat(0.0); COEFFS];
         eval8(x, y, z, &mut basis);
-        // Coefficient-major lanes to direction-major rows by in-register transposes of blocks
-        // of 8 coefficients (element by element, the extracts cost as much as the
-        // evaluation); a last block of 1..7 padded.
-        let whole = COEFFS / 8 * 8;
-        for start in (0..whole).step_by(8) {
-            let block: &[Lanes<8>; 8] = basis[start..start + 8].try_into().unwrap();
-            for (k, row) in transpose8(block).iter().enumerate() {
-                let at = k * COEFFS + start;
-                rows[at..at + 8].copy_from_slice(&row.0);
-            }
-        }
-        match COEFFS - whole {
-            0 => {}
-            width => {
-                let block: [Lanes<8>; 8] =
-                    std::array::from_fn(|j| basis.get(whole + j).copied().unwrap_or_default());
-                for (k, row) in transpose8(&block).iter().enumerate() {
-                    let at = k * COEFFS + whole;
-                    rows[at..at + width].copy_from_slice(&row.0[..width]);
-                }
-            }
-        }
+        // (Element by element, the extracts cost as much as the evaluation.)
+        lanes_to_rows(&basis.map(V8::load), rows);
     }
     let tail = groups.remainder();
     let tail_out = rows.into_remainder();
@@ -434,11 +410,10 @@ pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32])
 }
 
 /// Rows of [`crate::rotation::rotate_once_batch_f32`] on AVX2, 8 rotations per pass, one per
-/// lane: rows to lanes and back by in-register transposes of 8 coefficients at a time (the
-/// last block of a row by masked loads and stores), the matrices' entries by gathers, the
-/// Euler angles on lanes as [`crate::rotation::once::euler_turns`] computes them (the same
-/// correctly rounded square root and division; a select for its branch). The last
-/// `mats.len() % 8` rows go through the scalar body.
+/// lane: rows to lanes and back by [`rows_to_lanes`] and [`lanes_to_rows`], the matrices'
+/// entries by gathers, the Euler angles on lanes as [`crate::rotation::once::euler_turns`]
+/// computes them (the same correctly rounded square root and division; a select for its
+/// branch). The last `mats.len() % 8` rows go through the scalar body.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) fn rotate_rows<const ORDER: usize, const COEFFS: usize>(
     mats: &[[[f32; 3]; 3]],
@@ -446,15 +421,8 @@ pub(crate) fn rotate_rows<const ORDER: usize, const COEFFS: usize>(
     out: &mut [f32],
 ) {
     let groups = mats.len() / 8;
-    // Lane k of the gathers reads matrix k of a group; row k of a block, row k of the group.
+    // Lane k of the gathers reads matrix k of a group.
     let matrix_index = _mm256_setr_epi32(0, 9, 18, 27, 36, 45, 54, 63);
-    let tail_mask = {
-        let width = (COEFFS % 8) as i32;
-        _mm256_cmpgt_epi32(
-            _mm256_set1_epi32(width),
-            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
-        )
-    };
     for group in 0..groups {
         let flat = mats[group * 8..group * 8 + 8].as_flattened().as_flattened();
         // (Loops, not `from_fn` closures: closures do not inherit the target features.)
@@ -468,45 +436,11 @@ pub(crate) fn rotate_rows<const ORDER: usize, const COEFFS: usize>(
             }
         }
         let turns = euler_turns8(&m);
-        let input = &f[group * 8 * COEFFS..(group + 1) * 8 * COEFFS];
-        let mut lanes = [V8::from_f64(0.0); COEFFS];
-        for start in (0..COEFFS).step_by(8) {
-            let mut rows = [_mm256_setzero_ps(); 8];
-            for (k, row) in rows.iter_mut().enumerate() {
-                let at = k * COEFFS + start;
-                *row = if start + 8 <= COEFFS {
-                    V8::load(Lanes(input[at..at + 8].try_into().unwrap())).0
-                } else {
-                    let values = &input[at..at + COEFFS % 8];
-                    // SAFETY: the mask enables `COEFFS % 8` lanes, which `values` holds.
-                    unsafe { _mm256_maskload_ps(values.as_ptr(), tail_mask) }
-                };
-            }
-            let columns = transpose8_registers(rows);
-            for (c, column) in columns.into_iter().take(COEFFS - start).enumerate() {
-                lanes[start + c] = V8(column);
-            }
-        }
+        let rows = group * 8 * COEFFS..(group + 1) * 8 * COEFFS;
+        let lanes = rows_to_lanes::<COEFFS>(&f[rows.clone()]);
         let mut rotated = [V8::from_f64(0.0); COEFFS];
         crate::rotation::once::rotate::<V8, ORDER, COEFFS>(&m, turns, &lanes, &mut rotated);
-        let rows_out = &mut out[group * 8 * COEFFS..(group + 1) * 8 * COEFFS];
-        for start in (0..COEFFS).step_by(8) {
-            let mut block = [rotated[0].0; 8];
-            for (c, slot) in block.iter_mut().enumerate().take(COEFFS - start) {
-                *slot = rotated[start + c].0;
-            }
-            for (k, row) in transpose8_registers(block).into_iter().enumerate() {
-                let at = k * COEFFS + start;
-                if start + 8 <= COEFFS {
-                    let slot: &mut [f32; 8] = (&mut rows_out[at..at + 8]).try_into().unwrap();
-                    *slot = V8(row).store().0;
-                } else {
-                    let slot = &mut rows_out[at..at + COEFFS % 8];
-                    // SAFETY: the mask enables `COEFFS % 8` lanes, which `slot` holds.
-                    unsafe { _mm256_maskstore_ps(slot.as_mut_ptr(), tail_mask, row) }
-                }
-            }
-        }
+        lanes_to_rows(&rotated, &mut out[rows]);
     }
     for ((m, f), out) in mats[groups * 8..]
         .iter()
@@ -570,16 +504,72 @@ fn deinterleave3(dirs: &[[f32; 3]; 8]) -> [Lanes<8>; 3] {
     ]
 }
 
-/// The 8x8 transpose: lane `j` of row `k` of the result is lane `k` of `block[j]`.
-#[target_feature(enable = "avx2,fma")]
-fn transpose8(block: &[Lanes<8>; 8]) -> [Lanes<8>; 8] {
-    transpose8_registers(block.map(|lanes| V8::load(lanes).0)).map(|row| V8(row).store())
-}
-
-/// [`transpose8`] on registers.
+/// `COEFFS` coefficients of 8 rows (`rows` holds `8 * COEFFS` values) as lanes: lane `k` of
+/// `out[c]` is `rows[k * COEFFS + c]`. By 8x8 transposes of 8 coefficients at a time, a
+/// row's last block of `1..=7` by masked loads.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn transpose8_registers(r: [__m256; 8]) -> [__m256; 8] {
+fn rows_to_lanes<const COEFFS: usize>(rows: &[f32]) -> [V8; COEFFS] {
+    assert_eq!(rows.len(), 8 * COEFFS, "rows_to_lanes: 8 rows of {COEFFS}");
+    let mut out = [V8::from_f64(0.0); COEFFS];
+    for start in (0..COEFFS).step_by(8) {
+        let width = (COEFFS - start).min(8);
+        let mut block = [_mm256_setzero_ps(); 8];
+        for (k, loaded) in block.iter_mut().enumerate() {
+            let values = &rows[k * COEFFS + start..][..width];
+            *loaded = if width == 8 {
+                V8::load(Lanes(values.try_into().unwrap())).0
+            } else {
+                // SAFETY: the mask enables the `width` lanes `values` holds.
+                unsafe { _mm256_maskload_ps(values.as_ptr(), first_lanes(width)) }
+            };
+        }
+        for (o, column) in out[start..].iter_mut().zip(transpose8(block)) {
+            *o = V8(column);
+        }
+    }
+    out
+}
+
+/// The inverse of [`rows_to_lanes`]: lane `k` of `lanes[c]` to `rows[k * COEFFS + c]`, a
+/// row's last block by masked stores.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
+    assert_eq!(rows.len(), 8 * COEFFS, "lanes_to_rows: 8 rows of {COEFFS}");
+    for start in (0..COEFFS).step_by(8) {
+        let width = (COEFFS - start).min(8);
+        let mut block = [lanes[start].0; 8];
+        for (slot, lane) in block.iter_mut().zip(&lanes[start..]) {
+            *slot = lane.0;
+        }
+        for (k, row) in transpose8(block).into_iter().enumerate() {
+            let slot = &mut rows[k * COEFFS + start..][..width];
+            if width == 8 {
+                let slot: &mut [f32; 8] = slot.try_into().unwrap();
+                *slot = V8(row).store().0;
+            } else {
+                // SAFETY: the mask enables the `width` lanes `slot` holds.
+                unsafe { _mm256_maskstore_ps(slot.as_mut_ptr(), first_lanes(width), row) }
+            }
+        }
+    }
+}
+
+/// The mask of the first `count` (`0..=8`) lanes, for masked loads and stores.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn first_lanes(count: usize) -> __m256i {
+    _mm256_cmpgt_epi32(
+        _mm256_set1_epi32(count as i32),
+        _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+    )
+}
+
+/// The 8x8 transpose: lane `j` of row `k` of the result is lane `k` of `r[j]`.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
     let t = [
         _mm256_unpacklo_ps(r[0], r[1]),
         _mm256_unpackhi_ps(r[0], r[1]),

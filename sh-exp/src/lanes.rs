@@ -107,6 +107,18 @@ impl<const N: usize> CapLanes<Lanes<N>> {
     }
 }
 
+/// The cosine of the angle between the axes of `a` and `b`, per lane, as [`absorb`]
+/// computes it (the dot product clamped to `[-1, 1]`).
+#[inline(always)]
+fn cos_separation<const N: usize, M: LaneMath<N>>(
+    m: M,
+    a: &CapLanes<M::V>,
+    b: &CapLanes<M::V>,
+) -> M::V {
+    let dot = a.axis[0] * b.axis[0] + a.axis[1] * b.axis[1] + a.axis[2] * b.axis[2];
+    m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0))
+}
+
 /// The lanes of `lanes` (overlapping caps, neither inside the other) whose merge [`absorb`]
 /// refuses by [`crate::overlap::merge_clearly_too_large`], on lanes (one square root, no
 /// division), so that they skip the scalar call: lane by lane, [`absorb`] refused most of
@@ -140,7 +152,7 @@ fn merge_refused<const N: usize, M: LaneMath<N>>(
 }
 
 /// Every slot near in every lane: [`ReceiverLists::offer`]'s test of all slots.
-const ALL_SLOTS_NEAR: [u64; MERGE_SLOTS] = [u64::MAX; MERGE_SLOTS];
+pub const ALL_SLOTS_NEAR: [u64; MERGE_SLOTS] = [u64::MAX; MERGE_SLOTS];
 
 /// The overlap lists of `N` receivers, slot-major (see the module docs).
 pub struct ReceiverLists<const N: usize> {
@@ -290,10 +302,7 @@ impl<const N: usize> ReceiverLists<N> {
         let mut near = ALL_SLOTS_NEAR;
         for (j, near) in near.iter_mut().enumerate().take(self.longest) {
             let held = self.slots[j].load(m);
-            let dot = held.axis[0] * bound.axis[0]
-                + held.axis[1] * bound.axis[1]
-                + held.axis[2] * bound.axis[2];
-            let cos_sep = m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0));
+            let cos_sep = cos_separation(m, &held, bound);
             let cos_sum = held.cos * bound.cos - held.sin * bound.sin;
             let apart = m.lt(cos_sep + m.splat(BOUND_MARGIN), cos_sum);
             // A lane's empty slot may be filled by a cap of the cluster: near.
@@ -328,9 +337,7 @@ impl<const N: usize> ReceiverLists<N> {
     ) -> u64 {
         let held = self.slots[j].load(m);
         // The scalar tests of `absorb`, in its order of operations.
-        let dot =
-            held.axis[0] * caps.axis[0] + held.axis[1] * caps.axis[1] + held.axis[2] * caps.axis[2];
-        let cos_sep = m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0));
+        let cos_sep = cos_separation(m, &held, caps);
         let cos_cos = held.cos * caps.cos;
         let sin_sin = held.sin * caps.sin;
         let inside = m.le(cos_cos + sin_sin, cos_sep);
