@@ -12,7 +12,7 @@ use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
 use rayon::prelude::*;
 #[cfg(target_arch = "x86_64")]
 use sh_core::avx2::Avx2;
-use sh_core::lanes::{Isa, LaneBasis, Lanes};
+use sh_core::lanes::{Isa, LaneMath, Lanes};
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to, ZONAL_TO_FULL};
 use sh_core::{num_coeffs, product};
 
@@ -161,9 +161,11 @@ fn group_avx2(
     }
 }
 
-/// `N` vertices from `first`: the scalar path's operations, lane by lane.
+/// `N` vertices from `first`: the scalar path's operations, lane by lane, in registers
+/// (records to lanes and back by in-register transposes: element by element, the gathers and
+/// the scattered stores cost as much as the arithmetic).
 #[inline(always)]
-fn group_lanes<const N: usize, const COEFFS: usize, M: LaneBasis<N>>(
+fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
     math: M,
     inputs: &ShadeInputs<'_>,
     zonal: &[f32],
@@ -172,43 +174,23 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneBasis<N>>(
     clamped: &mut [u32],
 ) {
     let n = COEFFS;
-    // Coefficient `k` of `N` consecutive vectors of `n` floats from vertex `first`.
-    #[inline(always)]
-    fn gather<const N: usize, const COEFFS: usize>(
-        data: &[f32],
-        first: usize,
-        stride: usize,
-    ) -> [Lanes<N>; COEFFS] {
-        let mut out = [Lanes([0.0; N]); COEFFS];
-        for l in 0..N {
-            let v = &data[(first + l) * stride..][..COEFFS];
-            for (k, x) in v.iter().enumerate() {
-                out[k].0[l] = *x;
-            }
-        }
-        out
-    }
-    let mut normal = [Lanes([0.0f32; N]); 3];
-    for l in 0..N {
-        let v = &inputs.normals[4 * (first + l)..][..3];
-        for (axis, x) in normal.iter_mut().zip(v) {
-            axis.0[l] = *x;
-        }
-    }
+    let stored = |v: [M::V; COEFFS]| v.map(|x| math.store(x));
+    let mut normal = [math.splat(0.0); 4];
+    math.load_rows(&inputs.normals[4 * first..], 4, &mut normal);
     let mut basis = [Lanes([0.0f32; N]); COEFFS];
-    let [x, y, z] = normal;
+    let [x, y, z, _] = normal.map(|v| math.store(v));
     math.eval(x, y, z, &mut basis);
     // `rotate_zonal_to`: a zeroed vector plus `scale * basis` (the same bits).
-    let mut lobe = basis;
+    let mut lobe = [math.splat(0.0); COEFFS];
     let mut l = 0;
     while l * l < n {
-        let scale = Lanes::splat(zonal[l] * ZONAL_TO_FULL[l] as f32);
-        for b in &mut lobe[l * l..(l + 1) * (l + 1)] {
-            *b = Lanes::splat(0.0) + scale * *b;
+        let scale = math.splat(zonal[l] * ZONAL_TO_FULL[l] as f32);
+        for k in l * l..(l + 1) * (l + 1) {
+            lobe[k] = math.splat(0.0) + scale * math.load(basis[k]);
         }
         l += 1;
     }
-    let mut cosine = lobe;
+    let mut cosine = stored(lobe);
     if let Some((info, transfer)) = inputs.baked {
         for l in 0..N {
             let i = first + l;
@@ -219,27 +201,32 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneBasis<N>>(
             }
         }
     }
-    let visibility = gather::<N, COEFFS>(inputs.visibility, first, n);
+    let mut visibility = [math.splat(0.0); COEFFS];
+    math.load_rows(&inputs.visibility[n * first..], n, &mut visibility);
     let mut weighted = [Lanes([0.0f32; N]); COEFFS];
-    math.product(&visibility, &cosine, &mut weighted);
-    #[inline(always)]
-    fn dot<const N: usize>(light: &[f32], with: &[Lanes<N>]) -> Lanes<N> {
-        let mut sum = Lanes::splat(0.0);
+    math.product(&stored(visibility), &cosine, &mut weighted);
+    let weighted = weighted.map(|v| math.load(v));
+    let dot = |light: &[f32], with: &[M::V; COEFFS]| {
+        let mut sum = math.splat(0.0);
         for (x, y) in light.iter().zip(with) {
-            sum += Lanes::splat(*x) * *y;
+            sum += math.splat(*x) * *y;
         }
         sum
-    }
-    let mut was_clamped = [0u32; N];
+    };
+    let mut albedo = [math.splat(0.0); 4];
+    math.load_rows(&inputs.albedo[4 * first..], 4, &mut albedo);
+    let mut out = [math.splat(0.0); 4];
+    let mut moved_bits = 0u64;
     for c in 0..3 {
         let light = &inputs.light[c * n..][..n];
         let mut incident = dot(light, &weighted);
         let mut unshadowed = dot(light, &lobe);
         if let Some((vertex_light, _)) = inputs.local {
             // Each lane's own light: dotted per lane, in the scalar order.
-            let own = gather::<N, COEFFS>(&vertex_light[c * n..], first, 3 * n);
-            let mut extra_incident = Lanes::splat(0.0);
-            let mut extra_unshadowed = Lanes::splat(0.0);
+            let mut own = [math.splat(0.0); COEFFS];
+            math.load_rows(&vertex_light[(3 * first + c) * n..], 3 * n, &mut own);
+            let mut extra_incident = math.splat(0.0);
+            let mut extra_unshadowed = math.splat(0.0);
             for k in 0..n {
                 extra_incident += own[k] * weighted[k];
                 extra_unshadowed += own[k] * lobe[k];
@@ -247,26 +234,36 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneBasis<N>>(
             incident += extra_incident;
             unshadowed += extra_unshadowed;
         }
-        let mut scale = [0.0f32; N];
-        for (l, s) in scale.iter_mut().enumerate() {
-            *s = inputs.albedo[4 * (first + l) + c] * std::f32::consts::FRAC_1_PI;
-        }
-        let scale = Lanes(scale);
-        let (value, bound) = (scale * incident, scale * unshadowed);
-        for l in 0..N {
-            let moved;
-            (rgb[4 * l + c], moved) = clamp_channel(value.0[l], bound.0[l]);
-            was_clamped[l] |= u32::from(moved);
-        }
+        let scale = albedo[c] * math.splat(std::f32::consts::FRAC_1_PI);
+        let moved;
+        (out[c], moved) = clamp_lanes(math, scale * incident, scale * unshadowed);
+        moved_bits |= moved;
     }
+    math.store_rows(&out, rgb);
     for l in 0..N {
         clamped[l] = emit(
             inputs,
             first + l,
             &mut rgb[4 * l..4 * l + 4],
-            was_clamped[l],
+            u32::from(moved_bits >> l & 1 != 0),
         );
     }
+}
+
+/// [`clamp_channel`] on lanes, bit for bit (`f32::clamp` and `abs` by compares and selects,
+/// so NaN passes as it does there); bit `k` of the mask is lane `k`'s flag.
+#[inline(always)]
+fn clamp_lanes<const N: usize, M: LaneMath<N>>(math: M, value: M::V, bound: M::V) -> (M::V, u64) {
+    let zero = math.splat(0.0);
+    let top = math.max(bound, zero);
+    let kept = math.select(
+        math.lt(value, zero),
+        zero,
+        math.select(math.lt(top, value), top, value),
+    );
+    let abs = |v: M::V| math.max(v, -v);
+    let limit = math.splat(CLAMP_TOLERANCE) * math.max(abs(bound), math.splat(1e-3));
+    (kept, math.lt(limit, abs(kept - value)))
 }
 
 #[cfg(test)]

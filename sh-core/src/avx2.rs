@@ -288,6 +288,23 @@ impl LaneMath<8> for Avx2 {
         }
     }
 
+    /// By 8x8 transposes of 8 values at a time ([`rows_to_lanes`]).
+    #[inline(always)]
+    fn load_rows<const W: usize>(self, values: &[f32], stride: usize, out: &mut [F32x8; W]) {
+        // SAFETY: see `splat`.
+        let lanes = unsafe { rows_to_lanes::<W>(values, stride) };
+        for (o, v) in out.iter_mut().zip(lanes) {
+            *o = F32x8(v.0);
+        }
+    }
+
+    /// By 8x8 transposes of 8 values at a time ([`lanes_to_rows`]).
+    #[inline(always)]
+    fn store_rows<const W: usize>(self, lanes: &[F32x8; W], rows: &mut [f32]) {
+        // SAFETY: see `splat`.
+        unsafe { lanes_to_rows::<W>(&lanes.map(|v| V8(v.0)), rows) }
+    }
+
     /// By one unaligned load of the two rows per lane and in-register 8x8 transposes (per
     /// lane the two rows are `2 W` adjacent values); measured on the 1M-receiver plane at
     /// order 4, the 8 gathers of two [`LaneMath::gather_rows`] took a fifth of the
@@ -437,7 +454,7 @@ pub(crate) fn rotate_rows<const ORDER: usize, const COEFFS: usize>(
         }
         let turns = euler_turns8(&m);
         let rows = group * 8 * COEFFS..(group + 1) * 8 * COEFFS;
-        let lanes = rows_to_lanes::<COEFFS>(&f[rows.clone()]);
+        let lanes = rows_to_lanes::<COEFFS>(&f[rows.clone()], COEFFS);
         let mut rotated = [V8::from_f64(0.0); COEFFS];
         crate::rotation::once::rotate::<V8, ORDER, COEFFS>(&m, turns, &lanes, &mut rotated);
         lanes_to_rows(&rotated, &mut out[rows]);
@@ -504,19 +521,23 @@ fn deinterleave3(dirs: &[[f32; 3]; 8]) -> [Lanes<8>; 3] {
     ]
 }
 
-/// `COEFFS` coefficients of 8 rows (`rows` holds `8 * COEFFS` values) as lanes: lane `k` of
-/// `out[c]` is `rows[k * COEFFS + c]`. By 8x8 transposes of 8 coefficients at a time, a
-/// row's last block of `1..=7` by masked loads.
+/// `COEFFS` coefficients of 8 rows `stride` apart as lanes: lane `k` of `out[c]` is
+/// `rows[k * stride + c]` (panics when the last row is past the end of `rows`). By 8x8
+/// transposes of 8 coefficients at a time, a row's last block of `1..=7` by masked loads.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn rows_to_lanes<const COEFFS: usize>(rows: &[f32]) -> [V8; COEFFS] {
-    assert_eq!(rows.len(), 8 * COEFFS, "rows_to_lanes: 8 rows of {COEFFS}");
+fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFFS] {
+    assert!(
+        rows.len() >= 7 * stride + COEFFS,
+        "rows_to_lanes: 8 rows of {COEFFS}, {stride} apart, in {} values",
+        rows.len()
+    );
     let mut out = [V8::from_f64(0.0); COEFFS];
     for start in (0..COEFFS).step_by(8) {
         let width = (COEFFS - start).min(8);
         let mut block = [_mm256_setzero_ps(); 8];
         for (k, loaded) in block.iter_mut().enumerate() {
-            let values = &rows[k * COEFFS + start..][..width];
+            let values = &rows[k * stride + start..][..width];
             *loaded = if width == 8 {
                 V8::load(Lanes(values.try_into().unwrap())).0
             } else {

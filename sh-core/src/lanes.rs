@@ -198,6 +198,15 @@ pub trait LaneMath<const N: usize>: LaneBasis<N> {
     /// a row is past the end of `values`.
     fn gather_rows<const W: usize>(self, values: &[f32], rows: Self::V, out: &mut [Self::V; W]);
 
+    /// Lane `k` of `out[w]` is `values[k * stride + w]`: `N` rows of `W` values, `stride`
+    /// apart, the first at `values[0]` (a group of neighbouring vertices' records). Panics
+    /// when the last row is past the end of `values`.
+    fn load_rows<const W: usize>(self, values: &[f32], stride: usize, out: &mut [Self::V; W]);
+
+    /// The inverse of [`LaneMath::load_rows`] for adjacent rows: lane `k` of `lanes[w]` to
+    /// `rows[k * W + w]` (`rows` holds `N * W` values).
+    fn store_rows<const W: usize>(self, lanes: &[Self::V; W], rows: &mut [f32]);
+
     /// Rows `rows[k]` and `rows[k] + 1` of a table of rows of `W` values, the two ends of an
     /// interpolation: [`LaneMath::gather_rows`] of `rows` into `lo` and of `rows + 1` into
     /// `hi`. (One call, as the two rows are adjacent in memory: [`crate::avx2::Avx2`] loads
@@ -282,6 +291,28 @@ impl<const N: usize> LaneMath<N> for Portable {
     #[inline(always)]
     fn trunc(self, v: Lanes<N>) -> Lanes<N> {
         Lanes(v.0.map(f32::trunc))
+    }
+    #[inline(always)]
+    fn load_rows<const W: usize>(self, values: &[f32], stride: usize, out: &mut [Lanes<N>; W]) {
+        assert!(
+            N > 0 && values.len() >= (N - 1) * stride + W,
+            "load_rows: {N} rows of {W}, {stride} apart, in {} values",
+            values.len()
+        );
+        for (k, row) in (0..N).map(|k| (k, &values[k * stride..][..W])) {
+            for (o, v) in out.iter_mut().zip(row) {
+                o.0[k] = *v;
+            }
+        }
+    }
+    #[inline(always)]
+    fn store_rows<const W: usize>(self, lanes: &[Lanes<N>; W], rows: &mut [f32]) {
+        assert_eq!(rows.len(), N * W, "store_rows: {N} rows of {W}");
+        for (k, row) in rows.chunks_exact_mut(W).enumerate() {
+            for (r, v) in row.iter_mut().zip(lanes) {
+                *r = v.0[k];
+            }
+        }
     }
     #[inline(always)]
     fn gather_rows<const W: usize>(self, values: &[f32], rows: Lanes<N>, out: &mut [Lanes<N>; W]) {

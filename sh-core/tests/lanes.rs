@@ -75,6 +75,11 @@ fn check<M: LaneMath<8>>(m: M) {
     }
     row_pairs::<M, 1>(m);
     row_pairs::<M, 3>(m);
+    strided_rows::<M, 3>(m, 4);
+    strided_rows::<M, 4>(m, 4);
+    strided_rows::<M, 16>(m, 16);
+    strided_rows::<M, 16>(m, 48);
+    strided_rows::<M, 25>(m, 25);
     row_pairs::<M, 4>(m);
     row_pairs::<M, 5>(m);
     row_pairs::<M, 8>(m);
@@ -96,6 +101,32 @@ fn row_pairs<M: LaneMath<8>, const W: usize>(m: M) {
             "W {W}"
         );
     }
+}
+
+/// 8 rows of `W` values `stride` apart to lanes, the last row ending the slice (so a load
+/// past it would be out of bounds), and adjacent rows back.
+fn strided_rows<M: LaneMath<8>, const W: usize>(m: M, stride: usize) {
+    let values: Vec<f32> = (0..7 * stride + W).map(|v| v as f32 * 0.25 - 3.0).collect();
+    let mut lanes = [m.splat(0.0); W];
+    m.load_rows(&values, stride, &mut lanes);
+    for (w, lane) in lanes.iter().enumerate() {
+        let want = Lanes::<8>::from_fn(|k| values[k * stride + w]);
+        assert_eq!(m.store(*lane), want, "W {W}, stride {stride}, value {w}");
+    }
+    let mut rows = vec![f32::NAN; 8 * W];
+    m.store_rows(&lanes, &mut rows);
+    for (k, row) in rows.chunks_exact(W).enumerate() {
+        assert_eq!(
+            row,
+            &values[k * stride..][..W],
+            "W {W}, stride {stride}, row {k}"
+        );
+    }
+    let short = &values[..values.len() - 1];
+    let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        m.load_rows(short, stride, &mut lanes)
+    }));
+    assert!(caught.is_err(), "a row past the end was read (W {W})");
 }
 
 #[test]
