@@ -394,12 +394,18 @@ impl ScreenTriangle {
         let (o0, o1, o2) = (order[0], order[1], order[2]);
         let step = 1i64 << SUBPIXEL_BITS;
         let area = area as f32;
+        let (first, last) = self.columns;
         for row in row_lo..row_hi {
-            let (first, last) = self.columns;
             let corner_y = row as i64 * step;
-            let mut corner: [i64; 3] =
-                std::array::from_fn(|k| edge(k, first as i64 * step, corner_y));
-            for col in first..last {
+            let start: [i64; 3] = std::array::from_fn(|k| edge(k, first as i64 * step, corner_y));
+            // The columns whose best sample may be inside every edge, solved per edge: the
+            // pixels the test below would skip one by one (two in three of the default
+            // scene's), skipped at once.
+            let Some((lo, hi)) = span(start, best, bias, a.map(|a| a * step), last - first) else {
+                continue;
+            };
+            let mut corner: [i64; 3] = std::array::from_fn(|k| start[k] + a[k] * step * lo);
+            for col in first + lo as usize..first + hi as usize {
                 let here = corner;
                 for k in 0..3 {
                     corner[k] += a[k] * step;
@@ -445,6 +451,32 @@ impl ScreenTriangle {
             }
         }
     }
+}
+
+/// The columns `t` in `0..columns` of a row where every edge `k` may hold a sample,
+/// `start[k] + per_column[k] t + best[k] + bias[k] >= 0`, as `[lo, hi)`; `None` when there
+/// are none. Exact integer bounds, so the columns are those a test per pixel keeps.
+fn span(
+    start: [i64; 3],
+    best: [i64; 3],
+    bias: [i64; 3],
+    per_column: [i64; 3],
+    columns: usize,
+) -> Option<(i64, i64)> {
+    let (mut lo, mut hi) = (0i64, columns as i64);
+    for k in 0..3 {
+        let at_first = start[k] + best[k] + bias[k];
+        let slope = per_column[k];
+        match slope.signum() {
+            // t >= ceil(-at_first / slope)
+            1 => lo = lo.max(-(at_first.div_euclid(slope))),
+            // t <= floor(at_first / -slope)
+            -1 => hi = hi.min(at_first.div_euclid(-slope) + 1),
+            _ if at_first < 0 => return None,
+            _ => {}
+        }
+    }
+    (lo < hi).then_some((lo, hi))
 }
 
 /// Half a pixel in grid units.
@@ -574,4 +606,43 @@ pub fn draw<C: Rgb>(
             }
         });
     frame.screen = screen;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::span;
+
+    /// The solved span keeps exactly the columns the per-column test keeps, for random edges
+    /// of every slope sign, near zero and far from it.
+    #[test]
+    fn a_row_span_is_the_columns_the_per_column_test_keeps() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = |range: i64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % (2 * range as u64 + 1)) as i64 - range
+        };
+        for case in 0..20_000 {
+            let scale = [10, 1000, 1 << 20][case % 3];
+            let start = [next(scale * 40), next(scale * 40), next(scale * 40)];
+            let best = [next(scale), next(scale), next(scale)].map(i64::abs);
+            let bias = [next(1).min(0), next(1).min(0), 0];
+            let per_column = [
+                next(scale),
+                next(scale),
+                if case % 7 == 0 { 0 } else { next(scale) },
+            ];
+            let columns = (next(30) + 31) as usize;
+            let kept: Vec<i64> = (0..columns as i64)
+                .filter(|&t| (0..3).all(|k| start[k] + per_column[k] * t + best[k] + bias[k] >= 0))
+                .collect();
+            let solved: Vec<i64> = span(start, best, bias, per_column, columns)
+                .map_or(Vec::new(), |(lo, hi)| (lo..hi).collect());
+            assert_eq!(
+                solved, kept,
+                "case {case}: {start:?} {best:?} {bias:?} {per_column:?}"
+            );
+        }
+    }
 }
