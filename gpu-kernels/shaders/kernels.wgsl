@@ -169,13 +169,21 @@ fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>) -> bool {
 var<private> caps: array<vec4<f32>, MERGE_SLOTS>;
 var<private> cap_sin: array<f32, MERGE_SLOTS>;
 var<private> cap_count: u32;
-// Whether any offered cap was absorbed (sh_exp::overlap::CapList: else settling is a no-op).
-var<private> caps_absorbed: bool;
+// Bit k: listed cap k absorbed a cap since its list was last tested pair by pair (while
+// offering, or the last pass of settling); nonzero after any absorption (without one,
+// settling is a no-op: sh_exp::overlap::CapList). Two caps neither of which changed since
+// a test found them apart are apart still, so settling tests only the pairs with a
+// modified cap: the same decisions, fewer tests.
+var<private> caps_modified: u32;
+
+// What `absorb` returns when no listed cap took the offered one.
+const NOT_ABSORBED: u32 = 0xffffffffu;
 
 // Absorbs the cap (axis, cos) `cap` with sin `sin_b` into one of the first `limit` listed
 // caps whose bit is set in `near` (sh_exp::overlap::absorb: only + - * / and sqrt, as
-// there; the caps left out are apart from it, see `near_caps`).
-fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32, near: u32) -> bool {
+// there; the caps left out are apart from it, see `near_caps`); returns the listed cap's
+// index, or NOT_ABSORBED.
+fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32, near: u32) -> u32 {
     // MERGE_SLOTS is 32: one bit per listed cap, in the order of the list.
     var todo = near;
     if limit < 32u {
@@ -194,7 +202,7 @@ fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32, near: u32) -> bool {
                 caps[k] = cap;
                 cap_sin[k] = sin_b;
             }
-            return true;
+            return k;
         }
         let cos_sum = cos_cos - sin_sin;
         if params.overlap <= 0.0 || cos_sep <= cos_sum {
@@ -238,29 +246,46 @@ fn absorb(limit: u32, cap: vec4<f32>, sin_b: f32, near: u32) -> bool {
         }
         caps[k] = vec4<f32>(axis, cos_t);
         cap_sin[k] = sin_t;
-        return true;
+        return k;
     }
-    return false;
+    return NOT_ABSORBED;
 }
 
-// Merges the listed caps among themselves until the count stops falling (in place).
+// Merges the listed caps among themselves until the count stops falling (in place). Each
+// cap is tested against the kept caps before it only where one of the two was modified
+// (`caps_modified`): the caps kept before it are a subset of those kept or listed before it
+// when it was last tested, and those pairs were found apart.
 fn settle_caps() {
-    if !caps_absorbed {
-        return;
-    }
     loop {
+        if caps_modified == 0u {
+            return;
+        }
         let before = cap_count;
+        let modified_before = caps_modified;
+        // Bit j: kept cap j was modified before this pass / in it.
+        var kept_modified_before = 0u;
+        var kept_modified_now = 0u;
         var kept = 0u;
         for (var read = 0u; read < before; read++) {
             let cap = caps[read];
             let sin_b = cap_sin[read];
-            if !absorb(kept, cap, sin_b, 0xffffffffu) {
+            let read_modified = (modified_before >> read) & 1u;
+            var tested = kept_modified_before | kept_modified_now;
+            if read_modified != 0u {
+                tested = 0xffffffffu;
+            }
+            let into = absorb(kept, cap, sin_b, tested);
+            if into == NOT_ABSORBED {
                 caps[kept] = cap;
                 cap_sin[kept] = sin_b;
+                kept_modified_before |= read_modified << kept;
                 kept += 1u;
+            } else {
+                kept_modified_now |= 1u << into;
             }
         }
         cap_count = kept;
+        caps_modified = kept_modified_now;
         if kept == before {
             return;
         }
@@ -323,8 +348,9 @@ fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, near: u32, out: ptr<f
     }
     let sphere = sphere_cap(offset, dist, radius);
     if params.overlap >= 0.0 {
-        if absorb(cap_count, sphere.cap, sphere.sin, near) {
-            caps_absorbed = true;
+        let into = absorb(cap_count, sphere.cap, sphere.sin, near);
+        if into != NOT_ABSORBED {
+            caps_modified |= 1u << into;
             return;
         }
         if cap_count < MERGE_SLOTS {
