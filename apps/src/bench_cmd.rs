@@ -592,16 +592,23 @@ pub fn exponent(points: &[(f64, f64)]) -> Option<f64> {
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
-/// The rows no other row beats in both time and error.
+/// RMSEs closer than this fraction of themselves are the same error to the Pareto front:
+/// one method on two backends differs by f32 rounding (~1e-5 of the RMSE on the default
+/// scene), methods and orders by percents. Without it a backend 6x slower stood on the
+/// front for an error 5e-6 of itself lower.
+pub const RMSE_TIE: f64 = 1e-3;
+
+/// The rows no other row beats: none is faster at an error within [`RMSE_TIE`] of theirs
+/// or lower, nor as fast at a lower error.
 pub fn pareto<'a>(rows: &[&'a Row]) -> Vec<&'a Row> {
+    // Acyclic (a chain of beats never gets slower and gets faster or more accurate at
+    // each step), so some row is always left.
+    let beats = |o: &Row, r: &Row| {
+        (o.frame_ms < r.frame_ms && o.rmse <= r.rmse * (1.0 + RMSE_TIE))
+            || (o.frame_ms <= r.frame_ms && o.rmse < r.rmse)
+    };
     rows.iter()
-        .filter(|r| {
-            !rows.iter().any(|o| {
-                o.frame_ms <= r.frame_ms
-                    && o.rmse <= r.rmse
-                    && (o.frame_ms < r.frame_ms || o.rmse < r.rmse)
-            })
-        })
+        .filter(|r| !rows.iter().any(|o| beats(o, r)))
         .copied()
         .collect()
 }
@@ -1099,6 +1106,57 @@ mod tests {
             body.replacen("frames = 10", "frames = 1", 1),
             super::series_text(999, 8)
         );
+    }
+
+    /// A cell of the default scene at `frame_ms` and `rmse`, the rest empty.
+    fn cell(backend: &str, frame_ms: f64, rmse: f64) -> super::Row {
+        super::Row {
+            scene: "default".into(),
+            series: "default",
+            size: 0,
+            vertices: 0,
+            backend: backend.into(),
+            method: "psf".into(),
+            order: 2,
+            culling: "full",
+            reference_rays: 0,
+            rmse,
+            rmse_full: rmse,
+            rmse_net: rmse,
+            rmse_full_net: rmse,
+            max: rmse,
+            mean_reference: 1.0,
+            frame_ms,
+            stages: Default::default(),
+            pairs: 0,
+            culled: 0,
+            clamped: 0,
+            peak_rss: None,
+            buffer_bytes: 0,
+        }
+    }
+
+    #[test]
+    fn the_front_ties_errors_within_rounding_and_keeps_real_gains() {
+        let cpu = cell("cpu", 15.0, 3.65312e-2);
+        // The same method on a slower backend, lower by f32 rounding alone: not on the front.
+        let rounding = cell("vulkan", 86.0, 3.65310e-2);
+        // Slower and lower by 1%: a real gain, on the front.
+        let better = cell("wgpu", 90.0, 3.6166e-2);
+        // Slower and worse: beaten.
+        let worse = cell("wgpu", 95.0, 4.0e-2);
+        let rows = [&cpu, &rounding, &better, &worse];
+        let front: Vec<&str> = super::pareto(&rows)
+            .iter()
+            .map(|r| r.backend.as_str())
+            .collect();
+        assert_eq!(front, ["cpu", "wgpu"]);
+        assert_eq!(super::pareto(&rows)[1].frame_ms, 90.0);
+        // Equal times: the lower error alone stands, however close.
+        let twin = cell("vulkan", 15.0, 3.65311e-2);
+        let front = super::pareto(&[&cpu, &twin]);
+        assert_eq!(front.len(), 1);
+        assert_eq!(front[0].backend, "vulkan");
     }
 
     #[test]
