@@ -288,7 +288,7 @@ impl LaneMath<8> for Avx2 {
         }
     }
 
-    /// By 8x8 transposes of 8 values at a time ([`rows_to_lanes`]).
+    /// By 8x8 transposes of 8 values at a time (`rows_to_lanes`).
     #[inline(always)]
     fn load_rows<const W: usize>(self, values: &[f32], stride: usize, out: &mut [F32x8; W]) {
         // SAFETY: see `splat`.
@@ -298,7 +298,7 @@ impl LaneMath<8> for Avx2 {
         }
     }
 
-    /// By 8x8 transposes of 8 values at a time ([`lanes_to_rows`]).
+    /// By 8x8 transposes of 8 values at a time (`lanes_to_rows`).
     #[inline(always)]
     fn store_rows<const W: usize>(self, lanes: &[F32x8; W], rows: &mut [f32]) {
         // SAFETY: see `splat`.
