@@ -395,24 +395,22 @@ impl ScreenTriangle {
         let step = 1i64 << SUBPIXEL_BITS;
         let area = area as f32;
         let (first, last) = self.columns;
+        let per_column = a.map(|a| a * step);
         for row in row_lo..row_hi {
             let corner_y = row as i64 * step;
             let start: [i64; 3] = std::array::from_fn(|k| edge(k, first as i64 * step, corner_y));
-            // The columns whose best sample may be inside every edge, solved per edge: the
-            // pixels the test below would skip one by one (two in three of the default
-            // scene's), skipped at once.
-            let Some((lo, hi)) = span(start, best, bias, a.map(|a| a * step), last - first) else {
+            // Only the columns whose best sample may be inside every edge, solved per edge
+            // (two in three of the default scene's box pixels are not).
+            let Some((lo, hi)) = span(start, best, bias, per_column, last - first) else {
                 continue;
             };
-            let mut corner: [i64; 3] = std::array::from_fn(|k| start[k] + a[k] * step * lo);
+            let mut corner: [i64; 3] = std::array::from_fn(|k| start[k] + per_column[k] * lo);
             for col in first + lo as usize..first + hi as usize {
                 let here = corner;
                 for k in 0..3 {
-                    corner[k] += a[k] * step;
+                    corner[k] += per_column[k];
                 }
-                if (0..3).any(|k| here[k] + best[k] + bias[k] < 0) {
-                    continue;
-                }
+                debug_assert!((0..3).all(|k| here[k] + best[k] + bias[k] >= 0));
                 let mut rgb: Option<[f32; 3]> = None;
                 for (s, d) in sample_step.iter().enumerate() {
                     let w: [i64; 3] = std::array::from_fn(|k| here[k] + d[k]);

@@ -250,8 +250,9 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
     }
 }
 
-/// [`clamp_channel`] on lanes, bit for bit (`f32::clamp` and `abs` by compares and selects,
-/// so NaN passes as it does there); bit `k` of the mask is lane `k`'s flag.
+/// [`clamp_channel`] on lanes, bit for bit but for a zero's sign, which `f32::max` leaves
+/// unspecified (`f32::clamp` and `abs` by compares and selects, so NaN passes as it does
+/// there); bit `k` of the mask is lane `k`'s flag.
 #[inline(always)]
 fn clamp_lanes<const N: usize, M: LaneMath<N>>(math: M, value: M::V, bound: M::V) -> (M::V, u64) {
     let zero = math.splat(0.0);
@@ -314,6 +315,68 @@ mod tests {
         let (mut out, mut clamped) = (vec![0.0; 4 * count], vec![0; count]);
         shade(isa, &inputs, &mut out, &mut clamped);
         (out, clamped)
+    }
+
+    /// `clamp_lanes` against `clamp_channel` over every pair of special and ordinary
+    /// values (NaN, infinities, signed zeros, values at the tolerance), per lane: the same
+    /// value and flag.
+    fn clamp_lanes_is_clamp_channel<M: LaneMath<8>>(math: M) {
+        let tolerance = CLAMP_TOLERANCE;
+        let specials = [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+            1e-3,
+            -1e-3,
+            1e-30,
+            1.0,
+            -1.0,
+            1.0 + tolerance,
+            1.0 + 2.0 * tolerance,
+            -tolerance * 1e-3,
+            -2.0 * tolerance * 1e-3,
+            2.5,
+        ];
+        for bound in specials {
+            for values in specials.chunks(8) {
+                let lanes = Lanes::<8>::from_fn(|k| values.get(k).copied().unwrap_or(0.5));
+                let (kept, moved) =
+                    clamp_lanes(math, math.load(lanes), math.load(Lanes::splat(bound)));
+                let kept = math.store(kept);
+                for k in 0..8 {
+                    let (want, want_moved) = clamp_channel(lanes.0[k], bound);
+                    // Bits, but a zero's sign: `f32::max(-0.0, 0.0)` may be either.
+                    let same = if want == 0.0 {
+                        kept.0[k] == 0.0
+                    } else {
+                        kept.0[k].to_bits() == want.to_bits()
+                    };
+                    assert!(
+                        same,
+                        "value {}, bound {bound}, {}: {} against {want}",
+                        lanes.0[k],
+                        std::any::type_name::<M>(),
+                        kept.0[k]
+                    );
+                    assert_eq!(
+                        moved >> k & 1 != 0,
+                        want_moved,
+                        "value {}, bound {bound}",
+                        lanes.0[k]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_lanes_clamp_is_the_scalar_clamp_bit_for_bit() {
+        clamp_lanes_is_clamp_channel(sh_core::lanes::Portable);
+        let avx2 =
+            Avx2::detect().expect("this CPU has no AVX2: the lanes clamp cannot be compared");
+        clamp_lanes_is_clamp_channel(avx2);
     }
 
     #[test]
