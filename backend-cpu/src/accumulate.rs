@@ -22,7 +22,7 @@ use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW
 use rayon::prelude::*;
 #[cfg(target_arch = "x86_64")]
 use sh_core::avx2::Avx2;
-use sh_core::lanes::{Isa, LaneMath, Lanes};
+use sh_core::lanes::{Isa, LaneMath};
 use sh_core::num_coeffs;
 use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists, ALL_SLOTS_NEAR};
 use sh_exp::overlap::CapList;
@@ -164,6 +164,8 @@ struct Group<const N: usize, M: LaneMath<N>> {
     p: [M::V; 3],
     normal: [M::V; 3],
     object: [u32; N],
+    /// The object of every lane, where they are all one (a group inside one mesh).
+    uniform_object: Option<u32>,
     /// Lanes that are receivers (a group past the last receiver has fewer).
     receivers: u64,
     self_shadow: u64,
@@ -174,29 +176,50 @@ impl<const N: usize, M: LaneMath<N>> Group<N, M> {
     /// (unused).
     #[inline(always)]
     fn new(m: M, inputs: &Inputs<'_>, first: usize, count: usize) -> Self {
-        let mut soa = [[0.0f32; N]; 6];
         let (mut object, mut receivers, mut self_shadow) = ([0; N], 0, 0);
-        for l in 0..N {
+        for (l, object) in object.iter_mut().enumerate() {
             let i = first + l.min(count - 1);
-            for k in 0..3 {
-                soa[k][l] = inputs.points[4 * i + k];
-                soa[3 + k][l] = inputs.normals[4 * i + k];
-            }
-            object[l] = inputs.info[2 * i];
+            *object = inputs.info[2 * i];
             let flags = inputs.info[2 * i + 1];
             if l < count && flags & FLAG_RECEIVER != 0 {
                 receivers |= 1 << l;
             }
             self_shadow |= u64::from(flags & FLAG_SELF_SHADOW != 0) << l;
         }
-        let [px, py, pz, nx, ny, nz] = soa.map(|row| m.load(Lanes(row)));
+        let (mut p, mut normal) = ([m.splat(0.0); 3], [m.splat(0.0); 3]);
+        load_records(m, inputs.points, first, count, &mut p);
+        load_records(m, inputs.normals, first, count, &mut normal);
+        let uniform_object = object.iter().all(|&o| o == object[0]).then_some(object[0]);
         Self {
             m,
-            p: [px, py, pz],
-            normal: [nx, ny, nz],
+            p,
+            normal,
             object,
+            uniform_object,
             receivers,
             self_shadow,
+        }
+    }
+
+    /// The lanes whose receiver belongs to object `owner`.
+    #[inline(always)]
+    fn owned_by(&self, owner: u32) -> u64 {
+        match self.uniform_object {
+            // (Lanes past the receivers repeat the last: every lane's object is the same.)
+            Some(object) => {
+                if object == owner {
+                    u64::MAX >> (64 - N)
+                } else {
+                    0
+                }
+            }
+            None => {
+                let mut own = 0u64;
+                for (l, &object) in self.object.iter().enumerate() {
+                    own |= u64::from(object == owner) << l;
+                }
+                own
+            }
         }
     }
 
@@ -214,15 +237,106 @@ impl<const N: usize, M: LaneMath<N>> Group<N, M> {
     }
 }
 
-/// Per-lane pair counts `[accumulated, culled]`.
-struct Counts<const N: usize>([[u32; N]; 2]);
+/// Bit `l` of a byte to bit 0 of byte `l`, for every byte.
+const SPREAD: [u64; 256] = {
+    let mut table = [0u64; 256];
+    let mut bits = 0;
+    while bits < 256 {
+        let mut l = 0;
+        while l < 8 {
+            table[bits] |= ((bits as u64 >> l) & 1) << (8 * l);
+            l += 1;
+        }
+        bits += 1;
+    }
+    table
+};
+
+/// Lane `l` of `out[k]` is value `k` of record `first + l` of `values` (records of 4 floats),
+/// lanes past `count` repeating the last record: a full group by transposes where the
+/// instruction set has them.
+#[inline(always)]
+fn load_records<const N: usize, M: LaneMath<N>>(
+    m: M,
+    values: &[f32],
+    first: usize,
+    count: usize,
+    out: &mut [M::V; 3],
+) {
+    if count == N {
+        m.load_rows(&values[4 * first..], 4, out);
+    } else {
+        let mut padded = [[0.0f32; 4]; N];
+        for (l, record) in padded.iter_mut().enumerate() {
+            let i = first + l.min(count - 1);
+            record.copy_from_slice(&values[4 * i..][..4]);
+        }
+        m.load_rows(padded.as_flattened(), 4, out);
+    }
+}
+
+/// Per-lane pair counts `[accumulated, culled]` of up to 8 lanes. A sphere's lane mask is
+/// added as 8 byte counters in a word (its bits spread to bytes by a table), flushed
+/// into the `u32` totals before a byte can overflow: a per-lane loop per sphere and mask cost
+/// a twentieth of the kernel's time on the 1M-receiver plane.
+struct Counts<const N: usize> {
+    totals: [[u32; N]; 2],
+    bytes: [u64; 2],
+    /// Spheres added to `bytes` since the last flush (each adds at most 1 to a byte).
+    pending: u32,
+}
 
 impl<const N: usize> Counts<N> {
     #[inline(always)]
+    fn new() -> Self {
+        const { assert!(N <= 8, "a byte per lane in a u64") };
+        Self {
+            totals: [[0; N]; 2],
+            bytes: [0; 2],
+            pending: 0,
+        }
+    }
+
+    /// Adds `amount` to counter `which` of every lane in `lanes` (once per cluster).
+    #[inline(always)]
     fn add(&mut self, which: usize, lanes: u64, amount: u32) {
-        for (l, c) in self.0[which].iter_mut().enumerate() {
+        if lanes == 0 {
+            return;
+        }
+        for (l, c) in self.totals[which].iter_mut().enumerate() {
             *c += (lanes >> l & 1) as u32 * amount;
         }
+    }
+
+    /// Adds one sphere: 1 to the accumulated count of the lanes in `kept`, to the culled
+    /// count of those in `culled`.
+    #[inline(always)]
+    fn add_sphere(&mut self, kept: u64, culled: u64) {
+        self.bytes[0] += SPREAD[(kept & 0xFF) as usize];
+        self.bytes[1] += SPREAD[(culled & 0xFF) as usize];
+        self.pending += 1;
+        if self.pending == u8::MAX as u32 {
+            self.flush();
+        }
+    }
+
+    /// The byte counters into the totals.
+    #[inline(always)]
+    fn flush(&mut self) {
+        for (totals, bytes) in self.totals.iter_mut().zip(&mut self.bytes) {
+            for (l, t) in totals.iter_mut().enumerate() {
+                *t += (*bytes >> (8 * l) & 0xFF) as u32;
+            }
+            *bytes = 0;
+        }
+        self.pending = 0;
+    }
+
+    /// The totals, `[accumulated, culled]` per lane.
+    #[inline(always)]
+    fn totals(mut self) -> [[u32; N]; 2] {
+        self.flush();
+        self.totals
     }
 }
 
@@ -243,7 +357,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
     let group = Group::<N, M>::new(m, inputs, first, count);
     let (params, table, code) = (inputs.params, inputs.table, inputs.overlap);
     let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m);
-    let mut counts = Counts::<N>([[0; N]; 2]);
+    let mut counts = Counts::<N>::new();
     lists.clear();
     for (c, bound) in inputs
         .clusters
@@ -251,35 +365,37 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
         .zip(inputs.bounds.chunks_exact(4))
     {
         let (first_sphere, spheres, owner) = (c[0] as usize, c[1], c[2]);
-        let mut own = 0u64;
-        for (l, &object) in group.object.iter().enumerate() {
-            own |= u64::from(object == owner) << l;
-        }
+        let own = group.owned_by(owner);
         // `Receiver::live_cluster` in every lane, in its order of operations.
         let mut live = group.receivers & !(own & !group.self_shadow);
         if live == 0 {
             counts.add(1, group.receivers, spheres);
             continue;
         }
-        let (bound_offset, bound_dist) = group.offsets(bound);
-        let bound_r = m.splat(bound[3]);
-        let outside_bound = m.lt(bound_r, bound_dist);
-        live &= !(culled_lanes(m, bound_offset, bound_dist, bound_r, group.normal, params)
-            & outside_bound);
-        counts.add(1, group.receivers & !live, spheres);
-        if live == 0 {
-            continue;
-        }
-        // A cluster of several spheres tests the listed caps against its bound first, and
-        // its spheres skip the slots apart from it (an overlap list's tests grow with the
-        // square of the caps a receiver sees: the crowd's receivers see hundreds).
-        let near = if code >= 0.0 && spheres > 1 && lists.longest() > 0 {
-            let bound_cap = sphere_caps(m, bound_offset, bound_dist, bound_r);
-            lists.slots_near(m, &bound_cap, !outside_bound)
-        } else {
-            ALL_SLOTS_NEAR
-        };
         let range = first_sphere..first_sphere + spheres as usize;
+        // A cluster of one sphere that is its own bound (a ball): the sphere's cull test
+        // below is the bound's, so the bound's is not repeated (the same lanes come out,
+        // culled there instead of here; the pair counts are the same).
+        let own_bound = spheres == 1 && inputs.spheres[4 * range.start..][..4] == bound[..4];
+        let mut near = ALL_SLOTS_NEAR;
+        if !own_bound {
+            let (bound_offset, bound_dist) = group.offsets(bound);
+            let bound_r = m.splat(bound[3]);
+            let outside_bound = m.lt(bound_r, bound_dist);
+            live &= !(culled_lanes(m, bound_offset, bound_dist, bound_r, group.normal, params)
+                & outside_bound);
+            counts.add(1, group.receivers & !live, spheres);
+            if live == 0 {
+                continue;
+            }
+            // A cluster of several spheres tests the listed caps against its bound first,
+            // and its spheres skip the slots apart from it (an overlap list's tests grow with
+            // the square of the caps a receiver sees: the crowd's receivers see hundreds).
+            if code >= 0.0 && spheres > 1 && lists.longest() > 0 {
+                let bound_cap = sphere_caps(m, bound_offset, bound_dist, bound_r);
+                near = lists.slots_near(m, &bound_cap, !outside_bound);
+            }
+        }
         for s in inputs.spheres[4 * range.start..4 * range.end].chunks_exact(4) {
             let (offset, dist) = group.offsets(s);
             let r = m.splat(s[3]);
@@ -289,8 +405,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
                 skip |= own & m.lt(dist, m.splat(1.0 + params.self_margin) * r);
             }
             let kept = live & !skip;
-            counts.add(1, live & skip, 1);
-            counts.add(0, kept, 1);
+            counts.add_sphere(kept, live & skip);
             if kept == 0 || s[3] <= 0.0 {
                 continue;
             }
@@ -317,16 +432,20 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
         lists.settle(m, code);
         lists.add_logs(table, &mut sums);
     }
-    let sums = sums.lanes();
-    for (l, (o, s)) in out
-        .chunks_exact_mut(COEFFS)
-        .zip(stats.chunks_exact_mut(2))
-        .enumerate()
-    {
-        for (o, sum) in o.iter_mut().zip(&sums) {
-            *o = sum.0[l];
+    let counts = counts.totals();
+    for (l, s) in stats.chunks_exact_mut(2).enumerate() {
+        s.copy_from_slice(&[counts[0][l], counts[1][l]]);
+    }
+    let sums = sums.registers();
+    if count == N {
+        m.store_rows(sums, out);
+    } else {
+        let sums = sums.map(|s| m.store(s));
+        for (l, o) in out.chunks_exact_mut(COEFFS).enumerate() {
+            for (o, sum) in o.iter_mut().zip(&sums) {
+                *o = sum.0[l];
+            }
         }
-        s.copy_from_slice(&[counts.0[0][l], counts.0[1][l]]);
     }
 }
 

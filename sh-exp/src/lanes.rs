@@ -247,6 +247,15 @@ impl<const N: usize> ReceiverLists<N> {
             && (j == 0 || self.filled[j - 1] & offering == offering);
         if same {
             // (A full list fails `same`: its slot `MERGE_SLOTS - 1` is filled.)
+            if offering == u64::MAX >> (64 - N) {
+                // Every lane: plain stores. (A blend with the slot's old value becomes a
+                // masked store, which the next offer's load of the slot waits for.)
+                self.slots[j] = stored(m, caps);
+                self.filled[j] = offering;
+                self.len = [j + 1; N];
+                self.longest = self.longest.max(j + 1);
+                return 0;
+            }
             let held = self.slots[j].load(m);
             // (No closure here or below: a closure is compiled without the kernel's target
             // features, and intrinsics in it become calls.)
@@ -467,18 +476,35 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
     /// Adds to receiver `l` the log of lane `l` of `caps`, for every bit `l` of `lanes`.
     #[inline(always)]
     pub fn add(&mut self, table: &SphereLogTable<f32>, caps: &CapLanes<M::V>, lanes: u64) {
+        // Neighbouring receivers mostly see the same spheres: every lane added, none to mask.
+        if lanes == u64::MAX >> (64 - N) {
+            self.add_masked::<false>(table, caps, lanes);
+        } else {
+            self.add_masked::<true>(table, caps, lanes);
+        }
+    }
+
+    /// [`LogSums::add`], masking the lanes not in `lanes` where `MASKED` (without it every
+    /// lane must be in `lanes`).
+    #[inline(always)]
+    fn add_masked<const MASKED: bool>(
+        &mut self,
+        table: &SphereLogTable<f32>,
+        caps: &CapLanes<M::V>,
+        lanes: u64,
+    ) {
         assert_eq!(table.order, ORDER, "a sphere table of another order");
         let m = self.math;
         let (zero, one) = (m.splat(0.0), m.splat(1.0));
         // Lanes not added hold a valid, weightless cap, so no NaN can enter a sum.
         let axis = [
-            m.select(lanes, caps.axis[0], zero),
-            m.select(lanes, caps.axis[1], zero),
-            m.select(lanes, caps.axis[2], one),
+            masked::<MASKED, N, M>(m, lanes, caps.axis[0], zero),
+            masked::<MASKED, N, M>(m, lanes, caps.axis[1], zero),
+            masked::<MASKED, N, M>(m, lanes, caps.axis[2], one),
         ];
         let (sin, cos) = (
-            m.select(lanes, caps.sin, zero),
-            m.select(lanes, caps.cos, one),
+            masked::<MASKED, N, M>(m, lanes, caps.sin, zero),
+            masked::<MASKED, N, M>(m, lanes, caps.cos, one),
         );
         let theta = m.atan2_first_quadrant(sin, cos);
         // `SphereLogTable::lookup` in every lane: the rows below and above, interpolated.
@@ -499,7 +525,8 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
         m.eval(ax, ay, az, &mut basis);
         for band in 0..ORDER {
             let zonal = lo[band] + t * (hi[band] - lo[band]);
-            let weight = m.select(lanes, zonal * m.splat(ZONAL_TO_FULL[band] as f32), zero);
+            let weight =
+                masked::<MASKED, N, M>(m, lanes, zonal * m.splat(ZONAL_TO_FULL[band] as f32), zero);
             let range = band * band..(band + 1) * (band + 1);
             for (sum, b) in self.sums[range.clone()].iter_mut().zip(&basis[range]) {
                 *sum += weight * m.load(*b);
@@ -511,6 +538,27 @@ impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
     #[inline(always)]
     pub fn lanes(&self) -> [Lanes<N>; COEFFS] {
         self.sums.map(|s| self.math.store(s))
+    }
+
+    /// The sums in registers, as [`LogSums::lanes`] (for [`LaneMath::store_rows`]).
+    #[inline(always)]
+    pub fn registers(&self) -> &[M::V; COEFFS] {
+        &self.sums
+    }
+}
+
+/// `v` in the lanes of `lanes`, else `fill`; `v` without `MASKED`.
+#[inline(always)]
+fn masked<const MASKED: bool, const N: usize, M: LaneMath<N>>(
+    m: M,
+    lanes: u64,
+    v: M::V,
+    fill: M::V,
+) -> M::V {
+    if MASKED {
+        m.select(lanes, v, fill)
+    } else {
+        v
     }
 }
 
