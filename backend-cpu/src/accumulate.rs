@@ -586,7 +586,8 @@ mod tests {
     use sh_core::sampling::SplitMix64;
     use sh_exp::overlap::Overlap;
 
-    /// A random scene: 61 receivers of 3 objects (some not receivers, some self-shadowing),
+    /// A random scene: 61 receivers of 3 objects, or all of object 0 where `one_object`
+    /// (some not receivers, some self-shadowing),
     /// clusters of 1..4 spheres owned by those objects (radius 0 and huge ones among them),
     /// and the cluster bounds.
     struct Case {
@@ -598,7 +599,7 @@ mod tests {
         bounds: Vec<f32>,
     }
 
-    fn case(rng: &mut SplitMix64, spread: f64) -> Case {
+    fn case(rng: &mut SplitMix64, spread: f64, one_object: bool) -> Case {
         let receivers = 61;
         let mut c = Case {
             points: vec![],
@@ -622,7 +623,8 @@ mod tests {
                 1 | 2 => FLAG_RECEIVER | FLAG_SELF_SHADOW,
                 _ => FLAG_RECEIVER,
             };
-            c.info.extend([(rng.next_u64() % 3) as u32, flags]);
+            let object = if one_object { 0 } else { rng.next_u64() % 3 };
+            c.info.extend([object as u32, flags]);
         }
         let clusters = 1 + rng.next_u64() % 12;
         for _ in 0..clusters {
@@ -660,6 +662,37 @@ mod tests {
         c
     }
 
+    /// The byte counters against plain per-lane sums, past many flushes, with cluster-sized
+    /// additions between spheres.
+    #[test]
+    fn pair_counts_survive_byte_overflow() {
+        let mut rng = SplitMix64::new(0xC0);
+        let mut counts = Counts::<8>::new();
+        let mut want = [[0u32; 8]; 2];
+        for step in 0..3000 {
+            // Every lane kept for the first 600 spheres: a byte fills as fast as it can.
+            let kept = if step < 600 {
+                0xFF
+            } else {
+                rng.next_u64() & 0xFF
+            };
+            let culled = rng.next_u64() & 0xFF;
+            counts.add_sphere(kept, culled);
+            for l in 0..8 {
+                want[0][l] += (kept >> l & 1) as u32;
+                want[1][l] += (culled >> l & 1) as u32;
+            }
+            if step % 97 == 0 {
+                let lanes = rng.next_u64() & 0xFF;
+                counts.add(1, lanes, 300);
+                for (l, w) in want[1].iter_mut().enumerate() {
+                    *w += (lanes >> l & 1) as u32 * 300;
+                }
+            }
+        }
+        assert_eq!(counts.totals(), want);
+    }
+
     /// The lanes path against the scalar reference: the same pair counts, the log to f32
     /// rounding, at every order, every overlap mode, with and without the horizon.
     #[test]
@@ -670,7 +703,7 @@ mod tests {
         let mut rng = SplitMix64::new(0xACC);
         for round in 0..60 {
             let order = 2 + round % 7;
-            let c = case(&mut rng, [0.2, 1.0, 3.0][round % 3]);
+            let c = case(&mut rng, [0.2, 1.0, 3.0][round % 3], round % 4 == 1);
             let overlap = [
                 Overlap::Sum,
                 Overlap::Contained,
