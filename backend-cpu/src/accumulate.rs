@@ -678,9 +678,10 @@ mod tests {
             };
             let culled = rng.next_u64() & 0xFF;
             counts.add_sphere(kept, culled);
-            for l in 0..8 {
-                want[0][l] += (kept >> l & 1) as u32;
-                want[1][l] += (culled >> l & 1) as u32;
+            for (which, bits) in [kept, culled].into_iter().enumerate() {
+                for (l, w) in want[which].iter_mut().enumerate() {
+                    *w += (bits >> l & 1) as u32;
+                }
             }
             if step % 97 == 0 {
                 let lanes = rng.next_u64() & 0xFF;
