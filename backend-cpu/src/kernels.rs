@@ -136,7 +136,7 @@ pub fn run(
 ) -> Result<(), BackendError> {
     let order = checked_order(kernel)?;
     match *kernel {
-        Kernel::SkinVertices => run_skin_vertices(bound, items),
+        Kernel::SkinVertices { first } => run_skin_vertices(bound, first as usize, items),
         Kernel::SkinSpheres => run_skin_spheres(bound, items),
         Kernel::BoundClusters => run_bound_clusters(bound, items),
         Kernel::AccumulateLog(params) => run_accumulate_log(bound, &params, order, items, isa),
@@ -166,16 +166,22 @@ pub fn run(
     }
 }
 
-fn run_skin_vertices(bound: &mut Bound<'_>, items: usize) -> Result<(), BackendError> {
+fn run_skin_vertices(
+    bound: &mut Bound<'_>,
+    first: usize,
+    items: usize,
+) -> Result<(), BackendError> {
     let (influences, bones) = (bound.input("influences")?, bound.input("bones")?);
-    check_bones(bound.kernel, influences, bones, items)?;
+    let range = first..first + items;
+    check_bones(bound.kernel, &influences[8 * range.start..], bones, items)?;
     skin_vertices(
+        first,
         bound.floats("rest_points")?,
         bound.floats("rest_normals")?,
         influences,
         floats(bones),
-        &mut bound.output_floats("out_points")?[..4 * items],
-        &mut bound.output_floats("out_normals")?[..4 * items],
+        &mut bound.output_floats("out_points")?[4 * range.start..4 * range.end],
+        &mut bound.output_floats("out_normals")?[4 * range.start..4 * range.end],
     );
     Ok(())
 }
@@ -410,7 +416,9 @@ fn blend(
     }
 }
 
+/// Skins vertices `first..` into `points` and `normals` (which start at vertex `first`).
 fn skin_vertices(
+    first: usize,
     rest_points: &[f32],
     rest_normals: &[f32],
     influences: &[u32],
@@ -425,14 +433,14 @@ fn skin_vertices(
         .zip(normals.par_chunks_mut(4 * RUN))
         .enumerate()
         .for_each(|(run, (points, normals))| {
-            let first = run * RUN;
+            let start = first + run * RUN;
             for (k, (p, n)) in points
                 .chunks_exact_mut(4)
                 .zip(normals.chunks_exact_mut(4))
                 .enumerate()
             {
                 skin_vertex(
-                    first + k,
+                    start + k,
                     rest_points,
                     rest_normals,
                     influences,

@@ -48,10 +48,10 @@ fn bone_mul(b: u32, v: vec4<f32>) -> vec3<f32> {
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
-    let i = id.x;
-    if i >= params.items {
+    if id.x >= params.items {
         return;
     }
+    let i = params.first + id.x;
     let rp = vec4<f32>(rest_points[4u * i], rest_points[4u * i + 1u], rest_points[4u * i + 2u], 1.0);
     let rn = vec4<f32>(rest_normals[4u * i], rest_normals[4u * i + 1u], rest_normals[4u * i + 2u], 0.0);
     var p = vec3<f32>(0.0);

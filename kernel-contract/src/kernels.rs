@@ -346,8 +346,12 @@ pub struct AccumulateParams {
 /// A kernel with its parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Kernel {
-    /// Linear-blend skinning of points and normals.
-    SkinVertices,
+    /// Linear-blend skinning of the points and normals of vertices `first..first + items`
+    /// (a run of objects whose pose changed; the others keep their posed values).
+    SkinVertices {
+        /// The first vertex skinned.
+        first: u32,
+    },
     /// Linear-blend skinning of sphere centers and radii.
     SkinSpheres,
     /// Bounds of the sphere-tree clusters.
@@ -394,7 +398,7 @@ pub enum Kernel {
 /// One instance of every kernel (parameters arbitrary), for tests and tables that walk
 /// them all.
 pub const EVERY_KERNEL: [Kernel; 9] = [
-    Kernel::SkinVertices,
+    Kernel::SkinVertices { first: 0 },
     Kernel::SkinSpheres,
     Kernel::BoundClusters,
     Kernel::AccumulateLog(AccumulateParams {
@@ -429,7 +433,7 @@ impl Kernel {
     /// The kernel's name (its WGSL module and its section in `kernels.wgsl`).
     pub fn name(&self) -> &'static str {
         match self {
-            Kernel::SkinVertices => "skin_vertices",
+            Kernel::SkinVertices { .. } => "skin_vertices",
             Kernel::SkinSpheres => "skin_spheres",
             Kernel::BoundClusters => "bound_clusters",
             Kernel::AccumulateLog(_) => "accumulate_log",
@@ -453,7 +457,7 @@ impl Kernel {
     /// Every binding the kernel declares, optional ones included, in binding-number order.
     pub fn bindings(&self) -> &'static [Binding] {
         match self {
-            Kernel::SkinVertices => SKIN_VERTICES,
+            Kernel::SkinVertices { .. } => SKIN_VERTICES,
             Kernel::SkinSpheres => SKIN_SPHERES,
             Kernel::BoundClusters => BOUND_CLUSTERS,
             Kernel::AccumulateLog(_) => ACCUMULATE_LOG,
@@ -486,7 +490,7 @@ impl Kernel {
     /// The kernel's SH order; skinning and bounds have none.
     pub fn order(&self) -> Option<u32> {
         match *self {
-            Kernel::SkinVertices | Kernel::SkinSpheres | Kernel::BoundClusters => None,
+            Kernel::SkinVertices { .. } | Kernel::SkinSpheres | Kernel::BoundClusters => None,
             Kernel::AccumulateLog(p) => Some(p.order),
             Kernel::Exp { order, .. }
             | Kernel::MultiplyFields { order, .. }
@@ -505,9 +509,19 @@ impl Kernel {
         }
     }
 
-    /// The least number of words `binding` must hold for a dispatch over `items` items.
+    /// The first item of a dispatch: item `first + k` is work item `k`.
+    pub fn first_item(&self) -> usize {
+        match *self {
+            Kernel::SkinVertices { first } => first as usize,
+            _ => 0,
+        }
+    }
+
+    /// The least number of words `binding` must hold for a dispatch over `items` items
+    /// (from [`Kernel::first_item`] on).
     pub fn words_needed(&self, binding: &Binding, items: usize) -> usize {
         let n = self.order().map_or(0, |o| (o * o) as usize);
+        let items = self.first_item() + items;
         match binding.extent {
             Extent::PerItem(w) => w * items,
             Extent::ShPerItem(c) => c * n * items,
@@ -526,7 +540,7 @@ impl Kernel {
             }
         }
         match self {
-            Kernel::SkinVertices
+            Kernel::SkinVertices { .. }
             | Kernel::SkinSpheres
             | Kernel::BoundClusters
             | Kernel::TurnTransfer { .. } => of::<ItemParams>(),
@@ -565,11 +579,12 @@ impl Kernel {
             bytemuck::cast(block)
         }
         Ok(match *self {
-            Kernel::SkinVertices
+            Kernel::SkinVertices { .. }
             | Kernel::SkinSpheres
             | Kernel::BoundClusters
             | Kernel::TurnTransfer { .. } => pod(ItemParams {
                 items,
+                first: self.first_item() as u32,
                 ..Default::default()
             }),
             Kernel::AccumulateLog(a) => pod(AccumulateBlock {

@@ -101,13 +101,14 @@ macro_rules! gpu_struct {
 pub const PARAMS_BYTES: usize = 32;
 
 gpu_struct! {
-    /// The parameters of a kernel that needs only its item count (skinning, bounds,
+    /// The parameters of a kernel that needs only its item range (skinning, bounds,
     /// turning transfer).
     pub struct ItemParams {
         /// Work items of the dispatch.
         pub items: u32,
-        /// Padding.
-        pub unused_0: u32,
+        /// The first item: work item `k` is item `first + k` (a run of objects' vertices
+        /// for `skin_vertices`; 0 for the others).
+        pub first: u32,
         /// Padding.
         pub unused_1: u32,
         /// Padding.

@@ -16,7 +16,10 @@
 //! - **SHEXP runtime** (runtime, backend-cpu):
 //!   - *Every object is skinned*: a rigid object is one bone (its keyframed track), so vertices
 //!     and spheres have one skinning kernel each. Normals use the blended linear part
-//!     (no non-uniform scale is allowed, so no inverse transpose).
+//!     (no non-uniform scale is allowed, so no inverse transpose). Vertices are posed again
+//!     only where their object's bones changed since they were last posed (static geometry
+//!     once; the frame's palette is compared with the posed one per object, bit for bit), in
+//!     one dispatch per run of changed objects; spheres are few and skinned every frame.
 //!   - *Culling*: the sphere-tree cut (clusters of at most `cluster_size` spheres from
 //!     sphere-fit's tree, contiguous in the sphere buffer) is bounded per frame on the device
 //!     from the posed spheres (mean center, max reach); a cluster is culled as a whole when its
@@ -81,6 +84,7 @@
 //!     a blocker's closed mesh (overlapping capsules at the joints) are invisible and excluded
 //!     (and counted).
 
+use std::sync::Mutex;
 use std::time::Instant;
 
 use scene::{BlockerKind, Scene};
@@ -283,6 +287,12 @@ impl<B: Backend> Allocator<'_, B> {
 
 /// Skinning of the vertices: rest data, the bone palette the host writes per frame, and
 /// the posed points and normals every later stage reads.
+///
+/// Only the objects whose bones changed since their vertices were last posed are skinned
+/// (static geometry is posed once; the 1M-vertex bench plane spent 12 ms a frame re-skinning
+/// itself): [`Skinning::set_palette`] compares the frame's palette with the one the posed
+/// buffers hold, object by object, and the stage dispatches one `skin_vertices` per run of
+/// changed objects.
 pub struct Skinning<B: Backend> {
     rest_points: B::Buffer,
     rest_normals: B::Buffer,
@@ -290,11 +300,26 @@ pub struct Skinning<B: Backend> {
     bones: B::Buffer,
     points: B::Buffer,
     normals: B::Buffer,
+    /// First vertex of each object (and the total at the end).
+    vertex_offsets: Vec<usize>,
+    posed: Mutex<Posed>,
+}
+
+/// What the posed buffers hold and what the skinning stage updates.
+struct Posed {
+    /// The palette the posed points and normals were last computed with (`None` before the
+    /// first frame).
+    palette: Option<Vec<f32>>,
+    /// The palette written for the frame being recorded, until its skinning stage runs.
+    next: Option<Vec<f32>>,
+    /// The runs of vertices `(first, count)` the stage poses: those whose objects' bones in
+    /// `next` differ from `palette` (every vertex until a palette is written).
+    runs: Vec<(u32, u32)>,
 }
 
 impl<B: Backend> Skinning<B> {
     fn new(alloc: &mut Allocator<'_, B>, data: &HostData) -> Result<Self, BackendError> {
-        alloc.backend.prepare(&Kernel::SkinVertices)?;
+        alloc.backend.prepare(&Kernel::SkinVertices { first: 0 })?;
         let v = data.layout.vertices;
         Ok(Self {
             rest_points: alloc.upload("rest_points", words(&data.rest_points))?,
@@ -303,22 +328,84 @@ impl<B: Backend> Skinning<B> {
             bones: alloc.zeroed("bones", 16 * data.layout.bones)?,
             points: alloc.zeroed("points", 4 * v)?,
             normals: alloc.zeroed("normals", 4 * v)?,
+            vertex_offsets: data.layout.vertex_offsets.clone(),
+            posed: Mutex::new(Posed {
+                palette: None,
+                next: None,
+                runs: vec![(0, v as u32)],
+            }),
         })
     }
 
-    fn dispatches(&self, vertices: u32) -> Result<Vec<Dispatch<'_, B::Buffer>>, BackendError> {
-        Ok(vec![Dispatch::new(
-            Kernel::SkinVertices,
-            &[
-                ("rest_points", &self.rest_points),
-                ("rest_normals", &self.rest_normals),
-                ("influences", &self.influences),
-                ("bones", &self.bones),
-                ("out_points", &self.points),
-                ("out_normals", &self.normals),
-            ],
-            vertices,
-        )?])
+    /// Writes the frame's bone `palette` (`bones_per_object` matrices per object, in object
+    /// order) and notes which objects' vertices the skinning stage must pose again.
+    fn set_palette(
+        &self,
+        backend: &B,
+        palette: Vec<f32>,
+        bones_per_object: impl Iterator<Item = usize>,
+    ) -> Result<(), BackendError> {
+        let mut posed = self.posed.lock().expect("posed lock");
+        let mut runs: Vec<(u32, u32)> = Vec::new();
+        let mut bone = 0;
+        for (object, bones) in bones_per_object.enumerate() {
+            let words = 16 * bone..16 * (bone + bones);
+            bone += bones;
+            let changed = posed.palette.as_ref().is_none_or(|old| {
+                // Bits, not values: a pose is finite (checked), and -0 against 0 re-skins.
+                old[words.clone()]
+                    .iter()
+                    .zip(&palette[words.clone()])
+                    .any(|(a, b)| a.to_bits() != b.to_bits())
+            });
+            let (first, end) = (self.vertex_offsets[object], self.vertex_offsets[object + 1]);
+            if !changed || first == end {
+                continue;
+            }
+            match runs.last_mut() {
+                Some((start, count)) if (*start + *count) as usize == first => {
+                    *count += (end - first) as u32;
+                }
+                _ => runs.push((first as u32, (end - first) as u32)),
+            }
+        }
+        backend.write_buffer(&self.bones, words(&palette))?;
+        posed.next = Some(palette);
+        posed.runs = runs;
+        Ok(())
+    }
+
+    /// The frame's skinning stage ran: the posed buffers hold the pending palette's pose.
+    fn mark_posed(&self) {
+        let mut posed = self.posed.lock().expect("posed lock");
+        if let Some(palette) = posed.next.take() {
+            posed.palette = Some(palette);
+        }
+    }
+
+    /// One `skin_vertices` per run of objects to pose again: those of the frame being
+    /// recorded, else of the last frame (every object before the first).
+    fn dispatches(&self) -> Result<Vec<Dispatch<'_, B::Buffer>>, BackendError> {
+        let posed = self.posed.lock().expect("posed lock");
+        posed
+            .runs
+            .iter()
+            .filter(|(_, count)| *count > 0)
+            .map(|&(first, count)| {
+                Dispatch::new(
+                    Kernel::SkinVertices { first },
+                    &[
+                        ("rest_points", &self.rest_points),
+                        ("rest_normals", &self.rest_normals),
+                        ("influences", &self.influences),
+                        ("bones", &self.bones),
+                        ("out_points", &self.points),
+                        ("out_normals", &self.normals),
+                    ],
+                    count,
+                )
+            })
+            .collect()
     }
 }
 
@@ -977,7 +1064,9 @@ impl<B: Backend> FramePipeline<B> {
         for m in pose.bones.iter().flatten() {
             palette.extend(m.to_cols_array().iter().map(|x| *x as f32));
         }
-        Ok(backend.write_buffer(&self.skinning.bones, words(&palette))?)
+        Ok(self
+            .skinning
+            .set_palette(backend, palette, pose.bones.iter().map(Vec::len))?)
     }
 
     /// The last frame's culling counts over receiver vertices (one readback).
@@ -1024,6 +1113,9 @@ impl<B: Backend> FramePipeline<B> {
                 passes.push((stage, d.kernel().name()));
             }
         }
+        if stage == Stage::Skin {
+            self.skinning.mark_posed();
+        }
         Ok(())
     }
 
@@ -1036,7 +1128,7 @@ impl<B: Backend> FramePipeline<B> {
         Ok(match stage {
             Stage::Animate | Stage::Raster => Vec::new(),
             Stage::Skin => {
-                let mut out = skinning.dispatches(v)?;
+                let mut out = skinning.dispatches()?;
                 if let Some(s) = &self.spheres {
                     out.extend(s.skin_dispatches(skinning, &self.layout)?);
                 }

@@ -1,9 +1,12 @@
 //! Application-driven poses on the CPU backend: `render_pose` with the scene's own pose is
 //! `render`, a pose that moves the blockers away moves their shadows away (the ground gets
-//! brighter where they were) and moves their vertices, and a malformed pose is an error.
+//! brighter where they were) and moves their vertices, and a malformed pose is an error;
+//! skinning poses again only the objects whose bones changed.
 
 use backend_cpu::CpuBackend;
 use glam::{DMat4, DVec3};
+use runtime::kernels::Kernel;
+use runtime::timing::Stage;
 use runtime::{FramePipeline, FramePose, RuntimeError};
 
 #[test]
@@ -77,5 +80,95 @@ fn the_application_poses_the_frame() {
     match pipeline.render_pose(&cpu, &scene, &bad) {
         Err(RuntimeError::Scene(reason)) => assert!(reason.contains("walker"), "{reason}"),
         other => panic!("a malformed pose was accepted: {:?}", other.map(|_| ())),
+    }
+}
+
+/// Skinning poses only the objects whose bones changed since their vertices were last
+/// posed: frames rendered in sequence by one pipeline have the vertices a fresh pipeline
+/// gives each frame (every object skinned), the frame after the first dispatches only the
+/// moving objects' vertices (the static ground is left as posed), and an application that
+/// moves a static object gets it moved.
+#[test]
+fn only_objects_whose_bones_changed_are_skinned_again() {
+    let scene = scene::default_scene();
+    let cpu = CpuBackend::new();
+    let pipeline = FramePipeline::new(&cpu, &scene).unwrap();
+    let vertices_of = |o: usize| {
+        let first: usize = scene.objects[..o]
+            .iter()
+            .map(|x| x.mesh.positions.len())
+            .sum();
+        first..first + scene.objects[o].mesh.positions.len()
+    };
+    let ground = scene
+        .objects
+        .iter()
+        .position(|o| o.name == "ground")
+        .unwrap();
+    let mut previous: Option<FramePose> = None;
+    for frame in [0, 1, 2, 7] {
+        pipeline.render(&cpu, &scene, frame).unwrap();
+        let fresh = FramePipeline::new(&cpu, &scene).unwrap();
+        fresh.render(&cpu, &scene, frame).unwrap();
+        let (got, want) = (
+            pipeline.vertices(&cpu).unwrap(),
+            fresh.vertices(&cpu).unwrap(),
+        );
+        assert_eq!(got.positions, want.positions, "frame {frame}: positions");
+        assert_eq!(got.normals, want.normals, "frame {frame}: normals");
+        assert_eq!(got.radiance, want.radiance, "frame {frame}: radiance");
+        // What this frame's skinning posed: the objects whose pose changed, each whole.
+        let pose = FramePose::of_scene(&scene, scene.time(frame));
+        let moved: usize = (0..scene.objects.len())
+            .filter(|&o| {
+                previous.as_ref().is_none_or(|p| {
+                    let bits = |m: &[DMat4]| -> Vec<u32> {
+                        m.iter()
+                            .flat_map(|m| m.to_cols_array().map(|x| (x as f32).to_bits()))
+                            .collect()
+                    };
+                    bits(&p.bones[o]) != bits(&pose.bones[o])
+                })
+            })
+            .map(|o| vertices_of(o).len())
+            .sum();
+        let runs: Vec<std::ops::Range<usize>> = pipeline
+            .dispatches(Stage::Skin)
+            .unwrap()
+            .iter()
+            .filter_map(|d| match *d.kernel() {
+                Kernel::SkinVertices { first } => {
+                    Some(first as usize..first as usize + d.items() as usize)
+                }
+                _ => None,
+            })
+            .collect();
+        let skinned: usize = runs.iter().map(|r| r.len()).sum();
+        assert_eq!(skinned, moved, "frame {frame}: vertices skinned");
+        if previous.is_some() {
+            let g = vertices_of(ground);
+            assert!(
+                runs.iter().all(|r| r.end <= g.start || g.end <= r.start),
+                "frame {frame}: the static ground was skinned again ({runs:?})"
+            );
+        }
+        previous = Some(pose);
+    }
+
+    // The application moves the ground, which the scene never moves.
+    let mut pose = FramePose::of_scene(&scene, scene.time(7));
+    let before = pipeline.vertices(&cpu).unwrap();
+    pose.set(
+        ground,
+        pose.bones[ground]
+            .iter()
+            .map(|m| DMat4::from_translation(DVec3::new(0.0, 0.0, -1.0)) * *m)
+            .collect(),
+    );
+    pipeline.render_pose(&cpu, &scene, &pose).unwrap();
+    let after = pipeline.vertices(&cpu).unwrap();
+    for v in vertices_of(ground) {
+        let dz = after.positions[v][2] - before.positions[v][2];
+        assert!((dz + 1.0).abs() < 1e-4, "ground vertex {v} moved by {dz}");
     }
 }
