@@ -200,16 +200,26 @@ impl Rgb for [f32; 4] {
     }
 }
 
-/// A vertex on screen: snapped position, `1/w`, depth and attributes over `w`, and whether
-/// it lies between the near and far planes (a triangle of three such needs no clipping).
+/// A vertex on screen: snapped position, `1/w`, depth, and whether it lies between the near
+/// and far planes (a triangle of three such needs no clipping). Its colour over `w` is made
+/// only for the triangles that reach a sample ([`ScreenVertex::color_over_w`]): a mesh finer
+/// than the pixels draws few of its vertices, and the 1M-vertex plane's projection spent its
+/// time writing and reading memory.
 #[derive(Clone, Copy, Debug, Default)]
 struct ScreenVertex {
     x: i64,
     y: i64,
     inv_w: f32,
     depth: f32,
-    color_over_w: [f32; 3],
     unclipped: bool,
+}
+
+impl ScreenVertex {
+    /// `color` over this vertex's `w`.
+    #[inline]
+    fn color_over_w(&self, color: [f32; 3]) -> [f32; 3] {
+        color.map(|c| c * self.inv_w)
+    }
 }
 
 /// A triangle ready to scan: its vertices on screen and the pixels it may touch.
@@ -240,8 +250,8 @@ fn round_half_away(v: f32) -> i64 {
     }
 }
 
-fn project(v: ClipVertex, width: usize, height: usize) -> ScreenVertex {
-    let [cx, cy, cz, cw] = v.clip;
+fn project(clip: [f32; 4], width: usize, height: usize) -> ScreenVertex {
+    let [cx, cy, cz, cw] = clip;
     let iw = 1.0 / cw;
     let sx = (cx * iw + 1.0) * 0.5 * width as f32;
     let sy = (1.0 - cy * iw) * 0.5 * height as f32;
@@ -250,7 +260,6 @@ fn project(v: ClipVertex, width: usize, height: usize) -> ScreenVertex {
         y: round_half_away(sy * SUBPIXEL),
         inv_w: iw,
         depth: cz * iw,
-        color_over_w: v.color.map(|c| c * iw),
         // The tests the clipping makes: such a vertex passes both planes unchanged.
         unclipped: cz >= 0.0 && cw - cz >= 0.0,
     }
@@ -260,9 +269,11 @@ fn project(v: ClipVertex, width: usize, height: usize) -> ScreenVertex {
 /// the box `[min_x, max_x] x [min_y, max_y]` (grid units, inclusive).
 #[inline]
 fn box_holds_a_sample(min: [i64; 2], max: [i64; 2], offsets: &[[i64; 2]]) -> bool {
-    let step = 1i64 << SUBPIXEL_BITS;
-    // Some `k step + o` in `[lo, hi]`: the largest one at most `hi` is at least `lo`.
-    let spans = |lo: i64, hi: i64, o: i64| (hi - o).div_euclid(step) * step + o >= lo;
+    // Some `k step + o` in `[lo, hi]`: the largest one at most `hi` is at least `lo`. (The
+    // floor to a multiple of the power-of-two `step` by clearing the low bits, exact for
+    // negative values too: this runs for every triangle of a mesh.)
+    let multiple = !((1i64 << SUBPIXEL_BITS) - 1);
+    let spans = |lo: i64, hi: i64, o: i64| ((hi - o) & multiple) + o >= lo;
     offsets
         .iter()
         .any(|&[ox, oy]| spans(min[0], max[0], ox) && spans(min[1], max[1], oy))
@@ -274,6 +285,7 @@ fn box_holds_a_sample(min: [i64; 2], max: [i64; 2], offsets: &[[i64; 2]]) -> boo
 #[inline]
 fn assemble(
     v: [ScreenVertex; 3],
+    colors: [[f32; 3]; 3],
     width: usize,
     height: usize,
     offsets: &[[i64; 2]],
@@ -284,7 +296,7 @@ fn assemble(
         y: v.map(|v| v.y),
         inv_w: v.map(|v| v.inv_w),
         depth: v.map(|v| v.depth),
-        color_over_w: v.map(|v| v.color_over_w),
+        color_over_w: [0, 1, 2].map(|k| v[k].color_over_w(colors[k])),
         rows,
         columns,
     })
@@ -301,14 +313,15 @@ fn bounds(
 ) -> Option<((usize, usize), (usize, usize))> {
     let x = corners.map(|c| c[0]);
     let y = corners.map(|c| c[1]);
-    let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
-    if area == 0 {
-        return None;
-    }
     let to_pixel = |v: i64| v as f32 / SUBPIXEL;
     let (min_x, max_x) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
     let (min_y, max_y) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
+    // The box first: it rejects most triangles of a mesh finer than the pixels.
     if !box_holds_a_sample([min_x, min_y], [max_x, max_y], offsets) {
+        return None;
+    }
+    let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
+    if area == 0 {
         return None;
     }
     let clamp_col = |v: f32| (v.max(0.0) as usize).min(width);
@@ -328,22 +341,20 @@ fn bounds(
 }
 
 impl ScreenTriangle {
-    /// Draws the triangle's samples in rows `band_start..` of the band's samples
-    /// (`offsets`: the sample positions in 1/256 pixel from the pixel's corner).
+    /// Draws the triangle's samples in rows `band_rows` (`band_rows.0..band_rows.1`) of the
+    /// band's samples (`offsets`: the sample positions in 1/256 pixel from the pixel's
+    /// corner).
     fn draw_band(
         &self,
         width: usize,
-        band_start: usize,
+        band_rows: (usize, usize),
         offsets: &[[i64; 2]],
         band: (&mut [[f32; 3]], &mut [f32], &mut [bool]),
     ) {
         let (color, depth, covered) = band;
         let samples = offsets.len();
-        let band_rows = depth.len() / (width * samples);
-        let (row_lo, row_hi) = (
-            self.rows.0.max(band_start),
-            self.rows.1.min(band_start + band_rows),
-        );
+        let band_start = band_rows.0;
+        let (row_lo, row_hi) = (self.rows.0.max(band_start), self.rows.1.min(band_rows.1));
         if row_lo >= row_hi {
             return;
         }
@@ -528,7 +539,7 @@ pub fn draw<C: Rgb>(
     screen
         .par_iter_mut()
         .enumerate()
-        .for_each(|(i, v)| *v = project(vertex(i as u32), width, height));
+        .for_each(|(i, v)| *v = project(vertices.clip(i), width, height));
     let screen_ref = &screen;
     let bands = height.div_ceil(BAND);
     // Runs of triangles binned in parallel; each band then reads the runs in order, so
@@ -559,9 +570,11 @@ pub fn draw<C: Rgb>(
                 let polygon = clip_polygon(t.map(vertex).to_vec(), |v| v.clip[2]);
                 let polygon = clip_polygon(polygon, |v| v.clip[3] - v.clip[2]);
                 for k in 1..polygon.len().saturating_sub(1) {
-                    let corners =
-                        [polygon[0], polygon[k], polygon[k + 1]].map(|v| project(v, width, height));
-                    if let Some(s) = assemble(corners, width, height, offsets) {
+                    let piece = [polygon[0], polygon[k], polygon[k + 1]];
+                    let corners = piece.map(|v| project(v.clip, width, height));
+                    if let Some(s) =
+                        assemble(corners, piece.map(|v| v.color), width, height, offsets)
+                    {
                         let rows = s.rows;
                         run.pieces.push(s);
                         bin(
@@ -575,7 +588,8 @@ pub fn draw<C: Rgb>(
             run
         })
         .collect();
-    let chunk = BAND * width * frame.samples;
+    let frame_samples = frame.samples;
+    let chunk = BAND * width * frame_samples;
     frame
         .color
         .par_chunks_mut(chunk)
@@ -583,20 +597,28 @@ pub fn draw<C: Rgb>(
         .zip(frame.covered.par_chunks_mut(chunk))
         .enumerate()
         .for_each(|(band, ((color, depth), covered))| {
+            // (Once per band: a division per triangle and band showed in the draw's profile.)
+            let band_rows = (
+                band * BAND,
+                band * BAND + depth.len() / (width * frame_samples),
+            );
             for run in &runs {
                 for entry in &run.bins[band] {
                     let whole;
                     let triangle = match *entry {
                         Binned::Whole(t) => {
-                            let corners = triangles[t as usize].map(|i| screen_ref[i as usize]);
-                            whole = assemble(corners, width, height, offsets).expect("binned");
+                            let t = triangles[t as usize];
+                            let corners = t.map(|i| screen_ref[i as usize]);
+                            let colors = t.map(|i| colors[i as usize].rgb());
+                            whole =
+                                assemble(corners, colors, width, height, offsets).expect("binned");
                             &whole
                         }
                         Binned::Piece(p) => &run.pieces[p as usize],
                     };
                     triangle.draw_band(
                         width,
-                        band * BAND,
+                        band_rows,
                         offsets,
                         (&mut *color, &mut *depth, &mut *covered),
                     );
