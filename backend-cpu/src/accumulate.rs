@@ -356,7 +356,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
 ) {
     let group = Group::<N, M>::new(m, inputs, first, count);
     let (params, table, code) = (inputs.params, inputs.table, inputs.overlap);
-    let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m);
+    let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m, table);
     let mut counts = Counts::<N>::new();
     lists.clear();
     for (c, bound) in inputs
@@ -424,13 +424,13 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
                 lists.offer_near(m, &caps, capped, code, &near)
             };
             if direct != 0 {
-                sums.add(table, &caps, direct);
+                sums.add(&caps, direct);
             }
         }
     }
     if code >= 0.0 {
         lists.settle(m, code);
-        lists.add_logs(table, &mut sums);
+        lists.add_logs(&mut sums);
     }
     let counts = counts.totals();
     for (l, s) in stats.chunks_exact_mut(2).enumerate() {

@@ -433,132 +433,165 @@ impl<const N: usize> ReceiverLists<N> {
     #[inline(always)]
     pub fn add_logs<const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>(
         &self,
-        table: &SphereLogTable<f32>,
-        sums: &mut LogSums<N, ORDER, COEFFS, M>,
+        sums: &mut LogSums<'_, N, ORDER, COEFFS, M>,
     ) {
         for (slot, &filled) in self.slots[..self.longest].iter().zip(&self.filled) {
             if filled != 0 {
                 let caps = slot.load(sums.math);
-                sums.add(table, &caps, filled);
+                sums.add(&caps, filled);
             }
         }
     }
 }
 
+/// Caps whose logs [`LogSums`] computes together: one cap's log is a chain of dependent
+/// steps (half-angle, table row, gather, basis, sums) longer than the CPU's out-of-order
+/// window reaches, so one cap at a time waited on its own latency (about 200 cycles per 8
+/// receivers and sphere on the 1M-receiver plane at order 4); four chains side by side fill
+/// the wait (that plane, one thread, sum mode: order 4 1.45x, order 5 1.2x, order 6 1.05x
+/// faster than one at a time).
+pub const LOG_BATCH: usize = 4;
+
 /// The log sums of `N` receivers (see the module docs). `ORDER` in `2..=8` and
 /// `COEFFS = ORDER * ORDER` (stable Rust cannot size an array by `ORDER * ORDER`;
-/// [`LogSums::new`] checks it).
-pub struct LogSums<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>> {
+/// [`LogSums::new`] checks it). Caps are added in batches of [`LOG_BATCH`] (queued until
+/// a batch is full or the sums are read), each receiver's sum in the order the caps came.
+pub struct LogSums<'a, const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>> {
     math: M,
+    table: &'a SphereLogTable<f32>,
     sums: [M::V; COEFFS],
+    queue: [CapLanes<M::V>; LOG_BATCH],
+    queue_lanes: [u64; LOG_BATCH],
+    queued: usize,
 }
 
-impl<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
-    LogSums<N, ORDER, COEFFS, M>
+impl<'a, const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneMath<N>>
+    LogSums<'a, N, ORDER, COEFFS, M>
 {
-    /// Zero sums whose lanes `math` computes.
+    /// Zero sums of logs from `table` (of order `ORDER`), whose lanes `math` computes.
     #[inline(always)]
-    pub fn new(math: M) -> Self {
+    pub fn new(math: M, table: &'a SphereLogTable<f32>) -> Self {
         assert!(COEFFS == ORDER * ORDER && (2..=8).contains(&ORDER));
+        assert_eq!(table.order, ORDER, "a sphere table of another order");
+        let (zero, one) = (math.splat(0.0), math.splat(1.0));
+        let empty = CapLanes {
+            axis: [zero, zero, one],
+            cos: one,
+            sin: zero,
+        };
         Self {
             math,
-            sums: [math.splat(0.0); COEFFS],
+            table,
+            sums: [zero; COEFFS],
+            queue: [empty; LOG_BATCH],
+            queue_lanes: [0; LOG_BATCH],
+            queued: 0,
         }
     }
 
     /// Adds `value` to the DC of the receivers of `lanes` (the log of total occlusion).
     #[inline(always)]
     pub fn add_dc(&mut self, value: f32, lanes: u64) {
+        // In order with the caps queued before it.
+        self.flush();
         let m = self.math;
         self.sums[0] += m.select(lanes, m.splat(value), m.splat(0.0));
     }
 
     /// Adds to receiver `l` the log of lane `l` of `caps`, for every bit `l` of `lanes`.
     #[inline(always)]
-    pub fn add(&mut self, table: &SphereLogTable<f32>, caps: &CapLanes<M::V>, lanes: u64) {
-        // Neighbouring receivers mostly see the same spheres: every lane added, none to mask.
-        if lanes == u64::MAX >> (64 - N) {
-            self.add_masked::<false>(table, caps, lanes);
-        } else {
-            self.add_masked::<true>(table, caps, lanes);
+    pub fn add(&mut self, caps: &CapLanes<M::V>, lanes: u64) {
+        self.queue[self.queued] = *caps;
+        self.queue_lanes[self.queued] = lanes;
+        self.queued += 1;
+        if self.queued == LOG_BATCH {
+            self.flush();
         }
     }
 
-    /// [`LogSums::add`], masking the lanes not in `lanes` where `MASKED` (without it every
-    /// lane must be in `lanes`).
+    /// Adds the queued caps' logs, a batch's steps side by side (see [`LOG_BATCH`]); slots
+    /// past the queued caps add nothing (their lanes are masked to a weightless cap, and
+    /// `x + 0` is `x` for every sum, which starts at `+0` and so is never `-0`).
     #[inline(always)]
-    fn add_masked<const MASKED: bool>(
-        &mut self,
-        table: &SphereLogTable<f32>,
-        caps: &CapLanes<M::V>,
-        lanes: u64,
-    ) {
-        assert_eq!(table.order, ORDER, "a sphere table of another order");
+    fn flush(&mut self) {
+        if self.queued == 0 {
+            return;
+        }
+        for lanes in &mut self.queue_lanes[self.queued..] {
+            *lanes = 0;
+        }
+        self.queued = 0;
         let m = self.math;
         let (zero, one) = (m.splat(0.0), m.splat(1.0));
-        // Lanes not added hold a valid, weightless cap, so no NaN can enter a sum.
-        let axis = [
-            masked::<MASKED, N, M>(m, lanes, caps.axis[0], zero),
-            masked::<MASKED, N, M>(m, lanes, caps.axis[1], zero),
-            masked::<MASKED, N, M>(m, lanes, caps.axis[2], one),
-        ];
-        let (sin, cos) = (
-            masked::<MASKED, N, M>(m, lanes, caps.sin, zero),
-            masked::<MASKED, N, M>(m, lanes, caps.cos, one),
-        );
-        let theta = m.atan2_first_quadrant(sin, cos);
-        // `SphereLogTable::lookup` in every lane: the rows below and above, interpolated.
+        let every = u64::MAX >> (64 - N);
         let intervals = THETA_INTERVALS as f32;
-        let x = m.min(
-            m.max(
-                theta * m.splat(intervals / std::f32::consts::FRAC_PI_2),
-                zero,
-            ),
-            m.splat(intervals),
-        );
-        let below = m.min(m.trunc(x), m.splat(intervals - 1.0));
-        let t = x - below;
-        let (mut lo, mut hi) = ([zero; ORDER], [zero; ORDER]);
-        m.gather_row_pairs(&table.values, below, &mut lo, &mut hi);
-        let mut basis = [Lanes::<N>::splat(0.0); COEFFS];
-        let [ax, ay, az] = axis.map(|a| m.store(a));
-        m.eval(ax, ay, az, &mut basis);
-        for band in 0..ORDER {
-            let zonal = lo[band] + t * (hi[band] - lo[band]);
-            let weight =
-                masked::<MASKED, N, M>(m, lanes, zonal * m.splat(ZONAL_TO_FULL[band] as f32), zero);
-            let range = band * band..(band + 1) * (band + 1);
-            for (sum, b) in self.sums[range.clone()].iter_mut().zip(&basis[range]) {
-                *sum += weight * m.load(*b);
+        let mut axes = [[zero; 3]; LOG_BATCH];
+        let (mut below, mut t) = ([zero; LOG_BATCH], [zero; LOG_BATCH]);
+        for k in 0..LOG_BATCH {
+            let (caps, lanes) = (&self.queue[k], self.queue_lanes[k]);
+            // Neighbouring receivers mostly see the same spheres: every lane added, none to
+            // mask. Lanes not added hold a valid, weightless cap, so no NaN enters a sum.
+            let (axis, sin, cos) = if lanes == every {
+                (caps.axis, caps.sin, caps.cos)
+            } else {
+                (
+                    [
+                        m.select(lanes, caps.axis[0], zero),
+                        m.select(lanes, caps.axis[1], zero),
+                        m.select(lanes, caps.axis[2], one),
+                    ],
+                    m.select(lanes, caps.sin, zero),
+                    m.select(lanes, caps.cos, one),
+                )
+            };
+            axes[k] = axis;
+            let theta = m.atan2_first_quadrant(sin, cos);
+            // `SphereLogTable::lookup` in every lane: the rows below and above, interpolated.
+            let x = m.min(
+                m.max(
+                    theta * m.splat(intervals / std::f32::consts::FRAC_PI_2),
+                    zero,
+                ),
+                m.splat(intervals),
+            );
+            below[k] = m.min(m.trunc(x), m.splat(intervals - 1.0));
+            t[k] = x - below[k];
+        }
+        let (mut lo, mut hi) = ([[zero; ORDER]; LOG_BATCH], [[zero; ORDER]; LOG_BATCH]);
+        for k in 0..LOG_BATCH {
+            m.gather_row_pairs(&self.table.values, below[k], &mut lo[k], &mut hi[k]);
+        }
+        for k in 0..LOG_BATCH {
+            let lanes = self.queue_lanes[k];
+            let mut basis = [Lanes::<N>::splat(0.0); COEFFS];
+            let [ax, ay, az] = axes[k].map(|a| m.store(a));
+            m.eval(ax, ay, az, &mut basis);
+            for band in 0..ORDER {
+                let zonal = lo[k][band] + t[k] * (hi[k][band] - lo[k][band]);
+                let mut weight = zonal * m.splat(ZONAL_TO_FULL[band] as f32);
+                if lanes != every {
+                    weight = m.select(lanes, weight, zero);
+                }
+                let range = band * band..(band + 1) * (band + 1);
+                for (sum, b) in self.sums[range.clone()].iter_mut().zip(&basis[range]) {
+                    *sum += weight * m.load(*b);
+                }
             }
         }
     }
 
     /// The sums in memory: lane `l` of coefficient `i` is receiver `l`'s log coefficient `i`.
     #[inline(always)]
-    pub fn lanes(&self) -> [Lanes<N>; COEFFS] {
+    pub fn lanes(&mut self) -> [Lanes<N>; COEFFS] {
+        self.flush();
         self.sums.map(|s| self.math.store(s))
     }
 
     /// The sums in registers, as [`LogSums::lanes`] (for [`LaneMath::store_rows`]).
     #[inline(always)]
-    pub fn registers(&self) -> &[M::V; COEFFS] {
+    pub fn registers(&mut self) -> &[M::V; COEFFS] {
+        self.flush();
         &self.sums
-    }
-}
-
-/// `v` in the lanes of `lanes`, else `fill`; `v` without `MASKED`.
-#[inline(always)]
-fn masked<const MASKED: bool, const N: usize, M: LaneMath<N>>(
-    m: M,
-    lanes: u64,
-    v: M::V,
-    fill: M::V,
-) -> M::V {
-    if MASKED {
-        m.select(lanes, v, fill)
-    } else {
-        v
     }
 }
 
@@ -882,7 +915,7 @@ mod tests {
         caps: &[Vec<Cap<f32>>],
     ) -> Vec<Vec<f32>> {
         let table = &f32::tables(ORDER).spheres;
-        let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m);
+        let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m, table);
         let longest = caps.iter().map(Vec::len).max().unwrap_or(0);
         for k in 0..longest {
             let mut lanes = CapLanes {
@@ -897,7 +930,7 @@ mod tests {
                     bits |= 1 << l;
                 }
             }
-            sums.add(table, &lanes.load(m), bits);
+            sums.add(&lanes.load(m), bits);
         }
         sums.add_dc(table.inside_dc, 0b10);
         let sums = sums.lanes();
