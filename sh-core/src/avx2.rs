@@ -260,6 +260,15 @@ impl LaneMath<8> for Avx2 {
         })
     }
 
+    /// `maxps(v, lo)` gives its second operand, `lo`, where `v` is NaN, as [`f32::max`]
+    /// does; ties give the bound itself, whose sign is not in question (not zero).
+    #[inline(always)]
+    fn clamp(self, v: F32x8, lo: f32, hi: f32) -> F32x8 {
+        debug_assert!(lo <= hi && lo != 0.0 && hi != 0.0, "clamp to [{lo}, {hi}]");
+        // SAFETY: see `splat`.
+        F32x8(unsafe { _mm256_min_ps(_mm256_max_ps(v.0, _mm256_set1_ps(lo)), _mm256_set1_ps(hi)) })
+    }
+
     /// The trait's operations with each compare's mask kept in a register for its blend
     /// (the trait's `lt` and `select` go through a bit mask and back): bit for bit the same.
     #[inline(always)]

@@ -193,6 +193,13 @@ pub trait LaneMath<const N: usize>: LaneBasis<N> {
     fn select(self, bits: u64, a: Self::V, b: Self::V) -> Self::V;
     /// Rounded toward zero to an integer value.
     fn trunc(self, v: Self::V) -> Self::V;
+    /// `v.max(lo).min(hi)` lane by lane ([`f32::max`], then [`f32::min`]: NaN gives `lo`),
+    /// for bounds `lo <= hi` that are neither NaN nor zero (at a zero bound the zero's sign
+    /// could differ; [`crate::avx2::Avx2`] does it in two instructions, not six).
+    #[inline(always)]
+    fn clamp(self, v: Self::V, lo: f32, hi: f32) -> Self::V {
+        self.min(self.max(v, self.splat(lo)), self.splat(hi))
+    }
     /// Lane `k` of `out[w]` is `values[rows[k] * W + w]`: row `rows[k]` of a table of rows of
     /// `W` values, a different row per lane (`rows` whole numbers in `[0, 2^24)`). Panics when
     /// a row is past the end of `values`.

@@ -46,6 +46,13 @@ fn check<M: LaneMath<8>>(m: M) {
             bits(lane(f32::max)),
             "max {a:?} {b:?}"
         );
+        for (lo, hi) in [(-1.0f32, 1.0f32), (0.5, 2.5), (-3.75, -1.0), (1.0, 1.0)] {
+            assert_eq!(
+                bits(m.store(m.clamp(va, lo, hi))),
+                bits(Lanes::<8>::from_fn(|k| a.0[k].max(lo).min(hi))),
+                "clamp {a:?} to [{lo}, {hi}]"
+            );
+        }
         assert_eq!(bits(m.store(m.sqrt(va))), bits(lane(|x, _| x.sqrt())));
         assert_eq!(bits(m.store(m.trunc(va))), bits(lane(|x, _| x.trunc())));
         let mask = |f: fn(f32, f32) -> bool| {

@@ -116,7 +116,7 @@ fn cos_separation<const N: usize, M: LaneMath<N>>(
     b: &CapLanes<M::V>,
 ) -> M::V {
     let dot = a.axis[0] * b.axis[0] + a.axis[1] * b.axis[1] + a.axis[2] * b.axis[2];
-    m.min(m.max(dot, m.splat(-1.0)), m.splat(1.0))
+    m.clamp(dot, -1.0, 1.0)
 }
 
 /// The lanes of `lanes` (overlapping caps, neither inside the other) whose merge [`absorb`]
