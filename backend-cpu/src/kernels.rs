@@ -3,14 +3,12 @@
 //! device has already checked each against the lengths the contract states.
 
 use field_bake::oof::{shell_lookup, ShellLayout};
-use kernel_contract::kernels::{
-    AccumulateParams, FieldRecord, FIELD_RECORD_WORDS, FLAG_EMISSIVE, FLAG_RECEIVER,
-};
+use kernel_contract::kernels::{AccumulateParams, FieldRecord, FIELD_RECORD_WORDS, FLAG_EMISSIVE};
 use kernel_contract::{BackendError, Kernel};
 use rayon::prelude::*;
 use sh_core::lanes::Isa;
+use sh_core::num_coeffs;
 use sh_core::rotation::{apply_packed, block_offset};
-use sh_core::{num_coeffs, product};
 use sh_exp::tables::HasTables;
 
 /// A dispatch's buffers by binding name: inputs as word slices, outputs to be taken once
@@ -152,7 +150,7 @@ pub fn run(
             Ok(())
         }
         Kernel::MultiplyFields { blockers, .. } => {
-            run_multiply_fields(bound, order, blockers as usize, items)
+            run_multiply_fields(bound, order, blockers as usize, items, isa)
         }
         Kernel::GatherSources { sources, .. } => {
             run_gather_sources(bound, order, sources as usize, items)
@@ -271,10 +269,12 @@ fn run_multiply_fields(
     order: usize,
     blockers: usize,
     items: usize,
+    isa: Isa,
 ) -> Result<(), BackendError> {
     let n = num_coeffs(order);
     let (fields, samples, rotations) = field_inputs(bound, order, blockers)?;
-    multiply_fields(
+    crate::fields::multiply_fields(
+        isa,
         order,
         [bound.floats("points")?, bound.floats("normals")?],
         bound.input("vertex_info")?,
@@ -555,8 +555,8 @@ fn check_records<'a>(
 
 /// A field record of `multiply_fields` and `gather_sources` with its shell layout in
 /// field-bake's terms (for `shell_lookup`).
-struct Field<'a> {
-    record: &'a FieldRecord,
+pub(crate) struct Field<'a> {
+    pub(crate) record: &'a FieldRecord,
     layout: ShellLayout,
 }
 
@@ -576,7 +576,7 @@ impl<'a> Field<'a> {
     }
 
     /// The outermost shell's radius in the world.
-    fn outer(&self) -> f32 {
+    pub(crate) fn outer(&self) -> f32 {
         self.record.last_radius * self.record.world_scale
     }
 
@@ -585,7 +585,7 @@ impl<'a> Field<'a> {
     }
 
     /// Distance from `p` to the bound's center, and whether the bound is below the horizon.
-    fn reach(&self, p: &[f32], normal: &[f32]) -> (f32, bool) {
+    pub(crate) fn reach(&self, p: &[f32], normal: &[f32]) -> (f32, bool) {
         let c = self.record.bound_center;
         let d = [c[0] - p[0], c[1] - p[1], c[2] - p[2]];
         let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -594,8 +594,28 @@ impl<'a> Field<'a> {
         (dist, below)
     }
 
+    /// The field at world point `p` in the object's frame (not turned), into `local[..n]`.
+    pub(crate) fn local_value(&self, order: usize, p: &[f32], samples: &[f32], local: &mut [f32]) {
+        let n = num_coeffs(order);
+        let m = &self.record.world_to_object;
+        let q: [f32; 3] = std::array::from_fn(|k| {
+            m[4 * k] * p[0] + m[4 * k + 1] * p[1] + m[4 * k + 2] * p[2] + m[4 * k + 3]
+        });
+        shell_lookup(
+            &self.layout,
+            &samples[self.record.ocv_offset as usize..][..self.texels(n)],
+            q,
+            local,
+        );
+    }
+
+    /// The field's band rotations (object to world), packed as `apply_packed` reads them.
+    pub(crate) fn rotation<'r>(&self, rotations: &'r [f32]) -> &'r [f32] {
+        &rotations[self.record.rotation_offset as usize..]
+    }
+
     /// The field at world point `p`, turned into the world frame, into `world[..n]`.
-    fn world_value(
+    pub(crate) fn world_value(
         &self,
         order: usize,
         p: &[f32],
@@ -604,67 +624,15 @@ impl<'a> Field<'a> {
         world: &mut [f32],
     ) {
         let n = num_coeffs(order);
-        let m = &self.record.world_to_object;
-        let q: [f32; 3] = std::array::from_fn(|k| {
-            m[4 * k] * p[0] + m[4 * k + 1] * p[1] + m[4 * k + 2] * p[2] + m[4 * k + 3]
-        });
         let mut local = [0.0f32; 64];
-        shell_lookup(
-            &self.layout,
-            &samples[self.record.ocv_offset as usize..][..self.texels(n)],
-            q,
-            &mut local,
-        );
+        self.local_value(order, p, samples, &mut local);
         apply_packed(
             order,
-            &rotations[self.record.rotation_offset as usize..],
+            self.rotation(rotations),
             &local[..n],
             &mut world[..n],
         );
     }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn multiply_fields(
-    order: usize,
-    [points, normals]: [&[f32]; 2],
-    info: &[u32],
-    visibility: &[f32],
-    records: &[Field<'_>],
-    fields: &[f32],
-    rotations: &[f32],
-    out: &mut [f32],
-    stats: &mut [u32],
-) {
-    let n = num_coeffs(order);
-    out.par_chunks_mut(n)
-        .zip(stats.par_chunks_mut(2))
-        .enumerate()
-        .for_each(|(i, (v, stat))| {
-            v.copy_from_slice(&visibility[n * i..][..n]);
-            stat.fill(0);
-            let (object, flags) = (info[2 * i], info[2 * i + 1]);
-            if flags & FLAG_RECEIVER == 0 {
-                return;
-            }
-            let p = &points[4 * i..][..3];
-            let normal = &normals[4 * i..][..3];
-            let (mut world, mut product_out) = ([0.0f32; 64], [0.0f32; 64]);
-            for r in records {
-                if r.record.object == object {
-                    continue;
-                }
-                let (dist, below) = r.reach(p, normal);
-                if dist > r.outer() || below {
-                    stat[1] += 1;
-                    continue;
-                }
-                r.world_value(order, p, fields, rotations, &mut world);
-                product(order, v, &world[..n], &mut product_out[..n]);
-                v.copy_from_slice(&product_out[..n]);
-                stat[0] += 1;
-            }
-        });
 }
 
 fn gather_sources(

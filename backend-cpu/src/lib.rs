@@ -12,8 +12,9 @@
 //!   SH library itself, not a second implementation of it.
 //! - File names follow the other backends': `device.rs` (the trait: buffers, dispatch,
 //!   sync), `kernels.rs` (the kernels), `raster.rs` (the raster pass); `accumulate.rs` holds
-//!   the SHEXP accumulate kernel, `exp.rs` the exp kernel and `shade.rs` the shading
-//!   kernel, the three with a lanes path beside their scalar one.
+//!   the SHEXP accumulate kernel, `exp.rs` the exp kernel, `fields.rs` the PSF
+//!   field product and `shade.rs` the shading kernel, the four with a lanes path beside
+//!   their scalar one.
 //! - SIMD with run-time dispatch (issue 19): kernels with a lanes path ([`sh_core::lanes`])
 //!   are compiled once per instruction set (`#[target_feature]`) and the backend picks one
 //!   when it is made ([`CpuBackend::with_isa`], by default the best the CPU has), so one
@@ -25,6 +26,7 @@
 mod accumulate;
 mod device;
 mod exp;
+mod fields;
 pub mod kernels;
 pub mod raster;
 mod shade;
