@@ -549,11 +549,7 @@ pub(crate) fn accumulate_log(
     log: &mut [f32],
     stats: &mut [u32],
 ) {
-    assert!(
-        isa.available(),
-        "{} is not available on this CPU",
-        isa.name()
-    );
+    isa.assert_available();
     let n = num_coeffs(order);
     let inputs = Inputs {
         params,
@@ -573,7 +569,7 @@ pub(crate) fn accumulate_log(
             let first = run * RUN;
             match isa {
                 #[cfg(target_arch = "x86_64")]
-                // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
+                // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
                 Isa::Avx2 => unsafe { receivers_avx2(&inputs, order, first, out, stat) },
                 _ => receivers_scalar(&inputs, order, first, out, stat),
             }

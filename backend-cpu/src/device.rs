@@ -44,7 +44,7 @@ impl CpuBackend {
     /// The backend with its kernels on `isa` (the conformance suite runs the scalar path
     /// beside the vectorised one). Panics when this CPU lacks `isa` ([`Isa::available`]).
     pub fn with_isa(isa: Isa) -> Self {
-        assert!(isa.available(), "this CPU cannot run {}", isa.name());
+        isa.assert_available();
         Self {
             frame: Default::default(),
             isa,

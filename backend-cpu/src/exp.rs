@@ -67,18 +67,14 @@ fn run_avx2(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
 
 /// The kernel over every receiver, on `isa` (one this CPU has).
 pub(crate) fn exp_all(isa: Isa, order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
-    assert!(
-        isa.available(),
-        "{} is not available on this CPU",
-        isa.name()
-    );
+    isa.assert_available();
     let n = num_coeffs(order);
     let lanes = isa == Isa::Avx2 && method != ExpMethod::Accurate && (2..=6).contains(&order);
     out.par_chunks_mut(n * RUN)
         .zip(log.par_chunks(n * RUN))
         .for_each(|(v, f)| match lanes {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
+            // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
             true => unsafe { run_avx2(order, method, f, v) },
             _ => {
                 for (v, f) in v.chunks_exact_mut(n).zip(f.chunks_exact(n)) {

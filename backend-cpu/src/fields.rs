@@ -51,11 +51,7 @@ pub(crate) fn multiply_fields(
     out: &mut [f32],
     stats: &mut [u32],
 ) {
-    assert!(
-        isa.available(),
-        "{} is not available on this CPU",
-        isa.name()
-    );
+    isa.assert_available();
     let n = num_coeffs(order);
     let inputs = Inputs {
         order,
@@ -80,7 +76,7 @@ pub(crate) fn multiply_fields(
                 let full = stats.len() == 2 * LANES;
                 match isa {
                     #[cfg(target_arch = "x86_64")]
-                    // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
+                    // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
                     Isa::Avx2 if full && (2..=6).contains(&order) => unsafe {
                         group_avx2(&inputs, first, out, stats)
                     },

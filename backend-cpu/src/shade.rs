@@ -34,11 +34,7 @@ const LANES: usize = 8;
 
 /// The kernel over every vertex on `isa`.
 pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped: &mut [u32]) {
-    assert!(
-        isa.available(),
-        "{} is not available on this CPU",
-        isa.name()
-    );
+    isa.assert_available();
     let zonal: Vec<f32> = clamped_cosine(inputs.order)
         .iter()
         .map(|&c| c as f32)
@@ -51,7 +47,7 @@ pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped
             let full = was_clamped.len() == LANES;
             match isa {
                 #[cfg(target_arch = "x86_64")]
-                // SAFETY: `isa.available()` was asserted: this CPU has AVX2 and FMA.
+                // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
                 Isa::Avx2 if full && (2..=6).contains(&inputs.order) => unsafe {
                     group_avx2(inputs, &zonal, first, rgb, was_clamped)
                 },

@@ -290,7 +290,7 @@ impl<B: Backend> Allocator<'_, B> {
 ///
 /// Only the objects whose bones changed since their vertices were last posed are skinned
 /// (static geometry is posed once; the 1M-vertex bench plane spent 12 ms a frame re-skinning
-/// itself): [`Skinning::set_palette`] compares the frame's palette with the one the posed
+/// itself): `Skinning::set_palette` compares the frame's palette with the one the posed
 /// buffers hold, object by object, and the stage dispatches one `skin_vertices` per run of
 /// changed objects.
 pub struct Skinning<B: Backend> {

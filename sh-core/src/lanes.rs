@@ -529,6 +529,16 @@ impl Isa {
         }
     }
 
+    /// Panics unless this CPU can run code compiled for `self`: the check a kernel makes
+    /// before it calls its `#[target_feature]` build.
+    pub fn assert_available(self) {
+        assert!(
+            self.available(),
+            "{} is not available on this CPU",
+            self.name()
+        );
+    }
+
     /// The best instruction set this CPU has.
     pub fn detected() -> Isa {
         Isa::ALL

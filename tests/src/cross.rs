@@ -8,7 +8,7 @@ use sh_exp::methods::ExpMethod;
 const GPU_EXP_METHODS: [ExpMethod; 3] = [ExpMethod::Ol, ExpMethod::HYB, ExpMethod::PS];
 
 use crate::compare::{compare_with_cpu, CaseReport, RADIANCE, STIFF_RADIANCE};
-use crate::scenes::{parse, parse_lit, slab, Edit, BALL, GROUND, LAMP};
+use crate::scenes::{parse, parse_lit, slab_at, BALL, GROUND, LAMP};
 
 fn check(reports: &[CaseReport]) {
     eprintln!(
@@ -79,14 +79,7 @@ pub fn methods_and_orders_match_cpu<B: Backend>(backend: &B) {
 
 /// PSF with three field blockers; a mixed scene (sphere, field, local light, baked transfer).
 pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
-    let tile = |name: &str, x: f64, z: f64, turn: f64| {
-        slab(turn)
-            .edit("name = \"slab\"", &format!("name = \"{name}\""))
-            .edit(
-                "translate = [0.0, 0.0, 0.9]",
-                &format!("translate = [{x}, 0.0, {z}]"),
-            )
-    };
+    let tile = slab_at;
     let fields = format!(
         "{GROUND}{}{}{}",
         tile("a", -0.5, 0.9, 0.0),

@@ -89,6 +89,16 @@ rotate = [0, 0, 1, {degrees}]
     )
 }
 
+/// [`slab`] named `name`, its center at `(x, 0, z)`, turned `degrees` about z.
+pub fn slab_at(name: &str, x: f64, z: f64, degrees: f64) -> String {
+    slab(degrees)
+        .edit("name = \"slab\"", &format!("name = \"{name}\""))
+        .edit(
+            "translate = [0.0, 0.0, 0.9]",
+            &format!("translate = [{x}, 0.0, {z}]"),
+        )
+}
+
 /// A small spherical light (radius 0.15 m, radiance 6) 0.7 m above the ground's center.
 pub const LAMP: &str = r#"
 [[object]]

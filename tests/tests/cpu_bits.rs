@@ -4,7 +4,7 @@
 //! visibility and the radiance of every vertex compared bit for bit between the scalar and
 //! the vectorised CPU backends.
 
-use conformance::scenes::{parse, slab, Edit, GROUND};
+use conformance::scenes::{parse, slab_at, Edit, GROUND};
 use runtime::FramePipeline;
 use sh_exp::SQRT_4PI;
 
@@ -18,13 +18,7 @@ fn psf_frames_on_lanes_are_the_scalar_frames_bit_for_bit() {
     // whose fields overlap over the ground: receivers under two or three fields multiply
     // them in turn.
     let tile = |name: &str, x: f64, z: f64, turn: f64| {
-        slab(turn)
-            .edit("rotate = [0, 0, 1,", "rotate = [1, 0.6, 0.3,")
-            .edit("name = \"slab\"", &format!("name = \"{name}\""))
-            .edit(
-                "translate = [0.0, 0.0, 0.9]",
-                &format!("translate = [{x}, 0.0, {z}]"),
-            )
+        slab_at(name, x, z, turn).edit("rotate = [0, 0, 1,", "rotate = [1, 0.6, 0.3,")
     };
     let objects = format!(
         "{GROUND}{}{}{}",
