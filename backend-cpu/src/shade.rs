@@ -253,11 +253,7 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
 fn clamp_lanes<const N: usize, M: LaneMath<N>>(math: M, value: M::V, bound: M::V) -> (M::V, u64) {
     let zero = math.splat(0.0);
     let top = math.max(bound, zero);
-    let kept = math.select(
-        math.lt(value, zero),
-        zero,
-        math.select(math.lt(top, value), top, value),
-    );
+    let kept = math.select_lt(value, zero, zero, math.select_lt(top, value, top, value));
     let abs = |v: M::V| math.max(v, -v);
     let limit = math.splat(CLAMP_TOLERANCE) * math.max(abs(bound), math.splat(1e-3));
     (kept, math.lt(limit, abs(kept - value)))

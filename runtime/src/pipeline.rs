@@ -300,8 +300,6 @@ pub struct Skinning<B: Backend> {
     bones: B::Buffer,
     points: B::Buffer,
     normals: B::Buffer,
-    /// First vertex of each object (and the total at the end).
-    vertex_offsets: Vec<usize>,
     posed: Mutex<Posed>,
 }
 
@@ -328,7 +326,6 @@ impl<B: Backend> Skinning<B> {
             bones: alloc.zeroed("bones", 16 * data.layout.bones)?,
             points: alloc.zeroed("points", 4 * v)?,
             normals: alloc.zeroed("normals", 4 * v)?,
-            vertex_offsets: data.layout.vertex_offsets.clone(),
             posed: Mutex::new(Posed {
                 palette: None,
                 next: None,
@@ -338,12 +335,14 @@ impl<B: Backend> Skinning<B> {
     }
 
     /// Writes the frame's bone `palette` (`bones_per_object` matrices per object, in object
-    /// order) and notes which objects' vertices the skinning stage must pose again.
+    /// order) and notes which objects' vertices (from `vertex_offsets`, the layout's) the
+    /// skinning stage must pose again.
     fn set_palette(
         &self,
         backend: &B,
         palette: Vec<f32>,
         bones_per_object: impl Iterator<Item = usize>,
+        vertex_offsets: &[usize],
     ) -> Result<(), BackendError> {
         let mut posed = self.posed.lock().expect("posed lock");
         let mut runs: Vec<(u32, u32)> = Vec::new();
@@ -358,7 +357,7 @@ impl<B: Backend> Skinning<B> {
                     .zip(&palette[words.clone()])
                     .any(|(a, b)| a.to_bits() != b.to_bits())
             });
-            let (first, end) = (self.vertex_offsets[object], self.vertex_offsets[object + 1]);
+            let (first, end) = (vertex_offsets[object], vertex_offsets[object + 1]);
             if !changed || first == end {
                 continue;
             }
@@ -1064,9 +1063,12 @@ impl<B: Backend> FramePipeline<B> {
         for m in pose.bones.iter().flatten() {
             palette.extend(m.to_cols_array().iter().map(|x| *x as f32));
         }
-        Ok(self
-            .skinning
-            .set_palette(backend, palette, pose.bones.iter().map(Vec::len))?)
+        Ok(self.skinning.set_palette(
+            backend,
+            palette,
+            pose.bones.iter().map(Vec::len),
+            &self.layout.vertex_offsets,
+        )?)
     }
 
     /// The last frame's culling counts over receiver vertices (one readback).

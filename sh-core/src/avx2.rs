@@ -269,40 +269,11 @@ impl LaneMath<8> for Avx2 {
         F32x8(unsafe { _mm256_min_ps(_mm256_max_ps(v.0, _mm256_set1_ps(lo)), _mm256_set1_ps(hi)) })
     }
 
-    /// The trait's operations with each compare's mask kept in a register for its blend
-    /// (the trait's `lt` and `select` go through a bit mask and back): bit for bit the same.
+    /// On the compare's vector mask directly.
     #[inline(always)]
-    fn atan2_first_quadrant(self, y: F32x8, x: F32x8) -> F32x8 {
-        let (small, large) = (self.min(y, x), self.max(y, x));
+    fn select_lt(self, a: F32x8, b: F32x8, x: F32x8, y: F32x8) -> F32x8 {
         // SAFETY: see `splat`.
-        unsafe {
-            let swapped = _mm256_cmp_ps::<_CMP_LT_OQ>(x.0, y.0);
-            let t = small / self.max(large, self.splat(f32::MIN_POSITIVE));
-            let high = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_set1_ps(0.414_213_57), t.0);
-            let r = F32x8(_mm256_blendv_ps(
-                t.0,
-                ((small - large) / (small + large)).0,
-                high,
-            ));
-            let z = r * r;
-            let poly = (((self.splat(8.053_744_5e-2) * z - self.splat(1.387_768_6e-1)) * z
-                + self.splat(1.997_771_1e-1))
-                * z
-                - self.splat(3.333_295e-1))
-                * z
-                * r
-                + r;
-            let angle = _mm256_blendv_ps(
-                poly.0,
-                (self.splat(std::f32::consts::FRAC_PI_4) + poly).0,
-                high,
-            );
-            F32x8(_mm256_blendv_ps(
-                angle,
-                (self.splat(std::f32::consts::FRAC_PI_2) - F32x8(angle)).0,
-                swapped,
-            ))
-        }
+        F32x8(unsafe { _mm256_blendv_ps(y.0, x.0, _mm256_cmp_ps::<_CMP_LT_OQ>(a.0, b.0)) })
     }
 
     #[inline(always)]

@@ -191,6 +191,12 @@ pub trait LaneMath<const N: usize>: LaneBasis<N> {
     fn le(self, a: Self::V, b: Self::V) -> u64;
     /// `a` in the lanes whose bit is set in `bits`, else `b`.
     fn select(self, bits: u64, a: Self::V, b: Self::V) -> Self::V;
+    /// `x` in the lanes where `a < b`, else `y`: [`LaneMath::select`] of [`LaneMath::lt`],
+    /// which an instruction set with vector masks does without the bit mask between.
+    #[inline(always)]
+    fn select_lt(self, a: Self::V, b: Self::V, x: Self::V, y: Self::V) -> Self::V {
+        self.select(self.lt(a, b), x, y)
+    }
     /// Rounded toward zero to an integer value.
     fn trunc(self, v: Self::V) -> Self::V;
     /// `v.max(lo).min(hi)` lane by lane ([`f32::max`], then [`f32::min`]: NaN gives `lo`),
@@ -234,11 +240,10 @@ pub trait LaneMath<const N: usize>: LaneBasis<N> {
     #[inline(always)]
     fn atan2_first_quadrant(self, y: Self::V, x: Self::V) -> Self::V {
         let (small, large) = (self.min(y, x), self.max(y, x));
-        let swapped = self.lt(x, y);
         let t = small / self.max(large, self.splat(f32::MIN_POSITIVE));
         // atan(s / l) = pi/4 + atan((s - l) / (s + l)), for s / l > tan(pi/8).
-        let high = self.lt(self.splat(0.414_213_57), t);
-        let r = self.select(high, (small - large) / (small + large), t);
+        let tan_eighth = self.splat(0.414_213_57);
+        let r = self.select_lt(tan_eighth, t, (small - large) / (small + large), t);
         let z = r * r;
         let poly = (((self.splat(8.053_744_5e-2) * z - self.splat(1.387_768_6e-1)) * z
             + self.splat(1.997_771_1e-1))
@@ -247,12 +252,13 @@ pub trait LaneMath<const N: usize>: LaneBasis<N> {
             * z
             * r
             + r;
-        let angle = self.select(high, self.splat(std::f32::consts::FRAC_PI_4) + poly, poly);
-        self.select(
-            swapped,
-            self.splat(std::f32::consts::FRAC_PI_2) - angle,
-            angle,
-        )
+        let angle = self.select_lt(
+            tan_eighth,
+            t,
+            self.splat(std::f32::consts::FRAC_PI_4) + poly,
+            poly,
+        );
+        self.select_lt(x, y, self.splat(std::f32::consts::FRAC_PI_2) - angle, angle)
     }
 }
 

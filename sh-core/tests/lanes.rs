@@ -60,6 +60,12 @@ fn check<M: LaneMath<8>>(m: M) {
         };
         assert_eq!(m.lt(va, vb), mask(|x, y| x < y));
         assert_eq!(m.le(va, vb), mask(|x, y| x <= y));
+        let picked = Lanes::<8>::from_fn(|k| if a.0[k] < b.0[k] { a.0[k] } else { -b.0[k] });
+        assert_eq!(
+            bits(m.store(m.select_lt(va, vb, va, -vb))),
+            bits(picked),
+            "select_lt {a:?} {b:?}"
+        );
         for select in [0u64, 0xFF, 0b1010_0110, 1] {
             let want = Lanes::<8>::from_fn(|k| if select >> k & 1 != 0 { a.0[k] } else { b.0[k] });
             assert_eq!(bits(m.store(m.select(select, va, vb))), bits(want));

@@ -9,6 +9,11 @@ use runtime::kernels::Kernel;
 use runtime::timing::Stage;
 use runtime::{FramePipeline, FramePose, RuntimeError};
 
+/// Object `o`'s vertices in the pipeline's buffers.
+fn object_vertices(pipeline: &FramePipeline<CpuBackend>, o: usize) -> std::ops::Range<usize> {
+    pipeline.layout.vertex_offsets[o]..pipeline.layout.vertex_offsets[o + 1]
+}
+
 #[test]
 fn the_application_poses_the_frame() {
     let scene = scene::default_scene();
@@ -44,13 +49,7 @@ fn the_application_poses_the_frame() {
     }
     pipeline.render_pose(&cpu, &scene, &lifted).unwrap();
     let moved = pipeline.vertices(&cpu).unwrap();
-    let range = |o: usize| {
-        let first: usize = scene.objects[..o]
-            .iter()
-            .map(|x| x.mesh.positions.len())
-            .sum();
-        first..first + scene.objects[o].mesh.positions.len()
-    };
+    let range = |o: usize| object_vertices(&pipeline, o);
     for v in range(walker) {
         let dz = moved.positions[v][2] - own_vertices.positions[v][2];
         assert!((dz - 50.0).abs() < 1e-3, "walker vertex {v} moved by {dz}");
@@ -93,13 +92,7 @@ fn only_objects_whose_bones_changed_are_skinned_again() {
     let scene = scene::default_scene();
     let cpu = CpuBackend::new();
     let pipeline = FramePipeline::new(&cpu, &scene).unwrap();
-    let vertices_of = |o: usize| {
-        let first: usize = scene.objects[..o]
-            .iter()
-            .map(|x| x.mesh.positions.len())
-            .sum();
-        first..first + scene.objects[o].mesh.positions.len()
-    };
+    let vertices_of = |o: usize| object_vertices(&pipeline, o);
     let ground = scene
         .objects
         .iter()
