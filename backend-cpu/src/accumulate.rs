@@ -423,7 +423,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             let direct = if code < 0.0 {
                 capped
             } else {
-                lists.offer_near(m, &caps, capped, code, &near)
+                lists.offer_near(m, &caps, capped, code, &mut near)
             };
             if direct != 0 {
                 sums.add(&caps, direct);

@@ -6,11 +6,12 @@
 //!
 //! - [`ReceiverLists`] holds the `N` receivers' overlap lists ([`CapList`]) slot by slot: slot
 //!   `j` of every list is one vector, so offering a sphere tests it against slot `j` of all
-//!   `N` lists per instruction. Only the lanes a test does not rule out (apart, or one cap
-//!   inside the other) go through the scalar [`absorb`], and a lane stops at the first slot
-//!   that absorbs its cap, as the scalar loop does. The lanes compute the scalar tests
-//!   operation for operation, so every list comes out bit for bit as [`CapList`]'s (a test
-//!   holds them to that); a list that absorbed a cap is settled by [`CapList::settle`] itself.
+//!   `N` lists per instruction, merges included ([`absorb`](crate::overlap::absorb) with its
+//!   branches as lane masks), and a lane stops at the first slot that absorbs its cap, as
+//!   the scalar loop does. A cluster's spheres visit only the slots that may be near its
+//!   bound ([`NearSlots`]). The lanes compute the scalar operations in their order, so every
+//!   list, settled on lanes too, comes out bit for bit as [`CapList`]'s (tests hold them to
+//!   that).
 //! - [`LogSums`] adds the caps' logs: the half-angle by [`Lanes::atan2_first_quadrant`], the
 //!   table's interpolation per lane, the basis by the generated code through a [`LaneBasis`](sh_core::lanes::LaneBasis)
 //!   (AVX registers in the CPU backend's AVX2 kernel), and one running sum per receiver and
@@ -30,7 +31,7 @@ use sh_core::zonal::ZONAL_TO_FULL;
 
 use crate::logexp::SQRT_4PI;
 use crate::methods::ExpMethod;
-use crate::overlap::{absorb, Cap, CapList, BOUND_MARGIN, MERGE_SLOTS, MERGE_TEST_MARGIN};
+use crate::overlap::{Cap, CapList, BOUND_MARGIN, MERGE_SLOTS, MERGE_TEST_MARGIN};
 use crate::tables::{OlTable, SphereLogTable, OL_ENTRIES, OL_MAX_NORM, THETA_INTERVALS};
 
 /// `N` caps: lane `l` is one blocker seen from receiver `l`, in registers `V`
@@ -107,8 +108,8 @@ impl<const N: usize> CapLanes<Lanes<N>> {
     }
 }
 
-/// The cosine of the angle between the axes of `a` and `b`, per lane, as [`absorb`]
-/// computes it (the dot product clamped to `[-1, 1]`).
+/// The cosine of the angle between the axes of `a` and `b`, per lane, as
+/// [`absorb`](crate::overlap::absorb) computes it (the dot product clamped to `[-1, 1]`).
 #[inline(always)]
 fn cos_separation<const N: usize, M: LaneMath<N>>(
     m: M,
@@ -119,40 +120,105 @@ fn cos_separation<const N: usize, M: LaneMath<N>>(
     m.clamp(dot, -1.0, 1.0)
 }
 
-/// The lanes of `lanes` (overlapping caps, neither inside the other) whose merge [`absorb`]
-/// refuses by [`crate::overlap::merge_clearly_too_large`], on lanes (one square root, no
-/// division), so that they skip the scalar call: lane by lane, [`absorb`] refused most of
-/// the crowd's overlapping caps. (Lanes whose `2t` is outside `(0, pi)`, where that test
-/// does not apply, [`absorb`] refuses in any case.)
+/// [`absorb`](crate::overlap::absorb) of lane `l` of `cap` into lane `l` of `held` (one
+/// listed cap), for every bit `l` of `lanes`: the lanes that absorbed, whose `held` is
+/// updated (the others keep theirs). Every test and every value in `absorb`'s operations,
+/// in its order, with its branches as masks (a NaN takes the branch it takes there), so each
+/// lane comes out bit for bit as the scalar function's. On the crowd a third of the offered
+/// caps merge into a listed one; lane by lane through the scalar function, those merges were
+/// the largest part of the overlap list's time.
 #[inline(always)]
-fn merge_refused<const N: usize, M: LaneMath<N>>(
+fn absorb_lanes<const N: usize, M: LaneMath<N>>(
     m: M,
-    held: &CapLanes<M::V>,
+    held: &mut CapLanes<M::V>,
     cap: &CapLanes<M::V>,
-    cos_sep: M::V,
-    cos_sum: M::V,
     code: f32,
     lanes: u64,
 ) -> u64 {
     let (zero, one) = (m.splat(0.0), m.splat(1.0));
-    let sin_sum = held.sin * cap.cos + held.cos * cap.sin;
-    let sin_sep = m.sqrt(m.max((one - cos_sep) * (one + cos_sep), zero));
-    let cos_twice = cos_sep * cos_sum - sin_sep * sin_sum;
-    let held_larger = m.lt(cap.sin, held.sin);
-    let larger_sin = m.select(held_larger, held.sin, cap.sin);
-    let larger_cos = m.select(held_larger, held.cos, cap.cos);
-    let a = (one + m.splat(code)) * larger_sin * larger_sin;
-    let q = one + larger_cos;
-    let room = q - a;
-    let grows_too_much = m.lt(
-        (cos_twice + one + m.splat(MERGE_TEST_MARGIN)) * q * q,
-        m.splat(2.0) * room * room,
-    );
-    lanes & m.lt(a, q) & grows_too_much
+    let cos_sep = cos_separation(m, held, cap);
+    let cos_cos = held.cos * cap.cos;
+    let sin_sin = held.sin * cap.sin;
+    let inside = lanes & m.le(cos_cos + sin_sin, cos_sep);
+    let replaced = inside & m.lt(held.sin, cap.sin);
+    let cos_sum = cos_cos - sin_sin;
+    // Not `lt` reversed: a NaN goes on to the merge, as in the scalar function.
+    let overlapping = lanes & !inside & !m.le(cos_sep, cos_sum);
+    let mut merged = 0;
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(code <= 0.0) && overlapping != 0 {
+        let sin_sum = held.sin * cap.cos + held.cos * cap.sin;
+        let sin_sep = m.sqrt(m.max((one - cos_sep) * (one + cos_sep), zero));
+        let cos_twice = cos_sep * cos_sum - sin_sep * sin_sum;
+        let sin_twice = sin_sep * cos_sum + cos_sep * sin_sum;
+        let held_larger = m.lt(cap.sin, held.sin);
+        let larger_sin = m.select(held_larger, held.sin, cap.sin);
+        let larger_cos = m.select(held_larger, held.cos, cap.cos);
+        // `merge_clearly_too_large`.
+        let a = (one + m.splat(code)) * larger_sin * larger_sin;
+        let q = one + larger_cos;
+        let room = q - a;
+        let clearly_too_large = m.lt(a, q)
+            & m.lt(
+                (cos_twice + one + m.splat(MERGE_TEST_MARGIN)) * q * q,
+                m.splat(2.0) * room * room,
+            );
+        let candidates = overlapping & !m.le(sin_twice, zero) & !clearly_too_large;
+        if candidates != 0 {
+            let half = m.splat(0.5);
+            let cos_t = m.sqrt(m.max(half * (one + cos_twice), zero));
+            let sin_t = m.sqrt(m.max(half * (one - cos_twice), zero));
+            let grown = sin_t * sin_t / (one + cos_t);
+            let allowed = (one + m.splat(code)) * larger_sin * larger_sin / (one + larger_cos);
+            merged = candidates & !m.lt(allowed, grown);
+            if merged != 0 {
+                let sin_along = sin_t * held.cos - cos_t * held.sin;
+                let cos_along = cos_t * held.cos + sin_t * held.sin;
+                let sin_rest = sin_sep * cos_along - cos_sep * sin_along;
+                // (No closure: one is compiled without the kernel's target features.)
+                let axis = [
+                    sin_rest * held.axis[0] + sin_along * cap.axis[0],
+                    sin_rest * held.axis[1] + sin_along * cap.axis[1],
+                    sin_rest * held.axis[2] + sin_along * cap.axis[2],
+                ];
+                let norm = m.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+                let turned = merged & m.lt(m.splat(1e-12), norm);
+                for (h, a) in held.axis.iter_mut().zip(axis) {
+                    *h = m.select(turned, a / norm, *h);
+                }
+                held.cos = m.select(merged, cos_t, held.cos);
+                held.sin = m.select(merged, sin_t, held.sin);
+            }
+        }
+    }
+    if replaced != 0 {
+        for (h, c) in held.axis.iter_mut().zip(cap.axis) {
+            *h = m.select(replaced, c, *h);
+        }
+        held.cos = m.select(replaced, cap.cos, held.cos);
+        held.sin = m.select(replaced, cap.sin, held.sin);
+    }
+    inside | merged
+}
+
+/// Which slots of the lists a cluster's spheres are tested against
+/// ([`ReceiverLists::slots_near`]; [`ALL_SLOTS_NEAR`]: all of them).
+#[derive(Clone, Copy, Debug)]
+pub struct NearSlots {
+    /// Bit `l` of `lanes[j]`: receiver `l` tests its slot `j`.
+    lanes: [u64; MERGE_SLOTS],
+    /// Bit `j`: some lane may test slot `j` (its bit in `lanes[j]` is set and the slot is
+    /// filled there, now or by an append while the cluster is offered). The offer visits
+    /// only these slots: on the crowd five of the thirty slots an offer passes are near, and
+    /// a loop over all thirty cost a tenth of the kernel's time.
+    slots: u64,
 }
 
 /// Every slot near in every lane: [`ReceiverLists::offer`]'s test of all slots.
-pub const ALL_SLOTS_NEAR: [u64; MERGE_SLOTS] = [u64::MAX; MERGE_SLOTS];
+pub const ALL_SLOTS_NEAR: NearSlots = NearSlots {
+    lanes: [u64::MAX; MERGE_SLOTS],
+    slots: u64::MAX,
+};
 
 /// The overlap lists of `N` receivers, slot-major (see the module docs).
 pub struct ReceiverLists<const N: usize> {
@@ -210,12 +276,13 @@ impl<const N: usize> ReceiverLists<N> {
         lanes: u64,
         code: f32,
     ) -> u64 {
-        self.offer_near(m, caps, lanes, code, &ALL_SLOTS_NEAR)
+        self.offer_near(m, caps, lanes, code, &mut ALL_SLOTS_NEAR.clone())
     }
 
-    /// [`ReceiverLists::offer`] that tests lane `l` only against the slots `j` with bit `l`
-    /// of `near[j]` set: the others must be apart from the cap (see
-    /// [`ReceiverLists::slots_near`]), so skipping them changes no decision.
+    /// [`ReceiverLists::offer`] that tests lane `l` only against the slots that `near`
+    /// ([`ReceiverLists::slots_near`]) leaves it: the others must be apart from the cap, so
+    /// skipping them changes no decision. The slots the cap is appended to join `near`
+    /// (pass the same `near` for every sphere of the cluster).
     #[inline(always)]
     pub fn offer_near<M: LaneMath<N>>(
         &mut self,
@@ -223,17 +290,19 @@ impl<const N: usize> ReceiverLists<N> {
         caps: &CapLanes<M::V>,
         lanes: u64,
         code: f32,
-        near: &[u64; MERGE_SLOTS],
+        near: &mut NearSlots,
     ) -> u64 {
-        const { assert!(N <= 64) };
+        const { assert!(N <= 64 && MERGE_SLOTS < 64) };
         let mut offering = lanes;
-        let mut stored_caps: Option<CapLanes<Lanes<N>>> = None;
-        for (j, &near) in near.iter().enumerate().take(self.longest) {
-            let live = offering & self.filled[j] & near;
+        let mut slots = near.slots & !(u64::MAX << self.longest);
+        while slots != 0 {
+            let j = slots.trailing_zeros() as usize;
+            slots &= slots - 1;
+            let live = offering & self.filled[j] & near.lanes[j];
             if live == 0 {
                 continue;
             }
-            let absorbed = self.absorb_into(m, j, caps, &mut stored_caps, live, code);
+            let absorbed = self.absorb_into(m, j, caps, live, code);
             self.absorbed |= absorbed;
             offering &= !absorbed;
             if offering == 0 {
@@ -247,6 +316,7 @@ impl<const N: usize> ReceiverLists<N> {
             && (j == 0 || self.filled[j - 1] & offering == offering);
         if same {
             // (A full list fails `same`: its slot `MERGE_SLOTS - 1` is filled.)
+            near.slots |= 1 << j;
             if offering == u64::MAX >> (64 - N) {
                 // Every lane: plain stores. (A blend with the slot's old value becomes a
                 // masked store, which the next offer's load of the slot waits for.)
@@ -276,7 +346,7 @@ impl<const N: usize> ReceiverLists<N> {
             self.longest = self.longest.max(j + 1);
             return 0;
         }
-        let caps = stored_caps.unwrap_or_else(|| stored(m, caps));
+        let caps = stored(m, caps);
         let mut full = 0;
         while offering != 0 {
             let l = offering.trailing_zeros() as usize;
@@ -288,6 +358,7 @@ impl<const N: usize> ReceiverLists<N> {
             }
             self.slots[j].set_lane(l, caps.lane(l));
             self.filled[j] |= 1 << l;
+            near.slots |= 1 << j;
             self.len[l] = j + 1;
             self.longest = self.longest.max(j + 1);
         }
@@ -298,7 +369,7 @@ impl<const N: usize> ReceiverLists<N> {
     /// cluster's bounding sphere, lane `l` seen from receiver `l`; `inside` the lanes whose
     /// receiver is within it, where every slot counts): a slot whose cap is apart from
     /// `bound` by more than [`BOUND_MARGIN`] in the cosine of the gap is apart from every
-    /// cap within `bound`, with room to spare for f32 rounding, so [`absorb`] would pass it
+    /// cap within `bound`, with room to spare for f32 rounding, so `absorb` would pass it
     /// by. Slots empty in a lane count as near there (caps appended later, from the same
     /// cluster, are tested).
     #[inline(always)]
@@ -307,15 +378,19 @@ impl<const N: usize> ReceiverLists<N> {
         m: M,
         bound: &CapLanes<M::V>,
         inside: u64,
-    ) -> [u64; MERGE_SLOTS] {
+    ) -> NearSlots {
         let mut near = ALL_SLOTS_NEAR;
-        for (j, near) in near.iter_mut().enumerate().take(self.longest) {
+        for j in 0..self.longest {
             let held = self.slots[j].load(m);
             let cos_sep = cos_separation(m, &held, bound);
             let cos_sum = held.cos * bound.cos - held.sin * bound.sin;
             let apart = m.lt(cos_sep + m.splat(BOUND_MARGIN), cos_sum);
-            // A lane's empty slot may be filled by a cap of the cluster: near.
-            *near = !apart | inside | !self.filled[j];
+            // A lane's empty slot may be filled by a cap of the cluster: near (the offer
+            // that fills it adds the slot to `near.slots`).
+            near.lanes[j] = !apart | inside | !self.filled[j];
+            if near.lanes[j] & self.filled[j] == 0 {
+                near.slots &= !(1 << j);
+            }
         }
         near
     }
@@ -330,45 +405,21 @@ impl<const N: usize> ReceiverLists<N> {
         list
     }
 
-    /// [`absorb`] of lane `l` of `caps` into slot `j` of list `l`, for every bit `l` of
-    /// `live`: the lanes that absorbed. The scalar tests run on all lanes at once, and only
-    /// the lanes they do not rule out (apart, or one cap inside the other) go through the
-    /// scalar function; `stored_caps` is `caps` in memory, made on first need.
+    /// `absorb` of lane `l` of `caps` into slot `j` of list `l`, for every bit `l` of
+    /// `live` ([`absorb_lanes`]): the lanes that absorbed.
     #[inline(always)]
     fn absorb_into<M: LaneMath<N>>(
         &mut self,
         m: M,
         j: usize,
         caps: &CapLanes<M::V>,
-        stored_caps: &mut Option<CapLanes<Lanes<N>>>,
         live: u64,
         code: f32,
     ) -> u64 {
-        let held = self.slots[j].load(m);
-        // The scalar tests of `absorb`, in its order of operations.
-        let cos_sep = cos_separation(m, &held, caps);
-        let cos_cos = held.cos * caps.cos;
-        let sin_sin = held.sin * caps.sin;
-        let inside = m.le(cos_cos + sin_sin, cos_sep);
-        // Not `lt` reversed: a NaN must fall through to `absorb` as it does in the
-        // scalar loop.
-        let near = !m.le(cos_sep, cos_cos - sin_sin);
-        let candidates = if code > 0.0 { inside | near } else { inside };
-        let mut bits = candidates & live;
-        let merging = bits & !inside;
-        if merging != 0 {
-            bits &= !merge_refused(m, &held, caps, cos_sep, cos_cos - sin_sin, code, merging);
-        }
-        let mut absorbed = 0;
-        while bits != 0 {
-            let l = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            let mut one = [self.slots[j].lane(l)];
-            let cap = stored_caps.get_or_insert_with(|| stored(m, caps)).lane(l);
-            if absorb(&mut one, cap, code) {
-                self.slots[j].set_lane(l, one[0]);
-                absorbed |= 1 << l;
-            }
+        let mut held = self.slots[j].load(m);
+        let absorbed = absorb_lanes(m, &mut held, caps, code, live);
+        if absorbed != 0 {
+            self.slots[j] = stored(m, &held);
         }
         absorbed
     }
@@ -394,14 +445,13 @@ impl<const N: usize> ReceiverLists<N> {
                 // `read`, and a lane writes slot `read` only with what it read there.)
                 let cap = self.slots[read];
                 let registers = cap.load(m);
-                let mut stored_caps = Some(cap);
                 let mut offering = active;
                 for (j, &kept_past) in kept.iter().enumerate().take(read) {
                     let live = offering & kept_past;
                     if live == 0 {
                         continue;
                     }
-                    offering &= !self.absorb_into(m, j, &registers, &mut stored_caps, live, code);
+                    offering &= !self.absorb_into(m, j, &registers, live, code);
                     if offering == 0 {
                         break;
                     }
@@ -730,6 +780,7 @@ fn series_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::overlap::absorb;
     use crate::tables::HasTables;
     use sh_core::lanes::Portable;
     use sh_core::sampling::SplitMix64;
@@ -845,7 +896,7 @@ mod tests {
             let (offset, dist) = offsets(&bound.map(|b| center(&b)));
             let radius = m.load(lane_vec(&mut |l| bound[l][3] as f32));
             let bound_cap = sphere_caps(m, offset, dist, radius);
-            let near = lanes.slots_near(m, &bound_cap, !m.lt(radius, dist) & ((1 << N) - 1));
+            let mut near = lanes.slots_near(m, &bound_cap, !m.lt(radius, dist) & ((1 << N) - 1));
             for _ in 0..1 + rng.next_u64() % 6 {
                 let mut sphere = [[0.0f32; 4]; N];
                 for (s, b) in sphere.iter_mut().zip(&bound) {
@@ -865,7 +916,7 @@ mod tests {
                 // Receivers inside a sphere list nothing (as in the kernel).
                 let outside = m.lt(radius, dist) & ((1 << N) - 1);
                 let caps = sphere_caps(m, offset, dist, radius);
-                let full = lanes.offer_near(m, &caps, outside, code, &near);
+                let full = lanes.offer_near(m, &caps, outside, code, &mut near);
                 let stored = stored(m, &caps);
                 for (l, list) in scalar.iter_mut().enumerate() {
                     if outside >> l & 1 != 0 {
@@ -879,6 +930,152 @@ mod tests {
         for (l, list) in scalar.iter_mut().enumerate() {
             list.settle(code);
             assert_eq!(lanes.list(l).caps(), list.caps(), "case {case}, lane {l}");
+        }
+    }
+
+    /// A pair (listed, offered) of caps for [`absorb_lanes`]'s test, of kind `kind`: random,
+    /// the same cap twice, one inside the other, merges within a few ulps of the growth limit
+    /// (both sides), antipodal axes, zero half-angles, and NaN or infinite components.
+    fn cap_pair(rng: &mut SplitMix64, kind: u64, code: f32) -> (Cap<f32>, Cap<f32>) {
+        let cap = |axis: [f64; 3], t: f64| Cap {
+            axis: axis.map(|a| a as f32),
+            cos: t.cos() as f32,
+            sin: t.sin() as f32,
+        };
+        // The offered axis at `sep` from the listed one (`e`), toward a random `f`.
+        let frame = |rng: &mut SplitMix64, sep: f64| {
+            let e = rng.direction();
+            let d = rng.direction();
+            let dot = e[0] * d[0] + e[1] * d[1] + e[2] * d[2];
+            let f = [0, 1, 2].map(|k| d[k] - dot * e[k]);
+            let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+            (
+                e,
+                [0, 1, 2].map(|k| sep.cos() * e[k] + sep.sin() * f[k] / n),
+            )
+        };
+        let a = rng.range(0.2, 60.0).to_radians();
+        let b = rng.range(0.2, 60.0).to_radians();
+        match kind % 8 {
+            0 => {
+                let (e, f) = {
+                    let sep = rng.range(0.0, 1.2) * (a + b);
+                    frame(rng, sep)
+                };
+                (cap(e, a), cap(f, b))
+            }
+            1 => {
+                // The same half-angle, axes a few f32 ulps of the cosine apart: inside each
+                // other to rounding, and whether the offered one replaces the listed one shows.
+                let (e, f) = {
+                    let sep = rng.range(0.0, 3e-4);
+                    frame(rng, sep)
+                };
+                (cap(e, a), cap(f, a))
+            }
+            2 => {
+                let (e, f) = {
+                    let sep = rng.range(0.0, 1.0) * (a - b).abs();
+                    frame(rng, sep)
+                };
+                (cap(e, a), cap(f, b))
+            }
+            3 | 4 => {
+                // The separation where the bounding cap's solid angle is `1 + code` times the
+                // larger cap's, then a few f32 ulps of the cosine to either side.
+                let larger = a.max(b);
+                let cos_t = 1.0 - (1.0 + code as f64) * (1.0 - larger.cos());
+                let sep = 2.0 * cos_t.max(-1.0).acos() - a - b;
+                let sep = sep.clamp((a - b).abs(), a + b);
+                let nudge = (rng.next_u64() % 9) as f64 - 4.0;
+                let (e, f) = frame(rng, sep + nudge * 1e-7);
+                (cap(e, a), cap(f, b))
+            }
+            5 => {
+                let (e, _) = frame(rng, 0.0);
+                (cap(e, a), cap(e.map(|x| -x), b))
+            }
+            6 => {
+                let (e, f) = {
+                    let sep = rng.range(0.0, 0.5) * (a + b);
+                    frame(rng, sep)
+                };
+                (cap(e, a), cap(f, 0.0))
+            }
+            _ => {
+                let (e, f) = {
+                    let sep = rng.range(0.0, 1.0) * (a + b);
+                    frame(rng, sep)
+                };
+                let (mut held, mut offered) = (cap(e, a), cap(f, b));
+                let special = [
+                    f32::NAN,
+                    f32::INFINITY,
+                    f32::NEG_INFINITY,
+                    -0.0,
+                    0.0,
+                    1.0,
+                    -1.0,
+                ];
+                let value = special[rng.next_u64() as usize % special.len()];
+                let target = if rng.next_u64().is_multiple_of(2) {
+                    &mut held
+                } else {
+                    &mut offered
+                };
+                match rng.next_u64() % 5 {
+                    k @ 0..=2 => target.axis[k as usize] = value,
+                    3 => target.cos = value,
+                    _ => target.sin = value,
+                }
+                (held, offered)
+            }
+        }
+    }
+
+    fn absorb_matches<const N: usize, M: LaneMath<N>>(m: M, rng: &mut SplitMix64, round: u64) {
+        let code = [0.0f32, 0.1, 0.5, 1.0][round as usize % 4];
+        let none = Cap {
+            axis: [0.0; 3],
+            cos: 1.0,
+            sin: 0.0,
+        };
+        let (mut held, mut offered) = ([none; N], [none; N]);
+        for l in 0..N {
+            (held[l], offered[l]) = cap_pair(rng, round * N as u64 + l as u64, code);
+        }
+        let to_lanes = |caps: &[Cap<f32>; N]| CapLanes {
+            axis: [0, 1, 2].map(|k| Lanes::<N>::from_fn(|l| caps[l].axis[k])),
+            cos: Lanes::from_fn(|l| caps[l].cos),
+            sin: Lanes::from_fn(|l| caps[l].sin),
+        };
+        let lanes = rng.next_u64() & (u64::MAX >> (64 - N));
+        let mut registers = to_lanes(&held).load(m);
+        let absorbed = absorb_lanes(m, &mut registers, &to_lanes(&offered).load(m), code, lanes);
+        let after = stored(m, &registers);
+        let bits = |c: Cap<f32>| [c.axis[0], c.axis[1], c.axis[2], c.cos, c.sin].map(f32::to_bits);
+        for l in 0..N {
+            let mut one = [held[l]];
+            let taken = lanes >> l & 1 != 0 && absorb(&mut one, offered[l], code);
+            let what = format!(
+                "round {round}, lane {l}, code {code}: {:?} offered {:?}",
+                held[l], offered[l]
+            );
+            assert_eq!(absorbed >> l & 1 != 0, taken, "{what}");
+            assert_eq!(bits(after.lane(l)), bits(one[0]), "{what}");
+        }
+    }
+
+    #[test]
+    fn absorb_on_lanes_is_the_scalar_absorb_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = sh_core::avx2::Avx2::detect()
+            .expect("this CPU has no AVX2: the AVX2 absorb cannot be compared");
+        let mut rng = SplitMix64::new(41);
+        for round in 0..40_000 {
+            absorb_matches::<8, _>(Portable, &mut rng, round);
+            #[cfg(target_arch = "x86_64")]
+            absorb_matches::<8, _>(avx2, &mut rng, round);
         }
     }
 
