@@ -1,9 +1,9 @@
 //! Triangle meshes: OBJ input (tobj), validation, and procedural shapes for tests.
 
-use std::collections::HashMap;
 use std::path::Path;
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::FitError;
 
@@ -141,32 +141,49 @@ impl Mesh {
         if self.triangles.is_empty() {
             return Err("no triangles (after dropping degenerate ones)".into());
         }
-        // Weld by position so that duplicated seam vertices count as one for topology.
-        let mut weld: HashMap<[u64; 3], u32> = HashMap::new();
-        let ids: Vec<u32> = self
-            .positions
-            .iter()
-            .map(|p| {
-                let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
-                let next = weld.len() as u32;
-                *weld.entry(key).or_insert(next)
+        // Weld by position so that duplicated seam vertices count as one for topology: sort
+        // the vertices by their coordinates' bits and number the distinct ones. Sorts, not
+        // hash maps: a 1M-vertex mesh took 1.6 s to validate through hash maps.
+        let key = |i: u32| {
+            let p = positions[i as usize];
+            [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+        };
+        let mut by_position: Vec<u32> = (0..positions.len() as u32).collect();
+        by_position.par_sort_unstable_by_key(|&i| key(i));
+        let mut ids = vec![0u32; positions.len()];
+        let mut distinct = 0u64;
+        for (k, &i) in by_position.iter().enumerate() {
+            if k > 0 && key(i) != key(by_position[k - 1]) {
+                distinct += 1;
+            }
+            ids[i as usize] = distinct as u32;
+        }
+        // Every directed edge as (lower id, higher id, whether it runs from the lower): packed
+        // into one word so that a sort brings the uses of an edge together.
+        if distinct >= 1 << 31 {
+            return Err(format!(
+                "{} distinct vertices: more than 2^31",
+                distinct + 1
+            ));
+        }
+        let mut edges: Vec<u64> = self
+            .triangles
+            .par_iter()
+            .flat_map_iter(|t| {
+                let ids = &ids;
+                (0..3).map(move |k| {
+                    let (a, b) = (
+                        ids[t[k] as usize] as u64,
+                        ids[t[(k + 1) % 3] as usize] as u64,
+                    );
+                    a.min(b) << 32 | a.max(b) << 1 | u64::from(a < b)
+                })
             })
             .collect();
-        // Directed edge counts per undirected edge.
-        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (ids[t[k] as usize], ids[t[(k + 1) % 3] as usize]);
-                let entry = edges.entry((a.min(b), a.max(b))).or_default();
-                if a < b {
-                    entry.0 += 1;
-                } else {
-                    entry.1 += 1;
-                }
-            }
-        }
-        for &(forward, backward) in edges.values() {
-            match forward + backward {
+        edges.par_sort_unstable();
+        for uses in edges.chunk_by(|x, y| x >> 1 == y >> 1) {
+            let forward = uses.iter().filter(|&&e| e & 1 == 1).count();
+            match uses.len() {
                 1 => report.boundary_edges += 1,
                 2 if forward != 1 => report.inconsistent_edges += 1,
                 2 => {}
