@@ -60,6 +60,41 @@ fn bad_meshes_are_reported_or_rejected() {
     );
 }
 
+/// Each kind of edge problem counted exactly: a closed box, a grid's rim, a flipped
+/// triangle's three edges, a fin on an edge (one edge of three uses, two open ones), and a
+/// seam vertex duplicated (welded back: still closed).
+#[test]
+fn validation_counts_each_edge_exactly() {
+    use sphere_fit::MeshReport;
+    let report = |mesh: Mesh| mesh.validate().unwrap().1;
+    let closed = Mesh::cuboid(DVec3::new(1.0, 2.0, 3.0));
+    assert_eq!(report(closed.clone()), MeshReport::default());
+    let grid = Mesh::grid_plane(1.0, 1.0, 6, 5);
+    assert_eq!(report(grid).boundary_edges, 2 * (6 + 5));
+    let mut flipped = closed.clone();
+    flipped.triangles[4].swap(0, 1);
+    let flipped = report(flipped);
+    assert_eq!((flipped.inconsistent_edges, flipped.boundary_edges), (3, 0));
+    let mut fin = closed.clone();
+    let [a, b, _] = fin.triangles[0];
+    fin.positions.push(DVec3::new(5.0, 5.0, 5.0));
+    fin.triangles.push([a, b, fin.positions.len() as u32 - 1]);
+    let fin = report(fin);
+    assert_eq!(
+        (fin.non_manifold_edges, fin.boundary_edges),
+        (1, 2),
+        "{fin:?}"
+    );
+    let mut seam = closed;
+    seam.positions.push(seam.positions[0]);
+    for t in seam.triangles.iter_mut().take(3) {
+        for i in t.iter_mut().filter(|i| **i == 0) {
+            *i = 8;
+        }
+    }
+    assert_eq!(report(seam), MeshReport::default());
+}
+
 #[test]
 fn winding_numbers_and_distances() {
     let (mesh, _) = Mesh::uv_sphere(DVec3::ZERO, 1.0, 24, 48)
