@@ -125,8 +125,8 @@ fn cos_separation<const N: usize, M: LaneMath<N>>(
 /// updated (the others keep theirs). Every test and every value in `absorb`'s operations,
 /// in its order, with its branches as masks (a NaN takes the branch it takes there), so each
 /// lane comes out bit for bit as the scalar function's. On the crowd a third of the offered
-/// caps merge into a listed one; lane by lane through the scalar function, those merges were
-/// the largest part of the overlap list's time.
+/// caps merge into a listed one; lane by lane through the scalar function those merges took
+/// a fifth to a quarter of the accumulate kernel's time (measured against this function).
 #[inline(always)]
 fn absorb_lanes<const N: usize, M: LaneMath<N>>(
     m: M,
@@ -276,7 +276,8 @@ impl<const N: usize> ReceiverLists<N> {
         lanes: u64,
         code: f32,
     ) -> u64 {
-        self.offer_near(m, caps, lanes, code, &mut ALL_SLOTS_NEAR.clone())
+        let mut all = ALL_SLOTS_NEAR;
+        self.offer_near(m, caps, lanes, code, &mut all)
     }
 
     /// [`ReceiverLists::offer`] that tests lane `l` only against the slots that `near`
