@@ -15,6 +15,8 @@ mod plot;
 mod render_cmd;
 mod report_exp;
 mod report_fit;
+#[cfg(feature = "cpu")]
+mod report_isa;
 mod report_remedies;
 mod scene_input;
 mod sh_cmd;
@@ -73,6 +75,11 @@ enum ReportCommand {
     Exp(report_exp::ExpReportArgs),
     /// Sphere fitting: volume and surface coverage per method and sphere count on thin shapes.
     Fit(report_fit::FitReportArgs),
+    /// The CPU backend's instruction sets side by side on one scene: each stage's time per
+    /// set, the sets rendering the same frame in turn in one process, and their frames
+    /// compared.
+    #[cfg(feature = "cpu")]
+    Isa(report_isa::IsaReportArgs),
 }
 
 /// An error caused by the user's input: reported with exit code 2.
@@ -127,6 +134,10 @@ fn main() {
         Command::Report {
             command: ReportCommand::Fit(args),
         } => report_fit::run(args),
+        #[cfg(feature = "cpu")]
+        Command::Report {
+            command: ReportCommand::Isa(args),
+        } => report_isa::run(args),
     };
     if let Err(error) = result {
         eprintln!("prt: error: {error:#}");

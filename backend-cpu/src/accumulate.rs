@@ -12,16 +12,17 @@
 //!   to f32 rounding.
 //!
 //! The lanes path is written once over [`LaneMath`] and compiled per instruction set by
-//! `#[target_feature]` wrappers; the backend picks one when it is made
+//! `#[target_feature]` wrappers (`lanes_builds!`); the backend picks one when it is made
 //! ([`crate::CpuBackend::with_isa`], by default [`Isa::active`]; `PRT_CPU_ISA=scalar` forces
 //! the reference). On AVX2 every lane operation is one instruction on an AVX register
-//! ([`Avx2`]): the same body on [`Lanes`] loops compiled to 128-bit halves with shuffles and
-//! spills (1M-receiver plane, order 4: 132 against 67 ms per frame).
+//! ([`sh_core::avx2::Avx2`]): the same body on [`Lanes`] loops compiled to 128-bit halves
+//! with shuffles and spills (1M-receiver plane, order 4: 132 against 67 ms per frame). With
+//! AVX-512 the same instructions in EVEX encodings have 32 registers to keep the group's
+//! state in ([`Isa::Avx512`]: the crowd's accumulate 6% faster, the plane's within the
+//! noise).
 
 use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW};
 use rayon::prelude::*;
-#[cfg(target_arch = "x86_64")]
-use sh_core::avx2::Avx2;
 use sh_core::lanes::{Isa, LaneMath};
 use sh_core::num_coeffs;
 use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists, ALL_SLOTS_NEAR};
@@ -519,19 +520,15 @@ fn receivers_scalar(
     }
 }
 
-/// [`receivers_lanes`] compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn receivers_avx2(
-    inputs: &Inputs<'_>,
-    order: usize,
-    first: usize,
-    out: &mut [f32],
-    stats: &mut [u32],
-) {
-    // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
-    let avx2 = unsafe { Avx2::new_unchecked() };
-    receivers_lanes(avx2, inputs, order, first, out, stats)
+lanes_builds! {
+    /// [`receivers_lanes`] on the instruction set `isa`.
+    unsafe fn receivers_on(
+        inputs: &Inputs<'_>,
+        order: usize,
+        first: usize,
+        out: &mut [f32],
+        stats: &mut [u32],
+    ) => receivers_lanes
 }
 
 /// Receivers per parallel task (one call into the instruction-set wrapper per run).
@@ -571,8 +568,10 @@ pub(crate) fn accumulate_log(
             let first = run * RUN;
             match isa {
                 #[cfg(target_arch = "x86_64")]
-                // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
-                Isa::Avx2 => unsafe { receivers_avx2(&inputs, order, first, out, stat) },
+                // SAFETY: `isa.assert_available()` passed, and `isa` has lanes.
+                isa if isa.has_lanes() => unsafe {
+                    receivers_on(isa, &inputs, order, first, out, stat)
+                },
                 _ => receivers_scalar(&inputs, order, first, out, stat),
             }
         });
@@ -696,7 +695,8 @@ mod tests {
     /// rounding, at every order, every overlap mode, with and without the horizon.
     #[test]
     fn the_lanes_path_counts_as_the_scalar_path_and_sums_to_rounding() {
-        if !Isa::Avx2.available() {
+        let lanes: Vec<Isa> = Isa::available_lanes().collect();
+        if lanes.is_empty() {
             panic!("this CPU has no AVX2: the lanes path cannot be compared");
         }
         let mut rng = SplitMix64::new(0xACC);
@@ -736,15 +736,18 @@ mod tests {
                 (log, stats)
             };
             let (want, want_stats) = run(Isa::Scalar);
-            let (got, got_stats) = run(Isa::Avx2);
-            assert_eq!(got_stats, want_stats, "round {round}: pair counts");
-            for (i, (g, w)) in got.chunks(n).zip(want.chunks(n)).enumerate() {
-                let size = w.iter().map(|v| v.abs()).fold(1.0f32, f32::max);
-                for (a, b) in g.iter().zip(w) {
-                    assert!(
-                        (a - b).abs() <= 2e-5 * size,
-                        "round {round}, receiver {i}: {a} against {b}"
-                    );
+            for &isa in &lanes {
+                let (got, got_stats) = run(isa);
+                let name = isa.name();
+                assert_eq!(got_stats, want_stats, "{name}, round {round}: pair counts");
+                for (i, (g, w)) in got.chunks(n).zip(want.chunks(n)).enumerate() {
+                    let size = w.iter().map(|v| v.abs()).fold(1.0f32, f32::max);
+                    for (a, b) in g.iter().zip(w) {
+                        assert!(
+                            (a - b).abs() <= 2e-5 * size,
+                            "{name}, round {round}, receiver {i}: {a} against {b}"
+                        );
+                    }
                 }
             }
         }

@@ -8,8 +8,6 @@
 //!   (the orders with generated products); the accurate exp and orders 7, 8 stay scalar.
 
 use rayon::prelude::*;
-#[cfg(target_arch = "x86_64")]
-use sh_core::avx2::Avx2;
 use sh_core::lanes::{Isa, LaneMath, Lanes};
 use sh_core::num_coeffs;
 use sh_exp::lanes::exp_lanes;
@@ -48,12 +46,15 @@ fn run_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
     }
 }
 
-/// A run of receivers on the lanes path, compiled for AVX2 and FMA (orders 2..=6).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_avx2(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
-    // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
-    let m = unsafe { Avx2::new_unchecked() };
+/// A run of receivers on the lanes path (orders 2..=6).
+#[inline(always)]
+fn run_lanes_of<M: LaneMath<8>>(
+    m: M,
+    order: usize,
+    method: ExpMethod,
+    log: &[f32],
+    out: &mut [f32],
+) {
     let table = &f32::tables(order).ol;
     match order {
         2 => run_lanes::<8, 4, _>(m, order, method, table, log, out),
@@ -65,17 +66,22 @@ fn run_avx2(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
     }
 }
 
+lanes_builds! {
+    /// [`run_lanes_of`] on the instruction set `isa`.
+    unsafe fn run_on(order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) => run_lanes_of
+}
+
 /// The kernel over every receiver, on `isa` (one this CPU has).
 pub(crate) fn exp_all(isa: Isa, order: usize, method: ExpMethod, log: &[f32], out: &mut [f32]) {
     isa.assert_available();
     let n = num_coeffs(order);
-    let lanes = isa == Isa::Avx2 && method != ExpMethod::Accurate && (2..=6).contains(&order);
+    let lanes = isa.has_lanes() && method != ExpMethod::Accurate && (2..=6).contains(&order);
     out.par_chunks_mut(n * RUN)
         .zip(log.par_chunks(n * RUN))
         .for_each(|(v, f)| match lanes {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
-            true => unsafe { run_avx2(order, method, f, v) },
+            // SAFETY: `isa.assert_available()` passed, and `isa` has lanes.
+            true => unsafe { run_on(isa, order, method, f, v) },
             _ => {
                 for (v, f) in v.chunks_exact_mut(n).zip(f.chunks_exact(n)) {
                     exp(order, f, method, v);

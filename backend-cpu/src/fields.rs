@@ -12,8 +12,6 @@
 
 use kernel_contract::kernels::FLAG_RECEIVER;
 use rayon::prelude::*;
-#[cfg(target_arch = "x86_64")]
-use sh_core::avx2::Avx2;
 use sh_core::lanes::{Isa, LaneMath};
 use sh_core::rotation::block_offset;
 use sh_core::{num_coeffs, product};
@@ -76,9 +74,9 @@ pub(crate) fn multiply_fields(
                 let full = stats.len() == 2 * LANES;
                 match isa {
                     #[cfg(target_arch = "x86_64")]
-                    // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
-                    Isa::Avx2 if full && (2..=6).contains(&order) => unsafe {
-                        group_avx2(&inputs, first, out, stats)
+                    // SAFETY: `isa.assert_available()` passed, and `isa` has lanes.
+                    isa if isa.has_lanes() && full && (2..=6).contains(&order) => unsafe {
+                        group_on(isa, &inputs, first, out, stats)
                     },
                     _ => {
                         for (k, (v, stat)) in out
@@ -122,20 +120,28 @@ fn receiver_scalar(inputs: &Inputs<'_>, i: usize, v: &mut [f32], stat: &mut [u32
     }
 }
 
-/// [`group_lanes`] compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn group_avx2(inputs: &Inputs<'_>, first: usize, out: &mut [f32], stats: &mut [u32]) {
-    // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
-    let avx2 = unsafe { Avx2::new_unchecked() };
+/// [`group_lanes`] at the order of `inputs` (2..=6).
+#[inline(always)]
+fn group_lanes_of<M: LaneMath<LANES>>(
+    m: M,
+    inputs: &Inputs<'_>,
+    first: usize,
+    out: &mut [f32],
+    stats: &mut [u32],
+) {
     match inputs.order {
-        2 => group_lanes::<2, 4, _>(avx2, inputs, first, out, stats),
-        3 => group_lanes::<3, 9, _>(avx2, inputs, first, out, stats),
-        4 => group_lanes::<4, 16, _>(avx2, inputs, first, out, stats),
-        5 => group_lanes::<5, 25, _>(avx2, inputs, first, out, stats),
-        6 => group_lanes::<6, 36, _>(avx2, inputs, first, out, stats),
+        2 => group_lanes::<2, 4, _>(m, inputs, first, out, stats),
+        3 => group_lanes::<3, 9, _>(m, inputs, first, out, stats),
+        4 => group_lanes::<4, 16, _>(m, inputs, first, out, stats),
+        5 => group_lanes::<5, 25, _>(m, inputs, first, out, stats),
+        6 => group_lanes::<6, 36, _>(m, inputs, first, out, stats),
         _ => unreachable!("the lanes path runs orders 2..=6"),
     }
+}
+
+lanes_builds! {
+    /// [`group_lanes_of`] on the instruction set `isa`.
+    unsafe fn group_on(inputs: &Inputs<'_>, first: usize, out: &mut [f32], stats: &mut [u32]) => group_lanes_of
 }
 
 /// Receivers `first..first + 8` (see the module docs).

@@ -10,8 +10,6 @@
 
 use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
 use rayon::prelude::*;
-#[cfg(target_arch = "x86_64")]
-use sh_core::avx2::Avx2;
 use sh_core::lanes::{Isa, LaneMath, Lanes};
 use sh_core::zonal::{clamped_cosine, rotate_zonal_to, ZONAL_TO_FULL};
 use sh_core::{num_coeffs, product};
@@ -47,9 +45,9 @@ pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped
             let full = was_clamped.len() == LANES;
             match isa {
                 #[cfg(target_arch = "x86_64")]
-                // SAFETY: `isa.assert_available()` passed: this CPU has AVX2 and FMA.
-                Isa::Avx2 if full && (2..=6).contains(&inputs.order) => unsafe {
-                    group_avx2(inputs, &zonal, first, rgb, was_clamped)
+                // SAFETY: `isa.assert_available()` passed, and `isa` has lanes.
+                isa if isa.has_lanes() && full && (2..=6).contains(&inputs.order) => unsafe {
+                    group_on(isa, inputs, &zonal, first, rgb, was_clamped)
                 },
                 _ => {
                     for (k, (rgb, c)) in rgb.chunks_exact_mut(4).zip(was_clamped).enumerate() {
@@ -135,26 +133,35 @@ fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], was_clamped: u32) -
     was_clamped
 }
 
-/// Eight vertices on the lanes path, compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn group_avx2(
+/// Eight vertices on the lanes path (orders 2..=6).
+#[inline(always)]
+fn group_lanes_of<M: LaneMath<LANES>>(
+    m: M,
     inputs: &ShadeInputs<'_>,
     zonal: &[f32],
     first: usize,
     rgb: &mut [f32],
     clamped: &mut [u32],
 ) {
-    // SAFETY: this function is compiled for AVX2 and FMA and only called where they exist.
-    let avx2 = unsafe { Avx2::new_unchecked() };
     match inputs.order {
-        2 => group_lanes::<LANES, 4, _>(avx2, inputs, zonal, first, rgb, clamped),
-        3 => group_lanes::<LANES, 9, _>(avx2, inputs, zonal, first, rgb, clamped),
-        4 => group_lanes::<LANES, 16, _>(avx2, inputs, zonal, first, rgb, clamped),
-        5 => group_lanes::<LANES, 25, _>(avx2, inputs, zonal, first, rgb, clamped),
-        6 => group_lanes::<LANES, 36, _>(avx2, inputs, zonal, first, rgb, clamped),
+        2 => group_lanes::<LANES, 4, _>(m, inputs, zonal, first, rgb, clamped),
+        3 => group_lanes::<LANES, 9, _>(m, inputs, zonal, first, rgb, clamped),
+        4 => group_lanes::<LANES, 16, _>(m, inputs, zonal, first, rgb, clamped),
+        5 => group_lanes::<LANES, 25, _>(m, inputs, zonal, first, rgb, clamped),
+        6 => group_lanes::<LANES, 36, _>(m, inputs, zonal, first, rgb, clamped),
         _ => unreachable!("the lanes path runs orders 2..=6"),
     }
+}
+
+lanes_builds! {
+    /// [`group_lanes_of`] on the instruction set `isa`.
+    unsafe fn group_on(
+        inputs: &ShadeInputs<'_>,
+        zonal: &[f32],
+        first: usize,
+        rgb: &mut [f32],
+        clamped: &mut [u32],
+    ) => group_lanes_of
 }
 
 /// `N` vertices from `first`: the scalar path's operations, lane by lane, in registers
@@ -366,23 +373,26 @@ mod tests {
     #[test]
     fn the_lanes_clamp_is_the_scalar_clamp_bit_for_bit() {
         clamp_lanes_is_clamp_channel(sh_core::lanes::Portable);
-        let avx2 =
-            Avx2::detect().expect("this CPU has no AVX2: the lanes clamp cannot be compared");
+        let avx2 = sh_core::avx2::Avx2::detect()
+            .expect("this CPU has no AVX2: the lanes clamp cannot be compared");
         clamp_lanes_is_clamp_channel(avx2);
     }
 
     #[test]
     fn the_lanes_path_shades_as_the_scalar_path_bit_for_bit() {
-        let best = Isa::detected();
-        if best == Isa::Scalar {
+        let lanes: Vec<Isa> = Isa::available_lanes().collect();
+        if lanes.is_empty() {
             panic!("this CPU has no AVX2: the lanes path cannot be compared");
         }
         for order in 2..=8 {
             for local in [false, true] {
                 let (a, ca) = run(Isa::Scalar, order, 203, local);
-                let (b, cb) = run(best, order, 203, local);
-                assert_eq!(a, b, "order {order}, local lights {local}");
-                assert_eq!(ca, cb, "order {order}, local lights {local}");
+                for &isa in &lanes {
+                    let name = isa.name();
+                    let (b, cb) = run(isa, order, 203, local);
+                    assert_eq!(a, b, "{name}, order {order}, local lights {local}");
+                    assert_eq!(ca, cb, "{name}, order {order}, local lights {local}");
+                }
                 assert!(ca.contains(&1) && ca.contains(&0));
             }
         }

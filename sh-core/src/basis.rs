@@ -111,9 +111,10 @@ pub fn eval_batch<T: Real>(order: usize, dirs: &[[T; 3]], out: &mut [T]) {
 }
 
 /// [`eval_batch`] for `f32` on the instruction set `isa` ([`Isa::active`] for the best this
-/// CPU has): with [`Isa::Avx2`], 8 directions at a time through the same generated code in
-/// AVX registers ([`crate::avx2`]), then written out as rows. The values are bit for bit those
-/// of [`eval_batch`] (the lanes do not fuse multiplies and adds). `isa` must be [`Isa::available`].
+/// CPU has): with [`Isa::Avx2`] (and [`Isa::Avx512`], which runs the same AVX2 build), 8
+/// directions at a time through the same generated code in AVX registers ([`crate::avx2`]),
+/// then written out as rows. The values are bit for bit those of [`eval_batch`] (the lanes do
+/// not fuse multiplies and adds). `isa` must be [`Isa::available`].
 pub fn eval_batch_f32(isa: Isa, order: usize, dirs: &[[f32; 3]], out: &mut [f32]) {
     assert!(
         isa.available(),
@@ -127,7 +128,7 @@ pub fn eval_batch_f32(isa: Isa, order: usize, dirs: &[[f32; 3]], out: &mut [f32]
             match (isa, order) {
                 $(
                     #[cfg(target_arch = "x86_64")]
-                    (Isa::Avx2, $order) => {
+                    (Isa::Avx2 | Isa::Avx512, $order) => {
                         // SAFETY: AVX2 and FMA are available (asserted above).
                         unsafe { crate::avx2::eval_rows::<$n>(dirs, out) }
                     }

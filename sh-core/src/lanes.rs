@@ -506,21 +506,31 @@ impl<const N: usize> Mask<N> {
 pub enum Isa {
     /// The target's baseline (SSE2 on x86-64), no lanes: the reference path.
     Scalar,
-    /// x86-64 AVX2 with FMA (x86-64-v3), lanes of 8. (An AVX-512 build of the same code
-    /// measured slower on this project's 2-core AVX-512 VM, 437 against 266 ms for the
-    /// accumulate stage of the 1M-receiver series, so it is not offered.)
+    /// x86-64 AVX2 with FMA (x86-64-v3), lanes of 8 in 256-bit registers.
     Avx2,
+    /// The same lanes of 8 compiled with AVX-512 F, VL, BW and DQ enabled as well (the
+    /// x86-64-v4 set): every lane operation keeps its 256-bit width, but the EVEX encodings
+    /// give 32 vector registers instead of 16 and compares into mask registers, so the long
+    /// kernels spill less. Measured on this project's 2-core AVX-512 VM by `prt report isa`
+    /// (both builds in one process, rendering in turn; medians of 30 rounds against AVX2):
+    /// exp 0.86-0.89x and shade 0.89-0.91x on the 1M-receiver plane, accumulate 0.96-1.04x;
+    /// on the 20-robot crowd accumulate 0.94x, exp 0.67x, shade 0.84x, the frame 0.94x.
+    /// Lanes of 16 in 512-bit registers are not offered: a build of the same code over
+    /// 16-lane arrays measured slower (437 against 266 ms for that kernel, an older version).
+    /// Kernels without an AVX-512 build of their own run their AVX2 build here.
+    Avx512,
 }
 
 impl Isa {
     /// Every instruction set, weakest first.
-    pub const ALL: [Isa; 2] = [Isa::Scalar, Isa::Avx2];
+    pub const ALL: [Isa; 3] = [Isa::Scalar, Isa::Avx2, Isa::Avx512];
 
     /// The name `PRT_CPU_ISA` takes and reports print.
     pub fn name(self) -> &'static str {
         match self {
             Isa::Scalar => "scalar",
             Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
         }
     }
 
@@ -530,9 +540,31 @@ impl Isa {
             Isa::Scalar => true,
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2 => is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => {
+                Isa::Avx2.available()
+                    && is_x86_feature_detected!("avx512f")
+                    && is_x86_feature_detected!("avx512vl")
+                    && is_x86_feature_detected!("avx512bw")
+                    && is_x86_feature_detected!("avx512dq")
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
+    }
+
+    /// Whether `self` runs the lanes paths (every set but [`Isa::Scalar`]; each of them has
+    /// AVX2 and FMA, so [`crate::avx2::Avx2`]'s operations run on all).
+    pub fn has_lanes(self) -> bool {
+        self != Isa::Scalar
+    }
+
+    /// The sets with lanes this CPU has, weakest first (the tests hold each to the scalar
+    /// path).
+    pub fn available_lanes() -> impl Iterator<Item = Isa> {
+        Isa::ALL
+            .into_iter()
+            .filter(|isa| isa.has_lanes() && isa.available())
     }
 
     /// Panics unless this CPU can run code compiled for `self`: the check a kernel makes
@@ -555,7 +587,7 @@ impl Isa {
     }
 
     /// The instruction set the kernels run: [`Isa::detected`], or the one the environment
-    /// variable `PRT_CPU_ISA` (`scalar`, `avx2`) names when this CPU has it
+    /// variable `PRT_CPU_ISA` (`scalar`, `avx2`, `avx512`) names when this CPU has it
     /// (benchmarks and tests compare the paths that way). Decided once per process.
     pub fn active() -> Isa {
         static ACTIVE: OnceLock<Isa> = OnceLock::new();

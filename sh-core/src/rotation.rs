@@ -231,8 +231,9 @@ pub fn rotate_once<T: Real>(order: usize, m: [[T; 3]; 3], f: &[T], out: &mut [T]
 }
 
 /// [`rotate_once`] of many vectors, each by its own rotation: row `i` of `out` (`num_coeffs
-/// (order)` values) is row `i` of `f` rotated by `mats[i]`. With [`Isa::Avx2`] 8 rotations
-/// run at once, one per AVX lane (their rows transposed in registers), the rest one by one;
+/// (order)` values) is row `i` of `f` rotated by `mats[i]`. With [`Isa::Avx2`] (and
+/// [`Isa::Avx512`], which runs the same AVX2 build) 8 rotations run at once, one per AVX lane
+/// (their rows transposed in registers), the rest one by one;
 /// every row is bit for bit [`rotate_once`]'s (the lanes run the same operations, unfused).
 ///
 /// # Panics
@@ -240,6 +241,7 @@ pub fn rotate_once<T: Real>(order: usize, m: [[T; 3]; 3], f: &[T], out: &mut [T]
 /// `f` and `out` are not `mats.len()` rows.
 ///
 /// [`Isa::Avx2`]: crate::lanes::Isa::Avx2
+/// [`Isa::Avx512`]: crate::lanes::Isa::Avx512
 pub fn rotate_once_batch_f32(
     isa: crate::lanes::Isa,
     order: usize,
@@ -269,7 +271,7 @@ pub fn rotate_once_batch_f32(
             match (isa, order) {
                 $(
                     #[cfg(target_arch = "x86_64")]
-                    (crate::lanes::Isa::Avx2, $order) => {
+                    (crate::lanes::Isa::Avx2 | crate::lanes::Isa::Avx512, $order) => {
                         // SAFETY: AVX2 and FMA are available (asserted above).
                         unsafe { crate::avx2::rotate_rows::<$order, $n>(mats, f, out) }
                     }

@@ -10,9 +10,14 @@ use sh_exp::SQRT_4PI;
 
 #[test]
 fn psf_frames_on_lanes_are_the_scalar_frames_bit_for_bit() {
-    let Some(lanes) = conformance::lanes_backend() else {
+    // Every lanes build this CPU has (AVX2, and AVX-512's encodings of the same lanes), not
+    // only the one the backend would pick.
+    if conformance::lanes_backend().is_none() {
         return;
-    };
+    }
+    let builds: Vec<backend_cpu::CpuBackend> = sh_core::lanes::Isa::available_lanes()
+        .map(backend_cpu::CpuBackend::with_isa)
+        .collect();
     let scalar = backend_cpu::CpuBackend::with_isa(sh_core::lanes::Isa::Scalar);
     // Three slabs turned about oblique axes (every entry of the band rotations in play)
     // whose fields overlap over the ground: receivers under two or three fields multiply
@@ -43,7 +48,6 @@ fn psf_frames_on_lanes_are_the_scalar_frames_bit_for_bit() {
             (bits(&visibility), bits(&radiance), visibility)
         };
         let (want_visibility, want_radiance, visibility) = frame(&scalar);
-        let (got_visibility, got_radiance, _) = frame(&lanes);
         // Not a vacuous comparison: the fields shadow part of the ground.
         let n = order * order;
         let shadowed = visibility
@@ -58,13 +62,17 @@ fn psf_frames_on_lanes_are_the_scalar_frames_bit_for_bit() {
             shadowed > 100,
             "order {order}: {shadowed} shadowed vertices"
         );
-        assert!(
-            got_visibility == want_visibility,
-            "order {order}: visibility differs from the scalar path"
-        );
-        assert!(
-            got_radiance == want_radiance,
-            "order {order}: radiance differs from the scalar path"
-        );
+        for lanes in &builds {
+            let isa = lanes.isa().name();
+            let (got_visibility, got_radiance, _) = frame(lanes);
+            assert!(
+                got_visibility == want_visibility,
+                "order {order}, {isa}: visibility differs from the scalar path"
+            );
+            assert!(
+                got_radiance == want_radiance,
+                "order {order}, {isa}: radiance differs from the scalar path"
+            );
+        }
     }
 }
