@@ -20,7 +20,7 @@
 use std::arch::x86_64::{
     __m256, __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_and_si256,
     _mm256_blend_ps, _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32,
-    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps,
+    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps, _mm256_loadu_ps,
     _mm256_maskload_ps, _mm256_maskstore_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps,
     _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps,
     _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps,
@@ -324,7 +324,10 @@ impl LaneMath<8> for Avx2 {
     /// By one unaligned load of the two rows per lane and in-register 8x8 transposes (per
     /// lane the two rows are `2 W` adjacent values); measured on the 1M-receiver plane at
     /// order 4, the 8 gathers of two [`LaneMath::gather_rows`] took a fifth of the
-    /// accumulate kernel's time.
+    /// accumulate kernel's time. Each load reads only the lane's own row pair (the last
+    /// block of a pair shorter than 8 values by a masked load of a constant count), so one
+    /// check of the rows covers every load: a bounds check and branch per lane and block
+    /// took a tenth of that kernel's samples.
     #[inline(always)]
     fn gather_row_pairs<const W: usize>(
         self,
@@ -347,19 +350,22 @@ impl LaneMath<8> for Avx2 {
             _mm256_storeu_si256(starts.as_mut_ptr().cast(), first);
         }
         for block in 0..(2 * W).div_ceil(8) {
+            // Values of the pair in this block (a constant: `W` is).
+            let wanted = (2 * W - 8 * block).min(8);
             let mut loaded = [self.splat(0.0); 8];
             for (load, &start) in loaded.iter_mut().zip(&starts) {
-                // In bounds: every row and the next are inside `values` (checked above).
-                let at = start as usize + 8 * block;
-                let available = values.len() - at;
-                *load = if available >= 8 {
-                    F32x8(V8::load(Lanes(values[at..at + 8].try_into().unwrap())).0)
-                } else {
-                    let tail = &values[at..];
-                    // SAFETY: the mask enables the `available` lanes `tail` holds; see
-                    // `splat`.
-                    F32x8(unsafe { _mm256_maskload_ps(tail.as_ptr(), first_lanes(available)) })
-                };
+                // SAFETY: every lane's row `k` and `k + 1` lie inside `values` (asserted
+                // above, NaN failing), so its pair `start..start + 2 W` (`start = k W`) is in
+                // bounds, and this block reads `wanted` values of it from `start + 8 block`;
+                // the CPU has AVX2 (see `splat`).
+                *load = F32x8(unsafe {
+                    let at = values.as_ptr().add(start as usize + 8 * block);
+                    if wanted == 8 {
+                        _mm256_loadu_ps(at)
+                    } else {
+                        _mm256_maskload_ps(at, first_lanes(wanted))
+                    }
+                });
             }
             // SAFETY: see `splat`.
             let columns = unsafe { transpose8(loaded.map(|v| v.0)) };
