@@ -12,7 +12,7 @@ use runtime::{Backend, FramePipeline, ImageFile, PairStats};
 use scene::{Method, Scene};
 
 use crate::backends::with_backend;
-use crate::scene_input::{load_scene, SceneArgs};
+use crate::scene_input::{load_scene_with, SceneArgs, ShadowArgs};
 use crate::InputError;
 
 #[derive(Args)]
@@ -22,13 +22,8 @@ pub struct RenderArgs {
     /// Backend: one of those compiled in (cargo features).
     #[arg(long, default_value = "cpu", help = crate::backends::backend_help())]
     pub backend: String,
-    /// Every blocker by this method (default: each object as the scene file says): psf
-    /// keeps deforming blockers on SHEXP with the scene's exp method.
-    #[arg(long, value_enum)]
-    pub method: Option<Method>,
-    /// SH order (default: the scene's).
-    #[arg(long, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help() + "; default: the scene's")]
-    pub order: Option<usize>,
+    #[command(flatten)]
+    pub shadow: ShadowArgs,
     /// Render frames 0..N-1 (default: all of the scene's).
     #[arg(long, conflicts_with = "frame")]
     pub frames: Option<usize>,
@@ -138,17 +133,11 @@ fn blocker_methods(scene: &Scene) -> String {
 }
 
 pub fn run(args: RenderArgs) -> Result<()> {
-    let mut scene = load_scene(&args.scene)?;
+    let scene = load_scene_with(&args.scene, args.shadow.order, args.shadow.method)?;
     if let Some(budget) = args.error_budget {
         if !(budget.is_finite() && budget > 0.0) {
             return Err(InputError(format!("--error-budget {budget} must be positive")).into());
         }
-    }
-    if let Some(order) = args.order {
-        scene.order = order;
-    }
-    if let Some(method) = args.method {
-        scene.use_method(method);
     }
     let frames: Vec<usize> = match (args.frame, args.frames) {
         (Some(k), _) if k < scene.frames => vec![k],

@@ -12,22 +12,17 @@ use anyhow::{Context, Result};
 use clap::Args;
 use runtime::timing::{Stage, StageTimes};
 use runtime::{Backend, FramePipeline};
-use scene::Method;
 use sh_core::lanes::Isa;
 
-use crate::scene_input::{load_scene, SceneArgs};
+use crate::scene_input::{check_frame, load_scene_with, SceneArgs, ShadowArgs};
 use crate::InputError;
 
 #[derive(Args)]
 pub struct IsaReportArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Every blocker by this method (default: each object as the scene file says).
-    #[arg(long, value_enum)]
-    pub method: Option<Method>,
-    /// SH order (default: the scene's).
-    #[arg(long, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help() + "; default: the scene's")]
-    pub order: Option<usize>,
+    #[command(flatten)]
+    pub shadow: ShadowArgs,
     /// The frame rendered in every round.
     #[arg(long, default_value_t = 0)]
     pub frame: usize,
@@ -41,20 +36,8 @@ pub struct IsaReportArgs {
 }
 
 pub fn run(args: IsaReportArgs) -> Result<()> {
-    let mut scene = load_scene(&args.scene)?;
-    if let Some(order) = args.order {
-        scene.order = order;
-    }
-    if let Some(method) = args.method {
-        scene.use_method(method);
-    }
-    if args.frame >= scene.frames {
-        return Err(InputError(format!(
-            "--frame {}: the scene has frames 0..{}",
-            args.frame, scene.frames
-        ))
-        .into());
-    }
+    let scene = load_scene_with(&args.scene, args.shadow.order, args.shadow.method)?;
+    check_frame(&scene, args.frame)?;
     if !(1..=10_000).contains(&args.rounds) {
         return Err(InputError("--rounds must be in 1..=10000".into()).into());
     }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use scene::{Overlap, Scene};
+use scene::{Method, Overlap, Scene};
 
 use crate::InputError;
 
@@ -44,4 +44,44 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
         }
     }
     Ok(scene)
+}
+
+/// The `--method` and `--order` overrides of `render` and `report isa`.
+#[derive(Args)]
+pub struct ShadowArgs {
+    /// Every blocker by this method (default: each object as the scene file says): psf
+    /// keeps deforming blockers on SHEXP with the scene's exp method.
+    #[arg(long, value_enum)]
+    pub method: Option<Method>,
+    /// SH order (default: the scene's).
+    #[arg(long, value_parser = crate::orders::shadow_order, help = crate::orders::shadow_help() + "; default: the scene's")]
+    pub order: Option<usize>,
+}
+
+/// [`load_scene`] with the command line's `--order` and `--method` applied.
+pub fn load_scene_with(
+    args: &SceneArgs,
+    order: Option<usize>,
+    method: Option<Method>,
+) -> Result<Scene> {
+    let mut scene = load_scene(args)?;
+    if let Some(order) = order {
+        scene.order = order;
+    }
+    if let Some(method) = method {
+        scene.use_method(method);
+    }
+    Ok(scene)
+}
+
+/// An input error unless `scene` has frame `frame` (`--frame`).
+pub fn check_frame(scene: &Scene, frame: usize) -> Result<()> {
+    if frame >= scene.frames {
+        return Err(InputError(format!(
+            "--frame {frame}: the scene has frames 0..{}",
+            scene.frames
+        ))
+        .into());
+    }
+    Ok(())
 }

@@ -9,7 +9,7 @@ use clap::Args;
 use scene::Method;
 use viewer::{Options, SourceKind, ViewerError};
 
-use crate::scene_input::{load_scene, SceneArgs};
+use crate::scene_input::{check_frame, load_scene_with, SceneArgs};
 use crate::InputError;
 
 #[derive(Args)]
@@ -55,20 +55,8 @@ pub struct ViewArgs {
 }
 
 pub fn run(args: ViewArgs) -> Result<()> {
-    let mut scene = load_scene(&args.scene)?;
-    if let Some(order) = args.order {
-        scene.order = order;
-    }
-    if let Some(method) = args.method {
-        scene.use_method(method);
-    }
-    if args.frame >= scene.frames {
-        return Err(InputError(format!(
-            "--frame {}: the scene has frames 0..{}",
-            args.frame, scene.frames
-        ))
-        .into());
-    }
+    let scene = load_scene_with(&args.scene, args.order, args.method)?;
+    check_frame(&scene, args.frame)?;
     if args.frames == Some(0) {
         return Err(InputError("--frames must be at least 1".into()).into());
     }
