@@ -515,8 +515,9 @@ pub enum Isa {
     /// (both builds in one process, rendering in turn; medians of 30 rounds against AVX2):
     /// exp 0.86-0.89x and shade 0.89-0.91x on the 1M-receiver plane, accumulate 0.96-1.04x;
     /// on the 20-robot crowd accumulate 0.94x, exp 0.67x, shade 0.84x, the frame 0.94x.
-    /// Lanes of 16 in 512-bit registers are not offered: a build of the same code over
-    /// 16-lane arrays measured slower (437 against 266 ms for that kernel, an older version).
+    /// Lanes of 16 in 512-bit registers have not been built (an early AVX-512 build, when
+    /// the kernels were element-wise loops over `Lanes` arrays, measured slower: 437 against
+    /// 266 ms for that kernel; this VM's Zen 4 cores run 512-bit operations in two halves).
     /// Kernels without an AVX-512 build of their own run their AVX2 build here.
     Avx512,
 }
