@@ -121,18 +121,13 @@ pub fn run(args: IsaReportArgs) -> Result<()> {
     let first = pipelines[0].vertices(&backends[0])?.radiance;
     for ((pipeline, backend), isa) in pipelines.iter().zip(&backends).zip(&sets).skip(1) {
         let radiance = pipeline.vertices(backend)?.radiance;
-        let differing = radiance
-            .iter()
-            .flatten()
-            .zip(first.iter().flatten())
-            .filter(|(a, b)| a.to_bits() != b.to_bits())
-            .count();
-        let largest = radiance
-            .iter()
-            .flatten()
-            .zip(first.iter().flatten())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f32, f32::max);
+        let (differing, largest) = radiance.iter().flatten().zip(first.iter().flatten()).fold(
+            (0usize, 0.0f32),
+            |(differing, largest), (a, b)| {
+                let differs = usize::from(a.to_bits() != b.to_bits());
+                (differing + differs, largest.max((a - b).abs()))
+            },
+        );
         println!(
             "radiance on {} against {}: {differing} of {} channels differ in their bits, largest difference {largest:.3e}",
             isa.name(),

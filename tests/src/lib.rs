@@ -129,24 +129,34 @@ pub fn gpu_backend<B, E: std::fmt::Display>(
 /// proves nothing).
 pub const ALLOW_NO_SIMD: &str = "PRT_ALLOW_NO_SIMD";
 
-/// The CPU backend on the best instruction set this CPU has, for the suite that holds its
-/// lanes paths to the scalar reference; a failure when that is the scalar path itself, unless
-/// `PRT_ALLOW_NO_SIMD=1` (then `None` and a notice on stderr).
-pub fn lanes_backend() -> Option<backend_cpu::CpuBackend> {
-    let isa = sh_core::lanes::Isa::detected();
-    if isa != sh_core::lanes::Isa::Scalar {
-        return Some(backend_cpu::CpuBackend::with_isa(isa));
+/// The CPU backend on every lanes build this CPU has (AVX2, and AVX-512's encodings of the
+/// same lanes), weakest first, for the tests that hold each build to the scalar reference; a
+/// failure when there is none, unless `PRT_ALLOW_NO_SIMD=1` (then empty and a notice on
+/// stderr).
+pub fn lanes_backends() -> Vec<backend_cpu::CpuBackend> {
+    let builds: Vec<backend_cpu::CpuBackend> = sh_core::lanes::Isa::available_lanes()
+        .map(backend_cpu::CpuBackend::with_isa)
+        .collect();
+    if !builds.is_empty() {
+        return builds;
     }
     if std::env::var(ALLOW_NO_SIMD).is_ok_and(|v| v == "1") {
         eprintln!(
             "\n!!!!!!!! CPU lanes paths NOT TESTED: this CPU has no AVX2; {ALLOW_NO_SIMD}=1 \
              allowed it. !!!!!!!!\n"
         );
-        return None;
+        return builds;
     }
     panic!(
         "this CPU has no AVX2: the lanes paths cannot run (set {ALLOW_NO_SIMD}=1 to skip loudly)"
     )
+}
+
+/// The CPU backend on the best lanes build this CPU has ([`lanes_backends`]' last), for the
+/// suite that holds its lanes paths to the scalar reference; `None` where
+/// [`lanes_backends`] allows none.
+pub fn lanes_backend() -> Option<backend_cpu::CpuBackend> {
+    lanes_backends().pop()
 }
 
 pub use cross::*;

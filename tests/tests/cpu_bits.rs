@@ -10,14 +10,11 @@ use sh_exp::SQRT_4PI;
 
 #[test]
 fn psf_frames_on_lanes_are_the_scalar_frames_bit_for_bit() {
-    // Every lanes build this CPU has (AVX2, and AVX-512's encodings of the same lanes), not
-    // only the one the backend would pick.
-    if conformance::lanes_backend().is_none() {
+    // Every lanes build this CPU has, not only the one the backend would pick.
+    let builds = conformance::lanes_backends();
+    if builds.is_empty() {
         return;
     }
-    let builds: Vec<backend_cpu::CpuBackend> = sh_core::lanes::Isa::available_lanes()
-        .map(backend_cpu::CpuBackend::with_isa)
-        .collect();
     let scalar = backend_cpu::CpuBackend::with_isa(sh_core::lanes::Isa::Scalar);
     // Three slabs turned about oblique axes (every entry of the band rotations in play)
     // whose fields overlap over the ground: receivers under two or three fields multiply
