@@ -9,7 +9,7 @@ use kernel_contract::{
 };
 
 use crate::kernels::{self, Bound};
-use crate::raster::{draw, Frame, Vertices};
+use crate::raster::{render, Frame, Vertices};
 
 /// The CPU backend (rayon's global thread pool).
 #[derive(Debug)]
@@ -189,29 +189,17 @@ impl Backend for CpuBackend {
             });
         }
         let mut kept = self.frame.lock().expect("frame lock");
-        let frame = match kept.as_mut() {
-            Some(frame) => {
-                frame.reset(
-                    pass.width as usize,
-                    pass.height as usize,
-                    pass.samples as usize,
-                    pass.clear,
-                );
-                frame
-            }
-            None => kept.insert(Frame::new(
-                pass.width as usize,
-                pass.height as usize,
-                pass.samples as usize,
-                pass.clear,
-            )),
-        };
+        let frame = kept.get_or_insert_with(|| Frame::new(0, 0, 1, pass.clear));
         let vertices = Vertices::Transformed {
             positions,
             view_projection: &pass.view_projection,
         };
-        draw(frame, vertices, colors, indices);
-        let (color, coverage) = frame.resolve();
+        let size = (
+            pass.width as usize,
+            pass.height as usize,
+            pass.samples as usize,
+        );
+        let (color, coverage) = render(frame, size, pass.clear, vertices, colors, indices);
         Ok(Image {
             width: frame.width,
             height: frame.height,

@@ -60,50 +60,45 @@ impl Frame {
         }
     }
 
-    /// Clears the frame for a pass of this size, reusing its memory; in parallel, as a 640 x
-    /// 360 frame at 4 samples is 16 MB to write (measured: the default scene's raster pass
-    /// 11.1 -> 8.1 ms on 2 threads).
-    pub fn reset(&mut self, width: usize, height: usize, samples: usize, clear: [f32; 3]) {
-        let n = width * height * samples;
-        (self.width, self.height, self.samples) = (width, height, samples);
-        self.color.resize(n, clear);
-        self.depth.resize(n, 1.0);
-        self.covered.resize(n, false);
-        const CHUNK: usize = 1 << 14;
-        self.color
-            .par_chunks_mut(CHUNK)
-            .zip(self.depth.par_chunks_mut(CHUNK))
-            .zip(self.covered.par_chunks_mut(CHUNK))
-            .for_each(|((color, depth), covered)| {
-                color.fill(clear);
-                depth.fill(1.0);
-                covered.fill(false);
-            });
-    }
-
     /// Per pixel, the mean colour of its samples and the fraction covered.
     pub fn resolve(&self) -> (Vec<[f32; 3]>, Vec<f32>) {
-        let s = self.samples;
-        let scale = 1.0 / s as f32;
-        let color = self
-            .color
-            .par_chunks_exact(s)
-            .map(|samples| {
-                let mut sum = [0.0f32; 3];
-                for c in samples {
-                    for k in 0..3 {
-                        sum[k] += c[k];
-                    }
-                }
-                sum.map(|v| v * scale)
-            })
-            .collect();
-        let coverage = self
-            .covered
-            .par_chunks_exact(s)
-            .map(|c| c.iter().filter(|x| **x).count() as f32 * scale)
-            .collect();
+        let pixels = self.width * self.height;
+        let (mut color, mut coverage) = (vec![[0.0; 3]; pixels], vec![0.0; pixels]);
+        let chunk = 1 << 12;
+        color
+            .par_chunks_mut(chunk)
+            .zip(coverage.par_chunks_mut(chunk))
+            .enumerate()
+            .for_each(|(k, (color, coverage))| {
+                let samples = k * chunk * self.samples..;
+                resolve_into(
+                    self.samples,
+                    (&self.color[samples.clone()], &self.covered[samples]),
+                    (color, coverage),
+                );
+            });
         (color, coverage)
+    }
+}
+
+/// The resolve of the samples' colours and coverage (`samples` per pixel) into as many
+/// pixels as `pixels` holds: the mean colour and the fraction covered.
+fn resolve_into(
+    samples: usize,
+    (color, covered): (&[[f32; 3]], &[bool]),
+    pixels: Pixels<'_>,
+) {
+    let scale = 1.0 / samples as f32;
+    for (k, (pixel, coverage)) in pixels.0.iter_mut().zip(pixels.1.iter_mut()).enumerate() {
+        let range = k * samples..(k + 1) * samples;
+        let mut sum = [0.0f32; 3];
+        for c in &color[range.clone()] {
+            for k in 0..3 {
+                sum[k] += c[k];
+            }
+        }
+        *pixel = sum.map(|v| v * scale);
+        *coverage = covered[range].iter().filter(|x| **x).count() as f32 * scale;
     }
 }
 
@@ -521,6 +516,54 @@ pub fn draw<C: Rgb>(
     colors: &[C],
     triangles: &[[u32; 3]],
 ) {
+    draw_bands(frame, vertices, colors, triangles, None, None);
+}
+
+/// A whole raster pass: `frame` made `width` x `height` at `samples` per pixel (its memory
+/// reused) and cleared to `clear`, the triangles drawn as [`draw`] does, and the resolve
+/// returned as [`Frame::resolve`] gives it. Each band of rows is cleared, drawn and
+/// resolved in turn while its samples are in cache: separate passes over the 640 x 360
+/// frame's 16 MB of samples took a fifth of the default scene's raster time.
+#[allow(clippy::too_many_arguments)]
+pub fn render<C: Rgb>(
+    frame: &mut Frame,
+    (width, height, samples): (usize, usize, usize),
+    clear: [f32; 3],
+    vertices: Vertices<'_>,
+    colors: &[C],
+    triangles: &[[u32; 3]],
+) -> (Vec<[f32; 3]>, Vec<f32>) {
+    let n = width * height * samples;
+    (frame.width, frame.height, frame.samples) = (width, height, samples);
+    // Sized, not filled: every band clears its own samples.
+    frame.color.resize(n, clear);
+    frame.depth.resize(n, 1.0);
+    frame.covered.resize(n, false);
+    let (mut color, mut coverage) = (vec![[0.0; 3]; width * height], vec![0.0; width * height]);
+    draw_bands(
+        frame,
+        vertices,
+        colors,
+        triangles,
+        Some(clear),
+        Some((&mut color, &mut coverage)),
+    );
+    (color, coverage)
+}
+
+/// Resolved pixels: colour and coverage.
+type Pixels<'a> = (&'a mut [[f32; 3]], &'a mut [f32]);
+
+/// [`draw`], each band first cleared to `clear` and then resolved into `resolved`, where
+/// given.
+fn draw_bands<C: Rgb>(
+    frame: &mut Frame,
+    vertices: Vertices<'_>,
+    colors: &[C],
+    triangles: &[[u32; 3]],
+    clear: Option<[f32; 3]>,
+    resolved: Option<Pixels<'_>>,
+) {
     let (width, height) = (frame.width, frame.height);
     let vertex = |i: u32| ClipVertex {
         clip: vertices.clip(i as usize),
@@ -590,13 +633,28 @@ pub fn draw<C: Rgb>(
         .collect();
     let frame_samples = frame.samples;
     let chunk = BAND * width * frame_samples;
+    // Each band's pixels of the resolve, where asked for.
+    let resolved: Vec<Option<Pixels<'_>>> = match resolved {
+        Some((color, coverage)) => color
+            .chunks_mut(BAND * width)
+            .zip(coverage.chunks_mut(BAND * width))
+            .map(Some)
+            .collect(),
+        None => (0..bands).map(|_| None).collect(),
+    };
     frame
         .color
         .par_chunks_mut(chunk)
         .zip(frame.depth.par_chunks_mut(chunk))
         .zip(frame.covered.par_chunks_mut(chunk))
+        .zip(resolved)
         .enumerate()
-        .for_each(|(band, ((color, depth), covered))| {
+        .for_each(|(band, (((color, depth), covered), resolved))| {
+            if let Some(clear) = clear {
+                color.fill(clear);
+                depth.fill(1.0);
+                covered.fill(false);
+            }
             // (Once per band: a division per triangle and band showed in the draw's profile.)
             let band_rows = (
                 band * BAND,
@@ -623,6 +681,9 @@ pub fn draw<C: Rgb>(
                         (&mut *color, &mut *depth, &mut *covered),
                     );
                 }
+            }
+            if let Some(pixels) = resolved {
+                resolve_into(frame_samples, (color, covered), pixels);
             }
         });
     frame.screen = screen;

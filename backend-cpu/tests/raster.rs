@@ -262,3 +262,57 @@ fn msaa_shades_once_at_the_pixel_center() {
     assert_eq!(coverage[8 * w + 8], 0.25);
     assert!((color[8 * w + 8][0] - 8.5 / 4.0).abs() < 1e-3);
 }
+
+/// A whole pass (`render`: each band cleared, drawn and resolved in turn) gives what a fresh
+/// frame drawn and then resolved gives, bit for bit, also when it reuses a frame left at
+/// another size, sample count and clear colour.
+#[test]
+fn a_whole_pass_is_a_fresh_frame_drawn_and_resolved() {
+    let (w, h) = (53, 37);
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let clip: Vec<[f32; 4]> = (0..300)
+        .map(|_| {
+            let w_clip = 0.5 + uniform();
+            let p = [
+                uniform() * 2.4 - 1.2,
+                uniform() * 2.4 - 1.2,
+                uniform() * 1.2 - 0.1,
+            ];
+            [p[0] * w_clip, p[1] * w_clip, p[2] * w_clip, w_clip]
+        })
+        .collect();
+    let colors: Vec<[f32; 3]> = (0..300)
+        .map(|_| [uniform(), uniform(), uniform()])
+        .collect();
+    let triangles: Vec<[u32; 3]> = (0..100).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
+    let mut reused = Frame::new(7, 90, 1, [5.0; 3]);
+    for samples in [4, 1, 4] {
+        let clear = [0.1, 0.2, 0.3 * samples as f32];
+        let mut fresh = Frame::new(w, h, samples, clear);
+        draw(&mut fresh, Vertices::Clip(&clip), &colors, &triangles);
+        let expected = fresh.resolve();
+        let got = backend_cpu::raster::render(
+            &mut reused,
+            (w, h, samples),
+            clear,
+            Vertices::Clip(&clip),
+            &colors,
+            &triangles,
+        );
+        let bits = |(color, coverage): &(Vec<[f32; 3]>, Vec<f32>)| -> (Vec<[u32; 3]>, Vec<u32>) {
+            (
+                color.iter().map(|c| c.map(f32::to_bits)).collect(),
+                coverage.iter().map(|c| c.to_bits()).collect(),
+            )
+        };
+        assert_eq!(bits(&got), bits(&expected), "{samples} samples");
+        assert!(expected.1.iter().any(|c| *c > 0.0) && expected.1.contains(&0.0));
+        assert_eq!(reused.depth, fresh.depth, "{samples} samples: depths");
+    }
+}
