@@ -84,6 +84,7 @@
 //!     a blocker's closed mesh (overlapping capsules at the joints) are invisible and excluded
 //!     (and counted).
 
+use rayon::prelude::*;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -1230,19 +1231,23 @@ impl<B: Backend> FramePipeline<B> {
         // The environment shows where triangles leave a pixel's samples uncovered (on the
         // host, so every backend composites the same background); the raster pass cleared
         // to black, so the colour is already weighted by its coverage.
-        for ((pixel, sky), coverage) in image
+        // In parallel: on one thread this was a twentieth of the default scene's raster pass.
+        const CHUNK: usize = 1 << 13;
+        image
             .color
-            .iter_mut()
-            .zip(&self.background)
-            .zip(&image.coverage)
-        {
-            let behind = 1.0 - coverage;
-            if behind > 0.0 {
-                for k in 0..3 {
-                    pixel[k] += behind * sky[k];
+            .par_chunks_mut(CHUNK)
+            .zip(self.background.par_chunks(CHUNK))
+            .zip(image.coverage.par_chunks(CHUNK))
+            .for_each(|((pixels, sky), coverage)| {
+                for ((pixel, sky), coverage) in pixels.iter_mut().zip(sky).zip(coverage) {
+                    let behind = 1.0 - coverage;
+                    if behind > 0.0 {
+                        for k in 0..3 {
+                            pixel[k] += behind * sky[k];
+                        }
+                    }
                 }
-            }
-        }
+            });
         Ok(image)
     }
 
