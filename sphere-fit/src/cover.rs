@@ -13,20 +13,29 @@
 //! newly covered surface fraction plus the newly covered interior fraction, minus
 //! [`OUTSIDE_WEIGHT`] times the grid samples it puts outside the mesh; then the medial
 //! method's common inflation (only upward, so coverage never shrinks). Last, the variational
-//! method's coordinate descent refines centers and radii with the surface samples as a
-//! constraint: no move may leave more of them out of reach than the greedy cover did, so the
-//! refinement only buys back outside and uncovered volume.
+//! method's coordinate descent refines centers and radii under a surface constraint: no move
+//! may leave more than [`REFINE_SURFACE_SLACK`] of the surface samples beyond
+//! [`REFINE_REACH`] (or more than the greedy cover did, if that is more), and the descent may
+//! give up interior volume down to [`UNCOVERED_VOLUME_ALLOWANCE`] uncovered, in steps down to
+//! [`FINEST_STEP`] of a cell. So the surface the greedy cover bought is kept to the report's
+//! 2% with a margin, and what the cover spent beyond that buys back volume outside the mesh.
 //!
-//! Measured by `prt report fit` (N = 32; surface within 2% of the diagonal, outside and
-//! uncovered volume): bunny 0.967 / 0.035 / 0.071 against the variational fit's 0.861 /
-//! 0.009 / 0.101; the teapot 0.997 / 0.050 / 0.039 against 0.858 / 0.014 / 0.063. The
-//! surface is covered at the price of volume outside the mesh: a trade, not a free win, so
+//! Measured by `prt report fit` (surface within 2% of the diagonal, outside and uncovered
+//! volume; the variational fit beside it): bunny N = 32 0.970 / 0.018 / 0.096 (variational
+//! 0.861 / 0.009 / 0.101), N = 64 0.981 / 0.006 / 0.103 (0.927 / 0.012 / 0.067); teapot
+//! N = 32 0.973 / 0.018 / 0.090 (0.858 / 0.014 / 0.063), N = 64 0.976 / 0.004 / 0.100 (0.912
+//! / 0.014 / 0.048). Before the surface constraint let the refinement trade (the refinement
+//! then kept the greedy cover's 1.2% reach and the start's interior coverage) the bunny at
+//! N = 32 was 0.967 / 0.035 / 0.071 and the teapot 0.997 / 0.050 / 0.039. The surface is
+//! covered at the price of interior volume (and at small N of volume outside): a trade, so
 //! it is a method of its own and not the default.
 
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::fit::{candidate_samples, inflate, variational, SampleGrid, Sphere, SurfaceTerm};
+use crate::fit::{
+    candidate_samples, inflate, variational, SampleGrid, Sphere, SurfaceConstraint, SurfaceTerm,
+};
 use crate::metrics::oriented_surface_samples;
 use crate::query::SurfaceQuery;
 use crate::Mesh;
@@ -39,10 +48,28 @@ const COVER_SURFACE_SAMPLES: usize = 6000;
 /// margin).
 const REACH: f64 = 0.012;
 
-/// How much a grid sample outside the mesh costs against one covered inside (measured by
-/// `prt report fit` on the bunny at N = 32 with the refinement: 4 gives outside 0.050 and
-/// surface within 2% 0.986; 6 gives 0.035 and 0.967; 8 gives 0.025 and 0.961, but the torus
-/// knot at N = 64 drops from 0.995 at 6 to 0.974; 16 gives 0.028 and 0.934).
+/// The refinement keeps surface samples within this fraction of the diagonal: the report's
+/// 2% less a margin for its fresh samples.
+const REFINE_REACH: f64 = 0.018;
+
+/// The fraction of the surface samples the refinement may leave beyond [`REFINE_REACH`] (or
+/// as many as the greedy cover leaves, if more): what it spends on less volume outside.
+const REFINE_SURFACE_SLACK: f64 = 0.035;
+
+/// The fraction of the interior the refinement may leave uncovered for less volume outside
+/// (the variational fit's own figure on the bunny at N = 32 is 0.10).
+const UNCOVERED_VOLUME_ALLOWANCE: f64 = 0.10;
+
+/// The refinement's finest step, in grid cells (the variational fit stops at half a cell):
+/// measured on the bunny at N = 32, outside 0.023 at half a cell, 0.0175 at an eighth,
+/// 0.017 at a sixteenth.
+const FINEST_STEP: f64 = 0.125;
+
+/// How much a grid sample outside the mesh costs the greedy cover against one covered inside
+/// (measured by `prt report fit` with the constrained refinement, outside and surface within
+/// 2%: bunny N = 32 at 4: 0.022 and 0.968, at 6: 0.018 and 0.970, at 8: 0.018 and 0.968;
+/// but 8 drops the hand at N = 32 from 0.904 to 0.868 and the torus knot from 0.710 to 0.697,
+/// and 4 doubles the knot's outside volume).
 pub const OUTSIDE_WEIGHT: f64 = 6.0;
 
 /// Fits `count` spheres by the coverage method (see the module docs).
@@ -154,6 +181,16 @@ pub(crate) fn cover(
         chosen.push(candidates[k]);
     }
     let start = inflate(grid, chosen, count);
-    let term = SurfaceTerm::new(surface.iter().map(|(p, _)| *p).collect(), reach, &start);
-    variational(grid, start, sweeps, Some(term))
+    let diagonal = (hi - lo).length();
+    let constraint = SurfaceConstraint {
+        term: SurfaceTerm::new(
+            surface.iter().map(|(p, _)| *p).collect(),
+            REFINE_REACH * diagonal,
+            &start,
+            (REFINE_SURFACE_SLACK * surface.len() as f64) as usize,
+        ),
+        uncovered_volume: (UNCOVERED_VOLUME_ALLOWANCE * inside as f64) as usize,
+        finest_step: FINEST_STEP,
+    };
+    variational(grid, start, sweeps, Some(constraint))
 }

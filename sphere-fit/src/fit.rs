@@ -378,17 +378,32 @@ impl Coverage {
     }
 }
 
+/// What the coverage method's refinement must keep and may spend: surface samples to keep
+/// covered, interior volume it may give up for less volume outside, and how fine its steps go.
+pub(crate) struct SurfaceConstraint {
+    pub(crate) term: SurfaceTerm,
+    /// Interior grid samples the refinement may leave uncovered (it may always keep the
+    /// start's count).
+    pub(crate) uncovered_volume: usize,
+    /// The finest step of centers and radii, in grid cells.
+    pub(crate) finest_step: f64,
+}
+
 /// Surface samples a refinement must keep covered: a sample counts as covered while some
-/// sphere's surface lies within `reach` of it (inside a sphere or just beyond it).
+/// sphere's surface lies within `reach` of it (inside a sphere or just beyond it), and at
+/// most `limit` samples may be left uncovered.
 pub(crate) struct SurfaceTerm {
     points: Vec<DVec3>,
     reach: f64,
     hits: Vec<u32>,
     uncovered: usize,
+    limit: usize,
 }
 
 impl SurfaceTerm {
-    pub(crate) fn new(points: Vec<DVec3>, reach: f64, spheres: &[Sphere]) -> Self {
+    /// The term over `points` for `spheres`, which may leave `allowed` samples uncovered or
+    /// as many as `spheres` already do, whichever is more.
+    pub(crate) fn new(points: Vec<DVec3>, reach: f64, spheres: &[Sphere], allowed: usize) -> Self {
         let hits: Vec<u32> = points
             .iter()
             .map(|&p| {
@@ -404,6 +419,7 @@ impl SurfaceTerm {
             reach,
             hits,
             uncovered,
+            limit: uncovered.max(allowed),
         }
     }
 
@@ -452,25 +468,37 @@ impl SurfaceTerm {
 }
 
 /// Variational refinement by coordinate descent on every sphere's center and radius, in two
-/// phases, never letting the outside or uncovered volume exceed the medial start:
+/// phases, never letting the outside volume exceed the start's:
 /// 1. lower outside plus uncovered volume together;
 /// 2. then spend the coverage gained in phase 1 on less outside volume: lower the outside
-///    volume while the uncovered volume stays within the medial start's (Wang et al.'s
-///    objective: least volume outside while the mesh stays covered).
+///    volume while the uncovered volume stays within the start's (Wang et al.'s objective:
+///    least volume outside while the mesh stays covered).
 ///
-/// Step sizes start at two grid cells and halve when a sweep finds no improvement.
+/// With a [`SurfaceConstraint`] (the coverage method), no move may leave more surface samples
+/// uncovered than its term allows, and the uncovered volume may grow to its allowance: the
+/// surface, not the volume, is what that method keeps.
+///
+/// Step sizes start at two grid cells and halve when a sweep finds no improvement, down to
+/// half a cell (the constraint's finest step where given).
 pub(crate) fn variational(
     grid: &SampleGrid,
     start: Vec<Sphere>,
     sweeps: usize,
-    mut surface: Option<SurfaceTerm>,
+    constraint: Option<SurfaceConstraint>,
 ) -> Vec<Sphere> {
     let mut spheres = start;
-    let surface_limit = surface.as_ref().map_or(0, |t| t.uncovered as i64);
     let mut coverage = Coverage::new(grid, &spheres);
-    let uncovered_limit = coverage.inside_uncovered as i64;
+    let start_uncovered = coverage.inside_uncovered as i64;
     let outside_limit = coverage.outside_covered as i64;
+    let (mut surface, allowance, finest_step) = match constraint {
+        Some(c) => (Some(c.term), Some(c.uncovered_volume as i64), c.finest_step),
+        None => (None, None, 0.5),
+    };
+    let surface_limit = surface.as_ref().map_or(0, |t| t.limit as i64);
     for phase in [Phase::Both, Phase::Outside] {
+        let uncovered_limit = phase
+            .uncovered_limit(start_uncovered)
+            .max(allowance.unwrap_or(0));
         let mut h = grid.step * 2.0;
         for _ in 0..sweeps {
             let mut improved = false;
@@ -508,8 +536,7 @@ pub(crate) fn variational(
                         grid.holds(new) || (!grid.holds(&old) && new.radius < old.radius)
                     })
                     .filter(|((dout, du), ds, _)| {
-                        coverage.inside_uncovered as i64 + du
-                            <= phase.uncovered_limit(uncovered_limit)
+                        coverage.inside_uncovered as i64 + du <= uncovered_limit
                             && coverage.outside_covered as i64 + dout <= outside_limit
                             && surface
                                 .as_ref()
@@ -530,7 +557,7 @@ pub(crate) fn variational(
             }
             if !improved {
                 h *= 0.5;
-                if h < grid.step * 0.5 {
+                if h < grid.step * finest_step {
                     break;
                 }
             }
