@@ -83,11 +83,7 @@ impl Frame {
 
 /// The resolve of the samples' colours and coverage (`samples` per pixel) into as many
 /// pixels as `pixels` holds: the mean colour and the fraction covered.
-fn resolve_into(
-    samples: usize,
-    (color, covered): (&[[f32; 3]], &[bool]),
-    pixels: Pixels<'_>,
-) {
+fn resolve_into(samples: usize, (color, covered): (&[[f32; 3]], &[bool]), pixels: Pixels<'_>) {
     let scale = 1.0 / samples as f32;
     for (k, (pixel, coverage)) in pixels.0.iter_mut().zip(pixels.1.iter_mut()).enumerate() {
         let range = k * samples..(k + 1) * samples;
