@@ -17,13 +17,14 @@
 //! may leave more than [`REFINE_SURFACE_SLACK`] of the surface samples beyond
 //! [`REFINE_REACH`] (or more than the greedy cover did, if that is more), and the descent may
 //! give up interior volume down to [`UNCOVERED_VOLUME_ALLOWANCE`] uncovered, in steps down to
-//! [`FINEST_STEP`] of a cell. So the surface the greedy cover bought is kept to the report's
-//! 2% with a margin, and what the cover spent beyond that buys back volume outside the mesh.
+//! [`FINEST_STEP`] of a cell, a sphere also shrinking while it slides half a step. So the
+//! surface the greedy cover bought is kept to the report's 2% with a margin, and what the
+//! cover spent beyond that buys back volume outside the mesh.
 //!
 //! Measured by `prt report fit` (surface within 2% of the diagonal, outside and uncovered
-//! volume; the variational fit beside it): bunny N = 32 0.970 / 0.018 / 0.096 (variational
-//! 0.861 / 0.009 / 0.101), N = 64 0.981 / 0.006 / 0.103 (0.927 / 0.012 / 0.067); teapot
-//! N = 32 0.973 / 0.018 / 0.090 (0.858 / 0.014 / 0.063), N = 64 0.976 / 0.004 / 0.100 (0.912
+//! volume; the variational fit beside it): bunny N = 32 0.968 / 0.017 / 0.104 (variational
+//! 0.861 / 0.009 / 0.101), N = 64 0.988 / 0.004 / 0.105 (0.927 / 0.012 / 0.067); teapot
+//! N = 32 0.976 / 0.013 / 0.099 (0.858 / 0.014 / 0.063), N = 64 0.979 / 0.004 / 0.104 (0.912
 //! / 0.014 / 0.048). Before the surface constraint let the refinement trade (the refinement
 //! then kept the greedy cover's 1.2% reach and the start's interior coverage) the bunny at
 //! N = 32 was 0.967 / 0.035 / 0.071 and the teapot 0.997 / 0.050 / 0.039. The surface is
@@ -61,13 +62,13 @@ const REFINE_SURFACE_SLACK: f64 = 0.035;
 const UNCOVERED_VOLUME_ALLOWANCE: f64 = 0.10;
 
 /// The refinement's finest step, in grid cells (the variational fit stops at half a cell):
-/// measured on the bunny at N = 32, outside 0.023 at half a cell, 0.0175 at an eighth,
-/// 0.017 at a sixteenth.
+/// measured on the bunny at N = 32 (before the sliding moves), outside 0.023 at half a cell,
+/// 0.0175 at an eighth, 0.017 at a sixteenth.
 const FINEST_STEP: f64 = 0.125;
 
 /// How much a grid sample outside the mesh costs the greedy cover against one covered inside
-/// (measured by `prt report fit` with the constrained refinement, outside and surface within
-/// 2%: bunny N = 32 at 4: 0.022 and 0.968, at 6: 0.018 and 0.970, at 8: 0.018 and 0.968;
+/// (measured by `prt report fit` with the constrained refinement before it had its sliding
+/// moves, outside and surface within 2%: bunny N = 32 at 4: 0.022 and 0.968, at 6: 0.018 and 0.970, at 8: 0.018 and 0.968;
 /// but 8 drops the hand at N = 32 from 0.904 to 0.868 and the torus knot from 0.710 to 0.697,
 /// and 4 doubles the knot's outside volume).
 pub const OUTSIDE_WEIGHT: f64 = 6.0;

@@ -475,8 +475,9 @@ impl SurfaceTerm {
 ///    least volume outside while the mesh stays covered).
 ///
 /// With a [`SurfaceConstraint`] (the coverage method), no move may leave more surface samples
-/// uncovered than its term allows, and the uncovered volume may grow to its allowance: the
-/// surface, not the volume, is what that method keeps.
+/// uncovered than its term allows, the uncovered volume may grow to its allowance (the
+/// surface, not the volume, is what that method keeps), and a sphere may also shrink while it
+/// slides.
 ///
 /// Step sizes start at two grid cells and halve when a sweep finds no improvement, down to
 /// half a cell (the constraint's finest step where given).
@@ -494,6 +495,12 @@ pub(crate) fn variational(
         Some(c) => (Some(c.term), Some(c.uncovered_volume as i64), c.finest_step),
         None => (None, None, 0.5),
     };
+    // Under a surface constraint a sphere may also shrink while it slides half a step: a
+    // sphere that pokes out to reach the surface keeps its reach on one side while it draws
+    // in the other, which no single move along one coordinate can do (measured by `prt
+    // report fit`, outside volume: bunny N = 64 0.0060 -> 0.0043, torus knot 0.053 -> 0.040,
+    // hand 0.084 -> 0.076, their surface coverage as before).
+    let slides = surface.is_some();
     let surface_limit = surface.as_ref().map_or(0, |t| t.limit as i64);
     for phase in [Phase::Both, Phase::Outside] {
         let uncovered_limit = phase
@@ -521,7 +528,16 @@ pub(crate) fn variational(
                     .chain([old.radius - h, old.radius + h].map(|r| Sphere {
                         center: old.center,
                         radius: r.max(grid.step * 0.25),
-                    }));
+                    }))
+                    .chain(
+                        shifts
+                            .map(|d| Sphere {
+                                center: old.center + d * (0.5 * h),
+                                radius: (old.radius - 0.5 * h).max(grid.step * 0.25),
+                            })
+                            .into_iter()
+                            .take(if slides { shifts.len() } else { 0 }),
+                    );
                 let reach = DVec3::splat(old.radius + 2.0 * h);
                 let near = surface
                     .as_ref()
