@@ -520,7 +520,6 @@ pub fn draw<C: Rgb>(
 /// returned as [`Frame::resolve`] gives it. Each band of rows is cleared, drawn and
 /// resolved in turn while its samples are in cache: separate passes over the 640 x 360
 /// frame's 16 MB of samples took a fifth of the default scene's raster time.
-#[allow(clippy::too_many_arguments)]
 pub fn render<C: Rgb>(
     frame: &mut Frame,
     (width, height, samples): (usize, usize, usize),

@@ -51,20 +51,20 @@ const REACH: f64 = 0.012;
 
 /// The refinement keeps surface samples within this fraction of the diagonal: the report's
 /// 2% less a margin for its fresh samples.
-const REFINE_REACH: f64 = 0.018;
+pub const REFINE_REACH: f64 = 0.018;
 
 /// The fraction of the surface samples the refinement may leave beyond [`REFINE_REACH`] (or
 /// as many as the greedy cover leaves, if more): what it spends on less volume outside.
-const REFINE_SURFACE_SLACK: f64 = 0.035;
+pub const REFINE_SURFACE_SLACK: f64 = 0.035;
 
 /// The fraction of the interior the refinement may leave uncovered for less volume outside
 /// (the variational fit's own figure on the bunny at N = 32 is 0.10).
-const UNCOVERED_VOLUME_ALLOWANCE: f64 = 0.10;
+pub const UNCOVERED_VOLUME_ALLOWANCE: f64 = 0.10;
 
 /// The refinement's finest step, in grid cells (the variational fit stops at half a cell):
 /// measured on the bunny at N = 32 (before the sliding moves), outside 0.023 at half a cell,
 /// 0.0175 at an eighth, 0.017 at a sixteenth.
-const FINEST_STEP: f64 = 0.125;
+pub const FINEST_STEP: f64 = 0.125;
 
 /// How much a grid sample outside the mesh costs the greedy cover against one covered inside
 /// (measured by `prt report fit` with the constrained refinement before it had its sliding
