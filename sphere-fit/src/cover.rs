@@ -17,14 +17,14 @@
 //! may leave more than [`REFINE_SURFACE_SLACK`] of the surface samples beyond
 //! [`REFINE_REACH`] (or more than the greedy cover did, if that is more), and the descent may
 //! give up interior volume down to [`UNCOVERED_VOLUME_ALLOWANCE`] uncovered, in steps down to
-//! [`FINEST_STEP`] of a cell, a sphere also shrinking while it slides half a step. So the
+//! [`FINEST_STEP`] of a cell, a sphere also shrinking while it slides. So the
 //! surface the greedy cover bought is kept to the report's 2% with a margin, and what the
 //! cover spent beyond that buys back volume outside the mesh.
 //!
 //! Measured by `prt report fit` (surface within 2% of the diagonal, outside and uncovered
-//! volume; the variational fit beside it): bunny N = 32 0.968 / 0.017 / 0.104 (variational
-//! 0.861 / 0.009 / 0.101), N = 64 0.988 / 0.004 / 0.105 (0.927 / 0.012 / 0.067); teapot
-//! N = 32 0.976 / 0.013 / 0.099 (0.858 / 0.014 / 0.063), N = 64 0.979 / 0.004 / 0.104 (0.912
+//! volume; the variational fit beside it): bunny N = 32 0.970 / 0.016 / 0.102 (variational
+//! 0.861 / 0.009 / 0.101), N = 64 0.983 / 0.004 / 0.104 (0.927 / 0.012 / 0.067); teapot
+//! N = 32 0.976 / 0.010 / 0.102 (0.858 / 0.014 / 0.063), N = 64 0.980 / 0.003 / 0.104 (0.912
 //! / 0.014 / 0.048). Before the surface constraint let the refinement trade (the refinement
 //! then kept the greedy cover's 1.2% reach and the start's interior coverage) the bunny at
 //! N = 32 was 0.967 / 0.035 / 0.071 and the teapot 0.997 / 0.050 / 0.039. The surface is

@@ -467,6 +467,16 @@ impl SurfaceTerm {
     }
 }
 
+/// Under a surface constraint, a sphere may also shrink by these fractions of the step while
+/// its center moves as far along an axis: a sphere that pokes out to reach the surface keeps
+/// its reach on one side while it draws in on the other, which no move along one coordinate
+/// does. Measured by `prt report fit`, outside volume at the same surface coverage: half a
+/// step alone took the bunny at N = 64 from 0.0060 to 0.0043, the torus knot from 0.053 to
+/// 0.040 and the hand from 0.084 to 0.076; a quarter step beside it then the bunny at N = 32
+/// from 0.0168 to 0.0159, the teapot from 0.0130 to 0.0104 and the knot to 0.0315 (a whole
+/// step instead of half: the bunny at 32 worse, 0.019).
+const SLIDES: [f64; 2] = [0.5, 0.25];
+
 /// Variational refinement by coordinate descent on every sphere's center and radius, in two
 /// phases, never letting the outside volume exceed the start's:
 /// 1. lower outside plus uncovered volume together;
@@ -495,11 +505,7 @@ pub(crate) fn variational(
         Some(c) => (Some(c.term), Some(c.uncovered_volume as i64), c.finest_step),
         None => (None, None, 0.5),
     };
-    // Under a surface constraint a sphere may also shrink while it slides half a step: a
-    // sphere that pokes out to reach the surface keeps its reach on one side while it draws
-    // in the other, which no single move along one coordinate can do (measured by `prt
-    // report fit`, outside volume: bunny N = 64 0.0060 -> 0.0043, torus knot 0.053 -> 0.040,
-    // hand 0.084 -> 0.076, their surface coverage as before).
+    // Under a surface constraint a sphere may also shrink while it slides ([`SLIDES`]).
     let slides = surface.is_some();
     let surface_limit = surface.as_ref().map_or(0, |t| t.limit as i64);
     for phase in [Phase::Both, Phase::Outside] {
@@ -530,13 +536,19 @@ pub(crate) fn variational(
                         radius: r.max(grid.step * 0.25),
                     }))
                     .chain(
-                        shifts
-                            .map(|d| Sphere {
-                                center: old.center + d * (0.5 * h),
-                                radius: (old.radius - 0.5 * h).max(grid.step * 0.25),
+                        SLIDES
+                            .iter()
+                            .flat_map(|f| {
+                                shifts.map(|d| Sphere {
+                                    center: old.center + d * (f * h),
+                                    radius: (old.radius - f * h).max(grid.step * 0.25),
+                                })
                             })
-                            .into_iter()
-                            .take(if slides { shifts.len() } else { 0 }),
+                            .take(if slides {
+                                SLIDES.len() * shifts.len()
+                            } else {
+                                0
+                            }),
                     );
                 let reach = DVec3::splat(old.radius + 2.0 * h);
                 let near = surface
