@@ -512,7 +512,7 @@ pub fn draw<C: Rgb>(
     colors: &[C],
     triangles: &[[u32; 3]],
 ) {
-    draw_bands(frame, vertices, colors, triangles, None, None);
+    draw_bands(frame, vertices, colors, triangles, None);
 }
 
 /// A whole raster pass: `frame` made `width` x `height` at `samples` per pixel (its memory
@@ -540,8 +540,7 @@ pub fn render<C: Rgb>(
         vertices,
         colors,
         triangles,
-        Some(clear),
-        Some((&mut color, &mut coverage)),
+        Some((clear, (&mut color, &mut coverage))),
     );
     (color, coverage)
 }
@@ -549,15 +548,14 @@ pub fn render<C: Rgb>(
 /// Resolved pixels: colour and coverage.
 type Pixels<'a> = (&'a mut [[f32; 3]], &'a mut [f32]);
 
-/// [`draw`], each band first cleared to `clear` and then resolved into `resolved`, where
-/// given.
+/// [`draw`]; with `pass` (a clear colour and the resolve's pixels), each band is first
+/// cleared and then resolved into its pixels.
 fn draw_bands<C: Rgb>(
     frame: &mut Frame,
     vertices: Vertices<'_>,
     colors: &[C],
     triangles: &[[u32; 3]],
-    clear: Option<[f32; 3]>,
-    resolved: Option<Pixels<'_>>,
+    pass: Option<([f32; 3], Pixels<'_>)>,
 ) {
     let (width, height) = (frame.width, frame.height);
     let vertex = |i: u32| ClipVertex {
@@ -628,12 +626,12 @@ fn draw_bands<C: Rgb>(
         .collect();
     let frame_samples = frame.samples;
     let chunk = BAND * width * frame_samples;
-    // Each band's pixels of the resolve, where asked for.
-    let resolved: Vec<Option<Pixels<'_>>> = match resolved {
-        Some((color, coverage)) => color
+    // Each band's clear colour and pixels of the resolve, for a whole pass.
+    let passes: Vec<Option<([f32; 3], Pixels<'_>)>> = match pass {
+        Some((clear, (color, coverage))) => color
             .chunks_mut(BAND * width)
             .zip(coverage.chunks_mut(BAND * width))
-            .map(Some)
+            .map(|pixels| Some((clear, pixels)))
             .collect(),
         None => (0..bands).map(|_| None).collect(),
     };
@@ -642,14 +640,15 @@ fn draw_bands<C: Rgb>(
         .par_chunks_mut(chunk)
         .zip(frame.depth.par_chunks_mut(chunk))
         .zip(frame.covered.par_chunks_mut(chunk))
-        .zip(resolved)
+        .zip(passes)
         .enumerate()
-        .for_each(|(band, (((color, depth), covered), resolved))| {
-            if let Some(clear) = clear {
+        .for_each(|(band, (((color, depth), covered), pass))| {
+            let resolved = pass.map(|(clear, pixels)| {
                 color.fill(clear);
                 depth.fill(1.0);
                 covered.fill(false);
-            }
+                pixels
+            });
             // (Once per band: a division per triangle and band showed in the draw's profile.)
             let band_rows = (
                 band * BAND,

@@ -83,7 +83,8 @@ pub(crate) fn cover(
     sweeps: usize,
 ) -> Vec<Sphere> {
     let (lo, hi) = mesh.bounds().expect("validated meshes are not empty");
-    let reach = REACH * (hi - lo).length();
+    let diagonal = (hi - lo).length();
+    let reach = REACH * diagonal;
     let surface = oriented_surface_samples(mesh, COVER_SURFACE_SAMPLES, seed ^ 0xC0FE_A815);
     let inside = grid.inside_count();
     let mut candidates: Vec<Sphere> = candidate_samples(grid, seed)
@@ -182,7 +183,6 @@ pub(crate) fn cover(
         chosen.push(candidates[k]);
     }
     let start = inflate(grid, chosen, count);
-    let diagonal = (hi - lo).length();
     let constraint = SurfaceConstraint {
         term: SurfaceTerm::new(
             surface.iter().map(|(p, _)| *p).collect(),

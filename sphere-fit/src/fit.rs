@@ -501,17 +501,19 @@ pub(crate) fn variational(
     let mut coverage = Coverage::new(grid, &spheres);
     let start_uncovered = coverage.inside_uncovered as i64;
     let outside_limit = coverage.outside_covered as i64;
-    let (mut surface, allowance, finest_step) = match constraint {
-        Some(c) => (Some(c.term), Some(c.uncovered_volume as i64), c.finest_step),
-        None => (None, None, 0.5),
-    };
     // Under a surface constraint a sphere may also shrink while it slides ([`SLIDES`]).
-    let slides = surface.is_some();
+    let (mut surface, allowance, finest_step, slides): (_, _, _, &[f64]) = match constraint {
+        Some(c) => (
+            Some(c.term),
+            c.uncovered_volume as i64,
+            c.finest_step,
+            &SLIDES,
+        ),
+        None => (None, 0, 0.5, &[]),
+    };
     let surface_limit = surface.as_ref().map_or(0, |t| t.limit as i64);
     for phase in [Phase::Both, Phase::Outside] {
-        let uncovered_limit = phase
-            .uncovered_limit(start_uncovered)
-            .max(allowance.unwrap_or(0));
+        let uncovered_limit = phase.uncovered_limit(start_uncovered).max(allowance);
         let mut h = grid.step * 2.0;
         for _ in 0..sweeps {
             let mut improved = false;
@@ -535,21 +537,12 @@ pub(crate) fn variational(
                         center: old.center,
                         radius: r.max(grid.step * 0.25),
                     }))
-                    .chain(
-                        SLIDES
-                            .iter()
-                            .flat_map(|f| {
-                                shifts.map(|d| Sphere {
-                                    center: old.center + d * (f * h),
-                                    radius: (old.radius - f * h).max(grid.step * 0.25),
-                                })
-                            })
-                            .take(if slides {
-                                SLIDES.len() * shifts.len()
-                            } else {
-                                0
-                            }),
-                    );
+                    .chain(slides.iter().flat_map(|f| {
+                        shifts.map(|d| Sphere {
+                            center: old.center + d * (f * h),
+                            radius: (old.radius - f * h).max(grid.step * 0.25),
+                        })
+                    }));
                 let reach = DVec3::splat(old.radius + 2.0 * h);
                 let near = surface
                     .as_ref()
