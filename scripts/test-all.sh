@@ -39,6 +39,17 @@ if ! command -v Xvfb >/dev/null || ! command -v xauth >/dev/null || ! ls /usr/li
 fi
 export PRT_VULKAN_VALIDATION=1
 
+# The CPU kernels' AVX-512 builds (16 lanes) run only where the CPU has AVX-512 F, VL, BW
+# and DQ; their tests fail elsewhere unless the run allows it, which it does here, loudly.
+avx512=yes
+for flag in avx512f avx512vl avx512bw avx512dq; do
+    grep -qw "$flag" /proc/cpuinfo 2>/dev/null || avx512=no
+done
+if [ "$avx512" = no ]; then
+    echo "test-all: !!! this CPU has no AVX-512: the CPU kernels' AVX-512 builds are NOT tested !!!"
+    export PRT_ALLOW_NO_AVX512=1
+fi
+
 # Mesa's loader warns on every device open without a runtime dir; give it one.
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 

@@ -7,11 +7,11 @@ use sh_core::lanes::Isa;
 
 #[test]
 fn the_instruction_sets_render_in_turn_and_the_lanes_builds_agree_bit_for_bit() {
-    let lanes: Vec<Isa> = Isa::available_lanes().collect();
-    assert!(
-        !lanes.is_empty(),
-        "this CPU has no AVX2: there is no lanes build to report"
-    );
+    let lanes = Isa::lanes_to_test();
+    if lanes.is_empty() {
+        // No AVX2, allowed (and said) by `lanes_to_test`: no lanes build to report.
+        return;
+    }
     // The lanes builds first (the report holds every other lanes build to the first bit for
     // bit), then the scalar reference (which sums SHEXP logs in another order: compared,
     // not held to the bits).

@@ -3,10 +3,10 @@
 //!
 //! - the scalar path, receiver by receiver and sphere by sphere with [`sh_exp::spheres`]'s
 //!   functions: the reference;
-//! - the lanes path ([`sh_exp::lanes`]): 8 neighbouring receivers at once, one per lane. The
-//!   group walks the cluster records once: each cluster's cull test for the 8 receivers, then
-//!   each sphere of a live cluster culled, turned into 8 caps and offered to the 8 overlap
-//!   lists, every step a vector operation; at the end the listed caps' logs are added slot by
+//! - the lanes path ([`sh_exp::lanes`]): `N` neighbouring receivers at once, one per lane
+//!   (8, or 16 with AVX-512). The group walks the cluster records once: each cluster's cull
+//!   test for the `N` receivers, then each sphere of a live cluster culled, turned into `N`
+//!   caps and offered to the `N` overlap lists, every step a vector operation; at the end the listed caps' logs are added slot by
 //!   slot. It takes the scalar path's decisions bit for bit (which sphere is culled, what each
 //!   list keeps; a test checks the pair counts) and sums in another order, so the log agrees
 //!   to f32 rounding.
@@ -17,9 +17,11 @@
 //! the reference). On AVX2 every lane operation is one instruction on an AVX register
 //! ([`sh_core::avx2::Avx2`]): the same body on [`Lanes`] loops compiled to 128-bit halves
 //! with shuffles and spills (1M-receiver plane, order 4: 132 against 67 ms per frame). With
-//! AVX-512 the same instructions in EVEX encodings have 32 registers to keep the group's
-//! state in ([`Isa::Avx512`]: the crowd's accumulate 6% faster, the plane's within the
-//! noise).
+//! AVX-512 ([`Isa::Avx512`]) the group is 16 receivers in 512-bit registers
+//! ([`sh_core::avx512::Avx512`]): the group's scalar bookkeeping (its lane masks, the lists'
+//! slot loop, the branches on "any lane", the pair counters) is paid once per 16, which
+//! took the 1M plane's kernel from 0.96-1.04x of AVX2's time (8 lanes in EVEX encodings) to
+//! 0.72x, on cores that run a 512-bit operation in two halves.
 
 use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW};
 use rayon::prelude::*;
@@ -278,13 +280,14 @@ fn load_records<const N: usize, M: LaneMath<N>>(
     }
 }
 
-/// Per-lane pair counts `[accumulated, culled]` of up to 8 lanes. A sphere's lane mask is
-/// added as 8 byte counters in a word (its bits spread to bytes by a table), flushed
+/// Per-lane pair counts `[accumulated, culled]` of up to 16 lanes. A sphere's lane mask is
+/// added as byte counters, 8 lanes to a word (its bits spread to bytes by a table), flushed
 /// into the `u32` totals before a byte can overflow: a per-lane loop per sphere and mask cost
 /// a twentieth of the kernel's time on the 1M-receiver plane.
 struct Counts<const N: usize> {
     totals: [[u32; N]; 2],
-    bytes: [u64; 2],
+    /// `bytes[which][w]`: lanes `8 w..8 w + 8`.
+    bytes: [[u64; 2]; 2],
     /// Spheres added to `bytes` since the last flush (each adds at most 1 to a byte).
     pending: u32,
 }
@@ -292,10 +295,10 @@ struct Counts<const N: usize> {
 impl<const N: usize> Counts<N> {
     #[inline(always)]
     fn new() -> Self {
-        const { assert!(N <= 8, "a byte per lane in a u64") };
+        const { assert!(N <= 16, "a byte per lane in two u64") };
         Self {
             totals: [[0; N]; 2],
-            bytes: [0; 2],
+            bytes: [[0; 2]; 2],
             pending: 0,
         }
     }
@@ -315,8 +318,12 @@ impl<const N: usize> Counts<N> {
     /// count of those in `culled`.
     #[inline(always)]
     fn add_sphere(&mut self, kept: u64, culled: u64) {
-        self.bytes[0] += SPREAD[(kept & 0xFF) as usize];
-        self.bytes[1] += SPREAD[(culled & 0xFF) as usize];
+        for (bytes, lanes) in self.bytes.iter_mut().zip([kept, culled]) {
+            bytes[0] += SPREAD[(lanes & 0xFF) as usize];
+            if N > 8 {
+                bytes[1] += SPREAD[(lanes >> 8 & 0xFF) as usize];
+            }
+        }
         self.pending += 1;
         if self.pending == u8::MAX as u32 {
             self.flush();
@@ -328,9 +335,9 @@ impl<const N: usize> Counts<N> {
     fn flush(&mut self) {
         for (totals, bytes) in self.totals.iter_mut().zip(&mut self.bytes) {
             for (l, t) in totals.iter_mut().enumerate() {
-                *t += (*bytes >> (8 * l) & 0xFF) as u32;
+                *t += (bytes[l / 8] >> (8 * (l % 8)) & 0xFF) as u32;
             }
-            *bytes = 0;
+            *bytes = [0; 2];
         }
         self.pending = 0;
     }
@@ -478,10 +485,10 @@ fn group_lanes_of<const N: usize, M: LaneMath<N>>(
     }
 }
 
-/// A run of receivers from `first` on the lanes path, groups of 8 (`math` computing the
+/// A run of receivers from `first` on the lanes path, groups of `N` (`math` computing the
 /// lanes).
 #[inline(always)]
-fn receivers_lanes<M: LaneMath<8>>(
+fn receivers_lanes<const N: usize, M: LaneMath<N>>(
     math: M,
     inputs: &Inputs<'_>,
     order: usize,
@@ -490,14 +497,14 @@ fn receivers_lanes<M: LaneMath<8>>(
     stats: &mut [u32],
 ) {
     let n = num_coeffs(order);
-    let mut lists = ReceiverLists::<8>::default();
+    let mut lists = ReceiverLists::<N>::default();
     for (g, (o, s)) in out
-        .chunks_mut(8 * n)
-        .zip(stats.chunks_mut(2 * 8))
+        .chunks_mut(N * n)
+        .zip(stats.chunks_mut(2 * N))
         .enumerate()
     {
         let count = s.len() / 2;
-        group_lanes_of(math, inputs, order, first + 8 * g, count, &mut lists, o, s);
+        group_lanes_of(math, inputs, order, first + N * g, count, &mut lists, o, s);
     }
 }
 
@@ -528,7 +535,7 @@ lanes_builds! {
         first: usize,
         out: &mut [f32],
         stats: &mut [u32],
-    ) => receivers_lanes
+    ) => receivers_lanes, avx512 lanes 16
 }
 
 /// Receivers per parallel task (one call into the instruction-set wrapper per run).
@@ -660,45 +667,47 @@ mod tests {
     }
 
     /// The byte counters against plain per-lane sums, past many flushes, with cluster-sized
-    /// additions between spheres.
+    /// additions between spheres, for groups of 8 and of 16.
     #[test]
     fn pair_counts_survive_byte_overflow() {
-        let mut rng = SplitMix64::new(0xC0);
-        let mut counts = Counts::<8>::new();
-        let mut want = [[0u32; 8]; 2];
-        for step in 0..3000 {
-            // Every lane kept for the first 600 spheres: a byte fills as fast as it can.
-            let kept = if step < 600 {
-                0xFF
-            } else {
-                rng.next_u64() & 0xFF
-            };
-            let culled = rng.next_u64() & 0xFF;
-            counts.add_sphere(kept, culled);
-            for (which, bits) in [kept, culled].into_iter().enumerate() {
-                for (l, w) in want[which].iter_mut().enumerate() {
-                    *w += (bits >> l & 1) as u32;
+        fn check<const N: usize>() {
+            let mut rng = SplitMix64::new(0xC0);
+            let every = u64::MAX >> (64 - N);
+            let mut counts = Counts::<N>::new();
+            let mut want = [[0u32; N]; 2];
+            for step in 0..3000 {
+                // Every lane kept for the first 600 spheres: a byte fills as fast as it can.
+                let kept = if step < 600 {
+                    every
+                } else {
+                    rng.next_u64() & every
+                };
+                let culled = rng.next_u64() & every;
+                counts.add_sphere(kept, culled);
+                for (which, bits) in [kept, culled].into_iter().enumerate() {
+                    for (l, w) in want[which].iter_mut().enumerate() {
+                        *w += (bits >> l & 1) as u32;
+                    }
+                }
+                if step % 97 == 0 {
+                    let lanes = rng.next_u64() & every;
+                    counts.add(1, lanes, 300);
+                    for (l, w) in want[1].iter_mut().enumerate() {
+                        *w += (lanes >> l & 1) as u32 * 300;
+                    }
                 }
             }
-            if step % 97 == 0 {
-                let lanes = rng.next_u64() & 0xFF;
-                counts.add(1, lanes, 300);
-                for (l, w) in want[1].iter_mut().enumerate() {
-                    *w += (lanes >> l & 1) as u32 * 300;
-                }
-            }
+            assert_eq!(counts.totals(), want, "{N} lanes");
         }
-        assert_eq!(counts.totals(), want);
+        check::<8>();
+        check::<16>();
     }
 
     /// The lanes path against the scalar reference: the same pair counts, the log to f32
     /// rounding, at every order, every overlap mode, with and without the horizon.
     #[test]
     fn the_lanes_path_counts_as_the_scalar_path_and_sums_to_rounding() {
-        let lanes: Vec<Isa> = Isa::available_lanes().collect();
-        if lanes.is_empty() {
-            panic!("this CPU has no AVX2: the lanes path cannot be compared");
-        }
+        let lanes = Isa::lanes_to_test();
         let mut rng = SplitMix64::new(0xACC);
         for round in 0..60 {
             let order = 2 + round % 7;

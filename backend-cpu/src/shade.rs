@@ -380,10 +380,7 @@ mod tests {
 
     #[test]
     fn the_lanes_path_shades_as_the_scalar_path_bit_for_bit() {
-        let lanes: Vec<Isa> = Isa::available_lanes().collect();
-        if lanes.is_empty() {
-            panic!("this CPU has no AVX2: the lanes path cannot be compared");
-        }
+        let lanes = Isa::lanes_to_test();
         for order in 2..=8 {
             for local in [false, true] {
                 let (a, ca) = run(Isa::Scalar, order, 203, local);

@@ -39,7 +39,7 @@ use crate::Arith;
 /// `#[target_feature(enable = "avx2,fma")]` functions, so the CPU running an operator has AVX.
 #[derive(Clone, Copy)]
 #[repr(transparent)]
-struct V8(__m256);
+pub(crate) struct V8(pub(crate) __m256);
 
 impl V8 {
     #[inline(always)]
@@ -56,15 +56,17 @@ impl V8 {
     }
 }
 
-/// The operators of a register type (`V8` here, `F32x8` below): a value of either exists
-/// only where the CPU has AVX (see the types' docs), which is what makes them sound.
+/// The operators of a register type (`V8` here, `F32x8` below; `avx512`'s 16-lane types): a
+/// value of each exists only where the CPU has the instructions (see the types' docs), which
+/// is what makes them sound.
 macro_rules! operator {
     ($ty:ident, $trait:ident, $method:ident, $assign_trait:ident, $assign:ident, $intrinsic:ident) => {
         impl $trait for $ty {
             type Output = $ty;
             #[inline(always)]
             fn $method(self, other: $ty) -> $ty {
-                // SAFETY: a value of this type exists only on a CPU with AVX (see its doc).
+                // SAFETY: a value of this type exists only on a CPU with its instructions
+                // (see its doc).
                 $ty(unsafe { $intrinsic(self.0, other.0) })
             }
         }
@@ -76,24 +78,40 @@ macro_rules! operator {
         }
     };
 }
-/// `+ - *` (with their assignments) and negation of a register type.
+/// `+ - *` (with their assignments) and negation of a register type, by the instruction
+/// set's add, sub, mul, xor and broadcast intrinsics.
 macro_rules! operators {
-    ($ty:ident) => {
-        operator!($ty, Add, add, AddAssign, add_assign, _mm256_add_ps);
-        operator!($ty, Sub, sub, SubAssign, sub_assign, _mm256_sub_ps);
-        operator!($ty, Mul, mul, MulAssign, mul_assign, _mm256_mul_ps);
+    ($ty:ident, $add:ident, $sub:ident, $mul:ident, $xor:ident, $set1:ident) => {
+        $crate::avx2::operator!($ty, Add, add, AddAssign, add_assign, $add);
+        $crate::avx2::operator!($ty, Sub, sub, SubAssign, sub_assign, $sub);
+        $crate::avx2::operator!($ty, Mul, mul, MulAssign, mul_assign, $mul);
         impl Neg for $ty {
             type Output = $ty;
             #[inline(always)]
             fn neg(self) -> $ty {
                 // Flipping the sign bit is what scalar negation does, also for zeros and NaNs.
                 // SAFETY: as for the operators above.
-                $ty(unsafe { _mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)) })
+                $ty(unsafe { $xor(self.0, $set1(-0.0)) })
             }
         }
     };
 }
-operators!(V8);
+pub(crate) use {operator, operators};
+
+/// The AVX operators.
+macro_rules! avx_operators {
+    ($ty:ident) => {
+        operators!(
+            $ty,
+            _mm256_add_ps,
+            _mm256_sub_ps,
+            _mm256_mul_ps,
+            _mm256_xor_ps,
+            _mm256_set1_ps
+        );
+    };
+}
+avx_operators!(V8);
 
 impl Arith for V8 {
     #[inline(always)]
@@ -110,9 +128,9 @@ impl Arith for V8 {
 /// value without the token.)
 #[derive(Clone, Copy)]
 #[repr(transparent)]
-pub struct F32x8(__m256);
+pub struct F32x8(pub(crate) __m256);
 
-operators!(F32x8);
+avx_operators!(F32x8);
 
 impl Div for F32x8 {
     type Output = F32x8;
@@ -548,7 +566,7 @@ fn deinterleave3(dirs: &[[f32; 3]; 8]) -> [Lanes<8>; 3] {
 /// transposes of 8 coefficients at a time, a row's last block of `1..=7` by masked loads.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFFS] {
+pub(crate) fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFFS] {
     assert!(
         rows.len() >= 7 * stride + COEFFS,
         "rows_to_lanes: 8 rows of {COEFFS}, {stride} apart, in {} values",
@@ -578,7 +596,7 @@ fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFF
 /// row's last block by masked stores.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
+pub(crate) fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
     assert_eq!(rows.len(), 8 * COEFFS, "lanes_to_rows: 8 rows of {COEFFS}");
     for start in (0..COEFFS).step_by(8) {
         let width = (COEFFS - start).min(8);
@@ -602,7 +620,7 @@ fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
 /// The mask of the first `count` (`0..=8`) lanes, for masked loads and stores.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn first_lanes(count: usize) -> __m256i {
+pub(crate) fn first_lanes(count: usize) -> __m256i {
     _mm256_cmpgt_epi32(
         _mm256_set1_epi32(count as i32),
         _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
@@ -612,7 +630,7 @@ fn first_lanes(count: usize) -> __m256i {
 /// The 8x8 transpose: lane `j` of row `k` of the result is lane `k` of `r[j]`.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
+pub(crate) fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
     let t = [
         _mm256_unpacklo_ps(r[0], r[1]),
         _mm256_unpackhi_ps(r[0], r[1]),

@@ -14,8 +14,9 @@
 //! evaluates a basis or a product for `N` directions at once.
 //!
 //! [`LaneMath`] is the same arithmetic in registers for kernels whose every step is a lane
-//! operation (the CPU backend's accumulate kernel): [`Lanes`] under [`Portable`], an AVX
-//! register under [`crate::avx2::Avx2`], one instruction per operation.
+//! operation (the CPU backend's accumulate kernel): [`Lanes`] under [`Portable`], 8 lanes in
+//! an AVX register under [`crate::avx2::Avx2`] or 16 in an AVX-512 register under
+//! [`crate::avx512::Avx512`], one instruction per operation.
 //!
 //! No operation fuses a multiply and an add: a lane computes exactly what the scalar code
 //! computes, operation for operation, so decisions taken in lanes (a cap inside another, a
@@ -508,16 +509,17 @@ pub enum Isa {
     Scalar,
     /// x86-64 AVX2 with FMA (x86-64-v3), lanes of 8 in 256-bit registers.
     Avx2,
-    /// The same lanes of 8 compiled with AVX-512 F, VL, BW and DQ enabled as well (the
-    /// x86-64-v4 set): every lane operation keeps its 256-bit width, but the EVEX encodings
-    /// give 32 vector registers instead of 16 and compares into mask registers, so the long
-    /// kernels spill less. Measured on this project's 2-core AVX-512 VM by `prt report isa`
-    /// (both builds in one process, rendering in turn; medians of 30 rounds against AVX2):
-    /// exp 0.86-0.89x and shade 0.89-0.91x on the 1M-receiver plane, accumulate 0.96-1.04x;
-    /// on the 20-robot crowd accumulate 0.94x, exp 0.67x, shade 0.84x, the frame 0.94x.
-    /// Lanes of 16 in 512-bit registers have not been built (an early AVX-512 build, when
-    /// the kernels were element-wise loops over `Lanes` arrays, measured slower: 437 against
-    /// 266 ms for that kernel; this VM's Zen 4 cores run 512-bit operations in two halves).
+    /// AVX-512 F, VL, BW and DQ as well (the x86-64-v4 set). The SHEXP accumulate kernel
+    /// runs 16 lanes in 512-bit registers here ([`crate::avx512::Avx512`]): its per-group
+    /// bookkeeping (lane masks, the overlap lists' slot loop, branches on "any lane") is paid
+    /// once per 16 receivers. Measured by `prt report isa` (AVX2 and AVX-512 builds in one
+    /// process, in turn) on this project's 2-core Zen 4 VM, which runs 512-bit operations in
+    /// two halves: the 1M-receiver plane's accumulate 0.72x of AVX2's median time (0.75x of
+    /// the 8-lane AVX-512 build's), the 20-robot crowd's 0.81x of the 8-lane build's. The
+    /// other lanes kernels keep lanes of 8 in AVX-512's encodings (32 registers, compares
+    /// into mask registers): 16 lanes measured 2.5x slower for exp (its products' state no
+    /// longer fits the registers) and no faster for shade. The 8-lane encodings against AVX2:
+    /// exp 0.86-0.89x and shade 0.89-0.91x on the plane; on the crowd exp 0.67x, shade 0.84x.
     /// Kernels without an AVX-512 build of their own run their AVX2 build here.
     Avx512,
 }
@@ -566,6 +568,35 @@ impl Isa {
         Isa::ALL
             .into_iter()
             .filter(|isa| isa.has_lanes() && isa.available())
+    }
+
+    /// The sets with lanes that a test suite holds to the scalar path: every one this CPU
+    /// has, weakest first. A CPU without AVX2 fails unless `PRT_ALLOW_NO_SIMD=1`, and one
+    /// without [`Isa::Avx512`] unless `PRT_ALLOW_NO_AVX512=1` (`scripts/test-all.sh` sets it
+    /// where `/proc/cpuinfo` lacks the set and says so): then a loud notice on stderr, never a
+    /// silent pass of a build that did not run.
+    pub fn lanes_to_test() -> Vec<Isa> {
+        let allowed = |name: &str| std::env::var(name).is_ok_and(|v| v == "1");
+        for (isa, variable) in [
+            (Isa::Avx2, "PRT_ALLOW_NO_SIMD"),
+            (Isa::Avx512, "PRT_ALLOW_NO_AVX512"),
+        ] {
+            if isa.available() {
+                continue;
+            }
+            let name = isa.name();
+            if !allowed(variable) {
+                panic!(
+                    "this CPU has no {name}: its lanes builds cannot be tested (set \
+                     {variable}=1 to run without them, loudly)"
+                );
+            }
+            eprintln!(
+                "\n!!!!!!!! {name} lanes builds NOT TESTED: this CPU lacks them; {variable}=1 \
+                 allowed it. !!!!!!!!\n"
+            );
+        }
+        Isa::available_lanes().collect()
     }
 
     /// Panics unless this CPU can run code compiled for `self`: the check a kernel makes

@@ -786,6 +786,16 @@ mod tests {
     use sh_core::lanes::Portable;
     use sh_core::sampling::SplitMix64;
 
+    /// The 16-lane AVX-512 token where [`Isa::lanes_to_test`](sh_core::lanes::Isa) has that
+    /// set (which fails on a CPU without it unless the run allows that loudly).
+    #[cfg(target_arch = "x86_64")]
+    fn avx512() -> Option<sh_core::avx512::Avx512> {
+        use sh_core::lanes::Isa;
+        Isa::lanes_to_test()
+            .contains(&Isa::Avx512)
+            .then(|| sh_core::avx512::Avx512::detect().expect("lanes_to_test found AVX-512"))
+    }
+
     fn random_cap(rng: &mut SplitMix64, spread: f64) -> Cap<f32> {
         let d = rng.direction();
         let axis = [spread * d[0], spread * d[1], 1.0];
@@ -1072,11 +1082,18 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         let avx2 = sh_core::avx2::Avx2::detect()
             .expect("this CPU has no AVX2: the AVX2 absorb cannot be compared");
+        #[cfg(target_arch = "x86_64")]
+        let wide = avx512();
         let mut rng = SplitMix64::new(41);
         for round in 0..40_000 {
             absorb_matches::<8, _>(Portable, &mut rng, round);
             #[cfg(target_arch = "x86_64")]
-            absorb_matches::<8, _>(avx2, &mut rng, round);
+            {
+                absorb_matches::<8, _>(avx2, &mut rng, round);
+                if let Some(wide) = wide {
+                    absorb_matches::<16, _>(wide, &mut rng, round);
+                }
+            }
         }
     }
 
@@ -1085,11 +1102,18 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         let avx2 = sh_core::avx2::Avx2::detect()
             .expect("this CPU has no AVX2: the AVX2 receiver lists cannot be compared");
+        #[cfg(target_arch = "x86_64")]
+        let wide = avx512();
         let mut rng = SplitMix64::new(23);
         for case in 0..400 {
             cluster_lists_match::<8, _>(Portable, &mut rng, case);
             #[cfg(target_arch = "x86_64")]
-            cluster_lists_match::<8, _>(avx2, &mut rng, case);
+            {
+                cluster_lists_match::<8, _>(avx2, &mut rng, case);
+                if let Some(wide) = wide {
+                    cluster_lists_match::<16, _>(wide, &mut rng, case);
+                }
+            }
         }
     }
 
@@ -1098,12 +1122,19 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         let avx2 = sh_core::avx2::Avx2::detect()
             .expect("this CPU has no AVX2: the AVX2 receiver lists cannot be compared");
+        #[cfg(target_arch = "x86_64")]
+        let wide = avx512();
         let mut rng = SplitMix64::new(19);
         for case in 0..300 {
             lists_match::<8, _>(Portable, &mut rng, case);
             lists_match::<16, _>(Portable, &mut rng, case);
             #[cfg(target_arch = "x86_64")]
-            lists_match::<8, _>(avx2, &mut rng, case);
+            {
+                lists_match::<8, _>(avx2, &mut rng, case);
+                if let Some(wide) = wide {
+                    lists_match::<16, _>(wide, &mut rng, case);
+                }
+            }
         }
     }
 
@@ -1185,6 +1216,12 @@ mod tests {
                 check(4, lane_logs::<8, 4, 16, _>(avx2, &caps[..8]));
                 check(6, lane_logs::<8, 6, 36, _>(avx2, &caps[..8]));
                 check(8, lane_logs::<8, 8, 64, _>(avx2, &caps[..8]));
+                if let Some(wide) = avx512() {
+                    check(2, lane_logs::<16, 2, 4, _>(wide, &caps));
+                    check(4, lane_logs::<16, 4, 16, _>(wide, &caps));
+                    check(6, lane_logs::<16, 6, 36, _>(wide, &caps));
+                    check(8, lane_logs::<16, 8, 64, _>(wide, &caps));
+                }
             }
         }
     }
@@ -1231,6 +1268,8 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         let avx2 = sh_core::avx2::Avx2::detect()
             .expect("this CPU has no AVX2: the AVX2 exp cannot be compared");
+        #[cfg(target_arch = "x86_64")]
+        let wide = avx512();
         let mut rng = SplitMix64::new(21);
         for _ in 0..20 {
             // (Portable at low orders only: `Lanes` loops over the generated order-6
@@ -1244,6 +1283,11 @@ mod tests {
                 exp_matches::<8, 4, 16, _>(avx2, &mut rng);
                 exp_matches::<8, 5, 25, _>(avx2, &mut rng);
                 exp_matches::<8, 6, 36, _>(avx2, &mut rng);
+                if let Some(wide) = wide {
+                    exp_matches::<16, 2, 4, _>(wide, &mut rng);
+                    exp_matches::<16, 4, 16, _>(wide, &mut rng);
+                    exp_matches::<16, 6, 36, _>(wide, &mut rng);
+                }
             }
         }
     }

@@ -124,32 +124,15 @@ pub fn gpu_backend<B, E: std::fmt::Display>(
     }
 }
 
-/// The environment variable that lets a CPU without a vector instruction set pass the
-/// lanes-path tests (then a loud notice instead of a run: the scalar path against itself
-/// proves nothing).
-pub const ALLOW_NO_SIMD: &str = "PRT_ALLOW_NO_SIMD";
-
-/// The CPU backend on every lanes build this CPU has (AVX2, and AVX-512's encodings of the
-/// same lanes), weakest first, for the tests that hold each build to the scalar reference; a
-/// failure when there is none, unless `PRT_ALLOW_NO_SIMD=1` (then empty and a notice on
-/// stderr).
+/// The CPU backend on every lanes build this CPU has (AVX2, and AVX-512's 16 lanes), weakest
+/// first, for the tests that hold each build to the scalar reference: those of
+/// [`Isa::lanes_to_test`](sh_core::lanes::Isa::lanes_to_test), which fails where a build is
+/// missing unless the run allows it loudly.
 pub fn lanes_backends() -> Vec<backend_cpu::CpuBackend> {
-    let builds: Vec<backend_cpu::CpuBackend> = sh_core::lanes::Isa::available_lanes()
+    sh_core::lanes::Isa::lanes_to_test()
+        .into_iter()
         .map(backend_cpu::CpuBackend::with_isa)
-        .collect();
-    if !builds.is_empty() {
-        return builds;
-    }
-    if std::env::var(ALLOW_NO_SIMD).is_ok_and(|v| v == "1") {
-        eprintln!(
-            "\n!!!!!!!! CPU lanes paths NOT TESTED: this CPU has no AVX2; {ALLOW_NO_SIMD}=1 \
-             allowed it. !!!!!!!!\n"
-        );
-        return builds;
-    }
-    panic!(
-        "this CPU has no AVX2: the lanes paths cannot run (set {ALLOW_NO_SIMD}=1 to skip loudly)"
-    )
+        .collect()
 }
 
 /// The CPU backend on the best lanes build this CPU has ([`lanes_backends`]' last), for the
