@@ -34,15 +34,21 @@ fn run_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
             }
             continue;
         }
-        let lanes: [Lanes<N>; COEFFS] =
-            std::array::from_fn(|i| Lanes::from_fn(|l| f[l * COEFFS + i]));
+        // Rows to lanes and back by the instruction set's transposes: element by element, in
+        // `from_fn` closures (compiled without the kernel's target features), they took a
+        // quarter of the kernel's samples on the 1M-receiver plane.
+        let mut rows = [m.splat(0.0); COEFFS];
+        m.load_rows(f, COEFFS, &mut rows);
+        let mut lanes = [Lanes::splat(0.0); COEFFS];
+        for (lane, row) in lanes.iter_mut().zip(&rows) {
+            *lane = m.store(*row);
+        }
         let mut visibility = [Lanes::splat(0.0); COEFFS];
         exp_lanes(m, &lanes, method, table, &mut visibility);
-        for (l, row) in v.chunks_exact_mut(COEFFS).enumerate() {
-            for (o, c) in row.iter_mut().zip(&visibility) {
-                *o = c.0[l];
-            }
+        for (row, lane) in rows.iter_mut().zip(&visibility) {
+            *row = m.load(*lane);
         }
+        m.store_rows(&rows, v);
     }
 }
 
