@@ -20,8 +20,9 @@
 //! AVX-512 ([`Isa::Avx512`]) the group is 16 receivers in 512-bit registers
 //! ([`sh_core::avx512::Avx512`]): the group's scalar bookkeeping (its lane masks, the lists'
 //! slot loop, the branches on "any lane", the pair counters) is paid once per 16, which
-//! took the 1M plane's kernel from 0.96-1.04x of AVX2's time (8 lanes in EVEX encodings) to
-//! 0.72x, on cores that run a 512-bit operation in two halves.
+//! took the kernel from 0.88-0.94x of AVX2's median time (8 lanes in EVEX encodings) to
+//! 0.72-0.88x on the 1M plane and from 0.86-0.92x to 0.73-0.79x on the crowd, on cores
+//! that run a 512-bit operation in two halves ([`Isa::Avx512`] has the runs).
 
 use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW};
 use rayon::prelude::*;

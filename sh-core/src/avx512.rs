@@ -9,8 +9,9 @@
 //! it halves, and the 32 registers hold twice the state per instruction.
 //!
 //! Row moves (records to lanes and back, table row pairs) run as two halves of 8 through
-//! [`crate::avx2`]'s transposes and are joined in one insert: a 16x16 transpose of rows
-//! shorter than 16 values would shuffle more to no gain.
+//! [`crate::avx2`]'s transposes and are joined in one insert (the 8x8 transpose run in both
+//! halves of 512-bit registers at once, rows `k` and `k + 8` in one register, has fewer
+//! operations but measured no faster in the accumulate kernel).
 //!
 //! The entry point is the [`Avx512`] token, made only where the CPU has the x86-64-v4 set
 //! ([`Avx512::detect`]); register values never leave this module's

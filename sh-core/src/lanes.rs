@@ -513,9 +513,11 @@ pub enum Isa {
     /// runs 16 lanes in 512-bit registers here ([`crate::avx512::Avx512`]): its per-group
     /// bookkeeping (lane masks, the overlap lists' slot loop, branches on "any lane") is paid
     /// once per 16 receivers. Measured by `prt report isa` (AVX2 and AVX-512 builds in one
-    /// process, in turn) on this project's 2-core Zen 4 VM, which runs 512-bit operations in
-    /// two halves: the 1M-receiver plane's accumulate 0.72x of AVX2's median time (0.75x of
-    /// the 8-lane AVX-512 build's), the 20-robot crowd's 0.81x of the 8-lane build's. The
+    /// process, in turn; the AVX2 build, the same in both binaries, is the yardstick) on this
+    /// project's 2-core Zen 4 VM, which runs 512-bit operations in two halves: the
+    /// 1M-receiver plane's accumulate at 0.72-0.88x of AVX2's median time (five runs; the
+    /// 8-lane AVX-512 build 0.88-0.94x, three runs), the 20-robot crowd's at 0.73-0.79x
+    /// (8 lanes: 0.86-0.92x). The
     /// other lanes kernels keep lanes of 8 in AVX-512's encodings (32 registers, compares
     /// into mask registers): 16 lanes measured 2.5x slower for exp (its products' state no
     /// longer fits the registers) and no faster for shade. The 8-lane encodings against AVX2:
