@@ -6,8 +6,8 @@
 //! - the lanes path ([`sh_exp::lanes`]): `N` neighbouring receivers at once, one per lane
 //!   (8, or 16 with AVX-512). The group walks the cluster records once: each cluster's cull
 //!   test for the `N` receivers, then each sphere of a live cluster culled, turned into `N`
-//!   caps and offered to the `N` overlap lists, every step a vector operation; at the end the listed caps' logs are added slot by
-//!   slot. It takes the scalar path's decisions bit for bit (which sphere is culled, what each
+//!   caps and offered to the `N` overlap lists, every step a vector operation; at the end
+//!   the listed caps' logs are added slot by slot. It takes the scalar path's decisions bit for bit (which sphere is culled, what each
 //!   list keeps; a test checks the pair counts) and sums in another order, so the log agrees
 //!   to f32 rounding.
 //!

@@ -39,7 +39,7 @@ use crate::Arith;
 /// `#[target_feature(enable = "avx2,fma")]` functions, so the CPU running an operator has AVX.
 #[derive(Clone, Copy)]
 #[repr(transparent)]
-pub(crate) struct V8(pub(crate) __m256);
+struct V8(__m256);
 
 impl V8 {
     #[inline(always)]
@@ -566,7 +566,7 @@ fn deinterleave3(dirs: &[[f32; 3]; 8]) -> [Lanes<8>; 3] {
 /// transposes of 8 coefficients at a time, a row's last block of `1..=7` by masked loads.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-pub(crate) fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFFS] {
+fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFFS] {
     assert!(
         rows.len() >= 7 * stride + COEFFS,
         "rows_to_lanes: 8 rows of {COEFFS}, {stride} apart, in {} values",
@@ -596,7 +596,7 @@ pub(crate) fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) ->
 /// row's last block by masked stores.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-pub(crate) fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
+fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
     assert_eq!(rows.len(), 8 * COEFFS, "lanes_to_rows: 8 rows of {COEFFS}");
     for start in (0..COEFFS).step_by(8) {
         let width = (COEFFS - start).min(8);
@@ -620,7 +620,7 @@ pub(crate) fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mu
 /// The mask of the first `count` (`0..=8`) lanes, for masked loads and stores.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-pub(crate) fn first_lanes(count: usize) -> __m256i {
+fn first_lanes(count: usize) -> __m256i {
     _mm256_cmpgt_epi32(
         _mm256_set1_epi32(count as i32),
         _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
@@ -630,7 +630,7 @@ pub(crate) fn first_lanes(count: usize) -> __m256i {
 /// The 8x8 transpose: lane `j` of row `k` of the result is lane `k` of `r[j]`.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-pub(crate) fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
+fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
     let t = [
         _mm256_unpacklo_ps(r[0], r[1]),
         _mm256_unpackhi_ps(r[0], r[1]),

@@ -24,8 +24,8 @@ use std::arch::x86_64::{
     __m512, _mm512_add_ps, _mm512_castps256_ps512, _mm512_castps512_ps256, _mm512_cmp_ps_mask,
     _mm512_div_ps, _mm512_extractf32x8_ps, _mm512_insertf32x8, _mm512_mask_blend_ps, _mm512_max_ps,
     _mm512_min_ps, _mm512_mul_ps, _mm512_roundscale_ps, _mm512_set1_ps, _mm512_sqrt_ps,
-    _mm512_sub_ps, _mm512_xor_ps, _CMP_GE_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q,
-    _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO,
+    _mm512_sub_ps, _mm512_xor_ps, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC,
+    _MM_FROUND_TO_ZERO,
 };
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
@@ -145,17 +145,6 @@ impl Avx512 {
     fn join(self, [low, high]: [F32x8; 2]) -> F32x16 {
         // SAFETY: see `LaneMath::splat` below.
         F32x16(unsafe { _mm512_insertf32x8::<1>(_mm512_castps256_ps512(low.0), high.0) })
-    }
-
-    /// Whether every lane of `rows` is a row number in `0..end` (NaN is not).
-    #[inline(always)]
-    fn rows_below(self, rows: F32x16, end: usize) -> bool {
-        // SAFETY: see `LaneMath::splat` below.
-        let inside = unsafe {
-            _mm512_cmp_ps_mask::<_CMP_GE_OQ>(rows.0, _mm512_set1_ps(0.0))
-                & _mm512_cmp_ps_mask::<_CMP_LT_OQ>(rows.0, _mm512_set1_ps(end as f32))
-        };
-        inside == 0xFFFF
     }
 }
 
@@ -277,20 +266,14 @@ impl LaneMath<16> for Avx512 {
         F32x16(unsafe { _mm512_roundscale_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(v.0) })
     }
 
-    /// By the two halves' [`Avx2`] gathers.
+    /// By the two halves' [`Avx2`] gathers (which check the rows).
     #[inline(always)]
     fn gather_rows<const W: usize>(self, values: &[f32], rows: F32x16, out: &mut [F32x16; W]) {
-        assert!(
-            self.rows_below(rows, values.len() / W.max(1)),
-            "a gathered row is outside the {} values",
-            values.len()
-        );
         let m = self.halves();
-        let halves = self.split(rows).map(|rows| {
-            let mut half = [m.splat(0.0); W];
-            m.gather_rows(values, rows, &mut half);
-            half
-        });
+        let mut halves = [[m.splat(0.0); W]; 2];
+        for (half, rows) in halves.iter_mut().zip(self.split(rows)) {
+            m.gather_rows(values, rows, half);
+        }
         for (w, o) in out.iter_mut().enumerate() {
             *o = self.join([halves[0][w], halves[1][w]]);
         }
@@ -322,7 +305,7 @@ impl LaneMath<16> for Avx512 {
         m.store_rows(&high, second);
     }
 
-    /// By the two halves' [`Avx2`] row-pair loads and transposes.
+    /// By the two halves' [`Avx2`] row-pair loads and transposes (which check the rows).
     #[inline(always)]
     fn gather_row_pairs<const W: usize>(
         self,
