@@ -11,8 +11,9 @@
 //! A ball covers the surface samples within `reach` (1.2% of the diagonal) of its surface and
 //! the interior grid samples it contains. A lazy greedy picks `count` balls maximising the
 //! newly covered surface fraction plus the newly covered interior fraction, minus
-//! [`OUTSIDE_WEIGHT`] times the grid samples it puts outside the mesh; then the medial
-//! method's common inflation (only upward, so coverage never shrinks). Last, the variational
+//! [`OUTSIDE_WEIGHT`] times the grid samples it puts outside the mesh, and a one-swap local
+//! search on the same objective mends its early picks; then the medial method's common
+//! inflation (only upward, so coverage never shrinks). Last, the variational
 //! method's coordinate descent refines centers and radii under a surface constraint: no move
 //! may leave more than [`REFINE_SURFACE_SLACK`] of the surface samples beyond
 //! [`REFINE_REACH`] (or more than the greedy cover did, if that is more), and the descent may
@@ -22,14 +23,21 @@
 //! cover spent beyond that buys back volume outside the mesh.
 //!
 //! Measured by `prt report fit` (surface within 2% of the diagonal, outside and uncovered
-//! volume; the variational fit beside it): bunny N = 32 0.970 / 0.016 / 0.102 (variational
-//! 0.861 / 0.009 / 0.101), N = 64 0.983 / 0.004 / 0.104 (0.927 / 0.012 / 0.067); teapot
-//! N = 32 0.976 / 0.010 / 0.102 (0.858 / 0.014 / 0.063), N = 64 0.980 / 0.003 / 0.104 (0.912
-//! / 0.014 / 0.048). Before the surface constraint let the refinement trade (the refinement
-//! then kept the greedy cover's 1.2% reach and the start's interior coverage) the bunny at
-//! N = 32 was 0.967 / 0.035 / 0.071 and the teapot 0.997 / 0.050 / 0.039. The surface is
-//! covered at the price of interior volume (and at small N of volume outside): a trade, so
-//! it is a method of its own and not the default.
+//! volume; the variational fit beside it): bunny N = 32 0.962 / 0.011 / 0.102 (variational
+//! 0.861 / 0.009 / 0.101), N = 64 0.981 / 0.002 / 0.100; teapot N = 32 0.978 / 0.005 / 0.100
+//! (0.858 / 0.014 / 0.063), N = 64 0.994 / 0.003 / 0.074; the hand at N = 32 0.901 / 0.105 /
+//! 0.199. The swap search took the bunny's outside volume at N = 32 from 0.016 to 0.011
+//! (surface 0.970 to 0.962), the teapot's from 0.010 to 0.005 (surface 0.976 to 0.978), the
+//! hand's from 0.122 to 0.105 (0.901 both), and at N = 64 every shape's down, its surface
+//! within 0.002 of before or higher; at N = 8 and 16 it trades surface for outside volume (bunny N = 8 0.794 /
+//! 0.053 to 0.753 / 0.029, teapot N = 16 0.955 / 0.039 to 0.909 / 0.017), still above the
+//! variational fit's surface (0.727, 0.839). Swaps that may not give up a surface sample, or
+//! only down to the refinement's slack, measured no better at N = 32 (bunny outside 0.017 and
+//! 0.016; the latter took the hand to 0.861). Before the surface constraint let the
+//! refinement trade (the refinement then kept the greedy cover's 1.2% reach and the start's
+//! interior coverage) the bunny at N = 32 was 0.967 / 0.035 / 0.071 and the teapot 0.997 /
+//! 0.050 / 0.039. The surface is covered at the price of interior volume (and at small N of
+//! volume outside): a trade, so it is a method of its own and not the default.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -72,6 +80,9 @@ pub const FINEST_STEP: f64 = 0.125;
 /// but 8 drops the hand at N = 32 from 0.904 to 0.868 and the torus knot from 0.710 to 0.697,
 /// and 4 doubles the knot's outside volume).
 pub const OUTSIDE_WEIGHT: f64 = 6.0;
+
+/// Rounds of [`improve_by_swaps`] per chosen ball, at most.
+const SWAP_ROUNDS_PER_BALL: usize = 2;
 
 /// Fits `count` spheres by the coverage method (see the module docs).
 pub(crate) fn cover(
@@ -157,8 +168,8 @@ pub(crate) fn cover(
     let mut queue: Vec<(f64, usize)> = (0..candidates.len())
         .map(|k| (gain(k, &surface_done, &interior_done), k))
         .collect();
-    let mut chosen: Vec<Sphere> = Vec::with_capacity(count);
-    while chosen.len() < count {
+    let mut picked: Vec<usize> = Vec::with_capacity(count);
+    while picked.len() < count {
         let Some(top) = (0..queue.len()).max_by(|&a, &b| {
             queue[a]
                 .0
@@ -180,8 +191,15 @@ pub(crate) fn cover(
         for &c in &covers[k].1 {
             interior_done[c as usize] = true;
         }
-        chosen.push(candidates[k]);
+        picked.push(k);
     }
+    improve_by_swaps(
+        &covers,
+        &mut picked,
+        [surface.len(), grid.points.len()],
+        [surface_total, interior_total],
+    );
+    let chosen = picked.iter().map(|&k| candidates[k]).collect();
     let start = inflate(grid, chosen, count);
     let constraint = SurfaceConstraint {
         term: SurfaceTerm::new(
@@ -194,4 +212,126 @@ pub(crate) fn cover(
         finest_step: FINEST_STEP,
     };
     variational(grid, start, sweeps, Some(constraint))
+}
+
+/// One-swap local search after the greedy cover, on the greedy's own objective (the covered
+/// surface fraction plus the covered interior fraction less [`OUTSIDE_WEIGHT`] times the
+/// outside fraction): each round swaps the chosen ball and the candidate whose exchange gains
+/// the most, until no swap gains half a surface sample (within [`SWAP_ROUNDS_PER_BALL`]
+/// rounds per ball). A greedy pick made early (a large ball whose volume later picks cover
+/// too) can be worth less than what a candidate would now add; the swap finds it, and may
+/// give up surface samples for less volume outside where the objective says so. Each round
+/// is one pass over the candidates' covers: what a candidate adds where no ball covers,
+/// plus, per chosen ball, what only that ball covers (what the candidate takes over if that
+/// ball goes).
+fn improve_by_swaps(
+    covers: &[(Vec<u32>, Vec<u32>, usize)],
+    picked: &mut [usize],
+    [surface_len, grid_len]: [usize; 2],
+    [surface_total, interior_total]: [f64; 2],
+) {
+    let (per_surface, per_interior) = (1.0 / surface_total, 1.0 / interior_total);
+    let balls = picked.len();
+    let outside = |k: usize| OUTSIDE_WEIGHT * covers[k].2 as f64 * per_interior;
+    for _ in 0..SWAP_ROUNDS_PER_BALL * balls {
+        // Per sample, how many chosen balls cover it and, where one does, which.
+        let mut surface_count = vec![(0u32, 0u32); surface_len];
+        let mut interior_count = vec![(0u32, 0u32); grid_len];
+        for (ball, &k) in picked.iter().enumerate() {
+            for (samples, counts) in [
+                (&covers[k].0, &mut surface_count),
+                (&covers[k].1, &mut interior_count),
+            ] {
+                for &p in samples {
+                    let entry = &mut counts[p as usize];
+                    *entry = (entry.0 + 1, ball as u32);
+                }
+            }
+        }
+        // Per chosen ball, the surface samples only it covers and the rest of what the
+        // objective loses without it.
+        let alone = |counts: &[(u32, u32)], samples: &[u32]| {
+            samples
+                .iter()
+                .filter(|&&p| counts[p as usize].0 == 1)
+                .count()
+        };
+        let loss: Vec<(usize, f64)> = picked
+            .iter()
+            .map(|&k| {
+                let interior = alone(&interior_count, &covers[k].1) as f64;
+                (
+                    alone(&surface_count, &covers[k].0),
+                    interior * per_interior - outside(k),
+                )
+            })
+            .collect();
+        let best = (0..covers.len())
+            .into_par_iter()
+            .filter(|k| !picked.contains(k))
+            .filter_map(|k| {
+                let (s, i, _) = &covers[k];
+                let (mut surface_gain, mut interior_gain) = (0usize, 0usize);
+                let mut takes_over = vec![(0usize, 0usize); balls];
+                for &p in s {
+                    match surface_count[p as usize] {
+                        (0, _) => surface_gain += 1,
+                        (1, ball) => takes_over[ball as usize].0 += 1,
+                        _ => {}
+                    }
+                }
+                for &c in i {
+                    match interior_count[c as usize] {
+                        (0, _) => interior_gain += 1,
+                        (1, ball) => takes_over[ball as usize].1 += 1,
+                        _ => {}
+                    }
+                }
+                (0..balls)
+                    .map(|b| {
+                        let surface = (surface_gain + takes_over[b].0) as f64 - loss[b].0 as f64;
+                        let interior = (interior_gain + takes_over[b].1) as f64 * per_interior
+                            - outside(k)
+                            - loss[b].1;
+                        (surface * per_surface + interior, k, b)
+                    })
+                    .max_by(|x, y| x.0.total_cmp(&y.0).then(y.2.cmp(&x.2)))
+            })
+            .max_by(|x, y| x.0.total_cmp(&y.0).then(y.1.cmp(&x.1)));
+        match best {
+            Some((change, k, ball)) if change > 0.5 * per_surface => picked[ball] = k,
+            _ => break,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The textbook case where the greedy cover is not the best: A covers four of six
+    /// surface samples, B and C three each, together all six. The greedy takes A and then B
+    /// (five samples); one swap of A for C covers all six, and then no swap gains.
+    #[test]
+    fn a_swap_mends_the_greedy_pick() {
+        let surface = |samples: &[u32]| (samples.to_vec(), vec![], 0);
+        let covers = [
+            surface(&[0, 1, 2, 3]),
+            surface(&[0, 1, 4]),
+            surface(&[2, 3, 5]),
+        ];
+        let mut picked = [0, 1];
+        improve_by_swaps(&covers, &mut picked, [6, 1], [6.0, 1.0]);
+        assert_eq!(picked, [2, 1]);
+        // Volume outside the mesh is charged: a candidate that puts more outside than the
+        // surface it would add is not swapped in.
+        let covers = [
+            surface(&[0, 1, 2, 3]),
+            surface(&[0, 1, 4]),
+            (vec![2, 3, 5], vec![], 10),
+        ];
+        let mut picked = [0, 1];
+        improve_by_swaps(&covers, &mut picked, [6, 1], [6.0, 100.0]);
+        assert_eq!(picked, [0, 1]);
+    }
 }

@@ -8,8 +8,9 @@
 //! - [`fit`](mod@fit): exactly `N` spheres by the medial method (greedy cover with inscribed balls,
 //!   grown to cover) or the variational method (Lloyd-like refinement of the medial result).
 //!   The coverage method ([`cover`]) picks inscribed balls as a cover of surface samples and
-//!   volume together, with balls of their own for parts thinner than the grid, then refines
-//!   them variationally with the covered surface samples as a constraint.
+//!   volume together, with balls of their own for parts thinner than the grid, mends the
+//!   greedy picks by swaps, then refines them variationally with the covered surface samples
+//!   as a constraint.
 //! - [`metrics`]: outside and uncovered volume fractions, the fraction of the surface within
 //!   1%, 2% and 5% of the diagonal from the union, and the one- and two-sided Hausdorff
 //!   distances, by sampling with a stated standard error.

@@ -368,8 +368,8 @@ fn surface_coverage_measures_the_gap_to_the_surface() {
 
 /// The coverage method gives thin parts spheres of their own: on the bunny (ears) at N = 32
 /// and a (2, 3) torus knot tube at N = 64, at least 95% of the surface lies within 2% of the
-/// diagonal from the spheres (measured 0.970 and 0.989), where the variational fit leaves
-/// 0.861 and 0.964; it pays in volume outside the mesh (bunny: 0.016 against 0.009) and left
+/// diagonal from the spheres (measured 0.962 and 0.989), where the variational fit leaves
+/// 0.861 and 0.964; it pays in volume outside the mesh (bunny: 0.011 against 0.009) and left
 /// uncovered inside (0.102 against 0.101; the refinement's allowance is 0.10).
 #[test]
 fn the_coverage_method_covers_thin_parts() {
