@@ -29,9 +29,9 @@
 //! 0.199. The swap search took the bunny's outside volume at N = 32 from 0.016 to 0.011
 //! (surface 0.970 to 0.962), the teapot's from 0.010 to 0.005 (surface 0.976 to 0.978), the
 //! hand's from 0.122 to 0.105 (0.901 both), and at N = 64 every shape's down, its surface
-//! within 0.002 of before or higher; at N = 8 and 16 it trades surface for outside volume (bunny N = 8 0.794 /
-//! 0.053 to 0.753 / 0.029, teapot N = 16 0.955 / 0.039 to 0.909 / 0.017), still above the
-//! variational fit's surface (0.727, 0.839). Swaps that may not give up a surface sample, or
+//! within 0.002 of before or higher; at N = 8 and 16 it trades surface for outside volume
+//! (bunny N = 8 0.794 / 0.053 to 0.753 / 0.029, teapot N = 16 0.955 / 0.039 to 0.909 /
+//! 0.017), still above the variational fit's surface (0.727, 0.839). Swaps that may not give up a surface sample, or
 //! only down to the refinement's slack, measured no better at N = 32 (bunny outside 0.017 and
 //! 0.016; the latter took the hand to 0.861). Before the surface constraint let the
 //! refinement trade (the refinement then kept the greedy cover's 1.2% reach and the start's
@@ -80,6 +80,24 @@ pub const FINEST_STEP: f64 = 0.125;
 /// but 8 drops the hand at N = 32 from 0.904 to 0.868 and the torus knot from 0.710 to 0.697,
 /// and 4 doubles the knot's outside volume).
 pub const OUTSIDE_WEIGHT: f64 = 6.0;
+
+/// The greedy cover's objective, which [`improve_by_swaps`] raises too: the covered surface
+/// fraction plus the covered interior fraction less [`OUTSIDE_WEIGHT`] times the fraction of
+/// grid samples put outside the mesh (over the inside count).
+#[derive(Clone, Copy, Debug)]
+struct Objective {
+    surface_total: f64,
+    interior_total: f64,
+}
+
+impl Objective {
+    /// The objective's change when `surface` surface samples and `interior` interior grid
+    /// samples become covered and `outside` grid samples outside the mesh are added (each
+    /// may be negative).
+    fn change(self, surface: f64, interior: f64, outside: f64) -> f64 {
+        surface / self.surface_total + (interior - OUTSIDE_WEIGHT * outside) / self.interior_total
+    }
+}
 
 /// Rounds of [`improve_by_swaps`] per chosen ball, at most.
 const SWAP_ROUNDS_PER_BALL: usize = 2;
@@ -154,15 +172,17 @@ pub(crate) fn cover(
             (on_surface, interior, outside)
         })
         .collect();
-    let (surface_total, interior_total) = (surface.len().max(1) as f64, inside.max(1) as f64);
+    let objective = Objective {
+        surface_total: surface.len().max(1) as f64,
+        interior_total: inside.max(1) as f64,
+    };
     let mut surface_done = vec![false; surface.len()];
     let mut interior_done = vec![false; grid.points.len()];
     let gain = |k: usize, surface_done: &[bool], interior_done: &[bool]| -> f64 {
         let (s, i, outside) = &covers[k];
         let new_surface = s.iter().filter(|&&p| !surface_done[p as usize]).count();
         let new_interior = i.iter().filter(|&&c| !interior_done[c as usize]).count();
-        new_surface as f64 / surface_total
-            + (new_interior as f64 - OUTSIDE_WEIGHT * *outside as f64) / interior_total
+        objective.change(new_surface as f64, new_interior as f64, *outside as f64)
     };
     // Lazy greedy: a gain only shrinks as others are chosen.
     let mut queue: Vec<(f64, usize)> = (0..candidates.len())
@@ -197,7 +217,7 @@ pub(crate) fn cover(
         &covers,
         &mut picked,
         [surface.len(), grid.points.len()],
-        [surface_total, interior_total],
+        objective,
     );
     let chosen = picked.iter().map(|&k| candidates[k]).collect();
     let start = inflate(grid, chosen, count);
@@ -228,11 +248,9 @@ fn improve_by_swaps(
     covers: &[(Vec<u32>, Vec<u32>, usize)],
     picked: &mut [usize],
     [surface_len, grid_len]: [usize; 2],
-    [surface_total, interior_total]: [f64; 2],
+    objective: Objective,
 ) {
-    let (per_surface, per_interior) = (1.0 / surface_total, 1.0 / interior_total);
     let balls = picked.len();
-    let outside = |k: usize| OUTSIDE_WEIGHT * covers[k].2 as f64 * per_interior;
     for _ in 0..SWAP_ROUNDS_PER_BALL * balls {
         // Per sample, how many chosen balls cover it and, where one does, which.
         let mut surface_count = vec![(0u32, 0u32); surface_len];
@@ -248,21 +266,19 @@ fn improve_by_swaps(
                 }
             }
         }
-        // Per chosen ball, the surface samples only it covers and the rest of what the
-        // objective loses without it.
+        // Per chosen ball, the surface and interior samples only it covers.
         let alone = |counts: &[(u32, u32)], samples: &[u32]| {
             samples
                 .iter()
                 .filter(|&&p| counts[p as usize].0 == 1)
                 .count()
         };
-        let loss: Vec<(usize, f64)> = picked
+        let only: Vec<(usize, usize)> = picked
             .iter()
             .map(|&k| {
-                let interior = alone(&interior_count, &covers[k].1) as f64;
                 (
                     alone(&surface_count, &covers[k].0),
-                    interior * per_interior - outside(k),
+                    alone(&interior_count, &covers[k].1),
                 )
             })
             .collect();
@@ -270,7 +286,7 @@ fn improve_by_swaps(
             .into_par_iter()
             .filter(|k| !picked.contains(k))
             .filter_map(|k| {
-                let (s, i, _) = &covers[k];
+                let (s, i, outside) = &covers[k];
                 let (mut surface_gain, mut interior_gain) = (0usize, 0usize);
                 let mut takes_over = vec![(0usize, 0usize); balls];
                 for &p in s {
@@ -289,17 +305,18 @@ fn improve_by_swaps(
                 }
                 (0..balls)
                     .map(|b| {
-                        let surface = (surface_gain + takes_over[b].0) as f64 - loss[b].0 as f64;
-                        let interior = (interior_gain + takes_over[b].1) as f64 * per_interior
-                            - outside(k)
-                            - loss[b].1;
-                        (surface * per_surface + interior, k, b)
+                        let change = objective.change(
+                            (surface_gain + takes_over[b].0) as f64 - only[b].0 as f64,
+                            (interior_gain + takes_over[b].1) as f64 - only[b].1 as f64,
+                            *outside as f64 - covers[picked[b]].2 as f64,
+                        );
+                        (change, k, b)
                     })
                     .max_by(|x, y| x.0.total_cmp(&y.0).then(y.2.cmp(&x.2)))
             })
             .max_by(|x, y| x.0.total_cmp(&y.0).then(y.1.cmp(&x.1)));
         match best {
-            Some((change, k, ball)) if change > 0.5 * per_surface => picked[ball] = k,
+            Some((change, k, ball)) if change > objective.change(0.5, 0.0, 0.0) => picked[ball] = k,
             _ => break,
         }
     }
@@ -321,7 +338,11 @@ mod tests {
             surface(&[2, 3, 5]),
         ];
         let mut picked = [0, 1];
-        improve_by_swaps(&covers, &mut picked, [6, 1], [6.0, 1.0]);
+        let objective = |interior_total| Objective {
+            surface_total: 6.0,
+            interior_total,
+        };
+        improve_by_swaps(&covers, &mut picked, [6, 1], objective(1.0));
         assert_eq!(picked, [2, 1]);
         // Volume outside the mesh is charged: a candidate that puts more outside than the
         // surface it would add is not swapped in.
@@ -331,7 +352,7 @@ mod tests {
             (vec![2, 3, 5], vec![], 10),
         ];
         let mut picked = [0, 1];
-        improve_by_swaps(&covers, &mut picked, [6, 1], [6.0, 100.0]);
+        improve_by_swaps(&covers, &mut picked, [6, 1], objective(100.0));
         assert_eq!(picked, [0, 1]);
     }
 }
