@@ -295,11 +295,26 @@ impl<const N: usize> ReceiverLists<N> {
     ) -> u64 {
         const { assert!(N <= 64 && MERGE_SLOTS < 64) };
         let mut offering = lanes;
-        let mut slots = near.slots & !(u64::MAX << self.longest);
+        // First every candidate slot's contact test, without a branch between slots: the
+        // lanes where the listed cap and the offered one are apart (`cos_sep < cos_sum`,
+        // so `absorb` finds neither containment nor overlap there) need no ordered test.
+        // On the crowd a receiver's full list meets mostly caps apart from its own.
+        let mut touching = [0u64; MERGE_SLOTS];
+        let mut slots = 0u64;
+        let mut candidates = near.slots & !(u64::MAX << self.longest);
+        while candidates != 0 {
+            let j = candidates.trailing_zeros() as usize;
+            candidates &= candidates - 1;
+            let held = self.slots[j].load(m);
+            let cos_sep = cos_separation(m, &held, caps);
+            let cos_sum = held.cos * caps.cos - held.sin * caps.sin;
+            touching[j] = offering & self.filled[j] & near.lanes[j] & !m.lt(cos_sep, cos_sum);
+            slots |= u64::from(touching[j] != 0) << j;
+        }
         while slots != 0 {
             let j = slots.trailing_zeros() as usize;
             slots &= slots - 1;
-            let live = offering & self.filled[j] & near.lanes[j];
+            let live = offering & touching[j];
             if live == 0 {
                 continue;
             }
