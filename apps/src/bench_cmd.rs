@@ -52,7 +52,8 @@ pub struct Row {
     pub backend: String,
     pub method: String,
     pub order: usize,
-    /// `full` (the scene's culling), `horizon` (no small-angle culling) or `off`.
+    /// `full` (the scene's culling), `horizon` (no small-angle culling, no level of detail)
+    /// or `off`.
     pub culling: &'static str,
     pub reference_rays: usize,
     /// RMSE against the reference under the SH-projected light (the method's visibility error).
@@ -268,8 +269,14 @@ fn scenes(quick: bool, crowd: bool) -> Result<Vec<BenchScene>> {
     }
     for (culling, toml) in [
         ("full", ""),
-        ("horizon", "[culling]\nmin_angle_deg = 0.0\n"),
-        ("off", "[culling]\nmin_angle_deg = 0.0\nhorizon = false\n"),
+        (
+            "horizon",
+            "[culling]\nmin_angle_deg = 0.0\nlod_angle_deg = 0.0\n",
+        ),
+        (
+            "off",
+            "[culling]\nmin_angle_deg = 0.0\nlod_angle_deg = 0.0\nhorizon = false\n",
+        ),
     ] {
         let scene = sparse_scene(toml)?;
         let mut e = entry(

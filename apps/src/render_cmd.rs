@@ -246,12 +246,16 @@ fn print_setup<B: Backend>(
     );
     println!("blockers: {}", blocker_methods(scene));
     println!(
-        "plan: shexp {} ({} spheres, overlap {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
+        "plan: shexp {} ({} spheres, overlap {}, level of detail {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
         if pipeline.plan.spheres { "on" } else { "off" },
         layout.spheres,
         match scene.culling.overlap {
             scene::Overlap::Merge { tolerance } => format!("merge {tolerance}"),
             other => other.name().to_string(),
+        },
+        match scene.culling.lod_angle_deg {
+            0.0 => "off".to_string(),
+            degrees => format!("below {degrees} deg"),
         },
         if pipeline.plan.fields { "on" } else { "off" },
         pipeline.fields().map_or(0, |f| f.len()),

@@ -23,6 +23,11 @@ pub struct SceneArgs {
     /// in (0, 1] (default 0.1).
     #[arg(long, requires = "overlap")]
     pub merge_tolerance: Option<f64>,
+    /// Level of detail (default: the scene's `[culling] lod_angle_deg`): a sphere cluster
+    /// whose bound subtends a smaller half-angle, in degrees, stands for its proxy sphere;
+    /// 0 turns it off.
+    #[arg(long)]
+    pub lod_angle: Option<f64>,
 }
 
 pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
@@ -42,6 +47,14 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
             ))
             .into());
         }
+    }
+    if let Some(degrees) = args.lod_angle {
+        if !(0.0..90.0).contains(&degrees) {
+            return Err(
+                InputError(format!("--lod-angle {degrees}: not in [0, 90) degrees")).into(),
+            );
+        }
+        scene.culling.lod_angle_deg = degrees;
     }
     Ok(scene)
 }

@@ -114,6 +114,25 @@ impl<'a> Receiver<'a> {
         }
         Some((first, count, own))
     }
+
+    /// The proxy sphere `(offset, dist, radius)` of live cluster record `c` with bound
+    /// `bound`, where the receiver sees the cluster by it (level of detail).
+    #[inline(always)]
+    fn proxy(
+        &self,
+        params: &AccumulateParams,
+        c: &[u32],
+        bound: &[f32],
+    ) -> Option<([f32; 3], f32, f32)> {
+        let scale = f32::from_bits(c[3]);
+        if c[1] < 2 || scale <= 0.0 {
+            return None;
+        }
+        let p = self.p;
+        let offset = [bound[0] - p[0], bound[1] - p[1], bound[2] - p[2]];
+        let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
+        (bound[3] < dist * params.lod_sin).then_some((offset, dist, scale * bound[3]))
+    }
 }
 
 /// The reference: sphere by sphere.
@@ -134,6 +153,26 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
             counts[1] += c[1];
             continue;
         };
+        if let Some((offset, dist, r)) = receiver.proxy(params, c, bound) {
+            if culled(offset, dist, r, normal, params) {
+                counts[1] += c[1];
+            } else {
+                let table = inputs.table;
+                offer_sphere(
+                    order,
+                    table,
+                    offset,
+                    dist,
+                    r,
+                    inputs.overlap,
+                    &mut caps,
+                    out,
+                );
+                counts[0] += 1;
+                counts[1] += c[1] - 1;
+            }
+            continue;
+        }
         for s in inputs.spheres[4 * first..4 * (first + count)].chunks_exact(4) {
             let offset = [s[0] - p[0], s[1] - p[1], s[2] - p[2]];
             let dist =
@@ -399,6 +438,36 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             if live == 0 {
                 continue;
             }
+            // `Receiver::proxy`: the lanes that see the cluster by its proxy sphere, one cap
+            // tested against every slot (a bound's test of the slots first would cost as
+            // much as the cap's own).
+            let scale = f32::from_bits(c[3]);
+            if spheres > 1 && scale > 0.0 {
+                let lod = live & m.lt(bound_r, bound_dist * m.splat(params.lod_sin));
+                if lod != 0 {
+                    let r = m.splat(scale) * bound_r;
+                    let culled = culled_lanes(m, bound_offset, bound_dist, r, group.normal, params);
+                    let skip = lod & culled;
+                    let kept = lod & !skip;
+                    counts.add_sphere(kept, skip);
+                    counts.add(1, lod, spheres - 1);
+                    if kept != 0 && scale * bound[3] > 0.0 {
+                        let caps = sphere_caps(m, bound_offset, bound_dist, r);
+                        let direct = if code < 0.0 {
+                            kept
+                        } else {
+                            lists.offer(m, &caps, kept, code)
+                        };
+                        if direct != 0 {
+                            sums.add(&caps, direct);
+                        }
+                    }
+                    live &= !lod;
+                    if live == 0 {
+                        continue;
+                    }
+                }
+            }
             // A cluster of several spheres tests the listed caps against its bound first,
             // and its spheres skip the slots apart from it (an overlap list's tests grow with
             // the square of the caps a receiver sees: the crowd's receivers see hundreds).
@@ -660,8 +729,14 @@ mod tests {
                 bound[3] = f64::max(bound[3], reach);
                 c.spheres.extend([s[0], s[1], s[2], r].map(|v| v as f32));
             }
+            // A proxy scale on two clusters in three (used where the bound is far enough).
+            let scale = match rng.next_u64() % 3 {
+                0 => 0.0,
+                _ => rng.range(0.3, 1.0) as f32,
+            };
+            let owner = (rng.next_u64() % 3) as u32;
             c.clusters
-                .extend([first as u32, count as u32, (rng.next_u64() % 3) as u32, 0]);
+                .extend([first as u32, count as u32, owner, scale.to_bits()]);
             c.bounds.extend(bound.map(|v| v as f32));
         }
         c
@@ -705,11 +780,14 @@ mod tests {
     }
 
     /// The lanes path against the scalar reference: the same pair counts, the log to f32
-    /// rounding, at every order, every overlap mode, with and without the horizon.
+    /// rounding, at every order, every overlap mode, with and without the horizon and the
+    /// level of detail.
     #[test]
     fn the_lanes_path_counts_as_the_scalar_path_and_sums_to_rounding() {
         let lanes = Isa::lanes_to_test();
         let mut rng = SplitMix64::new(0xACC);
+        // Rounds where the level of detail changed the scalar path's pair counts.
+        let mut proxied = 0;
         for round in 0..60 {
             let order = 2 + round % 7;
             let c = case(&mut rng, [0.2, 1.0, 3.0][round % 3], round % 4 == 1);
@@ -723,6 +801,7 @@ mod tests {
                 order: order as u32,
                 clusters: (c.clusters.len() / 4) as u32,
                 min_sin: [0.0, 0.05, 0.2][round % 3] as f32,
+                lod_sin: [0.0, 0.3, 0.8][round / 3 % 3],
                 self_margin: 0.1,
                 horizon: round % 5 != 0,
                 overlap,
@@ -746,6 +825,26 @@ mod tests {
                 (log, stats)
             };
             let (want, want_stats) = run(Isa::Scalar);
+            if params.lod_sin > 0.0 {
+                let every_sphere = AccumulateParams {
+                    lod_sin: 0.0,
+                    ..params
+                };
+                let (mut log, mut stats) = (vec![0.0; n * receivers], vec![0; 2 * receivers]);
+                accumulate_log(
+                    Isa::Scalar,
+                    &every_sphere,
+                    order,
+                    [&c.points, &c.normals],
+                    &c.info,
+                    &c.spheres,
+                    &c.clusters,
+                    &c.bounds,
+                    &mut log,
+                    &mut stats,
+                );
+                proxied += usize::from(stats != want_stats);
+            }
             for &isa in &lanes {
                 let (got, got_stats) = run(isa);
                 let name = isa.name();
@@ -761,5 +860,9 @@ mod tests {
                 }
             }
         }
+        assert!(
+            proxied >= 10,
+            "the level of detail changed {proxied} rounds' counts"
+        );
     }
 }

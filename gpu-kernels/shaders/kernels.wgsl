@@ -393,6 +393,20 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 skipped += count;
                 continue;
             }
+            // Level of detail: a far cluster stands for its proxy sphere (the bound's center,
+            // `proxy scale x bound radius`), one pair; its other spheres count as culled.
+            let scale = bitcast<f32>(clusters[4u * c + 3u]);
+            if count > 1u && scale > 0.0 && bradius < bdist * params.lod_sin {
+                let r = scale * bradius;
+                if culled(boffset, bdist, r, n) {
+                    skipped += count;
+                } else {
+                    offer_sphere(boffset, bdist, r, 0xffffffffu, &out);
+                    accumulated += 1u;
+                    skipped += count - 1u;
+                }
+                continue;
+            }
             // A cluster of several spheres outside the receiver's reach tests the listed
             // caps against its bound once; its spheres skip the caps apart from it.
             var near = 0xffffffffu;

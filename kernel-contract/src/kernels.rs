@@ -24,8 +24,12 @@
 //! - *bones*: rest-to-world matrices, column-major.
 //! - `skin_vertices`: LBS of the point; the normal by the blended linear part, normalised.
 //!   `skin_spheres`: LBS of the center; radius times the weighted mean column length.
-//! - *clusters*: first sphere, sphere count, object index (u32), unused. *bounds*: center
-//!   (the mean of the cluster's centers) and radius `max |c_i - center| + r_i`.
+//! - *clusters*: first sphere, sphere count, object index (u32), proxy scale `k` (f32
+//!   bits, in `[0, 1]`; 0: no proxy). *bounds*: center (the mean of the cluster's centers)
+//!   and radius `max |c_i - center| + r_i`. The cluster's *proxy sphere* is its bound's
+//!   center with radius `k` times the bound's radius: the sphere whose disc has the mean
+//!   area of the shadow the cluster's spheres cast in their rest pose (sphere-fit's
+//!   `mean_projected_area`), what the cluster occludes of a sky far from it.
 //! - *vertex info*: object index (u32) and flags ([`FLAG_RECEIVER`], [`FLAG_SELF_SHADOW`],
 //!   [`FLAG_EMISSIVE`], [`FLAG_BAKED_TRANSFER`]).
 //! - `accumulate_log` per vertex `p` with normal `n` (non-receivers get a zero log):
@@ -33,7 +37,13 @@
 //!   pair is culled when `r < d sin(min_angle)` (too small), when `(c - p).n < -r` (below
 //!   the horizon; only with `horizon` set), or when the sphere is the receiver's own and
 //!   `d < (1 + self_margin) r` (own spheres of an object without self-shadowing are always
-//!   culled). A cluster culled by its bound culls its spheres. Otherwise a point inside
+//!   culled). A cluster culled by its bound culls its spheres. A cluster with a proxy
+//!   (`k > 0`, more than one sphere) whose bound is not culled and subtends less than the
+//!   level-of-detail angle (`R < d lod_sin`, `R` the bound's radius at distance `d`) stands
+//!   for its proxy sphere: that one sphere goes through the tests above (not the self
+//!   margin) and on as a sphere, and counts as one pair, the cluster's other spheres as
+//!   culled pairs (the level of detail is a cull of what a far receiver cannot resolve at
+//!   the SH order). Otherwise a point inside
 //!   (`d < r`) adds the log of total occlusion to the DC term, and a point outside adds
 //!   sh-exp's sphere log table at `asin(r/d)` rotated to `(c - p)/d`, after the caps
 //!   `(axis (c - p)/d, asin(r/d))` went through sh-exp's overlap list (`overlap`: caps inside
@@ -335,6 +345,9 @@ pub struct AccumulateParams {
     pub clusters: u32,
     /// `sin` of the culling half-angle.
     pub min_sin: f32,
+    /// `sin` of the level-of-detail half-angle: a cluster whose bound subtends less is
+    /// seen as its proxy sphere (0: never).
+    pub lod_sin: f32,
     /// A receiver's own sphere is skipped within `(1 + self_margin) r`.
     pub self_margin: f32,
     /// Skip spheres wholly below the tangent plane.
@@ -405,6 +418,7 @@ pub const EVERY_KERNEL: [Kernel; 9] = [
         order: 4,
         clusters: 1,
         min_sin: 0.0,
+        lod_sin: 0.0,
         self_margin: 0.0,
         horizon: true,
         overlap: Overlap::DEFAULT,
@@ -592,10 +606,10 @@ impl Kernel {
                 clusters: a.clusters,
                 horizon: a.horizon as u32,
                 min_sin: a.min_sin,
+                lod_sin: a.lod_sin,
                 self_margin: a.self_margin,
                 inside_dc,
                 overlap: a.overlap.code() as f32,
-                ..Default::default()
             }),
             Kernel::Exp { method, .. } => {
                 let block = match method {

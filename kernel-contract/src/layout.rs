@@ -133,8 +133,9 @@ gpu_struct! {
         pub clusters: u32,
         /// Horizon culling on (1) or off (0).
         pub horizon: u32,
-        /// Padding.
-        pub unused_0: u32,
+        /// `sin` of the level-of-detail half-angle: a cluster whose bound subtends less
+        /// stands for its proxy sphere (0: never).
+        pub lod_sin: f32,
         /// `sin` of the culling half-angle.
         pub min_sin: f32,
         /// A receiver's own sphere is skipped within `(1 + self_margin) r`.

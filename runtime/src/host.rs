@@ -2,6 +2,7 @@
 //! and sphere records, influences, flags, and the sphere-tree cut into clusters.
 
 use scene::{BlockerKind, Scene};
+use sphere_fit::metrics::mean_projected_area;
 use sphere_fit::{Sphere, SphereTree};
 
 use crate::kernels::{FLAG_BAKED_TRANSFER, FLAG_EMISSIVE, FLAG_RECEIVER, FLAG_SELF_SHADOW};
@@ -76,6 +77,26 @@ fn cut(tree: &SphereTree, size: usize) -> Vec<Vec<usize>> {
     out
 }
 
+/// The proxy scale of a cluster of `spheres` (their rest pose): its proxy sphere's radius
+/// over its bound's (the bound as `bound_clusters` computes it), so the proxy follows the
+/// cluster's scale when it is posed. The proxy's disc has the area of the cluster's mean
+/// shadow (`mean_projected_area`). 0 for one sphere, which is its own proxy.
+fn proxy_scale(spheres: &[Sphere]) -> f32 {
+    if spheres.len() < 2 {
+        return 0.0;
+    }
+    let center = spheres.iter().map(|s| s.center).sum::<glam::DVec3>() / spheres.len() as f64;
+    let bound = spheres
+        .iter()
+        .map(|s| (s.center - center).length() + s.radius)
+        .fold(0.0, f64::max);
+    if bound <= 0.0 {
+        return 0.0;
+    }
+    let radius = (mean_projected_area(spheres) / std::f64::consts::PI).sqrt();
+    (radius / bound).min(1.0) as f32
+}
+
 impl HostData {
     pub(crate) fn new(scene: &Scene) -> Self {
         let mut data = HostData {
@@ -145,11 +166,13 @@ impl HostData {
             if let (BlockerKind::Spheres, Some(blocker)) = (object.kind, &object.blocker) {
                 let tree = SphereTree::build(&blocker.spheres);
                 for members in cut(&tree, scene.culling.cluster_size) {
+                    let spheres: Vec<Sphere> =
+                        members.iter().map(|&i| blocker.spheres[i]).collect();
                     data.clusters.push([
                         data.rest_spheres.len() as u32,
                         members.len() as u32,
                         o as u32,
-                        0,
+                        proxy_scale(&spheres).to_bits(),
                     ]);
                     for i in members {
                         let Sphere { center: c, radius } = blocker.spheres[i];

@@ -33,6 +33,8 @@
 //! min_angle_deg = 1.0  # skip spheres subtending a smaller half-angle
 //! self_margin = 0.1    # skip an own sphere within (1 + margin) r of the receiver point
 //! cluster_size = 8     # spheres per cluster of the sphere-tree cut
+//! lod_angle_deg = 20.0 # a cluster whose bound subtends a smaller half-angle stands for
+//!                      # its proxy sphere (level of detail; default 20, 0 = off)
 //! horizon = true       # skip spheres wholly below the receiver's tangent plane
 //! overlap = "merge"    # caps overlapping at a receiver: merge (drop caps inside another,
 //!                      # merge near-coincident ones) | contained (only drop) | sum (add
@@ -164,6 +166,7 @@ struct CullingToml {
     min_angle_deg: Option<f64>,
     self_margin: Option<f64>,
     cluster_size: Option<usize>,
+    lod_angle_deg: Option<f64>,
     horizon: Option<bool>,
     overlap: Option<String>,
     merge_tolerance: Option<f64>,
@@ -307,6 +310,13 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
                     format!("{cluster_size} is not in 1..=256"),
                 ));
             }
+            let lod_angle_deg = c.lod_angle_deg.unwrap_or(d.lod_angle_deg);
+            if !(0.0..90.0).contains(&lod_angle_deg) {
+                return Err(fail(
+                    "culling.lod_angle_deg",
+                    format!("{lod_angle_deg} is not in [0, 90)"),
+                ));
+            }
             let default_tolerance = match d.overlap {
                 Overlap::Merge { tolerance } => tolerance,
                 _ => 0.1,
@@ -329,6 +339,7 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
                 min_angle_deg,
                 self_margin,
                 cluster_size,
+                lod_angle_deg,
                 horizon: c.horizon.unwrap_or(d.horizon),
                 overlap,
             }

@@ -153,6 +153,14 @@ fn bad_scenes_name_the_file_and_key() {
             format!("{MINIMAL}[culling]\noverlap = \"sum\"\nmerge_tolerance = 0.2\n"),
             "culling.merge_tolerance",
         ),
+        (
+            format!("{MINIMAL}[culling]\nlod_angle_deg = 90.0\n"),
+            "culling.lod_angle_deg",
+        ),
+        (
+            format!("{MINIMAL}[culling]\nlod_angle_deg = nan\n"),
+            "culling.lod_angle_deg",
+        ),
         (format!("method = \"fast\"\n{MINIMAL}"), "method"),
         (format!("frames = 0\n{MINIMAL}"), "frames"),
         (

@@ -156,3 +156,85 @@ pub fn quality(
         hausdorff_two_sided: (hausdorff / diagonal).max(farthest),
     }
 }
+
+/// View directions [`mean_projected_area`] averages over (a Fibonacci spiral on the upper
+/// hemisphere: a union's shadow seen along `w` and along `-w` has the same area).
+const PROJECTION_DIRECTIONS: usize = 64;
+
+/// Points per disc [`mean_projected_area`] counts a shadow's area with (a sunflower
+/// pattern, even in area): a single sphere comes out within 1% of `pi r^2`.
+const PROJECTION_DISC_POINTS: usize = 512;
+
+/// The area of the shadow the union of `spheres` casts on a plane, averaged over the
+/// directions of view: what a union far away occludes of a receiver's sky (its solid angle
+/// times the distance squared), on average over where the receiver stands. For each of
+/// [`PROJECTION_DIRECTIONS`] directions, disc by disc, the part of its area that no disc
+/// before it covers, counted at [`PROJECTION_DISC_POINTS`] points (so the count's accuracy
+/// does not fall with the spread of the set); `pi r^2` for one sphere, the sum of the discs
+/// for spheres far apart, less where they overlap.
+pub fn mean_projected_area(spheres: &[Sphere]) -> f64 {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let pattern: Vec<[f64; 2]> = (0..PROJECTION_DISC_POINTS)
+        .map(|k| {
+            let radius = ((k as f64 + 0.5) / PROJECTION_DISC_POINTS as f64).sqrt();
+            let angle = golden * k as f64;
+            [radius * angle.cos(), radius * angle.sin()]
+        })
+        .collect();
+    let mut total = 0.0;
+    for k in 0..PROJECTION_DIRECTIONS {
+        let z = (k as f64 + 0.5) / PROJECTION_DIRECTIONS as f64;
+        let ring = (1.0 - z * z).sqrt();
+        let phi = golden * k as f64;
+        let w = DVec3::new(ring * phi.cos(), ring * phi.sin(), z);
+        let u = w.any_orthonormal_vector();
+        let v = w.cross(u);
+        let discs: Vec<[f64; 3]> = spheres
+            .iter()
+            .map(|s| [s.center.dot(u), s.center.dot(v), s.radius])
+            .collect();
+        for (i, d) in discs.iter().enumerate() {
+            let uncovered = pattern
+                .iter()
+                .filter(|q| {
+                    let (x, y) = (d[0] + d[2] * q[0], d[1] + d[2] * q[1]);
+                    !discs[..i].iter().any(|e| {
+                        let (dx, dy) = (x - e[0], y - e[1]);
+                        dx * dx + dy * dy <= e[2] * e[2]
+                    })
+                })
+                .count();
+            total += std::f64::consts::PI * d[2] * d[2] * uncovered as f64
+                / PROJECTION_DISC_POINTS as f64;
+        }
+    }
+    total / PROJECTION_DIRECTIONS as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sphere(x: f64, radius: f64) -> Sphere {
+        Sphere {
+            center: DVec3::new(x, 0.3, -0.2),
+            radius,
+        }
+    }
+
+    #[test]
+    fn a_sphere_casts_its_disc_and_overlap_is_counted_once() {
+        let disc = std::f64::consts::PI * 0.25;
+        let one = mean_projected_area(&[sphere(0.0, 0.5)]);
+        assert!((one / disc - 1.0).abs() < 0.01, "{one} against {disc}");
+        let same = mean_projected_area(&[sphere(0.0, 0.5), sphere(0.0, 0.5)]);
+        assert!((same / disc - 1.0).abs() < 0.01, "coincident: {same}");
+        // Far apart: two discs, less the few directions along the line where they overlap.
+        let apart = mean_projected_area(&[sphere(-5.0, 0.5), sphere(5.0, 0.5)]) / disc;
+        assert!((1.9..2.0).contains(&apart), "apart: {apart}");
+        // Touching: between one and two discs.
+        let touching = mean_projected_area(&[sphere(-0.5, 0.5), sphere(0.5, 0.5)]) / disc;
+        assert!((1.4..1.9).contains(&touching), "touching: {touching}");
+        assert_eq!(mean_projected_area(&[]), 0.0);
+    }
+}

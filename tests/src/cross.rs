@@ -109,12 +109,14 @@ pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
     check(&reports);
 }
 
-/// The default scene at three frames of its animation, and at one with culling off (every
-/// pair accumulated: the other branch of the kernels' culling tests).
+/// The default scene at three frames of its animation (far clusters by their proxies), and
+/// at one with culling and the level of detail off (every pair accumulated: the other
+/// branch of the kernels' culling tests).
 pub fn default_scene_matches_cpu<B: Backend>(backend: &B) {
     let scene = scene::default_scene();
     let mut unculled = scene.clone();
     unculled.culling.min_angle_deg = 0.0;
+    unculled.culling.lod_angle_deg = 0.0;
     unculled.culling.horizon = false;
     // One sample per pixel: the raster pass without MSAA (the default is 4x).
     let mut one_sample = scene.clone();

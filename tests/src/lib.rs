@@ -66,6 +66,7 @@ macro_rules! physical_backend_tests {
                 overlapping_field_blockers_multiply,
                 radiance_stays_within_unshadowed,
                 crowds_keep_visibility_bounded,
+                far_clusters_by_proxy_keep_their_shadow,
                 $($extra,)*
             ]
         );

@@ -350,3 +350,96 @@ pub fn crowds_keep_visibility_bounded<B: Backend>(backend: &B) {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// A capsule of 16 spheres (two clusters of 8) lying 0.6 m over the ground, scaled by 1.5
+/// (the proxy follows its cluster's posed bound).
+const CAPSULE: &str = r#"
+[[object]]
+name = "capsule"
+mesh = "capsule"
+radius = 0.1
+length = 0.6
+receiver = false
+blocker = "spheres"
+spheres = 16
+[[object.key]]
+time = 0.0
+translate = [0.3, 0.2, 0.6]
+rotate = [0, 1, 0, 90]
+scale = 1.5
+"#;
+
+/// Level of detail: with the default `lod_angle_deg`, the ground vertices far from a
+/// cluster see it by its proxy sphere (fewer pairs accumulated, the rest counted culled),
+/// and the shading is no further from the ray-traced reference than the cluster's spheres':
+/// the relative RMSE and the largest error within a tenth of theirs. (Closer, as it
+/// happens: the proxy's disc has the area of the union's shadow, where the spheres' logs
+/// count the parts of their caps that overlap but are not near enough to merge twice; on
+/// this capsule the relative RMSE falls from 0.064 to 0.036, and the proxies move some
+/// vertices by a fifth of their unshadowed radiance.)
+pub fn far_clusters_by_proxy_keep_their_shadow<B: Backend>(backend: &B) {
+    let header = "order = 4\nmethod = \"hyb\"\nframes = 1\n[culling]\ncluster_size = 8\n";
+    let spheres = parse(
+        &format!("{header}lod_angle_deg = 0.0\n"),
+        &format!("{GROUND}{CAPSULE}"),
+    );
+    // The default level of detail.
+    let proxies = parse(header, &format!("{GROUND}{CAPSULE}"));
+    assert!(proxies.culling.lod_angle_deg > 0.0);
+    let reference = reference_frame(&spheres, 0, 2048, 11, Lights::Projected);
+    let render = |scene: &Scene| {
+        let pipeline = FramePipeline::new(backend, scene).expect("pipeline");
+        let frame = pipeline.render(backend, scene, 0).expect("frame");
+        let vertices = pipeline.vertices(backend).expect("readback");
+        let error = compare(&vertices.radiance, &reference);
+        (frame.pairs, vertices, error)
+    };
+    let (pairs_spheres, v_spheres, e_spheres) = render(&spheres);
+    let (pairs_proxies, v_proxies, e_proxies) = render(&proxies);
+    eprintln!(
+        "pairs accumulated / culled: spheres {} / {}, proxies {} / {}",
+        pairs_spheres.accumulated,
+        pairs_spheres.culled,
+        pairs_proxies.accumulated,
+        pairs_proxies.culled
+    );
+    assert_eq!(
+        pairs_spheres.accumulated + pairs_spheres.culled,
+        pairs_proxies.accumulated + pairs_proxies.culled,
+        "every pair counted once"
+    );
+    assert!(
+        pairs_proxies.accumulated * 2 < pairs_spheres.accumulated,
+        "the proxies should stand for most of the far pairs"
+    );
+    let mut moved = 0.0f64;
+    for (k, (a, b)) in v_spheres
+        .radiance
+        .iter()
+        .zip(&v_proxies.radiance)
+        .enumerate()
+    {
+        if !reference.receiver[k] {
+            continue;
+        }
+        let open = unshadowed(&spheres, v_spheres.normals[k], v_spheres.albedo[k]);
+        for c in 0..3 {
+            moved = moved.max((a[c] - b[c]).abs() as f64 / open[c].max(1e-6));
+        }
+    }
+    let relative =
+        |e: &runtime::reference::ErrorStats| (e.rmse / e.mean_reference, e.max / e.mean_reference);
+    let ((rmse_spheres, max_spheres), (rmse_proxies, max_proxies)) =
+        (relative(&e_spheres), relative(&e_proxies));
+    eprintln!(
+        "against the reference, relative rmse / max: spheres {rmse_spheres:.5} / \
+         {max_spheres:.4}, proxies {rmse_proxies:.5} / {max_proxies:.4}; the proxies moved a \
+         vertex by {moved:.4} of its unshadowed radiance at most"
+    );
+    assert!(
+        rmse_proxies < 1.1 * rmse_spheres && max_proxies < 1.1 * max_spheres,
+        "proxies {rmse_proxies:.5} / {max_proxies:.4} against spheres {rmse_spheres:.5} / \
+         {max_spheres:.4}"
+    );
+    assert!(moved > 0.0, "the proxies changed no vertex");
+}
