@@ -59,6 +59,13 @@ fn culled_lanes<const N: usize, M: LaneMath<N>>(
     culled
 }
 
+/// The radius of cluster record `c`'s proxy sphere (bound `bound`): its scale times its
+/// first sphere's radius, at most the bound's.
+#[inline(always)]
+fn proxy_radius(inputs: &Inputs<'_>, c: &[u32], bound: &[f32]) -> f32 {
+    (f32::from_bits(c[3]) * inputs.spheres[4 * c[0] as usize + 3]).min(bound[3])
+}
+
 /// One dispatch's inputs.
 struct Inputs<'a> {
     params: &'a AccumulateParams,
@@ -118,12 +125,7 @@ impl<'a> Receiver<'a> {
     /// The proxy sphere `(offset, dist, radius)` of live cluster record `c` with bound
     /// `bound`, where the receiver sees the cluster by it (level of detail).
     #[inline(always)]
-    fn proxy(
-        &self,
-        params: &AccumulateParams,
-        c: &[u32],
-        bound: &[f32],
-    ) -> Option<([f32; 3], f32, f32)> {
+    fn proxy(&self, inputs: &Inputs<'_>, c: &[u32], bound: &[f32]) -> Option<([f32; 3], f32, f32)> {
         let scale = f32::from_bits(c[3]);
         if c[1] < 2 || scale <= 0.0 {
             return None;
@@ -131,7 +133,8 @@ impl<'a> Receiver<'a> {
         let p = self.p;
         let offset = [bound[0] - p[0], bound[1] - p[1], bound[2] - p[2]];
         let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-        (bound[3] < dist * params.lod_sin).then_some((offset, dist, scale * bound[3]))
+        (bound[3] < dist * inputs.params.lod_sin)
+            .then(|| (offset, dist, proxy_radius(inputs, c, bound)))
     }
 }
 
@@ -153,7 +156,7 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
             counts[1] += c[1];
             continue;
         };
-        if let Some((offset, dist, r)) = receiver.proxy(params, c, bound) {
+        if let Some((offset, dist, r)) = receiver.proxy(inputs, c, bound) {
             if culled(offset, dist, r, normal, params) {
                 counts[1] += c[1];
             } else {
@@ -445,13 +448,14 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             if spheres > 1 && scale > 0.0 {
                 let lod = live & m.lt(bound_r, bound_dist * m.splat(params.lod_sin));
                 if lod != 0 {
-                    let r = m.splat(scale) * bound_r;
+                    let radius = proxy_radius(inputs, c, bound);
+                    let r = m.splat(radius);
                     let culled = culled_lanes(m, bound_offset, bound_dist, r, group.normal, params);
                     let skip = lod & culled;
                     let kept = lod & !skip;
                     counts.add_sphere(kept, skip);
                     counts.add(1, lod, spheres - 1);
-                    if kept != 0 && scale * bound[3] > 0.0 {
+                    if kept != 0 && radius > 0.0 {
                         let caps = sphere_caps(m, bound_offset, bound_dist, r);
                         let direct = if code < 0.0 {
                             kept
@@ -729,10 +733,11 @@ mod tests {
                 bound[3] = f64::max(bound[3], reach);
                 c.spheres.extend([s[0], s[1], s[2], r].map(|v| v as f32));
             }
-            // A proxy scale on two clusters in three (used where the bound is far enough).
+            // A proxy scale on two clusters in three (used where the bound is far enough;
+            // large enough for the bound's radius to cap some proxies).
             let scale = match rng.next_u64() % 3 {
                 0 => 0.0,
-                _ => rng.range(0.3, 1.0) as f32,
+                _ => rng.range(0.5, 4.0) as f32,
             };
             let owner = (rng.next_u64() % 3) as u32;
             c.clusters

@@ -394,10 +394,11 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 continue;
             }
             // Level of detail: a far cluster stands for its proxy sphere (the bound's center,
-            // `proxy scale x bound radius`), one pair; its other spheres count as culled.
+            // `proxy scale x first sphere's radius`, at most the bound's), one pair; its
+            // other spheres count as culled.
             let scale = bitcast<f32>(clusters[4u * c + 3u]);
             if count > 1u && scale > 0.0 && bradius < bdist * params.lod_sin {
-                let r = scale * bradius;
+                let r = min(scale * spheres[4u * first + 3u], bradius);
                 if culled(boffset, bdist, r, n) {
                     skipped += count;
                 } else {

@@ -25,11 +25,14 @@
 //! - `skin_vertices`: LBS of the point; the normal by the blended linear part, normalised.
 //!   `skin_spheres`: LBS of the center; radius times the weighted mean column length.
 //! - *clusters*: first sphere, sphere count, object index (u32), proxy scale `k` (f32
-//!   bits, in `[0, 1]`; 0: no proxy). *bounds*: center (the mean of the cluster's centers)
+//!   bits, at least 0; 0: no proxy). *bounds*: center (the mean of the cluster's centers)
 //!   and radius `max |c_i - center| + r_i`. The cluster's *proxy sphere* is its bound's
-//!   center with radius `k` times the bound's radius: the sphere whose disc has the mean
-//!   area of the shadow the cluster's spheres cast in their rest pose (sphere-fit's
-//!   `mean_projected_area`), what the cluster occludes of a sky far from it.
+//!   center with radius `min(k r_0, R)`, `r_0` the (posed) radius of its first sphere and
+//!   `R` the bound's: the sphere whose disc has the mean area of the shadow the cluster's
+//!   spheres cast in their rest pose (sphere-fit's `mean_projected_area`), what the
+//!   cluster occludes of a sky far from it. (Against the first sphere, so the proxy follows
+//!   the cluster's scale and not its spread: an arm raised from the body widens its
+//!   cluster's bound, not its shadow.)
 //! - *vertex info*: object index (u32) and flags ([`FLAG_RECEIVER`], [`FLAG_SELF_SHADOW`],
 //!   [`FLAG_EMISSIVE`], [`FLAG_BAKED_TRANSFER`]).
 //! - `accumulate_log` per vertex `p` with normal `n` (non-receivers get a zero log):

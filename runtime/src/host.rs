@@ -78,23 +78,16 @@ fn cut(tree: &SphereTree, size: usize) -> Vec<Vec<usize>> {
 }
 
 /// The proxy scale of a cluster of `spheres` (their rest pose): its proxy sphere's radius
-/// over its bound's (the bound as `bound_clusters` computes it), so the proxy follows the
-/// cluster's scale when it is posed. The proxy's disc has the area of the cluster's mean
-/// shadow (`mean_projected_area`). 0 for one sphere, which is its own proxy.
+/// over its first sphere's, so the proxy follows the cluster's scale when it is posed, and
+/// not its spread. The proxy's disc has the area of the cluster's mean shadow
+/// (`mean_projected_area`). 0 for one sphere (its own proxy) and where the first sphere
+/// has no radius.
 fn proxy_scale(spheres: &[Sphere]) -> f32 {
-    if spheres.len() < 2 {
-        return 0.0;
-    }
-    let center = spheres.iter().map(|s| s.center).sum::<glam::DVec3>() / spheres.len() as f64;
-    let bound = spheres
-        .iter()
-        .map(|s| (s.center - center).length() + s.radius)
-        .fold(0.0, f64::max);
-    if bound <= 0.0 {
+    if spheres.len() < 2 || spheres[0].radius <= 0.0 {
         return 0.0;
     }
     let radius = (mean_projected_area(spheres) / std::f64::consts::PI).sqrt();
-    (radius / bound).min(1.0) as f32
+    (radius / spheres[0].radius) as f32
 }
 
 impl HostData {

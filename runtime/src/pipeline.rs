@@ -26,9 +26,11 @@
 //!     bound subtends less than `min_angle_deg` or lies below the horizon, then each sphere by
 //!     the same tests. *Level of detail*: a cluster whose bound subtends less than
 //!     `lod_angle_deg` (20 by default) is one pair, its proxy sphere (the bound's center, the
-//!     radius whose disc has the mean area of the rest-pose cluster's shadow, computed here
-//!     as a fraction of the bound's radius so it follows scale and pose). The crowd's pairs
-//!     fall from 54.3 M to 14.2 M, and the error against the reference falls too: the
+//!     radius whose disc has the mean area of the rest-pose cluster's shadow, kept as a
+//!     multiple of its first sphere's radius so it follows the cluster's scale, not its
+//!     spread). The crowd's pairs
+//!     fall from 54.3 M to 14.2 M (HYB order 4: 1.04 s to 0.41 s per frame on AVX2), and
+//!     the error against the reference falls too (full light 9.98e-2 to 7.76e-2): the
 //!     spheres' logs count their caps' overlaps that are not near enough to merge twice.
 //!     Self-shadowing: a receiver's own sphere is skipped when the vertex lies within `(1 + self_margin) r` of it (that sphere stands for the surface the vertex is on,
 //!     which the cosine already accounts for); other objects' spheres that contain a vertex

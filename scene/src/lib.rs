@@ -426,9 +426,10 @@ pub struct Culling {
     /// from a disc of the same area, and the disc has the area of the union's shadow where
     /// the spheres' logs count their caps' overlaps that are not near enough to merge twice.
     /// The default, 20 degrees, is where the error against the ray-traced reference was
-    /// lowest (HYB order 4; relative RMSE under the full light, 0 / 10 / 20 / 30 degrees):
-    /// default scene frame 0 9.23 / 8.83 / 8.50 / 8.57%, the crowd's 9.98 / 9.15 / 7.81 /
-    /// 7.74e-2 absolute, with 54.3 / 23.7 / 14.2 / 12.6 M pairs accumulated.
+    /// lowest on the default scene (HYB order 4, RMSE under the full light over the mean
+    /// radiance at 0 / 10 / 15 / 20 / 30 degrees: frame 0 9.23 / 8.83 / 8.64 / 8.48 / 8.55%,
+    /// frame 30 9.21 / 8.86 / 8.68 / 8.43 / 8.78%); on the crowd 20 degrees takes the RMSE
+    /// from 9.98e-2 to 7.76e-2 and the pairs accumulated from 54.3 M to 14.2 M.
     pub lod_angle_deg: f64,
     /// Spheres (and clusters) wholly below the receiver's tangent plane are skipped: exact
     /// for shading, which only sees the upper hemisphere. `false` (with `min_angle_deg = 0`)
