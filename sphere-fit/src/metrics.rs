@@ -159,11 +159,11 @@ pub fn quality(
 
 /// View directions [`mean_projected_area`] averages over (a Fibonacci spiral on the upper
 /// hemisphere: a union's shadow seen along `w` and along `-w` has the same area).
-const PROJECTION_DIRECTIONS: usize = 64;
+pub const PROJECTION_DIRECTIONS: usize = 64;
 
 /// Points per disc [`mean_projected_area`] counts a shadow's area with (a sunflower
 /// pattern, even in area): a single sphere comes out within 1% of `pi r^2`.
-const PROJECTION_DISC_POINTS: usize = 512;
+pub const PROJECTION_DISC_POINTS: usize = 512;
 
 /// The area of the shadow the union of `spheres` casts on a plane, averaged over the
 /// directions of view: what a union far away occludes of a receiver's sky (its solid angle
