@@ -147,6 +147,10 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
     }
     let (p, normal, params) = (receiver.p, receiver.normal, inputs.params);
     let mut caps = CapList::default();
+    let mut offer = |offset, dist, r| {
+        let (table, code) = (inputs.table, inputs.overlap);
+        offer_sphere(order, table, offset, dist, r, code, &mut caps, &mut *out);
+    };
     for (c, bound) in inputs
         .clusters
         .chunks_exact(4)
@@ -160,17 +164,7 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
             if culled(offset, dist, r, normal, params) {
                 counts[1] += c[1];
             } else {
-                let table = inputs.table;
-                offer_sphere(
-                    order,
-                    table,
-                    offset,
-                    dist,
-                    r,
-                    inputs.overlap,
-                    &mut caps,
-                    out,
-                );
+                offer(offset, dist, r);
                 counts[0] += 1;
                 counts[1] += c[1] - 1;
             }
@@ -187,16 +181,7 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
                 counts[1] += 1;
                 continue;
             }
-            offer_sphere(
-                order,
-                inputs.table,
-                offset,
-                dist,
-                r,
-                inputs.overlap,
-                &mut caps,
-                out,
-            );
+            offer(offset, dist, r);
             counts[0] += 1;
         }
     }
