@@ -798,11 +798,11 @@ mod tests {
             };
             let n = num_coeffs(order);
             let receivers = c.info.len() / 2;
-            let run = |isa: Isa| {
+            let run_with = |isa: Isa, params: &AccumulateParams| {
                 let (mut log, mut stats) = (vec![f32::NAN; n * receivers], vec![7; 2 * receivers]);
                 accumulate_log(
                     isa,
-                    &params,
+                    params,
                     order,
                     [&c.points, &c.normals],
                     &c.info,
@@ -814,25 +814,14 @@ mod tests {
                 );
                 (log, stats)
             };
+            let run = |isa: Isa| run_with(isa, &params);
             let (want, want_stats) = run(Isa::Scalar);
             if params.lod_sin > 0.0 {
                 let every_sphere = AccumulateParams {
                     lod_sin: 0.0,
                     ..params
                 };
-                let (mut log, mut stats) = (vec![0.0; n * receivers], vec![0; 2 * receivers]);
-                accumulate_log(
-                    Isa::Scalar,
-                    &every_sphere,
-                    order,
-                    [&c.points, &c.normals],
-                    &c.info,
-                    &c.spheres,
-                    &c.clusters,
-                    &c.bounds,
-                    &mut log,
-                    &mut stats,
-                );
+                let (_, stats) = run_with(Isa::Scalar, &every_sphere);
                 proxied += usize::from(stats != want_stats);
             }
             for &isa in &lanes {
