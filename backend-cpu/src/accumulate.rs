@@ -66,6 +66,9 @@ fn proxy_radius(inputs: &Inputs<'_>, c: &[u32], bound: &[f32]) -> f32 {
     (f32::from_bits(c[3]) * inputs.spheres[4 * c[0] as usize + 3]).min(bound[3])
 }
 
+/// A sphere seen from a receiver: the offset to its center, that offset's length, its radius.
+type SphereAt = ([f32; 3], f32, f32);
+
 /// One dispatch's inputs.
 struct Inputs<'a> {
     params: &'a AccumulateParams,
@@ -98,16 +101,17 @@ impl<'a> Receiver<'a> {
         }
     }
 
-    /// The spheres `(first, count, own)` of cluster record `c` with bound `bound`, or `None`
-    /// when the whole cluster is culled. (Not a closure over the cluster loop: a closure is
-    /// compiled without its caller's target features.)
+    /// The spheres `(first, count, own)` of cluster record `c` with bound `bound` and, where
+    /// the receiver sees the cluster by its proxy sphere (level of detail), that sphere
+    /// `(offset, dist, radius)`; `None` when the whole cluster is culled. (Not a closure
+    /// over the cluster loop: a closure is compiled without its caller's target features.)
     #[inline(always)]
     fn live_cluster(
         &self,
-        params: &AccumulateParams,
+        inputs: &Inputs<'_>,
         c: &[u32],
         bound: &[f32],
-    ) -> Option<(usize, usize, bool)> {
+    ) -> Option<((usize, usize, bool), Option<SphereAt>)> {
         let (first, count, owner) = (c[0] as usize, c[1] as usize, c[2]);
         let own = owner == self.object;
         if own && self.flags & FLAG_SELF_SHADOW == 0 {
@@ -116,25 +120,13 @@ impl<'a> Receiver<'a> {
         let p = self.p;
         let offset = [bound[0] - p[0], bound[1] - p[1], bound[2] - p[2]];
         let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-        if dist > bound[3] && culled(offset, dist, bound[3], self.normal, params) {
+        if dist > bound[3] && culled(offset, dist, bound[3], self.normal, inputs.params) {
             return None;
         }
-        Some((first, count, own))
-    }
-
-    /// The proxy sphere `(offset, dist, radius)` of live cluster record `c` with bound
-    /// `bound`, where the receiver sees the cluster by it (level of detail).
-    #[inline(always)]
-    fn proxy(&self, inputs: &Inputs<'_>, c: &[u32], bound: &[f32]) -> Option<([f32; 3], f32, f32)> {
-        let scale = f32::from_bits(c[3]);
-        if c[1] < 2 || scale <= 0.0 {
-            return None;
-        }
-        let p = self.p;
-        let offset = [bound[0] - p[0], bound[1] - p[1], bound[2] - p[2]];
-        let dist = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt();
-        (bound[3] < dist * inputs.params.lod_sin)
-            .then(|| (offset, dist, proxy_radius(inputs, c, bound)))
+        let proxied =
+            count > 1 && f32::from_bits(c[3]) > 0.0 && bound[3] < dist * inputs.params.lod_sin;
+        let proxy = proxied.then(|| (offset, dist, proxy_radius(inputs, c, bound)));
+        Some(((first, count, own), proxy))
     }
 }
 
@@ -156,11 +148,11 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
         .chunks_exact(4)
         .zip(inputs.bounds.chunks_exact(4))
     {
-        let Some((first, count, own)) = receiver.live_cluster(params, c, bound) else {
+        let Some(((first, count, own), proxy)) = receiver.live_cluster(inputs, c, bound) else {
             counts[1] += c[1];
             continue;
         };
-        if let Some((offset, dist, r)) = receiver.proxy(inputs, c, bound) {
+        if let Some((offset, dist, r)) = proxy {
             if culled(offset, dist, r, normal, params) {
                 counts[1] += c[1];
             } else {
@@ -426,7 +418,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             if live == 0 {
                 continue;
             }
-            // `Receiver::proxy`: the lanes that see the cluster by its proxy sphere, one cap
+            // `Receiver::live_cluster`'s proxy: the lanes that see the cluster by it, one cap
             // tested against every slot (a bound's test of the slots first would cost as
             // much as the cap's own).
             let scale = f32::from_bits(c[3]);
