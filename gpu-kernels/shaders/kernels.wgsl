@@ -2,8 +2,11 @@
 // reference: backend-cpu). gpu-kernels builds one module per kernel and order: a prelude
 // (ORDER, N, sh_eval / sh_product / sh_square bound to the order's generated functions from
 // sh.wgsl, ZONAL_TO_FULL, the flags and method codes shared with the host, and the kernel's
-// `params` block and records, all generated from kernel-contract), the `common` section,
-// and the kernel's own sections. Sections start with a line `//// name`. Every kernel reads
+// `params` block and records, all generated from kernel-contract, and add_rotated_zonal
+// unrolled for the order by gpu-kernels' src/unrolled.rs), the `common` section, and the
+// kernel's own sections (`apply_packed` and `zonal_lerp` are unrolled sections of
+// src/unrolled.rs too: loops over coefficients index arrays by run-time values, which some
+// compilers, llvmpipe's among them, keep out of registers). Sections start with a line `//// name`. Every kernel reads
 // `params.items` and runs one invocation per item. Binding names and numbers are the
 // contract's: gpu-kernels' naga test checks every declaration below against it.
 
@@ -16,16 +19,7 @@ fn sh_zero() -> Sh {
     return z;
 }
 
-// The zonal function `zonal` (ORDER coefficients) turned to the unit vector `axis`, added.
-fn add_rotated_zonal(zonal: array<f32, 8>, axis: vec3<f32>, out: ptr<function, Sh>) {
-    var basis = sh_eval(axis);
-    for (var l = 0u; l < ORDER; l++) {
-        let scale = zonal[l] * ZONAL_TO_FULL[l];
-        for (var i = l * l; i < (l + 1u) * (l + 1u); i++) {
-            (*out)[i] += scale * basis[i];
-        }
-    }
-}
+// add_rotated_zonal(zonal, axis, out), in the prelude: generated per order (src/unrolled.rs).
 
 //// bones
 // Column-major bone matrix `b` of the `bones` binding times `v`.
@@ -296,13 +290,7 @@ fn add_cap_log(axis: vec3<f32>, theta: f32, out: ptr<function, Sh>) {
     let x = min(max(theta * (THETA_INTERVALS / (PI / 2.0)), 0.0), THETA_INTERVALS);
     let k = min(u32(x), 1023u);
     let t = x - f32(k);
-    var zonal: array<f32, 8>;
-    for (var l = 0u; l < ORDER; l++) {
-        let lo = log_table[k * ORDER + l];
-        let hi = log_table[(k + 1u) * ORDER + l];
-        zonal[l] = lo + t * (hi - lo);
-    }
-    add_rotated_zonal(zonal, axis, out);
+    add_rotated_zonal(zonal_lerp(k, t), axis, out);
 }
 
 // The listed caps that may touch a cap inside the bound cap (axis, cos) `bound` with sin
@@ -519,28 +507,6 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     for (var j = 0u; j < N; j++) {
         out_visibility[N * i + j] = out[j] * dc;
     }
-}
-
-//// rotation
-// Packed SH band matrices at word `offset` of the `rotations` binding applied to `f_in`.
-fn apply_packed(offset: u32, f_in: Sh) -> Sh {
-    var out: Sh;
-    out[0] = f_in[0];
-    // Band 0's 1x1 block comes first (sh-core's block_offset(1) = 1).
-    var block = offset + 1u;
-    for (var l = 1u; l < ORDER; l++) {
-        let size = 2u * l + 1u;
-        let start = l * l;
-        for (var row = 0u; row < size; row++) {
-            var acc = 0.0;
-            for (var col = 0u; col < size; col++) {
-                acc += rotations[block + row * size + col] * f_in[start + col];
-            }
-            out[start + row] = acc;
-        }
-        block += size * size;
-    }
-    return out;
 }
 
 //// field

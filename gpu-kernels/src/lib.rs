@@ -6,7 +6,9 @@
 //! kernel and order (WGSL cannot size arrays by a pipeline constant): a prelude with the
 //! order's constants from sh-core, the order's generated SH functions, the flags and
 //! method codes shared with the host and the kernel's parameter block and records, both
-//! generated from kernel-contract, then the kernel's sections. [`dispatch`] says how a
+//! generated from kernel-contract, then the kernel's sections; the helpers that loop over
+//! coefficients (the zonal rotation, the table lerp, the band-matrix rotation) are written
+//! out per order by `unrolled`. [`dispatch`] says how a
 //! dispatch binds its module (binding numbers from the contract, the tables, the
 //! parameters). backend-wgpu compiles the modules at run time; backend-vulkan turns them
 //! into SPIR-V with naga at build time.
@@ -94,6 +96,7 @@ fn prelude(kernel: &Kernel, order: u32) -> String {
         ));
         s.push('\n');
     }
+    s.push_str(&unrolled::add_rotated_zonal(o));
     s
 }
 
@@ -110,16 +113,31 @@ fn kernel_named(name: &str) -> &'static Kernel {
         .unwrap_or_else(|| panic!("no kernel {name} in the contract"))
 }
 
+/// A section generated per order by [`unrolled`] rather than read from kernels.wgsl:
+/// `apply_packed` (it reads the `rotations` binding, which only some kernels declare).
+const ROTATION: &str = "rotation (generated)";
+/// Likewise `zonal_lerp`, which reads the `log_table` binding.
+const ZONAL_LERP: &str = "zonal_lerp (generated)";
+
+/// Section `name` of kernel modules at `order`.
+fn part(name: &str, order: usize) -> std::borrow::Cow<'static, str> {
+    match name {
+        ROTATION => unrolled::apply_packed(order).into(),
+        ZONAL_LERP => unrolled::zonal_lerp(order).into(),
+        _ => section(name).into(),
+    }
+}
+
 /// The sections a kernel's module is made of.
 fn sections(name: &str) -> &'static [&'static str] {
     match name {
         "skin_vertices" => &["common", "bones", "skin_vertices"],
         "skin_spheres" => &["common", "bones", "skin_spheres"],
-        "multiply_fields" => &["common", "rotation", "field", "multiply_fields"],
-        "gather_sources" => &["common", "rotation", "field", "gather_sources"],
-        "turn_transfer" => &["common", "rotation", "turn_transfer"],
+        "multiply_fields" => &["common", ROTATION, "field", "multiply_fields"],
+        "gather_sources" => &["common", ROTATION, "field", "gather_sources"],
+        "turn_transfer" => &["common", ROTATION, "turn_transfer"],
         "bound_clusters" => &["common", "bound_clusters"],
-        "accumulate_log" => &["common", "accumulate_log"],
+        "accumulate_log" => &["common", ZONAL_LERP, "accumulate_log"],
         "exp" => &["common", "exp"],
         "shade" => &["common", "shade"],
         other => panic!("no WGSL kernel {other}"),
@@ -153,8 +171,8 @@ fn replace_word(text: &str, word: &str, by: &str) -> String {
 /// the validation layer: OpReturnValue type mismatch).
 pub fn module_source(name: &str, order: u32) -> String {
     let mut s = prelude(kernel_named(name), order);
-    for part in sections(name) {
-        s.push_str(section(part));
+    for name in sections(name) {
+        s.push_str(&part(name, order as usize));
     }
     replace_word(&s, "Sh", &format!("array<f32, {}>", order * order))
 }
@@ -165,6 +183,7 @@ pub fn raster_source() -> &'static str {
 }
 
 pub mod dispatch;
+mod unrolled;
 
 #[cfg(test)]
 mod tests;
