@@ -1,12 +1,14 @@
-//! Straight-line WGSL for the per-order loops of the kernels' hot helpers, written into each
-//! module's prelude.
+//! Straight-line WGSL for the kernels' hot helpers whose loops over SH coefficients have
+//! bounds that depend on the band (the zonal rotation, the band-matrix rotation) or read a
+//! table row into an array, written into each module per order.
 //!
-//! A loop over SH coefficients indexes a function-scope array by a run-time value, which a
-//! shader compiler that does not unroll it lowers to scratch memory or to a select over
-//! every element per access (Mesa's llvmpipe does the latter: a 16-coefficient zonal
-//! rotation written as loops cost more than the rest of a vertex-sphere pair). Written out
-//! per order every index is a constant and the arrays live in registers. The arithmetic is
-//! that of the loops it replaces, term for term and in the same order of summation.
+//! Written as loops, their arrays are indexed by values the shader compiler may not resolve
+//! at compile time, and then cannot keep in registers. On Mesa's llvmpipe (measured with
+//! `cargo bench -p conformance --bench backends`, the default scene) the loop forms made
+//! `accumulate_log` 1.3-1.9x, `multiply_fields` 1.4-2.1x and `gather_sources` 1.6-1.8x slower
+//! than these. Plain loops over `0..N` with constant bounds, which the kernels keep, measured
+//! the same written out or not. The arithmetic is that of the loops, term for term and in
+//! the same order of summation.
 
 use sh_core::rotation::block_offset;
 
