@@ -60,7 +60,9 @@ pub(crate) fn zonal_lerp(order: usize) -> String {
 /// at `block_offset(l)`) applied to `f_in`.
 pub(crate) fn apply_packed(order: usize) -> String {
     let mut s = generated_by("packed band matrices applied", order);
-    s.push_str("fn apply_packed(offset: u32, f_in: Sh) -> Sh {\n    var out: Sh;\n    out[0] = f_in[0];\n");
+    s.push_str(
+        "fn apply_packed(offset: u32, f_in: Sh) -> Sh {\n    var out: Sh;\n    out[0] = f_in[0];\n",
+    );
     for l in 1..order {
         let (size, start, block) = (2 * l + 1, l * l, block_offset(l));
         for row in 0..size {
@@ -73,7 +75,11 @@ pub(crate) fn apply_packed(order: usize) -> String {
                     )
                 })
                 .collect();
-            s.push_str(&format!("    out[{}] = {};\n", start + row, terms.join(" + ")));
+            s.push_str(&format!(
+                "    out[{}] = {};\n",
+                start + row,
+                terms.join(" + ")
+            ));
         }
     }
     s.push_str("    return out;\n}\n");
