@@ -37,6 +37,8 @@ pub struct WgpuBackend {
     tables: RefCell<HashMap<u32, (wgpu::Buffer, wgpu::Buffer, f32)>>,
     /// Raster pipelines by samples per pixel.
     raster: RefCell<HashMap<u32, wgpu::RenderPipeline>>,
+    /// The last raster pass's targets, kept while passes keep their size.
+    raster_targets: RefCell<Option<std::rc::Rc<crate::raster::RasterTargets>>>,
     /// The uniform ring of parameter blocks, [`PARAMS_SLOTS`] slots of `params_stride` bytes.
     params: wgpu::Buffer,
     params_stride: u64,
@@ -184,6 +186,7 @@ impl WgpuBackend {
             pipelines: RefCell::new(HashMap::new()),
             tables: RefCell::new(HashMap::new()),
             raster: RefCell::new(HashMap::new()),
+            raster_targets: RefCell::new(None),
             params,
             params_stride,
             placeholder,
@@ -659,6 +662,23 @@ impl WgpuBackend {
         let p = crate::raster::raster_pipeline(&self.device, samples);
         self.raster.borrow_mut().insert(samples, p.clone());
         p
+    }
+
+    /// The raster targets of `size` (width, height, samples), made when the size changes.
+    pub(crate) fn raster_targets(
+        &self,
+        size: (u32, u32, u32),
+    ) -> std::rc::Rc<crate::raster::RasterTargets> {
+        let mut kept = self.raster_targets.borrow_mut();
+        match &*kept {
+            Some(targets) if targets.size == size => targets.clone(),
+            _ => kept
+                .insert(std::rc::Rc::new(crate::raster::RasterTargets::new(
+                    &self.device,
+                    size,
+                )))
+                .clone(),
+        }
     }
 
     pub(crate) fn read_raw(

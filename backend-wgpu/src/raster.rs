@@ -95,41 +95,23 @@ pub(crate) fn draw(
         height,
         depth_or_array_layers: 1,
     };
-    let target = |format, usage, sample_count| {
-        device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("raster target"),
-            size: extent,
-            mip_level_count: 1,
-            sample_count,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    };
-    // The image read back: the pass's own target, or the resolve of its samples.
-    let color = target(
-        format,
-        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        1,
-    );
-    let multisampled =
-        (samples > 1).then(|| target(format, wgpu::TextureUsages::RENDER_ATTACHMENT, samples));
-    let depth = target(
-        wgpu::TextureFormat::Depth32Float,
-        wgpu::TextureUsages::RENDER_ATTACHMENT,
-        samples,
-    );
-    let camera = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("camera"),
-        size: 64,
-        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    // A fresh buffer: the queue's write lands before the pending work, none of which reads it.
+    let targets = backend.raster_targets((width, height, samples));
+    let RasterTargets {
+        color,
+        multisampled,
+        depth,
+        camera,
+        readback,
+        padded_row: padded,
+        ..
+    } = &*targets;
+    let padded = *padded;
+    let row = format.block_copy_size(None).expect("a colour format") * width;
+    // Every raster pass ends in its readback's wait (below), so no earlier pass still reads
+    // the camera the queue overwrites here.
     backend
         .queue()
-        .write_buffer(&camera, 0, bytemuck::cast_slice(&pass.view_projection));
+        .write_buffer(camera, 0, bytemuck::cast_slice(&pass.view_projection));
     let pipeline = backend.raster_pipeline(samples);
     let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("raster"),
@@ -149,18 +131,10 @@ pub(crate) fn draw(
             },
         ],
     });
-    let texel = format.block_copy_size(None).expect("a colour format");
-    let row = texel * width;
-    let padded =
-        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let readback = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("raster readback"),
-        size: (padded * height) as u64,
-        usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
     let color_view = color.create_view(&Default::default());
-    let multisampled_view = multisampled.map(|t| t.create_view(&Default::default()));
+    let multisampled_view = multisampled
+        .as_ref()
+        .map(|t| t.create_view(&Default::default()));
     let depth_view = depth.create_view(&Default::default());
     let timed = backend.time_pass("raster");
     backend.record(|encoder| {
@@ -211,13 +185,13 @@ pub(crate) fn draw(
         drop(render);
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
-                texture: &color,
+                texture: color,
                 mip_level: 0,
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
             },
             wgpu::TexelCopyBufferInfo {
-                buffer: &readback,
+                buffer: readback,
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(padded),
@@ -227,7 +201,7 @@ pub(crate) fn draw(
             extent,
         );
     });
-    let bytes = backend.read_raw(&readback, (padded * height) as u64)?;
+    let bytes = backend.read_raw(readback, (padded * height) as u64)?;
     let pixels = (width * height) as usize;
     let mut image = Image {
         width: width as usize,
@@ -251,4 +225,75 @@ pub(crate) fn draw(
         }
     }
     Ok(image)
+}
+
+/// The textures and buffers of raster passes of one size, made once and kept by the backend
+/// rather than allocated every frame (at 640 x 360 with 4x MSAA, 11 MB of targets; on
+/// llvmpipe the frame time measured the same either way, on a discrete GPU allocations per
+/// frame are what a renderer avoids).
+pub(crate) struct RasterTargets {
+    /// Width, height and samples per pixel.
+    pub(crate) size: (u32, u32, u32),
+    /// The image read back: the pass's own target, or the resolve of its samples.
+    color: wgpu::Texture,
+    multisampled: Option<wgpu::Texture>,
+    depth: wgpu::Texture,
+    camera: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    /// Bytes per readback row (`COPY_BYTES_PER_ROW_ALIGNMENT`-padded).
+    padded_row: u32,
+}
+
+impl RasterTargets {
+    pub(crate) fn new(device: &wgpu::Device, (width, height, samples): (u32, u32, u32)) -> Self {
+        let format = raster_color_format(samples);
+        let extent = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let target = |format, usage, sample_count| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("raster target"),
+                size: extent,
+                mip_level_count: 1,
+                sample_count,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let row = format.block_copy_size(None).expect("a colour format") * width;
+        let padded_row =
+            row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        Self {
+            size: (width, height, samples),
+            color: target(
+                format,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                1,
+            ),
+            multisampled: (samples > 1)
+                .then(|| target(format, wgpu::TextureUsages::RENDER_ATTACHMENT, samples)),
+            depth: target(
+                wgpu::TextureFormat::Depth32Float,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+                samples,
+            ),
+            camera: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("camera"),
+                size: 64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            readback: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("raster readback"),
+                size: (padded_row * height) as u64,
+                usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            padded_row,
+        }
+    }
 }
