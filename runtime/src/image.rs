@@ -52,17 +52,60 @@ impl ImageFile for Image {
     }
 }
 
-/// Linear radiance to 8-bit sRGB: `exposure` scale, Reinhard `x / (1 + x)`, sRGB transfer.
+/// Linear radiance to 8-bit sRGB: `exposure` scale, Reinhard `x / (1 + x)`, sRGB transfer,
+/// `floor(255 srgb + 0.5)`. The transfer is not evaluated per channel: a table of the 255
+/// smallest tone-mapped values that reach each byte (found once, by bisection on the formula
+/// itself, [`srgb_byte_formula`]) gives the same bytes without a `powf` per channel, and the
+/// rows are encoded in parallel.
 pub fn tone_map(frame: &Image, exposure: f32) -> Vec<u8> {
+    use rayon::prelude::*;
+    let thresholds = byte_thresholds();
     let encode = |v: f32| {
         let x = v.max(0.0) * exposure;
         let mapped = x / (1.0 + x);
-        let srgb = if mapped <= 0.003_130_8 {
-            12.92 * mapped
-        } else {
-            1.055 * mapped.powf(1.0 / 2.4) - 0.055
-        };
-        (srgb * 255.0 + 0.5).clamp(0.0, 255.0) as u8
+        thresholds.partition_point(|&t| t <= mapped) as u8
     };
-    frame.color.iter().flat_map(|rgb| rgb.map(encode)).collect()
+    let mut out = vec![0u8; 3 * frame.color.len()];
+    const PIXELS_PER_TASK: usize = 4096;
+    out.par_chunks_mut(3 * PIXELS_PER_TASK)
+        .zip(frame.color.par_chunks(PIXELS_PER_TASK))
+        .for_each(|(bytes, pixels)| {
+            for (b, rgb) in bytes.chunks_exact_mut(3).zip(pixels) {
+                b.copy_from_slice(&rgb.map(encode));
+            }
+        });
+    out
+}
+
+/// The byte of a tone-mapped value `mapped` in `[0, 1]` by the sRGB transfer as written:
+/// the definition [`tone_map`]'s table reproduces (its tests compare the two).
+pub fn srgb_byte_formula(mapped: f32) -> u8 {
+    let srgb = if mapped <= 0.003_130_8 {
+        12.92 * mapped
+    } else {
+        1.055 * mapped.powf(1.0 / 2.4) - 0.055
+    };
+    (srgb * 255.0 + 0.5).clamp(0.0, 255.0) as u8
+}
+
+/// Entry `k - 1` is the smallest `f32` in `[0, 1]` whose [`srgb_byte_formula`] is at least
+/// `k` (the formula does not decrease), so a value's byte is the count of entries `<=` it.
+fn byte_thresholds() -> &'static [f32; 255] {
+    static TABLE: std::sync::OnceLock<[f32; 255]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        std::array::from_fn(|i| {
+            let k = i as u8 + 1;
+            // Non-negative f32s order as their bits: bisect on the bits of [0, 1].
+            let (mut lo, mut hi) = (0u32, 1f32.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if srgb_byte_formula(f32::from_bits(mid)) >= k {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            f32::from_bits(lo)
+        })
+    })
 }

@@ -23,6 +23,45 @@ fn tone_mapping_is_reinhard_then_srgb() {
 }
 
 #[test]
+fn the_byte_table_gives_the_formulas_bytes() {
+    use runtime::image::srgb_byte_formula;
+    // Every 101st f32 of [0, 1] (10 M values, every byte's boundary region among them) and
+    // every f32 near each boundary: the table's bytes are the formula's.
+    let mut frame = blank(0, 1);
+    let one = 1f32.to_bits();
+    let mut values: Vec<f32> = (0..=one).step_by(101).map(f32::from_bits).collect();
+    let mut previous = 0u8;
+    for bits in (0..=one).step_by(101) {
+        let byte = srgb_byte_formula(f32::from_bits(bits));
+        assert!(
+            byte >= previous,
+            "the formula decreases at {}",
+            f32::from_bits(bits)
+        );
+        if byte != previous {
+            values.extend((bits.saturating_sub(101)..=bits).map(f32::from_bits));
+        }
+        previous = byte;
+    }
+    assert_eq!(previous, 255);
+    // Tone mapping at exposure 1 takes x to x / (1 + x): feed x = m / (1 - m), and compare
+    // with the formula at the value the tone map itself computes.
+    let inputs: Vec<f32> = values
+        .iter()
+        .filter(|&&m| m < 1.0)
+        .map(|&m| m / (1.0 - m))
+        .collect();
+    frame.width = inputs.len();
+    frame.color = inputs.iter().map(|&x| [x; 3]).collect();
+    frame.coverage = vec![1.0; inputs.len()];
+    let bytes = tone_map(&frame, 1.0);
+    for (i, &x) in inputs.iter().enumerate() {
+        let expected = srgb_byte_formula(x / (1.0 + x));
+        assert_eq!(bytes[3 * i], expected, "at x = {x:e}");
+    }
+}
+
+#[test]
 fn frames_write_png_and_exr() {
     let mut frame = blank(4, 2);
     frame.color[5] = [1.0, 0.25, 4.0];
