@@ -34,4 +34,4 @@ mod raster;
 
 pub use device::{WgpuBackend, WgpuBuffer};
 pub use gpu_kernels::ORDERS;
-pub use raster::{raster_color_format, raster_pipeline};
+pub use raster::{raster_color_format, raster_pipeline, raster_texture};

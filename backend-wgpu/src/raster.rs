@@ -227,6 +227,32 @@ pub(crate) fn draw(
     Ok(image)
 }
 
+/// A 2D render target of `size` (width, height) with one mip level: the raster pass's
+/// targets, and those of an application drawing its own pass with [`raster_pipeline`].
+pub fn raster_texture(
+    device: &wgpu::Device,
+    (width, height): (u32, u32),
+    label: &str,
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+    sample_count: u32,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
 /// The textures and buffers of raster passes of one size, made once and kept by the backend
 /// rather than allocated every frame (at 640 x 360 with 4x MSAA, 11 MB of targets; on
 /// llvmpipe the frame time measured the same either way, on a discrete GPU allocations per
@@ -247,22 +273,15 @@ pub(crate) struct RasterTargets {
 impl RasterTargets {
     pub(crate) fn new(device: &wgpu::Device, (width, height, samples): (u32, u32, u32)) -> Self {
         let format = raster_color_format(samples);
-        let extent = wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        };
         let target = |format, usage, sample_count| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("raster target"),
-                size: extent,
-                mip_level_count: 1,
-                sample_count,
-                dimension: wgpu::TextureDimension::D2,
+            raster_texture(
+                device,
+                (width, height),
+                "raster target",
                 format,
                 usage,
-                view_formats: &[],
-            })
+                sample_count,
+            )
         };
         let row = format.block_copy_size(None).expect("a colour format") * width;
         let padded_row =

@@ -3,11 +3,11 @@
 // (ORDER, N, sh_eval / sh_product / sh_square bound to the order's generated functions from
 // sh.wgsl, ZONAL_TO_FULL, the flags and method codes shared with the host, and the kernel's
 // `params` block and records, all generated from kernel-contract, and add_rotated_zonal
-// unrolled for the order by gpu-kernels' src/unrolled.rs), the `common` section, and the
-// kernel's own sections (`apply_packed` and `zonal_lerp` are unrolled sections of
-// src/unrolled.rs too: loops over coefficients index arrays by run-time values, which some
-// compilers, llvmpipe's among them, keep out of registers). Sections start with a line `//// name`. Every kernel reads
-// `params.items` and runs one invocation per item. Binding names and numbers are the
+// written out for the order by gpu-kernels' src/unrolled.rs), the `common` section, and the
+// kernel's own sections (`apply_packed` and `zonal_lerp` are sections written out by
+// src/unrolled.rs too: as loops over coefficients they index arrays by run-time values,
+// which some compilers, llvmpipe's among them, keep out of registers). Sections start with
+// a line `//// name`. Every kernel reads `params.items` and runs one invocation per item. Binding names and numbers are the
 // contract's: gpu-kernels' naga test checks every declaration below against it.
 
 //// common

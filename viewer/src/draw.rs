@@ -267,22 +267,15 @@ impl Gpu {
             .as_ref()
             .is_none_or(|t| (t.width, t.height) != (width, height))
         {
-            let extent = wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            };
             let texture = |label, format, usage, sample_count| {
-                self.device.create_texture(&wgpu::TextureDescriptor {
-                    label: Some(label),
-                    size: extent,
-                    mip_level_count: 1,
-                    sample_count,
-                    dimension: wgpu::TextureDimension::D2,
+                backend_wgpu::raster_texture(
+                    &self.device,
+                    (width, height),
+                    label,
                     format,
                     usage,
-                    view_formats: &[],
-                })
+                    sample_count,
+                )
             };
             let format = backend_wgpu::raster_color_format(self.samples);
             let attachment = wgpu::TextureUsages::RENDER_ATTACHMENT;
