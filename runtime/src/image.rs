@@ -55,15 +55,27 @@ impl ImageFile for Image {
 /// Linear radiance to 8-bit sRGB: `exposure` scale, Reinhard `x / (1 + x)`, sRGB transfer,
 /// `floor(255 srgb + 0.5)`. The transfer is not evaluated per channel: a table of the 255
 /// smallest tone-mapped values that reach each byte (found once, by bisection on the formula
-/// itself, [`srgb_byte_formula`]) gives the same bytes without a `powf` per channel, and the
-/// rows are encoded in parallel.
+/// itself, [`srgb_byte_formula`]) gives the same bytes without a `powf` per channel. The
+/// table is entered by the value's top 16 bits (a second table holds the byte at the start
+/// of each such bucket, which is narrower than a byte's step), so a channel costs a lookup
+/// and a comparison where a search over the 255 entries was 8 dependent ones. Rows are
+/// encoded in parallel.
 pub fn tone_map(frame: &Image, exposure: f32) -> Vec<u8> {
     use rayon::prelude::*;
-    let thresholds = byte_thresholds();
+    let (thresholds, buckets) = (byte_thresholds(), bucket_bytes());
     let encode = |v: f32| {
         let x = v.max(0.0) * exposure;
         let mapped = x / (1.0 + x);
-        thresholds.partition_point(|&t| t <= mapped) as u8
+        if mapped.is_nan() {
+            return 0;
+        }
+        // Bits of [0, 1] (and -0) order as the values; the top 16 pick the bucket.
+        let bucket = ((mapped.to_bits() & 0x7fff_ffff) >> BUCKET_SHIFT).min(LAST_BUCKET);
+        let mut byte = buckets[bucket as usize];
+        while byte < 255 && thresholds[byte as usize] <= mapped {
+            byte += 1;
+        }
+        byte
     };
     let mut out = vec![0u8; 3 * frame.color.len()];
     const PIXELS_PER_TASK: usize = 4096;
@@ -75,6 +87,25 @@ pub fn tone_map(frame: &Image, exposure: f32) -> Vec<u8> {
             }
         });
     out
+}
+
+/// The bits below a bucket's: an f32 with its top 16 bits fixed spans at most 2^-7 of its
+/// value, less than the sRGB transfer's byte step anywhere in [0, 1].
+const BUCKET_SHIFT: u32 = 16;
+/// The bucket of 1.0, the last a tone-mapped value reaches.
+const LAST_BUCKET: u32 = 0x3f80_0000 >> BUCKET_SHIFT;
+
+/// Per bucket (top 16 bits of a value in `[0, 1]`), the byte of the bucket's smallest value:
+/// the count of [`byte_thresholds`] entries at most it.
+fn bucket_bytes() -> &'static [u8; LAST_BUCKET as usize + 1] {
+    static TABLE: std::sync::OnceLock<[u8; LAST_BUCKET as usize + 1]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let thresholds = byte_thresholds();
+        std::array::from_fn(|b| {
+            let start = f32::from_bits((b as u32) << BUCKET_SHIFT);
+            thresholds.partition_point(|&t| t <= start) as u8
+        })
+    })
 }
 
 /// The byte of a tone-mapped value `mapped` in `[0, 1]` by the sRGB transfer as written:
