@@ -230,6 +230,13 @@ pub struct ReceiverLists<const N: usize> {
     longest: usize,
     /// Bit `l`: receiver `l`'s list absorbed a cap (without that, settling changes nothing).
     absorbed: u64,
+    /// Bit `l` of `modified[j]`: receiver `l`'s slot `j` absorbed a cap since its list was
+    /// last tested pair by pair (by the offers, or the last pass of settling). Two listed
+    /// caps neither of which changed since a test found them apart are apart still, so
+    /// settling tests only the pairs with a modified cap: the same decisions as
+    /// [`CapList::settle`]'s every pair (on the crowd, testing every pair was 29% of the
+    /// accumulate kernel's profile). Zero in every slot a lane does not fill.
+    modified: [u64; MERGE_SLOTS],
 }
 
 impl<const N: usize> Default for ReceiverLists<N> {
@@ -245,6 +252,7 @@ impl<const N: usize> Default for ReceiverLists<N> {
             len: [0; N],
             longest: 0,
             absorbed: 0,
+            modified: [0; MERGE_SLOTS],
         }
     }
 }
@@ -260,6 +268,7 @@ impl<const N: usize> ReceiverLists<N> {
     #[inline(always)]
     pub fn clear(&mut self) {
         self.filled[..self.longest].fill(0);
+        self.modified[..self.longest].fill(0);
         self.len = [0; N];
         self.longest = 0;
         self.absorbed = 0;
@@ -320,6 +329,7 @@ impl<const N: usize> ReceiverLists<N> {
             }
             let absorbed = self.absorb_into(m, j, caps, live, code);
             self.absorbed |= absorbed;
+            self.modified[j] |= absorbed;
             offering &= !absorbed;
             if offering == 0 {
                 return 0;
@@ -442,14 +452,19 @@ impl<const N: usize> ReceiverLists<N> {
 
     /// Settles every list that absorbed a cap, as [`CapList::settle`] does, on lanes: pass
     /// after pass, each listed cap (the same slot in every list at once) is offered to the
-    /// caps kept before it in its list, through the lanes' tests; a list whose length fell
-    /// goes on to another pass. Every list comes out bit for bit as [`CapList::settle`]'s.
+    /// caps kept before it in its list, through the lanes' tests, where one of the two was
+    /// modified since they were last tested (`modified`); a list whose length fell goes on
+    /// to another pass. Every list comes out bit for bit as [`CapList::settle`]'s.
     #[inline(always)]
     pub fn settle<M: LaneMath<N>>(&mut self, m: M, code: f32) {
         let mut lanes = self.absorbed;
         while lanes != 0 {
-            // `kept[j]`: the lanes whose settled prefix reaches past slot `j`.
+            // `kept[j]`: the lanes whose settled prefix reaches past slot `j`; by position in
+            // that prefix, the lanes whose kept cap there was modified before this pass
+            // (`modified_before`) or in it (`modified_now`).
             let mut kept = [0u64; MERGE_SLOTS];
+            let mut modified_before = [0u64; MERGE_SLOTS];
+            let mut modified_now = [0u64; MERGE_SLOTS];
             let mut kept_len = [0usize; N];
             let mut fell = 0u64;
             for read in 0..self.longest {
@@ -457,17 +472,24 @@ impl<const N: usize> ReceiverLists<N> {
                 if active == 0 {
                     continue;
                 }
+                // A modified cap is tested against every kept one, an unchanged one only
+                // against the modified (the caps kept before it are a subset of those listed
+                // before it when it was last tested, and those pairs were found apart).
+                let read_modified = self.modified[read] & active;
                 // (The slot is read before any write: every write goes to a slot at most
                 // `read`, and a lane writes slot `read` only with what it read there.)
                 let cap = self.slots[read];
                 let registers = cap.load(m);
                 let mut offering = active;
-                for (j, &kept_past) in kept.iter().enumerate().take(read) {
-                    let live = offering & kept_past;
+                for j in 0..read {
+                    let live =
+                        offering & kept[j] & (read_modified | modified_before[j] | modified_now[j]);
                     if live == 0 {
                         continue;
                     }
-                    offering &= !self.absorb_into(m, j, &registers, live, code);
+                    let absorbed = self.absorb_into(m, j, &registers, live, code);
+                    modified_now[j] |= absorbed;
+                    offering &= !absorbed;
                     if offering == 0 {
                         break;
                     }
@@ -481,6 +503,7 @@ impl<const N: usize> ReceiverLists<N> {
                         self.slots[to].set_lane(l, cap.lane(l));
                     }
                     kept[to] |= 1 << l;
+                    modified_before[to] |= read_modified & 1 << l;
                     kept_len[l] = to + 1;
                 }
             }
@@ -489,6 +512,11 @@ impl<const N: usize> ReceiverLists<N> {
                     *filled &= !(1 << l);
                 }
                 self.len[l] = kept_len[l];
+            }
+            // Every pair of a list has now been tested with its caps as they are, but those
+            // a cap absorbed into in this pass (a list that kept its length absorbed none).
+            for (modified, now) in self.modified[..self.longest].iter_mut().zip(modified_now) {
+                *modified = *modified & !lanes | now & lanes;
             }
             lanes = fell;
         }
