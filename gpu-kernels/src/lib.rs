@@ -32,6 +32,17 @@
 //!   and cached. Optional shade bindings get a placeholder buffer (wgpu's derived layouts
 //!   require every statically used binding). The accurate exp is CPU-only and refused as
 //!   `Unsupported`; `Backend::supports` says so up front and the tests check the refusal.
+//! - **Where llvmpipe spends a field lookup** (measured 2026-12-24 with `cargo bench -p
+//!   conformance --bench backends -- multiply_fields/wgpu-llvmpipe/6515`, ablations not
+//!   kept): Mesa 22.3's llvmpipe runs a storage-buffer load whose address differs between
+//!   invocations as a loop over the SIMD lanes, one per component. `shell_lookup`'s 128
+//!   sample loads (8 corners x 16 coefficients at order 4) were 80% of `multiply_fields`
+//!   (10.7 -> 2.0 ms without them, 7 ms with one corner's 16); the lookup's control flow
+//!   written out (no branch per corner) measured the same. The same samples fetched from
+//!   an `Rgba32Float` texture by `textureLoad` (32 fetches of four) took `multiply_fields`
+//!   from 10.2-11.3 to 6.4-6.9 ms and `gather_sources` from 6.5-7.1 to 4.9 ms: a texture
+//!   binding for the shell samples would save about a tenth of the llvmpipe frame, at the
+//!   price of an image resource in both backends; not done yet.
 
 /// Generated SH functions for orders 2..=6 (sh-codegen).
 const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");
