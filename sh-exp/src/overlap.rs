@@ -40,6 +40,13 @@ pub enum Overlap {
 }
 
 /// Caps a receiver's list holds; more are added without merging.
+///
+/// Every offer is tested against the listed caps, so the lists' cost grows with this. 16
+/// measured (`prt bench --series crowd,stiff,default --backends cpu`, 2026-12-24, AVX2):
+/// the crowd's accumulate stage 1.8x faster (HYB order 4 432 -> 236 ms) for 1% more
+/// full-light error there (7.760e-2 -> 7.843e-2) and none on the default scene, but the
+/// stiff cases lost their bound on the sum: HYB order 4 rmse `stiff_scattered_400`
+/// 2.85e-2 -> 2.00e-1, `stiff_overlapping_300` 4.29e-2 -> 1.66e-1. So 32.
 pub const MERGE_SLOTS: usize = 32;
 
 /// How far apart, in `cos(a + b) - cos(sep)`, a listed cap and a cluster's bounding cap must
