@@ -66,7 +66,8 @@ pub fn tone_map(frame: &Image, exposure: f32) -> Vec<u8> {
     let encode = |v: f32| {
         let x = v.max(0.0) * exposure;
         let mapped = x / (1.0 + x);
-        if mapped.is_nan() {
+        // (What the search over the thresholds gave for NaN and a negative exposure.)
+        if mapped.is_nan() || mapped < 0.0 {
             return 0;
         }
         // Bits of [0, 1] (and -0) order as the values; the top 16 pick the bucket.

@@ -61,6 +61,38 @@ fn the_byte_table_gives_the_formulas_bytes() {
     }
 }
 
+/// Values outside the tone map's range, and exposures a scene file refuses but a library
+/// caller may pass: the byte the formula gives at the tone-mapped value (0 for NaN and below
+/// zero, 255 above one).
+#[test]
+fn the_byte_table_agrees_with_the_formula_off_its_range() {
+    use runtime::image::srgb_byte_formula;
+    let values = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::MAX,
+        -0.0,
+        -0.5,
+        -1.0,
+        -3.0,
+        1e-30,
+        0.25,
+        4.0,
+        1e30,
+    ];
+    for exposure in [1.0f32, 1e-6, 7.5, -0.5, -1.0, -2.0, f32::INFINITY, f32::NAN] {
+        let mut frame = blank(values.len(), 1);
+        frame.color = values.iter().map(|&v| [v; 3]).collect();
+        let bytes = tone_map(&frame, exposure);
+        for (k, &v) in values.iter().enumerate() {
+            let x = v.max(0.0) * exposure;
+            let expected = srgb_byte_formula(x / (1.0 + x));
+            assert_eq!(bytes[3 * k], expected, "value {v}, exposure {exposure}");
+        }
+    }
+}
+
 #[test]
 fn frames_write_png_and_exr() {
     let mut frame = blank(4, 2);
