@@ -66,12 +66,13 @@ pub fn tone_map(frame: &Image, exposure: f32) -> Vec<u8> {
     let encode = |v: f32| {
         let x = v.max(0.0) * exposure;
         let mapped = x / (1.0 + x);
-        // (What the search over the thresholds gave for NaN and a negative exposure.)
-        if mapped.is_nan() || mapped < 0.0 {
+        // Byte 0 up to the first threshold (above 0), for NaN and a negative exposure too,
+        // as the search over the thresholds gave.
+        if mapped.is_nan() || mapped <= 0.0 {
             return 0;
         }
-        // Bits of [0, 1] (and -0) order as the values; the top 16 pick the bucket.
-        let bucket = ((mapped.to_bits() & 0x7fff_ffff) >> BUCKET_SHIFT).min(LAST_BUCKET);
+        // Bits of (0, 1] order as the values; the top 16 pick the bucket.
+        let bucket = (mapped.to_bits() >> BUCKET_SHIFT).min(LAST_BUCKET);
         let mut byte = buckets[bucket as usize];
         while byte < 255 && thresholds[byte as usize] <= mapped {
             byte += 1;

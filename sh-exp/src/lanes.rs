@@ -228,14 +228,13 @@ pub struct ReceiverLists<const N: usize> {
     len: [usize; N],
     /// The longest list's length: slots past it are empty in every lane.
     longest: usize,
-    /// Bit `l`: receiver `l`'s list absorbed a cap (without that, settling changes nothing).
-    absorbed: u64,
     /// Bit `l` of `modified[j]`: receiver `l`'s slot `j` absorbed a cap since its list was
     /// last tested pair by pair (by the offers, or the last pass of settling). Two listed
     /// caps neither of which changed since a test found them apart are apart still, so
     /// settling tests only the pairs with a modified cap: the same decisions as
     /// [`CapList::settle`]'s every pair (on the crowd, testing every pair was 29% of the
-    /// accumulate kernel's profile). Zero in every slot a lane does not fill.
+    /// accumulate kernel's profile). Zero in every slot a lane does not fill; a list with no
+    /// modified slot absorbed no cap, and settling it changes nothing.
     modified: [u64; MERGE_SLOTS],
 }
 
@@ -251,7 +250,6 @@ impl<const N: usize> Default for ReceiverLists<N> {
             filled: [0; MERGE_SLOTS],
             len: [0; N],
             longest: 0,
-            absorbed: 0,
             modified: [0; MERGE_SLOTS],
         }
     }
@@ -271,7 +269,6 @@ impl<const N: usize> ReceiverLists<N> {
         self.modified[..self.longest].fill(0);
         self.len = [0; N];
         self.longest = 0;
-        self.absorbed = 0;
     }
 
     /// Offers lane `l` of `caps` to receiver `l`'s list for every bit `l` of `lanes`, as
@@ -328,7 +325,6 @@ impl<const N: usize> ReceiverLists<N> {
                 continue;
             }
             let absorbed = self.absorb_into(m, j, caps, live, code);
-            self.absorbed |= absorbed;
             self.modified[j] |= absorbed;
             offering &= !absorbed;
             if offering == 0 {
@@ -427,7 +423,7 @@ impl<const N: usize> ReceiverLists<N> {
         for slot in &self.slots[..self.len[l]] {
             list.push(slot.lane(l));
         }
-        list.absorbed = self.absorbed >> l & 1 != 0;
+        list.absorbed = self.absorbed() >> l & 1 != 0;
         list
     }
 
@@ -457,7 +453,7 @@ impl<const N: usize> ReceiverLists<N> {
     /// to another pass. Every list comes out bit for bit as [`CapList::settle`]'s.
     #[inline(always)]
     pub fn settle<M: LaneMath<N>>(&mut self, m: M, code: f32) {
-        let mut lanes = self.absorbed;
+        let mut lanes = self.absorbed();
         while lanes != 0 {
             // `kept[j]`: the lanes whose settled prefix reaches past slot `j`; by position in
             // that prefix, the lanes whose kept cap there was modified before this pass
@@ -520,7 +516,14 @@ impl<const N: usize> ReceiverLists<N> {
             }
             lanes = fell;
         }
-        self.absorbed = 0;
+    }
+
+    /// The lanes whose list absorbed a cap since it was last settled.
+    #[inline(always)]
+    fn absorbed(&self) -> u64 {
+        self.modified[..self.longest]
+            .iter()
+            .fold(0, |any, &m| any | m)
     }
 
     /// Adds the log of every listed cap into `sums` (settle first).
