@@ -28,7 +28,7 @@ use kernel_contract::kernels::{AccumulateParams, FLAG_RECEIVER, FLAG_SELF_SHADOW
 use rayon::prelude::*;
 use sh_core::lanes::{Isa, LaneMath};
 use sh_core::num_coeffs;
-use sh_exp::lanes::{sphere_caps, LogSums, ReceiverLists, ALL_SLOTS_NEAR};
+use sh_exp::lanes::{sphere_caps, LogSums, NearSlots, ReceiverLists, ALL_SLOTS_NEAR};
 use sh_exp::overlap::CapList;
 use sh_exp::spheres::{add_listed_caps, offer_sphere};
 use sh_exp::tables::{HasTables, SphereLogTable};
@@ -80,6 +80,102 @@ struct Inputs<'a> {
     bounds: &'a [f32],
     table: &'a SphereLogTable<f32>,
     overlap: f32,
+    owner_runs: &'a [OwnerRun],
+}
+
+/// Consecutive cluster records `first..end` (at least two) of one owner, and a sphere that
+/// holds all their bounds: the lanes path tests the overlap lists against it once per group
+/// ([`ReceiverLists::slots_near`]), and the owner's proxies and clusters test only the slots
+/// it leaves. On the crowd a robot's clusters are a run of four to six, and a proxy (one cap)
+/// was tested against every listed slot: those tests were a quarter of the kernel's profile,
+/// and are a tenth with the owner's test (itself 7%); the crowd's accumulate stage, one
+/// thread, HYB order 4, 955 against 907 ms per frame (means of 5 alternated runs, 4 faster).
+#[derive(Clone, Copy, Debug)]
+struct OwnerRun {
+    first: usize,
+    end: usize,
+    bound: [f32; 4],
+}
+
+/// The runs of two or more consecutive cluster records with one owner whose bounds are
+/// finite, each with a sphere holding their bounds (in f64 and rounded outward: it must hold
+/// every f32 bound; the margin of [`ReceiverLists::slots_near`] covers the caps' rounding).
+fn owner_runs(clusters: &[u32], bounds: &[f32]) -> Vec<OwnerRun> {
+    let records: Vec<(u32, [f64; 4])> = clusters
+        .chunks_exact(4)
+        .zip(bounds.chunks_exact(4))
+        .map(|(c, b)| (c[2], [0, 1, 2, 3].map(|k| f64::from(b[k]))))
+        .collect();
+    let mut runs = Vec::new();
+    let mut first = 0;
+    while first < records.len() {
+        let owner = records[first].0;
+        let end = first
+            + records[first..]
+                .iter()
+                .take_while(|(o, _)| *o == owner)
+                .count();
+        let members = &records[first..end];
+        let finite = members
+            .iter()
+            .all(|(_, b)| b.iter().all(|v| v.is_finite()) && b[3] >= 0.0);
+        if end - first > 1 && finite {
+            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for (_, b) in members {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(b[k] - b[3]);
+                    hi[k] = hi[k].max(b[k] + b[3]);
+                }
+            }
+            let center = [0, 1, 2].map(|k| (0.5 * (lo[k] + hi[k])) as f32);
+            let radius = members
+                .iter()
+                .map(|(_, b)| {
+                    let d = [0, 1, 2].map(|k| b[k] - f64::from(center[k]));
+                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + b[3]
+                })
+                .fold(0.0, f64::max);
+            let radius = ((radius * (1.0 + 1e-6)) as f32).next_up();
+            runs.push(OwnerRun {
+                first,
+                end,
+                bound: [center[0], center[1], center[2], radius],
+            });
+        }
+        first = end;
+    }
+    runs
+}
+
+/// The owner run a group is walking and, once a cap of it was offered, the slots near its
+/// bound.
+struct OwnerNear<const N: usize> {
+    run: Option<OwnerRun>,
+    near: Option<NearSlots>,
+}
+
+impl<const N: usize> OwnerNear<N> {
+    /// The slots near the run's bound (tested once, when first asked for), `None` outside
+    /// a run. Every cap offered while it is held must be inside the run's bound and offered
+    /// through it or a set derived from it whose appends come back
+    /// ([`NearSlots::add_appended`]). (Not a closure: a closure is compiled without the
+    /// kernel's target features.)
+    #[inline(always)]
+    fn near<M: LaneMath<N>>(
+        &mut self,
+        m: M,
+        group: &Group<N, M>,
+        lists: &ReceiverLists<N>,
+    ) -> Option<&mut NearSlots> {
+        let run = self.run?;
+        if self.near.is_none() {
+            let (offset, dist) = group.offsets(&run.bound);
+            let r = m.splat(run.bound[3]);
+            let cap = sphere_caps(m, offset, dist, r);
+            self.near = Some(lists.slots_near(m, &cap, !m.lt(r, dist)));
+        }
+        self.near.as_mut()
+    }
 }
 
 /// A receiver: its point, normal, object and flags.
@@ -389,11 +485,29 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
     let mut sums = LogSums::<N, ORDER, COEFFS, M>::new(m, table);
     let mut counts = Counts::<N>::new();
     lists.clear();
-    for (c, bound) in inputs
+    let mut runs = inputs.owner_runs.iter().peekable();
+    let mut owner_near = OwnerNear::<N> {
+        run: None,
+        near: None,
+    };
+    for (k, (c, bound)) in inputs
         .clusters
         .chunks_exact(4)
         .zip(inputs.bounds.chunks_exact(4))
+        .enumerate()
     {
+        if owner_near.run.is_some_and(|run| run.end == k) {
+            owner_near = OwnerNear {
+                run: None,
+                near: None,
+            };
+        }
+        if let Some(&&run) = runs.peek() {
+            if run.first == k {
+                owner_near.run = Some(run);
+                runs.next();
+            }
+        }
         let (first_sphere, spheres, owner) = (c[0] as usize, c[1], c[2]);
         let own = group.owned_by(owner);
         // `Receiver::live_cluster` in every lane, in its order of operations.
@@ -408,6 +522,8 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
         // culled there instead of here; the pair counts are the same).
         let own_bound = spheres == 1 && inputs.spheres[4 * range.start..][..4] == bound[..4];
         let mut near = ALL_SLOTS_NEAR;
+        // Whether `near` was made from the owner's slots (its appends then go back there).
+        let mut derived = false;
         if !own_bound {
             let (bound_offset, bound_dist) = group.offsets(bound);
             let bound_r = m.splat(bound[3]);
@@ -419,8 +535,8 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
                 continue;
             }
             // `Receiver::live_cluster`'s proxy: the lanes that see the cluster by it, one cap
-            // tested against every slot (a bound's test of the slots first would cost as
-            // much as the cap's own).
+            // tested against every slot, or those near its owner's bound (a test of the
+            // slots against the cluster's own bound would cost as much as the cap's).
             let scale = f32::from_bits(c[3]);
             if spheres > 1 && scale > 0.0 {
                 let lod = live & m.lt(bound_r, bound_dist * m.splat(params.lod_sin));
@@ -437,7 +553,10 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
                         let direct = if code < 0.0 {
                             kept
                         } else {
-                            lists.offer(m, &caps, kept, code)
+                            match owner_near.near(m, &group, lists) {
+                                Some(near) => lists.offer_near(m, &caps, kept, code, near),
+                                None => lists.offer(m, &caps, kept, code),
+                            }
                         };
                         if direct != 0 {
                             sums.add(&caps, direct);
@@ -449,12 +568,26 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
                     }
                 }
             }
-            // A cluster of several spheres tests the listed caps against its bound first,
-            // and its spheres skip the slots apart from it (an overlap list's tests grow with
-            // the square of the caps a receiver sees: the crowd's receivers see hundreds).
+            // A cluster of several spheres tests the listed caps against its bound first (those
+            // its owner's bound leaves), and its spheres skip the slots apart from it (an
+            // overlap list's tests grow with the square of the caps a receiver sees: the
+            // crowd's receivers see hundreds).
             if code >= 0.0 && spheres > 1 && lists.longest() > 0 {
                 let bound_cap = sphere_caps(m, bound_offset, bound_dist, bound_r);
-                near = lists.slots_near(m, &bound_cap, !outside_bound);
+                near = match owner_near.near(m, &group, lists) {
+                    Some(within) => {
+                        derived = true;
+                        lists.slots_near_within(m, &bound_cap, !outside_bound, within)
+                    }
+                    None => lists.slots_near(m, &bound_cap, !outside_bound),
+                };
+            }
+        }
+        // One sphere: its owner's slots (it is inside the owner's bound).
+        if (own_bound || spheres == 1) && code >= 0.0 && lists.longest() > 0 {
+            if let Some(within) = owner_near.near(m, &group, lists) {
+                near = *within;
+                derived = true;
             }
         }
         for s in inputs.spheres[4 * range.start..4 * range.end].chunks_exact(4) {
@@ -486,6 +619,12 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             };
             if direct != 0 {
                 sums.add(&caps, direct);
+            }
+        }
+        // The slots this cluster's spheres were appended to, for the run's next caps.
+        if derived {
+            if let Some(within) = owner_near.near.as_mut() {
+                within.add_appended(&near);
             }
         }
     }
@@ -618,6 +757,7 @@ pub(crate) fn accumulate_log(
         bounds,
         table: &f32::tables(order).spheres,
         overlap: params.overlap.code() as f32,
+        owner_runs: &owner_runs(clusters, bounds),
     };
     log.par_chunks_mut(n * RUN)
         .zip(stats.par_chunks_mut(2 * RUN))
@@ -643,8 +783,9 @@ mod tests {
 
     /// A random scene: 61 receivers of 3 objects, or all of object 0 where `one_object`
     /// (some not receivers, some self-shadowing),
-    /// clusters of 1..4 spheres owned by those objects (radius 0 and huge ones among them),
-    /// and the cluster bounds.
+    /// clusters of 1..4 spheres owned by those objects (radius 0 and huge ones among them;
+    /// in runs by owner where `by_owner`, as a scene's clusters come), and the cluster
+    /// bounds.
     struct Case {
         points: Vec<f32>,
         normals: Vec<f32>,
@@ -654,7 +795,7 @@ mod tests {
         bounds: Vec<f32>,
     }
 
-    fn case(rng: &mut SplitMix64, spread: f64, one_object: bool) -> Case {
+    fn case(rng: &mut SplitMix64, spread: f64, one_object: bool, by_owner: bool) -> Case {
         let receivers = 61;
         let mut c = Case {
             points: vec![],
@@ -682,14 +823,34 @@ mod tests {
             c.info.extend([object as u32, flags]);
         }
         let clusters = 1 + rng.next_u64() % 12;
+        // Where `by_owner`, an owner's clusters lie together (a character's do).
+        let homes: Vec<[f64; 3]> = (0..3)
+            .map(|_| {
+                [
+                    rng.range(0.0, 3.0),
+                    spread * rng.range(-1.0, 1.0),
+                    rng.range(-0.3, 1.2),
+                ]
+            })
+            .collect();
         for _ in 0..clusters {
             let first = c.spheres.len() / 4;
             let count = 1 + rng.next_u64() % 4;
-            let center = [
-                rng.range(0.0, 3.0),
-                spread * rng.range(-1.0, 1.0),
-                rng.range(-0.3, 1.2),
-            ];
+            let owner = (rng.next_u64() % 3) as u32;
+            let center = if by_owner {
+                let home = homes[owner as usize];
+                [
+                    home[0] + rng.range(-0.3, 0.3),
+                    home[1] + spread * rng.range(-0.3, 0.3),
+                    home[2] + rng.range(-0.3, 0.3),
+                ]
+            } else {
+                [
+                    rng.range(0.0, 3.0),
+                    spread * rng.range(-1.0, 1.0),
+                    rng.range(-0.3, 1.2),
+                ]
+            };
             let mut bound = [center[0], center[1], center[2], 0.0];
             for _ in 0..count {
                 let r = match rng.next_u64() % 9 {
@@ -716,10 +877,20 @@ mod tests {
                 0 => 0.0,
                 _ => rng.range(0.5, 4.0) as f32,
             };
-            let owner = (rng.next_u64() % 3) as u32;
             c.clusters
                 .extend([first as u32, count as u32, owner, scale.to_bits()]);
             c.bounds.extend(bound.map(|v| v as f32));
+        }
+        if by_owner {
+            let mut records: Vec<([u32; 4], [f32; 4])> = c
+                .clusters
+                .chunks_exact(4)
+                .zip(c.bounds.chunks_exact(4))
+                .map(|(r, b)| (r.try_into().unwrap(), b.try_into().unwrap()))
+                .collect();
+            records.sort_by_key(|(r, _)| r[2]);
+            c.clusters = records.iter().flat_map(|(r, _)| *r).collect();
+            c.bounds = records.iter().flat_map(|(_, b)| *b).collect();
         }
         c
     }
@@ -772,7 +943,12 @@ mod tests {
         let mut proxied = 0;
         for round in 0..60 {
             let order = 2 + round % 7;
-            let c = case(&mut rng, [0.2, 1.0, 3.0][round % 3], round % 4 == 1);
+            let c = case(
+                &mut rng,
+                [0.2, 1.0, 3.0][round % 3],
+                round % 4 == 1,
+                round % 5 < 3,
+            );
             let overlap = [
                 Overlap::Sum,
                 Overlap::Contained,

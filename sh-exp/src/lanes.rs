@@ -214,6 +214,17 @@ pub struct NearSlots {
     slots: u64,
 }
 
+impl NearSlots {
+    /// Adds to `self` the slots that caps offered through `derived` (made from `self` by
+    /// [`ReceiverLists::slots_near_within`]) were appended to, so that the caps offered
+    /// through `self` afterwards test them.
+    #[inline(always)]
+    pub fn add_appended(&mut self, derived: &NearSlots) {
+        // `derived`'s slots are `self`'s less those it dropped, plus its appends.
+        self.slots |= derived.slots;
+    }
+}
+
 /// Every slot near in every lane: [`ReceiverLists::offer`]'s test of all slots.
 pub const ALL_SLOTS_NEAR: NearSlots = NearSlots {
     lanes: [u64::MAX; MERGE_SLOTS],
@@ -401,15 +412,36 @@ impl<const N: usize> ReceiverLists<N> {
         bound: &CapLanes<M::V>,
         inside: u64,
     ) -> NearSlots {
-        let mut near = ALL_SLOTS_NEAR;
-        for j in 0..self.longest {
+        self.slots_near_within(m, bound, inside, &ALL_SLOTS_NEAR)
+    }
+
+    /// [`ReceiverLists::slots_near`] of a `bound` inside the bound `within` was computed
+    /// for (a cluster's bound inside its owner's): only the slots `within` leaves are
+    /// tested, and a lane keeps a slot only where `within` does. Since `within` was made,
+    /// every cap offered through it or through a set derived from it was inside its bound,
+    /// so a listed cap it found apart absorbed none of them and is apart still. The slots
+    /// the caps of `bound` are appended to must go back into `within` afterwards
+    /// ([`NearSlots::add_appended`]) when more caps inside it follow.
+    #[inline(always)]
+    pub fn slots_near_within<M: LaneMath<N>>(
+        &self,
+        m: M,
+        bound: &CapLanes<M::V>,
+        inside: u64,
+        within: &NearSlots,
+    ) -> NearSlots {
+        let mut near = *within;
+        let mut candidates = within.slots & !(u64::MAX << self.longest);
+        while candidates != 0 {
+            let j = candidates.trailing_zeros() as usize;
+            candidates &= candidates - 1;
             let held = self.slots[j].load(m);
             let cos_sep = cos_separation(m, &held, bound);
             let cos_sum = held.cos * bound.cos - held.sin * bound.sin;
             let apart = m.lt(cos_sep + m.splat(BOUND_MARGIN), cos_sum);
             // A lane's empty slot may be filled by a cap of the cluster: near (the offer
             // that fills it adds the slot to `near.slots`).
-            near.lanes[j] = !apart | inside | !self.filled[j];
+            near.lanes[j] = within.lanes[j] & (!apart | inside | !self.filled[j]);
             if near.lanes[j] & self.filled[j] == 0 {
                 near.slots &= !(1 << j);
             }
@@ -1138,6 +1170,128 @@ mod tests {
                 absorb_matches::<8, _>(avx2, &mut rng, round);
                 if let Some(wide) = wide {
                     absorb_matches::<16, _>(wide, &mut rng, round);
+                }
+            }
+        }
+    }
+
+    /// A ball inside the ball `b` (center, radius), of `fraction` of its radius.
+    fn ball_inside(rng: &mut SplitMix64, b: [f64; 4], fraction: f64) -> [f64; 4] {
+        let r = b[3] * fraction;
+        let d = rng.direction();
+        let at = (b[3] - r) * rng.range(0.0, 1.0);
+        [b[0] + at * d[0], b[1] + at * d[1], b[2] + at * d[2], r]
+    }
+
+    /// Two levels of bounds, as the kernel's owner runs: per owner a bound, its clusters'
+    /// bounds inside it, their spheres inside those. Each cluster's caps go through the
+    /// owner's slots ([`ReceiverLists::slots_near`]) directly (a proxy, or one sphere), or
+    /// through the slots near its own bound within them
+    /// ([`ReceiverLists::slots_near_within`]), whose appends go back to the owner's
+    /// ([`NearSlots::add_appended`]); lanes drop out at random (culled), so the lists'
+    /// lengths differ. The lists must be the scalar lists of every cap, bit for bit.
+    fn owner_lists_match<const N: usize, M: LaneMath<N>>(m: M, rng: &mut SplitMix64, case: usize) {
+        let code = [0.0f32, 0.1, 0.5][case % 3];
+        let spread = [0.2, 0.6, 1.5][case % 5 % 3];
+        let every = u64::MAX >> (64 - N);
+        let mut scalar: Vec<CapList<f32>> = (0..N).map(|_| CapList::default()).collect();
+        let mut lanes = ReceiverLists::<N>::default();
+        let lane_vec = |f: &mut dyn FnMut(usize) -> f32| Lanes::<N>::from_fn(f);
+        // A ball per lane as caps, and the lanes whose receiver is outside it.
+        let caps_of_balls = |balls: &[[f64; 4]; N]| {
+            let offset = [0, 1, 2].map(|k| m.load(lane_vec(&mut |l| balls[l][k] as f32)));
+            let dist =
+                m.sqrt(offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]);
+            let radius = m.load(lane_vec(&mut |l| balls[l][3] as f32));
+            (
+                sphere_caps(m, offset, dist, radius),
+                m.lt(radius, dist) & every,
+            )
+        };
+        let mut offer = |lanes: &mut ReceiverLists<N>,
+                         rng: &mut SplitMix64,
+                         balls: &[[f64; 4]; N],
+                         near: &mut NearSlots| {
+            let (caps, outside) = caps_of_balls(balls);
+            // Some lanes culled (about one in three), as the kernel's are.
+            let offered = outside & (rng.next_u64() | rng.next_u64());
+            if offered == 0 {
+                return;
+            }
+            let full = lanes.offer_near(m, &caps, offered, code, near);
+            let stored = stored(m, &caps);
+            for (l, list) in scalar.iter_mut().enumerate() {
+                if offered >> l & 1 != 0 {
+                    let taken = list.offer(stored.lane(l), code);
+                    assert_eq!(full >> l & 1 == 0, taken, "case {case}, lane {l}");
+                }
+            }
+        };
+        for _ in 0..1 + case % 7 {
+            let mut owner = [[0.0f64; 4]; N];
+            for b in &mut owner {
+                let d = rng.direction();
+                let dist = rng.range(0.5, 6.0);
+                let axis = [spread * d[0], spread * d[1], 1.0];
+                let norm = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+                *b = [0, 1, 2]
+                    .map(|k| dist * axis[k] / norm)
+                    .into_iter()
+                    .chain([rng.range(0.1, 1.2)])
+                    .collect::<Vec<_>>()
+                    .try_into()
+                    .unwrap();
+            }
+            let (owner_cap, owner_outside) = caps_of_balls(&owner);
+            let mut owner_near = lanes.slots_near(m, &owner_cap, !owner_outside & every);
+            for _ in 0..1 + rng.next_u64() % 5 {
+                let fraction = rng.range(0.1, 0.8);
+                let cluster = owner.map(|b| ball_inside(rng, b, fraction));
+                match rng.next_u64() % 3 {
+                    // A proxy or a lone sphere: through the owner's slots.
+                    0 => {
+                        let fraction = rng.range(0.2, 1.0);
+                        let ball = cluster.map(|b| ball_inside(rng, b, fraction));
+                        offer(&mut lanes, rng, &ball, &mut owner_near);
+                    }
+                    _ => {
+                        let (cap, outside) = caps_of_balls(&cluster);
+                        let mut near =
+                            lanes.slots_near_within(m, &cap, !outside & every, &owner_near);
+                        for _ in 0..1 + rng.next_u64() % 6 {
+                            let fraction = rng.range(0.05, 0.9);
+                            let sphere = cluster.map(|b| ball_inside(rng, b, fraction));
+                            offer(&mut lanes, rng, &sphere, &mut near);
+                        }
+                        owner_near.add_appended(&near);
+                    }
+                }
+            }
+        }
+        lanes.settle(m, code);
+        for (l, list) in scalar.iter_mut().enumerate() {
+            list.settle(code);
+            assert_eq!(lanes.list(l).caps(), list.caps(), "case {case}, lane {l}");
+        }
+    }
+
+    /// The slots near an owner's bound, and those near each cluster's within them, skip
+    /// only slots whose caps absorb nothing ([`owner_lists_match`]).
+    #[test]
+    fn skipping_the_slots_apart_from_an_owner_changes_no_list() {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = sh_core::avx2::Avx2::detect()
+            .expect("this CPU has no AVX2: the AVX2 receiver lists cannot be compared");
+        #[cfg(target_arch = "x86_64")]
+        let wide = avx512();
+        let mut rng = SplitMix64::new(29);
+        for case in 0..400 {
+            owner_lists_match::<8, _>(Portable, &mut rng, case);
+            #[cfg(target_arch = "x86_64")]
+            {
+                owner_lists_match::<8, _>(avx2, &mut rng, case);
+                if let Some(wide) = wide {
+                    owner_lists_match::<16, _>(wide, &mut rng, case);
                 }
             }
         }
