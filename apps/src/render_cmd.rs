@@ -250,8 +250,11 @@ fn print_setup<B: Backend>(
         if pipeline.plan.spheres { "on" } else { "off" },
         layout.spheres,
         match scene.culling.overlap {
-            scene::Overlap::Merge { tolerance } => format!("merge {tolerance}"),
-            other => other.name().to_string(),
+            scene::Overlap::Merge { tolerance } => {
+                format!("merge {tolerance}, {} slots", scene.culling.list_slots)
+            }
+            scene::Overlap::Contained => format!("contained, {} slots", scene.culling.list_slots),
+            scene::Overlap::Sum => "sum".to_string(),
         },
         match scene.culling.lod_angle_deg {
             0.0 => "off".to_string(),

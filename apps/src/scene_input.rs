@@ -28,6 +28,11 @@ pub struct SceneArgs {
     /// 0 turns it off.
     #[arg(long)]
     pub lod_angle: Option<f64>,
+    /// Caps a receiver's overlap list holds, 1..=32 (default: the scene's `[culling]
+    /// list_slots`, 32): fewer are cheaper where receivers see hundreds of spheres and ring
+    /// more in crowded skies.
+    #[arg(long)]
+    pub list_slots: Option<usize>,
 }
 
 pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
@@ -55,6 +60,19 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
             );
         }
         scene.culling.lod_angle_deg = degrees;
+    }
+    if let Some(slots) = args.list_slots {
+        let most = sh_exp::overlap::MERGE_SLOTS;
+        if !(1..=most).contains(&slots) {
+            return Err(InputError(format!("--list-slots {slots}: not in 1..={most}")).into());
+        }
+        if scene.culling.overlap == Overlap::Sum {
+            return Err(InputError(format!(
+                "--list-slots {slots} applies to overlap merge or contained, not sum"
+            ))
+            .into());
+        }
+        scene.culling.list_slots = slots;
     }
     Ok(scene)
 }

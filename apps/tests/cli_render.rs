@@ -335,6 +335,43 @@ fn bad_outputs_leave_nothing_behind() {
     assert!(!folder.exists(), "{} was created", folder.display());
 }
 
+/// `--list-slots` out of `1..=32`, or beside `--overlap sum`, is refused with exit code 2;
+/// a valid one shows in the plan.
+#[test]
+fn list_slots_are_checked_and_shown() {
+    let dir = temp_dir("render-list-slots");
+    let png = dir.join("frame.png");
+    for (args, says) in [
+        (&["--list-slots", "0"][..], "--list-slots 0: not in 1..=32"),
+        (
+            &["--list-slots", "33"][..],
+            "--list-slots 33: not in 1..=32",
+        ),
+        (
+            &["--overlap", "sum", "--list-slots", "8"][..],
+            "applies to overlap merge or contained, not sum",
+        ),
+    ] {
+        let mut command = vec!["render", "--frame", "0", "--out", png.to_str().unwrap()];
+        command.extend(args);
+        let (code, _, err) = prt(&command);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!png.exists());
+    }
+    let (code, out, err) = prt(&[
+        "render",
+        "--frame",
+        "0",
+        "--list-slots",
+        "8",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("overlap merge 0.1, 8 slots"), "{out}");
+}
+
 /// `--reference` with a single-file `--out` writes the reference image beside the frame, and
 /// the header says what every blocker uses under `--method psf`.
 #[test]

@@ -234,7 +234,7 @@ fn receiver_scalar(inputs: &Inputs<'_>, order: usize, i: usize, out: &mut [f32])
         return counts;
     }
     let (p, normal, params) = (receiver.p, receiver.normal, inputs.params);
-    let mut caps = CapList::default();
+    let mut caps = CapList::with_capacity(params.list_slots as usize);
     let mut offer = |offset, dist, r| {
         let (table, code) = (inputs.table, inputs.overlap);
         offer_sphere(order, table, offset, dist, r, code, &mut caps, &mut *out);
@@ -687,7 +687,7 @@ fn receivers_lanes<const N: usize, M: LaneMath<N>>(
     stats: &mut [u32],
 ) {
     let n = num_coeffs(order);
-    let mut lists = ReceiverLists::<N>::default();
+    let mut lists = ReceiverLists::<N>::with_capacity(inputs.params.list_slots as usize);
     for (g, (o, s)) in out
         .chunks_mut(N * n)
         .zip(stats.chunks_mut(2 * N))
@@ -963,6 +963,8 @@ mod tests {
                 self_margin: 0.1,
                 horizon: round % 5 != 0,
                 overlap,
+                // Full lists too (rounds of many caps meet 3 and 8).
+                list_slots: [32, 3, 8][round / 4 % 3],
             };
             let n = num_coeffs(order);
             let receivers = c.info.len() / 2;

@@ -227,6 +227,7 @@ fn run_accumulate_log(
         ));
     }
     check_clusters(bound.kernel, records, spheres.len() / 4, clusters)?;
+    params.list_capacity()?;
     let n = num_coeffs(order);
     crate::accumulate::accumulate_log(
         isa,

@@ -154,7 +154,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 const THETA_INTERVALS: f32 = 1024.0;
 
 fn culled(offset: vec3<f32>, dist: f32, r: f32, n: vec3<f32>) -> bool {
-    return r < dist * params.min_sin || (params.horizon != 0u && dot(offset, n) < -r);
+    return r < dist * params.min_sin || ((params.options & ACCUMULATE_HORIZON) != 0u && dot(offset, n) < -r);
 }
 
 // The receiver's caps: sh-exp's overlap list (sh_exp::overlap), in the same order and with
@@ -341,7 +341,8 @@ fn offer_sphere(offset: vec3<f32>, dist: f32, radius: f32, near: u32, out: ptr<f
             caps_modified |= 1u << into;
             return;
         }
-        if cap_count < MERGE_SLOTS {
+        // The list's capacity (sh_exp::overlap::CapList::with_capacity), at most MERGE_SLOTS.
+        if cap_count < (params.options >> ACCUMULATE_SLOTS_SHIFT) {
             caps[cap_count] = sphere.cap;
             cap_sin[cap_count] = sphere.sin;
             cap_count += 1u;

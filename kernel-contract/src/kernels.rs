@@ -111,6 +111,12 @@ pub const FLAG_BAKED_TRANSFER: u32 = 8;
 /// than 1%, 0.5% by more than 10% (HYB, measured when the clamp was added).
 pub const CLAMP_TOLERANCE: f32 = 1e-2;
 
+/// `accumulate_log`'s option bit: skip spheres wholly below the tangent plane
+/// ([`AccumulateBlock::options`]).
+pub const ACCUMULATE_HORIZON: u32 = 1;
+/// `accumulate_log`'s options hold the overlap lists' capacity from this bit on.
+pub const ACCUMULATE_SLOTS_SHIFT: u32 = 8;
+
 /// `exp`'s method code for OL ([`ExpBlock::method`]).
 pub const EXP_OL: u32 = 0;
 /// `exp`'s method code for HYB.
@@ -126,8 +132,10 @@ pub const SHARED_F32_CONSTANTS: [(&str, f32); 3] = [
 ];
 
 /// The named constants the WGSL kernels share with the host, as `(name, value)`.
-pub const SHARED_CONSTANTS: [(&str, u32); 8] = [
+pub const SHARED_CONSTANTS: [(&str, u32); 10] = [
     ("MERGE_SLOTS", sh_exp::overlap::MERGE_SLOTS as u32),
+    ("ACCUMULATE_HORIZON", ACCUMULATE_HORIZON),
+    ("ACCUMULATE_SLOTS_SHIFT", ACCUMULATE_SLOTS_SHIFT),
     ("FLAG_RECEIVER", FLAG_RECEIVER),
     ("FLAG_SELF_SHADOW", FLAG_SELF_SHADOW),
     ("FLAG_EMISSIVE", FLAG_EMISSIVE),
@@ -357,6 +365,28 @@ pub struct AccumulateParams {
     pub horizon: bool,
     /// How caps that overlap at a receiver are treated.
     pub overlap: Overlap,
+    /// Caps a receiver's overlap list holds, `1..=MERGE_SLOTS` (`sh_exp::overlap::MERGE_SLOTS`
+    /// by default; see its doc for what fewer trade).
+    pub list_slots: u32,
+}
+
+impl AccumulateParams {
+    /// `list_slots` as a list capacity, or why no kernel runs with it (outside
+    /// `1..=MERGE_SLOTS`).
+    pub fn list_capacity(&self) -> Result<usize, BackendError> {
+        let slots = self.list_slots as usize;
+        if (1..=sh_exp::overlap::MERGE_SLOTS).contains(&slots) {
+            Ok(slots)
+        } else {
+            Err(BackendError::Unsupported {
+                kernel: "accumulate_log",
+                reason: format!(
+                    "an overlap list holds 1..={} caps, not {slots}",
+                    sh_exp::overlap::MERGE_SLOTS
+                ),
+            })
+        }
+    }
 }
 
 /// A kernel with its parameters.
@@ -425,6 +455,7 @@ pub const EVERY_KERNEL: [Kernel; 9] = [
         self_margin: 0.0,
         horizon: true,
         overlap: Overlap::DEFAULT,
+        list_slots: sh_exp::overlap::MERGE_SLOTS as u32,
     }),
     Kernel::Exp {
         order: 4,
@@ -607,7 +638,8 @@ impl Kernel {
             Kernel::AccumulateLog(a) => pod(AccumulateBlock {
                 items,
                 clusters: a.clusters,
-                horizon: a.horizon as u32,
+                options: (u32::from(a.horizon) * ACCUMULATE_HORIZON)
+                    | ((a.list_capacity()? as u32) << ACCUMULATE_SLOTS_SHIFT),
                 min_sin: a.min_sin,
                 lod_sin: a.lod_sin,
                 self_margin: a.self_margin,
@@ -926,7 +958,10 @@ mod tests {
     fn params_blocks_put_each_parameter_at_its_field() {
         let block = EVERY_KERNEL[3].params_block(7, -9.0).unwrap();
         let a: AccumulateBlock = bytemuck::cast(block);
-        assert_eq!((a.items, a.clusters, a.horizon), (7, 1, 1));
+        assert_eq!(
+            (a.items, a.clusters, a.options),
+            (7, 1, ACCUMULATE_HORIZON | 32 << ACCUMULATE_SLOTS_SHIFT)
+        );
         assert_eq!(a.inside_dc, -9.0);
         let e: ExpBlock = bytemuck::cast(
             Kernel::Exp {

@@ -131,8 +131,10 @@ gpu_struct! {
         pub items: u32,
         /// Clusters of the sphere-tree cut.
         pub clusters: u32,
-        /// Horizon culling on (1) or off (0).
-        pub horizon: u32,
+        /// [`crate::kernels::ACCUMULATE_HORIZON`] (bit 0: horizon culling on) and the caps an
+        /// overlap list holds (`1..=MERGE_SLOTS`) from bit
+        /// [`crate::kernels::ACCUMULATE_SLOTS_SHIFT`] on.
+        pub options: u32,
         /// `sin` of the level-of-detail half-angle: a cluster whose bound subtends less
         /// stands for its proxy sphere (0: never).
         pub lod_sin: f32,

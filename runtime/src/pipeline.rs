@@ -514,6 +514,7 @@ impl<B: Backend> SphereStage<B> {
             lod_sin: scene.culling.lod_angle_deg.to_radians().sin() as f32,
             self_margin: scene.culling.self_margin as f32,
             horizon: scene.culling.horizon,
+            list_slots: scene.culling.list_slots as u32,
             overlap: scene.culling.overlap,
         };
         let stage = Self {

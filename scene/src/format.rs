@@ -40,6 +40,9 @@
 //!                      # merge near-coincident ones) | contained (only drop) | sum (add
 //!                      # every log, Ren et al. 2006) (default merge; see sh_exp::overlap)
 //! merge_tolerance = 0.1  # merge: growth of the larger cap's solid angle allowed, (0, 1]
+//! list_slots = 32      # contained / merge: caps a receiver's list holds, 1..=32 (default
+//!                      # 32); fewer are cheaper where receivers see hundreds of spheres
+//!                      # and ring more in crowded skies (see sh_exp::overlap::MERGE_SLOTS)
 //!
 //! [[object]]           # one or more
 //! name = "walker"      # unique
@@ -170,6 +173,7 @@ struct CullingToml {
     horizon: Option<bool>,
     overlap: Option<String>,
     merge_tolerance: Option<f64>,
+    list_slots: Option<usize>,
 }
 
 #[derive(Deserialize)]
@@ -335,6 +339,22 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
                     ),
                 ));
             }
+            let list_slots = c.list_slots.unwrap_or(d.list_slots);
+            if !(1..=sh_exp::overlap::MERGE_SLOTS).contains(&list_slots) {
+                return Err(fail(
+                    "culling.list_slots",
+                    format!(
+                        "{list_slots} is not in 1..={}",
+                        sh_exp::overlap::MERGE_SLOTS
+                    ),
+                ));
+            }
+            if c.list_slots.is_some() && overlap == Overlap::Sum {
+                return Err(fail(
+                    "culling.list_slots",
+                    "only applies to overlap = \"merge\" or \"contained\", not \"sum\"".into(),
+                ));
+            }
             Culling {
                 min_angle_deg,
                 self_margin,
@@ -342,6 +362,7 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
                 lod_angle_deg,
                 horizon: c.horizon.unwrap_or(d.horizon),
                 overlap,
+                list_slots,
             }
         }
     };

@@ -437,6 +437,11 @@ pub struct Culling {
     pub horizon: bool,
     /// How caps that overlap at a receiver are treated before their logs add up.
     pub overlap: Overlap,
+    /// Caps a receiver's overlap list holds (`1..=MERGE_SLOTS`, default
+    /// [`sh_exp::overlap::MERGE_SLOTS`]); caps past them add their logs unmerged. Fewer slots
+    /// make a receiver that sees hundreds of spheres cheaper and let crowded skies ring more:
+    /// the measured trade is in `MERGE_SLOTS`'s doc.
+    pub list_slots: usize,
 }
 
 impl Default for Culling {
@@ -448,6 +453,7 @@ impl Default for Culling {
             lod_angle_deg: 20.0,
             horizon: true,
             overlap: Overlap::DEFAULT,
+            list_slots: sh_exp::overlap::MERGE_SLOTS,
         }
     }
 }

@@ -158,6 +158,18 @@ fn bad_scenes_name_the_file_and_key() {
             "culling.lod_angle_deg",
         ),
         (
+            format!("{MINIMAL}[culling]\nlist_slots = 0\n"),
+            "culling.list_slots",
+        ),
+        (
+            format!("{MINIMAL}[culling]\nlist_slots = 33\n"),
+            "culling.list_slots",
+        ),
+        (
+            format!("{MINIMAL}[culling]\noverlap = \"sum\"\nlist_slots = 8\n"),
+            "culling.list_slots",
+        ),
+        (
             format!("{MINIMAL}[culling]\nlod_angle_deg = nan\n"),
             "culling.lod_angle_deg",
         ),
@@ -235,6 +247,10 @@ fn overlap_defaults_to_merge_and_reads_its_keys() {
     let text = format!("{MINIMAL}[culling]\noverlap = \"contained\"\n");
     let scene = parse(&text, "ok.toml", Path::new(".")).unwrap();
     assert_eq!(scene.culling.overlap, scene::Overlap::Contained);
+    assert_eq!(scene.culling.list_slots, sh_exp::overlap::MERGE_SLOTS);
+    let text = format!("{MINIMAL}[culling]\nlist_slots = 16\n");
+    let scene = parse(&text, "ok.toml", Path::new(".")).unwrap();
+    assert_eq!(scene.culling.list_slots, 16);
 }
 
 #[test]

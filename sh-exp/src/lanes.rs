@@ -247,6 +247,8 @@ pub struct ReceiverLists<const N: usize> {
     /// accumulate kernel's profile). Zero in every slot a lane does not fill; a list with no
     /// modified slot absorbed no cap, and settling it changes nothing.
     modified: [u64; MERGE_SLOTS],
+    /// Caps a list holds at most ([`CapList::with_capacity`]).
+    capacity: usize,
 }
 
 impl<const N: usize> Default for ReceiverLists<N> {
@@ -262,11 +264,27 @@ impl<const N: usize> Default for ReceiverLists<N> {
             len: [0; N],
             longest: 0,
             modified: [0; MERGE_SLOTS],
+            capacity: MERGE_SLOTS,
         }
     }
 }
 
 impl<const N: usize> ReceiverLists<N> {
+    /// Empty lists that hold at most `slots` caps each, as [`CapList::with_capacity`].
+    ///
+    /// # Panics
+    /// If `slots` is outside `1..=MERGE_SLOTS`.
+    pub fn with_capacity(slots: usize) -> Self {
+        assert!(
+            (1..=MERGE_SLOTS).contains(&slots),
+            "an overlap list holds 1..={MERGE_SLOTS} caps, not {slots}"
+        );
+        Self {
+            capacity: slots,
+            ..Self::default()
+        }
+    }
+
     /// The longest list's length.
     #[inline(always)]
     pub fn longest(&self) -> usize {
@@ -345,10 +363,10 @@ impl<const N: usize> ReceiverLists<N> {
         // Appends: one blend where every offering list has the same length (neighbouring
         // receivers usually do), else lane by lane.
         let j = self.len[offering.trailing_zeros() as usize];
-        let same = self.filled[j.min(MERGE_SLOTS - 1)] & offering == 0
+        let same = self.filled[j.min(self.capacity - 1)] & offering == 0
             && (j == 0 || self.filled[j - 1] & offering == offering);
         if same {
-            // (A full list fails `same`: its slot `MERGE_SLOTS - 1` is filled.)
+            // (A full list fails `same`: its slot `capacity - 1` is filled.)
             near.slots |= 1 << j;
             if offering == u64::MAX >> (64 - N) {
                 // Every lane: plain stores. (A blend with the slot's old value becomes a
@@ -385,7 +403,7 @@ impl<const N: usize> ReceiverLists<N> {
             let l = offering.trailing_zeros() as usize;
             offering &= offering - 1;
             let j = self.len[l];
-            if j == MERGE_SLOTS {
+            if j == self.capacity {
                 full |= 1 << l;
                 continue;
             }
@@ -451,7 +469,7 @@ impl<const N: usize> ReceiverLists<N> {
 
     /// Receiver `l`'s list as a [`CapList`] (unsettled).
     pub fn list(&self, l: usize) -> CapList<f32> {
-        let mut list = CapList::default();
+        let mut list = CapList::with_capacity(self.capacity);
         for slot in &self.slots[..self.len[l]] {
             list.push(slot.lane(l));
         }
@@ -905,8 +923,11 @@ mod tests {
         let code = [0.0f32, 0.1, 0.5][case % 3];
         let spread = [0.05, 0.3, 2.0][case % 5 % 3];
         let count = 1 + case % 48;
-        let mut scalar: Vec<CapList<f32>> = (0..N).map(|_| CapList::default()).collect();
-        let mut lanes = ReceiverLists::<N>::default();
+        // Full lists at every capacity a scene may ask for.
+        let capacity = [MERGE_SLOTS, 16, 5, 1][case / 7 % 4];
+        let mut scalar: Vec<CapList<f32>> =
+            (0..N).map(|_| CapList::with_capacity(capacity)).collect();
+        let mut lanes = ReceiverLists::<N>::with_capacity(capacity);
         // A used set first: clearing must forget it.
         lanes.offer(m, &caps_of::<N>(rng, spread).load(m), (1 << N) - 1, code);
         lanes.clear();

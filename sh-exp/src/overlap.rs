@@ -39,14 +39,19 @@ pub enum Overlap {
     },
 }
 
-/// Caps a receiver's list holds; more are added without merging.
+/// Caps a receiver's list holds at most, and by default (a scene's `list_slots` may ask
+/// for fewer); more are added without merging.
 ///
 /// Every offer is tested against the listed caps, so the lists' cost grows with this. 16
 /// measured (`prt bench --series crowd,stiff,default --backends cpu`, 2026-12-24, AVX2):
 /// the crowd's accumulate stage 1.8x faster (HYB order 4 432 -> 236 ms) for 1% more
 /// full-light error there (7.760e-2 -> 7.843e-2) and none on the default scene, but the
 /// stiff cases lost their bound on the sum: HYB order 4 rmse `stiff_scattered_400`
-/// 2.85e-2 -> 2.00e-1, `stiff_overlapping_300` 4.29e-2 -> 1.66e-1. So 32.
+/// 2.85e-2 -> 2.00e-1, `stiff_overlapping_300` 4.29e-2 -> 1.66e-1. So 32 by default, and a
+/// scene that knows its skies are not crowded may ask for fewer (`[culling] list_slots`,
+/// [`CapList::with_capacity`]): the crowd, HYB order 4, frame 0, `prt render --list-slots
+/// 32 / 16 / 8 --reference --reference-rays 428`: accumulate 500 / 356 / 267 ms per frame
+/// (means of 3 runs), full-light RMSE 7.759e-2 / 7.843e-2 / 7.898e-2.
 pub const MERGE_SLOTS: usize = 32;
 
 /// How far apart, in `cos(a + b) - cos(sep)`, a listed cap and a cluster's bounding cap must
@@ -132,6 +137,8 @@ impl<T: Real> Cap<T> {
 pub struct CapList<T> {
     caps: [Cap<T>; MERGE_SLOTS],
     len: usize,
+    /// Caps it holds at most ([`CapList::with_capacity`]).
+    capacity: usize,
     /// Whether any offered cap was absorbed: without that, every pair was already tested
     /// against an unchanged list and settling would change nothing.
     pub(crate) absorbed: bool,
@@ -147,12 +154,30 @@ impl<T: Real> Default for CapList<T> {
         Self {
             caps: [none; MERGE_SLOTS],
             len: 0,
+            capacity: MERGE_SLOTS,
             absorbed: false,
         }
     }
 }
 
 impl<T: Real> CapList<T> {
+    /// An empty list that holds at most `slots` caps (`1..=MERGE_SLOTS`; the default holds
+    /// [`MERGE_SLOTS`]): fewer slots, fewer tests per offer, and the caps past them add their
+    /// logs unmerged (see [`MERGE_SLOTS`] for the measured trade).
+    ///
+    /// # Panics
+    /// If `slots` is outside `1..=MERGE_SLOTS` (scene files and the CLI refuse such values).
+    pub fn with_capacity(slots: usize) -> Self {
+        assert!(
+            (1..=MERGE_SLOTS).contains(&slots),
+            "an overlap list holds 1..={MERGE_SLOTS} caps, not {slots}"
+        );
+        Self {
+            capacity: slots,
+            ..Self::default()
+        }
+    }
+
     /// Offers `cap` (`code` from [`Overlap::code`], at least 0). `false`: the list is full
     /// and the caller adds the cap itself.
     pub fn offer(&mut self, cap: Cap<T>, code: T) -> bool {
@@ -160,7 +185,7 @@ impl<T: Real> CapList<T> {
             self.absorbed = true;
             return true;
         }
-        if self.len == MERGE_SLOTS {
+        if self.len == self.capacity {
             return false;
         }
         self.caps[self.len] = cap;

@@ -36,8 +36,9 @@ fn check(reports: &[CaseReport]) {
     assert!(failed.is_empty(), "cases beyond tolerance: {failed:?}");
 }
 
-/// Every stiff case of sh-exp (receiver at the origin) with OL, HYB and PS. The radius-0
-/// case has no scene form: a scene sphere of radius 0 is a scene error.
+/// Every stiff case of sh-exp (receiver at the origin) with OL, HYB and PS, and the crowded
+/// ones with lists of 4 caps (HYB). The radius-0 case has no scene form: a scene sphere of
+/// radius 0 is a scene error.
 pub fn stiff_cases_match_cpu<B: Backend>(backend: &B) {
     let mut reports = Vec::new();
     for case in sh_exp::stiff::stiff_cases() {
@@ -52,6 +53,20 @@ pub fn stiff_cases_match_cpu<B: Backend>(backend: &B) {
             reports.push(compare_with_cpu(
                 backend,
                 &name,
+                &scene,
+                &[0],
+                STIFF_RADIANCE,
+            ));
+        }
+        // Lists that fill (a capacity below the case's caps): the caps past them unmerged.
+        if case.spheres.len() >= 100 {
+            let mut scene =
+                scene::stiff::stiff_scene(case.name, &case.spheres).expect("a stiff scene");
+            scene.method = ExpMethod::HYB;
+            scene.culling.list_slots = 4;
+            reports.push(compare_with_cpu(
+                backend,
+                &format!("stiff_{}_4_slots", case.name),
                 &scene,
                 &[0],
                 STIFF_RADIANCE,
