@@ -88,8 +88,11 @@ struct Inputs<'a> {
 /// ([`ReceiverLists::slots_near`]), and the owner's proxies and clusters test only the slots
 /// it leaves. On the crowd a robot's clusters are a run of four to six, and a proxy (one cap)
 /// was tested against every listed slot: those tests were a quarter of the kernel's profile,
-/// and are a tenth with the owner's test (itself 7%); the crowd's accumulate stage, one
-/// thread, HYB order 4, 955 against 907 ms per frame (means of 5 alternated runs, 4 faster).
+/// and are a tenth with the owner's test (itself 7%). Slot tests counted (contact tests and
+/// bound tests): the crowd's frame 0 (HYB order 4) 61.7 M without the owner's test, 38.4 M
+/// with it; the default scene's first 3 frames 119.6 k and 121.3 k (its lists are short).
+/// The crowd's accumulate stage, one thread, 955 against 907 ms per frame (means of 5
+/// alternated runs, 4 faster).
 #[derive(Clone, Copy, Debug)]
 struct OwnerRun {
     first: usize,
