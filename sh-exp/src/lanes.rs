@@ -275,12 +275,8 @@ impl<const N: usize> ReceiverLists<N> {
     /// # Panics
     /// If `slots` is outside `1..=MERGE_SLOTS`.
     pub fn with_capacity(slots: usize) -> Self {
-        assert!(
-            (1..=MERGE_SLOTS).contains(&slots),
-            "an overlap list holds 1..={MERGE_SLOTS} caps, not {slots}"
-        );
         Self {
-            capacity: slots,
+            capacity: crate::overlap::checked_capacity(slots),
             ..Self::default()
         }
     }

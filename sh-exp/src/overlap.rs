@@ -160,6 +160,15 @@ impl<T: Real> Default for CapList<T> {
     }
 }
 
+/// `slots` as a list's capacity; panics outside `1..=MERGE_SLOTS`.
+pub(crate) fn checked_capacity(slots: usize) -> usize {
+    assert!(
+        (1..=MERGE_SLOTS).contains(&slots),
+        "an overlap list holds 1..={MERGE_SLOTS} caps, not {slots}"
+    );
+    slots
+}
+
 impl<T: Real> CapList<T> {
     /// An empty list that holds at most `slots` caps (`1..=MERGE_SLOTS`; the default holds
     /// [`MERGE_SLOTS`]): fewer slots, fewer tests per offer, and the caps past them add their
@@ -168,12 +177,8 @@ impl<T: Real> CapList<T> {
     /// # Panics
     /// If `slots` is outside `1..=MERGE_SLOTS` (scene files and the CLI refuse such values).
     pub fn with_capacity(slots: usize) -> Self {
-        assert!(
-            (1..=MERGE_SLOTS).contains(&slots),
-            "an overlap list holds 1..={MERGE_SLOTS} caps, not {slots}"
-        );
         Self {
-            capacity: slots,
+            capacity: checked_capacity(slots),
             ..Self::default()
         }
     }
