@@ -5,8 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # The GPU backends run on Mesa's lavapipe when the machine has no GPU: install a Vulkan
-# driver only when none is present.
-if ! ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1; then
+# driver only when none is present (in either folder: one `ls` of both failed whenever
+# /etc/vulkan/icd.d was missing, and reinstalled on every run).
+if ! compgen -G "/usr/share/vulkan/icd.d/*.json" >/dev/null \
+    && ! compgen -G "/etc/vulkan/icd.d/*.json" >/dev/null; then
     echo "test-all: no Vulkan driver found; installing mesa-vulkan-drivers libvulkan1"
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
         apt-get update -qq
