@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use scene::{Method, Overlap, Scene};
+use scene::{Culling, Method, Overlap, Scene};
 
 use crate::InputError;
 
@@ -62,16 +62,8 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
         scene.culling.lod_angle_deg = degrees;
     }
     if let Some(slots) = args.list_slots {
-        let most = sh_exp::overlap::MERGE_SLOTS;
-        if !(1..=most).contains(&slots) {
-            return Err(InputError(format!("--list-slots {slots}: not in 1..={most}")).into());
-        }
-        if scene.culling.overlap == Overlap::Sum {
-            return Err(InputError(format!(
-                "--list-slots {slots} applies to overlap merge or contained, not sum"
-            ))
-            .into());
-        }
+        Culling::check_list_slots(slots, scene.culling.overlap)
+            .map_err(|e| InputError(format!("--list-slots {e}")))?;
         scene.culling.list_slots = slots;
     }
     Ok(scene)

@@ -152,19 +152,20 @@ fn owner_runs(clusters: &[u32], bounds: &[f32]) -> Vec<OwnerRun> {
 
 /// The owner run a group is walking and, once a cap of it was offered, the slots near its
 /// bound.
-struct OwnerNear<const N: usize> {
+#[derive(Default)]
+struct OwnerNear {
     run: Option<OwnerRun>,
     near: Option<NearSlots>,
 }
 
-impl<const N: usize> OwnerNear<N> {
+impl OwnerNear {
     /// The slots near the run's bound (tested once, when first asked for), `None` outside
     /// a run. Every cap offered while it is held must be inside the run's bound and offered
     /// through it or a set derived from it whose appends come back
     /// ([`NearSlots::add_appended`]). (Not a closure: a closure is compiled without the
     /// kernel's target features.)
     #[inline(always)]
-    fn near<M: LaneMath<N>>(
+    fn near<const N: usize, M: LaneMath<N>>(
         &mut self,
         m: M,
         group: &Group<N, M>,
@@ -489,10 +490,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
     let mut counts = Counts::<N>::new();
     lists.clear();
     let mut runs = inputs.owner_runs.iter().peekable();
-    let mut owner_near = OwnerNear::<N> {
-        run: None,
-        near: None,
-    };
+    let mut owner_near = OwnerNear::default();
     for (k, (c, bound)) in inputs
         .clusters
         .chunks_exact(4)
@@ -500,10 +498,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
         .enumerate()
     {
         if owner_near.run.is_some_and(|run| run.end == k) {
-            owner_near = OwnerNear {
-                run: None,
-                near: None,
-            };
+            owner_near = OwnerNear::default();
         }
         if let Some(&&run) = runs.peek() {
             if run.first == k {
@@ -587,7 +582,7 @@ fn group_lanes<const N: usize, const ORDER: usize, const COEFFS: usize, M: LaneM
             }
         }
         // One sphere: its owner's slots (it is inside the owner's bound).
-        if (own_bound || spheres == 1) && code >= 0.0 && lists.longest() > 0 {
+        if spheres == 1 && code >= 0.0 && lists.longest() > 0 {
             if let Some(within) = owner_near.near(m, &group, lists) {
                 near = *within;
                 derived = true;

@@ -339,22 +339,11 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
                     ),
                 ));
             }
+            if let Some(slots) = c.list_slots {
+                Culling::check_list_slots(slots, overlap)
+                    .map_err(|e| fail("culling.list_slots", e))?;
+            }
             let list_slots = c.list_slots.unwrap_or(d.list_slots);
-            if !(1..=sh_exp::overlap::MERGE_SLOTS).contains(&list_slots) {
-                return Err(fail(
-                    "culling.list_slots",
-                    format!(
-                        "{list_slots} is not in 1..={}",
-                        sh_exp::overlap::MERGE_SLOTS
-                    ),
-                ));
-            }
-            if c.list_slots.is_some() && overlap == Overlap::Sum {
-                return Err(fail(
-                    "culling.list_slots",
-                    "only applies to overlap = \"merge\" or \"contained\", not \"sum\"".into(),
-                ));
-            }
             Culling {
                 min_angle_deg,
                 self_margin,

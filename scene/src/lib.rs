@@ -444,6 +444,23 @@ pub struct Culling {
     pub list_slots: usize,
 }
 
+impl Culling {
+    /// Whether `slots` may be asked for as `list_slots` beside `overlap`: why not, else
+    /// (the scene file's key and the command line's flag say the same).
+    pub fn check_list_slots(slots: usize, overlap: Overlap) -> Result<(), String> {
+        let most = sh_exp::overlap::MERGE_SLOTS;
+        if !(1..=most).contains(&slots) {
+            return Err(format!("{slots}: not in 1..={most}"));
+        }
+        if overlap == Overlap::Sum {
+            return Err(format!(
+                "{slots}: applies to overlap merge or contained, not sum"
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for Culling {
     fn default() -> Self {
         Self {

@@ -979,19 +979,8 @@ mod tests {
         let lane_vec = |f: &mut dyn FnMut(usize) -> f32| Lanes::<N>::from_fn(f);
         for _ in 0..1 + case % 12 {
             // Per lane a bound (center, radius) and up to 6 spheres inside it.
-            let mut bound = [[0.0f64; 4]; N];
-            for b in &mut bound {
-                let d = rng.direction();
-                let dist = rng.range(0.3, 6.0);
-                let axis = [spread * d[0], spread * d[1], 1.0];
-                let norm = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
-                *b = [
-                    dist * axis[0] / norm,
-                    dist * axis[1] / norm,
-                    dist * axis[2] / norm,
-                    rng.range(0.05, 1.0),
-                ];
-            }
+            let bound: [[f64; 4]; N] =
+                std::array::from_fn(|_| ball_above(rng, spread, (0.3, 6.0), (0.05, 1.0)));
             let center = |v: &[f64; 4]| [v[0] as f32, v[1] as f32, v[2] as f32];
             let offsets = |c: &[[f32; 3]; N]| {
                 let offset = [0, 1, 2].map(|k| m.load(lane_vec(&mut |l| c[l][k])));
@@ -1004,19 +993,10 @@ mod tests {
             let bound_cap = sphere_caps(m, offset, dist, radius);
             let mut near = lanes.slots_near(m, &bound_cap, !m.lt(radius, dist) & ((1 << N) - 1));
             for _ in 0..1 + rng.next_u64() % 6 {
-                let mut sphere = [[0.0f32; 4]; N];
-                for (s, b) in sphere.iter_mut().zip(&bound) {
-                    let r = b[3] * rng.range(0.05, 0.9);
-                    let d = rng.direction();
-                    let at = (b[3] - r) * rng.range(0.0, 1.0);
-                    *s = [0, 1, 2, 3].map(|k| {
-                        if k < 3 {
-                            (b[k] + at * d[k]) as f32
-                        } else {
-                            r as f32
-                        }
-                    });
-                }
+                let sphere = bound.map(|b| {
+                    let fraction = rng.range(0.05, 0.9);
+                    ball_inside(rng, b, fraction).map(|v| v as f32)
+                });
                 let (offset, dist) = offsets(&sphere.map(|s| [s[0], s[1], s[2]]));
                 let radius = m.load(lane_vec(&mut |l| sphere[l][3]));
                 // Receivers inside a sphere list nothing (as in the kernel).
@@ -1192,6 +1172,22 @@ mod tests {
         }
     }
 
+    /// A ball (center, radius) at a distance in `dist` from the origin, above it within
+    /// `spread` of the z axis, of a radius in `radius`.
+    fn ball_above(
+        rng: &mut SplitMix64,
+        spread: f64,
+        dist: (f64, f64),
+        radius: (f64, f64),
+    ) -> [f64; 4] {
+        let d = rng.direction();
+        let dist = rng.range(dist.0, dist.1);
+        let axis = [spread * d[0], spread * d[1], 1.0];
+        let norm = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        let [x, y, z] = axis.map(|a| dist * a / norm);
+        [x, y, z, rng.range(radius.0, radius.1)]
+    }
+
     /// A ball inside the ball `b` (center, radius), of `fraction` of its radius.
     fn ball_inside(rng: &mut SplitMix64, b: [f64; 4], fraction: f64) -> [f64; 4] {
         let r = b[3] * fraction;
@@ -1245,20 +1241,8 @@ mod tests {
             }
         };
         for _ in 0..1 + case % 7 {
-            let mut owner = [[0.0f64; 4]; N];
-            for b in &mut owner {
-                let d = rng.direction();
-                let dist = rng.range(0.5, 6.0);
-                let axis = [spread * d[0], spread * d[1], 1.0];
-                let norm = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
-                *b = [0, 1, 2]
-                    .map(|k| dist * axis[k] / norm)
-                    .into_iter()
-                    .chain([rng.range(0.1, 1.2)])
-                    .collect::<Vec<_>>()
-                    .try_into()
-                    .unwrap();
-            }
+            let owner: [[f64; 4]; N] =
+                std::array::from_fn(|_| ball_above(rng, spread, (0.5, 6.0), (0.1, 1.2)));
             let (owner_cap, owner_outside) = caps_of_balls(&owner);
             let mut owner_near = lanes.slots_near(m, &owner_cap, !owner_outside & every);
             for _ in 0..1 + rng.next_u64() % 5 {
