@@ -1134,7 +1134,7 @@ fn field_params(
 }
 
 /// Bumped whenever sphere-fit's results change, so cached fits are fitted again.
-const FIT_REVISION: u32 = 4;
+const FIT_REVISION: u32 = 5;
 
 /// The object's sphere set, if it blocks light: read from `spheres_file`, or fitted (per
 /// bone for a rig) and cached on disk by the fingerprint of the fit's inputs.

@@ -138,6 +138,56 @@ impl SampleGrid {
         })
     }
 
+    /// Calls `f` on each cell of [`SampleGrid::cells_in`] but those that lie wholly inside
+    /// both `a` and `b`: their samples are in both or neither, and a move from one to the
+    /// other changes nothing there. Per row of cells, the run inside both is solved for; that
+    /// leaves a shell about the spheres' surfaces instead of their whole bounding box. (Loops,
+    /// not an iterator: the nested `flat_map` was a fifth of a fit's profile.)
+    fn for_cells_except_inside_both(
+        &self,
+        (lo, hi): (DVec3, DVec3),
+        a: &Sphere,
+        b: &Sphere,
+        mut f: impl FnMut(usize),
+    ) {
+        let index = |v: f64, axis: usize| {
+            (((v - self.lo[axis]) / self.step).floor().max(0.0) as usize).min(self.dims[axis] - 1)
+        };
+        let (i0, i1) = (index(lo.x, 0), index(hi.x, 0));
+        let (j0, j1) = (index(lo.y, 1), index(hi.y, 1));
+        let (k0, k1) = (index(lo.z, 2), index(hi.z, 2));
+        let (step, origin) = (self.step, self.lo);
+        // The cells `i` of row (j, k) whose boxes lie inside sphere `s`, as `[first, end)`.
+        let inside_run = |s: &Sphere, j: usize, k: usize| -> (usize, usize) {
+            let far = |lo: f64, c: f64| (lo - c).abs().max((lo + step - c).abs());
+            let dy = far(origin.y + j as f64 * step, s.center.y);
+            let dz = far(origin.z + k as f64 * step, s.center.z);
+            // A margin against rounding: a box on the edge is looked at, not skipped.
+            let left = s.radius * s.radius * (1.0 - 1e-9) - dy * dy - dz * dz;
+            if left <= 0.0 {
+                return (0, 0);
+            }
+            let half = left.sqrt();
+            let first = ((s.center.x - half - origin.x) / step).ceil().max(0.0);
+            let end = ((s.center.x + half - origin.x) / step).floor();
+            (first as usize, end.max(first) as usize)
+        };
+        for k in k0..=k1 {
+            for j in j0..=j1 {
+                let (ra, rb) = (inside_run(a, j, k), inside_run(b, j, k));
+                let (from, to) = (
+                    ra.0.max(rb.0).clamp(i0, i1 + 1),
+                    ra.1.min(rb.1).clamp(i0, i1 + 1),
+                );
+                let to = to.max(from);
+                let row = (k * self.dims[1] + j) * self.dims[0];
+                for i in (i0..from).chain(to..=i1) {
+                    f(row + i);
+                }
+            }
+        }
+    }
+
     pub(crate) fn cells_of(&self, s: &Sphere) -> impl Iterator<Item = usize> + '_ {
         let r = DVec3::splat(s.radius);
         self.cells_in(s.center - r, s.center + r)
@@ -302,6 +352,7 @@ pub(crate) fn inflate(grid: &SampleGrid, mut chosen: Vec<Sphere>, count: usize) 
 }
 
 /// How many spheres contain each sample, and the counts the objective needs.
+#[derive(Clone)]
 struct Coverage {
     hits: Vec<u32>,
     outside_covered: usize,
@@ -338,16 +389,16 @@ impl Coverage {
         let lo = (old.center - DVec3::splat(old.radius)).min(new.center - DVec3::splat(new.radius));
         let hi = (old.center + DVec3::splat(old.radius)).max(new.center + DVec3::splat(new.radius));
         let (mut outside, mut uncovered) = (0i64, 0i64);
-        for c in grid.cells_in(lo, hi) {
+        grid.for_cells_except_inside_both((lo, hi), old, new, |c| {
             let p = grid.points[c];
             let (was, now) = (old.contains(p), new.contains(p));
             if was == now {
-                continue;
+                return;
             }
             let after = self.hits[c] as i64 + if now { 1 } else { -1 };
             let (before_hit, after_hit) = (self.hits[c] > 0, after > 0);
             if before_hit == after_hit {
-                continue;
+                return;
             }
             let change = if after_hit { 1 } else { -1 };
             if grid.inside[c] {
@@ -355,8 +406,54 @@ impl Coverage {
             } else {
                 outside += change;
             }
+        });
+        (outside, uncovered)
+    }
+
+    /// Change of (outside covered, inside uncovered) if `s` were added.
+    fn insert_delta(&self, grid: &SampleGrid, s: &Sphere) -> (i64, i64) {
+        let (mut outside, mut uncovered) = (0i64, 0i64);
+        for c in grid.cells_of(s) {
+            if self.hits[c] == 0 && s.contains(grid.points[c]) {
+                if grid.inside[c] {
+                    uncovered -= 1;
+                } else {
+                    outside += 1;
+                }
+            }
         }
         (outside, uncovered)
+    }
+
+    /// Change of (outside covered, inside uncovered) if `s` (one of the spheres) were removed.
+    fn remove_delta(&self, grid: &SampleGrid, s: &Sphere) -> (i64, i64) {
+        let (mut outside, mut uncovered) = (0i64, 0i64);
+        for c in grid.cells_of(s) {
+            if self.hits[c] == 1 && s.contains(grid.points[c]) {
+                if grid.inside[c] {
+                    uncovered += 1;
+                } else {
+                    outside -= 1;
+                }
+            }
+        }
+        (outside, uncovered)
+    }
+
+    /// Adds `s` (`sign` 1) or removes it (-1).
+    fn add(&mut self, grid: &SampleGrid, s: &Sphere, sign: i32) {
+        let (outside, uncovered) = if sign > 0 {
+            self.insert_delta(grid, s)
+        } else {
+            self.remove_delta(grid, s)
+        };
+        self.outside_covered = (self.outside_covered as i64 + outside) as usize;
+        self.inside_uncovered = (self.inside_uncovered as i64 + uncovered) as usize;
+        for c in grid.cells_of(s) {
+            if s.contains(grid.points[c]) {
+                self.hits[c] = self.hits[c].wrapping_add_signed(sign);
+            }
+        }
     }
 
     /// Moves `old` to `new`; `(outside, uncovered)` is their [`Coverage::delta`].
@@ -387,13 +484,17 @@ pub(crate) struct SurfaceConstraint {
     pub(crate) uncovered_volume: usize,
     /// The finest step of centers and radii, in grid cells.
     pub(crate) finest_step: f64,
+    /// Balls a sphere may be relocated to after the descent ([`relocate`]).
+    pub(crate) relocation_pool: Vec<Sphere>,
 }
 
 /// Surface samples a refinement must keep covered: a sample counts as covered while some
 /// sphere's surface lies within `reach` of it (inside a sphere or just beyond it), and at
 /// most `limit` samples may be left uncovered.
+#[derive(Clone)]
 pub(crate) struct SurfaceTerm {
     points: Vec<DVec3>,
+    buckets: std::sync::Arc<Buckets>,
     reach: f64,
     hits: Vec<u32>,
     uncovered: usize,
@@ -415,6 +516,7 @@ impl SurfaceTerm {
             .collect();
         let uncovered = hits.iter().filter(|&&h| h == 0).count();
         Self {
+            buckets: std::sync::Arc::new(Buckets::new(&points, 2.0 * reach)),
             points,
             reach,
             hits,
@@ -430,7 +532,8 @@ impl SurfaceTerm {
     /// The samples a sphere moving within `[lo, hi]` (padded by the reach) may change.
     fn near(&self, lo: DVec3, hi: DVec3) -> Vec<u32> {
         let (lo, hi) = (lo - DVec3::splat(self.reach), hi + DVec3::splat(self.reach));
-        (0..self.points.len() as u32)
+        self.buckets
+            .in_box(lo, hi)
             .filter(|&k| {
                 let p = self.points[k as usize];
                 p.cmpge(lo).all() && p.cmple(hi).all()
@@ -457,6 +560,50 @@ impl SurfaceTerm {
             .sum()
     }
 
+    /// The samples `s` may reach.
+    fn near_sphere(&self, s: &Sphere) -> Vec<u32> {
+        let r = DVec3::splat(s.radius);
+        self.near(s.center - r, s.center + r)
+    }
+
+    /// Change of the uncovered count if `s` were added.
+    fn insert_delta(&self, s: &Sphere) -> i64 {
+        let r = DVec3::splat(s.radius + self.reach);
+        let (lo, hi) = (s.center - r, s.center + r);
+        -(self
+            .buckets
+            .in_box(lo, hi)
+            .filter(|&k| {
+                self.hits[k as usize] == 0 && Self::reaches(self.reach, s, self.points[k as usize])
+            })
+            .count() as i64)
+    }
+
+    /// Change of the uncovered count if `s` (one of the spheres) were removed.
+    fn remove_delta(&self, s: &Sphere) -> i64 {
+        self.near_sphere(s)
+            .iter()
+            .filter(|&&k| {
+                self.hits[k as usize] == 1 && Self::reaches(self.reach, s, self.points[k as usize])
+            })
+            .count() as i64
+    }
+
+    /// Adds `s` (`sign` 1) or removes it (-1).
+    fn add(&mut self, s: &Sphere, sign: i32) {
+        let delta = if sign > 0 {
+            self.insert_delta(s)
+        } else {
+            self.remove_delta(s)
+        };
+        self.uncovered = (self.uncovered as i64 + delta) as usize;
+        for k in self.near_sphere(s) {
+            if Self::reaches(self.reach, s, self.points[k as usize]) {
+                self.hits[k as usize] = self.hits[k as usize].wrapping_add_signed(sign);
+            }
+        }
+    }
+
     fn apply(&mut self, near: &[u32], old: &Sphere, new: &Sphere, delta: i64) {
         self.uncovered = (self.uncovered as i64 + delta) as usize;
         for &k in near {
@@ -464,6 +611,80 @@ impl SurfaceTerm {
             self.hits[k as usize] -= u32::from(Self::reaches(self.reach, old, p));
             self.hits[k as usize] += u32::from(Self::reaches(self.reach, new, p));
         }
+    }
+}
+
+/// Points binned into the cells of a uniform grid, to find those in a box without looking
+/// at every one (the surface term asks per sphere and move).
+struct Buckets {
+    lo: DVec3,
+    cell: f64,
+    dims: [usize; 3],
+    /// Per cell, where its points begin in `order` (one more entry at the end).
+    start: Vec<u32>,
+    /// Point indices by cell.
+    order: Vec<u32>,
+}
+
+impl Buckets {
+    fn new(points: &[DVec3], cell: f64) -> Self {
+        let lo = points
+            .iter()
+            .fold(DVec3::splat(f64::INFINITY), |a, p| a.min(*p));
+        let hi = points
+            .iter()
+            .fold(DVec3::splat(f64::NEG_INFINITY), |a, p| a.max(*p));
+        let cell = if cell > 0.0 { cell } else { 1.0 };
+        let extent = if points.is_empty() {
+            DVec3::ZERO
+        } else {
+            hi - lo
+        };
+        // At most 128 cells a side: the bounding box of a few points far apart stays small.
+        let cell = cell.max(extent.max_element() / 128.0);
+        let dims = [extent.x, extent.y, extent.z].map(|e| (e / cell) as usize + 1);
+        let mut buckets = Self {
+            lo: if points.is_empty() { DVec3::ZERO } else { lo },
+            cell,
+            dims,
+            start: vec![0; dims[0] * dims[1] * dims[2] + 1],
+            order: vec![0; points.len()],
+        };
+        let cells: Vec<usize> = points.iter().map(|p| buckets.cell_of(*p)).collect();
+        for &c in &cells {
+            buckets.start[c + 1] += 1;
+        }
+        for c in 0..buckets.start.len() - 1 {
+            buckets.start[c + 1] += buckets.start[c];
+        }
+        let mut next = buckets.start.clone();
+        for (k, &c) in cells.iter().enumerate() {
+            buckets.order[next[c] as usize] = k as u32;
+            next[c] += 1;
+        }
+        buckets
+    }
+
+    fn index(&self, v: f64, axis: usize) -> usize {
+        (((v - self.lo[axis]) / self.cell).floor().max(0.0) as usize).min(self.dims[axis] - 1)
+    }
+
+    fn cell_of(&self, p: DVec3) -> usize {
+        let [i, j, k] = [0, 1, 2].map(|a| self.index(p[a], a));
+        (k * self.dims[1] + j) * self.dims[0] + i
+    }
+
+    /// The points of every cell the box `[lo, hi]` overlaps (a superset of those inside).
+    fn in_box(&self, lo: DVec3, hi: DVec3) -> impl Iterator<Item = u32> + '_ {
+        let [i0, j0, k0] = [0, 1, 2].map(|a| self.index(lo[a], a));
+        let [i1, j1, k1] = [0, 1, 2].map(|a| self.index(hi[a], a));
+        (k0..=k1).flat_map(move |k| {
+            (j0..=j1).flat_map(move |j| {
+                let row = (k * self.dims[1] + j) * self.dims[0];
+                let (a, b) = (self.start[row + i0], self.start[row + i1 + 1]);
+                self.order[a as usize..b as usize].iter().copied()
+            })
+        })
     }
 }
 
@@ -486,8 +707,8 @@ const SLIDES: [f64; 2] = [0.5, 0.25];
 ///
 /// With a [`SurfaceConstraint`] (the coverage method), no move may leave more surface samples
 /// uncovered than its term allows, the uncovered volume may grow to its allowance (the
-/// surface, not the volume, is what that method keeps), and a sphere may also shrink while it
-/// slides.
+/// surface, not the volume, is what that method keeps), a sphere may also shrink while it
+/// slides, and [`relocate`] follows with the constraint's candidate balls.
 ///
 /// Step sizes start at two grid cells and halve when a sweep finds no improvement, down to
 /// half a cell (the constraint's finest step where given).
@@ -497,25 +718,87 @@ pub(crate) fn variational(
     sweeps: usize,
     constraint: Option<SurfaceConstraint>,
 ) -> Vec<Sphere> {
-    let mut spheres = start;
-    let mut coverage = Coverage::new(grid, &spheres);
-    let start_uncovered = coverage.inside_uncovered as i64;
-    let outside_limit = coverage.outside_covered as i64;
-    // Under a surface constraint a sphere may also shrink while it slides ([`SLIDES`]).
-    let (mut surface, allowance, finest_step, slides): (_, _, _, &[f64]) = match constraint {
-        Some(c) => (
-            Some(c.term),
-            c.uncovered_volume as i64,
-            c.finest_step,
-            &SLIDES,
-        ),
-        None => (None, 0, 0.5, &[]),
+    let mut state = State {
+        coverage: Coverage::new(grid, &start),
+        spheres: start,
+        surface: None,
     };
-    let surface_limit = surface.as_ref().map_or(0, |t| t.limit as i64);
+    let start_uncovered = state.coverage.inside_uncovered as i64;
+    let outside_limit = state.coverage.outside_covered as i64;
+    // Under a surface constraint a sphere may also shrink while it slides ([`SLIDES`]).
+    let (allowance, finest_step, slides): (_, _, &[f64]) = match &constraint {
+        Some(c) => (c.uncovered_volume as i64, c.finest_step, &SLIDES),
+        None => (0, 0.5, &[]),
+    };
+    let pool = constraint.as_ref().map(|c| c.relocation_pool.clone());
+    state.surface = constraint.map(|c| c.term);
+    let surface_limit = state.surface.as_ref().map_or(0, |t| t.limit as i64);
+    let mut limits = Limits {
+        outside: outside_limit,
+        uncovered: 0,
+        surface: surface_limit,
+    };
     for phase in [Phase::Both, Phase::Outside] {
-        let uncovered_limit = phase.uncovered_limit(start_uncovered).max(allowance);
-        let mut h = grid.step * 2.0;
-        for _ in 0..sweeps {
+        limits.uncovered = phase.uncovered_limit(start_uncovered).max(allowance);
+        let steps = Steps {
+            first: 2.0,
+            finest: finest_step,
+            slides,
+            sweeps,
+        };
+        state.descend(grid, phase, limits, steps);
+    }
+    match pool {
+        Some(pool) if !pool.is_empty() => {
+            let steps = Steps {
+                first: 1.0,
+                finest: finest_step,
+                slides,
+                sweeps,
+            };
+            relocate(grid, state, &pool, limits, steps)
+        }
+        _ => state.spheres,
+    }
+}
+
+/// What a descent may not exceed: grid samples outside the mesh, interior samples
+/// uncovered, and surface samples beyond reach.
+#[derive(Clone, Copy, Debug)]
+struct Limits {
+    outside: i64,
+    uncovered: i64,
+    surface: i64,
+}
+
+/// A descent's step sizes, in grid cells: from `first`, halved whenever a sweep finds no
+/// move, down to `finest`; at most `sweeps` sweeps.
+#[derive(Clone, Copy)]
+struct Steps<'a> {
+    first: f64,
+    finest: f64,
+    slides: &'a [f64],
+    sweeps: usize,
+}
+
+/// Spheres with the counts of what they cover.
+#[derive(Clone)]
+struct State {
+    spheres: Vec<Sphere>,
+    coverage: Coverage,
+    surface: Option<SurfaceTerm>,
+}
+
+impl State {
+    /// Coordinate descent on every sphere's center and radius (see [`variational`]).
+    fn descend(&mut self, grid: &SampleGrid, phase: Phase, limits: Limits, steps: Steps<'_>) {
+        let Self {
+            spheres,
+            coverage,
+            surface,
+        } = self;
+        let mut h = grid.step * steps.first;
+        for _ in 0..steps.sweeps {
             let mut improved = false;
             for sphere in spheres.iter_mut() {
                 let old = *sphere;
@@ -537,7 +820,7 @@ pub(crate) fn variational(
                         center: old.center,
                         radius: r.max(grid.step * 0.25),
                     }))
-                    .chain(slides.iter().flat_map(|f| {
+                    .chain(steps.slides.iter().flat_map(|f| {
                         shifts.map(|d| Sphere {
                             center: old.center + d * (f * h),
                             radius: (old.radius - f * h).max(grid.step * 0.25),
@@ -547,7 +830,7 @@ pub(crate) fn variational(
                 let near = surface
                     .as_ref()
                     .map(|t| t.near(old.center - reach, old.center + reach));
-                let surface_delta = |new: &Sphere| match (&surface, &near) {
+                let surface_delta = |new: &Sphere| match (&*surface, &near) {
                     (Some(t), Some(near)) => t.delta(near, &old, new),
                     _ => 0,
                 };
@@ -557,11 +840,11 @@ pub(crate) fn variational(
                         grid.holds(new) || (!grid.holds(&old) && new.radius < old.radius)
                     })
                     .filter(|((dout, du), ds, _)| {
-                        coverage.inside_uncovered as i64 + du <= uncovered_limit
-                            && coverage.outside_covered as i64 + dout <= outside_limit
+                        coverage.inside_uncovered as i64 + du <= limits.uncovered
+                            && coverage.outside_covered as i64 + dout <= limits.outside
                             && surface
                                 .as_ref()
-                                .is_none_or(|t| t.uncovered as i64 + ds <= surface_limit)
+                                .is_none_or(|t| t.uncovered as i64 + ds <= limits.surface)
                     })
                     .map(|(delta, ds, new)| (phase.gain(delta.0, delta.1), delta, ds, new))
                     .min_by_key(|(gain, _, _, _)| *gain);
@@ -578,13 +861,126 @@ pub(crate) fn variational(
             }
             if !improved {
                 h *= 0.5;
-                if h < grid.step * finest_step {
+                if h < grid.step * steps.finest {
                     break;
                 }
             }
         }
     }
-    spheres
+}
+
+/// Relocation trials per sphere of the set, over all rounds. Measured on the bunny at N = 32
+/// (`prt fit --method coverage --report`; 0.0100 of the mesh volume outside without
+/// relocation, in 3.5 s): with seeds 1 and 2, 3 trials per sphere 0.0076 and 0.0082 (22 s), 4
+/// trials 0.0072 and 0.0083 (23 s), 6 trials 0.0071 and 0.0079 (37 s); the surface within 2%
+/// of the diagonal 0.963-0.968 in each. (One trial after another with no budget, the grid's
+/// outside samples fell from 535 to 440 after 16 trials, 370 after 102 and 328 after 237.)
+const RELOCATION_TRIALS_PER_SPHERE: usize = 4;
+
+/// Relocation after the coverage method's descent, which only slides spheres and so stops in
+/// a local minimum. A trial takes a sphere out and puts it back as the candidate ball (of
+/// `pool`) that restores the limits with the least volume outside, then descends again from a
+/// step of one cell; a trial that ends with less volume outside, within the same limits, is
+/// kept and starts the next round. Each round tries the spheres whose removal costs the least
+/// coverage first (on the greedy's objective); a round where no trial gains ends the search,
+/// as does the budget of [`RELOCATION_TRIALS_PER_SPHERE`] trials per sphere.
+///
+/// Trials run in parallel batches; the kept one is the first in the round's order that gains,
+/// and the budget counts the trials up to it, so the result does not depend on the threads.
+fn relocate(
+    grid: &SampleGrid,
+    mut best: State,
+    pool: &[Sphere],
+    limits: Limits,
+    steps: Steps<'_>,
+) -> Vec<Sphere> {
+    let inside_total = grid.inside_count().max(1) as f64;
+    let mut budget = RELOCATION_TRIALS_PER_SPHERE * best.spheres.len();
+    let batch = rayon::current_num_threads().max(1);
+    while budget > 0 {
+        let Some(surface) = best.surface.as_ref() else {
+            break;
+        };
+        let surface_total = surface.points.len().max(1) as f64;
+        // What each sphere alone covers: its removal's cost.
+        let mut order: Vec<(f64, usize)> = (0..best.spheres.len())
+            .map(|i| {
+                let s = &best.spheres[i];
+                let (outside, uncovered) = best.coverage.remove_delta(grid, s);
+                let lost = surface.remove_delta(s);
+                let cost = lost as f64 / surface_total
+                    + (uncovered as f64 + crate::cover::OUTSIDE_WEIGHT * outside as f64)
+                        / inside_total;
+                (cost, i)
+            })
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        order.truncate(budget);
+        let before = best.coverage.outside_covered;
+        let mut kept = None;
+        for (start, chunk) in order.chunks(batch).enumerate() {
+            let trials: Vec<Option<State>> = chunk
+                .par_iter()
+                .map(|&(_, i)| best.relocated(grid, i, pool, limits, steps))
+                .collect();
+            let gained = trials.into_iter().enumerate().find_map(|(k, t)| {
+                t.filter(|t| t.coverage.outside_covered < before)
+                    .map(|t| (k, t))
+            });
+            if let Some((k, trial)) = gained {
+                budget -= start * batch + k + 1;
+                kept = Some(trial);
+                break;
+            }
+        }
+        match kept {
+            Some(trial) => best = trial,
+            None => break,
+        }
+    }
+    best.spheres
+}
+
+impl State {
+    /// Sphere `i` moved to the ball of `pool` that keeps every limit with the least volume
+    /// outside (then the most coverage), and the descent that follows; `None` when no ball
+    /// keeps the limits.
+    fn relocated(
+        &self,
+        grid: &SampleGrid,
+        i: usize,
+        pool: &[Sphere],
+        limits: Limits,
+        steps: Steps<'_>,
+    ) -> Option<State> {
+        let mut trial = self.clone();
+        let old = trial.spheres[i];
+        trial.coverage.add(grid, &old, -1);
+        let term = trial.surface.as_mut()?;
+        term.add(&old, -1);
+        let (coverage, term) = (&trial.coverage, &*term);
+        let (_, new) = pool
+            .iter()
+            .filter(|s| grid.holds(s))
+            .filter_map(|s| {
+                // The surface first: it is cheaper, and most balls fail it.
+                let surface = term.uncovered as i64 + term.insert_delta(s);
+                if surface > limits.surface {
+                    return None;
+                }
+                let (outside, uncovered) = coverage.insert_delta(grid, s);
+                let outside = coverage.outside_covered as i64 + outside;
+                let uncovered = coverage.inside_uncovered as i64 + uncovered;
+                (outside <= limits.outside && uncovered <= limits.uncovered)
+                    .then_some(((outside, surface + uncovered), *s))
+            })
+            .min_by(|a, b| a.0.cmp(&b.0))?;
+        trial.coverage.add(grid, &new, 1);
+        trial.surface.as_mut()?.add(&new, 1);
+        trial.spheres[i] = new;
+        trial.descend(grid, Phase::Outside, limits, steps);
+        Some(trial)
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -609,6 +1005,145 @@ impl Phase {
         match self {
             Phase::Both => (outside + uncovered, 0),
             Phase::Outside => (outside, uncovered),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A capsule's sample grid, coarse enough for a quick recount.
+    fn capsule_grid() -> SampleGrid {
+        let mesh = Mesh::capsule(0.3, 1.0, 8, 16);
+        SampleGrid::new(&mesh, &SurfaceQuery::new(&mesh), 24, 3)
+    }
+
+    fn random_sphere(rng: &mut SplitMix64, scale: f64) -> Sphere {
+        let d = rng.direction();
+        Sphere {
+            center: DVec3::new(d[0], d[1], d[2]) * rng.range(0.0, scale),
+            radius: rng.range(0.02, 0.6),
+        }
+    }
+
+    /// A move's delta (which skips the cells inside both spheres) is what a recount from
+    /// scratch gives, and applying it leaves the counts a recount has: for small moves, large
+    /// jumps and radius changes, spheres inside, across and outside the mesh.
+    #[test]
+    fn a_moves_delta_is_a_recount() {
+        let grid = capsule_grid();
+        let mut rng = SplitMix64::new(11);
+        for case in 0..400 {
+            let mut spheres: Vec<Sphere> = (0..5).map(|_| random_sphere(&mut rng, 0.9)).collect();
+            let old = spheres[case % 5];
+            let new = if case % 3 == 0 {
+                random_sphere(&mut rng, 0.9)
+            } else {
+                let d = rng.direction();
+                Sphere {
+                    center: old.center + DVec3::new(d[0], d[1], d[2]) * grid.step * rng.uniform(),
+                    radius: (old.radius + grid.step * rng.range(-1.0, 1.0)).max(0.01),
+                }
+            };
+            let mut coverage = Coverage::new(&grid, &spheres);
+            let delta = coverage.delta(&grid, &old, &new);
+            spheres[case % 5] = new;
+            let recount = Coverage::new(&grid, &spheres);
+            let (before, after) = (coverage.counts(), recount.counts());
+            assert_eq!(
+                delta,
+                (
+                    after.0 as i64 - before.0 as i64,
+                    after.1 as i64 - before.1 as i64
+                ),
+                "case {case}"
+            );
+            coverage.apply(&grid, &old, &new, delta);
+            assert_eq!(coverage.counts(), after, "case {case}");
+            assert_eq!(coverage.hits, recount.hits, "case {case}");
+        }
+    }
+
+    /// Taking a sphere out and putting another in (what a relocation does) counts as a
+    /// recount does, on the grid and on the surface samples.
+    #[test]
+    fn removing_and_inserting_a_sphere_is_a_recount() {
+        let grid = capsule_grid();
+        let mut rng = SplitMix64::new(12);
+        let points: Vec<DVec3> = (0..500)
+            .map(|_| {
+                let d = rng.direction();
+                DVec3::new(d[0], d[1], d[2]) * rng.range(0.0, 1.0)
+            })
+            .collect();
+        let reach = 0.05;
+        for case in 0..100 {
+            let mut spheres: Vec<Sphere> = (0..6).map(|_| random_sphere(&mut rng, 0.9)).collect();
+            let mut coverage = Coverage::new(&grid, &spheres);
+            let mut term = SurfaceTerm::new(points.clone(), reach, &spheres, 0);
+            let (old, new) = (spheres[case % 6], random_sphere(&mut rng, 0.9));
+            let removal = (coverage.remove_delta(&grid, &old), term.remove_delta(&old));
+            coverage.add(&grid, &old, -1);
+            term.add(&old, -1);
+            let insertion = (coverage.insert_delta(&grid, &new), term.insert_delta(&new));
+            coverage.add(&grid, &new, 1);
+            term.add(&new, 1);
+            let before = Coverage::new(&grid, &spheres);
+            let term_before = SurfaceTerm::new(points.clone(), reach, &spheres, 0);
+            spheres[case % 6] = new;
+            let recount = Coverage::new(&grid, &spheres);
+            let term_recount = SurfaceTerm::new(points.clone(), reach, &spheres, 0);
+            assert_eq!(coverage.counts(), recount.counts(), "case {case}");
+            assert_eq!(coverage.hits, recount.hits, "case {case}");
+            assert_eq!(term.hits, term_recount.hits, "case {case}");
+            assert_eq!(term.uncovered, term_recount.uncovered, "case {case}");
+            let change = |a: usize, b: usize| b as i64 - a as i64;
+            let (b, r) = (before.counts(), recount.counts());
+            assert_eq!(
+                (
+                    (removal.0 .0 + insertion.0 .0, removal.0 .1 + insertion.0 .1),
+                    removal.1 + insertion.1
+                ),
+                (
+                    (change(b.0, r.0), change(b.1, r.1)),
+                    change(term_before.uncovered, term_recount.uncovered)
+                ),
+                "case {case}"
+            );
+        }
+    }
+
+    /// The buckets find every point in a box, however the box lies against the points.
+    #[test]
+    fn buckets_find_every_point_in_a_box() {
+        let mut rng = SplitMix64::new(13);
+        let points: Vec<DVec3> = (0..2000)
+            .map(|_| {
+                DVec3::new(
+                    rng.range(-1.0, 3.0),
+                    rng.range(0.0, 0.5),
+                    rng.range(-2.0, 0.0),
+                )
+            })
+            .collect();
+        let buckets = Buckets::new(&points, 0.1);
+        for _ in 0..300 {
+            let a = DVec3::new(
+                rng.range(-2.0, 4.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-3.0, 1.0),
+            );
+            let b = a + DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 0.8;
+            let mut found: Vec<u32> = buckets
+                .in_box(a, b)
+                .filter(|&k| points[k as usize].cmpge(a).all() && points[k as usize].cmple(b).all())
+                .collect();
+            found.sort_unstable();
+            let want: Vec<u32> = (0..points.len() as u32)
+                .filter(|&k| points[k as usize].cmpge(a).all() && points[k as usize].cmple(b).all())
+                .collect();
+            assert_eq!(found, want);
         }
     }
 }

@@ -10,7 +10,8 @@
 //!   The coverage method ([`cover`]) picks inscribed balls as a cover of surface samples and
 //!   volume together, with balls of their own for parts thinner than the grid, mends the
 //!   greedy picks by swaps, then refines them variationally with the covered surface samples
-//!   as a constraint.
+//!   as a constraint, and last relocates spheres (out of the local minimum the sliding moves
+//!   stop in) where that lowers the volume outside within the same constraint.
 //! - [`metrics`]: outside and uncovered volume fractions, the fraction of the surface within
 //!   1%, 2% and 5% of the diagonal from the union, and the one- and two-sided Hausdorff
 //!   distances, by sampling with a stated standard error.

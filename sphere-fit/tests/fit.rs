@@ -368,9 +368,11 @@ fn surface_coverage_measures_the_gap_to_the_surface() {
 
 /// The coverage method gives thin parts spheres of their own: on the bunny (ears) at N = 32
 /// and a (2, 3) torus knot tube at N = 64, at least 95% of the surface lies within 2% of the
-/// diagonal from the spheres (measured 0.962 and 0.989), where the variational fit leaves
-/// 0.861 and 0.964; it pays in volume outside the mesh (bunny: 0.011 against 0.009) and left
-/// uncovered inside (0.102 against 0.101; the refinement's allowance is 0.10).
+/// diagonal from the spheres (measured 0.968 and 0.999), where the variational fit leaves
+/// 0.861 and 0.964; with the relocation of spheres after its descent it puts about as much
+/// volume outside the bunny as the variational fit (measured 0.0072 against 0.0071 here, 0.011
+/// before the relocation), and leaves 0.101 uncovered inside (0.098; the refinement's allowance
+/// is 0.10).
 #[test]
 fn the_coverage_method_covers_thin_parts() {
     let bunny =
@@ -392,5 +394,30 @@ fn the_coverage_method_covers_thin_parts() {
             "{name}: {qc:?} vs {qv:?}"
         );
         assert!(qc.hausdorff_two_sided < qv.hausdorff_two_sided, "{name}");
+        if name == "bunny" {
+            // Finer sampling (standard error about 0.001): 0.011 before the relocation.
+            let fine = quality(&mesh, &query, &covering, 400_000, 6);
+            assert!(fine.outside < 0.009, "{name}: {fine:?}");
+        }
     }
+}
+
+/// The coverage method's relocation tries spheres in parallel batches; the spheres it keeps
+/// are the same on one thread as on three.
+#[test]
+fn the_coverage_fit_does_not_depend_on_the_threads() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/meshes/bunny.obj");
+    let mesh = Mesh::load_obj(&path).unwrap().0;
+    let params = FitParams {
+        resolution: 40,
+        ..FitParams::default()
+    };
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| fit(&mesh, 12, Method::Coverage, params).unwrap())
+    };
+    assert_eq!(on(1), on(3));
 }
