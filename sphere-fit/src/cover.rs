@@ -24,15 +24,16 @@
 //! spheres and stops in a local minimum; then spheres are relocated: one at a time, the
 //! sphere whose removal costs the least coverage goes to the candidate ball that keeps the
 //! same limits with the least volume outside, the descent runs again, and the trial is kept
-//! when the volume outside falls (`fit::relocate`).
+//! when the volume outside falls (`fit::relocate`, which also gives the trial budget's
+//! measurements).
 //!
 //! Measured by `prt report fit` (surface within 2% of the diagonal, outside and uncovered
-//! volume; the variational fit beside it), with the relocation: bunny N = 32 0.967 / 0.0081 /
-//! 0.102 (variational 0.861 / 0.0085 / 0.101; before the relocation 0.962 / 0.011 / 0.102), N
-//! = 64 0.984 / 0.0017 / 0.096 (before: 0.981 / 0.0019 / 0.100); teapot N = 32 0.977 / 0.0021
-//! / 0.103 (0.858 / 0.014 / 0.063); the torus knot at N = 64 0.999 / 0.016 / 0.32 (before:
-//! 0.989 / 0.030 / 0.32); the hand at N = 32 0.894 / 0.105 / 0.198 (before: 0.901 / 0.105 /
-//! 0.199). The swap search took the bunny's outside volume at N = 32 from 0.016 to 0.011
+//! volume; the variational fit beside it), with the relocation: bunny N = 32 0.964 / 0.0076 /
+//! 0.103 (variational 0.861 / 0.0085 / 0.101; before the relocation 0.962 / 0.011 / 0.102), N
+//! = 64 0.984 / 0.0017 / 0.096 (before: 0.981 / 0.0019 / 0.100); teapot N = 32 0.976 / 0.0021
+//! / 0.103 (0.858 / 0.014 / 0.063; before: 0.978 / 0.005 / 0.100); the torus knot at N = 64
+//! 0.999 / 0.015 / 0.32 (before: 0.989 / 0.030 / 0.32); the hand at N = 32 0.894 / 0.105 /
+//! 0.198 (before: 0.901 / 0.105 / 0.199). The swap search took the bunny's outside volume at N = 32 from 0.016 to 0.011
 //! (surface 0.970 to 0.962), the teapot's from 0.010 to 0.005 (surface 0.976 to 0.978), the
 //! hand's from 0.122 to 0.105 (0.901 both), and at N = 64 every shape's down, its surface
 //! within 0.002 of before or higher; at N = 8 and 16 it trades surface for outside volume
