@@ -834,8 +834,15 @@ impl State {
                     (Some(t), Some(near)) => t.delta(near, &old, new),
                     _ => 0,
                 };
-                let best = candidates
-                    .map(|new| (coverage.delta(grid, &old, &new), surface_delta(&new), new))
+                // The moves' counts in parallel (each a pass over the cells it may change),
+                // then the choice in order, so the first best move wins as before.
+                let candidates: Vec<Sphere> = candidates.collect();
+                let counted: Vec<_> = candidates
+                    .par_iter()
+                    .map(|new| (coverage.delta(grid, &old, new), surface_delta(new), *new))
+                    .collect();
+                let best = counted
+                    .into_iter()
                     .filter(|(_, _, new)| {
                         grid.holds(new) || (!grid.holds(&old) && new.radius < old.radius)
                     })
