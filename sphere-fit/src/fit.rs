@@ -412,28 +412,25 @@ impl Coverage {
 
     /// Change of (outside covered, inside uncovered) if `s` were added.
     fn insert_delta(&self, grid: &SampleGrid, s: &Sphere) -> (i64, i64) {
-        let (mut outside, mut uncovered) = (0i64, 0i64);
-        for c in grid.cells_of(s) {
-            if self.hits[c] == 0 && s.contains(grid.points[c]) {
-                if grid.inside[c] {
-                    uncovered -= 1;
-                } else {
-                    outside += 1;
-                }
-            }
-        }
-        (outside, uncovered)
+        self.alone_delta(grid, s, 1)
     }
 
     /// Change of (outside covered, inside uncovered) if `s` (one of the spheres) were removed.
     fn remove_delta(&self, grid: &SampleGrid, s: &Sphere) -> (i64, i64) {
+        self.alone_delta(grid, s, -1)
+    }
+
+    /// The samples of `s` no other sphere holds, counted with `sign`: covered outside by
+    /// `sign`, uncovered inside by `-sign` (with `sign` -1, `s` is one of the spheres).
+    fn alone_delta(&self, grid: &SampleGrid, s: &Sphere, sign: i64) -> (i64, i64) {
+        let others = u32::from(sign < 0);
         let (mut outside, mut uncovered) = (0i64, 0i64);
         for c in grid.cells_of(s) {
-            if self.hits[c] == 1 && s.contains(grid.points[c]) {
+            if self.hits[c] == others && s.contains(grid.points[c]) {
                 if grid.inside[c] {
-                    uncovered += 1;
+                    uncovered -= sign;
                 } else {
-                    outside -= 1;
+                    outside += sign;
                 }
             }
         }
