@@ -33,8 +33,8 @@
 //! = 64 0.984 / 0.0017 / 0.096 (before: 0.981 / 0.0019 / 0.100); teapot N = 32 0.976 / 0.0021
 //! / 0.103 (0.858 / 0.014 / 0.063; before: 0.978 / 0.005 / 0.100); the torus knot at N = 64
 //! 0.999 / 0.015 / 0.32 (before: 0.989 / 0.030 / 0.32); the hand at N = 32 0.894 / 0.105 /
-//! 0.198 (before: 0.901 / 0.105 / 0.199). The swap search took the bunny's outside volume at N = 32 from 0.016 to 0.011
-//! (surface 0.970 to 0.962), the teapot's from 0.010 to 0.005 (surface 0.976 to 0.978), the
+//! 0.198 (before: 0.901 / 0.105 / 0.199). The swap search took the bunny's outside volume at
+//! N = 32 from 0.016 to 0.011 (surface 0.970 to 0.962), the teapot's from 0.010 to 0.005 (surface 0.976 to 0.978), the
 //! hand's from 0.122 to 0.105 (0.901 both), and at N = 64 every shape's down, its surface
 //! within 0.002 of before or higher; at N = 8 and 16 it trades surface for outside volume
 //! (bunny N = 8 0.794 / 0.053 to 0.753 / 0.029, teapot N = 16 0.955 / 0.039 to 0.909 /
@@ -227,7 +227,6 @@ pub(crate) fn cover(
         objective,
     );
     let chosen = picked.iter().map(|&k| candidates[k]).collect();
-    let candidates = candidates.clone();
     let start = inflate(grid, chosen, count);
     let constraint = SurfaceConstraint {
         term: SurfaceTerm::new(
