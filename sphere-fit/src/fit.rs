@@ -557,33 +557,23 @@ impl SurfaceTerm {
             .sum()
     }
 
-    /// The samples `s` may reach.
-    fn near_sphere(&self, s: &Sphere) -> Vec<u32> {
-        let r = DVec3::splat(s.radius);
-        self.near(s.center - r, s.center + r)
+    /// The samples `s` reaches.
+    fn reached<'a>(&'a self, s: &'a Sphere) -> impl Iterator<Item = usize> + 'a {
+        let r = DVec3::splat(s.radius + self.reach);
+        self.buckets
+            .in_box(s.center - r, s.center + r)
+            .map(|k| k as usize)
+            .filter(|&k| Self::reaches(self.reach, s, self.points[k]))
     }
 
     /// Change of the uncovered count if `s` were added.
     fn insert_delta(&self, s: &Sphere) -> i64 {
-        let r = DVec3::splat(s.radius + self.reach);
-        let (lo, hi) = (s.center - r, s.center + r);
-        -(self
-            .buckets
-            .in_box(lo, hi)
-            .filter(|&k| {
-                self.hits[k as usize] == 0 && Self::reaches(self.reach, s, self.points[k as usize])
-            })
-            .count() as i64)
+        -(self.reached(s).filter(|&k| self.hits[k] == 0).count() as i64)
     }
 
     /// Change of the uncovered count if `s` (one of the spheres) were removed.
     fn remove_delta(&self, s: &Sphere) -> i64 {
-        self.near_sphere(s)
-            .iter()
-            .filter(|&&k| {
-                self.hits[k as usize] == 1 && Self::reaches(self.reach, s, self.points[k as usize])
-            })
-            .count() as i64
+        self.reached(s).filter(|&k| self.hits[k] == 1).count() as i64
     }
 
     /// Adds `s` (`sign` 1) or removes it (-1).
@@ -594,10 +584,9 @@ impl SurfaceTerm {
             self.remove_delta(s)
         };
         self.uncovered = (self.uncovered as i64 + delta) as usize;
-        for k in self.near_sphere(s) {
-            if Self::reaches(self.reach, s, self.points[k as usize]) {
-                self.hits[k as usize] = self.hits[k as usize].wrapping_add_signed(sign);
-            }
+        let reached: Vec<usize> = self.reached(s).collect();
+        for k in reached {
+            self.hits[k] = self.hits[k].wrapping_add_signed(sign);
         }
     }
 
@@ -723,12 +712,18 @@ pub(crate) fn variational(
     let start_uncovered = state.coverage.inside_uncovered as i64;
     let outside_limit = state.coverage.outside_covered as i64;
     // Under a surface constraint a sphere may also shrink while it slides ([`SLIDES`]).
-    let (allowance, finest_step, slides): (_, _, &[f64]) = match &constraint {
-        Some(c) => (c.uncovered_volume as i64, c.finest_step, &SLIDES),
-        None => (0, 0.5, &[]),
+    let (allowance, finest_step, slides, pool): (_, _, &[f64], _) = match constraint {
+        Some(c) => {
+            state.surface = Some(c.term);
+            (
+                c.uncovered_volume as i64,
+                c.finest_step,
+                &SLIDES,
+                c.relocation_pool,
+            )
+        }
+        None => (0, 0.5, &[], Vec::new()),
     };
-    let pool = constraint.as_ref().map(|c| c.relocation_pool.clone());
-    state.surface = constraint.map(|c| c.term);
     let surface_limit = state.surface.as_ref().map_or(0, |t| t.limit as i64);
     let mut limits = Limits {
         outside: outside_limit,
@@ -745,18 +740,18 @@ pub(crate) fn variational(
         };
         state.descend(grid, phase, limits, steps);
     }
-    match pool {
-        Some(pool) if !pool.is_empty() => {
-            let steps = Steps {
-                first: 1.0,
-                finest: finest_step,
-                slides,
-                sweeps,
-            };
-            relocate(grid, state, &pool, limits, steps)
-        }
-        _ => state.spheres,
+    // Balls the grid cannot see the outside volume of are no place for a sphere.
+    let pool: Vec<Sphere> = pool.into_iter().filter(|s| grid.holds(s)).collect();
+    if pool.is_empty() {
+        return state.spheres;
     }
+    let steps = Steps {
+        first: 1.0,
+        finest: finest_step,
+        slides,
+        sweeps,
+    };
+    relocate(grid, state, &pool, limits, steps)
 }
 
 /// What a descent may not exceed: grid samples outside the mesh, interior samples
@@ -965,7 +960,6 @@ impl State {
         let (coverage, term) = (&trial.coverage, &*term);
         let (_, new) = pool
             .iter()
-            .filter(|s| grid.holds(s))
             .filter_map(|s| {
                 // The surface first: it is cheaper, and most balls fail it.
                 let surface = term.uncovered as i64 + term.insert_delta(s);
