@@ -33,6 +33,15 @@ pub struct SceneArgs {
     /// more in crowded skies.
     #[arg(long)]
     pub list_slots: Option<usize>,
+    /// The light's sun (default: the scene's `[light] sun`): separate (the image's brightest
+    /// region shaded as a directional light, with the visibility toward it) or none (the whole
+    /// image projected onto SH).
+    #[arg(long, value_parser = ["none", "separate"])]
+    pub sun: Option<String>,
+    /// With `--sun separate`: the sun is the excess over this many times the image's mean
+    /// luminance, in [1, 1e6] (default 4).
+    #[arg(long, requires = "sun")]
+    pub sun_threshold: Option<f64>,
 }
 
 pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
@@ -65,6 +74,25 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
         Culling::check_list_slots(slots, scene.culling.overlap)
             .map_err(|e| InputError(format!("--list-slots {e}")))?;
         scene.culling.list_slots = slots;
+    }
+    if let Some(sun) = &args.sun {
+        let threshold = args
+            .sun_threshold
+            .unwrap_or(scene::format::DEFAULT_SUN_THRESHOLD);
+        if sun == "none" && args.sun_threshold.is_some() {
+            return Err(InputError("--sun-threshold applies to --sun separate".into()).into());
+        }
+        scene::format::check_sun_threshold(threshold)
+            .map_err(|e| InputError(format!("--sun-threshold {e}")))?;
+        let separate = sun == "separate";
+        if !scene.light.set_sun(separate.then_some(threshold)) && separate {
+            return Err(InputError(format!(
+                "--sun separate: {}: no texel is brighter than {threshold} times the mean \
+                 luminance (no sun to separate)",
+                scene.light.source
+            ))
+            .into());
+        }
     }
     Ok(scene)
 }

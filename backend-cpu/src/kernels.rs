@@ -3,7 +3,9 @@
 //! device has already checked each against the lengths the contract states.
 
 use field_bake::oof::{shell_lookup, ShellLayout};
-use kernel_contract::kernels::{AccumulateParams, FieldRecord, FIELD_RECORD_WORDS, FLAG_EMISSIVE};
+use kernel_contract::kernels::{
+    AccumulateParams, FieldRecord, SunLight, FIELD_RECORD_WORDS, FLAG_EMISSIVE, SUN_LIGHT_WORDS,
+};
 use kernel_contract::{BackendError, Kernel};
 use rayon::prelude::*;
 use sh_core::lanes::Isa;
@@ -363,6 +365,10 @@ fn run_shade(
         light: &bound.floats("light")?[..3 * n],
         local,
         baked,
+        sun: crate::shade::Sun::new(
+            &bytemuck::cast_slice::<u32, SunLight>(&bound.input("sun")?[..SUN_LIGHT_WORDS])[0],
+            order,
+        ),
     };
     crate::shade::shade(
         isa,

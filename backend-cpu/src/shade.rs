@@ -25,6 +25,57 @@ pub(crate) struct ShadeInputs<'a> {
     pub local: Option<(&'a [f32], &'a [f32])>,
     /// Vertex info (for the baked-transfer flag) and world-space transfer vectors.
     pub baked: Option<(&'a [u32], &'a [f32])>,
+    /// The sun, if the light has one.
+    pub sun: Option<Sun>,
+}
+
+/// The sun as the kernel uses it: its record and the basis in its direction (the same for
+/// every vertex, so evaluated once per dispatch).
+pub(crate) struct Sun {
+    direction: [f32; 3],
+    irradiance: [f32; 3],
+    basis: [f32; 64],
+}
+
+impl Sun {
+    /// The record's sun at `order`; `None` for zero irradiance (no sun).
+    pub(crate) fn new(record: &kernel_contract::SunLight, order: usize) -> Option<Self> {
+        if record.irradiance.iter().all(|e| *e == 0.0) {
+            return None;
+        }
+        let mut basis = [0.0f32; 64];
+        sh_core::eval(order, record.direction, &mut basis[..num_coeffs(order)]);
+        Some(Self {
+            direction: record.direction,
+            irradiance: record.irradiance,
+            basis,
+        })
+    }
+
+    /// `max(0, n . s)`.
+    #[inline(always)]
+    fn cosine(&self, normal: &[f32]) -> f32 {
+        let s = self.direction;
+        (normal[0] * s[0] + normal[1] * s[1] + normal[2] * s[2]).max(0.0)
+    }
+}
+
+/// A baked vertex's transfer toward the sun, within `[0, max(0, n . s)]` (max and min, not
+/// `clamp`, which would panic on a NaN bound).
+#[inline(always)]
+fn baked_facing(transfer: &[f32], basis: &[f32], cosine: f32) -> f32 {
+    evaluated(transfer, basis).max(0.0).min(cosine)
+}
+
+/// `sum_k f_k y_k` in index order (a dot product, and an SH function's value from its
+/// basis).
+#[inline(always)]
+fn evaluated(f: &[f32], basis: &[f32]) -> f32 {
+    let mut sum = 0.0;
+    for (x, y) in f.iter().zip(basis) {
+        sum += x * y;
+    }
+    sum
 }
 
 /// Lanes of the vectorised path.
@@ -70,9 +121,11 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
         &mut lobe,
     );
     let mut cosine = lobe;
+    let mut baked = false;
     if let Some((info, transfer)) = inputs.baked {
         if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
             cosine[..n].copy_from_slice(&transfer[n * i..][..n]);
+            baked = true;
         }
     }
     product(
@@ -82,13 +135,19 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
         &mut weighted[..n],
     );
     let a = &inputs.albedo[4 * i..][..3];
-    let dot = |l: &[f32], with: &[f32]| -> f32 {
-        let mut sum = 0.0;
-        for (x, y) in l.iter().zip(&with[..n]) {
-            sum += x * y;
-        }
-        sum
-    };
+    let dot = |l: &[f32], with: &[f32]| evaluated(l, &with[..n]);
+    // The sun: the visibility toward it times the cosine (or the baked transfer) toward it.
+    let sun = inputs.sun.as_ref().map(|sun| {
+        let basis = &sun.basis[..n];
+        let toward = sun.cosine(normal);
+        let facing = if baked {
+            baked_facing(&cosine[..n], basis, toward)
+        } else {
+            toward
+        };
+        let visible = evaluated(&inputs.visibility[n * i..][..n], basis).clamp(0.0, 1.0);
+        (visible * facing, toward)
+    });
     let mut was_clamped = 0;
     for c in 0..3 {
         let light = &inputs.light[c * n..][..n];
@@ -98,6 +157,10 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
             let s = &vertex_light[(3 * i + c) * n..][..n];
             incident += dot(s, &weighted);
             unshadowed += dot(s, &lobe);
+        }
+        if let (Some(record), Some((shadowed, cosine))) = (&inputs.sun, sun) {
+            incident += record.irradiance[c] * shadowed;
+            unshadowed += record.irradiance[c] * cosine;
         }
         let scale = a[c] * std::f32::consts::FRAC_1_PI;
         let clamped;
@@ -216,6 +279,33 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
         }
         sum
     };
+    // The sun, as in the scalar path: the cosine and the visibility toward it on lanes, a
+    // baked vertex's transfer toward it lane by lane.
+    let sun = inputs.sun.as_ref().map(|sun| {
+        let s = sun.direction.map(|x| math.splat(x));
+        let (zero, one) = (math.splat(0.0), math.splat(1.0));
+        let cosine = math.max(normal[0] * s[0] + normal[1] * s[1] + normal[2] * s[2], zero);
+        let mut visible = zero;
+        for (v, y) in visibility.iter().zip(&sun.basis[..n]) {
+            visible += *v * math.splat(*y);
+        }
+        let visible = math.select_lt(
+            visible,
+            zero,
+            zero,
+            math.select_lt(one, visible, one, visible),
+        );
+        let mut facing = math.store(cosine);
+        if let Some((info, transfer)) = inputs.baked {
+            for (l, facing) in facing.0.iter_mut().enumerate() {
+                let i = first + l;
+                if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
+                    *facing = baked_facing(&transfer[n * i..][..n], &sun.basis[..n], *facing);
+                }
+            }
+        }
+        (visible * math.load(facing), cosine)
+    });
     let mut albedo = [math.splat(0.0); 4];
     math.load_rows(&inputs.albedo[4 * first..], 4, &mut albedo);
     let mut out = [math.splat(0.0); 4];
@@ -236,6 +326,11 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
             }
             incident += extra_incident;
             unshadowed += extra_unshadowed;
+        }
+        if let (Some(record), Some((shadowed, cosine))) = (&inputs.sun, sun) {
+            let irradiance = math.splat(record.irradiance[c]);
+            incident += irradiance * shadowed;
+            unshadowed += irradiance * cosine;
         }
         let scale = albedo[c] * math.splat(std::f32::consts::FRAC_1_PI);
         let moved;
@@ -272,7 +367,7 @@ mod tests {
     use sh_core::sampling::SplitMix64;
 
     /// Random inputs for `count` vertices at `order`, with baked and emissive vertices.
-    fn run(isa: Isa, order: usize, count: usize, local: bool) -> (Vec<f32>, Vec<u32>) {
+    fn run(isa: Isa, order: usize, count: usize, local: bool, sun: bool) -> (Vec<f32>, Vec<u32>) {
         let n = num_coeffs(order);
         let mut rng = SplitMix64::new(order as u64 * 31 + count as u64);
         let mut v = |len: usize, lo: f64, hi: f64| -> Vec<f32> {
@@ -310,6 +405,20 @@ mod tests {
             light: &light,
             local: local.then_some((&vertex_light[..], &emission[..])),
             baked: Some((&info, &transfer)),
+            sun: sun
+                .then(|| {
+                    let d = [0.3f32, -0.5, 0.8];
+                    let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    Sun::new(
+                        &kernel_contract::SunLight {
+                            direction: d.map(|x| x / length),
+                            irradiance: [2.0, 1.5, 1.0],
+                            ..Default::default()
+                        },
+                        order,
+                    )
+                })
+                .flatten(),
         };
         let (mut out, mut clamped) = (vec![0.0; 4 * count], vec![0; count]);
         shade(isa, &inputs, &mut out, &mut clamped);
@@ -378,19 +487,75 @@ mod tests {
         clamp_lanes_is_clamp_channel(avx2);
     }
 
+    /// Under a sun alone, an unoccluded vertex gets `albedo / pi * E max(0, n . s)`, a vertex
+    /// whose visibility is zero toward the sun gets nothing (and is not counted as clamped),
+    /// and a baked vertex its transfer toward the sun.
+    #[test]
+    fn the_sun_lights_by_the_cosine_and_the_visibility_toward_it() {
+        let order = 4;
+        let n = num_coeffs(order);
+        let s = [0.0f32, 0.6, 0.8];
+        let record = kernel_contract::SunLight {
+            direction: s,
+            irradiance: [3.0, 2.0, 1.0],
+            ..Default::default()
+        };
+        let normals = [0.0f32, 0.0, 1.0, 0.0].repeat(8);
+        let mut visibility = vec![0.0f32; 4 * n];
+        for v in [0, 2, 3] {
+            visibility[v * n] = (4.0 * std::f32::consts::PI).sqrt();
+        }
+        // Vertex 3 is baked: its transfer is a constant 0.5 Y_00, below the cosine 0.8.
+        let mut transfer = vec![0.0f32; 4 * n];
+        transfer[3 * n] = 0.5;
+        let info = [0, 0, 0, 0, 0, 0, 0, FLAG_BAKED_TRANSFER].repeat(2);
+        let albedo = [0.5f32, 0.5, 0.5, 0.0].repeat(8);
+        // Eight vertices, the four twice, so the lanes path runs them.
+        let (visibility, transfer) = (visibility.repeat(2), transfer.repeat(2));
+        let light = vec![0.0f32; 3 * n];
+        for isa in [Isa::Scalar].into_iter().chain(Isa::lanes_to_test()) {
+            let inputs = ShadeInputs {
+                order,
+                visibility: &visibility,
+                normals: &normals,
+                albedo: &albedo,
+                light: &light,
+                local: None,
+                baked: Some((&info, &transfer)),
+                sun: Sun::new(&record, order),
+            };
+            let (mut out, mut clamped) = (vec![0.0; 32], vec![9; 8]);
+            shade(isa, &inputs, &mut out, &mut clamped);
+            let y00 = 0.5 / std::f32::consts::PI.sqrt();
+            for (c, out) in (0..3).flat_map(|c| [(c, &out[..16]), (c, &out[16..])]) {
+                let lit = 0.5 / std::f32::consts::PI * record.irradiance[c] * 0.8;
+                assert!((out[c] - lit).abs() < 1e-6, "{}: {out:?}", isa.name());
+                assert_eq!(out[4 + c], 0.0, "{}: shadowed", isa.name());
+                assert!((out[8 + c] - lit).abs() < 1e-6);
+                let baked = 0.5 / std::f32::consts::PI * record.irradiance[c] * 0.5 * y00;
+                assert!(
+                    (out[12 + c] - baked).abs() < 1e-6,
+                    "{}: {out:?}",
+                    isa.name()
+                );
+            }
+            assert_eq!(clamped, [0; 8], "{}", isa.name());
+        }
+    }
+
     #[test]
     fn the_lanes_path_shades_as_the_scalar_path_bit_for_bit() {
         let lanes = Isa::lanes_to_test();
         for order in 2..=8 {
-            for local in [false, true] {
-                let (a, ca) = run(Isa::Scalar, order, 203, local);
+            for (local, sun) in [(false, false), (true, false), (false, true), (true, true)] {
+                let (a, ca) = run(Isa::Scalar, order, 203, local, sun);
+                let case = format!("order {order}, local lights {local}, sun {sun}");
                 for &isa in &lanes {
-                    let name = isa.name();
-                    let (b, cb) = run(isa, order, 203, local);
-                    assert_eq!(a, b, "{name}, order {order}, local lights {local}");
-                    assert_eq!(ca, cb, "{name}, order {order}, local lights {local}");
+                    let (b, cb) = run(isa, order, 203, local, sun);
+                    assert_eq!(a, b, "{}, {case}", isa.name());
+                    assert_eq!(ca, cb, "{}, {case}", isa.name());
                 }
-                assert!(ca.contains(&1) && ca.contains(&0));
+                assert!(ca.contains(&1) && ca.contains(&0), "{case}");
             }
         }
     }

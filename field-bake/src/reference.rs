@@ -3,7 +3,8 @@
 //!
 //! - [`ReferenceLight::Projected`]: the SH expansion `L(w) = sum_i L_i y_i(w)` (per RGB
 //!   channel) the runtime shades with, so the reference differs from a PRT result only by
-//!   visibility and integration: what the method controls. Directions: Fibonacci sets.
+//!   visibility and integration: what the method controls. Directions: Fibonacci sets; a sun
+//!   separated from the light is a directional light beside them, traced by one shadow ray.
 //! - [`ReferenceLight::Image`]: the environment image itself (piecewise constant per texel),
 //!   sampled by importance over its texels (`max(r, g, b)` times the texel's solid angle), so a
 //!   small bright sun is found by every receiver: what the user sees, SH truncation included.
@@ -19,7 +20,7 @@ use std::f64::consts::{PI, TAU};
 
 use glam::{DMat3, DMat4, DQuat, DVec3};
 use rayon::prelude::*;
-use sh_core::env::LatLongImage;
+use sh_core::env::{LatLongImage, Sun};
 use sh_core::sampling::SplitMix64;
 use sh_core::{eval, num_coeffs};
 use sphere_fit::Mesh;
@@ -92,12 +93,14 @@ pub const GROUPS: usize = 8;
 
 /// The light a reference traces.
 pub enum ReferenceLight<'a> {
-    /// SH coefficients: `order^2` RGB vectors.
+    /// SH coefficients: `order^2` RGB vectors, and the sun separated from them if any.
     Projected {
         /// SH order.
         order: usize,
         /// The coefficients.
         coeffs: &'a [[f64; 3]],
+        /// A directional light beside them: one shadow ray toward it, in every group alike.
+        sun: Option<&'a Sun>,
     },
     /// The environment image, sampled by importance.
     Image(&'a ImageLight<'a>),
@@ -177,8 +180,19 @@ fn shade_points(
                 |w: DVec3| scene.is_none_or(|s| !s.scene.occluded(origin, w, f64::INFINITY));
             let means: Vec<[f64; 3]> = (0..GROUPS)
                 .map(|_| match light {
-                    ReferenceLight::Projected { order, coeffs } => {
-                        projected_group(*order, coeffs, &base, *normal, &mut rng, &visible)
+                    ReferenceLight::Projected { order, coeffs, sun } => {
+                        let mut mean =
+                            projected_group(*order, coeffs, &base, *normal, &mut rng, &visible);
+                        if let Some(sun) = sun {
+                            let s = DVec3::from(sun.direction);
+                            let cosine = normal.dot(s);
+                            if cosine > 0.0 && visible(s) {
+                                for (m, e) in mean.iter_mut().zip(sun.irradiance) {
+                                    *m += e * cosine / PI;
+                                }
+                            }
+                        }
+                        mean
                     }
                     ReferenceLight::Image(image) => {
                         image_group(image, per_group, *normal, &mut rng, &visible)

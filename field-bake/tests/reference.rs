@@ -16,6 +16,7 @@ fn an_open_sky_of_constant_radiance_shades_to_that_radiance() {
     let light = ReferenceLight::Projected {
         order: 3,
         coeffs: &light,
+        sun: None,
     };
     let out = scene.shade(&light, &[(DVec3::ZERO, DVec3::Z)], 8192, 1);
     for c in 0..3 {
@@ -57,6 +58,7 @@ fn reference_agrees_with_baked_transfer_under_a_blocker() {
     let traced = ReferenceLight::Projected {
         order,
         coeffs: &light,
+        sun: None,
     };
     let shading = reference.shade(&traced, &[(DVec3::ZERO, DVec3::Z)], 16384, 2)[0];
     // The same scene as one mesh for the transfer bake.
@@ -151,6 +153,7 @@ fn the_image_light_finds_a_small_sun() {
     let projected = ReferenceLight::Projected {
         order: 4,
         coeffs: &coeffs,
+        sun: None,
     };
     let leaked = scene.shade(&projected, &up, 8192, 7)[0];
     let gap = leaked.rgb[0] - hidden.rgb[0];
@@ -176,6 +179,7 @@ fn the_standard_error_matches_the_spread_over_seeds() {
         ReferenceLight::Projected {
             order: 4,
             coeffs: &coeffs,
+            sun: None,
         },
         ReferenceLight::Image(&full),
     ];
@@ -193,5 +197,42 @@ fn the_standard_error_matches_the_spread_over_seeds() {
             (1.0 / 1.6..=1.6).contains(&ratio),
             "stated {stated:.3e} vs spread {spread:.3e} (ratio {ratio:.2})"
         );
+    }
+}
+
+/// A separated sun beside the SH light: one shadow ray per receiver, `E max(0, n.s) / pi`
+/// where it is seen, nothing under a blocker, in every group alike (no noise of its own).
+#[test]
+fn a_separated_sun_is_one_shadow_ray() {
+    let (ball, _) = Mesh::uv_sphere(DVec3::new(0.0, 0.0, 2.0), 0.5, 16, 32)
+        .validate()
+        .unwrap();
+    let scene = ReferenceScene::new(&[(&ball, DMat4::IDENTITY)]);
+    let s = DVec3::new(0.0, 0.6, 0.8);
+    let sun = sh_core::env::Sun {
+        direction: s.to_array(),
+        irradiance: [3.0, 2.0, 1.0],
+        solid_angle: 1e-4,
+        spread: 0.0,
+    };
+    let dark = vec![[0.0; 3]; 4];
+    let light = ReferenceLight::Projected {
+        order: 2,
+        coeffs: &dark,
+        sun: Some(&sun),
+    };
+    // The first point sees the sun; the second has the ball between it and the sun.
+    let shadowed = DVec3::new(0.0, 0.0, 2.0) - 2.5 * s;
+    let out = scene.shade(
+        &light,
+        &[(DVec3::ZERO, DVec3::Z), (shadowed, DVec3::Z)],
+        64,
+        3,
+    );
+    for c in 0..3 {
+        let lit = sun.irradiance[c] * 0.8 / std::f64::consts::PI;
+        assert!((out[0].rgb[c] - lit).abs() < 1e-12, "{:?}", out[0]);
+        assert_eq!(out[0].standard_error[c], 0.0);
+        assert_eq!(out[1].rgb[c], 0.0, "{:?}", out[1]);
     }
 }

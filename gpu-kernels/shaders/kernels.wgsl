@@ -740,12 +740,13 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 @group(0) @binding(1) var<storage, read> normals: array<f32>;
 @group(0) @binding(2) var<storage, read> albedo: array<f32>;
 @group(0) @binding(3) var<storage, read> light: array<f32>;
-@group(0) @binding(4) var<storage, read> vertex_light: array<f32>;
-@group(0) @binding(5) var<storage, read> emission: array<f32>;
-@group(0) @binding(6) var<storage, read> vertex_info: array<u32>;
-@group(0) @binding(7) var<storage, read> world_transfer: array<f32>;
-@group(0) @binding(8) var<storage, read_write> out_radiance: array<f32>;
-@group(0) @binding(9) var<storage, read_write> out_clamped: array<u32>;
+@group(0) @binding(4) var<storage, read> sun: array<SunLight>;
+@group(0) @binding(5) var<storage, read> vertex_light: array<f32>;
+@group(0) @binding(6) var<storage, read> emission: array<f32>;
+@group(0) @binding(7) var<storage, read> vertex_info: array<u32>;
+@group(0) @binding(8) var<storage, read> world_transfer: array<f32>;
+@group(0) @binding(9) var<storage, read_write> out_radiance: array<f32>;
+@group(0) @binding(10) var<storage, read_write> out_clamped: array<u32>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -757,7 +758,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     var lobe = sh_zero();
     add_rotated_zonal(CLAMPED_COSINE, n, &lobe);
     var cosine = lobe;
-    if params.transfer != 0u && (vertex_info[2u * i + 1u] & FLAG_BAKED_TRANSFER) != 0u {
+    let baked = params.transfer != 0u && (vertex_info[2u * i + 1u] & FLAG_BAKED_TRANSFER) != 0u;
+    if baked {
         for (var k = 0u; k < N; k++) {
             cosine[k] = world_transfer[N * i + k];
         }
@@ -767,6 +769,26 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         v[k] = visibility[N * i + k];
     }
     let weighted = sh_product(v, cosine);
+    // The sun: the visibility toward it times the cosine (or the baked transfer) toward it.
+    let s = vec3<f32>(sun[0].direction[0], sun[0].direction[1], sun[0].direction[2]);
+    let irradiance = vec3<f32>(sun[0].irradiance[0], sun[0].irradiance[1], sun[0].irradiance[2]);
+    let has_sun = any(irradiance != vec3<f32>(0.0));
+    var sun_shadowed = 0.0;
+    var sun_cosine = 0.0;
+    if has_sun {
+        let basis = sh_eval(s);
+        sun_cosine = max(n.x * s.x + n.y * s.y + n.z * s.z, 0.0);
+        var visible = 0.0;
+        var facing = 0.0;
+        for (var k = 0u; k < N; k++) {
+            visible += v[k] * basis[k];
+            facing += cosine[k] * basis[k];
+        }
+        if !baked {
+            facing = sun_cosine;
+        }
+        sun_shadowed = clamp(visible, 0.0, 1.0) * min(max(facing, 0.0), sun_cosine);
+    }
     var rgb = vec3<f32>(0.0);
     var clamped = 0u;
     for (var c = 0u; c < 3u; c++) {
@@ -782,6 +804,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 unshadowed += vertex_light[(3u * i + c) * N + k] * lobe[k];
             }
         }
+        incident += irradiance[c] * sun_shadowed;
+        unshadowed += irradiance[c] * sun_cosine;
         let scale = albedo[4u * i + c] * (1.0 / PI);
         let value = scale * incident;
         let bound = scale * unshadowed;

@@ -4,7 +4,7 @@
 
 use kernel_contract::kernels::{Access, Element, Kernel, EVERY_KERNEL, PARAMS_BINDING};
 use kernel_contract::layout::GpuStruct;
-use kernel_contract::FieldRecord;
+use kernel_contract::{FieldRecord, SunLight};
 use naga::{AddressSpace, ArraySize, ScalarKind, StorageAccess, TypeInner};
 
 use super::*;
@@ -49,9 +49,11 @@ fn element_of(module: &naga::Module, ty: naga::Handle<naga::Type>) -> Option<Ele
     match &module.types[base].inner {
         TypeInner::Scalar(s) if s.kind == ScalarKind::Float && s.width == 4 => Some(Element::F32),
         TypeInner::Scalar(s) if s.kind == ScalarKind::Uint && s.width == 4 => Some(Element::U32),
-        TypeInner::Struct { .. } if module.types[base].name.as_deref() == Some("FieldRecord") => {
-            Some(Element::FieldRecord)
-        }
+        TypeInner::Struct { .. } => match module.types[base].name.as_deref() {
+            Some("FieldRecord") => Some(Element::FieldRecord),
+            Some("SunLight") => Some(Element::SunLight),
+            _ => None,
+        },
         _ => None,
     }
 }
@@ -200,17 +202,23 @@ fn every_module_matches_the_contract() {
                 params.fields,
                 kernel_contract::layout::PARAMS_BYTES,
             ));
-            if kernel
-                .bindings()
-                .iter()
-                .any(|b| b.element == Element::FieldRecord)
-            {
+            let holds = |element| kernel.bindings().iter().any(|b| b.element == element);
+            if holds(Element::FieldRecord) {
                 problems.extend(check_struct(
                     &label,
                     &module,
                     FieldRecord::NAME,
                     FieldRecord::FIELDS,
                     std::mem::size_of::<FieldRecord>(),
+                ));
+            }
+            if holds(Element::SunLight) {
+                problems.extend(check_struct(
+                    &label,
+                    &module,
+                    SunLight::NAME,
+                    SunLight::FIELDS,
+                    std::mem::size_of::<SunLight>(),
                 ));
             }
         }

@@ -17,7 +17,7 @@
 //! | `multiply_fields` | vertices | points (4), normals (4), vertex_info (2 u32), visibility (n), records (FieldRecord per record), samples (indexed), rotations (indexed), out_visibility (n), out_stats (2 u32) |
 //! | `gather_sources` | vertices | points (4), normals (4), vertex_info (2 u32), records (FieldRecord per record), samples (indexed), rotations (indexed), out_vertex_light (3 n) |
 //! | `turn_transfer` | vertices | transfer (n), transfer_rotation (1 u32), rotations (indexed), out_world_transfer (n) |
-//! | `shade` | vertices | visibility (n), normals (4), albedo (4), light (3 n in all), [vertex_light (3 n)], [emission (4)], [vertex_info (2 u32)], [world_transfer (n)], out_radiance (4), out_clamped (1 u32) |
+//! | `shade` | vertices | visibility (n), normals (4), albedo (4), light (3 n in all), sun (one SunLight), [vertex_light (3 n)], [emission (4)], [vertex_info (2 u32)], [world_transfer (n)], out_radiance (4), out_clamped (1 u32) |
 //! <!-- end of bindings table -->
 //!
 //! - *influences*: four bone indices (u32) then four weights (f32); unused slots weigh 0.
@@ -77,8 +77,13 @@
 //!   other. With local lights, `+ albedo_c / pi * S_c . (V * H_n)` with the gathered vertex
 //!   light `S` (so the same blockers shadow them), and emitters show their emission. With
 //!   transfer, a vertex flagged [`FLAG_BAKED_TRANSFER`] uses its world transfer in place of
-//!   `H_n` (its own object's occlusion is baked in it). The safety net: each channel is then
-//!   clamped to `[0, max(0, U_c)]`, `U_c = albedo_c / pi * (L_c + S_c) . H_n` the unshadowed
+//!   `H_n` (its own object's occlusion is baked in it). The *sun* (a directional light of
+//!   irradiance `E` toward unit `s`, separated from the light before projection; `E = 0`
+//!   without one) adds `albedo_c / pi * E_c * clamp(V(s), 0, 1) * C(s)`, `V(s)` the
+//!   visibility evaluated in the sun's direction and `C(s) = max(0, n . s)`, or for a
+//!   baked-transfer vertex its transfer evaluated at `s` clamped to `[0, max(0, n . s)]`:
+//!   a sharp light is never projected onto SH, so it cannot ring. The safety net: each channel is then
+//!   clamped to `[0, max(0, U_c)]`, `U_c = albedo_c / pi * ((L_c + S_c) . H_n + E_c max(0, n . s))` the unshadowed
 //!   radiance (shadows only take light away, so a value outside is SH ringing, e.g. of many
 //!   overlapping spheres under exp), and *out clamped* is 1 where the clamp moved a channel
 //!   by more than [`CLAMP_TOLERANCE`] times `max(|U_c|, 1e-3)`, else 0. Emitters show their
@@ -89,7 +94,7 @@ use sh_exp::overlap::Overlap;
 
 use crate::backend::BackendError;
 use crate::layout::{AccumulateBlock, ExpBlock, FieldsBlock, GpuStruct, ItemParams, ShadeBlock};
-pub use crate::layout::{FieldRecord, FIELD_RECORD_WORDS};
+pub use crate::layout::{FieldRecord, SunLight, FIELD_RECORD_WORDS, SUN_LIGHT_WORDS};
 
 /// The SH orders the GPU kernels are generated for (sh-core's straight-line code).
 pub const GPU_ORDERS: std::ops::RangeInclusive<u32> =
@@ -156,6 +161,8 @@ pub enum Element {
     Influence,
     /// [`FieldRecord`]s.
     FieldRecord,
+    /// One [`SunLight`].
+    SunLight,
 }
 
 /// How much of a binding a dispatch of `items` items reads or writes.
@@ -172,6 +179,8 @@ pub enum Extent {
     Records(usize),
     /// Read at offsets that other bindings hold (the kernel checks them).
     Indexed,
+    /// This many words in all.
+    Words(usize),
 }
 
 /// Whether a binding is read or written.
@@ -245,7 +254,7 @@ const fn only(presence: Presence, binding: Binding) -> Binding {
 }
 
 use Element::{F32, U32};
-use Extent::{Indexed, PerItem, Records, Sh, ShPerItem};
+use Extent::{Indexed, PerItem, Records, Sh, ShPerItem, Words};
 
 const SKIN_VERTICES: &[Binding] = &[
     read("rest_points", F32, PerItem(4)),
@@ -311,6 +320,7 @@ const SHADE: &[Binding] = &[
     read("normals", F32, PerItem(4)),
     read("albedo", F32, PerItem(4)),
     read("light", F32, Sh(3)),
+    read("sun", Element::SunLight, Words(SUN_LIGHT_WORDS)),
     only(
         Presence::LocalLights,
         read("vertex_light", F32, ShPerItem(3)),
@@ -574,6 +584,7 @@ impl Kernel {
             Extent::PerItem(w) => w * items,
             Extent::ShPerItem(c) => c * n * items,
             Extent::Sh(c) => c * n,
+            Extent::Words(w) => w,
             Extent::Records(_) | Extent::Indexed => 0,
         }
     }
@@ -600,16 +611,16 @@ impl Kernel {
     }
 
     /// The WGSL declarations of the structs this kernel's module uses: its parameter block
-    /// (bound as `params`) and [`FieldRecord`] where a binding holds records.
+    /// (bound as `params`), and [`FieldRecord`] and [`SunLight`] where a binding holds them.
     pub fn wgsl_structs(&self) -> String {
         let params = self.params_struct();
         let mut s = (params.declaration)();
-        if self
-            .bindings()
-            .iter()
-            .any(|b| b.element == Element::FieldRecord)
-        {
+        let holds = |element| self.bindings().iter().any(|b| b.element == element);
+        if holds(Element::FieldRecord) {
             s.push_str(&FieldRecord::wgsl_declaration());
+        }
+        if holds(Element::SunLight) {
+            s.push_str(&SunLight::wgsl_declaration());
         }
         s.push_str(&format!(
             "@group(0) @binding({PARAMS_BINDING}) var<uniform> params: {};\n",
@@ -823,12 +834,14 @@ pub fn doc_table() -> String {
                 let size = match (b.extent, b.element) {
                     (_, Element::Influence) => "4 u32 + 4 f32".to_string(),
                     (_, Element::FieldRecord) => "FieldRecord per record".to_string(),
+                    (_, Element::SunLight) => "one SunLight".to_string(),
                     (Extent::PerItem(w), _) => format!("{w}{ty}"),
                     (Extent::ShPerItem(1), _) => "n".into(),
                     (Extent::ShPerItem(c), _) => format!("{c} n"),
                     (Extent::Sh(c), _) => format!("{c} n in all"),
                     (Extent::Records(w), _) => format!("{w}{ty} per record"),
                     (Extent::Indexed, _) => "indexed".into(),
+                    (Extent::Words(w), _) => format!("{w}{ty} in all"),
                 };
                 let cell = format!("{} ({size})", b.name);
                 if b.optional() {
@@ -943,6 +956,7 @@ mod tests {
                 ("normals", &buffers[1]),
                 ("albedo", &buffers[2]),
                 ("light", &buffers[3]),
+                ("sun", &buffers[0]),
                 ("emission", &buffers[3]),
                 ("out_radiance", &buffers[1]),
             ],

@@ -252,6 +252,23 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// The sun separated from the light, read by `shade` (zero irradiance: no sun).
+    pub struct SunLight {
+        /// Unit direction toward the sun (world, z up).
+        pub direction: [f32; 3],
+        /// Padding.
+        pub unused_0: u32,
+        /// Per channel, the sun's radiance integrated over its solid angle.
+        pub irradiance: [f32; 3],
+        /// Padding.
+        pub unused_1: u32,
+    }
+}
+
+/// Words of a [`SunLight`].
+pub const SUN_LIGHT_WORDS: usize = std::mem::size_of::<SunLight>() / 4;
+
 /// Words per [`FieldRecord`].
 pub const FIELD_RECORD_WORDS: usize = std::mem::size_of::<FieldRecord>() / 4;
 
@@ -262,6 +279,7 @@ const _: () = {
     assert!(std::mem::size_of::<FieldsBlock>() == PARAMS_BYTES);
     assert!(std::mem::size_of::<ShadeBlock>() == PARAMS_BYTES);
     assert!(FIELD_RECORD_WORDS == 32);
+    assert!(SUN_LIGHT_WORDS == 8);
 };
 
 #[cfg(test)]
@@ -284,6 +302,7 @@ mod tests {
         check::<FieldsBlock>();
         check::<ShadeBlock>();
         check::<FieldRecord>();
+        check::<SunLight>();
     }
 
     #[test]

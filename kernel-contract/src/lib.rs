@@ -33,4 +33,4 @@ pub use backend::{
     SubmitCounts, DEVICE_TIMESTAMPS_ENV, MSAA_SAMPLES, STANDARD_SAMPLE_POSITIONS_4X,
 };
 pub use kernels::{Access, Binding, Dispatch, Element, Extent, Kernel, Presence, GPU_ORDERS};
-pub use layout::{FieldRecord, GpuStruct, FIELD_RECORD_WORDS};
+pub use layout::{FieldRecord, GpuStruct, SunLight, FIELD_RECORD_WORDS, SUN_LIGHT_WORDS};

@@ -42,6 +42,13 @@
 //!     `[0, unshadowed]` (shadows only take light away): on the default scene at order 4 the
 //!     truncated visibility puts 9% of the vertices over it by more than 1%, and hundreds of
 //!     overlapping spheres ring far more; the frame stats count the vertices moved.
+//!   - *A separated sun* (`[light] sun = "separate"`): a sharp sun projected onto SH rings
+//!     (negative lobes and overshoot the clamp must catch: 444 of the default scene's 6515
+//!     vertices at order 4). Its excess over a luminance threshold becomes a directional light,
+//!     shaded with the visibility evaluated toward it, `E clamp(V(s), 0, 1) max(0, n . s)` (a
+//!     baked receiver's transfer toward it in place of the cosine), and only the rest of the
+//!     image is projected: 79 clamped vertices, full-light RMSE 5.55e-2 to 4.64e-2. One
+//!     basis evaluation per dispatch and `n` multiply-adds per vertex.
 //!   - *Rigged sphere sets*: fitted part by part (triangles to their heaviest bone, spheres in
 //!     proportion to each part's elongation, at least one), then bound to the bones with
 //!     sphere-fit's `bind`: one fit over a whole body put 26 of 32 spheres in the torso and none
@@ -437,6 +444,8 @@ pub struct Receivers<B: Backend> {
     albedo_host: Vec<[f32; 4]>,
     indices: B::Buffer,
     light: B::Buffer,
+    /// The light's separated sun (zero irradiance without one).
+    sun: B::Buffer,
     /// Visibility after SHEXP (unit visibility when no sphere stage runs).
     visibility: B::Buffer,
     radiance: B::Buffer,
@@ -444,6 +453,17 @@ pub struct Receivers<B: Backend> {
     clamped: B::Buffer,
     /// Per-vertex colours of [`FramePipeline::raster_colors`].
     colors: B::Buffer,
+}
+
+/// The kernels' record of `light`'s sun: zero irradiance without one.
+fn sun_record(light: &scene::Light) -> kernel_contract::SunLight {
+    light
+        .sun
+        .map_or_else(Default::default, |sun| kernel_contract::SunLight {
+            direction: sun.direction.map(|x| x as f32),
+            irradiance: sun.irradiance.map(|x| x as f32),
+            ..Default::default()
+        })
 }
 
 impl<B: Backend> Receivers<B> {
@@ -476,6 +496,7 @@ impl<B: Backend> Receivers<B> {
             albedo_host: data.albedo.clone(),
             indices: alloc.upload("indices", words(&data.indices))?,
             light: alloc.upload("light", words(&light))?,
+            sun: alloc.upload("sun", bytemuck::cast_slice(&[sun_record(&scene.light)]))?,
             visibility,
             radiance: alloc.zeroed("radiance", 4 * v)?,
             clamped: alloc.zeroed("clamped", v)?,
@@ -1173,6 +1194,7 @@ impl<B: Backend> FramePipeline<B> {
             ("normals", &self.skinning.normals),
             ("albedo", &r.albedo),
             ("light", &r.light),
+            ("sun", &r.sun),
             ("out_radiance", &r.radiance),
             ("out_clamped", &r.clamped),
         ];

@@ -1,6 +1,6 @@
 //! Ray-traced ground truth for a frame: the same receiver vertices, posed in f64, shaded by
 //! field-bake's reference (rays against the blockers' true meshes, not their spheres) under
-//! the same SH light, so the error measures visibility alone; and, on request
+//! the same SH light (and the same separated sun), so the error measures visibility alone; and, on request
 //! ([`Lights::ProjectedAndFull`]), under the environment image itself, so the error also
 //! holds the SH truncation of the light: what the user sees.
 //!
@@ -75,7 +75,8 @@ pub fn reference_frame(
     let t = scene.time(frame);
     let order = scene.order;
     let coeffs = scene.light.coeffs(order);
-    let projected = ReferenceLight::Projected { order, coeffs };
+    let sun = scene.light.sun.as_ref();
+    let projected = ReferenceLight::Projected { order, coeffs, sun };
     // Only a full-light reference needs the image's sampling table.
     let image = (lights == Lights::ProjectedAndFull).then(|| ImageLight::new(&scene.light.image));
     let full_light = image.as_ref().map(ReferenceLight::Image);
@@ -97,7 +98,11 @@ pub fn reference_frame(
     }
     let unshadowed = |n: DVec3| -> [f64; 3] {
         let transfer = field_bake::transfer::unshadowed_closed_form(order, n);
-        [0, 1, 2].map(|c| coeffs.iter().zip(&transfer).map(|(l, t)| l[c] * t).sum())
+        let sun_cosine = sun.map_or(0.0, |s| n.dot(DVec3::from(s.direction)).max(0.0));
+        [0, 1, 2].map(|c| {
+            let sky: f64 = coeffs.iter().zip(&transfer).map(|(l, t)| l[c] * t).sum();
+            sky + sun.map_or(0.0, |s| s.irradiance[c] * sun_cosine / std::f64::consts::PI)
+        })
     };
     let mut projected_traced = Traced {
         radiance: points.iter().map(|(_, n)| unshadowed(*n)).collect(),

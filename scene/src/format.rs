@@ -28,6 +28,10 @@
 //! window = "none"      # ringing window on the light's SH: none | hanning | lanczos | cosine
 //!                      # (default none), applied once at load to every order
 //! window_width = 5.0   # its width h in bands (bands >= h zeroed; default: the order in use)
+//! sun = "none"         # "separate": the image's brightest region becomes a directional
+//!                      # light shaded with the visibility in its direction (no SH ringing
+//!                      # from it), the rest is projected (default none)
+//! sun_threshold = 4.0  # the sun is the excess over this many times the mean luminance
 //!
 //! [culling]            # optional
 //! min_angle_deg = 1.0  # skip spheres subtending a smaller half-angle
@@ -161,6 +165,8 @@ struct LightToml {
     rotate_deg: Option<f64>,
     window: Option<String>,
     window_width: Option<f64>,
+    sun: Option<String>,
+    sun_threshold: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -468,6 +474,21 @@ fn camera(c: &CameraToml, file: &str) -> Result<Camera, SceneError> {
     })
 }
 
+/// `[light] sun_threshold`'s default: the sun is what exceeds this many times the image's
+/// mean luminance.
+pub const DEFAULT_SUN_THRESHOLD: f64 = 4.0;
+
+/// Whether `threshold` is a valid `sun_threshold`, in `[1, 1e6]` times the mean luminance.
+pub fn check_sun_threshold(threshold: f64) -> Result<(), String> {
+    if threshold.is_finite() && (1.0..=1e6).contains(&threshold) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{threshold} is not in [1, 1e6] times the mean luminance"
+        ))
+    }
+}
+
 fn light(l: &LightToml, file: &str, folder: &Path) -> Result<Light, SceneError> {
     let fail = |key: &str, reason: String| SceneError {
         file: file.into(),
@@ -513,8 +534,33 @@ fn light(l: &LightToml, file: &str, folder: &Path) -> Result<Light, SceneError> 
             ));
         }
     }
+    let separate = match l.sun.as_deref() {
+        None | Some("none") => false,
+        Some("separate") => true,
+        Some(other) => {
+            return Err(fail(
+                "sun",
+                format!("unknown sun '{other}' (none, separate)"),
+            ))
+        }
+    };
+    let threshold = l.sun_threshold.unwrap_or(DEFAULT_SUN_THRESHOLD);
+    if l.sun_threshold.is_some() && !separate {
+        return Err(fail("sun_threshold", "needs sun = \"separate\"".into()));
+    }
+    check_sun_threshold(threshold).map_err(|reason| fail("sun_threshold", reason))?;
     let mut light = unwindowed_light(l, &fail, folder, intensity, rotate)?;
     light.set_window(window);
+    if separate && !light.set_sun(Some(threshold)) {
+        return Err(fail(
+            "sun",
+            format!(
+                "{}: no texel is brighter than sun_threshold = {threshold} times the mean \
+                 luminance (no sun to separate: lower it, or use sun = \"none\")",
+                light.source
+            ),
+        ));
+    }
     Ok(light)
 }
 

@@ -107,8 +107,12 @@ pub struct Light {
     /// The lat-long image it was projected from (z up, row 0 at the zenith, see sh-core's
     /// `env` module), already scaled by the intensity and rotated.
     pub image: LatLongImage,
-    /// RGB SH coefficients at order [`sh_core::MAX_ORDER`], unwindowed.
+    /// RGB SH coefficients at order [`sh_core::MAX_ORDER`], unwindowed: of the image, or of
+    /// what is left of it once the sun is separated.
     pub coeffs: Vec<[f64; 3]>,
+    /// The sun separated from the image (`[light] sun = "separate"`): shaded as a
+    /// directional light with the visibility in its direction, not projected onto SH.
+    pub sun: Option<sh_core::env::Sun>,
     /// The ringing window applied at each order, if any.
     pub window: Option<LightWindow>,
     /// Per order `0..=MAX_ORDER`, the coefficients the runtime shades with (windowed).
@@ -152,11 +156,34 @@ impl Light {
             source,
             image: turned,
             coeffs,
+            sun: None,
             window: None,
             by_order: Vec::new(),
         };
         light.set_window(None);
         light
+    }
+
+    /// With `Some(threshold)`, separates the image's sun
+    /// ([`sh_core::env::LatLongImage::separate_sun`] at `threshold` times the mean luminance)
+    /// and projects the rest; with `None`, projects the whole image (no sun). The window, if
+    /// any, is applied again. Returns whether the light has a sun now (`false` for
+    /// `Some(threshold)` means no texel exceeds it: the whole image is projected). The image
+    /// is kept whole: it is the reference's full light and the background.
+    pub fn set_sun(&mut self, threshold: Option<f64>) -> bool {
+        match threshold.and_then(|t| self.image.separate_sun(t)) {
+            Some((sun, rest)) => {
+                self.sun = Some(sun);
+                self.coeffs = rest.project(sh_core::MAX_ORDER);
+            }
+            None if self.sun.is_some() => {
+                self.sun = None;
+                self.coeffs = self.image.project(sh_core::MAX_ORDER);
+            }
+            None => {}
+        }
+        self.set_window(self.window);
+        self.sun.is_some()
     }
 
     /// Applies `window` (or none) to the coefficients of every order, once.

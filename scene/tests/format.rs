@@ -130,6 +130,39 @@ fn bad_scenes_name_the_file_and_key() {
             "light.window_width",
         ),
         (
+            edit(
+                MINIMAL,
+                "sky = \"default\"",
+                "sky = \"default\"\nsun = \"disc\"",
+            ),
+            "light.sun",
+        ),
+        (
+            edit(
+                MINIMAL,
+                "sky = \"default\"",
+                "sky = \"default\"\nsun_threshold = 4.0",
+            ),
+            "light.sun_threshold",
+        ),
+        (
+            edit(
+                MINIMAL,
+                "sky = \"default\"",
+                "sky = \"default\"\nsun = \"separate\"\nsun_threshold = 0.5",
+            ),
+            "light.sun_threshold",
+        ),
+        (
+            // No texel of the built-in sky is a million times its mean: no sun to separate.
+            edit(
+                MINIMAL,
+                "sky = \"default\"",
+                "sky = \"default\"\nsun = \"separate\"\nsun_threshold = 1e6",
+            ),
+            "light.sun",
+        ),
+        (
             format!("{MINIMAL}circle = {{ radius = 1.0, center = [0.0, nan] }}\n"),
             "circle.center",
         ),
@@ -275,4 +308,38 @@ fn a_light_window_scales_each_band_once_at_load() {
     }
     // The window changes the SH light, never the image the full-light reference traces.
     assert_eq!(plain.light.image, windowed.light.image);
+}
+
+#[test]
+fn a_separated_sun_leaves_the_image_whole_and_takes_the_sky_s_peak() {
+    let plain = parse(MINIMAL, "ok.toml", Path::new(".")).unwrap();
+    let text = edit(
+        MINIMAL,
+        "sky = \"default\"",
+        "sky = \"default\"\nsun = \"separate\"",
+    );
+    let separated = parse(&text, "ok.toml", Path::new(".")).unwrap();
+    assert!(plain.light.sun.is_none());
+    let sun = separated.light.sun.expect("the default sky's sun");
+    // The built-in sun stands toward normalize(-0.7, 0.35, 0.62).
+    let want = glam::DVec3::new(-0.7, 0.35, 0.62).normalize();
+    assert!(
+        glam::DVec3::from(sun.direction).dot(want) > 0.9999,
+        "{sun:?}"
+    );
+    // It carries about two thirds of the lobe's 20 * 2 pi / 24 = 5.24 (red): the image keeps
+    // up to 4 times its mean luminance over the 0.59 sr the sun is taken from.
+    assert!((3.0..5.24).contains(&sun.irradiance[0]), "{sun:?}");
+    // The image stays whole (the full light and the background); the SH light loses the
+    // sun's DC, all of it.
+    assert_eq!(plain.light.image, separated.light.image);
+    let y00 = 0.5 / std::f64::consts::PI.sqrt();
+    for c in 0..3 {
+        let lost = plain.light.coeffs(4)[0][c] - separated.light.coeffs(4)[0][c];
+        assert!((lost - sun.irradiance[c] * y00).abs() < 1e-5, "channel {c}");
+    }
+    // `set_sun(None)` puts it back.
+    let mut merged = separated.light.clone();
+    assert!(!merged.set_sun(None));
+    assert_eq!(merged.coeffs(6), plain.light.coeffs(6));
 }

@@ -196,6 +196,115 @@ impl LatLongImage {
     }
 }
 
+/// A sun separated from an environment image ([`LatLongImage::separate_sun`]): a directional
+/// light of the power the image's brightest region held, toward that region's centroid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sun {
+    /// Unit direction toward the sun (z up).
+    pub direction: [f64; 3],
+    /// Per channel, the separated radiance integrated over its solid angle: the irradiance
+    /// the sun gives a surface facing it.
+    pub irradiance: [f64; 3],
+    /// The solid angle of the texels it was taken from (steradians).
+    pub solid_angle: f64,
+    /// The radiance-weighted mean angle of its texels from `direction` (radians): how far
+    /// the delta light is from the image's sun.
+    pub spread: f64,
+}
+
+/// Rec. 709 luminance.
+fn luminance(p: [f32; 3]) -> f64 {
+    0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64
+}
+
+impl LatLongImage {
+    /// Splits the image into a [`Sun`] and the rest. The sun is the connected region of
+    /// texels around the brightest one whose luminance exceeds `threshold` times the image's
+    /// mean luminance (over the sphere, by solid angle); each of its texels keeps radiance
+    /// up to the threshold's luminance (in its own colour) and gives the excess to the sun,
+    /// so the image plus the sun holds the image's light exactly and the rest has no edge.
+    /// `None` when no texel exceeds the threshold (nothing to separate).
+    pub fn separate_sun(&self, threshold: f64) -> Option<(Sun, LatLongImage)> {
+        let (w, h) = (self.width, self.height);
+        let mut total = 0.0;
+        for j in 0..h {
+            let weight = self.texel_solid_angle(j);
+            total += weight
+                * self.pixels[j * w..][..w]
+                    .iter()
+                    .map(|p| luminance(*p))
+                    .sum::<f64>();
+        }
+        let limit = threshold * total / (4.0 * PI);
+        let brightest = (0..w * h)
+            .max_by(|&a, &b| luminance(self.pixels[a]).total_cmp(&luminance(self.pixels[b])))?;
+        let peak = luminance(self.pixels[brightest]);
+        if peak.is_nan() || limit.is_nan() || peak <= limit {
+            return None;
+        }
+        // The region: a flood fill over texels above the limit, wrapping in phi and across
+        // the poles (a polar row's neighbour over the pole is half a turn away).
+        let mut inside = vec![false; w * h];
+        let mut stack = vec![brightest];
+        inside[brightest] = true;
+        while let Some(k) = stack.pop() {
+            let (i, j) = (k % w, k / w);
+            let mut neighbours = vec![j * w + (i + 1) % w, j * w + (i + w - 1) % w];
+            if j > 0 {
+                neighbours.push((j - 1) * w + i);
+            } else {
+                neighbours.push((i + w / 2) % w);
+            }
+            if j + 1 < h {
+                neighbours.push((j + 1) * w + i);
+            } else {
+                neighbours.push(j * w + (i + w / 2) % w);
+            }
+            for m in neighbours {
+                if !inside[m] && luminance(self.pixels[m]) > limit {
+                    inside[m] = true;
+                    stack.push(m);
+                }
+            }
+        }
+        let mut rest = self.clone();
+        let (mut irradiance, mut centroid, mut solid_angle) = ([0.0; 3], [0.0; 3], 0.0);
+        let mut taken = Vec::new();
+        for k in (0..w * h).filter(|&k| inside[k]) {
+            let (i, j) = (k % w, k / w);
+            let weight = self.texel_solid_angle(j);
+            let p = self.pixels[k];
+            let keep = limit / luminance(p);
+            let excess = 1.0 - keep;
+            let d = latlong_direction(i, j, w, h);
+            for c in 0..3 {
+                irradiance[c] += weight * excess * p[c] as f64;
+                centroid[c] += weight * excess * luminance(p) * d[c];
+            }
+            solid_angle += weight;
+            rest.pixels[k] = p.map(|v| (v as f64 * keep) as f32);
+            taken.push((weight * excess * luminance(p), d));
+        }
+        let length = (centroid[0].powi(2) + centroid[1].powi(2) + centroid[2].powi(2)).sqrt();
+        let direction = centroid.map(|c| c / length);
+        let (mut spread, mut weights) = (0.0, 0.0);
+        for (weight, d) in taken {
+            let cosine = d[0] * direction[0] + d[1] * direction[1] + d[2] * direction[2];
+            spread += weight * cosine.clamp(-1.0, 1.0).acos();
+            weights += weight;
+        }
+        Some((
+            Sun {
+                direction,
+                irradiance,
+                solid_angle,
+                spread: spread / weights,
+            },
+            rest,
+        ))
+    }
+}
+
 /// Direction of the center of lat-long pixel `(i, j)`.
 pub fn latlong_direction(i: usize, j: usize, width: usize, height: usize) -> [f64; 3] {
     let theta = PI * (j as f64 + 0.5) / height as f64;

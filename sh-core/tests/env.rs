@@ -181,3 +181,98 @@ fn sample_is_bilinear_between_pixel_centers_and_wraps_in_phi() {
     let got = image.sample([theta.sin(), 0.0, theta.cos()]);
     assert!((got[1] - 3.5).abs() < 1e-4, "{got:?}");
 }
+
+/// A sky with a bright lobe toward `sun` (a lobe of `peak exp(k (cos - 1))` on a gradient).
+fn sky_with_sun(sun: [f64; 3], peak: f64, k: f64) -> LatLongImage {
+    LatLongImage::from_fn(256, 128, |d| {
+        let cosine = d[0] * sun[0] + d[1] * sun[1] + d[2] * sun[2];
+        let lobe = peak * (k * (cosine - 1.0)).exp();
+        let base = 0.3 + 0.2 * d[2].max(0.0);
+        [
+            (base + lobe) as f32,
+            (base + 0.9 * lobe) as f32,
+            (base + 0.8 * lobe) as f32,
+        ]
+    })
+}
+
+#[test]
+fn separating_the_sun_keeps_every_coefficients_light() {
+    let s = 1.0 / 3.0f64.sqrt();
+    let sun_direction = [s, -s, s];
+    let image = sky_with_sun(sun_direction, 40.0, 200.0);
+    let (sun, rest) = image.separate_sun(4.0).expect("a bright sun to separate");
+    // The sun's direction is the lobe's (texel centres, a symmetric lobe).
+    let cosine: f64 = (0..3).map(|c| sun.direction[c] * sun_direction[c]).sum();
+    assert!(cosine > 0.9999, "direction off by {} rad", cosine.acos());
+    // The lobe holds 40 * 2 pi / 200 = 1.2566 (red); the limit (4 x the mean luminance,
+    // about 2) keeps 2 pi (2 ln 20 + 2) / 200 = 0.25 of it in the image.
+    assert!(
+        (0.95..1.10).contains(&sun.irradiance[0]),
+        "{:?}",
+        sun.irradiance
+    );
+    // The excess has its texels' colour: mostly the lobe's, a little of the grey sky.
+    assert!((sun.irradiance[1] / sun.irradiance[0] - 0.9).abs() < 0.01);
+    assert!(
+        sun.spread > 0.0 && sun.spread < 0.2,
+        "spread {}",
+        sun.spread
+    );
+    // Image = rest + delta sun, exactly, in every SH coefficient.
+    let order = 6;
+    let (whole, kept) = (image.project(order), rest.project(order));
+    let mut basis = vec![0.0; num_coeffs(order)];
+    sh_core::eval(order, sun.direction, &mut basis);
+    let delta: Vec<[f64; 3]> = basis
+        .iter()
+        .map(|y| sun.irradiance.map(|e| e * y))
+        .collect();
+    // Not exact: the delta sits at the centroid, the texels spread around it (band l loses
+    // about l (l + 1) spread^2 / 4 of its weight).
+    let restored: Vec<[f64; 3]> = kept
+        .iter()
+        .zip(&delta)
+        .map(|(k, d)| [0, 1, 2].map(|c| k[c] + d[c]))
+        .collect();
+    assert!(
+        max_rgb_diff(&whole[..1], &restored[..1]) < 1e-5,
+        "DC is exact"
+    );
+    assert!(max_rgb_diff(&whole[..4], &restored[..4]) < 0.005);
+    assert!(
+        max_rgb_diff(&whole, &restored) < 0.05,
+        "{}",
+        max_rgb_diff(&whole, &restored)
+    );
+    // The rest is capped at the threshold and has no texel brighter than the limit.
+    let brightest = rest
+        .pixels
+        .iter()
+        .map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
+        .fold(0.0f32, f32::max);
+    let dc = whole[0];
+    let mean = (0.2126 * dc[0] + 0.7152 * dc[1] + 0.0722 * dc[2]) / (4.0 * PI).sqrt();
+    assert!(
+        (brightest as f64) < 4.0 * mean * (1.0 + 1e-5),
+        "{brightest} against {}",
+        4.0 * mean
+    );
+}
+
+#[test]
+fn a_sky_without_a_bright_region_has_no_sun() {
+    let image = sky_with_sun([0.0, 0.0, 1.0], 0.2, 4.0);
+    assert!(image.separate_sun(4.0).is_none());
+    let flat = LatLongImage::from_fn(64, 32, |_| [0.0; 3]);
+    assert!(flat.separate_sun(4.0).is_none());
+}
+
+#[test]
+fn a_sun_over_the_pole_is_one_region() {
+    // Straight up: the region crosses the first row's pole, every column of it.
+    let image = sky_with_sun([0.0, 0.0, 1.0], 40.0, 200.0);
+    let (sun, _) = image.separate_sun(4.0).unwrap();
+    assert!(sun.direction[2] > 0.99999, "{:?}", sun.direction);
+    assert!(sun.irradiance[0] > 0.95, "{:?}", sun.irradiance);
+}

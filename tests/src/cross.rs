@@ -8,7 +8,7 @@ use sh_exp::methods::ExpMethod;
 const GPU_EXP_METHODS: [ExpMethod; 3] = [ExpMethod::Ol, ExpMethod::HYB, ExpMethod::PS];
 
 use crate::compare::{compare_with_cpu, CaseReport, RADIANCE, STIFF_RADIANCE};
-use crate::scenes::{parse, parse_lit, slab_at, BALL, GROUND, LAMP};
+use crate::scenes::{parse, parse_lit, parse_with_sun, slab_at, BALL, GROUND, LAMP};
 
 fn check(reports: &[CaseReport]) {
     eprintln!(
@@ -92,7 +92,8 @@ pub fn methods_and_orders_match_cpu<B: Backend>(backend: &B) {
     check(&reports);
 }
 
-/// PSF with three field blockers; a mixed scene (sphere, field, local light, baked transfer).
+/// PSF with three field blockers; a mixed scene (sphere, field, local light, baked transfer),
+/// also with the sky's sun separated.
 pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
     let tile = slab_at;
     let fields = format!(
@@ -117,6 +118,13 @@ pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
             backend,
             "mixed",
             &parse_lit("order = 4\nframes = 1", 0.5, &mixed),
+            &[0],
+            RADIANCE,
+        ),
+        compare_with_cpu(
+            backend,
+            "mixed_separated_sun",
+            &parse_with_sun("order = 4\nframes = 1", &mixed),
             &[0],
             RADIANCE,
         ),

@@ -67,6 +67,7 @@ macro_rules! physical_backend_tests {
                 radiance_stays_within_unshadowed,
                 crowds_keep_visibility_bounded,
                 far_clusters_by_proxy_keep_their_shadow,
+                separated_sun_matches_reference,
                 $($extra,)*
             ]
         );

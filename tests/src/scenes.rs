@@ -44,6 +44,19 @@ pub fn parse_lit(header: &str, sky: f64, objects: &str) -> Scene {
     scene::parse(&text, "<test scene>", Path::new(".")).expect("a valid test scene")
 }
 
+/// A test scene under the built-in high-sun sky with its sun separated (`sun = "separate"`):
+/// the sun shaded as a directional light, the rest of the sky by SH.
+pub fn parse_with_sun(header: &str, objects: &str) -> Scene {
+    let text =
+        format!("{header}\n{CAMERA}\n[light]\nsky = \"high-sun\"\nsun = \"separate\"\n{objects}");
+    let scene = scene::parse(&text, "<test scene>", Path::new(".")).expect("a valid test scene");
+    assert!(
+        scene.light.sun.is_some(),
+        "the high-sun sky has a sun to separate"
+    );
+    scene
+}
+
 /// A 4 m ground (48 x 48 cells) alone.
 pub const GROUND: &str = r#"
 [[object]]

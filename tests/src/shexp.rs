@@ -2,13 +2,13 @@
 
 use field_bake::transfer::unshadowed_closed_form;
 use glam::DVec3;
-use runtime::reference::{compare, reference_frame, Lights};
+use runtime::reference::{compare, compare_full, reference_frame, Lights};
 use runtime::{Backend, BackendError, FramePipeline, Kernel, RuntimeError, VertexData};
 use scene::Scene;
 use sh_exp::methods::ExpMethod;
 use sh_exp::Overlap;
 
-use crate::scenes::{parse, Edit, BALL, GROUND};
+use crate::scenes::{parse, parse_with_sun, Edit, BALL, GROUND};
 
 fn render<B: Backend>(backend: &B, scene: &Scene, frame: usize) -> (FramePipeline<B>, VertexData) {
     let pipeline = FramePipeline::new(backend, scene).expect("pipeline");
@@ -17,18 +17,24 @@ fn render<B: Backend>(backend: &B, scene: &Scene, frame: usize) -> (FramePipelin
     (pipeline, vertices)
 }
 
-/// Closed-form unshadowed radiance at a vertex: `albedo L . T(n)`.
+/// Closed-form unshadowed radiance at a vertex: `albedo (L . T(n) + E max(0, n . s) / pi)`,
+/// the last term for a separated sun.
 fn unshadowed(scene: &Scene, normal: [f32; 3], albedo: [f32; 3]) -> [f64; 3] {
     let n = DVec3::new(normal[0] as f64, normal[1] as f64, normal[2] as f64);
     let transfer = unshadowed_closed_form(scene.order, n);
     let light = scene.light.coeffs(scene.order);
+    let sun = scene.light.sun.map_or([0.0; 3], |sun| {
+        let cosine = n.dot(DVec3::from(sun.direction)).max(0.0);
+        sun.irradiance.map(|e| e * cosine / std::f64::consts::PI)
+    });
     [0, 1, 2].map(|c| {
         albedo[c] as f64
-            * light
+            * (light
                 .iter()
                 .zip(&transfer)
                 .map(|(l, t)| l[c] * t)
                 .sum::<f64>()
+                + sun[c])
     })
 }
 
@@ -111,6 +117,70 @@ pub fn sphere_above_plane_matches_reference<B: Backend>(backend: &B) {
         assert!(darkest < 0.75, "darkest ratio {darkest}");
     }
 }
+
+/// With the sky's sun separated, the ball's shadow on the ground matches the ray-traced
+/// reference under the same light (the rest of the sky by SH, the sun by one shadow ray per
+/// vertex; the order-4 visibility softens the sun's hard shadow, hence the looser bounds than
+/// [`sphere_above_plane_matches_reference`]'s), the error against the sky image itself is
+/// lower than with the whole sky projected, the shadow is darker, and at most a twentieth as
+/// many vertices are clamped (measured: relative full-light RMSE 0.042 against 0.052, 0
+/// clamped against 409).
+pub fn separated_sun_matches_reference<B: Backend>(backend: &B) {
+    let header = "order = 4\nmethod = \"hyb\"\nframes = 1";
+    let scene = parse_with_sun(header, &format!("{GROUND}{BALL}"));
+    let whole = parse(header, &format!("{GROUND}{BALL}"));
+    let (_, v) = render(backend, &scene, 0);
+    let reference = reference_frame(&scene, 0, 2048, 7, Lights::ProjectedAndFull);
+    let stats = compare(&v.radiance, &reference);
+    let (rmse, max) = (
+        stats.rmse / stats.mean_reference,
+        stats.max / stats.mean_reference,
+    );
+    let (_, w) = render(backend, &whole, 0);
+    let full = |radiance: &[[f32; 3]]| {
+        let stats = compare_full(radiance, &reference).expect("a full-light reference");
+        stats.rmse / stats.mean_reference
+    };
+    let (full_sun, full_whole) = (full(&v.radiance), full(&w.radiance));
+    assert!(
+        rmse < SUN_RMSE_BOUND && max < SUN_MAX_BOUND,
+        "relative rmse {rmse:.4}, max {max:.4} ({stats:?})"
+    );
+    let darkest = |scene: &Scene, v: &VertexData| {
+        (0..scene.objects[0].mesh.positions.len())
+            .map(|k| v.radiance[k][0] as f64 / unshadowed(scene, v.normals[k], v.albedo[k])[0])
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (with_sun, without) = (darkest(&scene, &v), darkest(&whole, &w));
+    assert!(
+        with_sun < 0.6 && with_sun < without,
+        "darkest ratio {with_sun:.3} with the sun separated, {without:.3} without"
+    );
+    let clamped = |scene: &Scene| {
+        let pipeline = FramePipeline::new(backend, scene).unwrap();
+        pipeline.render(backend, scene, 0).unwrap().pairs.clamped
+    };
+    let (sun_clamped, whole_clamped) = (clamped(&scene), clamped(&whole));
+    eprintln!(
+        "separated sun: relative rmse {rmse:.4}, max {max:.4}; against the full light \
+         {full_sun:.4} ({full_whole:.4} without); darkest ratio {with_sun:.3} ({without:.3} \
+         without); clamped {sun_clamped} ({whole_clamped} without)"
+    );
+    assert!(
+        full_sun < 0.9 * full_whole,
+        "against the full light: relative rmse {full_sun:.4} with the sun separated, \
+         {full_whole:.4} without"
+    );
+    assert!(
+        sun_clamped * 20 <= whole_clamped,
+        "clamped vertices: {sun_clamped} with the sun separated, {whole_clamped} without"
+    );
+}
+
+/// Bound of the separated sun's RMSE on the ground, relative to its mean reference radiance.
+pub const SUN_RMSE_BOUND: f64 = 0.09;
+/// Bound of its largest error, relative to the mean reference radiance.
+pub const SUN_MAX_BOUND: f64 = 0.4;
 
 /// A scene with the humanoid standing still, its left arm turned about x by `degrees`
 /// at t = 1 (frame 1).
