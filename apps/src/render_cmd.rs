@@ -245,6 +245,7 @@ fn print_setup<B: Backend>(
         setup_seconds * 1e3
     );
     println!("blockers: {}", blocker_methods(scene));
+    println!("light: {}", light_summary(&scene.light));
     println!(
         "plan: shexp {} ({} spheres, overlap {}, level of detail {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
         if pipeline.plan.spheres { "on" } else { "off" },
@@ -613,6 +614,28 @@ fn choose_for_budget<B: Backend>(
                 "--error-budget {budget:.3e}: no method and order meets it here; the closest is {label} with RMSE {error:.3e} (the reference's own noise bounds what is reachable)"
             ))
             .into())
+        }
+    }
+}
+
+/// The light in one line: its source and its sun, if separated.
+fn light_summary(light: &scene::Light) -> String {
+    match light.sun {
+        None => format!("{} (the whole image by SH)", light.source),
+        Some(sun) => {
+            let [x, y, z] = sun.direction;
+            format!(
+                "{}; sun separated (a directional light, the rest by SH) toward ({x:.2}, {y:.2}, \
+                 {z:.2}), {:.0} deg up, irradiance [{:.3}, {:.3}, {:.3}] from {:.3} sr \
+                 (mean spread {:.1} deg)",
+                light.source,
+                z.clamp(-1.0, 1.0).asin().to_degrees(),
+                sun.irradiance[0],
+                sun.irradiance[1],
+                sun.irradiance[2],
+                sun.solid_angle,
+                sun.spread.to_degrees()
+            )
         }
     }
 }

@@ -434,3 +434,57 @@ fn bad_meshes_in_scenes_name_the_file_and_the_problem() {
         assert!(err.contains(expected), "wanted '{expected}' in {err}");
     }
 }
+
+/// The default scene separates its sky's sun (and says so); `--sun none` projects the whole
+/// sky and clamps more vertices; bad `--sun` arguments exit with code 2.
+#[test]
+fn the_sun_is_separated_or_not_as_asked() {
+    let dir = temp_dir("render-sun");
+    let png = dir.join("frame.png");
+    let clamped = |out: &str| -> f64 {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with("vertices clamped"))
+            .unwrap_or_else(|| panic!("no clamped count in:\n{out}"));
+        let count = line.split("per frame: ").nth(1).unwrap();
+        count.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let render = |extra: &[&str]| {
+        let mut command = vec!["render", "--frame", "0", "--out", png.to_str().unwrap()];
+        command.extend(extra);
+        prt(&command)
+    };
+    let (code, separated, err) = render(&[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(separated.contains("sun separated"), "{separated}");
+    let (code, whole, err) = render(&["--sun", "none"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(whole.contains("the whole image by SH"), "{whole}");
+    assert!(
+        clamped(&separated) * 3.0 < clamped(&whole),
+        "clamped: {} separated, {} whole",
+        clamped(&separated),
+        clamped(&whole)
+    );
+    for (args, says) in [
+        (&["--sun-threshold", "2"][..], "--sun"),
+        (
+            &["--sun", "none", "--sun-threshold", "2"][..],
+            "applies to --sun separate",
+        ),
+        (
+            &["--sun", "separate", "--sun-threshold", "0.5"][..],
+            "not in [1, 1e6]",
+        ),
+        (
+            &["--sun", "separate", "--sun-threshold", "1e6"][..],
+            "no sun to separate",
+        ),
+    ] {
+        std::fs::remove_file(&png).ok();
+        let (code, _, err) = render(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!png.exists(), "{args:?}");
+    }
+}
