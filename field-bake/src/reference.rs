@@ -4,7 +4,7 @@
 //! - [`ReferenceLight::Projected`]: the SH expansion `L(w) = sum_i L_i y_i(w)` (per RGB
 //!   channel) the runtime shades with, so the reference differs from a PRT result only by
 //!   visibility and integration: what the method controls. Directions: Fibonacci sets; a sun
-//!   separated from the light is a directional light beside them, traced by one shadow ray.
+//!   separated from the light is traced beside them as the radiance it took from the image.
 //! - [`ReferenceLight::Image`]: the environment image itself (piecewise constant per texel),
 //!   sampled by importance over its texels (`max(r, g, b)` times the texel's solid angle), so a
 //!   small bright sun is found by every receiver: what the user sees, SH truncation included.
@@ -20,7 +20,7 @@ use std::f64::consts::{PI, TAU};
 
 use glam::{DMat3, DMat4, DQuat, DVec3};
 use rayon::prelude::*;
-use sh_core::env::{LatLongImage, Sun};
+use sh_core::env::LatLongImage;
 use sh_core::sampling::SplitMix64;
 use sh_core::{eval, num_coeffs};
 use sphere_fit::Mesh;
@@ -99,8 +99,9 @@ pub enum ReferenceLight<'a> {
         order: usize,
         /// The coefficients.
         coeffs: &'a [[f64; 3]],
-        /// A directional light beside them: one shadow ray toward it, in every group alike.
-        sun: Option<&'a Sun>,
+        /// The sun separated from them, as the radiance it took from the image: sampled
+        /// by importance over it, beside the SH light.
+        sun: Option<&'a ImageLight<'a>>,
     },
     /// The environment image, sampled by importance.
     Image(&'a ImageLight<'a>),
@@ -184,12 +185,9 @@ fn shade_points(
                         let mut mean =
                             projected_group(*order, coeffs, &base, *normal, &mut rng, &visible);
                         if let Some(sun) = sun {
-                            let s = DVec3::from(sun.direction);
-                            let cosine = normal.dot(s);
-                            if cosine > 0.0 && visible(s) {
-                                for (m, e) in mean.iter_mut().zip(sun.irradiance) {
-                                    *m += e * cosine / PI;
-                                }
+                            let traced = image_group(sun, per_group, *normal, &mut rng, &visible);
+                            for (m, t) in mean.iter_mut().zip(traced) {
+                                *m += t;
                             }
                         }
                         mean

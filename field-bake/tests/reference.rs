@@ -200,21 +200,27 @@ fn the_standard_error_matches_the_spread_over_seeds() {
     }
 }
 
-/// A separated sun beside the SH light: one shadow ray per receiver, `E max(0, n.s) / pi`
-/// where it is seen, nothing under a blocker, in every group alike (no noise of its own).
+/// A separated sun beside the SH light, traced as its image (a small bright disc):
+/// `E max(0, n.s) / pi` where it is seen, nothing under a blocker.
 #[test]
-fn a_separated_sun_is_one_shadow_ray() {
+fn a_separated_sun_is_traced_beside_the_sh_light() {
     let (ball, _) = Mesh::uv_sphere(DVec3::new(0.0, 0.0, 2.0), 0.5, 16, 32)
         .validate()
         .unwrap();
     let scene = ReferenceScene::new(&[(&ball, DMat4::IDENTITY)]);
     let s = DVec3::new(0.0, 0.6, 0.8);
-    let sun = sh_core::env::Sun {
-        direction: s.to_array(),
-        irradiance: [3.0, 2.0, 1.0],
-        solid_angle: 1e-4,
-        spread: 0.0,
-    };
+    // A disc of 3 degrees' radius and radiance 1000 (red; 0.5 and 0.25 of it in green, blue).
+    let image = LatLongImage::from_fn(512, 256, |d| {
+        if DVec3::from(d).dot(s) > 3f64.to_radians().cos() {
+            [1000.0, 500.0, 250.0]
+        } else {
+            [0.0; 3]
+        }
+    });
+    let irradiance: f64 = (0..image.pixels.len())
+        .map(|k| image.pixels[k][0] as f64 * image.texel_solid_angle(k / image.width))
+        .sum();
+    let sun = ImageLight::new(&image);
     let dark = vec![[0.0; 3]; 4];
     let light = ReferenceLight::Projected {
         order: 2,
@@ -226,13 +232,19 @@ fn a_separated_sun_is_one_shadow_ray() {
     let out = scene.shade(
         &light,
         &[(DVec3::ZERO, DVec3::Z), (shadowed, DVec3::Z)],
-        64,
+        1024,
         3,
     );
-    for c in 0..3 {
-        let lit = sun.irradiance[c] * 0.8 / std::f64::consts::PI;
-        assert!((out[0].rgb[c] - lit).abs() < 1e-12, "{:?}", out[0]);
-        assert_eq!(out[0].standard_error[c], 0.0);
-        assert_eq!(out[1].rgb[c], 0.0, "{:?}", out[1]);
-    }
+    let lit = irradiance * 0.8 / std::f64::consts::PI;
+    assert!(
+        (out[0].rgb[0] - lit).abs() < 0.01 * lit,
+        "{:?} against {lit}",
+        out[0]
+    );
+    assert!(
+        (out[0].rgb[1] - 0.5 * lit).abs() < 0.01 * lit,
+        "{:?}",
+        out[0]
+    );
+    assert_eq!(out[1].rgb, [0.0; 3], "{:?}", out[1]);
 }

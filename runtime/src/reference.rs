@@ -1,6 +1,7 @@
 //! Ray-traced ground truth for a frame: the same receiver vertices, posed in f64, shaded by
 //! field-bake's reference (rays against the blockers' true meshes, not their spheres) under
-//! the same SH light (and the same separated sun), so the error measures visibility alone; and, on request
+//! the same SH light (and the radiance the separated sun took from the image, traced beside
+//! it), so the error measures visibility alone; and, on request
 //! ([`Lights::ProjectedAndFull`]), under the environment image itself, so the error also
 //! holds the SH truncation of the light: what the user sees.
 //!
@@ -76,7 +77,12 @@ pub fn reference_frame(
     let order = scene.order;
     let coeffs = scene.light.coeffs(order);
     let sun = scene.light.sun.as_ref();
-    let projected = ReferenceLight::Projected { order, coeffs, sun };
+    let sun_image = scene.light.sun_image().map(ImageLight::new);
+    let projected = ReferenceLight::Projected {
+        order,
+        coeffs,
+        sun: sun_image.as_ref(),
+    };
     // Only a full-light reference needs the image's sampling table.
     let image = (lights == Lights::ProjectedAndFull).then(|| ImageLight::new(&scene.light.image));
     let full_light = image.as_ref().map(ReferenceLight::Image);

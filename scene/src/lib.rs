@@ -113,6 +113,8 @@ pub struct Light {
     /// The sun separated from the image (`[light] sun = "separate"`): shaded as a
     /// directional light with the visibility in its direction, not projected onto SH.
     pub sun: Option<sh_core::env::Sun>,
+    /// The radiance the sun took from the image (zero elsewhere), for the reference.
+    sun_image: Option<LatLongImage>,
     /// The ringing window applied at each order, if any.
     pub window: Option<LightWindow>,
     /// Per order `0..=MAX_ORDER`, the coefficients the runtime shades with (windowed).
@@ -157,6 +159,7 @@ impl Light {
             image: turned,
             coeffs,
             sun: None,
+            sun_image: None,
             window: None,
             by_order: Vec::new(),
         };
@@ -175,15 +178,28 @@ impl Light {
             Some((sun, rest)) => {
                 self.sun = Some(sun);
                 self.coeffs = rest.project(sh_core::MAX_ORDER);
+                let mut taken = rest;
+                for (t, whole) in taken.pixels.iter_mut().zip(&self.image.pixels) {
+                    *t = [0, 1, 2].map(|c| whole[c] - t[c]);
+                }
+                self.sun_image = Some(taken);
             }
             None if self.sun.is_some() => {
                 self.sun = None;
+                self.sun_image = None;
                 self.coeffs = self.image.project(sh_core::MAX_ORDER);
             }
             None => {}
         }
         self.set_window(self.window);
         self.sun.is_some()
+    }
+
+    /// The radiance the separated sun took from the image (the image minus what was
+    /// projected; zero outside the sun's region), when there is a sun: what the reference
+    /// traces for it.
+    pub fn sun_image(&self) -> Option<&LatLongImage> {
+        self.sun_image.as_ref()
     }
 
     /// Applies `window` (or none) to the coefficients of every order, once.

@@ -119,12 +119,11 @@ pub fn sphere_above_plane_matches_reference<B: Backend>(backend: &B) {
 }
 
 /// With the sky's sun separated, the ball's shadow on the ground matches the ray-traced
-/// reference under the same light (the rest of the sky by SH, the sun by one shadow ray per
-/// vertex; the order-4 visibility softens the sun's hard shadow, hence the looser bounds than
-/// [`sphere_above_plane_matches_reference`]'s), the error against the sky image itself is
-/// lower than with the whole sky projected, the shadow is darker, and at most a twentieth as
-/// many vertices are clamped (measured: relative full-light RMSE 0.042 against 0.052, 0
-/// clamped against 409).
+/// reference under the same light (the rest of the sky by SH, the sun as the radiance it took
+/// from the image), the error against the sky image itself is lower than with the whole sky
+/// projected, the shadow is darker, and at most a twentieth as many vertices are clamped
+/// (measured: relative RMSE 0.033, against the full light 0.042 against 0.052, 0 clamped
+/// against 409).
 pub fn separated_sun_matches_reference<B: Backend>(backend: &B) {
     let header = "order = 4\nmethod = \"hyb\"\nframes = 1";
     let scene = parse_with_sun(header, &format!("{GROUND}{BALL}"));
@@ -178,9 +177,9 @@ pub fn separated_sun_matches_reference<B: Backend>(backend: &B) {
 }
 
 /// Bound of the separated sun's RMSE on the ground, relative to its mean reference radiance.
-pub const SUN_RMSE_BOUND: f64 = 0.09;
+pub const SUN_RMSE_BOUND: f64 = 0.05;
 /// Bound of its largest error, relative to the mean reference radiance.
-pub const SUN_MAX_BOUND: f64 = 0.4;
+pub const SUN_MAX_BOUND: f64 = 0.3;
 
 /// A scene with the humanoid standing still, its left arm turned about x by `degrees`
 /// at t = 1 (frame 1).
