@@ -269,6 +269,43 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
     }
     let mut visibility = [math.splat(0.0); COEFFS];
     math.load_rows(&inputs.visibility[n * first..], n, &mut visibility);
+    // The sun, as in the scalar path: the cosine and the visibility toward it on lanes, a
+    // baked vertex's transfer toward it lane by lane; here, before the product, so the
+    // visibility is not held in registers past it (after it, the shading took twice as long).
+    // A `match`, not `Option::map`: its closure was not inlined into the instruction set's
+    // build, and ran as a call without its features (half the stage's time).
+    let sun = match &inputs.sun {
+        None => None,
+        Some(sun) => {
+            let s = [
+                math.splat(sun.direction[0]),
+                math.splat(sun.direction[1]),
+                math.splat(sun.direction[2]),
+            ];
+            let (zero, one) = (math.splat(0.0), math.splat(1.0));
+            let cosine = math.max(normal[0] * s[0] + normal[1] * s[1] + normal[2] * s[2], zero);
+            let mut visible = zero;
+            for (v, y) in visibility.iter().zip(&sun.basis[..n]) {
+                visible += *v * math.splat(*y);
+            }
+            let visible = math.select_lt(
+                visible,
+                zero,
+                zero,
+                math.select_lt(one, visible, one, visible),
+            );
+            let mut facing = math.store(cosine);
+            if let Some((info, transfer)) = inputs.baked {
+                for (l, facing) in facing.0.iter_mut().enumerate() {
+                    let i = first + l;
+                    if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
+                        *facing = baked_facing(&transfer[n * i..][..n], &sun.basis[..n], *facing);
+                    }
+                }
+            }
+            Some((visible * math.load(facing), cosine))
+        }
+    };
     let mut weighted = [Lanes([0.0f32; N]); COEFFS];
     math.product(&stored(visibility), &cosine, &mut weighted);
     let weighted = weighted.map(|v| math.load(v));
@@ -279,33 +316,6 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
         }
         sum
     };
-    // The sun, as in the scalar path: the cosine and the visibility toward it on lanes, a
-    // baked vertex's transfer toward it lane by lane.
-    let sun = inputs.sun.as_ref().map(|sun| {
-        let s = sun.direction.map(|x| math.splat(x));
-        let (zero, one) = (math.splat(0.0), math.splat(1.0));
-        let cosine = math.max(normal[0] * s[0] + normal[1] * s[1] + normal[2] * s[2], zero);
-        let mut visible = zero;
-        for (v, y) in visibility.iter().zip(&sun.basis[..n]) {
-            visible += *v * math.splat(*y);
-        }
-        let visible = math.select_lt(
-            visible,
-            zero,
-            zero,
-            math.select_lt(one, visible, one, visible),
-        );
-        let mut facing = math.store(cosine);
-        if let Some((info, transfer)) = inputs.baked {
-            for (l, facing) in facing.0.iter_mut().enumerate() {
-                let i = first + l;
-                if info[2 * i + 1] & FLAG_BAKED_TRANSFER != 0 {
-                    *facing = baked_facing(&transfer[n * i..][..n], &sun.basis[..n], *facing);
-                }
-            }
-        }
-        (visible * math.load(facing), cosine)
-    });
     let mut albedo = [math.splat(0.0); 4];
     math.load_rows(&inputs.albedo[4 * first..], 4, &mut albedo);
     let mut out = [math.splat(0.0); 4];
