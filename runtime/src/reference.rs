@@ -104,10 +104,10 @@ pub fn reference_frame(
     }
     let unshadowed = |n: DVec3| -> [f64; 3] {
         let transfer = field_bake::transfer::unshadowed_closed_form(order, n);
-        let sun_cosine = sun.map_or(0.0, |s| n.dot(DVec3::from(s.direction)).max(0.0));
+        let sun = sun.map_or([0.0; 3], |s| s.irradiance_on(n.to_array()));
         [0, 1, 2].map(|c| {
             let sky: f64 = coeffs.iter().zip(&transfer).map(|(l, t)| l[c] * t).sum();
-            sky + sun.map_or(0.0, |s| s.irradiance[c] * sun_cosine / std::f64::consts::PI)
+            sky + sun[c] / std::f64::consts::PI
         })
     };
     let mut projected_traced = Traced {

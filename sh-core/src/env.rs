@@ -212,6 +212,16 @@ pub struct Sun {
     pub spread: f64,
 }
 
+impl Sun {
+    /// The irradiance it gives an unshadowed surface of unit `normal`: `E max(0, n . s)` per
+    /// channel.
+    pub fn irradiance_on(&self, normal: [f64; 3]) -> [f64; 3] {
+        let s = self.direction;
+        let cosine = (normal[0] * s[0] + normal[1] * s[1] + normal[2] * s[2]).max(0.0);
+        self.irradiance.map(|e| e * cosine)
+    }
+}
+
 /// Rec. 709 luminance.
 fn luminance(p: [f32; 3]) -> f64 {
     0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64

@@ -24,8 +24,8 @@ fn unshadowed(scene: &Scene, normal: [f32; 3], albedo: [f32; 3]) -> [f64; 3] {
     let transfer = unshadowed_closed_form(scene.order, n);
     let light = scene.light.coeffs(scene.order);
     let sun = scene.light.sun.map_or([0.0; 3], |sun| {
-        let cosine = n.dot(DVec3::from(sun.direction)).max(0.0);
-        sun.irradiance.map(|e| e * cosine / std::f64::consts::PI)
+        sun.irradiance_on(n.to_array())
+            .map(|e| e / std::f64::consts::PI)
     });
     [0, 1, 2].map(|c| {
         albedo[c] as f64
