@@ -189,7 +189,7 @@ impl Backend for CpuBackend {
             });
         }
         let mut kept = self.frame.lock().expect("frame lock");
-        let frame = kept.get_or_insert_with(|| Frame::new(0, 0, 1, pass.clear));
+        let frame = kept.get_or_insert_with(|| Frame::new(0, 0, 1, pass.clear).on(self.isa));
         let vertices = Vertices::Transformed {
             positions,
             view_projection: &pass.view_projection,

@@ -14,7 +14,8 @@
 //!   sync), `kernels.rs` (the kernels), `raster.rs` (the raster pass); `accumulate.rs` holds
 //!   the SHEXP accumulate kernel, `exp.rs` the exp kernel, `fields.rs` the PSF
 //!   field product and `shade.rs` the shading kernel, the four with a lanes path beside
-//!   their scalar one.
+//!   their scalar one (and the raster pass, whose lanes path tests a pixel's 4 samples at
+//!   once: [`raster`]).
 //! - SIMD with run-time dispatch (issue 19): kernels with a lanes path ([`sh_core::lanes`])
 //!   are compiled once per instruction set (`#[target_feature]`) and the backend picks one
 //!   when it is made ([`CpuBackend::with_isa`], by default the best the CPU has), so one

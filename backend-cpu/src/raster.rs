@@ -22,8 +22,17 @@
 //!   when the center lies outside the triangle (GPUs shade a multisampled pixel there unless
 //!   asked for centroid or sample shading), and stored in every sample the triangle wins. The
 //!   resolve is the mean of the samples; coverage is the fraction some triangle wrote.
+//!
+//! **Speed** (issue 19): bands of rows are drawn in parallel; within a band a triangle's rows
+//! are scanned between exact bounds stepped from row to row (`RowSpans`), and on a CPU with
+//! lanes ([`Frame::set_isa`]) a pixel's 4 samples are tested, interpolated and depth-tested
+//! in the lanes of one SSE register (`Scan::run_lanes`) where the portable path
+//! (`Scan::run_portable`, [`Isa::Scalar`]) loops over them: the same operations in the same
+//! order, so every set draws the same bits (tested). A whole pass ([`render`]) clears no
+//! colours: its resolve takes the clear colour where no triangle wrote a sample.
 
 use rayon::prelude::*;
+use sh_core::lanes::Isa;
 
 /// A framebuffer of linear RGB and depth, `samples` of each per pixel.
 #[derive(Clone, Debug)]
@@ -34,7 +43,10 @@ pub struct Frame {
     pub height: usize,
     /// Samples per pixel (1, or 4 at the standard positions).
     pub samples: usize,
-    /// Per sample, row-major by pixel (row 0 at the top), then sample order.
+    /// Per sample, row-major by pixel (row 0 at the top), then sample order. A sample no
+    /// triangle wrote holds `clear` in a [`Frame::new`] frame; after [`render`] its colour is
+    /// unspecified (the pass does not clear colours: its resolve, as [`Frame::resolve`],
+    /// takes the clear colour wherever `covered` is false).
     pub color: Vec<[f32; 3]>,
     /// Depth per sample (NDC z), cleared to the far plane.
     pub depth: Vec<f32>,
@@ -43,6 +55,11 @@ pub struct Frame {
     /// The last draw's projected vertices, kept for the next (a fresh 48 MB per frame of the
     /// 1M-vertex plane cost more in page faults than the projection).
     screen: Vec<ScreenVertex>,
+    /// The colour of the samples no triangle wrote.
+    clear: [f32; 3],
+    /// The instruction set the draws run on: [`Isa::Scalar`] for the portable path, any set
+    /// with lanes for the one that tests a pixel's 4 samples in SSE lanes.
+    isa: Isa,
 }
 
 impl Frame {
@@ -57,10 +74,26 @@ impl Frame {
             depth: vec![1.0; n],
             covered: vec![false; n],
             screen: Vec::new(),
+            clear,
+            isa: Isa::active(),
         }
     }
 
-    /// Per pixel, the mean colour of its samples and the fraction covered.
+    /// This frame drawn on `isa` from now on (by default [`Isa::active`]): the same bits on
+    /// every set. Panics when this CPU lacks `isa` ([`Isa::available`]).
+    pub fn on(mut self, isa: Isa) -> Self {
+        self.set_isa(isa);
+        self
+    }
+
+    /// [`Frame::on`] in place.
+    pub fn set_isa(&mut self, isa: Isa) {
+        isa.assert_available();
+        self.isa = isa;
+    }
+
+    /// Per pixel, the mean colour of its samples (the clear colour where no triangle wrote
+    /// one) and the fraction covered.
     pub fn resolve(&self) -> (Vec<[f32; 3]>, Vec<f32>) {
         let pixels = self.width * self.height;
         let (mut color, mut coverage) = (vec![[0.0; 3]; pixels], vec![0.0; pixels]);
@@ -74,6 +107,7 @@ impl Frame {
                 resolve_into(
                     self.samples,
                     (&self.color[samples.clone()], &self.covered[samples]),
+                    self.clear,
                     (color, coverage),
                 );
             });
@@ -82,19 +116,37 @@ impl Frame {
 }
 
 /// The resolve of the samples' colours and coverage (`samples` per pixel) into as many
-/// pixels as `pixels` holds: the mean colour and the fraction covered.
-fn resolve_into(samples: usize, (color, covered): (&[[f32; 3]], &[bool]), pixels: Pixels<'_>) {
-    let scale = 1.0 / samples as f32;
-    for (k, (pixel, coverage)) in pixels.0.iter_mut().zip(pixels.1.iter_mut()).enumerate() {
-        let range = k * samples..(k + 1) * samples;
+/// pixels as `pixels` holds: the mean colour (a sample not covered counting as `clear`) and
+/// the fraction covered.
+fn resolve_into(samples: usize, band: (&[[f32; 3]], &[bool]), clear: [f32; 3], pixels: Pixels<'_>) {
+    match samples {
+        1 => resolve_pixels::<1>(band, clear, pixels),
+        4 => resolve_pixels::<4>(band, clear, pixels),
+        _ => unreachable!("1 or 4 samples per pixel"),
+    }
+}
+
+/// [`resolve_into`] for `S` samples per pixel.
+#[inline]
+fn resolve_pixels<const S: usize>(
+    (color, covered): (&[[f32; 3]], &[bool]),
+    clear: [f32; 3],
+    (pixels, coverage): Pixels<'_>,
+) {
+    let scale = 1.0 / S as f32;
+    let samples = color.chunks_exact(S).zip(covered.chunks_exact(S));
+    for ((pixel, coverage), (color, covered)) in pixels.iter_mut().zip(coverage).zip(samples) {
         let mut sum = [0.0f32; 3];
-        for c in &color[range.clone()] {
+        let mut count = 0u32;
+        for (c, covered) in color.iter().zip(covered) {
+            let c = if *covered { c } else { &clear };
             for k in 0..3 {
                 sum[k] += c[k];
             }
+            count += *covered as u32;
         }
         *pixel = sum.map(|v| v * scale);
-        *coverage = covered[range].iter().filter(|x| **x).count() as f32 * scale;
+        *coverage = count as f32 * scale;
     }
 }
 
@@ -340,9 +392,9 @@ impl ScreenTriangle {
         width: usize,
         band_rows: (usize, usize),
         offsets: &[[i64; 2]],
-        band: (&mut [[f32; 3]], &mut [f32], &mut [bool]),
+        band: Band<'_>,
+        isa: Isa,
     ) {
-        let (color, depth, covered) = band;
         let samples = offsets.len();
         let band_start = band_rows.0;
         let (row_lo, row_hi) = (self.rows.0.max(band_start), self.rows.1.min(band_rows.1));
@@ -387,96 +439,368 @@ impl ScreenTriangle {
         for (step, [ox, oy]) in steps.iter_mut().zip(offsets) {
             *step = std::array::from_fn(|k| a[k] * ox + b[k] * oy);
         }
-        let sample_step = &steps[..samples];
         let center_step: [i64; 3] = std::array::from_fn(|k| (a[k] + b[k]) * half_step());
-        // The most any sample adds to an edge: a pixel whose best sample is outside an edge
-        // is skipped whole.
-        let best: [i64; 3] =
-            std::array::from_fn(|k| sample_step.iter().map(|d| d[k]).max().unwrap_or(0));
-        let (o0, o1, o2) = (order[0], order[1], order[2]);
         let step = 1i64 << SUBPIXEL_BITS;
-        let area = area as f32;
-        let (first, last) = self.columns;
-        let per_column = a.map(|a| a * step);
-        for row in row_lo..row_hi {
-            let corner_y = row as i64 * step;
-            let start: [i64; 3] = std::array::from_fn(|k| edge(k, first as i64 * step, corner_y));
-            // Only the columns whose best sample may be inside every edge, solved per edge
-            // (two in three of the default scene's box pixels are not).
-            let Some((lo, hi)) = span(start, best, bias, per_column, last - first) else {
-                continue;
-            };
-            let mut corner: [i64; 3] = std::array::from_fn(|k| start[k] + per_column[k] * lo);
-            for col in first + lo as usize..first + hi as usize {
-                let here = corner;
-                for k in 0..3 {
-                    corner[k] += per_column[k];
-                }
-                debug_assert!((0..3).all(|k| here[k] + best[k] + bias[k] >= 0));
-                let mut rgb: Option<[f32; 3]> = None;
-                for (s, d) in sample_step.iter().enumerate() {
-                    let w: [i64; 3] = std::array::from_fn(|k| here[k] + d[k]);
-                    if (0..3).any(|k| w[k] + bias[k] < 0) {
-                        continue;
-                    }
-                    let bary = w.map(|v| v as f32 / area);
-                    let z = bary[0] * self.depth[o0]
-                        + bary[1] * self.depth[o1]
-                        + bary[2] * self.depth[o2];
-                    let slot = ((row - band_start) * width + col) * samples + s;
-                    // Written so a NaN depth fails the test.
-                    let passes = z < depth[slot] && (0.0..=1.0).contains(&z);
-                    if !passes {
-                        continue;
-                    }
-                    // The pixel's colour, once, at its center (extrapolated when the center
-                    // lies outside the triangle).
-                    let rgb = *rgb.get_or_insert_with(|| {
-                        let bary: [f32; 3] =
-                            std::array::from_fn(|k| (here[k] + center_step[k]) as f32 / area);
-                        let inv_w = bary[0] * self.inv_w[o0]
-                            + bary[1] * self.inv_w[o1]
-                            + bary[2] * self.inv_w[o2];
-                        std::array::from_fn(|c| {
-                            (bary[0] * self.color_over_w[o0][c]
-                                + bary[1] * self.color_over_w[o1][c]
-                                + bary[2] * self.color_over_w[o2][c])
-                                / inv_w
-                        })
-                    });
-                    depth[slot] = z;
-                    color[slot] = rgb;
-                    covered[slot] = true;
-                }
-            }
+        let scan = Scan {
+            width,
+            band_start,
+            rows: (row_lo, row_hi),
+            columns: self.columns,
+            corner_at_origin: std::array::from_fn(|k| edge(k, 0, 0)),
+            per_row: b.map(|b| b * step),
+            per_column: a.map(|a| a * step),
+            center_step,
+            bias,
+            area: area as f32,
+            fits_i32: edge_values_fit_i32(px, py),
+            depth: order.map(|k| self.depth[k]),
+            inv_w: order.map(|k| self.inv_w[k]),
+            color_over_w: order.map(|k| self.color_over_w[k]),
+        };
+        match samples {
+            1 => scan.run::<1>([steps[0]], band, isa),
+            4 => scan.run::<4>([steps[0], steps[1], steps[2], steps[3]], band, isa),
+            _ => unreachable!("1 or 4 samples per pixel"),
         }
     }
 }
 
-/// The columns `t` in `0..columns` of a row where every edge `k` may hold a sample,
-/// `start[k] + per_column[k] t + best[k] + bias[k] >= 0`, as `[lo, hi)`; `None` when there
-/// are none. Exact integer bounds, so the columns are those a test per pixel keeps.
-fn span(
-    start: [i64; 3],
-    best: [i64; 3],
-    bias: [i64; 3],
+/// A band's samples: colour, depth and whether a triangle wrote each.
+type Band<'a> = (&'a mut [[f32; 3]], &'a mut [f32], &'a mut [bool]);
+
+/// One triangle's scan of one band's rows, its edges oriented so all three are positive
+/// inside and its attributes in the same (permuted) vertex order.
+struct Scan {
+    width: usize,
+    band_start: usize,
+    /// Rows of the band the triangle may touch, `rows.0..rows.1`.
+    rows: (usize, usize),
+    columns: (usize, usize),
+    /// Each edge function at the grid's origin (the frame's top-left corner).
+    corner_at_origin: [i64; 3],
+    /// Each edge function's step per pixel down and across.
+    per_row: [i64; 3],
     per_column: [i64; 3],
-    columns: usize,
-) -> Option<(i64, i64)> {
-    let (mut lo, mut hi) = (0i64, columns as i64);
-    for k in 0..3 {
-        let at_first = start[k] + best[k] + bias[k];
-        let slope = per_column[k];
-        match slope.signum() {
-            // t >= ceil(-at_first / slope)
-            1 => lo = lo.max(-(at_first.div_euclid(slope))),
-            // t <= floor(at_first / -slope)
-            -1 => hi = hi.min(at_first.div_euclid(-slope) + 1),
-            _ if at_first < 0 => return None,
-            _ => {}
+    /// From a pixel's corner to its center.
+    center_step: [i64; 3],
+    /// The fill rule: -1 for an edge whose samples on it are outside.
+    bias: [i64; 3],
+    area: f32,
+    /// Whether every edge value the scan meets, at any sample of a pixel it visits and with
+    /// its bias, fits in `i32`.
+    fits_i32: bool,
+    depth: [f32; 3],
+    inv_w: [f32; 3],
+    color_over_w: [[f32; 3]; 3],
+}
+
+impl Scan {
+    /// The samples (each `sample_step` from a pixel's corner) the triangle covers and wins
+    /// the depth test at: on a set with lanes, 4 samples whose edge values fit in `i32`
+    /// ([`Scan::fits_i32`]: all but triangles over a hundred pixels across) run
+    /// [`Scan::run_lanes`], the rest [`Scan::run_portable`]; the same bits either way.
+    #[inline]
+    fn run<const S: usize>(&self, sample_step: [[i64; 3]; S], band: Band<'_>, isa: Isa) {
+        #[cfg(target_arch = "x86_64")]
+        if let (true, true, Ok(four)) = (isa.has_lanes(), self.fits_i32, sample_step[..].try_into())
+        {
+            // SAFETY: the frame's `isa` is one this CPU has (`Frame::set_isa`), and every
+            // set with lanes has AVX2 and FMA.
+            unsafe { self.run_lanes(four, band) };
+            return;
+        }
+        // Only x86-64 has a lanes build.
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = isa;
+        self.run_portable(sample_step, band)
+    }
+
+    /// [`Scan::run_portable`] for 4 samples whose edge values fit in `i32`, the samples of
+    /// a pixel in the 4 lanes of SSE registers (in VEX encodings): per pixel 3 integer adds
+    /// step the edge values, one compare finds the samples inside, 3 conversions and
+    /// divisions make their barycentrics, the depth test of the 4 is one compare and one
+    /// blend, and a pixel's colour 2 divisions. The same operations per sample in the same
+    /// order as the portable path (an `i32` converts to the f32 its `i64` converts to), so
+    /// the same bits. (The per-sample loop it replaced spent its time in scalar conversions
+    /// and divisions, 12 of each per pixel, and in branches on each sample.)
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn run_lanes(&self, sample_step: [[i64; 3]; 4], (color, depth, covered): Band<'_>) {
+        use std::arch::x86_64::*;
+        let best: [i64; 3] =
+            std::array::from_fn(|k| sample_step.iter().map(|d| d[k]).max().unwrap_or(0));
+        let lanes =
+            |v: [i64; 4]| _mm_setr_epi32(v[0] as i32, v[1] as i32, v[2] as i32, v[3] as i32);
+        let steps: [__m128i; 3] = std::array::from_fn(|k| lanes(sample_step.map(|d| d[k])));
+        let bias = self.bias.map(|b| _mm_set1_epi32(b as i32));
+        let per_column = self.per_column.map(|a| _mm_set1_epi32(a as i32));
+        let area = _mm_set1_ps(self.area);
+        let depths = self.depth.map(|d| _mm_set1_ps(d));
+        let (zero, one, outside) = (_mm_setzero_ps(), _mm_set1_ps(1.0), _mm_set1_epi32(-1));
+        // The pixel's colour as `Scan::center_color` makes it, the channels in lanes 0-2.
+        let center_step = lanes([0, 1, 2, 0].map(|k| self.center_step[k]));
+        let inv_w = self.inv_w.map(|v| _mm_set1_ps(v));
+        let color_over_w = self.color_over_w.map(|[r, g, b]| _mm_setr_ps(r, g, b, 0.0));
+        let center_color = |corner: [i64; 3]| -> [f32; 3] {
+            let corner = _mm_add_epi32(lanes([corner[0], corner[1], corner[2], 0]), center_step);
+            let bary = _mm_div_ps(_mm_cvtepi32_ps(corner), area);
+            let b: [__m128; 3] = [
+                _mm_shuffle_ps::<0b00_00_00_00>(bary, bary),
+                _mm_shuffle_ps::<0b01_01_01_01>(bary, bary),
+                _mm_shuffle_ps::<0b10_10_10_10>(bary, bary),
+            ];
+            let weighted = |v: [__m128; 3]| {
+                _mm_add_ps(
+                    _mm_add_ps(_mm_mul_ps(b[0], v[0]), _mm_mul_ps(b[1], v[1])),
+                    _mm_mul_ps(b[2], v[2]),
+                )
+            };
+            let rgb = _mm_div_ps(weighted(color_over_w), weighted(inv_w));
+            let mut out = [0.0f32; 4];
+            // SAFETY: `out` is 4 f32.
+            unsafe { _mm_storeu_ps(out.as_mut_ptr(), rgb) };
+            [out[0], out[1], out[2]]
+        };
+        let first = self.columns.0;
+        for (row, start, (lo, hi)) in self.row_spans(best) {
+            let mut corner: [i64; 3] = std::array::from_fn(|k| start[k] + self.per_column[k] * lo);
+            let mut w: [__m128i; 3] =
+                std::array::from_fn(|k| _mm_add_epi32(_mm_set1_epi32(corner[k] as i32), steps[k]));
+            let row_slot = (row - self.band_start) * self.width;
+            for col in first + lo as usize..first + hi as usize {
+                let (here, here_w) = (corner, w);
+                for k in 0..3 {
+                    corner[k] += self.per_column[k];
+                    w[k] = _mm_add_epi32(w[k], per_column[k]);
+                }
+                let biased = _mm_or_si128(
+                    _mm_or_si128(
+                        _mm_add_epi32(here_w[0], bias[0]),
+                        _mm_add_epi32(here_w[1], bias[1]),
+                    ),
+                    _mm_add_epi32(here_w[2], bias[2]),
+                );
+                let inside = _mm_castsi128_ps(_mm_cmpgt_epi32(biased, outside));
+                let bary = here_w.map(|w| _mm_div_ps(_mm_cvtepi32_ps(w), area));
+                let z = _mm_add_ps(
+                    _mm_add_ps(
+                        _mm_mul_ps(bary[0], depths[0]),
+                        _mm_mul_ps(bary[1], depths[1]),
+                    ),
+                    _mm_mul_ps(bary[2], depths[2]),
+                );
+                let slot = (row_slot + col) * 4;
+                let pixel_depths: &mut [f32; 4] =
+                    (&mut depth[slot..slot + 4]).try_into().expect("4 samples");
+                // SAFETY: `pixel_depths` is 4 f32 (an unaligned load is allowed).
+                let old = unsafe { _mm_loadu_ps(pixel_depths.as_ptr()) };
+                // Written so a NaN depth fails the test.
+                let in_range = _mm_and_ps(_mm_cmpge_ps(z, zero), _mm_cmple_ps(z, one));
+                let wins = _mm_and_ps(_mm_and_ps(inside, _mm_cmplt_ps(z, old)), in_range);
+                let won = _mm_movemask_ps(wins);
+                if won == 0 {
+                    continue;
+                }
+                let new = _mm_or_ps(_mm_and_ps(wins, z), _mm_andnot_ps(wins, old));
+                // SAFETY: as the load.
+                unsafe { _mm_storeu_ps(pixel_depths.as_mut_ptr(), new) };
+                let rgb = center_color(here);
+                for s in 0..4 {
+                    if won & (1 << s) != 0 {
+                        color[slot + s] = rgb;
+                        covered[slot + s] = true;
+                    }
+                }
+            }
         }
     }
-    (lo < hi).then_some((lo, hi))
+
+    /// The portable path: per pixel, the coverage and depths of all `S` samples, then the
+    /// pixel skipped or its colour made once and stored in the samples it won.
+    #[inline]
+    fn run_portable<const S: usize>(
+        &self,
+        sample_step: [[i64; 3]; S],
+        (color, depth, covered): Band<'_>,
+    ) {
+        // The most any sample adds to an edge: a pixel whose best sample is outside an edge
+        // is skipped whole.
+        let best: [i64; 3] =
+            std::array::from_fn(|k| sample_step.iter().map(|d| d[k]).max().unwrap_or(0));
+        let bias = self.bias;
+        let first = self.columns.0;
+        let [d0, d1, d2] = self.depth;
+        let area = self.area;
+        for (row, start, (lo, hi)) in self.row_spans(best) {
+            let mut corner: [i64; 3] = std::array::from_fn(|k| start[k] + self.per_column[k] * lo);
+            let row_slot = (row - self.band_start) * self.width;
+            for col in first + lo as usize..first + hi as usize {
+                let here = corner;
+                for (corner, per_column) in corner.iter_mut().zip(self.per_column) {
+                    *corner += per_column;
+                }
+                debug_assert!((0..3).all(|k| here[k] + best[k] + self.bias[k] >= 0));
+                let slot = (row_slot + col) * S;
+                let depths: &mut [f32; S] =
+                    (&mut depth[slot..slot + S]).try_into().expect("S samples");
+                let mut z = [0.0f32; S];
+                let wins: [bool; S] = std::array::from_fn(|s| {
+                    let w: [i64; 3] = std::array::from_fn(|k| here[k] + sample_step[s][k]);
+                    // Inside every edge: no sign bit in any biased edge value.
+                    let inside = ((w[0] + bias[0]) | (w[1] + bias[1]) | (w[2] + bias[2])) >= 0;
+                    let bary = w.map(|v| v as f32 / area);
+                    z[s] = bary[0] * d0 + bary[1] * d1 + bary[2] * d2;
+                    // Written so a NaN depth fails the test.
+                    inside & (z[s] < depths[s]) & (z[s] >= 0.0) & (z[s] <= 1.0)
+                });
+                if !wins.contains(&true) {
+                    continue;
+                }
+                let rgb = self.center_color(here);
+                for s in 0..S {
+                    if wins[s] {
+                        depths[s] = z[s];
+                        color[slot + s] = rgb;
+                        covered[slot + s] = true;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The colour at the center of the pixel whose corner has edge values `corner`
+    /// (extrapolated when the center lies outside the triangle), perspective-correct.
+    #[inline]
+    fn center_color(&self, corner: [i64; 3]) -> [f32; 3] {
+        let bary: [f32; 3] =
+            std::array::from_fn(|k| (corner[k] + self.center_step[k]) as f32 / self.area);
+        let inv_w = bary[0] * self.inv_w[0] + bary[1] * self.inv_w[1] + bary[2] * self.inv_w[2];
+        std::array::from_fn(|c| {
+            (bary[0] * self.color_over_w[0][c]
+                + bary[1] * self.color_over_w[1][c]
+                + bary[2] * self.color_over_w[2][c])
+                / inv_w
+        })
+    }
+}
+
+/// Whether every edge function of the triangle with these corners (grid units) fits in
+/// `i32`, biased, at every sample of a pixel a scan visits: those pixels lie in the
+/// triangle's bounding box widened by half a pixel, their samples within a pixel of it, so
+/// every sample is within 2 pixels of a corner along each axis while every edge's steps
+/// per grid unit are at most the box's height and width: `|e| <= h (w + 2 px) + w (h + 2
+/// px)`.
+fn edge_values_fit_i32(x: [i64; 3], y: [i64; 3]) -> bool {
+    let margin = 2 << SUBPIXEL_BITS;
+    let w = x.iter().max().unwrap_or(&0) - x.iter().min().unwrap_or(&0);
+    let h = y.iter().max().unwrap_or(&0) - y.iter().min().unwrap_or(&0);
+    let bound = h
+        .saturating_mul(w + margin)
+        .saturating_add(w.saturating_mul(h + margin));
+    bound < i32::MAX as i64 - 1
+}
+
+/// The rows of a scan that hold pixels to visit, each with its edge values at the corner of
+/// its first column and its span `[lo, hi)` of columns (from the first): those where every
+/// edge `k` may hold a sample, `start[k] + per_column[k] t + best[k] + bias[k] >= 0`
+/// (`best[k]`: the most a sample adds to edge `k`). Exact integer bounds, so the columns are
+/// those a test per pixel keeps, found without a division per row: per edge, the floor of
+/// its value at the first column over its slope is stepped from row to row as a quotient
+/// and a remainder (the three divisions per row it replaced were a tenth of the default
+/// scene's raster pass).
+struct RowSpans {
+    rows: std::ops::Range<usize>,
+    columns: i64,
+    /// Each edge's value at the current row's first column.
+    start: [i64; 3],
+    per_row: [i64; 3],
+    edges: [EdgeSpan; 3],
+}
+
+/// One edge's bound on a row's span: with `d` its slope per column's size (1 for a flat
+/// edge), `q = floor(v / d)` and `r = v - q d` of its biased best value `v` at the first
+/// column; a rising edge bounds `lo` by `-q`, a falling one `hi` by `q + 1`, and a flat one
+/// empties the row when `q < 0`.
+#[derive(Clone, Copy)]
+struct EdgeSpan {
+    slope: std::cmp::Ordering,
+    q: i64,
+    r: i64,
+    d: i64,
+    step_q: i64,
+    step_r: i64,
+}
+
+impl EdgeSpan {
+    fn new(value: i64, per_column: i64, per_row: i64) -> Self {
+        let d = per_column.abs().max(1);
+        Self {
+            slope: per_column.cmp(&0),
+            q: value.div_euclid(d),
+            r: value.rem_euclid(d),
+            d,
+            step_q: per_row.div_euclid(d),
+            step_r: per_row.rem_euclid(d),
+        }
+    }
+
+    /// To the next row: the value grows by `per_row`.
+    #[inline]
+    fn step(&mut self) {
+        self.q += self.step_q;
+        self.r += self.step_r;
+        if self.r >= self.d {
+            self.r -= self.d;
+            self.q += 1;
+        }
+    }
+}
+
+impl Scan {
+    /// The rows to visit (`RowSpans`), given the most a sample adds to each edge.
+    fn row_spans(&self, best: [i64; 3]) -> RowSpans {
+        let (row, first) = (self.rows.0 as i64, self.columns.0 as i64);
+        let start: [i64; 3] = std::array::from_fn(|k| {
+            self.corner_at_origin[k] + self.per_row[k] * row + self.per_column[k] * first
+        });
+        RowSpans {
+            rows: self.rows.0..self.rows.1,
+            columns: (self.columns.1 - self.columns.0) as i64,
+            start,
+            per_row: self.per_row,
+            edges: std::array::from_fn(|k| {
+                let value = start[k] + best[k] + self.bias[k];
+                EdgeSpan::new(value, self.per_column[k], self.per_row[k])
+            }),
+        }
+    }
+}
+
+impl Iterator for RowSpans {
+    /// The row, its edge values at its first column, and its span.
+    type Item = (usize, [i64; 3], (i64, i64));
+
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        use std::cmp::Ordering;
+        for row in self.rows.by_ref() {
+            let start = self.start;
+            let (mut lo, mut hi, mut empty) = (0i64, self.columns, false);
+            for (k, edge) in self.edges.iter_mut().enumerate() {
+                match edge.slope {
+                    Ordering::Greater => lo = lo.max(-edge.q),
+                    Ordering::Less => hi = hi.min(edge.q + 1),
+                    Ordering::Equal => empty |= edge.q < 0,
+                }
+                edge.step();
+                self.start[k] += self.per_row[k];
+            }
+            if !empty && lo < hi {
+                return Some((row, start, (lo, hi)));
+            }
+        }
+        None
+    }
 }
 
 /// Half a pixel in grid units.
@@ -517,9 +841,9 @@ pub fn draw<C: Rgb>(
 
 /// A whole raster pass: `frame` made `width` x `height` at `samples` per pixel (its memory
 /// reused) and cleared to `clear`, the triangles drawn as [`draw`] does, and the resolve
-/// returned as [`Frame::resolve`] gives it. Each band of rows is cleared, drawn and
-/// resolved in turn while its samples are in cache: separate passes over the 640 x 360
-/// frame's 16 MB of samples took a fifth of the default scene's raster time.
+/// returned as [`Frame::resolve`] gives it. Each band of rows is cleared (depths and
+/// coverage), drawn and resolved in turn while its samples are in cache: separate passes over
+/// the 640 x 360 frame's 16 MB of samples took a fifth of the default scene's raster time.
 pub fn render<C: Rgb>(
     frame: &mut Frame,
     (width, height, samples): (usize, usize, usize),
@@ -530,7 +854,8 @@ pub fn render<C: Rgb>(
 ) -> (Vec<[f32; 3]>, Vec<f32>) {
     let n = width * height * samples;
     (frame.width, frame.height, frame.samples) = (width, height, samples);
-    // Sized, not filled: every band clears its own samples.
+    // Sized, not filled: every band clears its own depths and coverage (and no colour).
+    frame.clear = clear;
     frame.color.resize(n, clear);
     frame.depth.resize(n, 1.0);
     frame.covered.resize(n, false);
@@ -540,7 +865,7 @@ pub fn render<C: Rgb>(
         vertices,
         colors,
         triangles,
-        Some((clear, (&mut color, &mut coverage))),
+        Some((&mut color, &mut coverage)),
     );
     (color, coverage)
 }
@@ -548,14 +873,14 @@ pub fn render<C: Rgb>(
 /// Resolved pixels: colour and coverage.
 type Pixels<'a> = (&'a mut [[f32; 3]], &'a mut [f32]);
 
-/// [`draw`]; with `pass` (a clear colour and the resolve's pixels), each band is first
-/// cleared and then resolved into its pixels.
+/// [`draw`]; with `pass` (the resolve's pixels), each band's depths and coverage are first
+/// cleared and the band then resolved into its pixels.
 fn draw_bands<C: Rgb>(
     frame: &mut Frame,
     vertices: Vertices<'_>,
     colors: &[C],
     triangles: &[[u32; 3]],
-    pass: Option<([f32; 3], Pixels<'_>)>,
+    pass: Option<Pixels<'_>>,
 ) {
     let (width, height) = (frame.width, frame.height);
     let vertex = |i: u32| ClipVertex {
@@ -625,13 +950,14 @@ fn draw_bands<C: Rgb>(
         })
         .collect();
     let frame_samples = frame.samples;
+    let (isa, frame_clear) = (frame.isa, frame.clear);
     let chunk = BAND * width * frame_samples;
-    // Each band's clear colour and pixels of the resolve, for a whole pass.
-    let passes: Vec<Option<([f32; 3], Pixels<'_>)>> = match pass {
-        Some((clear, (color, coverage))) => color
+    // Each band's pixels of the resolve, for a whole pass.
+    let passes: Vec<Option<Pixels<'_>>> = match pass {
+        Some((color, coverage)) => color
             .chunks_mut(BAND * width)
             .zip(coverage.chunks_mut(BAND * width))
-            .map(|pixels| Some((clear, pixels)))
+            .map(Some)
             .collect(),
         None => (0..bands).map(|_| None).collect(),
     };
@@ -643,11 +969,9 @@ fn draw_bands<C: Rgb>(
         .zip(passes)
         .enumerate()
         .for_each(|(band, (((color, depth), covered), pass))| {
-            let resolved = pass.map(|(clear, pixels)| {
-                color.fill(clear);
+            let resolved = pass.inspect(|_| {
                 depth.fill(1.0);
                 covered.fill(false);
-                pixels
             });
             // (Once per band: a division per triangle and band showed in the draw's profile.)
             let band_rows = (
@@ -673,11 +997,12 @@ fn draw_bands<C: Rgb>(
                         band_rows,
                         offsets,
                         (&mut *color, &mut *depth, &mut *covered),
+                        isa,
                     );
                 }
             }
             if let Some(pixels) = resolved {
-                resolve_into(frame_samples, (color, covered), pixels);
+                resolve_into(frame_samples, (color, covered), frame_clear, pixels);
             }
         });
     frame.screen = screen;
@@ -685,7 +1010,33 @@ fn draw_bands<C: Rgb>(
 
 #[cfg(test)]
 mod tests {
-    use super::span;
+    use super::*;
+
+    /// The columns `t` in `0..columns` of a row where every edge `k` may hold a sample,
+    /// `start[k] + per_column[k] t + best[k] + bias[k] >= 0`, as `[lo, hi)`; `None` when there
+    /// are none. Exact integer bounds, so the columns are those a test per pixel keeps.
+    fn span(
+        start: [i64; 3],
+        best: [i64; 3],
+        bias: [i64; 3],
+        per_column: [i64; 3],
+        columns: usize,
+    ) -> Option<(i64, i64)> {
+        let (mut lo, mut hi) = (0i64, columns as i64);
+        for k in 0..3 {
+            let at_first = start[k] + best[k] + bias[k];
+            let slope = per_column[k];
+            match slope.signum() {
+                // t >= ceil(-at_first / slope)
+                1 => lo = lo.max(-(at_first.div_euclid(slope))),
+                // t <= floor(at_first / -slope)
+                -1 => hi = hi.min(at_first.div_euclid(-slope) + 1),
+                _ if at_first < 0 => return None,
+                _ => {}
+            }
+        }
+        (lo < hi).then_some((lo, hi))
+    }
 
     /// The solved span keeps exactly the columns the per-column test keeps, for random edges
     /// of every slope sign, near zero and far from it.
@@ -718,6 +1069,59 @@ mod tests {
                 solved, kept,
                 "case {case}: {start:?} {best:?} {bias:?} {per_column:?}"
             );
+        }
+    }
+
+    /// The rows stepped from one to the next give each row the span solved for it alone,
+    /// and skip exactly the rows with none, for random edges of every slope sign.
+    #[test]
+    fn stepped_row_spans_are_the_spans_solved_per_row() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = |range: i64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % (2 * range as u64 + 1)) as i64 - range
+        };
+        for case in 0..5_000 {
+            let scale = [10, 1000, 1 << 16][case % 3];
+            let flat = |case: usize, v: i64| if case.is_multiple_of(5) { 0 } else { v };
+            let per_column = [next(scale), flat(case, next(scale)), next(scale)];
+            let per_row = [flat(case + 1, next(scale)), next(scale), next(scale)];
+            let best = [next(scale), next(scale), next(scale)].map(i64::abs);
+            let rows = (next(20) as usize + 20, 0);
+            let rows = (rows.0, rows.0 + next(10).unsigned_abs() as usize + 1);
+            let columns = (next(5).unsigned_abs() as usize, 0);
+            let columns = (columns.0, columns.0 + next(20).unsigned_abs() as usize + 1);
+            let scan = Scan {
+                width: 64,
+                band_start: 0,
+                rows,
+                columns,
+                corner_at_origin: [next(scale * 60), next(scale * 60), next(scale * 60)],
+                per_row,
+                per_column,
+                center_step: [0; 3],
+                bias: [next(1).min(0), next(1).min(0), 0],
+                area: 1.0,
+                fits_i32: false,
+                depth: [0.0; 3],
+                inv_w: [1.0; 3],
+                color_over_w: [[0.0; 3]; 3],
+            };
+            let solved: Vec<_> = (rows.0..rows.1)
+                .filter_map(|row| {
+                    let start: [i64; 3] = std::array::from_fn(|k| {
+                        scan.corner_at_origin[k]
+                            + per_row[k] * row as i64
+                            + per_column[k] * columns.0 as i64
+                    });
+                    let span = span(start, best, scan.bias, per_column, columns.1 - columns.0);
+                    span.map(|span| (row, start, span))
+                })
+                .collect();
+            let stepped: Vec<_> = scan.row_spans(best).collect();
+            assert_eq!(stepped, solved, "case {case}");
         }
     }
 }

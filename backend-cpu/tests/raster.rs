@@ -316,3 +316,79 @@ fn a_whole_pass_is_a_fresh_frame_drawn_and_resolved() {
         assert_eq!(reused.depth, fresh.depth, "{samples} samples: depths");
     }
 }
+
+/// Every instruction set with lanes draws what the portable path draws, bit for bit: colour,
+/// depth and coverage of every sample, at 1 and 4 samples, for small triangles (the lanes
+/// path), triangles hundreds of pixels across (their edge values leave `i32`: the portable
+/// path on every set), ones cut by the near and far planes, and corners on the 1/16-pixel
+/// grid of the sample positions (samples exactly on edges: the fill rule).
+#[test]
+fn every_instruction_set_draws_the_portable_path_s_bits() {
+    use sh_core::lanes::Isa;
+    let (w, h) = (301, 203);
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut clip: Vec<[f32; 4]> = Vec::new();
+    for t in 0..3000 {
+        // Most triangles a few pixels across, one in a hundred up to half the frame.
+        let size = if t % 100 == 0 { 1.0 } else { 0.08 * uniform() };
+        let center = [uniform() * 2.4 - 1.2, uniform() * 2.4 - 1.2];
+        for _ in 0..3 {
+            let mut ndc = [
+                center[0] + size * (uniform() - 0.5),
+                center[1] + size * (uniform() - 0.5),
+            ];
+            if t % 2 == 0 {
+                // On the sample positions' grid: 1/16 pixel.
+                ndc[0] = ((ndc[0] + 1.0) * 0.5 * w as f32 * 16.0).round() / (16.0 * w as f32 * 0.5)
+                    - 1.0;
+                ndc[1] = ((ndc[1] + 1.0) * 0.5 * h as f32 * 16.0).round() / (16.0 * h as f32 * 0.5)
+                    - 1.0;
+            }
+            let z = uniform() * 1.2 - 0.1;
+            let w_clip = 0.5 + uniform();
+            clip.push([ndc[0] * w_clip, ndc[1] * w_clip, z * w_clip, w_clip]);
+        }
+    }
+    let colors: Vec<[f32; 3]> = (0..clip.len())
+        .map(|_| [uniform(), uniform(), uniform()])
+        .collect();
+    let triangles: Vec<[u32; 3]> = (0..clip.len() as u32 / 3)
+        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+        .collect();
+    let bits = |frame: &Frame| -> (Vec<[u32; 3]>, Vec<u32>, Vec<bool>) {
+        (
+            frame.color.iter().map(|c| c.map(f32::to_bits)).collect(),
+            frame.depth.iter().map(|d| d.to_bits()).collect(),
+            frame.covered.clone(),
+        )
+    };
+    for samples in [1, 4] {
+        let clear = [0.1, 0.2, 0.3];
+        let mut portable = Frame::new(w, h, samples, clear).on(Isa::Scalar);
+        draw(&mut portable, Vertices::Clip(&clip), &colors, &triangles);
+        let expected = bits(&portable);
+        let covered = expected.2.iter().filter(|c| **c).count();
+        assert!(
+            covered > w * h * samples / 4 && covered < w * h * samples,
+            "{samples} samples: {covered} covered"
+        );
+        for isa in Isa::lanes_to_test() {
+            let mut frame = Frame::new(w, h, samples, clear).on(isa);
+            draw(&mut frame, Vertices::Clip(&clip), &colors, &triangles);
+            let got = bits(&frame);
+            for (what, same) in [
+                ("colours", got.0 == expected.0),
+                ("depths", got.1 == expected.1),
+                ("coverage", got.2 == expected.2),
+            ] {
+                assert!(same, "{}, {samples} samples: {what} differ", isa.name());
+            }
+        }
+    }
+}
