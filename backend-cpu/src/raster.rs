@@ -356,7 +356,6 @@ fn bounds(
 ) -> Option<((usize, usize), (usize, usize))> {
     let x = corners.map(|c| c[0]);
     let y = corners.map(|c| c[1]);
-    let to_pixel = |v: i64| v as f32 / SUBPIXEL;
     let (min_x, max_x) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
     let (min_y, max_y) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
     // The box first: it rejects most triangles of a mesh finer than the pixels.
@@ -367,16 +366,17 @@ fn bounds(
     if area == 0 {
         return None;
     }
-    let clamp_col = |v: f32| (v.max(0.0) as usize).min(width);
-    let clamp_row = |v: f32| (v.max(0.0) as usize).min(height);
-    let columns = (
-        clamp_col(to_pixel(min_x) - 0.5),
-        clamp_col((to_pixel(max_x) + 0.5).ceil()),
-    );
-    let rows = (
-        clamp_row(to_pixel(min_y) - 0.5),
-        clamp_row((to_pixel(max_y) + 0.5).ceil()),
-    );
+    // The pixels whose centers lie within half a pixel of the box, in integers (this runs
+    // twice per triangle; a float-to-usize conversion per bound showed in the profile):
+    // `floor(v - 1/2)` and `ceil(v + 1/2)` in pixels by arithmetic shifts of grid units.
+    let half = half_step();
+    let below =
+        |v: i64, limit: usize| ((v - half) >> SUBPIXEL_BITS).clamp(0, limit as i64) as usize;
+    let above = |v: i64, limit: usize| {
+        ((v + half + (1 << SUBPIXEL_BITS) - 1) >> SUBPIXEL_BITS).clamp(0, limit as i64) as usize
+    };
+    let columns = (below(min_x, width), above(max_x, width));
+    let rows = (below(min_y, height), above(max_y, height));
     if rows.0 >= rows.1 || columns.0 >= columns.1 {
         return None;
     }
@@ -732,8 +732,11 @@ struct EdgeSpan {
 }
 
 impl EdgeSpan {
-    fn new(value: i64, per_column: i64, per_row: i64) -> Self {
+    /// The bound at the first row; with `more_rows`, stepped to the next rows (a scan of one
+    /// row, most of a fine mesh's, spares the division).
+    fn new(value: i64, per_column: i64, per_row: i64, more_rows: bool) -> Self {
         let d = per_column.abs().max(1);
+        let per_row = if more_rows { per_row } else { 0 };
         Self {
             slope: per_column.cmp(&0),
             q: value.div_euclid(d),
@@ -760,6 +763,7 @@ impl Scan {
     /// The rows to visit (`RowSpans`), given the most a sample adds to each edge.
     fn row_spans(&self, best: [i64; 3]) -> RowSpans {
         let (row, first) = (self.rows.0 as i64, self.columns.0 as i64);
+        let more_rows = self.rows.1 > self.rows.0 + 1;
         let start: [i64; 3] = std::array::from_fn(|k| {
             self.corner_at_origin[k] + self.per_row[k] * row + self.per_column[k] * first
         });
@@ -770,7 +774,7 @@ impl Scan {
             per_row: self.per_row,
             edges: std::array::from_fn(|k| {
                 let value = start[k] + best[k] + self.bias[k];
-                EdgeSpan::new(value, self.per_column[k], self.per_row[k])
+                EdgeSpan::new(value, self.per_column[k], self.per_row[k], more_rows)
             }),
         }
     }
@@ -1070,6 +1074,61 @@ mod tests {
                 "case {case}: {start:?} {best:?} {bias:?} {per_column:?}"
             );
         }
+    }
+
+    /// The integer bounds are those of the pixel centers within half a pixel of the box as
+    /// floats find them (`floor(x / 256 - 0.5)`, `ceil(x / 256 + 0.5)`, clamped), on and off
+    /// the screen, at every sub-pixel phase.
+    #[test]
+    fn integer_bounds_are_the_float_bounds() {
+        let (width, height) = (97, 61);
+        let offsets = [[128, 128]];
+        let clamp = |v: f32, limit: usize| (v.max(0.0) as usize).min(limit);
+        let float = |lo: i64, hi: i64, limit: usize| {
+            let to_pixel = |v: i64| v as f32 / SUBPIXEL;
+            (
+                clamp(to_pixel(lo) - 0.5, limit),
+                clamp((to_pixel(hi) + 0.5).ceil(), limit),
+            )
+        };
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = |range: i64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % (2 * range as u64 + 1)) as i64 - range
+        };
+        let mut checked = 0;
+        for case in 0..50_000 {
+            let reach = [120 << SUBPIXEL_BITS, 1 << 22, 1 << 23][case % 3];
+            let corners = [
+                [next(reach), next(reach)],
+                [next(reach), next(reach)],
+                [0, 0],
+            ];
+            let corners = [
+                corners[0],
+                corners[1],
+                [corners[0][0] + next(600), corners[1][1] + next(600)],
+            ];
+            let (x, y) = (corners.map(|c| c[0]), corners.map(|c| c[1]));
+            let min_max = |v: [i64; 3]| (*v.iter().min().unwrap(), *v.iter().max().unwrap());
+            let ((x0, x1), (y0, y1)) = (min_max(x), min_max(y));
+            let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
+            let (rows, columns) = (float(y0, y1, height), float(x0, x1, width));
+            let expected = (box_holds_a_sample([x0, y0], [x1, y1], &offsets)
+                && area != 0
+                && rows.0 < rows.1
+                && columns.0 < columns.1)
+                .then_some((rows, columns));
+            assert_eq!(
+                bounds(corners, width, height, &offsets),
+                expected,
+                "case {case}: {corners:?}"
+            );
+            checked += expected.is_some() as usize;
+        }
+        assert!(checked > 5_000, "{checked} boxes on the screen");
     }
 
     /// The rows stepped from one to the next give each row the span solved for it alone,
