@@ -1148,7 +1148,7 @@ mod tests {
             let per_column = [next(scale), flat(case, next(scale)), next(scale)];
             let per_row = [flat(case + 1, next(scale)), next(scale), next(scale)];
             let best = [next(scale), next(scale), next(scale)].map(i64::abs);
-            let rows = (next(20) as usize + 20, 0);
+            let rows = ((next(20) + 20) as usize, 0);
             let rows = (rows.0, rows.0 + next(10).unsigned_abs() as usize + 1);
             let columns = (next(5).unsigned_abs() as usize, 0);
             let columns = (columns.0, columns.0 + next(20).unsigned_abs() as usize + 1);
