@@ -1016,6 +1016,17 @@ fn draw_bands<C: Rgb>(
 mod tests {
     use super::*;
 
+    /// Integers uniform in `[-range, range]` from a xorshift generator seeded with `seed`.
+    fn uniform_integers(seed: u64) -> impl FnMut(i64) -> i64 {
+        let mut state = seed;
+        move |range| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % (2 * range as u64 + 1)) as i64 - range
+        }
+    }
+
     /// The columns `t` in `0..columns` of a row where every edge `k` may hold a sample,
     /// `start[k] + per_column[k] t + best[k] + bias[k] >= 0`, as `[lo, hi)`; `None` when there
     /// are none. Exact integer bounds, so the columns are those a test per pixel keeps.
@@ -1046,13 +1057,7 @@ mod tests {
     /// of every slope sign, near zero and far from it.
     #[test]
     fn a_row_span_is_the_columns_the_per_column_test_keeps() {
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = |range: i64| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % (2 * range as u64 + 1)) as i64 - range
-        };
+        let mut next = uniform_integers(0x9E37_79B9_7F4A_7C15u64);
         for case in 0..20_000 {
             let scale = [10, 1000, 1 << 20][case % 3];
             let start = [next(scale * 40), next(scale * 40), next(scale * 40)];
@@ -1091,13 +1096,7 @@ mod tests {
                 clamp((to_pixel(hi) + 0.5).ceil(), limit),
             )
         };
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = |range: i64| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % (2 * range as u64 + 1)) as i64 - range
-        };
+        let mut next = uniform_integers(0x9E37_79B9_7F4A_7C15u64);
         let mut checked = 0;
         for case in 0..50_000 {
             let reach = [120 << SUBPIXEL_BITS, 1 << 22, 1 << 23][case % 3];
@@ -1135,13 +1134,7 @@ mod tests {
     /// and skip exactly the rows with none, for random edges of every slope sign.
     #[test]
     fn stepped_row_spans_are_the_spans_solved_per_row() {
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = |range: i64| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % (2 * range as u64 + 1)) as i64 - range
-        };
+        let mut next = uniform_integers(0x2545_F491_4F6C_DD1Du64);
         for case in 0..5_000 {
             let scale = [10, 1000, 1 << 16][case % 3];
             let flat = |case: usize, v: i64| if case.is_multiple_of(5) { 0 } else { v };
