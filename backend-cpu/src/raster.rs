@@ -310,16 +310,105 @@ fn project(clip: [f32; 4], width: usize, height: usize) -> ScreenVertex {
 
 /// Whether some sample position (`offsets` from each pixel's corner, in grid units) lies in
 /// the box `[min_x, max_x] x [min_y, max_y]` (grid units, inclusive).
-#[inline]
+#[inline(always)]
 fn box_holds_a_sample(min: [i64; 2], max: [i64; 2], offsets: &[[i64; 2]]) -> bool {
     // Some `k step + o` in `[lo, hi]`: the largest one at most `hi` is at least `lo`. (The
     // floor to a multiple of the power-of-two `step` by clearing the low bits, exact for
-    // negative values too: this runs for every triangle of a mesh.)
+    // negative values too: this runs for every triangle of a mesh.) Without branches (`&`
+    // and `|`, not `&&` and `any`): over a mesh finer than the pixels the outcome is close
+    // to random, and an early exit would be mispredicted.
     let multiple = !((1i64 << SUBPIXEL_BITS) - 1);
     let spans = |lo: i64, hi: i64, o: i64| ((hi - o) & multiple) + o >= lo;
-    offsets
-        .iter()
-        .any(|&[ox, oy]| spans(min[0], max[0], ox) && spans(min[1], max[1], oy))
+    offsets.iter().fold(false, |held, &[ox, oy]| {
+        held | (spans(min[0], max[0], ox) & spans(min[1], max[1], oy))
+    })
+}
+
+/// A triangle's three edge functions, oriented counter-clockwise in screen space (y down)
+/// so that all three are positive inside: the scan's and [`covers_a_sample`]'s one
+/// definition of which samples a triangle covers.
+#[derive(Clone, Copy)]
+struct Edges {
+    /// The permutation of the corners (for the attributes).
+    order: [usize; 3],
+    /// The corners in that order.
+    x: [i64; 3],
+    y: [i64; 3],
+    /// Edge `k` runs from corner `k + 1` to `k + 2` and weighs corner `k`: its value at
+    /// `(cx, cy)` is `a[k] (cx - x0) + b[k] (cy - y0)`, `(x0, y0)` its start.
+    a: [i64; 3],
+    b: [i64; 3],
+    /// The fill rule: -1 for an edge whose samples on it are outside.
+    bias: [i64; 3],
+    /// Twice the area (positive).
+    area: i64,
+}
+
+impl Edges {
+    #[inline(always)]
+    fn of(x: [i64; 3], y: [i64; 3]) -> Self {
+        let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
+        let order: [usize; 3] = if area > 0 { [0, 1, 2] } else { [0, 2, 1] };
+        let (px, py) = (order.map(|k| x[k]), order.map(|k| y[k]));
+        let ends = |k: usize| ((k + 1) % 3, (k + 2) % 3);
+        // Top-left rule: with y down and this orientation, a top edge goes right (dy = 0,
+        // dx > 0) and a left edge goes up (dy < 0). Other edges exclude their samples.
+        let bias: [i64; 3] = std::array::from_fn(|k| {
+            let (s, e) = ends(k);
+            let (dx, dy) = (px[e] - px[s], py[e] - py[s]);
+            if (dy == 0 && dx > 0) || dy < 0 {
+                0
+            } else {
+                -1
+            }
+        });
+        // Edge functions are affine in the sample position: e(x, y) = a x + b y + c.
+        Edges {
+            order,
+            x: px,
+            y: py,
+            a: std::array::from_fn(|k| -(py[ends(k).1] - py[ends(k).0])),
+            b: std::array::from_fn(|k| px[ends(k).1] - px[ends(k).0]),
+            bias,
+            area: area.abs(),
+        }
+    }
+
+    /// Edge `k`'s value at `(cx, cy)` (positive to the right of its direction).
+    #[inline(always)]
+    fn value(&self, k: usize, cx: i64, cy: i64) -> i64 {
+        let start = (k + 1) % 3;
+        self.b[k] * (cy - self.y[start]) + self.a[k] * (cx - self.x[start])
+    }
+}
+
+/// Whether a triangle (snapped corners) whose bounding box holds a sample covers one:
+/// for a box narrower than a pixel both ways (at most one sample of each of the pixel's
+/// `offsets` in it), each such sample tested against the three edges with the scan's fill
+/// rule ([`Edges`]), so `false` only where the scan would write nothing; `true` for larger
+/// boxes. On a mesh finer than the pixels most triangles whose box holds a sample cover none,
+/// and assembling and scanning each (once per band it touches) cost several times this
+/// test, made once when binning.
+#[inline(always)]
+fn covers_a_sample(corners: [[i64; 2]; 3], offsets: &[[i64; 2]]) -> bool {
+    let (x, y) = (corners.map(|c| c[0]), corners.map(|c| c[1]));
+    let min = [x[0].min(x[1]).min(x[2]), y[0].min(y[1]).min(y[2])];
+    let max = [x[0].max(x[1]).max(x[2]), y[0].max(y[1]).max(y[2])];
+    let pixel = 1i64 << SUBPIXEL_BITS;
+    if max[0] - min[0] >= pixel || max[1] - min[1] >= pixel {
+        return true;
+    }
+    let edges = Edges::of(x, y);
+    let multiple = !(pixel - 1);
+    offsets.iter().fold(false, |covered, &[ox, oy]| {
+        // The one sample of this offset at most `max`, on both axes.
+        let (sx, sy) = (
+            ((max[0] - ox) & multiple) + ox,
+            ((max[1] - oy) & multiple) + oy,
+        );
+        let biased = |k: usize| edges.value(k, sx, sy) + edges.bias[k];
+        covered | ((sx >= min[0]) & (sy >= min[1]) & ((biased(0) | biased(1) | biased(2)) >= 0))
+    })
 }
 
 /// The triangle of three projected vertices, `None` when it has no area or its bounding box
@@ -347,7 +436,7 @@ fn assemble(
 
 /// The rows and columns a triangle with these snapped corners may touch, `None` when it has
 /// no area or its bounding box holds no sample.
-#[inline]
+#[inline(always)]
 fn bounds(
     corners: [[i64; 2]; 3],
     width: usize,
@@ -401,39 +490,16 @@ impl ScreenTriangle {
         if row_lo >= row_hi {
             return;
         }
-        let (x, y) = (self.x, self.y);
-        let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
-        // Orient counter-clockwise in screen space (y down) so all edge functions are positive
-        // inside; remember the permutation for the attributes.
-        let order: [usize; 3] = if area > 0 { [0, 1, 2] } else { [0, 2, 1] };
-        let (px, py) = (order.map(|k| x[k]), order.map(|k| y[k]));
-        let area = area.abs();
-        // Edge k runs from vertex k+1 to k+2 and weighs vertex k.
-        let edges: [(i64, i64, i64, i64); 3] = std::array::from_fn(|k| {
-            let (a, b) = ((k + 1) % 3, (k + 2) % 3);
-            (px[a], py[a], px[b], py[b])
-        });
-        // Top-left rule: with y down and this orientation, a top edge goes right (dy = 0,
-        // dx > 0) and a left edge goes up (dy < 0). Other edges exclude their samples.
-        let bias: [i64; 3] = edges.map(|(x0, y0, x1, y1)| {
-            let (dx, dy) = (x1 - x0, y1 - y0);
-            let top_left = (dy == 0 && dx > 0) || dy < 0;
-            if top_left {
-                0
-            } else {
-                -1
-            }
-        });
-        // Edge functions are affine in the sample position: e(x, y) = a x + b y + c. They
-        // step by `a` per 1/256 pixel across and `b` down, so each sample is the pixel
-        // corner's value plus a constant per edge and sample.
-        let a: [i64; 3] = edges.map(|(_, y0, _, y1)| -(y1 - y0));
-        let b: [i64; 3] = edges.map(|(x0, _, x1, _)| x1 - x0);
-        let edge = |k: usize, cx: i64, cy: i64| {
-            let (x0, y0, _, _) = edges[k];
-            // Positive to the right of the edge's direction in y-down screen space.
-            b[k] * (cy - y0) + a[k] * (cx - x0)
-        };
+        let edges = Edges::of(self.x, self.y);
+        let Edges {
+            order,
+            x: px,
+            y: py,
+            a,
+            b,
+            bias,
+            area,
+        } = edges;
         // On the stack: this runs per triangle and band.
         let mut steps = [[0i64; 3]; 4];
         for (step, [ox, oy]) in steps.iter_mut().zip(offsets) {
@@ -446,7 +512,7 @@ impl ScreenTriangle {
             band_start,
             rows: (row_lo, row_hi),
             columns: self.columns,
-            corner_at_origin: std::array::from_fn(|k| edge(k, 0, 0)),
+            corner_at_origin: std::array::from_fn(|k| edges.value(k, 0, 0)),
             per_row: b.map(|b| b * step),
             per_column: a.map(|a| a * step),
             center_step,
@@ -828,6 +894,89 @@ struct Run {
     pieces: Vec<ScreenTriangle>,
 }
 
+/// What the binning of triangles to bands reads.
+struct Binning<'a, C: Rgb> {
+    screen: &'a [ScreenVertex],
+    vertices: Vertices<'a>,
+    colors: &'a [C],
+    width: usize,
+    height: usize,
+    offsets: &'a [[i64; 2]],
+    bands: usize,
+}
+
+impl<C: Rgb> Binning<'_, C> {
+    /// The run of triangles `chunk` (the first one input triangle `first`) binned, on `isa`.
+    fn run(&self, isa: Isa, first: usize, chunk: &[[u32; 3]]) -> Run {
+        #[cfg(target_arch = "x86_64")]
+        if isa.has_lanes() {
+            // SAFETY: the frame's `isa` is one this CPU has (`Frame::set_isa`), and every
+            // set with lanes has AVX2 and FMA.
+            return unsafe { self.run_avx2(first, chunk) };
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = isa;
+        self.run_portable(first, chunk)
+    }
+
+    /// [`Binning::run_portable`] compiled for AVX2: the same integer operations (the same
+    /// bins), its 64-bit compares and selects in one instruction each, which the baseline
+    /// x86-64 build emulates in several (the box test over 2M triangles of a mesh finer than
+    /// the pixels was a third of that raster pass).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn run_avx2(&self, first: usize, chunk: &[[u32; 3]]) -> Run {
+        self.run_portable(first, chunk)
+    }
+
+    #[inline(always)]
+    fn run_portable(&self, first: usize, chunk: &[[u32; 3]]) -> Run {
+        let (width, height, offsets) = (self.width, self.height, self.offsets);
+        let mut run = Run {
+            bins: (0..self.bands).map(|_| Vec::new()).collect(),
+            pieces: Vec::new(),
+        };
+        let bin = |rows: (usize, usize), entry: Binned, bins: &mut [Vec<Binned>]| {
+            for b in &mut bins[rows.0 / BAND..=(rows.1 - 1) / BAND] {
+                b.push(entry);
+            }
+        };
+        let vertex = |i: u32| ClipVertex {
+            clip: self.vertices.clip(i as usize),
+            color: self.colors[i as usize].rgb(),
+        };
+        for (k, t) in chunk.iter().enumerate() {
+            let corners = t.map(|i| self.screen[i as usize]);
+            if corners.iter().all(|v| v.unclipped) {
+                let snapped = corners.map(|c| [c.x, c.y]);
+                if let Some((rows, _)) = bounds(snapped, width, height, offsets) {
+                    if covers_a_sample(snapped, offsets) {
+                        bin(rows, Binned::Whole((first + k) as u32), &mut run.bins);
+                    }
+                }
+                continue;
+            }
+            // Clipped against the near and far planes, drawn as the fan of its polygon.
+            let polygon = clip_polygon(t.map(vertex).to_vec(), |v| v.clip[2]);
+            let polygon = clip_polygon(polygon, |v| v.clip[3] - v.clip[2]);
+            for k in 1..polygon.len().saturating_sub(1) {
+                let piece = [polygon[0], polygon[k], polygon[k + 1]];
+                let corners = piece.map(|v| project(v.clip, width, height));
+                if let Some(s) = assemble(corners, piece.map(|v| v.color), width, height, offsets) {
+                    let rows = s.rows;
+                    run.pieces.push(s);
+                    bin(
+                        rows,
+                        Binned::Piece(run.pieces.len() as u32 - 1),
+                        &mut run.bins,
+                    );
+                }
+            }
+        }
+        run
+    }
+}
+
 /// Input triangles per run of the parallel binning.
 const RUN: usize = 1 << 14;
 /// Rows per band of the parallel drawing.
@@ -887,10 +1036,6 @@ fn draw_bands<C: Rgb>(
     pass: Option<Pixels<'_>>,
 ) {
     let (width, height) = (frame.width, frame.height);
-    let vertex = |i: u32| ClipVertex {
-        clip: vertices.clip(i as usize),
-        color: colors[i as usize].rgb(),
-    };
     let step = SUBPIXEL;
     let offsets: Vec<[i64; 2]> = kernel_contract::sample_positions(frame.samples as u32)
         .iter()
@@ -909,52 +1054,23 @@ fn draw_bands<C: Rgb>(
     let bands = height.div_ceil(BAND);
     // Runs of triangles binned in parallel; each band then reads the runs in order, so
     // triangles keep their input order within a band.
+    let binning = Binning {
+        screen: screen_ref,
+        vertices,
+        colors,
+        width,
+        height,
+        offsets,
+        bands,
+    };
+    let isa = frame.isa;
     let runs: Vec<Run> = triangles
         .par_chunks(RUN)
         .enumerate()
-        .map(|(r, chunk)| {
-            let mut run = Run {
-                bins: (0..bands).map(|_| Vec::new()).collect(),
-                pieces: Vec::new(),
-            };
-            let bin = |rows: (usize, usize), entry: Binned, bins: &mut [Vec<Binned>]| {
-                for b in &mut bins[rows.0 / BAND..=(rows.1 - 1) / BAND] {
-                    b.push(entry);
-                }
-            };
-            for (k, t) in chunk.iter().enumerate() {
-                let corners = t.map(|i| screen_ref[i as usize]);
-                if corners.iter().all(|v| v.unclipped) {
-                    let snapped = corners.map(|c| [c.x, c.y]);
-                    if let Some((rows, _)) = bounds(snapped, width, height, offsets) {
-                        bin(rows, Binned::Whole((r * RUN + k) as u32), &mut run.bins);
-                    }
-                    continue;
-                }
-                // Clipped against the near and far planes, drawn as the fan of its polygon.
-                let polygon = clip_polygon(t.map(vertex).to_vec(), |v| v.clip[2]);
-                let polygon = clip_polygon(polygon, |v| v.clip[3] - v.clip[2]);
-                for k in 1..polygon.len().saturating_sub(1) {
-                    let piece = [polygon[0], polygon[k], polygon[k + 1]];
-                    let corners = piece.map(|v| project(v.clip, width, height));
-                    if let Some(s) =
-                        assemble(corners, piece.map(|v| v.color), width, height, offsets)
-                    {
-                        let rows = s.rows;
-                        run.pieces.push(s);
-                        bin(
-                            rows,
-                            Binned::Piece(run.pieces.len() as u32 - 1),
-                            &mut run.bins,
-                        );
-                    }
-                }
-            }
-            run
-        })
+        .map(|(r, chunk)| binning.run(isa, r * RUN, chunk))
         .collect();
     let frame_samples = frame.samples;
-    let (isa, frame_clear) = (frame.isa, frame.clear);
+    let frame_clear = frame.clear;
     let chunk = BAND * width * frame_samples;
     // Each band's pixels of the resolve, for a whole pass.
     let passes: Vec<Option<Pixels<'_>>> = match pass {
@@ -1128,6 +1244,69 @@ mod tests {
             checked += expected.is_some() as usize;
         }
         assert!(checked > 5_000, "{checked} boxes on the screen");
+    }
+
+    /// A triangle narrower than a pixel covers a sample by [`covers_a_sample`] exactly when
+    /// its scan writes one (random triangles of up to a pixel and a half across, every
+    /// orientation and the fill rule's edges on sample positions, 1 and 4 samples); a wider
+    /// one always counts as covering.
+    #[test]
+    fn covers_a_sample_is_what_the_scan_writes() {
+        let (width, height) = (12, 10);
+        let mut next = uniform_integers(0x2545_F491_4F6C_DD1D);
+        let (mut rejected, mut kept) = (0, 0);
+        for samples in [1, 4] {
+            let offsets: Vec<[i64; 2]> = kernel_contract::sample_positions(samples)
+                .iter()
+                .map(|[sx, sy]| [(sx * SUBPIXEL) as i64, (sy * SUBPIXEL) as i64])
+                .collect();
+            for case in 0..40_000 {
+                // Corners on the sample grid's multiples of 32 now and then, so edges pass
+                // through samples and the fill rule decides.
+                let grain = if case % 3 == 0 { 32 } else { 1 };
+                let spread = [300, 200, 100][case % 3] / grain;
+                let center = [next(4) + 6, next(4) + 5].map(|c| c << SUBPIXEL_BITS);
+                let corners: [[i64; 2]; 3] =
+                    std::array::from_fn(|_| [0, 1].map(|a| center[a] + grain * next(spread)));
+                let vertices = corners.map(|[x, y]| ScreenVertex {
+                    x,
+                    y,
+                    inv_w: 1.0,
+                    depth: 0.5,
+                    unclipped: true,
+                });
+                let Some(triangle) = assemble(vertices, [[1.0; 3]; 3], width, height, &offsets)
+                else {
+                    continue;
+                };
+                let n = width * height * offsets.len();
+                let (mut color, mut depth, mut covered) =
+                    (vec![[0.0; 3]; n], vec![1.0; n], vec![false; n]);
+                triangle.draw_band(
+                    width,
+                    (0, height),
+                    &offsets,
+                    (&mut color, &mut depth, &mut covered),
+                    Isa::Scalar,
+                );
+                let written = covered.contains(&true);
+                let claimed = covers_a_sample(corners, &offsets);
+                assert!(claimed || !written, "case {case}: {corners:?} was drawn");
+                let (x, y) = (corners.map(|c| c[0]), corners.map(|c| c[1]));
+                let narrow = x.iter().max().unwrap() - x.iter().min().unwrap() < 256
+                    && y.iter().max().unwrap() - y.iter().min().unwrap() < 256;
+                assert!(
+                    written || !claimed || !narrow,
+                    "case {case}: {corners:?} claimed and not drawn"
+                );
+                rejected += usize::from(!claimed);
+                kept += usize::from(claimed && narrow);
+            }
+        }
+        assert!(
+            rejected > 2_000 && kept > 2_000,
+            "{rejected} rejected, {kept} kept"
+        );
     }
 
     /// The rows stepped from one to the next give each row the span solved for it alone,

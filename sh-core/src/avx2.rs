@@ -20,13 +20,14 @@
 use std::arch::x86_64::{
     __m256, __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_and_si256,
     _mm256_blend_ps, _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32,
-    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps, _mm256_loadu_ps,
-    _mm256_maskload_ps, _mm256_maskstore_ps, _mm256_max_ps, _mm256_min_ps, _mm256_movemask_ps,
-    _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_permutevar8x32_ps,
-    _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps,
-    _mm256_shuffle_ps, _mm256_sqrt_ps, _mm256_storeu_si256, _mm256_sub_ps, _mm256_unpackhi_ps,
-    _mm256_unpacklo_ps, _mm256_xor_ps, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ,
-    _CMP_UNORD_Q, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO,
+    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps,
+    _mm256_loadu2_m128, _mm256_loadu_ps, _mm256_maskload_ps, _mm256_maskstore_ps, _mm256_max_ps,
+    _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps,
+    _mm256_permutevar8x32_ps, _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps,
+    _mm256_setr_epi32, _mm256_setzero_ps, _mm256_shuffle_ps, _mm256_sqrt_ps, _mm256_storeu2_m128,
+    _mm256_storeu_si256, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm256_xor_ps,
+    _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _MM_FROUND_NO_EXC,
+    _MM_FROUND_TO_ZERO,
 };
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
@@ -563,7 +564,8 @@ fn deinterleave3(dirs: &[[f32; 3]; 8]) -> [Lanes<8>; 3] {
 
 /// `COEFFS` coefficients of 8 rows `stride` apart as lanes: lane `k` of `out[c]` is
 /// `rows[k * stride + c]` (panics when the last row is past the end of `rows`). By 8x8
-/// transposes of 8 coefficients at a time, a row's last block of `1..=7` by masked loads.
+/// transposes of 8 coefficients at a time, a row's last block of 4 by 128-bit loads
+/// ([`quads_to_lanes`]), one of another width in `1..=7` by masked loads.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFFS] {
@@ -575,6 +577,14 @@ fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFF
     let mut out = [V8::from_f64(0.0); COEFFS];
     for start in (0..COEFFS).step_by(8) {
         let width = (COEFFS - start).min(8);
+        if width == 4 {
+            let quads: [&[f32; 4]; 8] =
+                std::array::from_fn(|k| rows[k * stride + start..][..4].try_into().unwrap());
+            for (o, column) in out[start..].iter_mut().zip(quads_to_lanes(quads)) {
+                *o = V8(column);
+            }
+            continue;
+        }
         let mut block = [_mm256_setzero_ps(); 8];
         for (k, loaded) in block.iter_mut().enumerate() {
             let values = &rows[k * stride + start..][..width];
@@ -593,13 +603,22 @@ fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFF
 }
 
 /// The inverse of [`rows_to_lanes`]: lane `k` of `lanes[c]` to `rows[k * COEFFS + c]`, a
-/// row's last block by masked stores.
+/// row's last block of 4 by 128-bit stores ([`lanes_to_quads`]), one of another width by
+/// masked stores.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
     assert_eq!(rows.len(), 8 * COEFFS, "lanes_to_rows: 8 rows of {COEFFS}");
     for start in (0..COEFFS).step_by(8) {
         let width = (COEFFS - start).min(8);
+        if width == 4 {
+            let columns = [0, 1, 2, 3].map(|c| lanes[start + c].0);
+            let mut quads = rows[start..].chunks_mut(COEFFS);
+            let quads: [&mut [f32; 4]; 8] =
+                std::array::from_fn(|_| (&mut quads.next().unwrap()[..4]).try_into().unwrap());
+            lanes_to_quads(columns, quads);
+            continue;
+        }
         let mut block = [lanes[start].0; 8];
         for (slot, lane) in block.iter_mut().zip(&lanes[start..]) {
             *slot = lane.0;
@@ -614,6 +633,53 @@ fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
                 unsafe { _mm256_maskstore_ps(slot.as_mut_ptr(), first_lanes(width), row) }
             }
         }
+    }
+}
+
+/// Eight rows of 4 (`quads[k]`) as 4 lanes of 8: lane `k` of the `c`-th result is
+/// `quads[k][c]`. Rows `k` and `k + 4` share a register (the two 128-bit halves), so a 4x4
+/// transpose in each half does it. Rows of 4 (positions, normals, colours, the order-2 and
+/// order-6 tails) went by masked loads and stores of 4 of 8 lanes and an 8x8 transpose: on
+/// Zen 3 a masked store is microcoded, and the shade kernel's masked loads and stores were
+/// its hottest instructions in the profile (`shade/cpu/68339` of the backends bench, two
+/// runs alternated: 3.40 / 3.04 against 2.71 / 2.60 ms).
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn quads_to_lanes(quads: [&[f32; 4]; 8]) -> [__m256; 4] {
+    // SAFETY: each pointer is a `[f32; 4]`'s, 16 readable bytes.
+    let pair =
+        |lo: &[f32; 4], hi: &[f32; 4]| unsafe { _mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr()) };
+    let [a, b, c, d] = [0, 1, 2, 3].map(|k| pair(quads[k], quads[k + 4]));
+    let (ab_lo, ab_hi) = (_mm256_unpacklo_ps(a, b), _mm256_unpackhi_ps(a, b));
+    let (cd_lo, cd_hi) = (_mm256_unpacklo_ps(c, d), _mm256_unpackhi_ps(c, d));
+    [
+        _mm256_shuffle_ps::<0x44>(ab_lo, cd_lo),
+        _mm256_shuffle_ps::<0xEE>(ab_lo, cd_lo),
+        _mm256_shuffle_ps::<0x44>(ab_hi, cd_hi),
+        _mm256_shuffle_ps::<0xEE>(ab_hi, cd_hi),
+    ]
+}
+
+/// The inverse of [`quads_to_lanes`]: lane `k` of `columns[c]` to `quads[k][c]`.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn lanes_to_quads(columns: [__m256; 4], quads: [&mut [f32; 4]; 8]) {
+    let [c0, c1, c2, c3] = columns;
+    let (lo01, hi01) = (_mm256_unpacklo_ps(c0, c1), _mm256_unpackhi_ps(c0, c1));
+    let (lo23, hi23) = (_mm256_unpacklo_ps(c2, c3), _mm256_unpackhi_ps(c2, c3));
+    let pairs = [
+        _mm256_shuffle_ps::<0x44>(lo01, lo23),
+        _mm256_shuffle_ps::<0xEE>(lo01, lo23),
+        _mm256_shuffle_ps::<0x44>(hi01, hi23),
+        _mm256_shuffle_ps::<0xEE>(hi01, hi23),
+    ];
+    let [q0, q1, q2, q3, q4, q5, q6, q7] = quads;
+    for (pair, (lo, hi)) in pairs
+        .into_iter()
+        .zip([(q0, q4), (q1, q5), (q2, q6), (q3, q7)])
+    {
+        // SAFETY: each pointer is a `[f32; 4]`'s, 16 writable bytes.
+        unsafe { _mm256_storeu2_m128(hi.as_mut_ptr(), lo.as_mut_ptr(), pair) }
     }
 }
 

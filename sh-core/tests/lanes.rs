@@ -92,6 +92,9 @@ fn check<const N: usize, M: LaneMath<N>>(m: M) {
     row_pairs::<N, M, 3>(m);
     strided_rows::<N, M, 3>(m, 4);
     strided_rows::<N, M, 4>(m, 4);
+    strided_rows::<N, M, 4>(m, 7);
+    strided_rows::<N, M, 12>(m, 13);
+    strided_rows::<N, M, 36>(m, 36);
     strided_rows::<N, M, 16>(m, 16);
     strided_rows::<N, M, 16>(m, 48);
     strided_rows::<N, M, 25>(m, 25);
