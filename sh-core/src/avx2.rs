@@ -641,8 +641,9 @@ fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
 /// transpose in each half does it. Rows of 4 (positions, normals, colours, the order-2 and
 /// order-6 tails) went by masked loads and stores of 4 of 8 lanes and an 8x8 transpose: on
 /// Zen 3 a masked store is microcoded, and the shade kernel's masked loads and stores were
-/// its hottest instructions in the profile (`shade/cpu/68339` of the backends bench, two
-/// runs alternated: 3.40 / 3.04 against 2.71 / 2.60 ms).
+/// its hottest instructions in the profile. (Its time, `shade/cpu/68339` of the backends
+/// bench, moved by 2x between runs of either build on the VM this was measured on: no gain
+/// could be told from that noise.)
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 fn quads_to_lanes(quads: [&[f32; 4]; 8]) -> [__m256; 4] {
