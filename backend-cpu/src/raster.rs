@@ -345,6 +345,7 @@ struct Edges {
 }
 
 impl Edges {
+    /// The edges of the triangle with snapped corners `(x[k], y[k])` (grid units).
     #[inline(always)]
     fn of(x: [i64; 3], y: [i64; 3]) -> Self {
         let area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
