@@ -308,17 +308,32 @@ fn project(clip: [f32; 4], width: usize, height: usize) -> ScreenVertex {
     }
 }
 
+/// The bounding box `(min, max)` of snapped corners (grid units, inclusive).
+#[inline(always)]
+fn snapped_box(corners: [[i64; 2]; 3]) -> ([i64; 2], [i64; 2]) {
+    let (x, y) = (corners.map(|c| c[0]), corners.map(|c| c[1]));
+    (
+        [x[0].min(x[1]).min(x[2]), y[0].min(y[1]).min(y[2])],
+        [x[0].max(x[1]).max(x[2]), y[0].max(y[1]).max(y[2])],
+    )
+}
+
+/// The largest sample position `k step + offset` (one pixel `step`, grid units) at most `v`:
+/// the floor to a multiple of the power-of-two step by clearing the low bits, exact for
+/// negative values too (this runs for every triangle of a mesh).
+#[inline(always)]
+fn last_sample_at_most(v: i64, offset: i64) -> i64 {
+    ((v - offset) & !((1i64 << SUBPIXEL_BITS) - 1)) + offset
+}
+
 /// Whether some sample position (`offsets` from each pixel's corner, in grid units) lies in
 /// the box `[min_x, max_x] x [min_y, max_y]` (grid units, inclusive).
 #[inline(always)]
 fn box_holds_a_sample(min: [i64; 2], max: [i64; 2], offsets: &[[i64; 2]]) -> bool {
-    // Some `k step + o` in `[lo, hi]`: the largest one at most `hi` is at least `lo`. (The
-    // floor to a multiple of the power-of-two `step` by clearing the low bits, exact for
-    // negative values too: this runs for every triangle of a mesh.) Without branches (`&`
-    // and `|`, not `&&` and `any`): over a mesh finer than the pixels the outcome is close
-    // to random, and an early exit would be mispredicted.
-    let multiple = !((1i64 << SUBPIXEL_BITS) - 1);
-    let spans = |lo: i64, hi: i64, o: i64| ((hi - o) & multiple) + o >= lo;
+    // Some `k step + o` in `[lo, hi]`: the largest one at most `hi` is at least `lo`.
+    // Without branches (`&` and `|`, not `&&` and `any`): over a mesh finer than the pixels
+    // the outcome is close to random, and an early exit would be mispredicted.
+    let spans = |lo: i64, hi: i64, o: i64| last_sample_at_most(hi, o) >= lo;
     offsets.iter().fold(false, |held, &[ox, oy]| {
         held | (spans(min[0], max[0], ox) & spans(min[1], max[1], oy))
     })
@@ -392,20 +407,17 @@ impl Edges {
 /// test, made once when binning.
 #[inline(always)]
 fn covers_a_sample(corners: [[i64; 2]; 3], offsets: &[[i64; 2]]) -> bool {
-    let (x, y) = (corners.map(|c| c[0]), corners.map(|c| c[1]));
-    let min = [x[0].min(x[1]).min(x[2]), y[0].min(y[1]).min(y[2])];
-    let max = [x[0].max(x[1]).max(x[2]), y[0].max(y[1]).max(y[2])];
+    let (min, max) = snapped_box(corners);
     let pixel = 1i64 << SUBPIXEL_BITS;
     if max[0] - min[0] >= pixel || max[1] - min[1] >= pixel {
         return true;
     }
-    let edges = Edges::of(x, y);
-    let multiple = !(pixel - 1);
+    let edges = Edges::of(corners.map(|c| c[0]), corners.map(|c| c[1]));
     offsets.iter().fold(false, |covered, &[ox, oy]| {
         // The one sample of this offset at most `max`, on both axes.
         let (sx, sy) = (
-            ((max[0] - ox) & multiple) + ox,
-            ((max[1] - oy) & multiple) + oy,
+            last_sample_at_most(max[0], ox),
+            last_sample_at_most(max[1], oy),
         );
         let biased = |k: usize| edges.value(k, sx, sy) + edges.bias[k];
         covered | ((sx >= min[0]) & (sy >= min[1]) & ((biased(0) | biased(1) | biased(2)) >= 0))
@@ -446,8 +458,7 @@ fn bounds(
 ) -> Option<((usize, usize), (usize, usize))> {
     let x = corners.map(|c| c[0]);
     let y = corners.map(|c| c[1]);
-    let (min_x, max_x) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
-    let (min_y, max_y) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
+    let ([min_x, min_y], [max_x, max_y]) = snapped_box(corners);
     // The box first: it rejects most triangles of a mesh finer than the pixels.
     if !box_holds_a_sample([min_x, min_y], [max_x, max_y], offsets) {
         return None;
