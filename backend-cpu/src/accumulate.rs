@@ -692,7 +692,38 @@ fn receivers_lanes<const N: usize, M: LaneMath<N>>(
         .enumerate()
     {
         let count = s.len() / 2;
+        prefetch_receivers(inputs, first + N * (g + PREFETCH_GROUPS), N);
         group_lanes_of(math, inputs, order, first + N * g, count, &mut lists, o, s);
+    }
+}
+
+/// Groups ahead whose receiver records [`prefetch_receivers`] asks for.
+const PREFETCH_GROUPS: usize = 2;
+
+/// Asks the cache for the point, normal and info records of receivers `first..first +
+/// count` (those past the last are left out). The loads of a group's records were a seventh
+/// of the kernel's samples on the 1M-receiver plane (32 MB of points and normals streamed
+/// once a frame), a twenty-fifth with the records asked for two groups ahead: the kernel
+/// at 0.92-0.97x of its time without (Zen 5, alternated in one process).
+#[inline(always)]
+fn prefetch_receivers(inputs: &Inputs<'_>, first: usize, count: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let end = (first + count).min(inputs.info.len() / 2);
+        if first >= end {
+            return;
+        }
+        let lines = |bytes: &[u8]| {
+            for line in bytes.chunks(64) {
+                // SAFETY: a prefetch reads nothing architecturally and never faults; the
+                // address is inside `bytes` anyway.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(line.as_ptr().cast()) };
+            }
+        };
+        lines(bytemuck::cast_slice(&inputs.points[4 * first..4 * end]));
+        lines(bytemuck::cast_slice(&inputs.normals[4 * first..4 * end]));
+        lines(bytemuck::cast_slice(&inputs.info[2 * first..2 * end]));
     }
 }
 
@@ -726,8 +757,12 @@ lanes_builds! {
     ) => receivers_lanes, avx512 lanes 16
 }
 
-/// Receivers per parallel task (one call into the instruction-set wrapper per run).
-const RUN: usize = 64;
+/// Receivers per parallel task (one call into the instruction-set wrapper, and one set of
+/// overlap lists made, per run): with runs of 64 the lists' making (10 kB at 16 lanes) was a
+/// tenth of the kernel on the 1M-receiver plane, where each receiver sees 8 spheres; runs of
+/// 256 took it 0.85-0.94x of the time (1024: 0.96-1.0x of 256's, with fewer runs for small
+/// scenes to balance over the threads).
+const RUN: usize = 256;
 
 /// The kernel over every receiver, on `isa` (one this CPU has).
 #[allow(clippy::too_many_arguments)]

@@ -98,8 +98,14 @@ fn check<const N: usize, M: LaneMath<N>>(m: M) {
     strided_rows::<N, M, 16>(m, 16);
     strided_rows::<N, M, 16>(m, 48);
     strided_rows::<N, M, 25>(m, 25);
+    // Every table width the log tables have (orders 2..=8): pairs shorter than 8 values,
+    // one block, and two.
+    row_pairs::<N, M, 2>(m);
+    row_pairs::<N, M, 3>(m);
     row_pairs::<N, M, 4>(m);
     row_pairs::<N, M, 5>(m);
+    row_pairs::<N, M, 6>(m);
+    row_pairs::<N, M, 7>(m);
     row_pairs::<N, M, 8>(m);
 }
 
@@ -181,15 +187,19 @@ fn avx512_registers_compute_what_scalars_compute() {
 /// memory unchecked).
 fn rows_past_the_table_panic<const N: usize, M: LaneMath<N> + std::panic::RefUnwindSafe>(m: M) {
     let values = [0.0f32; 12];
-    for bad in [4.0, -1.0, f32::NAN, 1e9] {
-        let rows = Lanes::<N>::from_fn(|k| if k == 5 { bad } else { 1.0 });
+    // A bad row in either half of a 16-lane register.
+    for (bad, lane) in [4.0, -1.0, f32::NAN, 1e9]
+        .into_iter()
+        .flat_map(|b| [(b, 5), (b, N - 3)])
+    {
+        let rows = Lanes::<N>::from_fn(|k| if k == lane { bad } else { 1.0 });
         let caught = std::panic::catch_unwind(|| {
             let mut out = [m.splat(0.0); 3];
             m.gather_rows(&values, m.load(rows), &mut out);
         });
         assert!(caught.is_err(), "row {bad} was read");
         // A pair needs the next row too: the last row has none.
-        let rows = Lanes::<N>::from_fn(|k| if k == 5 { bad.min(3.0) } else { 1.0 });
+        let rows = Lanes::<N>::from_fn(|k| if k == lane { bad.min(3.0) } else { 1.0 });
         let caught = std::panic::catch_unwind(|| {
             let (mut lo, mut hi) = ([m.splat(0.0); 3], [m.splat(0.0); 3]);
             m.gather_row_pairs(&values, m.load(rows), &mut lo, &mut hi);
