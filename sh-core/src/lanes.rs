@@ -521,6 +521,10 @@ pub enum Isa {
     /// (32 registers, compares into mask registers): 16 lanes measured 2.5x slower for exp
     /// (its products' state no longer fits the registers) and no faster for shade. The 8-lane encodings against AVX2:
     /// exp 0.86-0.89x and shade 0.89-0.91x on the plane; on the crowd exp 0.67x, shade 0.84x.
+    /// On a 2-core Zen 5 VM (512-bit operations at full width), the same report: the
+    /// plane's accumulate at 0.59-0.81x of AVX2's median (five runs), the crowd's 0.71x,
+    /// the default scene's 0.77x; exp 0.69-1.20x and shade 0.90-1.25x on the plane (the VM's
+    /// noise: their fastest rounds within 5% of AVX2's).
     /// Kernels without an AVX-512 build of their own run their AVX2 build here.
     Avx512,
 }
