@@ -98,10 +98,9 @@ fn check<const N: usize, M: LaneMath<N>>(m: M) {
     strided_rows::<N, M, 16>(m, 16);
     strided_rows::<N, M, 16>(m, 48);
     strided_rows::<N, M, 25>(m, 25);
-    // Every table width the log tables have (orders 2..=8): pairs shorter than 8 values,
-    // one block, and two.
+    // With the widths 1 and 3 above, every width the log tables have (orders 2..=8): pairs
+    // shorter than 8 values, one block, and two.
     row_pairs::<N, M, 2>(m);
-    row_pairs::<N, M, 3>(m);
     row_pairs::<N, M, 4>(m);
     row_pairs::<N, M, 5>(m);
     row_pairs::<N, M, 6>(m);
