@@ -21,7 +21,7 @@
 //!   when it is made ([`CpuBackend::with_isa`], by default the best the CPU has), so one
 //!   portable binary runs AVX2 where the CPU has it, and AVX-512 where it has that: the same
 //!   8 lanes in AVX-512's encodings, or 16 lanes in 512-bit registers for the accumulate
-//!   kernel, where they measured faster (`lanes_builds!` stamps out both builds of a
+//!   and shade kernels, where they measured faster (`lanes_builds!` stamps out both builds of a
 //!   kernel); the scalar path stays the reference that the conformance suite compares
 //!   against.
 //! - Work is synchronous: `dispatch` returns when the kernel is done; `sync` has nothing to

@@ -3,7 +3,7 @@
 //! `[0, unshadowed]` (semantics: `kernel_contract::kernels`), in two builds:
 //!
 //! - the scalar path, vertex by vertex: the reference;
-//! - the lanes path: 8 vertices at once through the same generated basis and product code
+//! - the lanes path: 8 vertices at once (16 on AVX-512) through the same generated basis and product code
 //!   instantiated for [`Lanes`] (orders with a generated product, 2..=6; others run the
 //!   scalar path). Every lane computes the scalar operations in the scalar order, so the
 //!   radiance is the same bit for bit, and so is the clamped count.
@@ -78,8 +78,18 @@ fn evaluated(f: &[f32], basis: &[f32]) -> f32 {
     sum
 }
 
-/// Lanes of the vectorised path.
-const LANES: usize = 8;
+/// Vertices per group of the lanes path on `isa`: 8 on AVX2, 16 on AVX-512 (512-bit
+/// registers). Measured on a Zen 5 VM (512-bit operations at full width), 16 lanes against
+/// AVX-512's 8 alternated in one process on the 1M-receiver plane: 0.70-0.73x of the
+/// kernel's time at order 4 (three runs), 0.94x at order 2, 0.79x at order 6, the default
+/// scene 0.93x; on a Zen 4 (512-bit operations in two halves) they had measured no faster.
+fn lanes(isa: Isa) -> usize {
+    if isa == Isa::Avx512 {
+        16
+    } else {
+        8
+    }
+}
 
 /// The kernel over every vertex on `isa`.
 pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped: &mut [u32]) {
@@ -88,12 +98,13 @@ pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped
         .iter()
         .map(|&c| c as f32)
         .collect();
-    out.par_chunks_mut(4 * LANES)
-        .zip(clamped.par_chunks_mut(LANES))
+    let width = lanes(isa);
+    out.par_chunks_mut(4 * width)
+        .zip(clamped.par_chunks_mut(width))
         .enumerate()
         .for_each(|(group, (rgb, was_clamped))| {
-            let first = group * LANES;
-            let full = was_clamped.len() == LANES;
+            let first = group * width;
+            let full = was_clamped.len() == width;
             match isa {
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: `isa.assert_available()` passed, and `isa` has lanes.
@@ -196,9 +207,9 @@ fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], was_clamped: u32) -
     was_clamped
 }
 
-/// Eight vertices on the lanes path (orders 2..=6).
+/// `N` vertices on the lanes path (orders 2..=6).
 #[inline(always)]
-fn group_lanes_of<M: LaneMath<LANES>>(
+fn group_lanes_of<const N: usize, M: LaneMath<N>>(
     m: M,
     inputs: &ShadeInputs<'_>,
     zonal: &[f32],
@@ -207,24 +218,24 @@ fn group_lanes_of<M: LaneMath<LANES>>(
     clamped: &mut [u32],
 ) {
     match inputs.order {
-        2 => group_lanes::<LANES, 4, _>(m, inputs, zonal, first, rgb, clamped),
-        3 => group_lanes::<LANES, 9, _>(m, inputs, zonal, first, rgb, clamped),
-        4 => group_lanes::<LANES, 16, _>(m, inputs, zonal, first, rgb, clamped),
-        5 => group_lanes::<LANES, 25, _>(m, inputs, zonal, first, rgb, clamped),
-        6 => group_lanes::<LANES, 36, _>(m, inputs, zonal, first, rgb, clamped),
+        2 => group_lanes::<N, 4, _>(m, inputs, zonal, first, rgb, clamped),
+        3 => group_lanes::<N, 9, _>(m, inputs, zonal, first, rgb, clamped),
+        4 => group_lanes::<N, 16, _>(m, inputs, zonal, first, rgb, clamped),
+        5 => group_lanes::<N, 25, _>(m, inputs, zonal, first, rgb, clamped),
+        6 => group_lanes::<N, 36, _>(m, inputs, zonal, first, rgb, clamped),
         _ => unreachable!("the lanes path runs orders 2..=6"),
     }
 }
 
 lanes_builds! {
-    /// [`group_lanes_of`] on the instruction set `isa`.
+    /// [`group_lanes_of`] on the instruction set `isa` (`lanes(isa)` vertices).
     unsafe fn group_on(
         inputs: &ShadeInputs<'_>,
         zonal: &[f32],
         first: usize,
         rgb: &mut [f32],
         clamped: &mut [u32],
-    ) => group_lanes_of
+    ) => group_lanes_of, avx512 lanes 16
 }
 
 /// `N` vertices from `first`: the scalar path's operations, lane by lane, in registers
@@ -510,7 +521,7 @@ mod tests {
             irradiance: [3.0, 2.0, 1.0],
             ..Default::default()
         };
-        let normals = [0.0f32, 0.0, 1.0, 0.0].repeat(8);
+        let normals = [0.0f32, 0.0, 1.0, 0.0].repeat(16);
         let mut visibility = vec![0.0f32; 4 * n];
         for v in [0, 2, 3] {
             visibility[v * n] = (4.0 * std::f32::consts::PI).sqrt();
@@ -518,10 +529,10 @@ mod tests {
         // Vertex 3 is baked: its transfer is a constant 0.5 Y_00, below the cosine 0.8.
         let mut transfer = vec![0.0f32; 4 * n];
         transfer[3 * n] = 0.5;
-        let info = [0, 0, 0, 0, 0, 0, 0, FLAG_BAKED_TRANSFER].repeat(2);
-        let albedo = [0.5f32, 0.5, 0.5, 0.0].repeat(8);
-        // Eight vertices, the four twice, so the lanes path runs them.
-        let (visibility, transfer) = (visibility.repeat(2), transfer.repeat(2));
+        let info = [0, 0, 0, 0, 0, 0, 0, FLAG_BAKED_TRANSFER].repeat(4);
+        let albedo = [0.5f32, 0.5, 0.5, 0.0].repeat(16);
+        // Sixteen vertices, the four four times, so the lanes path of every set runs them.
+        let (visibility, transfer) = (visibility.repeat(4), transfer.repeat(4));
         let light = vec![0.0f32; 3 * n];
         for isa in [Isa::Scalar].into_iter().chain(Isa::lanes_to_test()) {
             let inputs = ShadeInputs {
@@ -534,10 +545,10 @@ mod tests {
                 baked: Some((&info, &transfer)),
                 sun: Sun::new(&record, order),
             };
-            let (mut out, mut clamped) = (vec![0.0; 32], vec![9; 8]);
+            let (mut out, mut clamped) = (vec![0.0; 64], vec![9; 16]);
             shade(isa, &inputs, &mut out, &mut clamped);
             let y00 = 0.5 / std::f32::consts::PI.sqrt();
-            for (c, out) in (0..3).flat_map(|c| [(c, &out[..16]), (c, &out[16..])]) {
+            for (c, out) in (0..3).flat_map(|c| out.chunks_exact(16).map(move |o| (c, o))) {
                 let lit = 0.5 / std::f32::consts::PI * record.irradiance[c] * 0.8;
                 assert!((out[c] - lit).abs() < 1e-6, "{}: {out:?}", isa.name());
                 assert_eq!(out[4 + c], 0.0, "{}: shadowed", isa.name());
@@ -549,7 +560,7 @@ mod tests {
                     isa.name()
                 );
             }
-            assert_eq!(clamped, [0; 8], "{}", isa.name());
+            assert_eq!(clamped, [0; 16], "{}", isa.name());
         }
     }
 

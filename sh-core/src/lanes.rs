@@ -517,14 +517,16 @@ pub enum Isa {
     /// project's 2-core Zen 4 VM, which runs 512-bit operations in two halves: the
     /// 1M-receiver plane's accumulate at 0.72-0.88x of AVX2's median time (five runs; the
     /// 8-lane AVX-512 build 0.88-0.94x, three runs), the 20-robot crowd's at 0.73-0.79x
-    /// (8 lanes: 0.86-0.92x). The other lanes kernels keep lanes of 8 in AVX-512's encodings
-    /// (32 registers, compares into mask registers): 16 lanes measured 2.5x slower for exp
-    /// (its products' state no longer fits the registers) and no faster for shade. The 8-lane encodings against AVX2:
-    /// exp 0.86-0.89x and shade 0.89-0.91x on the plane; on the crowd exp 0.67x, shade 0.84x.
-    /// On a 2-core Zen 5 VM (512-bit operations at full width), the same report: the
-    /// plane's accumulate at 0.59-0.81x of AVX2's median (five runs), the crowd's 0.71x,
-    /// the default scene's 0.77x; exp 0.69-1.20x and shade 0.90-1.25x on the plane (the VM's
-    /// noise: their fastest rounds within 5% of AVX2's).
+    /// (8 lanes: 0.86-0.92x). The exp kernel keeps lanes of 8 in AVX-512's encodings
+    /// (32 registers, compares into mask registers): 16 lanes measured 2.5x slower there
+    /// (its products' state no longer fits the registers). The 8-lane encodings against
+    /// AVX2: exp 0.86-0.89x and shade 0.89-0.91x on the plane; on the crowd exp 0.67x, shade
+    /// 0.84x; shade's 16 lanes no faster there. On a 2-core Zen 5 VM (512-bit operations at
+    /// full width), the same report: the plane's accumulate at 0.59-0.81x of AVX2's median
+    /// (five runs), the crowd's 0.71x, the default scene's 0.77x; exp 0.69-1.20x and shade's
+    /// 8 lanes 0.90-1.25x on the plane (the VM's noise: their fastest rounds within 5% of
+    /// AVX2's). There shade's 16 lanes took 0.70-0.73x of its 8 lanes' time on the plane at
+    /// order 4, so the shade kernel runs 16 lanes here too.
     /// Kernels without an AVX-512 build of their own run their AVX2 build here.
     Avx512,
 }
