@@ -3,9 +3,9 @@
 //! `[0, unshadowed]` (semantics: `kernel_contract::kernels`), in two builds:
 //!
 //! - the scalar path, vertex by vertex: the reference;
-//! - the lanes path: 8 vertices at once (16 on AVX-512) through the same generated basis and product code
-//!   instantiated for [`Lanes`] (orders with a generated product, 2..=6; others run the
-//!   scalar path). Every lane computes the scalar operations in the scalar order, so the
+//! - the lanes path: 8 vertices at once (16 on AVX-512) through the same generated basis
+//!   and product code instantiated for [`Lanes`] (orders with a generated product, 2..=6;
+//!   others run the scalar path). Every lane computes the scalar operations in the scalar order, so the
 //!   radiance is the same bit for bit, and so is the clamped count.
 
 use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
@@ -217,6 +217,8 @@ fn group_lanes_of<const N: usize, M: LaneMath<N>>(
     rgb: &mut [f32],
     clamped: &mut [u32],
 ) {
+    // The group `shade` cut, `lanes(isa)` vertices, is this build's lane count.
+    debug_assert_eq!(clamped.len(), N, "a group of another width");
     match inputs.order {
         2 => group_lanes::<N, 4, _>(m, inputs, zonal, first, rgb, clamped),
         3 => group_lanes::<N, 9, _>(m, inputs, zonal, first, rgb, clamped),
