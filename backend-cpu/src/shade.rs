@@ -5,8 +5,8 @@
 //! - the scalar path, vertex by vertex: the reference;
 //! - the lanes path: 8 vertices at once (16 on AVX-512) through the same generated basis
 //!   and product code instantiated for [`Lanes`] (orders with a generated product, 2..=6;
-//!   others run the scalar path). Every lane computes the scalar operations in the scalar order, so the
-//!   radiance is the same bit for bit, and so is the clamped count.
+//!   others run the scalar path). Every lane computes the scalar operations in the scalar
+//!   order, so the radiance is the same bit for bit, and so is the clamped count.
 
 use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
 use rayon::prelude::*;
@@ -78,18 +78,9 @@ fn evaluated(f: &[f32], basis: &[f32]) -> f32 {
     sum
 }
 
-/// Vertices per group of the lanes path on `isa`: 8 on AVX2, 16 on AVX-512 (512-bit
-/// registers). Measured on a Zen 5 VM (512-bit operations at full width), 16 lanes against
-/// AVX-512's 8 alternated in one process on the 1M-receiver plane: 0.70-0.73x of the
-/// kernel's time at order 4 (three runs), 0.94x at order 2, 0.79x at order 6, the default
-/// scene 0.93x; on a Zen 4 (512-bit operations in two halves) they had measured no faster.
-fn lanes(isa: Isa) -> usize {
-    if isa == Isa::Avx512 {
-        16
-    } else {
-        8
-    }
-}
+/// Vertices per parallel task: a multiple of every build's lane count (each build walks
+/// its run in groups of its own lanes, the rest of a short last run on the scalar path).
+const RUN: usize = 256;
 
 /// The kernel over every vertex on `isa`.
 pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped: &mut [u32]) {
@@ -98,26 +89,33 @@ pub(crate) fn shade(isa: Isa, inputs: &ShadeInputs<'_>, out: &mut [f32], clamped
         .iter()
         .map(|&c| c as f32)
         .collect();
-    let width = lanes(isa);
-    out.par_chunks_mut(4 * width)
-        .zip(clamped.par_chunks_mut(width))
+    out.par_chunks_mut(4 * RUN)
+        .zip(clamped.par_chunks_mut(RUN))
         .enumerate()
-        .for_each(|(group, (rgb, was_clamped))| {
-            let first = group * width;
-            let full = was_clamped.len() == width;
+        .for_each(|(run, (rgb, was_clamped))| {
+            let first = run * RUN;
             match isa {
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: `isa.assert_available()` passed, and `isa` has lanes.
-                isa if isa.has_lanes() && full && (2..=6).contains(&inputs.order) => unsafe {
-                    group_on(isa, inputs, &zonal, first, rgb, was_clamped)
+                isa if isa.has_lanes() && (2..=6).contains(&inputs.order) => unsafe {
+                    run_on(isa, inputs, &zonal, first, rgb, was_clamped)
                 },
-                _ => {
-                    for (k, (rgb, c)) in rgb.chunks_exact_mut(4).zip(was_clamped).enumerate() {
-                        *c = vertex_scalar(inputs, &zonal, first + k, rgb);
-                    }
-                }
+                _ => vertices_scalar(inputs, &zonal, first, rgb, was_clamped),
             }
         });
+}
+
+/// Vertices `first..` (one per `clamped` entry) on the scalar path.
+fn vertices_scalar(
+    inputs: &ShadeInputs<'_>,
+    zonal: &[f32],
+    first: usize,
+    rgb: &mut [f32],
+    clamped: &mut [u32],
+) {
+    for (k, (rgb, c)) in rgb.chunks_exact_mut(4).zip(clamped).enumerate() {
+        *c = vertex_scalar(inputs, zonal, first + k, rgb);
+    }
 }
 
 /// The reference: one vertex; returns whether its radiance was clamped.
@@ -207,6 +205,27 @@ fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], was_clamped: u32) -
     was_clamped
 }
 
+/// A run of vertices from `first` on the lanes path (orders 2..=6): groups of `N`, a last
+/// one shorter than `N` on the scalar path.
+#[inline(always)]
+fn run_lanes<const N: usize, M: LaneMath<N>>(
+    m: M,
+    inputs: &ShadeInputs<'_>,
+    zonal: &[f32],
+    first: usize,
+    rgb: &mut [f32],
+    clamped: &mut [u32],
+) {
+    for (g, (rgb, clamped)) in rgb.chunks_mut(4 * N).zip(clamped.chunks_mut(N)).enumerate() {
+        let first = first + N * g;
+        if clamped.len() == N {
+            group_lanes_of(m, inputs, zonal, first, rgb, clamped);
+        } else {
+            vertices_scalar(inputs, zonal, first, rgb, clamped);
+        }
+    }
+}
+
 /// `N` vertices on the lanes path (orders 2..=6).
 #[inline(always)]
 fn group_lanes_of<const N: usize, M: LaneMath<N>>(
@@ -217,8 +236,6 @@ fn group_lanes_of<const N: usize, M: LaneMath<N>>(
     rgb: &mut [f32],
     clamped: &mut [u32],
 ) {
-    // The group `shade` cut, `lanes(isa)` vertices, is this build's lane count.
-    debug_assert_eq!(clamped.len(), N, "a group of another width");
     match inputs.order {
         2 => group_lanes::<N, 4, _>(m, inputs, zonal, first, rgb, clamped),
         3 => group_lanes::<N, 9, _>(m, inputs, zonal, first, rgb, clamped),
@@ -230,14 +247,18 @@ fn group_lanes_of<const N: usize, M: LaneMath<N>>(
 }
 
 lanes_builds! {
-    /// [`group_lanes_of`] on the instruction set `isa` (`lanes(isa)` vertices).
-    unsafe fn group_on(
+    /// [`run_lanes`] on the instruction set `isa`: 8 lanes on AVX2, 16 on AVX-512. Measured
+    /// on a Zen 5 VM (512-bit operations at full width), 16 lanes against AVX-512's 8
+    /// alternated in one process on the 1M-receiver plane: 0.70-0.73x of the kernel's time
+    /// at order 4 (three runs), 0.94x at order 2, 0.79x at order 6, the default scene 0.93x;
+    /// on a Zen 4 (512-bit operations in two halves) they had measured no faster.
+    unsafe fn run_on(
         inputs: &ShadeInputs<'_>,
         zonal: &[f32],
         first: usize,
         rgb: &mut [f32],
         clamped: &mut [u32],
-    ) => group_lanes_of, avx512 lanes 16
+    ) => run_lanes, avx512 lanes 16
 }
 
 /// `N` vertices from `first`: the scalar path's operations, lane by lane, in registers
