@@ -96,6 +96,21 @@ fn bench_rotate(c: &mut Criterion) {
                 sh_core::rotate_once(order, black_box(matrix), black_box(&f), black_box(&mut out))
             })
         });
+        // The same at this CPU's best (the recurrence in AVX-512 registers, fused).
+        group.bench_with_input(
+            BenchmarkId::new("single-f32", order),
+            &order,
+            |b, &order| {
+                b.iter(|| {
+                    sh_core::rotate_once_f32(
+                        order,
+                        black_box(matrix),
+                        black_box(&f),
+                        black_box(&mut out),
+                    )
+                })
+            },
+        );
         // 256 vectors, each by its own rotation (the peers' workload): one criterion
         // iteration = one rotation.
         let mats: Vec<[[f32; 3]; 3]> = (0..256)
@@ -133,6 +148,28 @@ fn bench_rotate(c: &mut Criterion) {
                 })
             });
         }
+        // The peers' workload call by call: 256 single calls, each its own rotation and input.
+        group.bench_with_input(
+            BenchmarkId::new("single-f32-256-per-rotation", order),
+            &order,
+            |b, &order| {
+                let n = num_coeffs(order);
+                b.iter_custom(|iters| {
+                    let start = std::time::Instant::now();
+                    for _ in 0..iters {
+                        for ((m, f), out) in mats
+                            .iter()
+                            .zip(inputs.chunks_exact(n))
+                            .zip(outputs.chunks_exact_mut(n))
+                        {
+                            sh_core::rotate_once_f32(order, black_box(*m), black_box(f), out);
+                        }
+                        black_box(&mut outputs);
+                    }
+                    start.elapsed() / 256
+                })
+            },
+        );
         let mut reused = r.clone();
         group.bench_with_input(BenchmarkId::new("rebuild+apply", order), &order, |b, _| {
             b.iter(|| {
@@ -167,6 +204,48 @@ fn bench_product(c: &mut Criterion) {
                 bench.iter(|| product(order, black_box(&a), black_box(&b), black_box(&mut out)))
             },
         );
+        // One product per call at this CPU's best (quadrature in registers, fused).
+        group.bench_with_input(
+            BenchmarkId::new("single-f32", order),
+            &order,
+            |bench, &order| {
+                bench.iter(|| {
+                    sh_core::product_f32(order, black_box(&a), black_box(&b), black_box(&mut out))
+                })
+            },
+        );
+        // The peers' workload: 256 single calls, each on its own pair of inputs.
+        let (many_a, many_b) = (
+            coeffs(256 * num_coeffs(order), 3.0),
+            coeffs(256 * num_coeffs(order), 4.0),
+        );
+        let mut many_out = vec![0f32; many_a.len()];
+        for (name, fast) in [
+            ("dispatch-256-per-product", false),
+            ("single-f32-256-per-product", true),
+        ] {
+            group.bench_with_input(BenchmarkId::new(name, order), &order, |bench, &order| {
+                let n = num_coeffs(order);
+                bench.iter_custom(|iters| {
+                    let start = std::time::Instant::now();
+                    for _ in 0..iters {
+                        for ((a, b), out) in many_a
+                            .chunks_exact(n)
+                            .zip(many_b.chunks_exact(n))
+                            .zip(many_out.chunks_exact_mut(n))
+                        {
+                            if fast {
+                                sh_core::product_f32(order, black_box(a), black_box(b), out);
+                            } else {
+                                product(order, black_box(a), black_box(b), out);
+                            }
+                        }
+                        black_box(&mut many_out);
+                    }
+                    start.elapsed() / 256
+                })
+            });
+        }
         group.bench_with_input(
             BenchmarkId::new("sparse", order),
             &order,

@@ -36,7 +36,8 @@
 //!   indices (repeated indices to their diagonal pair; distinct triples by a greedy set cover);
 //!   a pair with `|S|` attached terms costs `3|S| + 6` multiplies. This reaches 120 / 399 / 1135 /
 //!   2527 multiplies at orders 3..6. Each output is written once as a single sum (no
-//!   read-modify-write chains).
+//!   read-modify-write chains). One product per call on a CPU with AVX2 or AVX-512:
+//!   [`single::product_f32`], an exact quadrature vectorised inside the call, from order 4.
 //! - **Dispatch on order**: `eval`'s per-order bodies are kept out of line; with all eight
 //!   inlined into one function LLVM's code was three times slower. Loops with a known order use
 //!   `eval_batch` (dispatch outside the loop) or the per-order functions directly.
@@ -59,6 +60,7 @@ pub mod quadrature;
 mod real;
 pub mod rotation;
 pub mod sampling;
+pub mod single;
 pub mod window;
 pub mod zonal;
 
@@ -68,6 +70,7 @@ pub use index::{index, num_coeffs, GENERATED_ORDERS, MAX_ORDER};
 pub use product::{product, product_matrix, product_sparse, square};
 pub use real::{Arith, Real};
 pub use rotation::{rotate_once, rotate_once_batch_f32, rotate_z, Rotation};
+pub use single::{product_f32, rotate_once_f32};
 
 /// Converts coefficients between our Condon-Shortley basis and the basis without it
 /// (`y_lm -> (-1)^m y_lm`); the map is its own inverse.

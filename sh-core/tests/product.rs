@@ -143,3 +143,51 @@ fn matches_externally_computed_product() {
     product(order, &floats(&p["a"]), &floats(&p["b"]), &mut out);
     assert!(max_abs_diff(&out, &floats(&p["result"])) < 1e-14, "{out:?}");
 }
+
+#[test]
+fn the_single_call_f32_product_is_the_product_to_f32_rounding_on_every_set() {
+    let mut rng = Rng::new(23);
+    for isa in sh_core::lanes::Isa::ALL
+        .into_iter()
+        .filter(|isa| isa.available())
+    {
+        for order in 1..=MAX_ORDER {
+            let n = num_coeffs(order);
+            let (mut worst, mut worst_generated) = (0.0f64, 0.0f64);
+            for _ in 0..50 {
+                let (a, b) = (rng.coeffs(n), rng.coeffs(n));
+                let mut want = vec![0.0; n];
+                product_sparse(order, &a, &b, &mut want);
+                let (a32, b32): (Vec<f32>, Vec<f32>) = (
+                    a.iter().map(|&v| v as f32).collect(),
+                    b.iter().map(|&v| v as f32).collect(),
+                );
+                let mut got = vec![f32::NAN; n];
+                sh_core::single::product_f32_on(isa, order, &a32, &b32, &mut got);
+                let got: Vec<f64> = got.iter().map(|&v| v as f64).collect();
+                worst = worst.max(max_abs_diff(&got, &want));
+                let mut generated = vec![0f32; n];
+                product(order, &a32, &b32, &mut generated);
+                if order < sh_core::single::QUADRATURE_FROM_ORDER {
+                    // The generated code itself, also where it is compiled for AVX2.
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    let mut again = vec![f32::NAN; n];
+                    sh_core::single::product_f32_on(isa, order, &a32, &b32, &mut again);
+                    assert_eq!(
+                        bits(&again),
+                        bits(&generated),
+                        "{} order {order}",
+                        isa.name()
+                    );
+                }
+                let generated: Vec<f64> = generated.iter().map(|&v| v as f64).collect();
+                worst_generated = worst_generated.max(max_abs_diff(&generated, &want));
+            }
+            eprintln!(
+                "{} order {order}: {worst:e} (generated {worst_generated:e})",
+                isa.name()
+            );
+            assert!(worst < 4e-6, "{} order {order}: {worst:e}", isa.name());
+        }
+    }
+}

@@ -226,3 +226,31 @@ fn batched_one_shot_rotation_is_the_one_shot_rotation_bit_for_bit() {
         }
     }
 }
+
+#[test]
+fn the_single_call_f32_rotation_is_the_rotation_to_f32_rounding_on_every_set() {
+    let mut rng = Rng::new(16);
+    let mut poses: Vec<[[f64; 3]; 3]> = (0..40).map(|_| rng.rotation()).collect();
+    poses.extend(singular_poses());
+    for isa in sh_core::lanes::Isa::ALL
+        .into_iter()
+        .filter(|isa| isa.available())
+    {
+        for order in 1..=MAX_ORDER {
+            let n = num_coeffs(order);
+            let mut worst = 0.0f64;
+            for m in &poses {
+                let f = rng.coeffs(n);
+                let want = rotate(order, *m, &f);
+                let m32 = m.map(|row| row.map(|v| v as f32));
+                let f32s: Vec<f32> = f.iter().map(|&v| v as f32).collect();
+                let mut got = vec![f32::NAN; n];
+                sh_core::single::rotate_once_f32_on(isa, order, m32, &f32s, &mut got);
+                let got: Vec<f64> = got.iter().map(|&v| v as f64).collect();
+                worst = worst.max(max_abs_diff(&got, &want));
+            }
+            eprintln!("{} order {order}: {worst:e}", isa.name());
+            assert!(worst < 5e-6, "{} order {order}: {worst:e}", isa.name());
+        }
+    }
+}
