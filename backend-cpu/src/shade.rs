@@ -205,10 +205,30 @@ fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], was_clamped: u32) -
     was_clamped
 }
 
-/// A run of vertices from `first` on the lanes path (orders 2..=6): groups of `N`, a last
-/// one shorter than `N` on the scalar path.
+/// A run of vertices from `first` on the lanes path (orders 2..=6), the order matched once
+/// per run.
 #[inline(always)]
 fn run_lanes<const N: usize, M: LaneMath<N>>(
+    m: M,
+    inputs: &ShadeInputs<'_>,
+    zonal: &[f32],
+    first: usize,
+    rgb: &mut [f32],
+    clamped: &mut [u32],
+) {
+    match inputs.order {
+        2 => run_order::<N, 4, _>(m, inputs, zonal, first, rgb, clamped),
+        3 => run_order::<N, 9, _>(m, inputs, zonal, first, rgb, clamped),
+        4 => run_order::<N, 16, _>(m, inputs, zonal, first, rgb, clamped),
+        5 => run_order::<N, 25, _>(m, inputs, zonal, first, rgb, clamped),
+        6 => run_order::<N, 36, _>(m, inputs, zonal, first, rgb, clamped),
+        _ => unreachable!("the lanes path runs orders 2..=6"),
+    }
+}
+
+/// [`run_lanes`] at one order: groups of `N`, a last one shorter than `N` on the scalar path.
+#[inline(always)]
+fn run_order<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
     m: M,
     inputs: &ShadeInputs<'_>,
     zonal: &[f32],
@@ -219,30 +239,10 @@ fn run_lanes<const N: usize, M: LaneMath<N>>(
     for (g, (rgb, clamped)) in rgb.chunks_mut(4 * N).zip(clamped.chunks_mut(N)).enumerate() {
         let first = first + N * g;
         if clamped.len() == N {
-            group_lanes_of(m, inputs, zonal, first, rgb, clamped);
+            group_lanes::<N, COEFFS, _>(m, inputs, zonal, first, rgb, clamped);
         } else {
             vertices_scalar(inputs, zonal, first, rgb, clamped);
         }
-    }
-}
-
-/// `N` vertices on the lanes path (orders 2..=6).
-#[inline(always)]
-fn group_lanes_of<const N: usize, M: LaneMath<N>>(
-    m: M,
-    inputs: &ShadeInputs<'_>,
-    zonal: &[f32],
-    first: usize,
-    rgb: &mut [f32],
-    clamped: &mut [u32],
-) {
-    match inputs.order {
-        2 => group_lanes::<N, 4, _>(m, inputs, zonal, first, rgb, clamped),
-        3 => group_lanes::<N, 9, _>(m, inputs, zonal, first, rgb, clamped),
-        4 => group_lanes::<N, 16, _>(m, inputs, zonal, first, rgb, clamped),
-        5 => group_lanes::<N, 25, _>(m, inputs, zonal, first, rgb, clamped),
-        6 => group_lanes::<N, 36, _>(m, inputs, zonal, first, rgb, clamped),
-        _ => unreachable!("the lanes path runs orders 2..=6"),
     }
 }
 
