@@ -54,7 +54,7 @@ macro_rules! avx512_operators {
 /// functions, so the CPU running an operator has AVX-512.
 #[derive(Clone, Copy)]
 #[repr(transparent)]
-struct V16(__m512);
+pub(crate) struct V16(pub(crate) __m512);
 
 impl V16 {
     #[inline(always)]

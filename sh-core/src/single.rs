@@ -48,23 +48,27 @@
 //! code, order 4 0.87x of this build's time, but order 6 1.23x, and twice as slow on AVX2 at
 //! orders 5 and 6.
 
-//! ## The rotation by the recurrence (AVX-512)
-//! [`rotate_once_f32`] builds the band matrices as [`crate::Rotation`] does (Ivanic and
-//! Ruedenberg's recurrence, in the basis without the Condon-Shortley phase) but a whole
-//! column of a band at once, one column per 512-bit register (a band has at most 15 rows),
-//! and applies each band as soon as it is built, never storing a matrix. The recurrence's
-//! weights `u, v, w` are separable into a row part (a register of constants per band) and a
-//! column part (a scalar), and every term reads the previous band's column at one of five
-//! lane maps (itself, shifted by one or two lanes, mirrored, mirrored and shifted), so an
-//! inner column costs four lane permutes and six multiplies or multiply-adds, and each band
-//! depends on the previous one through a chain of about five operations. No square root,
-//! no division, no Euler angles: [`crate::rotate_once`]'s turns wait on those. AVX2's 8
-//! lanes hold no column past band 3, so [`Isa::Avx2`] runs `rotate_once`. Measured on the
-//! Zen 5 VM (256 rotations on their own inputs per pass, in one process against
-//! `rotate_once`, fastest of 300 rounds): 0.89x of its time at order 3, 0.69x at 4, 0.64x at
-//! 5, 0.57x at 6, 0.77x at 7, 0.79x at 8 (five separate lane maps, mirrored and shifted
-//! terms not merged: 0.70-0.73x at orders 4..6; `rotate_once`'s own turns in packed
-//! registers: 0.82-0.92x at 4..6 and slower at 2 and 3).
+//! ## The rotation by projection (AVX-512)
+//! Rotating a function does not change its bands, and band `l` of the rotated function
+//! `g(p) = f(m^T p)` is fixed by its values at any `2l + 1` points where band `l`'s basis
+//! matrix is invertible. So [`rotate_once_f32`] builds no matrix at all: it turns 15 fixed
+//! points (`PROJECTION_POINTS`) by `m^T` (nine multiply-adds in three registers),
+//! evaluates the generated basis at all of them at once (one 16-lane evaluation), forms each
+//! band's value at the points (a broadcast coefficient times a register of basis values per
+//! coefficient, `order^2 - 1` multiply-adds), and fits each band to its values with the
+//! least-squares inverse of its basis matrix, tabulated once per order in `f64`: one lane
+//! selection and one multiply-add per point, bands packed two to a register where they fit
+//! (bands 1-2 and 3-4 share one). Every prefix of `2l + 1` points is well conditioned for
+//! band `l` (condition number at most about 5.8), so the result is the rotation to `f32`
+//! rounding, as [`crate::rotate_once`]'s is. At order 6 that is about 100 vector
+//! operations with no chain longer than the basis polynomials; no square root, division or
+//! Euler angle, on which `rotate_once`'s z-y-z turns wait, and no recurrence from band to
+//! band. AVX2's 8 lanes hold too few points past band 3, so [`Isa::Avx2`] runs
+//! `rotate_once`. Measured on the Zen 5 VM (256 rotations on their own inputs per pass,
+//! alternated in one process, fastest of 300 rounds), against `rotate_once` and against the
+//! band recurrence this replaces (Ivanic and Ruedenberg's, a column of a band per register,
+//! applied as it was built): at orders 3..8 0.53x, 0.34x, 0.27x, 0.31x, 0.28x and 0.29x of
+//! `rotate_once`'s time, 0.62x, 0.48x, 0.41x, 0.44x, 0.33x and 0.34x of the recurrence's.
 
 use std::sync::OnceLock;
 
@@ -190,8 +194,8 @@ fn product_table(order: usize) -> &'static ProductTable {
 }
 
 /// `out = D(m) f`, the rotation [`crate::rotate_once`] applies (`m` row-major, a rotation),
-/// vectorised inside the one call where [`Isa::active`] is [`Isa::Avx512`] and `order` is 3
-/// or more (see the module doc), else `rotate_once` itself.
+/// by projection inside the one call where [`Isa::active`] is [`Isa::Avx512`] and `order` is
+/// [`PROJECTION_FROM_ORDER`] or more (see the module doc), else `rotate_once` itself.
 ///
 /// # Panics
 /// When `order` is not in `1..=8` or a slice is shorter than `order * order`.
@@ -217,7 +221,7 @@ fn rotate_on_available(isa: Isa, order: usize, m: [[f32; 3]; 3], f: &[f32], out:
     let (f, out) = (&f[..n], &mut out[..n]);
     match isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 if order >= RECURRENCE_FROM_ORDER => {
+        Isa::Avx512 if order >= PROJECTION_FROM_ORDER => {
             // SAFETY: this CPU has the set (the callers' contract), the order is in range
             // and the slices hold `order * order`.
             unsafe { x86::rotate_avx512(order, &m, f, out) }
@@ -226,138 +230,172 @@ fn rotate_on_available(isa: Isa, order: usize, m: [[f32; 3]; 3], f: &[f32], out:
     }
 }
 
-/// The lowest order the vectorised recurrence rotates at (at order 2 the generated code's
-/// nine multiply-adds are as fast).
-pub const RECURRENCE_FROM_ORDER: usize = 3;
+/// The lowest order the rotation by projection runs at (at order 2 the generated code's
+/// nine multiply-adds take half its time).
+pub const PROJECTION_FROM_ORDER: usize = 3;
 
-/// One band's constants for the vectorised Ivanic-Ruedenberg recurrence (`l >= 2`, basis
-/// without the Condon-Shortley phase): output lane `k = m + l` of a column takes the
-/// previous band's column at four lane maps (`k - 1`, `k - 2`, `2l - k`, `2l - 2 - k`; and
-/// `k` itself) with these weights, the parts of the recurrence's `u, v, w` that depend on
-/// the row; the column's part is `scale[n + l]` (the weights are separable:
-/// `u(l, m, n) = u'(m) / sqrt(d(n))` and likewise `v`, `w`).
-struct RecurrenceBand {
-    /// The lane maps [`SHIFT1`], [`SHIFT2`], [`MIRROR0`], [`MIRROR2`] (clamped in range where
-    /// their weight is zero).
-    maps: [LaneMap; 4],
-    /// Weights [`ON_P0_SHIFT1`] .. [`ON_PM_MIRROR2`].
-    weights: [Block; 5],
-    /// `1 / sqrt(d(n))` per column `n + l`.
-    scale: [f32; BLOCK],
-    /// `(-1)^m` per lane, the Condon-Shortley conjugation.
-    sign: Block,
+/// The points the rotation by projection evaluates the rotated function at: every prefix
+/// of `2l + 1` points determines band `l` (and the bands below it) well, the worst condition
+/// number of a band's basis matrix on its prefix about 5.8 (found by a seeded random search
+/// minimising it over bands 1..=7; the accuracy test holds the result to `f64`).
+const PROJECTION_POINTS: [[f64; 3]; 15] = [
+    [-0.15300564006214576, 0.9474609078271146, -0.280904080156542],
+    [
+        -0.9227311098264979,
+        0.3078473721837384,
+        -0.23194243768212475,
+    ],
+    [
+        -0.8489489461346204,
+        -0.3495432545366232,
+        0.39636498339896664,
+    ],
+    [0.22464766916931247, 0.8781541467020019, 0.42234904920796756],
+    [0.9510221055038012, 0.1111933784830906, 0.2884319459155544],
+    [0.5012232156148372, 0.14747215500242605, -0.8526589304215743],
+    [
+        -0.7668448595557087,
+        -0.6408029643965699,
+        -0.03633898999083239,
+    ],
+    [-0.7963051681587979, 0.5901858279837082, -0.1325849448873182],
+    [
+        -0.13000588395582344,
+        0.9654402646145236,
+        0.22588396489769663,
+    ],
+    [
+        -0.7617846216122754,
+        0.49651838349447186,
+        -0.41611739344454113,
+    ],
+    [
+        -0.9499359468192596,
+        -0.3014415659658412,
+        0.08218685569273364,
+    ],
+    [-0.19486481263245628, -0.3092049495083827, 0.930816847718839],
+    [-0.5754705030312797, -0.43294510504617995, 0.693824355408109],
+    [
+        -0.7004860002584957,
+        -0.6178131582594285,
+        -0.3572481839329138,
+    ],
+    [
+        0.19488080598636123,
+        -0.24743005232927595,
+        0.9491047574754001,
+    ],
+];
+
+/// Most groups of bands at any order (order 8: bands 1-2, 3-4, 5, 6, 7).
+const MAX_GROUPS: usize = 5;
+
+/// Bands `1..order` packed, from band 1 up, into groups of one band or two consecutive ones
+/// that fit one register (`[first, last]` per group), and how many groups.
+const fn projection_groups(order: usize) -> ([[usize; 2]; MAX_GROUPS], usize) {
+    let mut groups = [[0; 2]; MAX_GROUPS];
+    let (mut count, mut l) = (0, 1);
+    while l < order {
+        let pair = l + 1 < order && (2 * l + 1) + (2 * l + 3) <= BLOCK;
+        let last = if pair { l + 1 } else { l };
+        groups[count] = [l, last];
+        count += 1;
+        l = last + 1;
+    }
+    (groups, count)
 }
 
-/// A lane permutation, aligned for one register load.
+/// One group's constants: at step `s` (one per point, `2 last + 1` of them) output lane
+/// `j` (coefficient `first^2 + j`) adds `columns[s][j]` times the band's rotated function at
+/// point `s`, read from the group's two registers of point values at lane `picks[s][j]`
+/// (`s`, or `16 + s` for the second band).
+struct ProjectionGroup {
+    picks: [LaneMap; 15],
+    columns: [Block; 15],
+}
+
+/// A lane selection of two registers (`0..16` the first, `16..32` the second), aligned for
+/// one register load.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
 struct LaneMap([i32; BLOCK]);
 
-/// Lane maps of a previous column: output lane `k` reads lane `k - 1`, `k - 2`, `2l - k` or
-/// `2l - 2 - k`.
-const SHIFT1: usize = 0;
-const SHIFT2: usize = 1;
-const MIRROR0: usize = 2;
-const MIRROR2: usize = 3;
-/// Weights: `P0` through [`SHIFT1`] (the `U` term); `P1` as it is and through [`SHIFT2`];
-/// `P-1` through [`MIRROR0`] and [`MIRROR2`] (the `V` and `W` terms).
-const ON_P0_SHIFT1: usize = 0;
-const ON_P1: usize = 1;
-const ON_P1_SHIFT2: usize = 2;
-const ON_PM_MIRROR0: usize = 3;
-const ON_PM_MIRROR2: usize = 4;
-
-fn recurrence_bands() -> &'static [RecurrenceBand] {
-    static BANDS: OnceLock<Vec<RecurrenceBand>> = OnceLock::new();
-    BANDS.get_or_init(|| (0..MAX_ORDER).map(recurrence_band).collect())
+/// An order's points in lanes and its groups.
+struct ProjectionTable {
+    points: [Block; 3],
+    groups: Vec<ProjectionGroup>,
 }
 
-fn recurrence_band(l: usize) -> RecurrenceBand {
-    let mut band = RecurrenceBand {
-        maps: [LaneMap([0; BLOCK]); 4],
-        weights: [Block([0.0; BLOCK]); 5],
-        scale: [0.0; BLOCK],
-        sign: Block([0.0; BLOCK]),
-    };
-    if l < 2 {
-        return band;
-    }
-    let li = l as i32;
-    let top = 2 * li;
-    let column_factor = |n: i32| -> f64 {
-        let d = if n.abs() == li {
-            2 * li * (2 * li - 1)
-        } else {
-            (li + n) * (li - n)
-        };
-        (d as f64).sqrt()
-    };
-    for n in -li..=li {
-        band.scale[(n + li) as usize] = (1.0 / column_factor(n)) as f32;
-    }
-    for k in 0..=top {
-        let lane = k as usize;
-        let clamp = |p: i32| p.clamp(0, top - 2);
-        band.maps[SHIFT1].0[lane] = clamp(k - 1);
-        band.maps[SHIFT2].0[lane] = clamp(k - 2);
-        band.maps[MIRROR0].0[lane] = clamp(top - k);
-        band.maps[MIRROR2].0[lane] = clamp(top - 2 - k);
-    }
-    for m in -li..=li {
-        let k = m + li;
-        let lane = k as usize;
-        band.sign.0[lane] = if m % 2 == 0 { 1.0 } else { -1.0 };
-        let [u, v, w] = crate::rotation::recurrence_weights(l, m, 0).map(|x| x * column_factor(0));
-        // A term `value * P_i[a]`: the lane map of the previous column that reads `a` (its
-        // lane `a + l - 1`) into lane `k`.
-        let mut add = |i: i32, a: i32, value: f64| {
-            let p = a + li - 1;
-            let slot = match i {
-                0 => ON_P0_SHIFT1,
-                1 if p == k => ON_P1,
-                1 => ON_P1_SHIFT2,
-                _ if p == top - k => ON_PM_MIRROR0,
-                _ => ON_PM_MIRROR2,
+fn projection_table(order: usize) -> &'static ProjectionTable {
+    static TABLES: [OnceLock<ProjectionTable>; MAX_ORDER + 1] =
+        [const { OnceLock::new() }; MAX_ORDER + 1];
+    TABLES[order].get_or_init(|| build_projection_table(order))
+}
+
+fn build_projection_table(order: usize) -> ProjectionTable {
+    let point = |k: usize| PROJECTION_POINTS[k.min(2 * order - 2)];
+    let points = std::array::from_fn(|axis| Block(std::array::from_fn(|k| point(k)[axis] as f32)));
+    let (layout, count) = projection_groups(order);
+    let groups = layout[..count]
+        .iter()
+        .map(|&[first, last]| {
+            let steps = 2 * last + 1;
+            let mut group = ProjectionGroup {
+                picks: [LaneMap([0; BLOCK]); 15],
+                columns: [Block([0.0; BLOCK]); 15],
             };
-            debug_assert!(match slot {
-                ON_P0_SHIFT1 => p == k - 1,
-                ON_P1_SHIFT2 => p == k - 2,
-                ON_PM_MIRROR2 => p == top - 2 - k,
-                _ => true,
-            });
-            band.weights[slot].0[lane] += value as f32;
-        };
-        // The terms of `crate::rotation`'s `build_band`, row `m`.
-        if m.abs() < li {
-            add(0, m, u);
-        }
-        match m {
-            0 => {
-                add(1, 1, v);
-                add(-1, -1, v);
+            for l in first..=last {
+                let pinv = band_pseudo_inverse(l, &PROJECTION_POINTS[..steps]);
+                let lane0 = l * l - first * first;
+                let register = if l == first { 0 } else { BLOCK };
+                for (m, row) in pinv.iter().enumerate() {
+                    for (s, &weight) in row.iter().enumerate() {
+                        group.picks[s].0[lane0 + m] = (register + s) as i32;
+                        group.columns[s].0[lane0 + m] = weight as f32;
+                    }
+                }
             }
-            1 => add(1, 0, v),
-            -1 => add(-1, 0, v),
-            m if m > 0 => {
-                add(1, m - 1, v);
-                add(-1, -m + 1, -v);
-            }
-            m => {
-                add(1, m + 1, v);
-                add(-1, -m - 1, v);
-            }
-        }
-        if m != 0 && m.abs() < li - 1 {
-            if m > 0 {
-                add(1, m + 1, w);
-                add(-1, -m - 1, w);
-            } else {
-                add(1, m - 1, w);
-                add(-1, -m + 1, -w);
+            group
+        })
+        .collect();
+    ProjectionTable { points, groups }
+}
+
+/// The least-squares inverse `(A^T A)^-1 A^T` of band `l`'s basis at `points`
+/// (`A[k][m] = y_lm(points[k])`): row `m`, column `k`.
+fn band_pseudo_inverse(l: usize, points: &[[f64; 3]]) -> Vec<Vec<f64>> {
+    let width = 2 * l + 1;
+    let mut values = vec![0.0; (l + 1) * (l + 1)];
+    let a: Vec<Vec<f64>> = points
+        .iter()
+        .map(|&p| {
+            eval(l + 1, p, &mut values);
+            values[l * l..].to_vec()
+        })
+        .collect();
+    // Gauss-Jordan on [A^T A | A^T] (symmetric positive definite: no pivoting needed).
+    let mut rows: Vec<Vec<f64>> = (0..width)
+        .map(|i| {
+            let normal = (0..width).map(|j| a.iter().map(|r| r[i] * r[j]).sum::<f64>());
+            normal.chain(a.iter().map(|r| r[i])).collect()
+        })
+        .collect();
+    for i in 0..width {
+        let pivot = rows[i][i];
+        rows[i].iter_mut().for_each(|v| *v /= pivot);
+        for r in 0..width {
+            if r != i {
+                let factor = rows[r][i];
+                let pivot_row = rows[i].clone();
+                rows[r]
+                    .iter_mut()
+                    .zip(&pivot_row)
+                    .for_each(|(v, p)| *v -= factor * p);
             }
         }
     }
-    band
+    rows.into_iter().map(|r| r[width..].to_vec()).collect()
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -365,15 +403,15 @@ mod x86 {
     use std::arch::x86_64::{
         __m256, __m512, _mm256_add_ps, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_mul_ps,
         _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps, _mm512_add_ps, _mm512_fmadd_ps,
-        _mm512_fnmadd_ps, _mm512_load_ps, _mm512_load_si512, _mm512_loadu_ps,
-        _mm512_mask_storeu_ps, _mm512_mul_ps, _mm512_permutexvar_ps, _mm512_set1_ps,
-        _mm512_setr_ps, _mm512_setzero_ps, _mm512_storeu_ps,
+        _mm512_load_ps, _mm512_load_si512, _mm512_loadu_ps, _mm512_mask_storeu_ps, _mm512_mul_ps,
+        _mm512_permutex2var_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
     };
 
+    use crate::avx512::V16;
+
     use super::{
-        coefficient_blocks, node_blocks, product_table, recurrence_bands, Block, LaneMap,
-        ProductTable, RecurrenceBand, BLOCK, ON_P0_SHIFT1, ON_P1, ON_P1_SHIFT2, ON_PM_MIRROR0,
-        ON_PM_MIRROR2,
+        coefficient_blocks, node_blocks, product_table, projection_groups, projection_table, Block,
+        ProductTable, ProjectionGroup, BLOCK, MAX_ORDER,
     };
 
     /// A register of `f32` lanes. Values exist only inside this module's
@@ -638,16 +676,6 @@ mod x86 {
             4 => 16, 5 => 25, 6 => 36, 7 => 49, 8 => 64)
     }
 
-    /// `map` applied to `v`'s lanes.
-    ///
-    /// # Safety
-    /// This CPU has AVX-512 F.
-    #[inline(always)]
-    unsafe fn remap(map: &LaneMap, v: __m512) -> __m512 {
-        // SAFETY: the caller's contract; `LaneMap` is 64 aligned bytes.
-        unsafe { _mm512_permutexvar_ps(_mm512_load_si512(map.0.as_ptr().cast()), v) }
-    }
-
     /// # Safety
     /// This CPU has AVX-512 F.
     #[inline(always)]
@@ -656,155 +684,107 @@ mod x86 {
         unsafe { _mm512_load_ps(b.0.as_ptr()) }
     }
 
-    /// Band `L`'s columns (lanes `m + L`, without the Condon-Shortley phase) from band
-    /// `L - 1`'s (`previous`, `2L - 1` of them) and band 1 `r` (`r[i + 1][j + 1] = R1(i, j)`):
-    /// the recurrence's `P_i` of an inner column is `R1(i, 0)` times the previous column, of
-    /// the two outer ones a combination of the previous outer columns.
+    /// Band `L` of the rotated function at the points: `sum_m f_lm y_lm(m^T p)`.
     ///
     /// # Safety
-    /// This CPU has AVX-512 F; `2 <= L <= 7`.
+    /// This CPU has AVX-512 F; `f` holds band `L`.
     #[inline(always)]
-    unsafe fn next_band<const L: usize>(
-        previous: &[__m512; BLOCK],
-        r: &[[f32; 3]; 3],
-        band: &RecurrenceBand,
-    ) -> [__m512; BLOCK] {
+    unsafe fn band_values<const L: usize>(f: &[f32], basis: &[V16]) -> __m512 {
         // SAFETY: the caller's contract.
         unsafe {
-            let mut columns = [_mm512_setzero_ps(); BLOCK];
-            let [shift1, shift2, mirror0, mirror2] = &band.maps;
-            let w = &band.weights;
-            let (r00, r10, rm0) = (
-                _mm512_set1_ps(r[1][1]),
-                _mm512_set1_ps(r[2][1]),
-                _mm512_set1_ps(r[0][1]),
-            );
-            let on_p0 = _mm512_mul_ps(block(&w[ON_P0_SHIFT1]), r00);
-            let on_p1 = _mm512_mul_ps(block(&w[ON_P1]), r10);
-            let on_p1_shifted = _mm512_mul_ps(block(&w[ON_P1_SHIFT2]), r10);
-            let on_pm = _mm512_mul_ps(block(&w[ON_PM_MIRROR0]), rm0);
-            let on_pm_shifted = _mm512_mul_ps(block(&w[ON_PM_MIRROR2]), rm0);
-            for n in 1..2 * L {
-                let p = _mm512_mul_ps(previous[n - 1], _mm512_set1_ps(band.scale[n]));
-                let x = _mm512_fmadd_ps(on_p1, p, _mm512_mul_ps(on_p0, remap(shift1, p)));
-                let y = _mm512_fmadd_ps(
-                    on_pm,
-                    remap(mirror0, p),
-                    _mm512_mul_ps(on_pm_shifted, remap(mirror2, p)),
-                );
-                columns[n] = _mm512_add_ps(_mm512_fmadd_ps(on_p1_shifted, remap(shift2, p), x), y);
+            let mut sums = [_mm512_setzero_ps(); 2];
+            for i in L * L..(L + 1) * (L + 1) {
+                sums[i % 2] =
+                    _mm512_fmadd_ps(_mm512_set1_ps(*f.get_unchecked(i)), basis[i].0, sums[i % 2]);
             }
-            let (first, last) = (previous[0], previous[2 * L - 2]);
-            // n = +L: P_i = R1(i, 1) last - R1(i, -1) first; n = -L: R1(i, 1) first +
-            // R1(i, -1) last.
-            for (n, (a, b, sign)) in [(2 * L, (last, first, -1.0f32)), (0, (first, last, 1.0))] {
-                let s = band.scale[n];
-                let p = |i: usize| {
-                    _mm512_fmadd_ps(
-                        b,
-                        _mm512_set1_ps(sign * s * r[i][0]),
-                        _mm512_mul_ps(a, _mm512_set1_ps(s * r[i][2])),
-                    )
-                };
-                let (p0, p1, pm) = (p(1), p(2), p(0));
-                let x = _mm512_fmadd_ps(
-                    block(&w[ON_P1]),
-                    p1,
-                    _mm512_mul_ps(block(&w[ON_P0_SHIFT1]), remap(shift1, p0)),
-                );
-                let y = _mm512_fmadd_ps(
-                    block(&w[ON_PM_MIRROR0]),
-                    remap(mirror0, pm),
-                    _mm512_mul_ps(block(&w[ON_PM_MIRROR2]), remap(mirror2, pm)),
-                );
-                columns[n] = _mm512_add_ps(
-                    _mm512_fmadd_ps(block(&w[ON_P1_SHIFT2]), remap(shift2, p1), x),
-                    y,
-                );
-            }
-            columns
+            _mm512_add_ps(sums[0], sums[1])
         }
     }
 
-    /// `out = S D S f` for band `L` (`D`'s columns `columns`, `S = diag((-1)^m)` as
-    /// `sign`): the Condon-Shortley basis's rotation of the band.
+    /// Group `G`'s coefficients of the order `ORDER`, the least-squares fit of its bands to
+    /// their values at the points.
     ///
     /// # Safety
-    /// This CPU has AVX-512 F; `f` and `out` hold band `L` (`(L + 1)^2` values at least).
+    /// This CPU has AVX-512 F; `out` holds `ORDER * ORDER` values; `G` is one of the
+    /// order's groups.
     #[inline(always)]
-    unsafe fn apply_band<const L: usize>(
-        columns: &[__m512; BLOCK],
-        sign: &Block,
+    unsafe fn fit_group<const ORDER: usize, const G: usize>(
+        values: &[__m512; MAX_ORDER],
+        group: &ProjectionGroup,
+        out: &mut [f32],
+    ) {
+        let [first, last] = const { projection_groups(ORDER).0[G] };
+        // SAFETY: the caller's contract.
+        unsafe {
+            let (a, b) = (values[first], values[last]);
+            let mut sums = [_mm512_setzero_ps(); 2];
+            for s in 0..2 * last + 1 {
+                let picks = _mm512_load_si512(group.picks[s].0.as_ptr().cast());
+                let picked = _mm512_permutex2var_ps(a, picks, b);
+                sums[s % 2] = _mm512_fmadd_ps(block(&group.columns[s]), picked, sums[s % 2]);
+            }
+            let lanes = (last + 1) * (last + 1) - first * first;
+            _mm512_mask_storeu_ps(
+                out.as_mut_ptr().add(first * first),
+                ((1u32 << lanes) - 1) as u16,
+                _mm512_add_ps(sums[0], sums[1]),
+            );
+        }
+    }
+
+    /// The rotation by projection at a compile-time order: the rotated function at the
+    /// points (`f` at `m^T p`, the basis evaluated in one register of 16 points), and each
+    /// band's coefficients its least-squares fit to those values.
+    ///
+    /// # Safety
+    /// This CPU has AVX-512 F; `f` and `out` hold `ORDER * ORDER = COEFFS` values.
+    #[inline(always)]
+    unsafe fn project_body<const ORDER: usize, const COEFFS: usize>(
+        m: &[[f32; 3]; 3],
         f: &[f32],
         out: &mut [f32],
     ) {
-        let start = L * L;
-        let end = start + 2 * L + 1;
-        debug_assert!(f.len() >= end && out.len() >= end);
-        // SAFETY: the caller's contract.
-        unsafe {
-            let mut sums = [_mm512_setzero_ps(); 4];
-            for n in 0..2 * L + 1 {
-                let g = _mm512_set1_ps(*f.get_unchecked(start + n));
-                // `(-1)^n` of the column's `m = n - L`.
-                sums[n % 4] = if n % 2 == L % 2 {
-                    _mm512_fmadd_ps(g, columns[n], sums[n % 4])
-                } else {
-                    _mm512_fnmadd_ps(g, columns[n], sums[n % 4])
-                };
-            }
-            let total = _mm512_add_ps(
-                _mm512_add_ps(sums[0], sums[1]),
-                _mm512_add_ps(sums[2], sums[3]),
-            );
-            let mask = ((1u32 << (2 * L + 1)) - 1) as u16;
-            _mm512_mask_storeu_ps(
-                out.as_mut_ptr().add(start),
-                mask,
-                _mm512_mul_ps(total, block(sign)),
-            );
-        }
-    }
-
-    /// The recurrence rotation at a compile-time order (every band loop unrolls).
-    ///
-    /// # Safety
-    /// This CPU has AVX-512 F; `f` and `out` hold `ORDER * ORDER` values.
-    #[inline(always)]
-    unsafe fn rotate_body<const ORDER: usize>(m: &[[f32; 3]; 3], f: &[f32], out: &mut [f32]) {
-        let p = crate::rotation::BAND1_PERMUTATION;
-        let r: [[f32; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| m[p[a]][p[b]]));
+        let table = projection_table(ORDER);
+        let count = const { projection_groups(ORDER).1 };
         out[0] = f[0];
-        let bands = recurrence_bands();
-        // SAFETY: the caller's contract; each band's values lie within `ORDER * ORDER`.
+        // SAFETY: the caller's contract; each group's values lie within `COEFFS`.
         unsafe {
-            let mut columns = [_mm512_setzero_ps(); BLOCK];
-            for (b, column) in columns.iter_mut().take(3).enumerate() {
-                *column = _mm512_setr_ps(
-                    r[0][b], r[1][b], r[2][b], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                    0.0, 0.0, 0.0,
-                );
-            }
-            apply_band::<1>(&columns, &BAND1_SIGN, f, out);
+            let [px, py, pz] = table.points.each_ref().map(|b| block(b));
+            let turn = |i: usize| {
+                _mm512_fmadd_ps(
+                    _mm512_set1_ps(m[2][i]),
+                    pz,
+                    _mm512_fmadd_ps(
+                        _mm512_set1_ps(m[1][i]),
+                        py,
+                        _mm512_mul_ps(_mm512_set1_ps(m[0][i]), px),
+                    ),
+                )
+            };
+            let mut basis = [V16(_mm512_setzero_ps()); COEFFS];
+            crate::basis::eval_generated(V16(turn(0)), V16(turn(1)), V16(turn(2)), &mut basis);
+            let mut values = [_mm512_setzero_ps(); MAX_ORDER];
             macro_rules! bands {
                 ($($l:literal),*) => {$(
                     if ORDER > $l {
-                        columns = next_band::<$l>(&columns, &r, &bands[$l]);
-                        apply_band::<$l>(&columns, &bands[$l].sign, f, out);
+                        values[$l] = band_values::<$l>(f, &basis);
                     }
                 )*};
             }
-            bands!(2, 3, 4, 5, 6, 7);
+            bands!(1, 2, 3, 4, 5, 6, 7);
+            macro_rules! groups {
+                ($($g:literal),*) => {$(
+                    if count > $g {
+                        fit_group::<ORDER, $g>(&values, &table.groups[$g], out);
+                    }
+                )*};
+            }
+            groups!(0, 1, 2, 3, 4);
         }
     }
 
-    /// `(-1)^m` for band 1.
-    const BAND1_SIGN: Block = Block([
-        -1.0, 1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-    ]);
-
     /// # Safety
-    /// This CPU has AVX-512 (F, VL, BW, DQ), AVX2 and FMA; `order` in `3..=8`, slices of
+    /// This CPU has AVX-512 (F, VL, BW, DQ), AVX2 and FMA; `order` in `2..=8`, slices of
     /// `order * order`.
     #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
     pub(super) unsafe fn rotate_avx512(
@@ -816,13 +796,60 @@ mod x86 {
         // SAFETY: the contract passed on, the order matching the body's.
         unsafe {
             match order {
-                3 => rotate_body::<3>(m, f, out),
-                4 => rotate_body::<4>(m, f, out),
-                5 => rotate_body::<5>(m, f, out),
-                6 => rotate_body::<6>(m, f, out),
-                7 => rotate_body::<7>(m, f, out),
-                8 => rotate_body::<8>(m, f, out),
+                2 => project_body::<2, 4>(m, f, out),
+                3 => project_body::<3, 9>(m, f, out),
+                4 => project_body::<4, 16>(m, f, out),
+                5 => project_body::<5, 25>(m, f, out),
+                6 => project_body::<6, 36>(m, f, out),
+                7 => project_body::<7, 49>(m, f, out),
+                8 => project_body::<8, 64>(m, f, out),
                 _ => unreachable!("rotation order {order}"),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every group's least-squares inverse inverts its bands' basis at its points, and its
+    /// size (the condition of the fit: how much it amplifies rounding) stays small.
+    #[test]
+    fn each_bands_fit_at_its_points_is_an_inverse_of_moderate_size() {
+        for order in 2..=MAX_ORDER {
+            let (layout, count) = projection_groups(order);
+            assert_eq!(
+                layout[count - 1][1],
+                order - 1,
+                "order {order}: every band fitted"
+            );
+            for &[first, last] in &layout[..count] {
+                assert!((last + 1) * (last + 1) - first * first <= BLOCK);
+                let points = &PROJECTION_POINTS[..2 * last + 1];
+                for l in first..=last {
+                    let pinv = band_pseudo_inverse(l, points);
+                    let mut values = vec![0.0; (l + 1) * (l + 1)];
+                    let basis: Vec<Vec<f64>> = points
+                        .iter()
+                        .map(|&p| {
+                            eval(l + 1, p, &mut values);
+                            values[l * l..].to_vec()
+                        })
+                        .collect();
+                    let mut largest = 0.0f64;
+                    for (i, row) in pinv.iter().enumerate() {
+                        for j in 0..2 * l + 1 {
+                            let product: f64 = row.iter().zip(&basis).map(|(p, b)| p * b[j]).sum();
+                            let want = if i == j { 1.0 } else { 0.0 };
+                            assert!((product - want).abs() < 1e-10, "order {order} band {l}");
+                        }
+                        largest = largest.max(row.iter().map(|v| v * v).sum::<f64>().sqrt());
+                    }
+                    // A row of the inverse at well-spread points is about sqrt(4 pi / (2l+1));
+                    // a near-singular point set makes it orders of magnitude larger.
+                    assert!(largest < 10.0, "order {order} band {l}: row norm {largest}");
+                }
             }
         }
     }
