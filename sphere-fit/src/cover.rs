@@ -45,6 +45,21 @@
 //! interior coverage) the bunny at N = 32 was 0.967 / 0.035 / 0.071 and the teapot 0.997 /
 //! 0.050 / 0.039. The surface is covered at the price of interior volume (and at small N of
 //! volume outside): a trade, so it is a method of its own and not the default.
+//!
+//! Why the knot and the hand stay below 95% within 2% at N = 32: counting, not the search.
+//! The report's knot is a tube of radius `r = 0.25` along a centre line 31.9 long, its
+//! diagonal 8.86 (2% is `d = 0.177`). A sphere of radius `R` on the axis reaches the
+//! tube's surface within `d` over a length `2 sqrt((R + d)^2 - r^2)`: 0.69 for an inscribed
+//! one (`R = r`), so covering the whole tube takes 46 inscribed spheres and 32 of them reach
+//! at most 69% (the cover finds 0.706, its spheres poking out a little). Reaching 95% with
+//! 32 takes `R >= 0.358` all along the tube, which leaves 0.071 of each sphere's 0.192
+//! outside it (`4 pi/3 (R^3 - (R^2 - r^2)^{3/2})` is the part inside): 36% of the knot's
+//! volume outside, where N = 64 reaches 0.999 with 0.015. The hand likewise: its palm is a
+//! slab 0.24 thick whose two 1 x 1 faces an inscribed ball (`R <= 0.12`) reaches within 2%
+//! of the diagonal (about 0.05) over a disc of radius 0.12, so the palm alone takes about
+//! 25 balls and each finger (radius 0.08) four or five: about 45 for full coverage without
+//! poking out. So at N = 32 both shapes trade surface coverage against volume outside
+//! whatever the method; at N = 64 both pass.
 
 use glam::DVec3;
 use rayon::prelude::*;
