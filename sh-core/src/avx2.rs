@@ -40,7 +40,7 @@ use crate::Arith;
 /// `#[target_feature(enable = "avx2,fma")]` functions, so the CPU running an operator has AVX.
 #[derive(Clone, Copy)]
 #[repr(transparent)]
-struct V8(__m256);
+pub(crate) struct V8(pub(crate) __m256);
 
 impl V8 {
     #[inline(always)]

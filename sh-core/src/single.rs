@@ -63,12 +63,16 @@
 //! rounding, as [`crate::rotate_once`]'s is. At order 6 that is about 100 vector
 //! operations with no chain longer than the basis polynomials; no square root, division or
 //! Euler angle, on which `rotate_once`'s z-y-z turns wait, and no recurrence from band to
-//! band. AVX2's 8 lanes hold too few points past band 3, so [`Isa::Avx2`] runs
-//! `rotate_once`. Measured on the Zen 5 VM (256 rotations on their own inputs per pass,
+//! band. On [`Isa::Avx2`] the points lie in two registers of 8 (one up to order 4), every
+//! step is done for each, and the coefficients are fitted in runs of 8 (the broadcast of a
+//! band's value at a point a lane permute, two bands in a run joined by a blend). Measured on the Zen 5 VM (256 rotations on their own inputs per pass,
 //! alternated in one process, fastest of 300 rounds), against `rotate_once` and against the
 //! band recurrence this replaces (Ivanic and Ruedenberg's, a column of a band per register,
 //! applied as it was built): at orders 3..8 0.53x, 0.34x, 0.27x, 0.31x, 0.28x and 0.29x of
 //! `rotate_once`'s time, 0.62x, 0.48x, 0.41x, 0.44x, 0.33x and 0.34x of the recurrence's.
+//! The AVX2 build on the same machine: 0.76x, 0.40x, 0.52x, 0.66x, 0.61x and 0.65x of
+//! `rotate_once`'s time at orders 3..8 (order 3 at 1.33x before its matrix entries were read
+//! one by one: see `project_body_narrow`).
 
 use std::sync::OnceLock;
 
@@ -194,8 +198,9 @@ fn product_table(order: usize) -> &'static ProductTable {
 }
 
 /// `out = D(m) f`, the rotation [`crate::rotate_once`] applies (`m` row-major, a rotation),
-/// by projection inside the one call where [`Isa::active`] is [`Isa::Avx512`] and `order` is
-/// [`PROJECTION_FROM_ORDER`] or more (see the module doc), else `rotate_once` itself.
+/// by projection inside the one call where [`Isa::active`] is [`Isa::Avx512`] or
+/// [`Isa::Avx2`] and `order` is [`PROJECTION_FROM_ORDER`] or more (see the module doc), else
+/// `rotate_once` itself.
 ///
 /// # Panics
 /// When `order` is not in `1..=8` or a slice is shorter than `order * order`.
@@ -225,6 +230,11 @@ fn rotate_on_available(isa: Isa, order: usize, m: [[f32; 3]; 3], f: &[f32], out:
             // SAFETY: this CPU has the set (the callers' contract), the order is in range
             // and the slices hold `order * order`.
             unsafe { x86::rotate_avx512(order, &m, f, out) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 if order >= PROJECTION_FROM_ORDER => {
+            // SAFETY: as above.
+            unsafe { x86::rotate_avx2(order, &m, f, out) }
         }
         _ => crate::rotate_once(order, m, f, out),
     }
@@ -398,20 +408,106 @@ fn band_pseudo_inverse(l: usize, points: &[[f64; 3]]) -> Vec<Vec<f64>> {
     rows.into_iter().map(|r| r[width..].to_vec()).collect()
 }
 
+/// AVX2's chunks of the rotation by projection: 8 lanes hold too few points for the
+/// 16-lane groups, so the coefficients from 1 on are cut into runs of 8 (a run spans at most
+/// two bands), and the points lie in two registers of 8 (`0..8`, `8..15`).
+const NARROW: usize = 8;
+
+/// Chunk `c` of `order`: its first coefficient, its first and last band.
+const fn narrow_chunk(order: usize, c: usize) -> (usize, usize, usize) {
+    let first = 1 + NARROW * c;
+    let mut end = first + NARROW;
+    if end > order * order {
+        end = order * order;
+    }
+    (first, band_of(first), band_of(end - 1))
+}
+
+/// How many chunks `order` has.
+const fn narrow_chunks(order: usize) -> usize {
+    (order * order - 1).div_ceil(NARROW)
+}
+
+/// The band of coefficient `i`.
+const fn band_of(i: usize) -> usize {
+    let mut l = 0;
+    while (l + 1) * (l + 1) <= i {
+        l += 1;
+    }
+    l
+}
+
+/// Eight `f32` aligned for one AVX load.
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+struct Narrow([f32; NARROW]);
+
+/// One chunk's constants: at step `s` (one per point, `2 last + 1` of them) lane `j` adds
+/// `columns[s][j]` times its band's value at point `s`; `second[j]` is all ones where lane
+/// `j` belongs to the chunk's second band.
+struct NarrowChunk {
+    columns: [Narrow; 15],
+    second: Narrow,
+}
+
+/// An order's points in lanes and its chunks for AVX2.
+struct NarrowTable {
+    points: [Block; 3],
+    chunks: Vec<NarrowChunk>,
+}
+
+fn narrow_table(order: usize) -> &'static NarrowTable {
+    static TABLES: [OnceLock<NarrowTable>; MAX_ORDER + 1] =
+        [const { OnceLock::new() }; MAX_ORDER + 1];
+    TABLES[order].get_or_init(|| {
+        let chunks = (0..narrow_chunks(order))
+            .map(|c| {
+                let (first, a, b) = narrow_chunk(order, c);
+                let steps = 2 * b + 1;
+                let mut chunk = NarrowChunk {
+                    columns: [Narrow([0.0; NARROW]); 15],
+                    second: Narrow([0.0; NARROW]),
+                };
+                let fits: Vec<_> = (a..=b)
+                    .map(|l| band_pseudo_inverse(l, &PROJECTION_POINTS[..steps]))
+                    .collect();
+                for j in 0..NARROW.min(order * order - first) {
+                    let l = band_of(first + j);
+                    let m = first + j - l * l;
+                    if l != a {
+                        chunk.second.0[j] = f32::from_bits(u32::MAX);
+                    }
+                    for (s, &weight) in fits[l - a][m].iter().enumerate() {
+                        chunk.columns[s].0[j] = weight as f32;
+                    }
+                }
+                chunk
+            })
+            .collect();
+        NarrowTable {
+            points: projection_table(order).points,
+            chunks,
+        }
+    })
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
-        __m256, __m512, _mm256_add_ps, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_mul_ps,
-        _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps, _mm512_add_ps, _mm512_fmadd_ps,
-        _mm512_load_ps, _mm512_load_si512, _mm512_loadu_ps, _mm512_mask_storeu_ps, _mm512_mul_ps,
-        _mm512_permutex2var_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
+        __m256, __m512, _mm256_add_ps, _mm256_blendv_ps, _mm256_fmadd_ps, _mm256_load_ps,
+        _mm256_loadu_ps, _mm256_mul_ps, _mm256_permutevar8x32_ps, _mm256_set1_epi32,
+        _mm256_set1_ps, _mm256_setzero_ps, _mm256_store_ps, _mm256_storeu_ps, _mm512_add_ps,
+        _mm512_fmadd_ps, _mm512_load_ps, _mm512_load_si512, _mm512_loadu_ps, _mm512_mask_storeu_ps,
+        _mm512_mul_ps, _mm512_permutex2var_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
     };
 
+    use crate::avx2::V8;
     use crate::avx512::V16;
 
     use super::{
-        coefficient_blocks, node_blocks, product_table, projection_groups, projection_table, Block,
-        ProductTable, ProjectionGroup, BLOCK, MAX_ORDER,
+        coefficient_blocks, narrow_chunk, narrow_chunks, narrow_table, node_blocks, product_table,
+        projection_groups, projection_table, Block, Narrow, NarrowChunk, ProductTable,
+        ProjectionGroup, BLOCK, MAX_ORDER, NARROW,
     };
 
     /// A register of `f32` lanes. Values exist only inside this module's
@@ -684,6 +780,139 @@ mod x86 {
         unsafe { _mm512_load_ps(b.0.as_ptr()) }
     }
 
+    /// Band `L` of the rotated function at the points of one AVX half.
+    ///
+    /// # Safety
+    /// This CPU has AVX2 and FMA; `f` holds band `L`.
+    #[inline(always)]
+    unsafe fn band_values_narrow<const L: usize>(f: &[f32], basis: &[V8]) -> __m256 {
+        // SAFETY: the caller's contract.
+        unsafe {
+            let mut sums = [_mm256_setzero_ps(); 2];
+            for i in L * L..(L + 1) * (L + 1) {
+                let c = _mm256_set1_ps(*f.get_unchecked(i));
+                sums[i % 2] = _mm256_fmadd_ps(c, basis[i].0, sums[i % 2]);
+            }
+            _mm256_add_ps(sums[0], sums[1])
+        }
+    }
+
+    /// Chunk `C`'s coefficients of the order `ORDER` (AVX2).
+    ///
+    /// # Safety
+    /// This CPU has AVX2 and FMA; `out` holds `ORDER * ORDER` values; `C` is one of the
+    /// order's chunks.
+    #[inline(always)]
+    unsafe fn fit_chunk<const ORDER: usize, const C: usize>(
+        values: &[[__m256; MAX_ORDER]; 2],
+        chunk: &NarrowChunk,
+        out: &mut [f32],
+    ) {
+        let (first, a, b) = const { narrow_chunk(ORDER, C) };
+        // SAFETY: the caller's contract.
+        unsafe {
+            let second = _mm256_load_ps(chunk.second.0.as_ptr());
+            let mut sums = [_mm256_setzero_ps(); 2];
+            for s in 0..2 * b + 1 {
+                let lane = _mm256_set1_epi32((s % NARROW) as i32);
+                let mut picked = _mm256_permutevar8x32_ps(values[s / NARROW][a], lane);
+                if b != a {
+                    let other = _mm256_permutevar8x32_ps(values[s / NARROW][b], lane);
+                    picked = _mm256_blendv_ps(picked, other, second);
+                }
+                let column = _mm256_load_ps(chunk.columns[s].0.as_ptr());
+                sums[s % 2] = _mm256_fmadd_ps(column, picked, sums[s % 2]);
+            }
+            let fitted = _mm256_add_ps(sums[0], sums[1]);
+            let lanes = (ORDER * ORDER - first).min(NARROW);
+            if lanes == NARROW {
+                _mm256_storeu_ps(out.as_mut_ptr().add(first), fitted);
+            } else {
+                let mut spill = Narrow([0.0; NARROW]);
+                _mm256_store_ps(spill.0.as_mut_ptr(), fitted);
+                out[first..first + lanes].copy_from_slice(&spill.0[..lanes]);
+            }
+        }
+    }
+
+    /// The rotation by projection on AVX2 at a compile-time order: as [`project_body`],
+    /// the points in two registers of 8 (one up to order 4), the coefficients in chunks of 8.
+    ///
+    /// # Safety
+    /// This CPU has AVX2 and FMA; `f` and `out` hold `ORDER * ORDER = COEFFS` values.
+    #[inline(always)]
+    unsafe fn project_body_narrow<const ORDER: usize, const COEFFS: usize>(
+        m: &[[f32; 3]; 3],
+        f: &[f32],
+        out: &mut [f32],
+    ) {
+        let table = narrow_table(ORDER);
+        let halves = const { (2 * ORDER - 1).div_ceil(NARROW) };
+        let chunks = const { narrow_chunks(ORDER) };
+        out[0] = f[0];
+        // SAFETY: the caller's contract; each chunk's values lie within `COEFFS`.
+        unsafe {
+            let mut values = [[_mm256_setzero_ps(); MAX_ORDER]; 2];
+            for (h, half) in values.iter_mut().enumerate().take(halves) {
+                let [px, py, pz] = table
+                    .points
+                    .each_ref()
+                    .map(|b| _mm256_load_ps(b.0.as_ptr().add(NARROW * h)));
+                // Each entry read on its own (volatile, so LLVM cannot merge the reads):
+                // LLVM otherwise loads the matrix as two overlapping 256-bit vectors and
+                // shuffles, and those loads stall when the caller has just stored the
+                // matrix in smaller pieces (no store forwarding): 22 against 13 ns at order 3.
+                let entry = |r: usize, i: usize| _mm256_set1_ps(std::ptr::read_volatile(&m[r][i]));
+                let turn = |i: usize| {
+                    _mm256_fmadd_ps(
+                        entry(2, i),
+                        pz,
+                        _mm256_fmadd_ps(entry(1, i), py, _mm256_mul_ps(entry(0, i), px)),
+                    )
+                };
+                let mut basis = [V8(_mm256_setzero_ps()); COEFFS];
+                crate::basis::eval_generated(V8(turn(0)), V8(turn(1)), V8(turn(2)), &mut basis);
+                macro_rules! bands {
+                    ($($l:literal),*) => {$(
+                        if ORDER > $l {
+                            half[$l] = band_values_narrow::<$l>(f, &basis);
+                        }
+                    )*};
+                }
+                bands!(1, 2, 3, 4, 5, 6, 7);
+            }
+            macro_rules! chunks {
+                ($($c:literal),*) => {$(
+                    if chunks > $c {
+                        fit_chunk::<ORDER, $c>(&values, &table.chunks[$c], out);
+                    }
+                )*};
+            }
+            chunks!(0, 1, 2, 3, 4, 5, 6, 7);
+        }
+    }
+
+    /// [`project_body_narrow`] at a run-time order.
+    ///
+    /// # Safety
+    /// This CPU has AVX2 and FMA; `order` in `2..=8`, slices of `order * order`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn rotate_avx2(order: usize, m: &[[f32; 3]; 3], f: &[f32], out: &mut [f32]) {
+        // SAFETY: the contract passed on, the order matching the body's.
+        unsafe {
+            match order {
+                2 => project_body_narrow::<2, 4>(m, f, out),
+                3 => project_body_narrow::<3, 9>(m, f, out),
+                4 => project_body_narrow::<4, 16>(m, f, out),
+                5 => project_body_narrow::<5, 25>(m, f, out),
+                6 => project_body_narrow::<6, 36>(m, f, out),
+                7 => project_body_narrow::<7, 49>(m, f, out),
+                8 => project_body_narrow::<8, 64>(m, f, out),
+                _ => unreachable!("rotation order {order}"),
+            }
+        }
+    }
+
     /// Band `L` of the rotated function at the points: `sum_m f_lm y_lm(m^T p)`.
     ///
     /// # Safety
@@ -812,6 +1041,23 @@ mod x86 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// AVX2's runs of 8 cover every coefficient past the first once, span at most two bands,
+    /// and fit the unrolled bodies (at most 8 runs, 15 points).
+    #[test]
+    fn avx2_runs_cover_each_coefficient_once_and_span_two_bands_at_most() {
+        for order in 2..=MAX_ORDER {
+            let mut next = 1;
+            assert!(narrow_chunks(order) <= 8);
+            for c in 0..narrow_chunks(order) {
+                let (first, a, b) = narrow_chunk(order, c);
+                assert_eq!(first, next, "order {order} run {c}");
+                assert!(b <= a + 1 && 2 * b < PROJECTION_POINTS.len());
+                next = (first + NARROW).min(order * order);
+            }
+            assert_eq!(next, order * order, "order {order}");
+        }
+    }
 
     /// Every group's least-squares inverse inverts its bands' basis at its points, and its
     /// size (the condition of the fit: how much it amplifies rounding) stays small.
