@@ -21,8 +21,8 @@ use std::arch::x86_64::{
     __m256, __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_and_si256,
     _mm256_blend_ps, _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32,
     _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_div_ps, _mm256_i32gather_ps,
-    _mm256_loadu2_m128, _mm256_loadu_ps, _mm256_maskload_ps, _mm256_maskstore_ps, _mm256_max_ps,
-    _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps,
+    _mm256_loadu2_m128, _mm256_loadu_ps, _mm256_maskload_ps, _mm256_max_ps, _mm256_min_ps,
+    _mm256_movemask_ps, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps,
     _mm256_permutevar8x32_ps, _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps,
     _mm256_setr_epi32, _mm256_setzero_ps, _mm256_shuffle_ps, _mm256_sqrt_ps, _mm256_storeu2_m128,
     _mm256_storeu_si256, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm256_xor_ps,
@@ -427,7 +427,7 @@ pub(crate) fn product8<const COEFFS: usize>(
     b: &[Lanes<8>; COEFFS],
     out: &mut [Lanes<8>; COEFFS],
 ) {
-    let (a, b) = (a.map(V8::load), b.map(V8::load));
+    let (a, b) = (to_registers(a), to_registers(b));
     let mut product = [V8::from_f64(0.0); COEFFS];
     product_generated(&a, &b, &mut product);
     for (out, value) in out.iter_mut().zip(product) {
@@ -439,7 +439,7 @@ pub(crate) fn product8<const COEFFS: usize>(
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 pub(crate) fn square8<const COEFFS: usize>(f: &[Lanes<8>; COEFFS], out: &mut [Lanes<8>; COEFFS]) {
-    let f = f.map(V8::load);
+    let f = to_registers(f);
     let mut square = [V8::from_f64(0.0); COEFFS];
     square_generated(&f, &mut square);
     for (out, value) in out.iter_mut().zip(square) {
@@ -447,7 +447,20 @@ pub(crate) fn square8<const COEFFS: usize>(f: &[Lanes<8>; COEFFS], out: &mut [La
     }
 }
 
-/// Rows of [`crate::eval_batch_f32`] on AVX2, 8 directions per [`eval8`]; the last
+/// `lanes` as registers, by a loop in the caller's `#[target_feature]` body: LLVM left
+/// `[T; N]::map` out of line at the larger orders, a call and copies through memory
+/// (`eval_batch_f32` at order 4, by way of the evaluation's own `Lanes`: 2.7-3.1 ns per
+/// direction against 1.3-1.7 without, on the Zen 5 VM).
+#[inline(always)]
+fn to_registers<const N: usize>(lanes: &[Lanes<8>; N]) -> [V8; N] {
+    let mut registers = [V8::from_f64(0.0); N];
+    for (register, lanes) in registers.iter_mut().zip(lanes) {
+        *register = V8::load(*lanes);
+    }
+    registers
+}
+
+/// Rows of [`crate::eval_batch_f32`] on AVX2, 8 directions per [`eval8`]'s evaluation; the last
 /// `dirs.len() % 8` go through the scalar body (the same operations).
 #[target_feature(enable = "avx2,fma")]
 pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32]) {
@@ -455,10 +468,10 @@ pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32])
     let mut rows = out.chunks_exact_mut(8 * COEFFS);
     for (group, rows) in (&mut groups).zip(&mut rows) {
         let [x, y, z] = deinterleave3(group.try_into().unwrap());
-        let mut basis = [Lanes::splat(0.0); COEFFS];
-        eval8(x, y, z, &mut basis);
+        let mut basis = [V8::from_f64(0.0); COEFFS];
+        eval_generated(V8::load(x), V8::load(y), V8::load(z), &mut basis);
         // (Element by element, the extracts cost as much as the evaluation.)
-        lanes_to_rows(&basis.map(V8::load), rows);
+        lanes_to_rows(&basis, rows);
     }
     let tail = groups.remainder();
     let tail_out = rows.into_remainder();
@@ -603,8 +616,10 @@ fn rows_to_lanes<const COEFFS: usize>(rows: &[f32], stride: usize) -> [V8; COEFF
 }
 
 /// The inverse of [`rows_to_lanes`]: lane `k` of `lanes[c]` to `rows[k * COEFFS + c]`, a
-/// row's last block of 4 by 128-bit stores ([`lanes_to_quads`]), one of another width by
-/// masked stores.
+/// row's last block of 4 by 128-bit stores ([`lanes_to_quads`]), one of another width (the
+/// last coefficient at orders 3, 5 and 7) value by value: masked stores are microcoded on
+/// AMD's cores (`eval_batch_f32` at order 5: 4.6-5.7 -> 2.7-2.9 ns per direction, order 7
+/// 7.7-8.6 -> 5.3-6.4, order 3 0.80-0.88 -> 0.97-1.18).
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
@@ -619,19 +634,21 @@ fn lanes_to_rows<const COEFFS: usize>(lanes: &[V8; COEFFS], rows: &mut [f32]) {
             lanes_to_quads(columns, quads);
             continue;
         }
+        if width != 8 {
+            for (c, lane) in lanes[start..].iter().enumerate() {
+                for (k, value) in lane.store().0.into_iter().enumerate() {
+                    rows[k * COEFFS + start + c] = value;
+                }
+            }
+            continue;
+        }
         let mut block = [lanes[start].0; 8];
         for (slot, lane) in block.iter_mut().zip(&lanes[start..]) {
             *slot = lane.0;
         }
         for (k, row) in transpose8(block).into_iter().enumerate() {
-            let slot = &mut rows[k * COEFFS + start..][..width];
-            if width == 8 {
-                let slot: &mut [f32; 8] = slot.try_into().unwrap();
-                *slot = V8(row).store().0;
-            } else {
-                // SAFETY: the mask enables the `width` lanes `slot` holds.
-                unsafe { _mm256_maskstore_ps(slot.as_mut_ptr(), first_lanes(width), row) }
-            }
+            let slot: &mut [f32; 8] = (&mut rows[k * COEFFS + start..][..8]).try_into().unwrap();
+            *slot = V8(row).store().0;
         }
     }
 }

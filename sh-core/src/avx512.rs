@@ -327,6 +327,17 @@ impl LaneMath<16> for Avx512 {
     }
 }
 
+/// `lanes` as registers, by a loop in the caller's `#[target_feature]` body (as
+/// `crate::avx2`'s: `[T; N]::map` may stay out of line).
+#[inline(always)]
+fn to_registers<const N: usize>(lanes: &[Lanes<16>; N]) -> [V16; N] {
+    let mut registers = [V16::from_f64(0.0); N];
+    for (register, lanes) in registers.iter_mut().zip(lanes) {
+        *register = V16::load(*lanes);
+    }
+    registers
+}
+
 /// The basis of order `sqrt(COEFFS)` at 16 unit directions, bit for bit [`crate::eval`]'s.
 #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
 #[inline]
@@ -351,7 +362,7 @@ fn product16<const COEFFS: usize>(
     b: &[Lanes<16>; COEFFS],
     out: &mut [Lanes<16>; COEFFS],
 ) {
-    let (a, b) = (a.map(V16::load), b.map(V16::load));
+    let (a, b) = (to_registers(a), to_registers(b));
     let mut product = [V16::from_f64(0.0); COEFFS];
     product_generated(&a, &b, &mut product);
     for (out, value) in out.iter_mut().zip(product) {
@@ -363,7 +374,7 @@ fn product16<const COEFFS: usize>(
 #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
 #[inline]
 fn square16<const COEFFS: usize>(f: &[Lanes<16>; COEFFS], out: &mut [Lanes<16>; COEFFS]) {
-    let f = f.map(V16::load);
+    let f = to_registers(f);
     let mut square = [V16::from_f64(0.0); COEFFS];
     square_generated(&f, &mut square);
     for (out, value) in out.iter_mut().zip(square) {
