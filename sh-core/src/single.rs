@@ -780,6 +780,22 @@ mod x86 {
         unsafe { _mm512_load_ps(b.0.as_ptr()) }
     }
 
+    /// `body::<ORDER, COEFFS>(m, f, out)` at the run-time `order` (2..=8).
+    macro_rules! rotation_orders {
+        ($body:ident, $order:expr, $m:expr, $f:expr, $out:expr) => {
+            match $order {
+                2 => $body::<2, 4>($m, $f, $out),
+                3 => $body::<3, 9>($m, $f, $out),
+                4 => $body::<4, 16>($m, $f, $out),
+                5 => $body::<5, 25>($m, $f, $out),
+                6 => $body::<6, 36>($m, $f, $out),
+                7 => $body::<7, 49>($m, $f, $out),
+                8 => $body::<8, 64>($m, $f, $out),
+                order => unreachable!("rotation order {order}"),
+            }
+        };
+    }
+
     /// Band `L` of the rotated function at the points of one AVX half.
     ///
     /// # Safety
@@ -899,18 +915,7 @@ mod x86 {
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn rotate_avx2(order: usize, m: &[[f32; 3]; 3], f: &[f32], out: &mut [f32]) {
         // SAFETY: the contract passed on, the order matching the body's.
-        unsafe {
-            match order {
-                2 => project_body_narrow::<2, 4>(m, f, out),
-                3 => project_body_narrow::<3, 9>(m, f, out),
-                4 => project_body_narrow::<4, 16>(m, f, out),
-                5 => project_body_narrow::<5, 25>(m, f, out),
-                6 => project_body_narrow::<6, 36>(m, f, out),
-                7 => project_body_narrow::<7, 49>(m, f, out),
-                8 => project_body_narrow::<8, 64>(m, f, out),
-                _ => unreachable!("rotation order {order}"),
-            }
-        }
+        unsafe { rotation_orders!(project_body_narrow, order, m, f, out) }
     }
 
     /// Band `L` of the rotated function at the points: `sum_m f_lm y_lm(m^T p)`.
@@ -1023,18 +1028,7 @@ mod x86 {
         out: &mut [f32],
     ) {
         // SAFETY: the contract passed on, the order matching the body's.
-        unsafe {
-            match order {
-                2 => project_body::<2, 4>(m, f, out),
-                3 => project_body::<3, 9>(m, f, out),
-                4 => project_body::<4, 16>(m, f, out),
-                5 => project_body::<5, 25>(m, f, out),
-                6 => project_body::<6, 36>(m, f, out),
-                7 => project_body::<7, 49>(m, f, out),
-                8 => project_body::<8, 64>(m, f, out),
-                _ => unreachable!("rotation order {order}"),
-            }
-        }
+        unsafe { rotation_orders!(project_body, order, m, f, out) }
     }
 }
 
