@@ -460,7 +460,7 @@ fn to_registers<const N: usize>(lanes: &[Lanes<8>; N]) -> [V8; N] {
     registers
 }
 
-/// Rows of [`crate::eval_batch_f32`] on AVX2, 8 directions per [`eval8`]'s evaluation; the last
+/// Rows of [`crate::eval_batch_f32`] on AVX2, 8 directions per generated evaluation; the last
 /// `dirs.len() % 8` go through the scalar body (the same operations).
 #[target_feature(enable = "avx2,fma")]
 pub(crate) fn eval_rows<const COEFFS: usize>(dirs: &[[f32; 3]], out: &mut [f32]) {

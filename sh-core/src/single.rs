@@ -65,8 +65,9 @@
 //! Euler angle, on which `rotate_once`'s z-y-z turns wait, and no recurrence from band to
 //! band. On [`Isa::Avx2`] the points lie in two registers of 8 (one up to order 4), every
 //! step is done for each, and the coefficients are fitted in runs of 8 (the broadcast of a
-//! band's value at a point a lane permute, two bands in a run joined by a blend). Measured on the Zen 5 VM (256 rotations on their own inputs per pass,
-//! alternated in one process, fastest of 300 rounds), against `rotate_once` and against the
+//! band's value at a point a lane permute, two bands in a run joined by a blend). Measured
+//! on the Zen 5 VM (256 rotations on their own inputs per pass, alternated in one process,
+//! fastest of 300 rounds), against `rotate_once` and against the
 //! band recurrence this replaces (Ivanic and Ruedenberg's, a column of a band per register,
 //! applied as it was built): at orders 3..8 0.53x, 0.34x, 0.27x, 0.31x, 0.28x and 0.29x of
 //! `rotate_once`'s time, 0.62x, 0.48x, 0.41x, 0.44x, 0.33x and 0.34x of the recurrence's.
@@ -246,8 +247,9 @@ pub const PROJECTION_FROM_ORDER: usize = 3;
 
 /// The points the rotation by projection evaluates the rotated function at: every prefix
 /// of `2l + 1` points determines band `l` (and the bands below it) well, the worst condition
-/// number of a band's basis matrix on its prefix about 5.8 (found by a seeded random search
-/// minimising it over bands 1..=7; the accuracy test holds the result to `f64`).
+/// number of a band's basis matrix on its prefix about 5.8 (found outside the project, by a
+/// seeded random search in a numpy prototype minimising it over bands 1..=7; the unit test
+/// below bounds each fit's size, the accuracy test holds the result to `f64`).
 const PROJECTION_POINTS: [[f64; 3]; 15] = [
     [-0.15300564006214576, 0.9474609078271146, -0.280904080156542],
     [
@@ -331,11 +333,27 @@ struct ProjectionGroup {
 #[repr(C, align(64))]
 struct LaneMap([i32; BLOCK]);
 
-/// An order's points in lanes and its groups.
+/// An order's groups.
 struct ProjectionTable {
-    points: [Block; 3],
     groups: Vec<ProjectionGroup>,
 }
+
+/// [`PROJECTION_POINTS`] in lanes, `x`, `y` and `z` a block each (the same at every order: a
+/// lane past an order's points is never read; lane 15 repeats point 14).
+static PROJECTION_LANES: [Block; 3] = {
+    let mut lanes = [Block([0.0; BLOCK]); 3];
+    let mut k = 0;
+    while k < BLOCK {
+        let point = PROJECTION_POINTS[if k < 15 { k } else { 14 }];
+        let mut axis = 0;
+        while axis < 3 {
+            lanes[axis].0[k] = point[axis] as f32;
+            axis += 1;
+        }
+        k += 1;
+    }
+    lanes
+};
 
 fn projection_table(order: usize) -> &'static ProjectionTable {
     static TABLES: [OnceLock<ProjectionTable>; MAX_ORDER + 1] =
@@ -344,8 +362,6 @@ fn projection_table(order: usize) -> &'static ProjectionTable {
 }
 
 fn build_projection_table(order: usize) -> ProjectionTable {
-    let point = |k: usize| PROJECTION_POINTS[k.min(2 * order - 2)];
-    let points = std::array::from_fn(|axis| Block(std::array::from_fn(|k| point(k)[axis] as f32)));
     let (layout, count) = projection_groups(order);
     let groups = layout[..count]
         .iter()
@@ -369,7 +385,7 @@ fn build_projection_table(order: usize) -> ProjectionTable {
             group
         })
         .collect();
-    ProjectionTable { points, groups }
+    ProjectionTable { groups }
 }
 
 /// The least-squares inverse `(A^T A)^-1 A^T` of band `l`'s basis at `points`
@@ -394,12 +410,11 @@ fn band_pseudo_inverse(l: usize, points: &[[f64; 3]]) -> Vec<Vec<f64>> {
     for i in 0..width {
         let pivot = rows[i][i];
         rows[i].iter_mut().for_each(|v| *v /= pivot);
-        for r in 0..width {
+        let pivot_row = rows[i].clone();
+        for (r, row) in rows.iter_mut().enumerate() {
             if r != i {
-                let factor = rows[r][i];
-                let pivot_row = rows[i].clone();
-                rows[r]
-                    .iter_mut()
+                let factor = row[i];
+                row.iter_mut()
                     .zip(&pivot_row)
                     .for_each(|(v, p)| *v -= factor * p);
             }
@@ -450,9 +465,8 @@ struct NarrowChunk {
     second: Narrow,
 }
 
-/// An order's points in lanes and its chunks for AVX2.
+/// An order's chunks for AVX2.
 struct NarrowTable {
-    points: [Block; 3],
     chunks: Vec<NarrowChunk>,
 }
 
@@ -484,10 +498,7 @@ fn narrow_table(order: usize) -> &'static NarrowTable {
                 chunk
             })
             .collect();
-        NarrowTable {
-            points: projection_table(order).points,
-            chunks,
-        }
+        NarrowTable { chunks }
     })
 }
 
@@ -507,7 +518,7 @@ mod x86 {
     use super::{
         coefficient_blocks, narrow_chunk, narrow_chunks, narrow_table, node_blocks, product_table,
         projection_groups, projection_table, Block, Narrow, NarrowChunk, ProductTable,
-        ProjectionGroup, BLOCK, MAX_ORDER, NARROW,
+        ProjectionGroup, BLOCK, MAX_ORDER, NARROW, PROJECTION_LANES,
     };
 
     /// A register of `f32` lanes. Values exist only inside this module's
@@ -780,11 +791,15 @@ mod x86 {
         unsafe { _mm512_load_ps(b.0.as_ptr()) }
     }
 
-    /// `body::<ORDER, COEFFS>(m, f, out)` at the run-time `order` (2..=8).
+    /// `body::<ORDER, COEFFS>(m, f, out)` at the run-time `order` (from
+    /// [`PROJECTION_FROM_ORDER`](super::PROJECTION_FROM_ORDER) to 8).
+    const _: () = assert!(
+        super::PROJECTION_FROM_ORDER == 3,
+        "rotation_orders! starts at 3"
+    );
     macro_rules! rotation_orders {
         ($body:ident, $order:expr, $m:expr, $f:expr, $out:expr) => {
             match $order {
-                2 => $body::<2, 4>($m, $f, $out),
                 3 => $body::<3, 9>($m, $f, $out),
                 4 => $body::<4, 16>($m, $f, $out),
                 5 => $body::<5, 25>($m, $f, $out),
@@ -870,14 +885,13 @@ mod x86 {
         unsafe {
             let mut values = [[_mm256_setzero_ps(); MAX_ORDER]; 2];
             for (h, half) in values.iter_mut().enumerate().take(halves) {
-                let [px, py, pz] = table
-                    .points
+                let [px, py, pz] = PROJECTION_LANES
                     .each_ref()
                     .map(|b| _mm256_load_ps(b.0.as_ptr().add(NARROW * h)));
                 // Each entry read on its own (volatile, so LLVM cannot merge the reads):
                 // LLVM otherwise loads the matrix as two overlapping 256-bit vectors and
                 // shuffles, and those loads stall when the caller has just stored the
-                // matrix in smaller pieces (no store forwarding): 22 against 13 ns at order 3.
+                // matrix in smaller pieces (no store forwarding): 22 against 15.6 ns at order 3.
                 let entry = |r: usize, i: usize| _mm256_set1_ps(std::ptr::read_volatile(&m[r][i]));
                 let turn = |i: usize| {
                     _mm256_fmadd_ps(
@@ -911,7 +925,7 @@ mod x86 {
     /// [`project_body_narrow`] at a run-time order.
     ///
     /// # Safety
-    /// This CPU has AVX2 and FMA; `order` in `2..=8`, slices of `order * order`.
+    /// This CPU has AVX2 and FMA; `order` in `3..=8`, slices of `order * order`.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn rotate_avx2(order: usize, m: &[[f32; 3]; 3], f: &[f32], out: &mut [f32]) {
         // SAFETY: the contract passed on, the order matching the body's.
@@ -983,7 +997,7 @@ mod x86 {
         out[0] = f[0];
         // SAFETY: the caller's contract; each group's values lie within `COEFFS`.
         unsafe {
-            let [px, py, pz] = table.points.each_ref().map(|b| block(b));
+            let [px, py, pz] = PROJECTION_LANES.each_ref().map(|b| block(b));
             let turn = |i: usize| {
                 _mm512_fmadd_ps(
                     _mm512_set1_ps(m[2][i]),
@@ -1018,7 +1032,7 @@ mod x86 {
     }
 
     /// # Safety
-    /// This CPU has AVX-512 (F, VL, BW, DQ), AVX2 and FMA; `order` in `2..=8`, slices of
+    /// This CPU has AVX-512 (F, VL, BW, DQ), AVX2 and FMA; `order` in `3..=8`, slices of
     /// `order * order`.
     #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
     pub(super) unsafe fn rotate_avx512(
