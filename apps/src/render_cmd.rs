@@ -247,6 +247,10 @@ fn print_setup<B: Backend>(
     println!("blockers: {}", blocker_methods(scene));
     println!("light: {}", light_summary(&scene.light));
     println!(
+        "shading: visibility window {}",
+        visibility_window_summary(&scene.shading, scene.order)
+    );
+    println!(
         "plan: shexp {} ({} spheres, overlap {}, level of detail {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
         if pipeline.plan.spheres { "on" } else { "off" },
         layout.spheres,
@@ -636,6 +640,27 @@ fn light_summary(light: &scene::Light) -> String {
                 sun.solid_angle,
                 sun.spread.to_degrees()
             )
+        }
+    }
+}
+
+/// The visibility window as `render` prints it: the function, its width and the factors.
+fn visibility_window_summary(shading: &scene::Shading, order: usize) -> String {
+    match &shading.visibility_window {
+        None => "none".into(),
+        Some(w) => {
+            let factors: Vec<String> = shading
+                .visibility_factors(order)
+                .iter()
+                .map(|f| format!("{f:.3}"))
+                .collect();
+            format!(
+                "{:?} of width order + {} (band factors {})",
+                w.window,
+                w.margin,
+                factors.join(" ")
+            )
+            .to_lowercase()
         }
     }
 }

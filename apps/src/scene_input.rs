@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use scene::{Culling, Method, Overlap, Scene};
+use scene::{Culling, Method, Overlap, Scene, VisibilityWindow};
 
 use crate::InputError;
 
@@ -42,6 +42,16 @@ pub struct SceneArgs {
     /// luminance, in [1, 1e6] (default 4).
     #[arg(long, requires = "sun")]
     pub sun_threshold: Option<f64>,
+    /// The ringing window on each vertex's visibility before it weights the light (default:
+    /// the scene's `[shading] visibility_window`, none): none, hanning, lanczos or cosine.
+    /// Fewer vertices clamped, blurrier compact shadows; the separated sun reads the
+    /// visibility unwindowed.
+    #[arg(long, value_parser = ["none", "hanning", "lanczos", "cosine"])]
+    pub visibility_window: Option<String>,
+    /// The visibility window's width in bands past the order, in [0.5, 16] (default: the
+    /// scene's `[shading] visibility_window_margin`, 2).
+    #[arg(long)]
+    pub visibility_window_margin: Option<f64>,
 }
 
 pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
@@ -94,7 +104,51 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
             .into());
         }
     }
+    set_visibility_window(&mut scene, args)?;
     Ok(scene)
+}
+
+/// `--visibility-window` and `--visibility-window-margin` over the scene's `[shading]`.
+fn set_visibility_window(scene: &mut Scene, args: &SceneArgs) -> Result<()> {
+    if let Some(margin) = args.visibility_window_margin {
+        VisibilityWindow::check_margin(margin)
+            .map_err(|e| InputError(format!("--visibility-window-margin {e}")))?;
+    }
+    let current = scene.shading.visibility_window;
+    scene.shading.visibility_window = match args.visibility_window.as_deref() {
+        None => match (current, args.visibility_window_margin) {
+            (Some(w), Some(margin)) => Some(VisibilityWindow { margin, ..w }),
+            (None, Some(_)) => {
+                return Err(InputError(
+                    "--visibility-window-margin: the scene's visibility window is none \
+                     (name one with --visibility-window)"
+                        .into(),
+                )
+                .into())
+            }
+            (w, None) => w,
+        },
+        Some("none") => {
+            if args.visibility_window_margin.is_some() {
+                return Err(InputError(
+                    "--visibility-window-margin applies to a window, not none".into(),
+                )
+                .into());
+            }
+            None
+        }
+        Some(name) => Some(VisibilityWindow {
+            window: name
+                .parse()
+                .map_err(|e: String| InputError(format!("--visibility-window {e}")))?,
+            margin: args.visibility_window_margin.unwrap_or(
+                current.map_or(scene::format::DEFAULT_VISIBILITY_WINDOW_MARGIN, |w| {
+                    w.margin
+                }),
+            ),
+        }),
+    };
+    Ok(())
 }
 
 /// The `--method` and `--order` overrides of `render` and `report isa`.

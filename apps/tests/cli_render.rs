@@ -372,6 +372,79 @@ fn list_slots_are_checked_and_shown() {
     assert!(out.contains("overlap merge 0.1, 8 slots"), "{out}");
 }
 
+/// `--visibility-window` shows in the header and clamps fewer of the default scene's
+/// vertices than none (79 and 11 at order 4, measured); a bad margin, or a margin without a
+/// window, is refused with exit code 2.
+#[test]
+fn the_visibility_window_is_checked_shown_and_clamps_fewer_vertices() {
+    let dir = temp_dir("render-visibility-window");
+    let png = dir.join("frame.png");
+    let render = |args: &[&str]| {
+        let mut command = vec!["render", "--frame", "0", "--out", png.to_str().unwrap()];
+        command.extend(args);
+        prt(&command)
+    };
+    let clamped = |out: &str| -> f64 {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with("vertices clamped"))
+            .unwrap_or_else(|| panic!("no clamped line: {out}"));
+        line.split(": ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (code, none, err) = render(&[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(none.contains("shading: visibility window none"), "{none}");
+    let (code, windowed, err) = render(&["--visibility-window", "hanning"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        windowed.contains("visibility window hanning of width order + 2"),
+        "{windowed}"
+    );
+    assert!(
+        clamped(&windowed) * 3.0 < clamped(&none),
+        "clamped: {} windowed, {} none",
+        clamped(&windowed),
+        clamped(&none)
+    );
+    for (args, says) in [
+        (
+            &[
+                "--visibility-window",
+                "hanning",
+                "--visibility-window-margin",
+                "100",
+            ][..],
+            "--visibility-window-margin 100 is not in [0.5, 16] bands",
+        ),
+        (
+            &["--visibility-window-margin", "3"][..],
+            "the scene's visibility window is none",
+        ),
+        (
+            &[
+                "--visibility-window",
+                "none",
+                "--visibility-window-margin",
+                "3",
+            ][..],
+            "applies to a window, not none",
+        ),
+    ] {
+        std::fs::remove_file(&png).ok();
+        let (code, _, err) = render(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!png.exists(), "{args:?}");
+    }
+}
+
 /// `--reference` with a single-file `--out` writes the reference image beside the frame, and
 /// the header says what every blocker uses under `--method psf`.
 #[test]

@@ -4,7 +4,8 @@
 
 use field_bake::oof::{shell_lookup, ShellLayout};
 use kernel_contract::kernels::{
-    AccumulateParams, FieldRecord, SunLight, FIELD_RECORD_WORDS, FLAG_EMISSIVE, SUN_LIGHT_WORDS,
+    AccumulateParams, BandWindow, FieldRecord, SunLight, FIELD_RECORD_WORDS, FLAG_EMISSIVE,
+    SUN_LIGHT_WORDS,
 };
 use kernel_contract::{BackendError, Kernel};
 use rayon::prelude::*;
@@ -161,8 +162,9 @@ pub fn run(
         Kernel::Shade {
             local_lights,
             transfer,
+            window,
             ..
-        } => run_shade(bound, order, local_lights, transfer, items, isa),
+        } => run_shade(bound, order, (local_lights, transfer), window, items, isa),
     }
 }
 
@@ -341,8 +343,8 @@ fn run_turn_transfer(
 fn run_shade(
     bound: &mut Bound<'_>,
     order: usize,
-    local_lights: bool,
-    transfer: bool,
+    (local_lights, transfer): (bool, bool),
+    window: BandWindow,
     items: usize,
     isa: Isa,
 ) -> Result<(), BackendError> {
@@ -363,6 +365,7 @@ fn run_shade(
         normals: bound.floats("normals")?,
         albedo: bound.floats("albedo")?,
         light: &bound.floats("light")?[..3 * n],
+        window: window.0,
         local,
         baked,
         sun: crate::shade::Sun::new(

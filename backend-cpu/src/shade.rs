@@ -1,4 +1,4 @@
-//! The `shade` kernel: per vertex, the visibility times the clamped cosine turned to the
+//! The `shade` kernel: per vertex, the (windowed) visibility times the clamped cosine turned to the
 //! normal (or the baked transfer vector), dotted with the light, clamped into
 //! `[0, unshadowed]` (semantics: `kernel_contract::kernels`), in two builds:
 //!
@@ -21,6 +21,8 @@ pub(crate) struct ShadeInputs<'a> {
     pub normals: &'a [f32],
     pub albedo: &'a [f32],
     pub light: &'a [f32],
+    /// The visibility window's factor per band (`kernel_contract::kernels::BandWindow`).
+    pub window: [f32; sh_core::MAX_ORDER],
     /// Per-vertex local light (`3 n` per vertex) and emission (4 per vertex).
     pub local: Option<(&'a [f32], &'a [f32])>,
     /// Vertex info (for the baked-transfer flag) and world-space transfer vectors.
@@ -76,6 +78,16 @@ fn evaluated(f: &[f32], basis: &[f32]) -> f32 {
         sum += x * y;
     }
     sum
+}
+
+/// The band of coefficient `k` (`l` with `l^2 <= k < (l + 1)^2`).
+#[inline(always)]
+fn band(k: usize) -> usize {
+    let mut l = 0;
+    while (l + 1) * (l + 1) <= k {
+        l += 1;
+    }
+    l
 }
 
 /// Vertices per parallel task: a multiple of every build's lane count (each build walks
@@ -137,9 +149,14 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
             baked = true;
         }
     }
+    let visibility = &inputs.visibility[n * i..][..n];
+    let mut windowed = [0.0f32; 64];
+    for (k, (w, v)) in windowed.iter_mut().zip(visibility).enumerate() {
+        *w = *v * inputs.window[band(k)];
+    }
     product(
         inputs.order,
-        &inputs.visibility[n * i..][..n],
+        &windowed[..n],
         &cosine[..n],
         &mut weighted[..n],
     );
@@ -154,7 +171,7 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
         } else {
             toward
         };
-        let visible = evaluated(&inputs.visibility[n * i..][..n], basis).clamp(0.0, 1.0);
+        let visible = evaluated(visibility, basis).clamp(0.0, 1.0);
         (visible * facing, toward)
     });
     let mut was_clamped = 0;
@@ -340,6 +357,10 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
             Some((visible * math.load(facing), cosine))
         }
     };
+    // The visibility window, after the sun has read the visibility (as the scalar path).
+    for (k, v) in visibility.iter_mut().enumerate() {
+        *v *= math.splat(inputs.window[band(k)]);
+    }
     let mut weighted = [Lanes([0.0f32; N]); COEFFS];
     math.product(&stored(visibility), &cosine, &mut weighted);
     let weighted = weighted.map(|v| math.load(v));
@@ -410,8 +431,28 @@ mod tests {
     use super::*;
     use sh_core::sampling::SplitMix64;
 
-    /// Random inputs for `count` vertices at `order`, with baked and emissive vertices.
-    fn run(isa: Isa, order: usize, count: usize, local: bool, sun: bool) -> (Vec<f32>, Vec<u32>) {
+    /// Hanning factors of width `order + 2`, as the scene's default window.
+    fn hanning(order: usize) -> [f32; sh_core::MAX_ORDER] {
+        let mut w = [0.0; sh_core::MAX_ORDER];
+        for (w, f) in w
+            .iter_mut()
+            .zip(sh_core::window::Window::Hanning.band_factors(order, order as f64 + 2.0))
+        {
+            *w = f as f32;
+        }
+        w
+    }
+
+    /// Random inputs for `count` vertices at `order`, with baked and emissive vertices (the
+    /// light's SH zero without `sh_light`), shaded through `window`; `scale_first` scales the visibility by the window before the
+    /// kernel sees it.
+    fn run_windowed(
+        isa: Isa,
+        order: usize,
+        (count, local, sun, sh_light): (usize, bool, bool, bool),
+        window: [f32; sh_core::MAX_ORDER],
+        scale_first: Option<[f32; sh_core::MAX_ORDER]>,
+    ) -> (Vec<f32>, Vec<u32>) {
         let n = num_coeffs(order);
         let mut rng = SplitMix64::new(order as u64 * 31 + count as u64);
         let mut v = |len: usize, lo: f64, hi: f64| -> Vec<f32> {
@@ -423,8 +464,14 @@ mod tests {
             x.iter_mut().step_by(n).for_each(|c| *c = value);
             x
         };
-        let visibility = dc(v(n * count, -0.6, 0.6), 2.5);
+        let mut visibility = dc(v(n * count, -0.6, 0.6), 2.5);
+        if let Some(factors) = scale_first {
+            for (k, x) in visibility.iter_mut().enumerate() {
+                *x *= factors[band(k % n)];
+            }
+        }
         let light = dc(v(3 * n, -0.3, 0.3), 1.0);
+        let no_light = vec![0.0f32; 3 * n];
         let albedo = v(4 * count, 0.1, 0.9);
         let transfer = v(n * count, -0.5, 1.0);
         let vertex_light = v(3 * n * count, -0.1, 0.4);
@@ -446,7 +493,8 @@ mod tests {
             visibility: &visibility,
             normals: &normals,
             albedo: &albedo,
-            light: &light,
+            light: if sh_light { &light } else { &no_light },
+            window,
             local: local.then_some((&vertex_light[..], &emission[..])),
             baked: Some((&info, &transfer)),
             sun: sun
@@ -564,6 +612,7 @@ mod tests {
                 normals: &normals,
                 albedo: &albedo,
                 light: &light,
+                window: hanning(order),
                 local: None,
                 baked: Some((&info, &transfer)),
                 sun: Sun::new(&record, order),
@@ -592,14 +641,43 @@ mod tests {
         let lanes = Isa::lanes_to_test();
         for order in 2..=8 {
             for (local, sun) in [(false, false), (true, false), (false, true), (true, true)] {
-                let (a, ca) = run(Isa::Scalar, order, 203, local, sun);
+                let run =
+                    |isa| run_windowed(isa, order, (203, local, sun, true), hanning(order), None);
+                let (a, ca) = run(Isa::Scalar);
                 let case = format!("order {order}, local lights {local}, sun {sun}");
                 for &isa in &lanes {
-                    let (b, cb) = run(isa, order, 203, local, sun);
+                    let (b, cb) = run(isa);
                     assert_eq!(a, b, "{}, {case}", isa.name());
                     assert_eq!(ca, cb, "{}, {case}", isa.name());
                 }
                 assert!(ca.contains(&1) && ca.contains(&0), "{case}");
+            }
+        }
+    }
+
+    /// The window scales the visibility that weights the light (the same bits as scaling it
+    /// beforehand) and not the visibility toward the sun (the same bits as no window), on
+    /// every instruction set.
+    #[test]
+    fn the_window_weights_the_light_s_visibility_and_not_the_sun_s() {
+        for isa in [Isa::Scalar].into_iter().chain(Isa::lanes_to_test()) {
+            for order in [3, 4, 6] {
+                let window = hanning(order);
+                let case = format!("{}, order {order}", isa.name());
+                // The SH light and local lights, no sun.
+                let windowed = run_windowed(isa, order, (96, true, false, true), window, None);
+                let none = [1.0; sh_core::MAX_ORDER];
+                let scaled = run_windowed(isa, order, (96, true, false, true), none, Some(window));
+                assert_eq!(windowed, scaled, "{case}");
+                let unwindowed = run_windowed(isa, order, (96, true, false, true), none, None);
+                assert_ne!(
+                    windowed.0, unwindowed.0,
+                    "{case}: the window changed nothing"
+                );
+                // The sun alone.
+                let windowed = run_windowed(isa, order, (96, false, true, false), window, None);
+                let unwindowed = run_windowed(isa, order, (96, false, true, false), none, None);
+                assert_eq!(windowed, unwindowed, "{case}: sun");
             }
         }
     }

@@ -768,7 +768,17 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     for (var k = 0u; k < N; k++) {
         v[k] = visibility[N * i + k];
     }
-    let weighted = sh_product(v, cosine);
+    // The visibility window on the product's visibility (the sun reads `v` unwindowed).
+    var window = array<f32, 6>(
+        1.0, params.window_1, params.window_2, params.window_3, params.window_4, params.window_5,
+    );
+    var windowed = v;
+    for (var l = 1u; l < ORDER; l++) {
+        for (var k = l * l; k < (l + 1u) * (l + 1u); k++) {
+            windowed[k] = v[k] * window[l];
+        }
+    }
+    let weighted = sh_product(windowed, cosine);
     // The sun: the visibility toward it times the cosine (or the baked transfer) toward it.
     let s = vec3<f32>(sun[0].direction[0], sun[0].direction[1], sun[0].direction[2]);
     let irradiance = vec3<f32>(sun[0].irradiance[0], sun[0].irradiance[1], sun[0].irradiance[2]);

@@ -72,14 +72,15 @@
 //! - `turn_transfer`: a vertex whose *transfer rotation* is an offset into *rotations* (not
 //!   `u32::MAX`) gets its baked transfer (object frame) turned to the world by those packed
 //!   band matrices; others get zeros.
-//! - `shade`: `radiance_c = albedo_c / pi * L_c . (V * H_n)`, `H_n` the clamped cosine lobe
-//!   rotated to `n` and `*` the SH product; *light* is the R, G and B vectors one after the
-//!   other. With local lights, `+ albedo_c / pi * S_c . (V * H_n)` with the gathered vertex
-//!   light `S` (so the same blockers shadow them), and emitters show their emission. With
+//! - `shade`: `radiance_c = albedo_c / pi * L_c . (W V * H_n)`, `H_n` the clamped cosine lobe
+//!   rotated to `n`, `*` the SH product and `W V` the visibility with band `l` scaled by the
+//!   window's `w_l` ([`BandWindow`]; `w_0 = 1`); *light* is the R, G and B vectors one after
+//!   the other. With local lights, `+ albedo_c / pi * S_c . (V * H_n)` with the gathered vertex
+//!   light `S` (so the same blockers shadow them, through the same `W V`), and emitters show their emission. With
 //!   transfer, a vertex flagged [`FLAG_BAKED_TRANSFER`] uses its world transfer in place of
 //!   `H_n` (its own object's occlusion is baked in it). The *sun* (a directional light of
 //!   irradiance `E` toward unit `s`, separated from the light before projection; `E = 0`
-//!   without one) adds `albedo_c / pi * E_c * clamp(V(s), 0, 1) * C(s)`, `V(s)` the
+//!   without one) adds `albedo_c / pi * E_c * clamp(V(s), 0, 1) * C(s)`, `V(s)` the (unwindowed)
 //!   visibility evaluated in the sun's direction and `C(s) = max(0, n . s)`, or for a
 //!   baked-transfer vertex its transfer evaluated at `s` clamped to `[0, max(0, n . s)]`:
 //!   a sharp light is never projected onto SH, so it cannot ring. The safety net: each channel is then
@@ -448,8 +449,36 @@ pub enum Kernel {
         local_lights: bool,
         /// Baked transfer is bound.
         transfer: bool,
+        /// The factor of each band of the visibility before the product (the scene's
+        /// visibility window).
+        window: BandWindow,
     },
 }
+
+/// Per-band factors `w_0..w_7` on an SH vector (`w_0` is 1: a window keeps the mean), for
+/// `shade`'s visibility window. The GPU kernels get bands `1..GPU_ORDERS.end()` in
+/// [`ShadeBlock`]'s `window_l` fields.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BandWindow(pub [f32; sh_core::MAX_ORDER]);
+
+impl BandWindow {
+    /// No window: every factor 1.
+    pub const NONE: Self = Self([1.0; sh_core::MAX_ORDER]);
+
+    /// From the factors of bands `0..factors.len()` (the bands past them get 0, which no
+    /// kernel of that order reads); band 0 must be 1.
+    pub fn from_factors(factors: &[f64]) -> Self {
+        assert!(factors.len() <= sh_core::MAX_ORDER && factors.first().is_none_or(|f| *f == 1.0));
+        let mut out = [0.0; sh_core::MAX_ORDER];
+        for (o, f) in out.iter_mut().zip(factors) {
+            *o = *f as f32;
+        }
+        Self(out)
+    }
+}
+
+// `ShadeBlock` carries bands 1..=5 of the window: enough for every GPU order.
+const _: () = assert!(*GPU_ORDERS.end() <= 6);
 
 /// One instance of every kernel (parameters arbitrary), for tests and tables that walk
 /// them all.
@@ -484,6 +513,7 @@ pub const EVERY_KERNEL: [Kernel; 9] = [
         order: 4,
         local_lights: true,
         transfer: true,
+        window: BandWindow::NONE,
     },
 ];
 
@@ -700,12 +730,17 @@ impl Kernel {
             Kernel::Shade {
                 local_lights,
                 transfer,
+                window: BandWindow(w),
                 ..
             } => pod(ShadeBlock {
                 items,
                 local_lights: local_lights as u32,
                 transfer: transfer as u32,
-                ..Default::default()
+                window_1: w[1],
+                window_2: w[2],
+                window_3: w[3],
+                window_4: w[4],
+                window_5: w[5],
             }),
         })
     }
@@ -948,6 +983,7 @@ mod tests {
             order: 2,
             local_lights: false,
             transfer: false,
+            window: BandWindow::NONE,
         };
         let e = Dispatch::new(
             shade,

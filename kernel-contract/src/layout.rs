@@ -204,16 +204,16 @@ gpu_struct! {
         pub local_lights: u32,
         /// Baked transfer is bound (1) or not (0).
         pub transfer: u32,
-        /// Padding.
-        pub unused_0: u32,
-        /// Padding.
-        pub unused_1: u32,
-        /// Padding.
-        pub unused_2: u32,
-        /// Padding.
-        pub unused_3: u32,
-        /// Padding.
-        pub unused_4: u32,
+        /// The visibility window's factor of band 1 (band 0's is 1).
+        pub window_1: f32,
+        /// Of band 2.
+        pub window_2: f32,
+        /// Of band 3.
+        pub window_3: f32,
+        /// Of band 4.
+        pub window_4: f32,
+        /// Of band 5.
+        pub window_5: f32,
     }
 }
 

@@ -109,7 +109,7 @@ use crate::backend::{Backend, BackendError, RasterPass};
 use crate::fields::FieldCache;
 use crate::host::{bakes_transfer, shadows_itself, HostData};
 use crate::image::Image;
-use crate::kernels::{AccumulateParams, Dispatch, Kernel, FLAG_RECEIVER};
+use crate::kernels::{AccumulateParams, BandWindow, Dispatch, Kernel, FLAG_RECEIVER};
 use crate::shells::ShellSet;
 use crate::timing::{Stage, StageTimes};
 use crate::RuntimeError;
@@ -832,6 +832,8 @@ pub struct FramePipeline<B: Backend> {
     /// The stages this scene runs.
     pub plan: Plan,
     order: usize,
+    /// The scene's visibility window at `order`, as `shade` takes it.
+    window: BandWindow,
     skinning: Skinning<B>,
     receivers: Receivers<B>,
     spheres: Option<SphereStage<B>>,
@@ -874,7 +876,8 @@ impl<B: Backend> FramePipeline<B> {
             None
         };
         let skinning = Skinning::new(&mut alloc, &data)?;
-        backend.prepare(&Self::shade_kernel_for(order, false, false))?;
+        let window = BandWindow::from_factors(&scene.shading.visibility_factors(order));
+        backend.prepare(&Self::shade_kernel_for(order, false, false, window))?;
         let field_set = ShellSet::new(backend, scene, cache, order, "fields", |o| {
             (o.kind == BlockerKind::Field).then_some(None)
         })?;
@@ -912,11 +915,17 @@ impl<B: Backend> FramePipeline<B> {
                 .collect(),
         };
         let receivers = Receivers::new(&mut alloc, scene, &data, with_spheres)?;
-        backend.prepare(&Self::shade_kernel_for(order, plan.sources, plan.transfer))?;
+        backend.prepare(&Self::shade_kernel_for(
+            order,
+            plan.sources,
+            plan.transfer,
+            window,
+        ))?;
         Ok(Self {
             layout,
             plan,
             order,
+            window,
             skinning,
             receivers,
             spheres,
@@ -943,11 +952,17 @@ impl<B: Backend> FramePipeline<B> {
         self.sources.as_ref().map(|s| &s.set)
     }
 
-    fn shade_kernel_for(order: usize, local_lights: bool, transfer: bool) -> Kernel {
+    fn shade_kernel_for(
+        order: usize,
+        local_lights: bool,
+        transfer: bool,
+        window: BandWindow,
+    ) -> Kernel {
         Kernel::Shade {
             order: order as u32,
             local_lights,
             transfer,
+            window,
         }
     }
 
@@ -1208,7 +1223,12 @@ impl<B: Backend> FramePipeline<B> {
             ]);
         }
         Dispatch::new(
-            Self::shade_kernel_for(self.order, self.plan.sources, self.plan.transfer),
+            Self::shade_kernel_for(
+                self.order,
+                self.plan.sources,
+                self.plan.transfer,
+                self.window,
+            ),
             &named,
             vertices,
         )

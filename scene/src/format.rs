@@ -48,6 +48,14 @@
 //!                      # 32); fewer are cheaper where receivers see hundreds of spheres
 //!                      # and ring more in crowded skies (see sh_exp::overlap::MERGE_SLOTS)
 //!
+//! [shading]            # optional
+//! visibility_window = "none"  # ringing window on each vertex's visibility before it
+//!                      # weights the light: none | hanning | lanczos | cosine (default
+//!                      # none; the separated sun reads it unwindowed; see
+//!                      # scene::VisibilityWindow for what it gains and costs)
+//! visibility_window_margin = 2.0  # bands past the order: width h = order + margin,
+//!                      # in [0.5, 16] (default 2)
+//!
 //! [[object]]           # one or more
 //! name = "walker"      # unique
 //! mesh = "humanoid"    # plane | sphere | cuboid | capsule | torus | humanoid | path/to.obj
@@ -124,7 +132,7 @@ use crate::builtin::{self, degrees_to_quat};
 use crate::sphere_file::{self, SphereFile};
 use crate::{
     circle_walk, Albedo, Animator, BakedFiles, BlockerKind, Camera, Culling, GltfRig, Light,
-    LightWindow, Object, Overlap, Rig, Scene, SceneError, SphereBlocker,
+    LightWindow, Object, Overlap, Rig, Scene, SceneError, Shading, SphereBlocker, VisibilityWindow,
 };
 
 #[derive(Deserialize)]
@@ -138,8 +146,16 @@ struct SceneToml {
     camera: CameraToml,
     light: LightToml,
     culling: Option<CullingToml>,
+    shading: Option<ShadingToml>,
     #[serde(default)]
     object: Vec<ObjectToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ShadingToml {
+    visibility_window: Option<String>,
+    visibility_window_margin: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -295,6 +311,7 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
     let exposure = positive(raw.exposure.unwrap_or(1.0), "exposure", file)?;
     let camera = camera(&raw.camera, file)?;
     let light = light(&raw.light, file, folder)?;
+    let shading = shading(raw.shading.as_ref(), file)?;
     let culling = match &raw.culling {
         None => Culling::default(),
         Some(c) => {
@@ -390,10 +407,53 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
         camera,
         light,
         culling,
+        shading,
         objects,
         notes,
     })
 }
+
+/// `[shading]`: the visibility window (a window name or `none`, and its margin).
+fn shading(raw: Option<&ShadingToml>, file: &str) -> Result<Shading, SceneError> {
+    let fail = |key: &str, reason: String| SceneError {
+        file: file.into(),
+        key: format!("shading.{key}"),
+        reason,
+    };
+    let Some(raw) = raw else {
+        return Ok(Shading::default());
+    };
+    let margin = raw
+        .visibility_window_margin
+        .unwrap_or(DEFAULT_VISIBILITY_WINDOW_MARGIN);
+    VisibilityWindow::check_margin(margin).map_err(|e| fail("visibility_window_margin", e))?;
+    let window = match raw.visibility_window.as_deref() {
+        None | Some("none") => {
+            if raw.visibility_window_margin.is_some() {
+                return Err(fail(
+                    "visibility_window_margin",
+                    "needs a window (hanning, lanczos or cosine)".into(),
+                ));
+            }
+            None
+        }
+        Some(name) => Some(VisibilityWindow {
+            window: name.parse().map_err(|_| {
+                fail(
+                    "visibility_window",
+                    format!("unknown window '{name}' (none, hanning, lanczos, cosine)"),
+                )
+            })?,
+            margin,
+        }),
+    };
+    Ok(Shading {
+        visibility_window: window,
+    })
+}
+
+/// The visibility window's margin when a scene names a window and no margin.
+pub const DEFAULT_VISIBILITY_WINDOW_MARGIN: f64 = 2.0;
 
 fn positive(v: f64, key: &str, file: &str) -> Result<f64, SceneError> {
     if v.is_finite() && v > 0.0 && v < 1e12 {

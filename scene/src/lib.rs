@@ -518,6 +518,74 @@ impl Default for Culling {
     }
 }
 
+/// How the shade stage turns visibility into radiance (`[shading]`); by default no window.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Shading {
+    /// A ringing window on each vertex's visibility before it weights the light (the
+    /// separated sun excepted, which reads the visibility unwindowed); `None`: unwindowed.
+    pub visibility_window: Option<VisibilityWindow>,
+}
+
+/// A ringing window on the visibility: band `l` of a vertex's order-`n` visibility scaled by
+/// `window.factor(l, n + margin)` (band 0 keeps its value, so an unblocked vertex is
+/// unchanged). Off by default: it trades the sharpness of compact shadows for fewer clamped
+/// vertices, and measured, the trade is not worth it by default.
+///
+/// Why it exists: the shaded radiance `L . (V * H)` of an order-`n` visibility can exceed the
+/// unshadowed `L . H` where a blocker's cap lies low in a receiver's sky, even with the exact
+/// projection of the true visibility (no exp at all): the projection of `L H` back to order
+/// `n` is negative there, so blocking that part adds light. A numpy prototype (8 spheres over
+/// a plane under the default sky with its sun in the SH, 300 random receivers, the exact cap
+/// projections) found 11% of the receivers above `1.01 L . H` at order 4 (by 1.8% at most),
+/// 1.7% at order 3, 0.7% at 6; a Hanning window of width `n + 2` on the visibility left none.
+///
+/// What it gains (`prt render --frame 0 --reference --order O --visibility-window hanning`
+/// against `none`, HYB, 1024 rays; full-light RMSE): the default scene's clamped vertices at
+/// orders 2..6 66 / 54 / 79 / 55 / 25 -> 38 / 20 / 11 / 14 / 9 of 6515, its RMSE 6.739 / 5.298
+/// / 4.638 / 4.193 / 3.995e-2 -> 6.751 / 5.309 / 4.640 / 4.174 / 3.962e-2; the 1M-receiver
+/// plane at order 4 166,873 -> 0 clamped, RMSE 5.677 -> 5.790e-2 (256 rays); the robot with
+/// its sun separated 297 -> 49 clamped, 7.535 -> 7.578e-2; the crowd likewise 3253 -> 1053,
+/// 7.890 -> 7.784e-2. What it costs, on the conformance suite's compact shadows (relative
+/// RMSE against the ray-traced reference under the projected light): one sphere over a
+/// plane at order 4 (OL) 0.0157 with no window, 0.0355 / 0.0287 / 0.0244 / 0.0218 / 0.0189 /
+/// 0.0176 at margins 1 / 2 / 3 / 4 / 6 / 8; a tile under a local light at order 6 0.0356
+/// against 0.0588 / 0.0539 / 0.0502 / 0.0475 / 0.0438 / 0.0416. The clamped vertices it saves
+/// are mostly small moves (the prototype's largest 1.8%), while a blurred shadow is seen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VisibilityWindow {
+    /// The window function.
+    pub window: sh_core::window::Window,
+    /// Bands past the order: the window's width is `order + margin` (bands at or beyond it
+    /// zeroed), in `[0.5, 16]`.
+    pub margin: f64,
+}
+
+impl VisibilityWindow {
+    /// The factor of each band `0..order` at `order`.
+    pub fn band_factors(&self, order: usize) -> Vec<f64> {
+        self.window.band_factors(order, order as f64 + self.margin)
+    }
+
+    /// Why `margin` is out of range, if it is (the scene key and the command line's flag).
+    pub fn check_margin(margin: f64) -> Result<(), String> {
+        if margin.is_finite() && (0.5..=16.0).contains(&margin) {
+            Ok(())
+        } else {
+            Err(format!("{margin} is not in [0.5, 16] bands"))
+        }
+    }
+}
+
+impl Shading {
+    /// The visibility window's factor of each band `0..order` (all 1 without a window).
+    pub fn visibility_factors(&self, order: usize) -> Vec<f64> {
+        match &self.visibility_window {
+            Some(w) => w.band_factors(order),
+            None => vec![1.0; order],
+        }
+    }
+}
+
 /// A scene ready for the runtime.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -539,6 +607,8 @@ pub struct Scene {
     pub light: Light,
     /// Culling of vertex-sphere pairs.
     pub culling: Culling,
+    /// How visibility turns into radiance.
+    pub shading: Shading,
     /// Every object.
     pub objects: Vec<Object>,
     /// What loading changed or left out (glTF imports), for the user to read.

@@ -138,6 +138,20 @@ fn bad_scenes_name_the_file_and_key() {
             "light.sun",
         ),
         (
+            format!("{MINIMAL}[shading]\nvisibility_window = \"box\"\n"),
+            "shading.visibility_window",
+        ),
+        (
+            format!("{MINIMAL}[shading]\nvisibility_window_margin = 2.0\n"),
+            "shading.visibility_window_margin",
+        ),
+        (
+            format!(
+                "{MINIMAL}[shading]\nvisibility_window = \"hanning\"\nvisibility_window_margin = 0.1\n"
+            ),
+            "shading.visibility_window_margin",
+        ),
+        (
             edit(
                 MINIMAL,
                 "sky = \"default\"",
@@ -342,4 +356,23 @@ fn a_separated_sun_leaves_the_image_whole_and_takes_the_sky_s_peak() {
     let mut merged = separated.light.clone();
     assert!(!merged.set_sun(None));
     assert_eq!(merged.coeffs(6), plain.light.coeffs(6));
+}
+
+#[test]
+fn shading_takes_a_visibility_window_and_has_none_by_default() {
+    let plain = parse(MINIMAL, "ok.toml", Path::new(".")).unwrap();
+    assert_eq!(plain.shading.visibility_window, None);
+    assert_eq!(plain.shading.visibility_factors(4), [1.0; 4]);
+    let windowed = parse(
+        &format!("{MINIMAL}[shading]\nvisibility_window = \"hanning\"\n"),
+        "ok.toml",
+        Path::new("."),
+    )
+    .unwrap();
+    // Hanning of width 4 + 2: (1 + cos(pi l / 6)) / 2.
+    let factors = windowed.shading.visibility_factors(4);
+    let expected = [1.0, 0.9330127018922194, 0.75, 0.5];
+    for (f, e) in factors.iter().zip(expected) {
+        assert!((f - e).abs() < 1e-12, "{factors:?}");
+    }
 }

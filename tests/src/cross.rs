@@ -93,7 +93,7 @@ pub fn methods_and_orders_match_cpu<B: Backend>(backend: &B) {
 }
 
 /// PSF with three field blockers; a mixed scene (sphere, field, local light, baked transfer),
-/// also with the sky's sun separated.
+/// also with the sky's sun separated, and so at order 6 with a visibility window.
 pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
     let tile = slab_at;
     let fields = format!(
@@ -106,6 +106,12 @@ pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
                 blocker = \"field\"\nfield_face = 8\nfield_rays = 256\nself_shadow = true\n\
                 [[object.key]]\ntime = 0.0\ntranslate = [-0.6, 0.5, 0.7]\nrotate = [1, 0, 0, 60]\n";
     let mixed = format!("{GROUND}{BALL}{}{LAMP}{ring}", tile("a", 0.6, 0.8, 20.0));
+    // A visibility window at order 6: every band factor the GPU kernels read (1..=5).
+    let mut windowed_order_6 = parse_with_sun("order = 6\nframes = 1", &mixed);
+    windowed_order_6.shading.visibility_window = Some(scene::VisibilityWindow {
+        window: sh_core::window::Window::Lanczos,
+        margin: 1.5,
+    });
     let reports = vec![
         compare_with_cpu(
             backend,
@@ -125,6 +131,13 @@ pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
             backend,
             "mixed_separated_sun",
             &parse_with_sun("order = 4\nframes = 1", &mixed),
+            &[0],
+            RADIANCE,
+        ),
+        compare_with_cpu(
+            backend,
+            "mixed_separated_sun_windowed_order_6",
+            &windowed_order_6,
             &[0],
             RADIANCE,
         ),
