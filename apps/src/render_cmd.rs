@@ -389,7 +389,19 @@ fn render_frames<B: Backend>(
         totals.pairs.culled += result.pairs.culled;
         totals.pairs.fields_multiplied += result.pairs.fields_multiplied;
         totals.pairs.fields_culled += result.pairs.fields_culled;
-        totals.pairs.clamped += result.pairs.clamped;
+        // The mean move over every clamped vertex of every frame, weighted by the counts.
+        let clamped = totals.pairs.clamped + result.pairs.clamped;
+        if clamped > 0 {
+            totals.pairs.clamped_mean_move = ((totals.pairs.clamped_mean_move as f64
+                * totals.pairs.clamped as f64
+                + result.pairs.clamped_mean_move as f64 * result.pairs.clamped as f64)
+                / clamped as f64) as f32;
+        }
+        totals.pairs.clamped = clamped;
+        totals.pairs.clamped_largest_move = totals
+            .pairs
+            .clamped_largest_move
+            .max(result.pairs.clamped_largest_move);
         progress.inc(1);
     }
     progress.finish_and_clear();
@@ -487,8 +499,17 @@ impl Totals {
             100.0 * pairs.fields_culled as f64 / all_fields.max(1) as f64
         );
         println!(
-            "vertices clamped into [0, unshadowed] per frame: {:.1} (shading's safety net against ringing)",
-            pairs.clamped as f64 / count
+            "vertices clamped into [0, unshadowed] per frame: {:.1} (shading's safety net against ringing){}",
+            pairs.clamped as f64 / count,
+            if pairs.clamped == 0 {
+                String::new()
+            } else {
+                format!(
+                    "; moved by {:.1}% of their unshadowed radiance on average, {:.1}% at most",
+                    100.0 * pairs.clamped_mean_move,
+                    100.0 * pairs.clamped_largest_move
+                )
+            }
         );
         if !errors.is_empty() {
             let n = errors.len() as f64;

@@ -6,7 +6,7 @@
 //! - the lanes path: 8 vertices at once (16 on AVX-512) through the same generated basis
 //!   and product code instantiated for [`Lanes`] (orders with a generated product, 2..=6;
 //!   others run the scalar path). Every lane computes the scalar operations in the scalar
-//!   order, so the radiance is the same bit for bit, and so is the clamped count.
+//!   order, so the radiance is the same bit for bit, and so are the clamped words.
 
 use kernel_contract::kernels::{CLAMP_TOLERANCE, FLAG_BAKED_TRANSFER};
 use rayon::prelude::*;
@@ -130,7 +130,7 @@ fn vertices_scalar(
     }
 }
 
-/// The reference: one vertex; returns whether its radiance was clamped.
+/// The reference: one vertex; returns its *out clamped* word.
 fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f32]) -> u32 {
     let n = num_coeffs(inputs.order);
     let normal = &inputs.normals[4 * i..][..3];
@@ -174,7 +174,7 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
         let visible = evaluated(visibility, basis).clamp(0.0, 1.0);
         (visible * facing, toward)
     });
-    let mut was_clamped = 0;
+    let mut largest_move = 0.0f32;
     for c in 0..3 {
         let light = &inputs.light[c * n..][..n];
         let mut incident = dot(light, &weighted);
@@ -189,28 +189,33 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
             unshadowed += record.irradiance[c] * cosine;
         }
         let scale = a[c] * std::f32::consts::FRAC_1_PI;
-        let clamped;
-        (rgb[c], clamped) = clamp_channel(scale * incident, scale * unshadowed);
-        was_clamped |= u32::from(clamped);
+        let moved;
+        (rgb[c], moved) = clamp_channel(scale * incident, scale * unshadowed);
+        largest_move = largest_move.max(moved);
     }
-    emit(inputs, i, rgb, was_clamped)
+    emit(inputs, i, rgb, largest_move)
 }
 
-/// The safety net: a channel's radiance clamped into `[0, unshadowed]`, and whether that
-/// moved it by more than the contract's tolerance.
+/// The safety net: a channel's radiance clamped into `[0, unshadowed]`, and how far that
+/// moved it relative to the bound, `|kept - value| / max(|bound|, 1e-3)`, where that exceeds
+/// the contract's tolerance (else 0; NaN gives 0).
 #[inline(always)]
-fn clamp_channel(value: f32, bound: f32) -> (f32, bool) {
+fn clamp_channel(value: f32, bound: f32) -> (f32, f32) {
     let kept = value.clamp(0.0, bound.max(0.0));
-    (
-        kept,
-        (kept - value).abs() > CLAMP_TOLERANCE * bound.abs().max(1e-3),
-    )
+    let (moved, floor) = ((kept - value).abs(), bound.abs().max(1e-3));
+    let relative = if moved > CLAMP_TOLERANCE * floor {
+        moved / floor
+    } else {
+        0.0
+    };
+    (kept, relative)
 }
 
 /// The last step of a vertex: an emissive vertex shows its emission (and is never counted
-/// as clamped), `rgb[3]` is cleared; returns the clamped flag.
+/// as clamped), `rgb[3]` is cleared; returns the *out clamped* word: the largest relative
+/// move's bits (0: not clamped).
 #[inline(always)]
-fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], was_clamped: u32) -> u32 {
+fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], largest_move: f32) -> u32 {
     rgb[3] = 0.0;
     if let Some((_, emission)) = inputs.local {
         let e = &emission[4 * i..][..3];
@@ -219,7 +224,7 @@ fn emit(inputs: &ShadeInputs<'_>, i: usize, rgb: &mut [f32], was_clamped: u32) -
             return 0;
         }
     }
-    was_clamped
+    largest_move.to_bits()
 }
 
 /// A run of vertices from `first` on the lanes path (orders 2..=6), the order matched once
@@ -374,7 +379,7 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
     let mut albedo = [math.splat(0.0); 4];
     math.load_rows(&inputs.albedo[4 * first..], 4, &mut albedo);
     let mut out = [math.splat(0.0); 4];
-    let mut moved_bits = 0u64;
+    let mut largest_move = math.splat(0.0);
     for c in 0..3 {
         let light = &inputs.light[c * n..][..n];
         let mut incident = dot(light, &weighted);
@@ -400,30 +405,32 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
         let scale = albedo[c] * math.splat(std::f32::consts::FRAC_1_PI);
         let moved;
         (out[c], moved) = clamp_lanes(math, scale * incident, scale * unshadowed);
-        moved_bits |= moved;
+        largest_move = math.max(largest_move, moved);
     }
     math.store_rows(&out, rgb);
+    let largest_move = math.store(largest_move);
     for l in 0..N {
         clamped[l] = emit(
             inputs,
             first + l,
             &mut rgb[4 * l..4 * l + 4],
-            u32::from(moved_bits >> l & 1 != 0),
+            largest_move.0[l],
         );
     }
 }
 
-/// [`clamp_channel`] on lanes, bit for bit but for a zero's sign, which `f32::max` leaves
-/// unspecified (`f32::clamp` and `abs` by compares and selects, so NaN passes as it does
-/// there); bit `k` of the mask is lane `k`'s flag.
+/// [`clamp_channel`] on lanes, bit for bit but for a kept zero's sign, which `f32::max`
+/// leaves unspecified (`f32::clamp` and `abs` by compares and selects, so NaN passes as it
+/// does there).
 #[inline(always)]
-fn clamp_lanes<const N: usize, M: LaneMath<N>>(math: M, value: M::V, bound: M::V) -> (M::V, u64) {
+fn clamp_lanes<const N: usize, M: LaneMath<N>>(math: M, value: M::V, bound: M::V) -> (M::V, M::V) {
     let zero = math.splat(0.0);
     let top = math.max(bound, zero);
     let kept = math.select_lt(value, zero, zero, math.select_lt(top, value, top, value));
     let abs = |v: M::V| math.max(v, -v);
-    let limit = math.splat(CLAMP_TOLERANCE) * math.max(abs(bound), math.splat(1e-3));
-    (kept, math.lt(limit, abs(kept - value)))
+    let (moved, floor) = (abs(kept - value), math.max(abs(bound), math.splat(1e-3)));
+    let limit = math.splat(CLAMP_TOLERANCE) * floor;
+    (kept, math.select_lt(limit, moved, moved / floor, zero))
 }
 
 #[cfg(test)]
@@ -519,7 +526,7 @@ mod tests {
 
     /// `clamp_lanes` against `clamp_channel` over every pair of special and ordinary
     /// values (NaN, infinities, signed zeros, values at the tolerance), per lane: the same
-    /// value and flag.
+    /// value and relative move, bit for bit.
     fn clamp_lanes_is_clamp_channel<M: LaneMath<8>>(math: M) {
         let tolerance = CLAMP_TOLERANCE;
         let specials = [
@@ -561,8 +568,8 @@ mod tests {
                         kept.0[k]
                     );
                     assert_eq!(
-                        moved >> k & 1 != 0,
-                        want_moved,
+                        math.store(moved).0[k].to_bits(),
+                        want_moved.to_bits(),
                         "value {}, bound {bound}",
                         lanes.0[k]
                     );
@@ -650,7 +657,14 @@ mod tests {
                     assert_eq!(a, b, "{}, {case}", isa.name());
                     assert_eq!(ca, cb, "{}, {case}", isa.name());
                 }
-                assert!(ca.contains(&1) && ca.contains(&0), "{case}");
+                assert!(ca.iter().any(|c| *c != 0) && ca.contains(&0), "{case}");
+                // A clamped word is the relative move, beyond the tolerance.
+                assert!(
+                    ca.iter()
+                        .filter(|c| **c != 0)
+                        .all(|c| f32::from_bits(*c) > CLAMP_TOLERANCE),
+                    "{case}"
+                );
             }
         }
     }

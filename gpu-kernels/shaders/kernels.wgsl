@@ -800,7 +800,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         sun_shadowed = clamp(visible, 0.0, 1.0) * min(max(facing, 0.0), sun_cosine);
     }
     var rgb = vec3<f32>(0.0);
-    var clamped = 0u;
+    var largest_move = 0.0;
     for (var c = 0u; c < 3u; c++) {
         var incident = 0.0;
         var unshadowed = 0.0;
@@ -820,8 +820,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         let value = scale * incident;
         let bound = scale * unshadowed;
         let kept = clamp(value, 0.0, max(bound, 0.0));
-        if abs(kept - value) > CLAMP_TOLERANCE * max(abs(bound), 1e-3) {
-            clamped = 1u;
+        let moved = abs(kept - value);
+        let floor = max(abs(bound), 1e-3);
+        if moved > CLAMP_TOLERANCE * floor {
+            largest_move = max(largest_move, moved / floor);
         }
         rgb[c] = kept;
     }
@@ -829,10 +831,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         let e = vec3<f32>(emission[4u * i], emission[4u * i + 1u], emission[4u * i + 2u]);
         if e.x > 0.0 || e.y > 0.0 || e.z > 0.0 {
             rgb = e;
-            clamped = 0u;
+            largest_move = 0.0;
         }
     }
-    out_clamped[i] = clamped;
+    out_clamped[i] = bitcast<u32>(largest_move);
     out_radiance[4u * i] = rgb.x;
     out_radiance[4u * i + 1u] = rgb.y;
     out_radiance[4u * i + 2u] = rgb.z;

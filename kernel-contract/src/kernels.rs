@@ -86,9 +86,10 @@
 //!   a sharp light is never projected onto SH, so it cannot ring. The safety net: each channel is then
 //!   clamped to `[0, max(0, U_c)]`, `U_c = albedo_c / pi * ((L_c + S_c) . H_n + E_c max(0, n . s))` the unshadowed
 //!   radiance (shadows only take light away, so a value outside is SH ringing, e.g. of many
-//!   overlapping spheres under exp), and *out clamped* is 1 where the clamp moved a channel
-//!   by more than [`CLAMP_TOLERANCE`] times `max(|U_c|, 1e-3)`, else 0. Emitters show their
-//!   emission unclamped.
+//!   overlapping spheres under exp), and *out clamped* holds, as `f32` bits, the largest
+//!   relative move `|kept - value| / max(|U_c|, 1e-3)` over the channels whose move exceeds
+//!   [`CLAMP_TOLERANCE`] times `max(|U_c|, 1e-3)`, and 0 where none does (a NaN move is
+//!   none). Emitters show their emission unclamped (0).
 
 use sh_exp::methods::ExpMethod;
 use sh_exp::overlap::Overlap;

@@ -124,7 +124,7 @@ fn words<T: bytemuck::Pod>(data: &[T]) -> &[u32] {
 }
 
 /// Culling counts of one frame, over receiver vertices.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairStats {
     /// Vertex-sphere pairs whose log was accumulated.
     pub accumulated: u64,
@@ -135,8 +135,13 @@ pub struct PairStats {
     /// Vertex-field pairs culled (out of range, below the horizon).
     pub fields_culled: u64,
     /// Vertices whose shaded radiance the safety net clamped into `[0, unshadowed]` (SH
-    /// ringing; see `shade` in [`crate::kernels`]). About zero on ordinary scenes.
+    /// ringing; see `shade` in [`crate::kernels`]) by more than its tolerance.
     pub clamped: u64,
+    /// Over those vertices, the largest move of a channel relative to its unshadowed
+    /// radiance (0 with none): how far the clamped radiance was out of bounds.
+    pub clamped_largest_move: f32,
+    /// Over those vertices, the mean of each one's largest relative move (0 with none).
+    pub clamped_mean_move: f32,
 }
 
 /// One rendered frame.
@@ -449,7 +454,8 @@ pub struct Receivers<B: Backend> {
     /// Visibility after SHEXP (unit visibility when no sphere stage runs).
     visibility: B::Buffer,
     radiance: B::Buffer,
-    /// Per vertex, 1 where shading clamped its radiance.
+    /// Per vertex, the bits of the largest relative move where shading clamped its radiance
+    /// (0 elsewhere).
     clamped: B::Buffer,
     /// Per-vertex colours of [`FramePipeline::raster_colors`].
     colors: B::Buffer,
@@ -1128,10 +1134,20 @@ impl<B: Backend> FramePipeline<B> {
         let clamped = read.next().expect("read");
         let spheres = self.spheres.as_ref().and_then(|_| read.next());
         let fields = self.fields.as_ref().and_then(|_| read.next());
-        pairs.clamped = clamped[..self.layout.vertices]
+        let moves = clamped[..self.layout.vertices]
             .iter()
             .filter(|c| **c != 0)
-            .count() as u64;
+            .map(|c| f32::from_bits(*c));
+        let (count, sum, largest) = moves.fold((0u64, 0.0f64, 0.0f32), |(n, sum, top), m| {
+            (n + 1, sum + m as f64, top.max(m))
+        });
+        pairs.clamped = count;
+        pairs.clamped_largest_move = largest;
+        pairs.clamped_mean_move = if count == 0 {
+            0.0
+        } else {
+            (sum / count as f64) as f32
+        };
         for (k, info) in self.receivers.vertex_info_host.iter().enumerate() {
             if info[1] & FLAG_RECEIVER == 0 {
                 continue;

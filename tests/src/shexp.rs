@@ -295,7 +295,8 @@ pub fn visibility_never_exceeds_one<B: Backend>(backend: &B) {
 /// (`overlap = "sum"`, whose visibility rings to [-12, 37]; the default overlap list keeps
 /// them bounded, see the next body) over a small receiver, every GPU exp method: every
 /// vertex's radiance lies between 0 and the radiance of the same scene without blockers, and
-/// the stats count the clamped vertices; the unoccluded scene clamps none.
+/// the stats count the clamped vertices and how far they moved; the unoccluded scene clamps
+/// none.
 pub fn radiance_stays_within_unshadowed<B: Backend>(backend: &B) {
     let case = sh_exp::stiff::stiff_cases()
         .into_iter()
@@ -308,7 +309,12 @@ pub fn radiance_stays_within_unshadowed<B: Backend>(backend: &B) {
     let pipeline = FramePipeline::new(backend, &open).expect("pipeline");
     let result = pipeline.render(backend, &open, 0).expect("frame");
     assert_eq!(
-        result.pairs.clamped, 0,
+        (
+            result.pairs.clamped,
+            result.pairs.clamped_largest_move,
+            result.pairs.clamped_mean_move
+        ),
+        (0, 0.0, 0.0),
         "an unoccluded scene clamps nothing"
     );
     let unshadowed = pipeline.vertices(backend).expect("readback").radiance;
@@ -341,6 +347,16 @@ pub fn radiance_stays_within_unshadowed<B: Backend>(backend: &B) {
             result.pairs.clamped > 0,
             "{}: 300 coincident spheres ring, yet nothing was clamped",
             method.name()
+        );
+        // The moves: beyond the tolerance, the mean no larger than the largest.
+        let p = result.pairs;
+        assert!(
+            p.clamped_mean_move > runtime::kernels::CLAMP_TOLERANCE
+                && p.clamped_mean_move <= p.clamped_largest_move * (1.0 + 1e-6),
+            "{}: moves {} on average, {} at most",
+            method.name(),
+            p.clamped_mean_move,
+            p.clamped_largest_move
         );
     }
 }
