@@ -26,6 +26,8 @@ pub enum Action {
     OrderUp,
     /// Sphere blockers on or off.
     ToggleSpheres,
+    /// The visibility window on or off (the scene's, else Hanning of width order + 2).
+    ToggleVisibilityWindow,
     /// Field blockers on or off.
     ToggleFields,
     /// Stage times with a device wait after every stage (device work per stage) or without.
@@ -125,6 +127,11 @@ pub const BINDINGS: &[Binding] = &[
     bind(KeyName::Char(']'), Action::OrderUp, "order +1"),
     bind(KeyName::Char('1'), Action::ToggleSpheres, "sphere blockers"),
     bind(KeyName::Char('2'), Action::ToggleFields, "field blockers"),
+    bind(
+        KeyName::Char('w'),
+        Action::ToggleVisibilityWindow,
+        "visibility window",
+    ),
     bind(KeyName::Char('s'), Action::ToggleSyncStages, "sync stages"),
     bind(KeyName::Char('r'), Action::Reference, "error vs reference"),
     bind(KeyName::Char('c'), Action::ResetCamera, "reset camera"),

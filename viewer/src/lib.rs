@@ -41,7 +41,7 @@ use std::time::{Duration, Instant};
 
 use runtime::timing::{Stage, StageTimes};
 use runtime::{FramePose, PairStats, RasterPass};
-use scene::{BlockerKind, Scene};
+use scene::{BlockerKind, Scene, VisibilityWindow};
 use sh_exp::methods::ExpMethod;
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
@@ -179,6 +179,7 @@ struct Settings {
     spheres: bool,
     fields: bool,
     sync_stages: bool,
+    visibility_window: Option<VisibilityWindow>,
 }
 
 impl Settings {
@@ -190,6 +191,7 @@ impl Settings {
             spheres: true,
             fields: true,
             sync_stages: false,
+            visibility_window: scene.shading.visibility_window,
         }
     }
 
@@ -198,6 +200,7 @@ impl Settings {
         let mut scene = base.clone();
         scene.order = self.order;
         scene.method = self.exp;
+        scene.shading.visibility_window = self.visibility_window;
         match self.mode {
             MethodMode::SceneOwn => {}
             MethodMode::Psf => scene.use_psf(),
@@ -223,8 +226,12 @@ impl Settings {
             MethodMode::Shexp => "SHEXP for all",
         };
         let on = |b: bool| if b { "on" } else { "off" };
+        let window = match &self.visibility_window {
+            None => "none".to_string(),
+            Some(w) => format!("{:?} +{}", w.window, w.margin).to_lowercase(),
+        };
         format!(
-            "blockers: {mode}; exp {}; order {}; spheres {}, fields {}",
+            "blockers: {mode}; exp {}; order {}; spheres {}, fields {}; vis window {window}",
             self.exp.name(),
             self.order,
             on(self.spheres),
@@ -408,6 +415,18 @@ impl App {
             Action::OrderUp => settings.order = (settings.order + 1).min(max_gpu_order()),
             Action::ToggleSpheres => settings.spheres = !settings.spheres,
             Action::ToggleFields => settings.fields = !settings.fields,
+            Action::ToggleVisibilityWindow => {
+                settings.visibility_window =
+                    match settings.visibility_window {
+                        Some(_) => None,
+                        None => Some(self.base.shading.visibility_window.unwrap_or(
+                            VisibilityWindow {
+                                window: sh_core::window::Window::Hanning,
+                                margin: scene::format::DEFAULT_VISIBILITY_WINDOW_MARGIN,
+                            },
+                        )),
+                    }
+            }
             Action::ToggleSyncStages => settings.sync_stages = !settings.sync_stages,
             Action::Reference => {
                 r.message = format!(
