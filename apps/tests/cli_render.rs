@@ -379,70 +379,35 @@ fn list_slots_are_checked_and_shown() {
 fn the_visibility_window_is_checked_shown_and_clamps_fewer_vertices() {
     let dir = temp_dir("render-visibility-window");
     let png = dir.join("frame.png");
-    let render = |args: &[&str]| {
-        let mut command = vec!["render", "--frame", "0", "--out", png.to_str().unwrap()];
-        command.extend(args);
-        prt(&command)
-    };
-    let clamped = |out: &str| -> f64 {
-        let line = out
-            .lines()
-            .find(|l| l.starts_with("vertices clamped"))
-            .unwrap_or_else(|| panic!("no clamped line: {out}"));
-        line.split(": ")
-            .nth(1)
-            .unwrap()
-            .split(' ')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap()
-    };
-    let (code, none, err) = render(&[]);
+    let (code, none, err) = render_frame_0(&png, &[]);
     assert_eq!(code, 0, "{err}");
     assert!(none.contains("shading: visibility window none"), "{none}");
-    let (code, windowed, err) = render(&["--visibility-window", "hanning"]);
+    let (code, windowed, err) = render_frame_0(&png, &["--visibility-window", "hanning"]);
     assert_eq!(code, 0, "{err}");
     assert!(
         windowed.contains("visibility window hanning of width order + 2"),
         "{windowed}"
     );
+    let (with, without) = (clamped_per_frame(&windowed), clamped_per_frame(&none));
     assert!(
-        clamped(&windowed) * 3.0 < clamped(&none),
-        "clamped: {} windowed, {} none",
-        clamped(&windowed),
-        clamped(&none)
+        with * 3.0 < without,
+        "clamped: {with} windowed, {without} none"
     );
-    for (args, says) in [
-        (
-            &[
-                "--visibility-window",
-                "hanning",
-                "--visibility-window-margin",
-                "100",
-            ][..],
-            "--visibility-window-margin 100 is not in [0.5, 16] bands",
-        ),
-        (
-            &["--visibility-window-margin", "3"][..],
-            "the scene's visibility window is none",
-        ),
-        (
-            &[
-                "--visibility-window",
-                "none",
-                "--visibility-window-margin",
-                "3",
-            ][..],
-            "applies to a window, not none",
-        ),
-    ] {
-        std::fs::remove_file(&png).ok();
-        let (code, _, err) = render(args);
-        assert_eq!(code, 2, "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
-        assert!(!png.exists(), "{args:?}");
-    }
+    let margin = "--visibility-window-margin";
+    each_is_refused(
+        &png,
+        &[
+            (
+                &["--visibility-window", "hanning", margin, "100"],
+                "--visibility-window-margin 100 is not in [0.5, 16] bands",
+            ),
+            (&[margin, "3"], "the scene's visibility window is none"),
+            (
+                &["--visibility-window", "none", margin, "3"],
+                "applies to a window, not none",
+            ),
+        ],
+    );
 }
 
 /// `--reference` with a single-file `--out` writes the reference image beside the frame, and
@@ -514,48 +479,60 @@ fn bad_meshes_in_scenes_name_the_file_and_the_problem() {
 fn the_sun_is_separated_or_not_as_asked() {
     let dir = temp_dir("render-sun");
     let png = dir.join("frame.png");
-    let clamped = |out: &str| -> f64 {
-        let line = out
-            .lines()
-            .find(|l| l.starts_with("vertices clamped"))
-            .unwrap_or_else(|| panic!("no clamped count in:\n{out}"));
-        let count = line.split("per frame: ").nth(1).unwrap();
-        count.split_whitespace().next().unwrap().parse().unwrap()
-    };
-    let render = |extra: &[&str]| {
-        let mut command = vec!["render", "--frame", "0", "--out", png.to_str().unwrap()];
-        command.extend(extra);
-        prt(&command)
-    };
-    let (code, separated, err) = render(&[]);
+    let (code, separated, err) = render_frame_0(&png, &[]);
     assert_eq!(code, 0, "{err}");
     assert!(separated.contains("sun separated"), "{separated}");
-    let (code, whole, err) = render(&["--sun", "none"]);
+    let (code, whole, err) = render_frame_0(&png, &["--sun", "none"]);
     assert_eq!(code, 0, "{err}");
     assert!(whole.contains("the whole image by SH"), "{whole}");
+    let (apart, projected) = (clamped_per_frame(&separated), clamped_per_frame(&whole));
     assert!(
-        clamped(&separated) * 3.0 < clamped(&whole),
-        "clamped: {} separated, {} whole",
-        clamped(&separated),
-        clamped(&whole)
+        apart * 3.0 < projected,
+        "clamped: {apart} separated, {projected} whole"
     );
-    for (args, says) in [
-        (&["--sun-threshold", "2"][..], "--sun"),
-        (
-            &["--sun", "none", "--sun-threshold", "2"][..],
-            "applies to --sun separate",
-        ),
-        (
-            &["--sun", "separate", "--sun-threshold", "0.5"][..],
-            "not in [1, 1e6]",
-        ),
-        (
-            &["--sun", "separate", "--sun-threshold", "1e6"][..],
-            "no sun to separate",
-        ),
-    ] {
-        std::fs::remove_file(&png).ok();
-        let (code, _, err) = render(args);
+    each_is_refused(
+        &png,
+        &[
+            (&["--sun-threshold", "2"], "--sun"),
+            (
+                &["--sun", "none", "--sun-threshold", "2"],
+                "applies to --sun separate",
+            ),
+            (
+                &["--sun", "separate", "--sun-threshold", "0.5"],
+                "not in [1, 1e6]",
+            ),
+            (
+                &["--sun", "separate", "--sun-threshold", "1e6"],
+                "no sun to separate",
+            ),
+        ],
+    );
+}
+
+/// `prt render --frame 0 --out PNG` with `extra` arguments.
+fn render_frame_0(png: &std::path::Path, extra: &[&str]) -> (i32, String, String) {
+    let mut command = vec!["render", "--frame", "0", "--out", png.to_str().unwrap()];
+    command.extend(extra);
+    prt(&command)
+}
+
+/// The clamped vertices per frame that `render` printed.
+fn clamped_per_frame(out: &str) -> f64 {
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("vertices clamped"))
+        .unwrap_or_else(|| panic!("no clamped count in:\n{out}"));
+    let count = line.split("per frame: ").nth(1).unwrap();
+    count.split_whitespace().next().unwrap().parse().unwrap()
+}
+
+/// Each of `cases` (arguments, what the error says) exits with code 2, says so and leaves no
+/// image.
+fn each_is_refused(png: &std::path::Path, cases: &[(&[&str], &str)]) {
+    for (args, says) in cases {
+        std::fs::remove_file(png).ok();
+        let (code, _, err) = render_frame_0(png, args);
         assert_eq!(code, 2, "{args:?}: {err}");
         assert!(err.contains(says), "{args:?}: {err}");
         assert!(!png.exists(), "{args:?}");
