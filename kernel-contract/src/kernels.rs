@@ -75,8 +75,8 @@
 //! - `shade`: `radiance_c = albedo_c / pi * L_c . (W V * H_n)`, `H_n` the clamped cosine lobe
 //!   rotated to `n`, `*` the SH product and `W V` the visibility with band `l` scaled by the
 //!   window's `w_l` ([`BandWindow`]; `w_0 = 1`); *light* is the R, G and B vectors one after
-//!   the other. With local lights, `+ albedo_c / pi * S_c . (V * H_n)` with the gathered vertex
-//!   light `S` (so the same blockers shadow them, through the same `W V`), and emitters show their emission. With
+//!   the other. With local lights, `+ albedo_c / pi * S_c . (W V * H_n)` with the gathered
+//!   vertex light `S` (so the same blockers shadow them), and emitters show their emission. With
 //!   transfer, a vertex flagged [`FLAG_BAKED_TRANSFER`] uses its world transfer in place of
 //!   `H_n` (its own object's occlusion is baked in it). The *sun* (a directional light of
 //!   irradiance `E` toward unit `s`, separated from the light before projection; `E = 0`
