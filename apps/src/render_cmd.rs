@@ -676,12 +676,11 @@ fn visibility_window_summary(shading: &scene::Shading, order: usize) -> String {
                 .map(|f| format!("{f:.3}"))
                 .collect();
             format!(
-                "{:?} of width order + {} (band factors {})",
-                w.window,
+                "{} of width order + {} (band factors {})",
+                w.window.name(),
                 w.margin,
                 factors.join(" ")
             )
-            .to_lowercase()
         }
     }
 }

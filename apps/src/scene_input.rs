@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use scene::{Culling, Method, Overlap, Scene, VisibilityWindow};
+use scene::{Culling, Method, Overlap, Scene, VisibilityWindow, WindowArgument};
 
 use crate::InputError;
 
@@ -110,44 +110,18 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
 
 /// `--visibility-window` and `--visibility-window-margin` over the scene's `[shading]`.
 fn set_visibility_window(scene: &mut Scene, args: &SceneArgs) -> Result<()> {
-    if let Some(margin) = args.visibility_window_margin {
-        VisibilityWindow::check_margin(margin)
-            .map_err(|e| InputError(format!("--visibility-window-margin {e}")))?;
-    }
-    let current = scene.shading.visibility_window;
-    scene.shading.visibility_window = match args.visibility_window.as_deref() {
-        None => match (current, args.visibility_window_margin) {
-            (Some(w), Some(margin)) => Some(VisibilityWindow { margin, ..w }),
-            (None, Some(_)) => {
-                return Err(InputError(
-                    "--visibility-window-margin: the scene's visibility window is none \
-                     (name one with --visibility-window)"
-                        .into(),
-                )
-                .into())
-            }
-            (w, None) => w,
-        },
-        Some("none") => {
-            if args.visibility_window_margin.is_some() {
-                return Err(InputError(
-                    "--visibility-window-margin applies to a window, not none".into(),
-                )
-                .into());
-            }
-            None
-        }
-        Some(name) => Some(VisibilityWindow {
-            window: name
-                .parse()
-                .map_err(|e: String| InputError(format!("--visibility-window {e}")))?,
-            margin: args.visibility_window_margin.unwrap_or(
-                current.map_or(scene::format::DEFAULT_VISIBILITY_WINDOW_MARGIN, |w| {
-                    w.margin
-                }),
-            ),
-        }),
-    };
+    scene.shading.visibility_window = VisibilityWindow::choose(
+        args.visibility_window.as_deref(),
+        args.visibility_window_margin,
+        scene.shading.visibility_window,
+    )
+    .map_err(|(argument, reason)| {
+        let flag = match argument {
+            WindowArgument::Window => "--visibility-window",
+            WindowArgument::Margin => "--visibility-window-margin",
+        };
+        InputError(format!("{flag} {reason}"))
+    })?;
     Ok(())
 }
 

@@ -365,7 +365,7 @@ fn run_shade(
         normals: bound.floats("normals")?,
         albedo: bound.floats("albedo")?,
         light: &bound.floats("light")?[..3 * n],
-        window: window.0,
+        window: window.per_coefficient(),
         local,
         baked,
         sun: crate::shade::Sun::new(

@@ -21,8 +21,9 @@ pub(crate) struct ShadeInputs<'a> {
     pub normals: &'a [f32],
     pub albedo: &'a [f32],
     pub light: &'a [f32],
-    /// The visibility window's factor per band (`kernel_contract::kernels::BandWindow`).
-    pub window: [f32; sh_core::MAX_ORDER],
+    /// The visibility window's factor per coefficient
+    /// (`kernel_contract::kernels::BandWindow::per_coefficient`).
+    pub window: [f32; 64],
     /// Per-vertex local light (`3 n` per vertex) and emission (4 per vertex).
     pub local: Option<(&'a [f32], &'a [f32])>,
     /// Vertex info (for the baked-transfer flag) and world-space transfer vectors.
@@ -78,16 +79,6 @@ fn evaluated(f: &[f32], basis: &[f32]) -> f32 {
         sum += x * y;
     }
     sum
-}
-
-/// The band of coefficient `k` (`l` with `l^2 <= k < (l + 1)^2`).
-#[inline(always)]
-fn band(k: usize) -> usize {
-    let mut l = 0;
-    while (l + 1) * (l + 1) <= k {
-        l += 1;
-    }
-    l
 }
 
 /// Vertices per parallel task: a multiple of every build's lane count (each build walks
@@ -151,8 +142,8 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
     }
     let visibility = &inputs.visibility[n * i..][..n];
     let mut windowed = [0.0f32; 64];
-    for (k, (w, v)) in windowed.iter_mut().zip(visibility).enumerate() {
-        *w = *v * inputs.window[band(k)];
+    for ((w, v), factor) in windowed.iter_mut().zip(visibility).zip(&inputs.window) {
+        *w = *v * factor;
     }
     product(
         inputs.order,
@@ -363,8 +354,8 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
         }
     };
     // The visibility window, after the sun has read the visibility (as the scalar path).
-    for (k, v) in visibility.iter_mut().enumerate() {
-        *v *= math.splat(inputs.window[band(k)]);
+    for (v, factor) in visibility.iter_mut().zip(&inputs.window) {
+        *v *= math.splat(*factor);
     }
     let mut weighted = [Lanes([0.0f32; N]); COEFFS];
     math.product(&stored(visibility), &cosine, &mut weighted);
@@ -435,19 +426,15 @@ fn clamp_lanes<const N: usize, M: LaneMath<N>>(math: M, value: M::V, bound: M::V
 
 #[cfg(test)]
 mod tests {
+    use kernel_contract::kernels::BandWindow;
+
     use super::*;
     use sh_core::sampling::SplitMix64;
 
-    /// Hanning factors of width `order + 2`, as the scene's default window.
-    fn hanning(order: usize) -> [f32; sh_core::MAX_ORDER] {
-        let mut w = [0.0; sh_core::MAX_ORDER];
-        for (w, f) in w
-            .iter_mut()
-            .zip(sh_core::window::Window::Hanning.band_factors(order, order as f64 + 2.0))
-        {
-            *w = f as f32;
-        }
-        w
+    /// Hanning factors of width `order + 2` per coefficient, as `run_shade` passes them.
+    fn hanning(order: usize) -> [f32; 64] {
+        let bands = sh_core::window::Window::Hanning.band_factors(order, order as f64 + 2.0);
+        BandWindow::from_factors(&bands).per_coefficient()
     }
 
     /// Random inputs for `count` vertices at `order`, with baked and emissive vertices (the
@@ -457,8 +444,8 @@ mod tests {
         isa: Isa,
         order: usize,
         (count, local, sun, sh_light): (usize, bool, bool, bool),
-        window: [f32; sh_core::MAX_ORDER],
-        scale_first: Option<[f32; sh_core::MAX_ORDER]>,
+        window: [f32; 64],
+        scale_first: Option<[f32; 64]>,
     ) -> (Vec<f32>, Vec<u32>) {
         let n = num_coeffs(order);
         let mut rng = SplitMix64::new(order as u64 * 31 + count as u64);
@@ -474,7 +461,7 @@ mod tests {
         let mut visibility = dc(v(n * count, -0.6, 0.6), 2.5);
         if let Some(factors) = scale_first {
             for (k, x) in visibility.iter_mut().enumerate() {
-                *x *= factors[band(k % n)];
+                *x *= factors[k % n];
             }
         }
         let light = dc(v(3 * n, -0.3, 0.3), 1.0);
@@ -680,7 +667,7 @@ mod tests {
                 let case = format!("{}, order {order}", isa.name());
                 // The SH light and local lights, no sun.
                 let windowed = run_windowed(isa, order, (96, true, false, true), window, None);
-                let none = [1.0; sh_core::MAX_ORDER];
+                let none = BandWindow::NONE.per_coefficient();
                 let scaled = run_windowed(isa, order, (96, true, false, true), none, Some(window));
                 assert_eq!(windowed, scaled, "{case}");
                 let unwindowed = run_windowed(isa, order, (96, true, false, true), none, None);

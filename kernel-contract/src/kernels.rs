@@ -476,6 +476,12 @@ impl BandWindow {
         }
         Self(out)
     }
+
+    /// The factor of each coefficient `0..MAX_ORDER^2` (coefficient `k` of band `l` gets
+    /// `w_l`), for kernels that scale a vector coefficient by coefficient.
+    pub fn per_coefficient(&self) -> [f32; sh_core::MAX_ORDER * sh_core::MAX_ORDER] {
+        std::array::from_fn(|k| self.0[sh_core::index::band_and_degree(k).0])
+    }
 }
 
 // `ShadeBlock` carries bands 1..=5 of the window: enough for every GPU order.

@@ -133,6 +133,7 @@ use crate::sphere_file::{self, SphereFile};
 use crate::{
     circle_walk, Albedo, Animator, BakedFiles, BlockerKind, Camera, Culling, GltfRig, Light,
     LightWindow, Object, Overlap, Rig, Scene, SceneError, Shading, SphereBlocker, VisibilityWindow,
+    WindowArgument,
 };
 
 #[derive(Deserialize)]
@@ -415,41 +416,24 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
 
 /// `[shading]`: the visibility window (a window name or `none`, and its margin).
 fn shading(raw: Option<&ShadingToml>, file: &str) -> Result<Shading, SceneError> {
-    let fail = |key: &str, reason: String| SceneError {
-        file: file.into(),
-        key: format!("shading.{key}"),
-        reason,
-    };
     let Some(raw) = raw else {
         return Ok(Shading::default());
     };
-    let margin = raw
-        .visibility_window_margin
-        .unwrap_or(DEFAULT_VISIBILITY_WINDOW_MARGIN);
-    VisibilityWindow::check_margin(margin).map_err(|e| fail("visibility_window_margin", e))?;
-    let window = match raw.visibility_window.as_deref() {
-        None | Some("none") => {
-            if raw.visibility_window_margin.is_some() {
-                return Err(fail(
-                    "visibility_window_margin",
-                    "needs a window (hanning, lanczos or cosine)".into(),
-                ));
-            }
-            None
+    let visibility_window = VisibilityWindow::choose(
+        raw.visibility_window.as_deref(),
+        raw.visibility_window_margin,
+        None,
+    )
+    .map_err(|(argument, reason)| SceneError {
+        file: file.into(),
+        key: match argument {
+            WindowArgument::Window => "shading.visibility_window",
+            WindowArgument::Margin => "shading.visibility_window_margin",
         }
-        Some(name) => Some(VisibilityWindow {
-            window: name.parse().map_err(|_| {
-                fail(
-                    "visibility_window",
-                    format!("unknown window '{name}' (none, hanning, lanczos, cosine)"),
-                )
-            })?,
-            margin,
-        }),
-    };
-    Ok(Shading {
-        visibility_window: window,
-    })
+        .into(),
+        reason,
+    })?;
+    Ok(Shading { visibility_window })
 }
 
 /// The visibility window's margin when a scene names a window and no margin.

@@ -566,14 +566,65 @@ impl VisibilityWindow {
         self.window.band_factors(order, order as f64 + self.margin)
     }
 
-    /// Why `margin` is out of range, if it is (the scene key and the command line's flag).
-    pub fn check_margin(margin: f64) -> Result<(), String> {
+    /// Why `margin` is out of range, if it is.
+    fn check_margin(margin: f64) -> Result<(), String> {
         if margin.is_finite() && (0.5..=16.0).contains(&margin) {
             Ok(())
         } else {
             Err(format!("{margin} is not in [0.5, 16] bands"))
         }
     }
+
+    /// The window a scene file's `[shading]` or the command line asks for, over `current`
+    /// (the scene's; `None` in a scene file): `name` a window, `none`, or absent (keep
+    /// `current`, with `margin` if given); `margin` absent keeps `current`'s, else
+    /// [`format::DEFAULT_VISIBILITY_WINDOW_MARGIN`]. An error names the argument at fault.
+    pub fn choose(
+        name: Option<&str>,
+        margin: Option<f64>,
+        current: Option<VisibilityWindow>,
+    ) -> Result<Option<VisibilityWindow>, (WindowArgument, String)> {
+        if let Some(margin) = margin {
+            Self::check_margin(margin).map_err(|e| (WindowArgument::Margin, e))?;
+        }
+        match (name, margin) {
+            (None, None) => Ok(current),
+            (None, Some(margin)) => match current {
+                Some(w) => Ok(Some(VisibilityWindow { margin, ..w })),
+                None => Err((
+                    WindowArgument::Margin,
+                    "needs a window: the scene's visibility window is none (name one: \
+                     hanning, lanczos or cosine)"
+                        .into(),
+                )),
+            },
+            (Some("none"), None) => Ok(None),
+            (Some("none"), Some(_)) => Err((
+                WindowArgument::Margin,
+                "applies to a window, not none".into(),
+            )),
+            (Some(name), margin) => Ok(Some(VisibilityWindow {
+                window: name.parse().map_err(|_| {
+                    (
+                        WindowArgument::Window,
+                        format!("unknown window '{name}' (none, hanning, lanczos, cosine)"),
+                    )
+                })?,
+                margin: margin.unwrap_or(
+                    current.map_or(format::DEFAULT_VISIBILITY_WINDOW_MARGIN, |w| w.margin),
+                ),
+            })),
+        }
+    }
+}
+
+/// Which argument of [`VisibilityWindow::choose`] an error is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WindowArgument {
+    /// The window's name.
+    Window,
+    /// Its margin.
+    Margin,
 }
 
 impl Shading {

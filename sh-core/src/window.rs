@@ -33,6 +33,15 @@ impl Window {
         }
     }
 
+    /// The name [`std::str::FromStr`] takes (`hanning`, `lanczos`, `cosine`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Window::Hanning => "hanning",
+            Window::Lanczos => "lanczos",
+            Window::Cosine => "cosine",
+        }
+    }
+
     /// Factors for bands `0..order`.
     pub fn band_factors(self, order: usize, h: f64) -> Vec<f64> {
         (0..order).map(|l| self.factor(l, h)).collect()

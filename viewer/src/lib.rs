@@ -228,7 +228,7 @@ impl Settings {
         let on = |b: bool| if b { "on" } else { "off" };
         let window = match &self.visibility_window {
             None => "none".to_string(),
-            Some(w) => format!("{:?} +{}", w.window, w.margin).to_lowercase(),
+            Some(w) => format!("{} +{}", w.window.name(), w.margin),
         };
         format!(
             "blockers: {mode}; exp {}; order {}; spheres {}, fields {}; vis window {window}",
