@@ -763,10 +763,11 @@ fn front_section(rows: &[Row], rays: usize) -> String {
     let _ = writeln!(
         doc,
         "## Default scene, order 4 (error against a {rays}-ray reference)\n\n\
-         | backend | method | frame ms | accumulate | exp | fields | sources | shade | raster \
-         | rmse | rmse full light | max | clamped vertices | peak MB | buffers MB | Pareto |\n\
-         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
-         | ---: | ---: | --- |"
+         | backend | method | frame ms | accumulate | exp | fields | sources | sun | shade \
+         | raster | rmse | rmse full light | max | clamped vertices | peak MB | buffers MB \
+         | Pareto |\n\
+         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
+         | ---: | ---: | ---: | ---: | --- |"
     );
     for r in &at4 {
         let on_front = front.iter().any(|f| std::ptr::eq(*f, *r));
@@ -781,6 +782,7 @@ fn front_section(rows: &[Row], rays: usize) -> String {
                 Stage::Exp,
                 Stage::Fields,
                 Stage::Sources,
+                Stage::Sun,
                 Stage::Shade,
                 Stage::Raster
             ]

@@ -247,11 +247,12 @@ fn print_setup<B: Backend>(
     println!("blockers: {}", blocker_methods(scene));
     println!("light: {}", light_summary(&scene.light));
     println!(
-        "shading: visibility window {}",
-        visibility_window_summary(&scene.shading, scene.order)
+        "shading: visibility window {}; sun shadows {}",
+        visibility_window_summary(&scene.shading, scene.order),
+        scene.shading.sun_shadows.name()
     );
     println!(
-        "plan: shexp {} ({} spheres, overlap {}, level of detail {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB)",
+        "plan: shexp {} ({} spheres, overlap {}, level of detail {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB), sun visibility {}",
         if pipeline.plan.spheres { "on" } else { "off" },
         layout.spheres,
         match scene.culling.overlap {
@@ -271,6 +272,14 @@ fn print_setup<B: Backend>(
         if pipeline.plan.sources { "on" } else { "off" },
         pipeline.sources().map_or(0, |s| s.len()),
         pipeline.sources().map_or(0, |s| s.bytes) as f64 / 1e6,
+        if pipeline.plan.sun {
+            format!(
+                "past every blocker's spheres ({} of them)",
+                layout.spheres
+            )
+        } else {
+            "off".to_string()
+        },
     );
     let names = |list: &[String]| {
         if list.is_empty() {

@@ -52,6 +52,11 @@ pub struct SceneArgs {
     /// scene's `[shading] visibility_window_margin`, 2).
     #[arg(long)]
     pub visibility_window_margin: Option<f64>,
+    /// How a separated sun's visibility is found (default: the scene's `[shading]
+    /// sun_shadows`, spheres): spheres (the fraction of its disc every blocker's fitted
+    /// spheres leave uncovered: sharp shadows) or sh (the SH visibility toward it).
+    #[arg(long, value_parser = ["spheres", "sh"])]
+    pub sun_shadows: Option<String>,
 }
 
 pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
@@ -105,6 +110,11 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
         }
     }
     set_visibility_window(&mut scene, args)?;
+    if let Some(name) = &args.sun_shadows {
+        // clap admits only the names `SunShadows` parses.
+        scene.shading.sun_shadows = scene::SunShadows::parse(name)
+            .ok_or_else(|| InputError(format!("--sun-shadows {name:?} is not spheres or sh")))?;
+    }
     Ok(scene)
 }
 

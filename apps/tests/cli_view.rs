@@ -257,9 +257,9 @@ fn a_played_run_with_the_overlay_prints_its_frame_rate() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Keys pressed by the run: method, order, exp, the sphere blockers and the visibility window
-/// switched while running (the pipeline set up again each time), then the frame traced
-/// against the reference.
+/// Keys pressed by the run: method, order, exp, the sphere blockers, the visibility window
+/// and the sun's shadows switched while running (the pipeline set up again each time), then
+/// the frame traced against the reference.
 #[test]
 fn scripted_keys_switch_settings_and_trace_the_reference() {
     let Some(server) = xvfb() else { return };
@@ -270,9 +270,9 @@ fn scripted_keys_switch_settings_and_trace_the_reference() {
             "--frame",
             "10",
             "--frames",
-            "7",
+            "8",
             "--keys",
-            "M ] E 1 W R",
+            "M ] E 1 W U R",
             "--reference-rays",
             "128",
         ],
@@ -280,7 +280,7 @@ fn scripted_keys_switch_settings_and_trace_the_reference() {
     assert_eq!(code, 0, "{out}\n{err}");
     for expected in [
         "blockers: PSF (rigid), SHEXP (deforming); exp ps; order 5; spheres off, fields on; \
-         vis window hanning +2",
+         vis window hanning +2; sun shadows sh",
         "frame 10 against the reference (128 rays per vertex",
     ] {
         assert!(out.contains(expected), "'{expected}' in\n{out}");

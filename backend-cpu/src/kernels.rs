@@ -159,12 +159,24 @@ pub fn run(
             run_gather_sources(bound, order, sources as usize, items)
         }
         Kernel::TurnTransfer { .. } => run_turn_transfer(bound, order, items),
+        Kernel::SunVisibility {
+            clusters,
+            self_margin,
+        } => run_sun_visibility(bound, clusters as usize, self_margin, items),
         Kernel::Shade {
             local_lights,
             transfer,
+            sun_visibility,
             window,
             ..
-        } => run_shade(bound, order, (local_lights, transfer), window, items, isa),
+        } => run_shade(
+            bound,
+            order,
+            (local_lights, transfer, sun_visibility),
+            window,
+            items,
+            isa,
+        ),
     }
 }
 
@@ -343,7 +355,7 @@ fn run_turn_transfer(
 fn run_shade(
     bound: &mut Bound<'_>,
     order: usize,
-    (local_lights, transfer): (bool, bool),
+    (local_lights, transfer, sun_visibility): (bool, bool, bool),
     window: BandWindow,
     items: usize,
     isa: Isa,
@@ -368,16 +380,58 @@ fn run_shade(
         window: window.per_coefficient(),
         local,
         baked,
-        sun: crate::shade::Sun::new(
-            &bytemuck::cast_slice::<u32, SunLight>(&bound.input("sun")?[..SUN_LIGHT_WORDS])[0],
-            order,
-        ),
+        sun: crate::shade::Sun::new(&sun_record(bound)?, order),
+        sun_visibility: if sun_visibility {
+            Some(&bound.floats("sun_visibility")?[..items])
+        } else {
+            None
+        },
     };
     crate::shade::shade(
         isa,
         &inputs,
         &mut bound.output_floats("out_radiance")?[..4 * items],
         &mut bound.output("out_clamped")?[..items],
+    );
+    Ok(())
+}
+
+/// The dispatch's [`SunLight`].
+fn sun_record(bound: &Bound<'_>) -> Result<SunLight, BackendError> {
+    Ok(bytemuck::cast_slice::<u32, SunLight>(&bound.input("sun")?[..SUN_LIGHT_WORDS])[0])
+}
+
+fn run_sun_visibility(
+    bound: &mut Bound<'_>,
+    clusters: usize,
+    self_margin: f32,
+    items: usize,
+) -> Result<(), BackendError> {
+    let (spheres, records, bounds) = (
+        bound.input("spheres")?,
+        bound.input("clusters")?,
+        bound.input("bounds")?,
+    );
+    if records.len() < 4 * clusters || bounds.len() < 4 * clusters {
+        return Err(invalid(
+            bound.kernel,
+            format!("fewer than {clusters} clusters bound"),
+        ));
+    }
+    check_clusters(bound.kernel, records, spheres.len() / 4, clusters)?;
+    let inputs = crate::sun::SunInputs {
+        points: bound.floats("points")?,
+        normals: bound.floats("normals")?,
+        vertex_info: bound.input("vertex_info")?,
+        spheres: floats(spheres),
+        clusters: &records[..4 * clusters],
+        bounds: floats(&bounds[..4 * clusters]),
+        sun: sun_record(bound)?,
+        self_margin,
+    };
+    crate::sun::sun_visibility(
+        &inputs,
+        &mut bound.output_floats("out_sun_visibility")?[..items],
     );
     Ok(())
 }

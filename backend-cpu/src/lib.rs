@@ -15,7 +15,8 @@
 //!   the SHEXP accumulate kernel, `exp.rs` the exp kernel, `fields.rs` the PSF
 //!   field product and `shade.rs` the shading kernel, the four with a lanes path beside
 //!   their scalar one (and the raster pass, whose lanes path tests a pixel's 4 samples at
-//!   once: [`raster`]).
+//!   once: [`raster`]); `sun.rs` the sun's visibility past the spheres, scalar only (most
+//!   spheres end at their cluster's cone test).
 //! - SIMD with run-time dispatch (issue 19): kernels with a lanes path ([`sh_core::lanes`])
 //!   are compiled once per instruction set (`#[target_feature]`) and the backend picks one
 //!   when it is made ([`CpuBackend::with_isa`], by default the best the CPU has), so one
@@ -92,5 +93,6 @@ mod fields;
 pub mod kernels;
 pub mod raster;
 mod shade;
+mod sun;
 
 pub use device::{CpuBackend, CpuBuffer};

@@ -30,6 +30,9 @@ pub(crate) struct ShadeInputs<'a> {
     pub baked: Option<(&'a [u32], &'a [f32])>,
     /// The sun, if the light has one.
     pub sun: Option<Sun>,
+    /// Per vertex, the sun's visibility from `sun_visibility`, read in place of the
+    /// visibility toward the sun where it is bound.
+    pub sun_visibility: Option<&'a [f32]>,
 }
 
 /// The sun as the kernel uses it: its record and the basis in its direction (the same for
@@ -162,7 +165,10 @@ fn vertex_scalar(inputs: &ShadeInputs<'_>, zonal: &[f32], i: usize, rgb: &mut [f
         } else {
             toward
         };
-        let visible = evaluated(visibility, basis).clamp(0.0, 1.0);
+        let visible = match inputs.sun_visibility {
+            Some(v) => v[i],
+            None => evaluated(visibility, basis).clamp(0.0, 1.0),
+        };
         (visible * facing, toward)
     });
     let mut largest_move = 0.0f32;
@@ -331,16 +337,21 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
             ];
             let (zero, one) = (math.splat(0.0), math.splat(1.0));
             let cosine = math.max(normal[0] * s[0] + normal[1] * s[1] + normal[2] * s[2], zero);
-            let mut visible = zero;
-            for (v, y) in visibility.iter().zip(&sun.basis[..n]) {
-                visible += *v * math.splat(*y);
-            }
-            let visible = math.select_lt(
-                visible,
-                zero,
-                zero,
-                math.select_lt(one, visible, one, visible),
-            );
+            let visible = match inputs.sun_visibility {
+                Some(v) => math.load(Lanes(std::array::from_fn(|l| v[first + l]))),
+                None => {
+                    let mut visible = zero;
+                    for (v, y) in visibility.iter().zip(&sun.basis[..n]) {
+                        visible += *v * math.splat(*y);
+                    }
+                    math.select_lt(
+                        visible,
+                        zero,
+                        zero,
+                        math.select_lt(one, visible, one, visible),
+                    )
+                }
+            };
             let mut facing = math.store(cosine);
             if let Some((info, transfer)) = inputs.baked {
                 for (l, facing) in facing.0.iter_mut().enumerate() {
@@ -505,6 +516,7 @@ mod tests {
                     )
                 })
                 .flatten(),
+            sun_visibility: None,
         };
         let (mut out, mut clamped) = (vec![0.0; 4 * count], vec![0; count]);
         shade(isa, &inputs, &mut out, &mut clamped);
@@ -578,6 +590,19 @@ mod tests {
     /// and a baked vertex its transfer toward the sun.
     #[test]
     fn the_sun_lights_by_the_cosine_and_the_visibility_toward_it() {
+        sun_case(None);
+    }
+
+    /// With `sun_visibility` bound, the sun reads it in place of the visibility toward the
+    /// sun: a vertex whose SH visibility is zero toward the sun is lit by its sun visibility.
+    #[test]
+    fn a_bound_sun_visibility_replaces_the_visibility_toward_the_sun() {
+        sun_case(Some([0.75, 0.5, 0.0, 0.25]));
+    }
+
+    /// Four vertices under a sun alone, each four times (the lanes of every build); with
+    /// `sun_visibility`, each vertex's sun visibility.
+    fn sun_case(sun_visibility: Option<[f32; 4]>) {
         let order = 4;
         let n = num_coeffs(order);
         let s = [0.0f32, 0.6, 0.8];
@@ -599,6 +624,9 @@ mod tests {
         // Sixteen vertices, the four four times, so the lanes path of every set runs them.
         let (visibility, transfer) = (visibility.repeat(4), transfer.repeat(4));
         let light = vec![0.0f32; 3 * n];
+        let bound = sun_visibility.map(|v| v.repeat(4));
+        // Without a bound sun visibility, vertex 1's SH visibility (zero) shadows it.
+        let seen = sun_visibility.unwrap_or([1.0, 0.0, 1.0, 1.0]);
         for isa in [Isa::Scalar].into_iter().chain(Isa::lanes_to_test()) {
             let inputs = ShadeInputs {
                 order,
@@ -610,18 +638,23 @@ mod tests {
                 local: None,
                 baked: Some((&info, &transfer)),
                 sun: Sun::new(&record, order),
+                sun_visibility: bound.as_deref(),
             };
             let (mut out, mut clamped) = (vec![0.0; 64], vec![9; 16]);
             shade(isa, &inputs, &mut out, &mut clamped);
             let y00 = 0.5 / std::f32::consts::PI.sqrt();
             for (c, out) in (0..3).flat_map(|c| out.chunks_exact(16).map(move |o| (c, o))) {
                 let lit = 0.5 / std::f32::consts::PI * record.irradiance[c] * 0.8;
-                assert!((out[c] - lit).abs() < 1e-6, "{}: {out:?}", isa.name());
-                assert_eq!(out[4 + c], 0.0, "{}: shadowed", isa.name());
-                assert!((out[8 + c] - lit).abs() < 1e-6);
+                assert!(
+                    (out[c] - seen[0] * lit).abs() < 1e-6,
+                    "{}: {out:?}",
+                    isa.name()
+                );
+                assert!((out[4 + c] - seen[1] * lit).abs() < 1e-6, "{}", isa.name());
+                assert!((out[8 + c] - seen[2] * lit).abs() < 1e-6);
                 let baked = 0.5 / std::f32::consts::PI * record.irradiance[c] * 0.5 * y00;
                 assert!(
-                    (out[12 + c] - baked).abs() < 1e-6,
+                    (out[12 + c] - seen[3] * baked).abs() < 1e-6,
                     "{}: {out:?}",
                     isa.name()
                 );

@@ -735,6 +735,128 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
+//// sun_visibility
+@group(0) @binding(0) var<storage, read> points: array<f32>;
+@group(0) @binding(1) var<storage, read> normals: array<f32>;
+@group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
+@group(0) @binding(3) var<storage, read> spheres: array<f32>;
+@group(0) @binding(4) var<storage, read> clusters: array<u32>;
+@group(0) @binding(5) var<storage, read> bounds: array<f32>;
+@group(0) @binding(6) var<storage, read> sun: array<SunLight>;
+@group(0) @binding(7) var<storage, read_write> out_sun_visibility: array<f32>;
+
+// `phi - sin(phi) cos(phi)`, by its series below 0.25 (backend-cpu's sun.rs: `segment`).
+fn segment(phi: f32) -> f32 {
+    if phi < 0.25 {
+        let p2 = phi * phi;
+        return phi * p2 * (2.0 / 3.0 - p2 * (2.0 / 15.0 - p2 * (4.0 / 315.0)));
+    }
+    return phi - sin(phi) * cos(phi);
+}
+
+// The fraction of the sun's disc of angular radius `delta` inside a cap given by
+// `tan(alpha)` and `gap = gamma - alpha` (backend-cpu's sun.rs: `disc_coverage`).
+fn disc_coverage(delta: f32, tan_alpha: f32, gap: f32) -> f32 {
+    if gap >= delta {
+        return 0.0;
+    }
+    if gap <= -delta {
+        return 1.0;
+    }
+    let radius = min(tan_alpha, 1e6);
+    let distance = gap + radius;
+    if radius <= delta && distance <= delta - radius {
+        let ratio = radius / delta;
+        return ratio * ratio;
+    }
+    let x = (gap * (gap + 2.0 * radius) + delta * delta) / (2.0 * distance);
+    let half_chord = sqrt(max((delta - x) * (delta + x), 0.0));
+    let phi_sun = atan2(half_chord, x);
+    let phi_cap = atan2(half_chord, distance - x);
+    let ratio = radius / delta;
+    return clamp((segment(phi_sun) + ratio * ratio * segment(phi_cap)) * (1.0 / PI), 0.0, 1.0);
+}
+
+// The angle between the unit `s` and `offset`.
+fn angle_to(s: vec3<f32>, offset: vec3<f32>) -> f32 {
+    let c = vec3<f32>(
+        s.y * offset.z - s.z * offset.y,
+        s.z * offset.x - s.x * offset.z,
+        s.x * offset.y - s.y * offset.x,
+    );
+    return atan2(sqrt(dot(c, c)), dot(s, offset));
+}
+
+// Whether the cap of a sphere of radius `r` at `offset` (length `dist`) stays the sun's radius
+// or more from `s` (backend-cpu's sun.rs: `apart`).
+fn apart(s: vec3<f32>, offset: vec3<f32>, dist: f32, r: f32, sin_delta: f32, cos_delta: f32) -> bool {
+    return dot(s, offset) <= sqrt((dist - r) * (dist + r)) * cos_delta - r * sin_delta;
+}
+
+fn sun_visible(i: u32) -> f32 {
+    let object = vertex_info[2u * i];
+    let flags = vertex_info[2u * i + 1u];
+    let s = vec3<f32>(sun[0].direction[0], sun[0].direction[1], sun[0].direction[2]);
+    let irradiance = vec3<f32>(sun[0].irradiance[0], sun[0].irradiance[1], sun[0].irradiance[2]);
+    let p = vec3<f32>(points[4u * i], points[4u * i + 1u], points[4u * i + 2u]);
+    let n = vec3<f32>(normals[4u * i], normals[4u * i + 1u], normals[4u * i + 2u]);
+    if (flags & FLAG_RECEIVER) == 0u || all(irradiance == vec3<f32>(0.0)) || dot(n, s) <= 0.0 {
+        return 1.0;
+    }
+    let delta = sun[0].angular_radius;
+    let sin_delta = sin(delta);
+    let cos_delta = cos(delta);
+    let own_spheres = (flags & FLAG_SELF_SHADOW) != 0u && (flags & FLAG_BAKED_TRANSFER) == 0u;
+    var visible = 1.0;
+    for (var c = 0u; c < params.clusters; c++) {
+        let first = clusters[4u * c];
+        let count = clusters[4u * c + 1u];
+        let own = clusters[4u * c + 2u] == object;
+        if own && !own_spheres {
+            continue;
+        }
+        let boffset = vec3<f32>(bounds[4u * c], bounds[4u * c + 1u], bounds[4u * c + 2u]) - p;
+        let bdist = sqrt(dot(boffset, boffset));
+        let bradius = bounds[4u * c + 3u];
+        if bdist > bradius && apart(s, boffset, bdist, bradius, sin_delta, cos_delta) {
+            continue;
+        }
+        for (var k = first; k < first + count; k++) {
+            let offset = vec3<f32>(spheres[4u * k], spheres[4u * k + 1u], spheres[4u * k + 2u]) - p;
+            let dist = sqrt(dot(offset, offset));
+            let r = spheres[4u * k + 3u];
+            if own && dist < (1.0 + params.self_margin) * r {
+                continue;
+            }
+            if dist <= r {
+                return 0.0;
+            }
+            if apart(s, offset, dist, r, sin_delta, cos_delta) {
+                continue;
+            }
+            let leg = sqrt((dist - r) * (dist + r));
+            let gap = angle_to(s, offset) - atan2(r, leg);
+            var covered = 0.0;
+            if delta < POINT_SUN {
+                covered = select(0.0, 1.0, gap < 0.0);
+            } else {
+                covered = disc_coverage(delta, r / leg, gap);
+            }
+            visible *= 1.0 - covered;
+        }
+    }
+    return visible;
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= params.items {
+        return;
+    }
+    out_sun_visibility[i] = sun_visible(i);
+}
+
 //// shade
 @group(0) @binding(0) var<storage, read> visibility: array<f32>;
 @group(0) @binding(1) var<storage, read> normals: array<f32>;
@@ -745,8 +867,9 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 @group(0) @binding(6) var<storage, read> emission: array<f32>;
 @group(0) @binding(7) var<storage, read> vertex_info: array<u32>;
 @group(0) @binding(8) var<storage, read> world_transfer: array<f32>;
-@group(0) @binding(9) var<storage, read_write> out_radiance: array<f32>;
-@group(0) @binding(10) var<storage, read_write> out_clamped: array<u32>;
+@group(0) @binding(9) var<storage, read> sun_visibility: array<f32>;
+@group(0) @binding(10) var<storage, read_write> out_radiance: array<f32>;
+@group(0) @binding(11) var<storage, read_write> out_clamped: array<u32>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -758,7 +881,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     var lobe = sh_zero();
     add_rotated_zonal(CLAMPED_COSINE, n, &lobe);
     var cosine = lobe;
-    let baked = params.transfer != 0u && (vertex_info[2u * i + 1u] & FLAG_BAKED_TRANSFER) != 0u;
+    let baked = (params.options & SHADE_TRANSFER) != 0u && (vertex_info[2u * i + 1u] & FLAG_BAKED_TRANSFER) != 0u;
     if baked {
         for (var k = 0u; k < N; k++) {
             cosine[k] = world_transfer[N * i + k];
@@ -797,7 +920,11 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         if !baked {
             facing = sun_cosine;
         }
-        sun_shadowed = clamp(visible, 0.0, 1.0) * min(max(facing, 0.0), sun_cosine);
+        visible = clamp(visible, 0.0, 1.0);
+        if (params.options & SHADE_SUN_VISIBILITY) != 0u {
+            visible = sun_visibility[i];
+        }
+        sun_shadowed = visible * min(max(facing, 0.0), sun_cosine);
     }
     var rgb = vec3<f32>(0.0);
     var largest_move = 0.0;
@@ -808,7 +935,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
             incident += light[c * N + k] * weighted[k];
             unshadowed += light[c * N + k] * lobe[k];
         }
-        if params.local_lights != 0u {
+        if (params.options & SHADE_LOCAL_LIGHTS) != 0u {
             for (var k = 0u; k < N; k++) {
                 incident += vertex_light[(3u * i + c) * N + k] * weighted[k];
                 unshadowed += vertex_light[(3u * i + c) * N + k] * lobe[k];
@@ -827,7 +954,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         }
         rgb[c] = kept;
     }
-    if params.local_lights != 0u {
+    if (params.options & SHADE_LOCAL_LIGHTS) != 0u {
         let e = vec3<f32>(emission[4u * i], emission[4u * i + 1u], emission[4u * i + 2u]);
         if e.x > 0.0 || e.y > 0.0 || e.z > 0.0 {
             rgb = e;

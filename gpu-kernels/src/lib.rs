@@ -150,6 +150,7 @@ fn sections(name: &str) -> &'static [&'static str] {
         "bound_clusters" => &["common", "bound_clusters"],
         "accumulate_log" => &["common", ZONAL_LERP, "accumulate_log"],
         "exp" => &["common", "exp"],
+        "sun_visibility" => &["common", "sun_visibility"],
         "shade" => &["common", "shade"],
         other => panic!("no WGSL kernel {other}"),
     }

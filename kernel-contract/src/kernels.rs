@@ -17,7 +17,8 @@
 //! | `multiply_fields` | vertices | points (4), normals (4), vertex_info (2 u32), visibility (n), records (FieldRecord per record), samples (indexed), rotations (indexed), out_visibility (n), out_stats (2 u32) |
 //! | `gather_sources` | vertices | points (4), normals (4), vertex_info (2 u32), records (FieldRecord per record), samples (indexed), rotations (indexed), out_vertex_light (3 n) |
 //! | `turn_transfer` | vertices | transfer (n), transfer_rotation (1 u32), rotations (indexed), out_world_transfer (n) |
-//! | `shade` | vertices | visibility (n), normals (4), albedo (4), light (3 n in all), sun (one SunLight), [vertex_light (3 n)], [emission (4)], [vertex_info (2 u32)], [world_transfer (n)], out_radiance (4), out_clamped (1 u32) |
+//! | `sun_visibility` | vertices | points (4), normals (4), vertex_info (2 u32), spheres (4 per record), clusters (4 u32 per record), bounds (4 per record), sun (one SunLight), out_sun_visibility (1) |
+//! | `shade` | vertices | visibility (n), normals (4), albedo (4), light (3 n in all), sun (one SunLight), [vertex_light (3 n)], [emission (4)], [vertex_info (2 u32)], [world_transfer (n)], [sun_visibility (1)], out_radiance (4), out_clamped (1 u32) |
 //! <!-- end of bindings table -->
 //!
 //! - *influences*: four bone indices (u32) then four weights (f32); unused slots weigh 0.
@@ -72,6 +73,26 @@
 //! - `turn_transfer`: a vertex whose *transfer rotation* is an offset into *rotations* (not
 //!   `u32::MAX`) gets its baked transfer (object frame) turned to the world by those packed
 //!   band matrices; others get zeros.
+//! - `sun_visibility` per vertex `p` with normal `n`, toward the sun `s` of angular radius
+//!   `delta` ([`SunLight`]): 1 for non-receivers, without a sun (zero irradiance) and where
+//!   `n . s <= 0` (no sunlight to shadow). Otherwise the product over the bound clusters'
+//!   spheres `(c, r)` of `1 - coverage`, where a pair is left out when the sphere is the
+//!   receiver's own and its object does not shadow itself, the vertex is shaded with baked
+//!   transfer ([`FLAG_BAKED_TRANSFER`]: its own occlusion is in it), or `d < (1 + self_margin)
+//!   r`; a cluster whose bound (not holding `p`) keeps its cap `delta` or more from `s` leaves
+//!   its spheres out, and so does such a sphere (both tested as `s . (c - p) <= sqrt(d^2 -
+//!   r^2) cos(delta) - r sin(delta)`). A vertex inside another sphere (`d < r`) gets 0. *coverage* is the
+//!   fraction of the sun's disc inside the sphere's cap (half-angle `alpha = asin(r/d)`,
+//!   axis at `gamma` from `s`), with the cap's edge taken as the circle of its curvature in
+//!   the sun's tangent plane: a disc of radius `R = min(tan(alpha), 1e6)` whose edge lies `t = gamma -
+//!   alpha` from the sun's center; 0 for `t >= delta`, 1 for `t <= -delta`, `(R / delta)^2`
+//!   for a disc inside the sun's, else the lens `(g(phi_1) + (R / delta)^2 g(phi_2)) / pi`,
+//!   `g(phi) = phi - sin(phi) cos(phi)`, `phi_1`, `phi_2` the half-angles the common chord
+//!   subtends at the two centers (`g` by its series below 0.25, where the difference
+//!   cancels); clamped to `[0, 1]`. A point sun (`delta` below [`POINT_SUN`]) is covered or not:
+//!   `gamma < alpha`. (Within 0.002 of the exact fraction of the disc for suns up to 4
+//!   degrees in radius, 0.012 up to 17: the unit test's Monte Carlo comparison.) The product
+//!   treats the spheres' coverages as independent, as SHEXP's sum of logs does.
 //! - `shade`: `radiance_c = albedo_c / pi * L_c . (W V * H_n)`, `H_n` the clamped cosine lobe
 //!   rotated to `n`, `*` the SH product and `W V` the visibility with band `l` scaled by the
 //!   window's `w_l` ([`BandWindow`]; `w_0 = 1`); *light* is the R, G and B vectors one after
@@ -80,8 +101,9 @@
 //!   transfer, a vertex flagged [`FLAG_BAKED_TRANSFER`] uses its world transfer in place of
 //!   `H_n` (its own object's occlusion is baked in it). The *sun* (a directional light of
 //!   irradiance `E` toward unit `s`, separated from the light before projection; `E = 0`
-//!   without one) adds `albedo_c / pi * E_c * clamp(V(s), 0, 1) * C(s)`, `V(s)` the (unwindowed)
-//!   visibility evaluated in the sun's direction and `C(s) = max(0, n . s)`, or for a
+//!   without one) adds `albedo_c / pi * E_c * V_s * C(s)`, `V_s` the bound *sun visibility*
+//!   (`sun_visibility`'s output) or without it `clamp(V(s), 0, 1)`, the (unwindowed)
+//!   visibility evaluated in the sun's direction, and `C(s) = max(0, n . s)`, or for a
 //!   baked-transfer vertex its transfer evaluated at `s` clamped to `[0, max(0, n . s)]`:
 //!   a sharp light is never projected onto SH, so it cannot ring. The safety net: each channel is then
 //!   clamped to `[0, max(0, U_c)]`, `U_c = albedo_c / pi * ((L_c + S_c) . H_n + E_c max(0, n . s))` the unshadowed
@@ -95,7 +117,9 @@ use sh_exp::methods::ExpMethod;
 use sh_exp::overlap::Overlap;
 
 use crate::backend::BackendError;
-use crate::layout::{AccumulateBlock, ExpBlock, FieldsBlock, GpuStruct, ItemParams, ShadeBlock};
+use crate::layout::{
+    AccumulateBlock, ExpBlock, FieldsBlock, GpuStruct, ItemParams, ShadeBlock, SunBlock,
+};
 pub use crate::layout::{FieldRecord, SunLight, FIELD_RECORD_WORDS, SUN_LIGHT_WORDS};
 
 /// The SH orders the GPU kernels are generated for (sh-core's straight-line code).
@@ -118,11 +142,23 @@ pub const FLAG_BAKED_TRANSFER: u32 = 8;
 /// than 1%, 0.5% by more than 10% (HYB, measured when the clamp was added).
 pub const CLAMP_TOLERANCE: f32 = 1e-2;
 
+/// `sun_visibility`: a sun of a smaller angular radius (radians) is a point, which a
+/// sphere covers or not.
+pub const POINT_SUN: f32 = 1e-6;
+
 /// `accumulate_log`'s option bit: skip spheres wholly below the tangent plane
 /// ([`AccumulateBlock::options`]).
 pub const ACCUMULATE_HORIZON: u32 = 1;
 /// `accumulate_log`'s options hold the overlap lists' capacity from this bit on.
 pub const ACCUMULATE_SLOTS_SHIFT: u32 = 8;
+
+/// `shade`'s option bit: local lights' gathered light and emission are bound
+/// ([`ShadeBlock::options`]).
+pub const SHADE_LOCAL_LIGHTS: u32 = 1;
+/// `shade`'s option bit: baked transfer is bound.
+pub const SHADE_TRANSFER: u32 = 2;
+/// `shade`'s option bit: the sun's visibility from `sun_visibility` is bound.
+pub const SHADE_SUN_VISIBILITY: u32 = 4;
 
 /// `exp`'s method code for OL ([`ExpBlock::method`]).
 pub const EXP_OL: u32 = 0;
@@ -132,14 +168,15 @@ pub const EXP_HYB: u32 = 1;
 pub const EXP_PS: u32 = 2;
 
 /// The f32 constants the WGSL kernels share with the host, as `(name, value)`.
-pub const SHARED_F32_CONSTANTS: [(&str, f32); 3] = [
+pub const SHARED_F32_CONSTANTS: [(&str, f32); 4] = [
     ("CLAMP_TOLERANCE", CLAMP_TOLERANCE),
+    ("POINT_SUN", POINT_SUN),
     ("BOUND_MARGIN", sh_exp::overlap::BOUND_MARGIN),
     ("MERGE_TEST_MARGIN", sh_exp::overlap::MERGE_TEST_MARGIN),
 ];
 
 /// The named constants the WGSL kernels share with the host, as `(name, value)`.
-pub const SHARED_CONSTANTS: [(&str, u32); 10] = [
+pub const SHARED_CONSTANTS: [(&str, u32); 13] = [
     ("MERGE_SLOTS", sh_exp::overlap::MERGE_SLOTS as u32),
     ("ACCUMULATE_HORIZON", ACCUMULATE_HORIZON),
     ("ACCUMULATE_SLOTS_SHIFT", ACCUMULATE_SLOTS_SHIFT),
@@ -150,6 +187,9 @@ pub const SHARED_CONSTANTS: [(&str, u32); 10] = [
     ("EXP_OL", EXP_OL),
     ("EXP_HYB", EXP_HYB),
     ("EXP_PS", EXP_PS),
+    ("SHADE_LOCAL_LIGHTS", SHADE_LOCAL_LIGHTS),
+    ("SHADE_TRANSFER", SHADE_TRANSFER),
+    ("SHADE_SUN_VISIBILITY", SHADE_SUN_VISIBILITY),
 ];
 
 /// The element type of a binding.
@@ -203,6 +243,8 @@ pub enum Presence {
     LocalLights,
     /// Only with `shade`'s `transfer`.
     Transfer,
+    /// Only with `shade`'s `sun_visibility`.
+    SunVisibility,
 }
 
 /// One binding of a kernel. Its position in [`Kernel::bindings`] is its WGSL binding
@@ -317,6 +359,16 @@ const TURN_TRANSFER: &[Binding] = &[
     read("rotations", F32, Indexed),
     write("out_world_transfer", F32, ShPerItem(1)),
 ];
+const SUN_VISIBILITY: &[Binding] = &[
+    read("points", F32, PerItem(4)),
+    read("normals", F32, PerItem(4)),
+    read("vertex_info", U32, PerItem(2)),
+    read("spheres", F32, Records(4)),
+    read("clusters", U32, Records(4)),
+    read("bounds", F32, Records(4)),
+    read("sun", Element::SunLight, Words(SUN_LIGHT_WORDS)),
+    write("out_sun_visibility", F32, PerItem(1)),
+];
 const SHADE: &[Binding] = &[
     read("visibility", F32, ShPerItem(1)),
     read("normals", F32, PerItem(4)),
@@ -332,6 +384,10 @@ const SHADE: &[Binding] = &[
     only(
         Presence::Transfer,
         read("world_transfer", F32, ShPerItem(1)),
+    ),
+    only(
+        Presence::SunVisibility,
+        read("sun_visibility", F32, PerItem(1)),
     ),
     write("out_radiance", F32, PerItem(4)),
     write("out_clamped", U32, PerItem(1)),
@@ -442,6 +498,13 @@ pub enum Kernel {
         /// SH order.
         order: u32,
     },
+    /// The fraction of the sun's disc every receiver vertex sees past the blockers' spheres.
+    SunVisibility {
+        /// Clusters bound.
+        clusters: u32,
+        /// A receiver's own sphere is skipped within `(1 + self_margin) r`.
+        self_margin: f32,
+    },
     /// Per-vertex radiance against the light.
     Shade {
         /// SH order.
@@ -450,6 +513,9 @@ pub enum Kernel {
         local_lights: bool,
         /// Baked transfer is bound.
         transfer: bool,
+        /// The sun's visibility from `sun_visibility` is bound: the sun reads it in place of
+        /// the SH visibility toward the sun.
+        sun_visibility: bool,
         /// The factor of each band of the visibility before the product (the scene's
         /// visibility window).
         window: BandWindow,
@@ -489,7 +555,7 @@ const _: () = assert!(*GPU_ORDERS.end() <= 6);
 
 /// One instance of every kernel (parameters arbitrary), for tests and tables that walk
 /// them all.
-pub const EVERY_KERNEL: [Kernel; 9] = [
+pub const EVERY_KERNEL: [Kernel; 10] = [
     Kernel::SkinVertices { first: 0 },
     Kernel::SkinSpheres,
     Kernel::BoundClusters,
@@ -516,10 +582,15 @@ pub const EVERY_KERNEL: [Kernel; 9] = [
         sources: 1,
     },
     Kernel::TurnTransfer { order: 4 },
+    Kernel::SunVisibility {
+        clusters: 1,
+        self_margin: 0.0,
+    },
     Kernel::Shade {
         order: 4,
         local_lights: true,
         transfer: true,
+        sun_visibility: true,
         window: BandWindow::NONE,
     },
 ];
@@ -536,6 +607,7 @@ impl Kernel {
             Kernel::MultiplyFields { .. } => "multiply_fields",
             Kernel::GatherSources { .. } => "gather_sources",
             Kernel::TurnTransfer { .. } => "turn_transfer",
+            Kernel::SunVisibility { .. } => "sun_visibility",
             Kernel::Shade { .. } => "shade",
         }
     }
@@ -560,6 +632,7 @@ impl Kernel {
             Kernel::MultiplyFields { .. } => MULTIPLY_FIELDS,
             Kernel::GatherSources { .. } => GATHER_SOURCES,
             Kernel::TurnTransfer { .. } => TURN_TRANSFER,
+            Kernel::SunVisibility { .. } => SUN_VISIBILITY,
             Kernel::Shade { .. } => SHADE,
         }
     }
@@ -570,6 +643,7 @@ impl Kernel {
             (Presence::Always, _) => true,
             (Presence::LocalLights, Kernel::Shade { local_lights, .. }) => *local_lights,
             (Presence::Transfer, Kernel::Shade { transfer, .. }) => *transfer,
+            (Presence::SunVisibility, Kernel::Shade { sun_visibility, .. }) => *sun_visibility,
             _ => false,
         }
     }
@@ -582,10 +656,13 @@ impl Kernel {
             .map(|k| k as u32)
     }
 
-    /// The kernel's SH order; skinning and bounds have none.
+    /// The kernel's SH order; skinning, bounds and the sun's visibility have none.
     pub fn order(&self) -> Option<u32> {
         match *self {
-            Kernel::SkinVertices { .. } | Kernel::SkinSpheres | Kernel::BoundClusters => None,
+            Kernel::SkinVertices { .. }
+            | Kernel::SkinSpheres
+            | Kernel::BoundClusters
+            | Kernel::SunVisibility { .. } => None,
             Kernel::AccumulateLog(p) => Some(p.order),
             Kernel::Exp { order, .. }
             | Kernel::MultiplyFields { order, .. }
@@ -643,6 +720,7 @@ impl Kernel {
             Kernel::AccumulateLog(_) => of::<AccumulateBlock>(),
             Kernel::Exp { .. } => of::<ExpBlock>(),
             Kernel::MultiplyFields { .. } | Kernel::GatherSources { .. } => of::<FieldsBlock>(),
+            Kernel::SunVisibility { .. } => of::<SunBlock>(),
             Kernel::Shade { .. } => of::<ShadeBlock>(),
         }
     }
@@ -734,15 +812,27 @@ impl Kernel {
                 records,
                 ..Default::default()
             }),
+            Kernel::SunVisibility {
+                clusters,
+                self_margin,
+            } => pod(SunBlock {
+                items,
+                clusters,
+                self_margin,
+                ..Default::default()
+            }),
             Kernel::Shade {
                 local_lights,
                 transfer,
+                sun_visibility,
                 window: BandWindow(w),
                 ..
             } => pod(ShadeBlock {
                 items,
-                local_lights: local_lights as u32,
-                transfer: transfer as u32,
+                options: (u32::from(local_lights) * SHADE_LOCAL_LIGHTS)
+                    | (u32::from(transfer) * SHADE_TRANSFER)
+                    | (u32::from(sun_visibility) * SHADE_SUN_VISIBILITY),
+                unused: 0,
                 window_1: w[1],
                 window_2: w[2],
                 window_3: w[3],
@@ -990,6 +1080,7 @@ mod tests {
             order: 2,
             local_lights: false,
             transfer: false,
+            sun_visibility: false,
             window: BandWindow::NONE,
         };
         let e = Dispatch::new(
@@ -1035,5 +1126,40 @@ mod tests {
         }
         .params_block(1, 0.0)
         .is_err());
+        let sun: SunBlock = bytemuck::cast(
+            Kernel::SunVisibility {
+                clusters: 5,
+                self_margin: 0.25,
+            }
+            .params_block(9, 0.0)
+            .unwrap(),
+        );
+        assert_eq!((sun.items, sun.clusters, sun.self_margin), (9, 5, 0.25));
+        for (local_lights, transfer, sun_visibility) in [
+            (true, false, false),
+            (false, true, false),
+            (false, false, true),
+            (true, true, true),
+        ] {
+            let s: ShadeBlock = bytemuck::cast(
+                Kernel::Shade {
+                    order: 2,
+                    local_lights,
+                    transfer,
+                    sun_visibility,
+                    window: BandWindow::NONE,
+                }
+                .params_block(4, 0.0)
+                .unwrap(),
+            );
+            assert_eq!(
+                (
+                    s.options & SHADE_LOCAL_LIGHTS != 0,
+                    s.options & SHADE_TRANSFER != 0,
+                    s.options & SHADE_SUN_VISIBILITY != 0
+                ),
+                (local_lights, transfer, sun_visibility)
+            );
+        }
     }
 }

@@ -196,14 +196,37 @@ gpu_struct! {
 }
 
 gpu_struct! {
+    /// The parameters of `sun_visibility`.
+    pub struct SunBlock {
+        /// Work items (vertices).
+        pub items: u32,
+        /// Clusters bound (the first sphere, the count and the object of each).
+        pub clusters: u32,
+        /// A receiver's own sphere is skipped within `(1 + self_margin) r`.
+        pub self_margin: f32,
+        /// Padding.
+        pub unused_0: u32,
+        /// Padding.
+        pub unused_1: u32,
+        /// Padding.
+        pub unused_2: u32,
+        /// Padding.
+        pub unused_3: u32,
+        /// Padding.
+        pub unused_4: u32,
+    }
+}
+
+gpu_struct! {
     /// The parameters of `shade`.
     pub struct ShadeBlock {
         /// Work items (vertices).
         pub items: u32,
-        /// Local lights' gathered light and emission are bound (1) or not (0).
-        pub local_lights: u32,
-        /// Baked transfer is bound (1) or not (0).
-        pub transfer: u32,
+        /// Which optional bindings are bound: [`crate::kernels::SHADE_LOCAL_LIGHTS`],
+        /// [`crate::kernels::SHADE_TRANSFER`], [`crate::kernels::SHADE_SUN_VISIBILITY`].
+        pub options: u32,
+        /// Padding.
+        pub unused: u32,
         /// The visibility window's factor of band 1 (band 0's is 1).
         pub window_1: f32,
         /// Of band 2.
@@ -257,8 +280,9 @@ gpu_struct! {
     pub struct SunLight {
         /// Unit direction toward the sun (world, z up).
         pub direction: [f32; 3],
-        /// Padding.
-        pub unused_0: u32,
+        /// The angular radius of the sun's disc (radians; 0: a point), read by
+        /// `sun_visibility`.
+        pub angular_radius: f32,
         /// Per channel, the sun's radiance integrated over its solid angle.
         pub irradiance: [f32; 3],
         /// Padding.
@@ -278,6 +302,7 @@ const _: () = {
     assert!(std::mem::size_of::<ExpBlock>() == PARAMS_BYTES);
     assert!(std::mem::size_of::<FieldsBlock>() == PARAMS_BYTES);
     assert!(std::mem::size_of::<ShadeBlock>() == PARAMS_BYTES);
+    assert!(std::mem::size_of::<SunBlock>() == PARAMS_BYTES);
     assert!(FIELD_RECORD_WORDS == 32);
     assert!(SUN_LIGHT_WORDS == 8);
 };
@@ -301,6 +326,7 @@ mod tests {
         check::<ExpBlock>();
         check::<FieldsBlock>();
         check::<ShadeBlock>();
+        check::<SunBlock>();
         check::<FieldRecord>();
         check::<SunLight>();
     }

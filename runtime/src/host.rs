@@ -14,10 +14,13 @@ pub struct Layout {
     pub vertices: usize,
     /// Triangles of every object.
     pub triangles: usize,
-    /// Spheres of every sphere blocker.
+    /// Spheres of every sphere blocker, then (with a separated sun, which every blocker's
+    /// spheres shadow) of every field blocker.
     pub spheres: usize,
-    /// Clusters of the sphere-tree cuts.
+    /// Clusters of the sphere-tree cuts, in the same order.
     pub clusters: usize,
+    /// The first clusters, those of sphere blockers (SHEXP's, `accumulate_log`'s).
+    pub shexp_clusters: usize,
     /// Bones of every object (a rigid object is one bone).
     pub bones: usize,
     /// First vertex of each object (and the total at the end).
@@ -98,6 +101,7 @@ impl HostData {
                 triangles: 0,
                 spheres: 0,
                 clusters: 0,
+                shexp_clusters: 0,
                 bones: 0,
                 vertex_offsets: Vec::new(),
             },
@@ -112,7 +116,9 @@ impl HostData {
             clusters: Vec::new(),
         };
         let layout = &mut data.layout;
+        let mut bone_offsets = Vec::with_capacity(scene.objects.len());
         for (o, object) in scene.objects.iter().enumerate() {
+            bone_offsets.push(layout.bones);
             let base = data.rest_points.len();
             layout.vertex_offsets.push(base);
             let flags = if object.receiver { FLAG_RECEIVER } else { 0 }
@@ -156,28 +162,26 @@ impl HostData {
                     .iter()
                     .map(|t| t.map(|i| i + base as u32)),
             );
-            if let (BlockerKind::Spheres, Some(blocker)) = (object.kind, &object.blocker) {
-                let tree = SphereTree::build(&blocker.spheres);
-                for members in cut(&tree, scene.culling.cluster_size) {
-                    let spheres: Vec<Sphere> =
-                        members.iter().map(|&i| blocker.spheres[i]).collect();
-                    data.clusters.push([
-                        data.rest_spheres.len() as u32,
-                        members.len() as u32,
-                        o as u32,
-                        proxy_scale(&spheres).to_bits(),
-                    ]);
-                    for i in members {
-                        let Sphere { center: c, radius } = blocker.spheres[i];
-                        data.rest_spheres
-                            .push([c.x as f32, c.y as f32, c.z as f32, radius as f32]);
-                        data.sphere_influences
-                            .push(influence_record(&blocker.bindings[i].bones, layout.bones));
-                    }
-                }
-            }
             layout.bones += object.bone_count();
         }
+        // Sphere blockers first (their clusters are SHEXP's), then, under a separated sun,
+        // which every blocker's spheres shadow, field blockers.
+        let kinds: &[BlockerKind] = if traces_sun(scene) {
+            &[BlockerKind::Spheres, BlockerKind::Field]
+        } else {
+            &[BlockerKind::Spheres]
+        };
+        for &kind in kinds {
+            for (o, object) in scene.objects.iter().enumerate() {
+                if let (true, Some(blocker)) = (object.kind == kind, &object.blocker) {
+                    data.add_spheres(blocker, o, bone_offsets[o], scene.culling.cluster_size);
+                }
+            }
+            if kind == BlockerKind::Spheres {
+                data.layout.shexp_clusters = data.clusters.len();
+            }
+        }
+        let layout = &mut data.layout;
         layout.vertices = data.rest_points.len();
         layout.vertex_offsets.push(layout.vertices);
         layout.triangles = data.indices.len();
@@ -185,6 +189,42 @@ impl HostData {
         layout.clusters = data.clusters.len();
         data
     }
+}
+
+impl HostData {
+    /// Object `o`'s sphere set, cut into clusters of at most `cluster_size` spheres, bound
+    /// to its bones from `bone_offset` on.
+    fn add_spheres(
+        &mut self,
+        blocker: &scene::SphereBlocker,
+        o: usize,
+        bone_offset: usize,
+        cluster_size: usize,
+    ) {
+        let tree = SphereTree::build(&blocker.spheres);
+        for members in cut(&tree, cluster_size) {
+            let spheres: Vec<Sphere> = members.iter().map(|&i| blocker.spheres[i]).collect();
+            self.clusters.push([
+                self.rest_spheres.len() as u32,
+                members.len() as u32,
+                o as u32,
+                proxy_scale(&spheres).to_bits(),
+            ]);
+            for i in members {
+                let Sphere { center: c, radius } = blocker.spheres[i];
+                self.rest_spheres
+                    .push([c.x as f32, c.y as f32, c.z as f32, radius as f32]);
+                self.sphere_influences
+                    .push(influence_record(&blocker.bindings[i].bones, bone_offset));
+            }
+        }
+    }
+}
+
+/// Whether the scene's separated sun is shaded with its visibility past every blocker's
+/// spheres (`sun_visibility`), rather than the SH visibility toward it.
+pub(crate) fn traces_sun(scene: &Scene) -> bool {
+    scene.light.sun.is_some() && scene.shading.sun_shadows == scene::SunShadows::Spheres
 }
 
 /// Whether a receiver is shaded with its baked transfer: a self-shadowing receiver blocking

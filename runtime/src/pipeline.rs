@@ -107,7 +107,7 @@ use sh_exp::methods::ExpMethod;
 
 use crate::backend::{Backend, BackendError, RasterPass};
 use crate::fields::FieldCache;
-use crate::host::{bakes_transfer, shadows_itself, HostData};
+use crate::host::{bakes_transfer, shadows_itself, traces_sun, HostData};
 use crate::image::Image;
 use crate::kernels::{AccumulateParams, BandWindow, Dispatch, Kernel, FLAG_RECEIVER};
 use crate::shells::ShellSet;
@@ -271,6 +271,9 @@ pub struct VertexData {
 pub struct Plan {
     /// Accumulate log and exp (SHEXP) run.
     pub spheres: bool,
+    /// The separated sun's visibility is traced past every blocker's spheres
+    /// (`sun_visibility`) and shading reads it in place of the SH visibility toward the sun.
+    pub sun: bool,
     /// Multiply fields (PSF) runs.
     pub fields: bool,
     /// Gather sources (local lights' SRFs) runs, and shading adds their light.
@@ -467,6 +470,7 @@ fn sun_record(light: &scene::Light) -> kernel_contract::SunLight {
         .sun
         .map_or_else(Default::default, |sun| kernel_contract::SunLight {
             direction: sun.direction.map(|x| x as f32),
+            angular_radius: sun.disc_radius() as f32,
             irradiance: sun.irradiance.map(|x| x as f32),
             ..Default::default()
         })
@@ -511,66 +515,32 @@ impl<B: Backend> Receivers<B> {
     }
 }
 
-/// SHEXP for sphere blockers: the rest spheres and their cut into clusters, the posed
-/// spheres and cluster bounds, the log visibility and its exp.
-pub struct SphereStage<B: Backend> {
+/// The blockers' spheres on the device: the rest spheres and their cut into clusters, the
+/// posed spheres and the cluster bounds, skinned every frame. Sphere blockers' come first
+/// (SHEXP reads those), then under a separated sun field blockers' (the sun's visibility
+/// reads them all).
+pub struct SphereSet<B: Backend> {
     rest_spheres: B::Buffer,
     influences: B::Buffer,
     clusters: B::Buffer,
     spheres: B::Buffer,
     bounds: B::Buffer,
-    log: B::Buffer,
-    stats: B::Buffer,
-    accumulate: AccumulateParams,
-    method: ExpMethod,
 }
 
-impl<B: Backend> SphereStage<B> {
-    fn new(
-        alloc: &mut Allocator<'_, B>,
-        scene: &Scene,
-        data: &HostData,
-    ) -> Result<Self, BackendError> {
-        let order = scene.order as u32;
-        let n = scene.order * scene.order;
+impl<B: Backend> SphereSet<B> {
+    fn new(alloc: &mut Allocator<'_, B>, data: &HostData) -> Result<Self, BackendError> {
         let layout = &data.layout;
-        let accumulate = AccumulateParams {
-            order,
-            clusters: layout.clusters as u32,
-            min_sin: scene.culling.min_angle_deg.to_radians().sin() as f32,
-            lod_sin: scene.culling.lod_angle_deg.to_radians().sin() as f32,
-            self_margin: scene.culling.self_margin as f32,
-            horizon: scene.culling.horizon,
-            list_slots: scene.culling.list_slots as u32,
-            overlap: scene.culling.overlap,
-        };
-        let stage = Self {
+        let set = Self {
             rest_spheres: alloc.upload("rest_spheres", words(&data.rest_spheres))?,
             influences: alloc.upload("sphere_influences", words(&data.sphere_influences))?,
             clusters: alloc.upload("clusters", words(&data.clusters))?,
             spheres: alloc.zeroed("spheres", 4 * layout.spheres)?,
             bounds: alloc.zeroed("bounds", 4 * layout.clusters)?,
-            log: alloc.zeroed("log", n * layout.vertices)?,
-            stats: alloc.zeroed("stats", 2 * layout.vertices)?,
-            accumulate,
-            method: scene.method,
         };
-        for kernel in [
-            Kernel::SkinSpheres,
-            Kernel::BoundClusters,
-            Kernel::AccumulateLog(accumulate),
-            stage.exp_kernel(),
-        ] {
+        for kernel in [Kernel::SkinSpheres, Kernel::BoundClusters] {
             alloc.backend.prepare(&kernel)?;
         }
-        Ok(stage)
-    }
-
-    fn exp_kernel(&self) -> Kernel {
-        Kernel::Exp {
-            order: self.accumulate.order,
-            method: self.method,
-        }
+        Ok(set)
     }
 
     fn skin_dispatches<'a>(
@@ -601,8 +571,65 @@ impl<B: Backend> SphereStage<B> {
         ])
     }
 
+    /// The posed spheres, the clusters and their bounds, as the per-vertex kernels bind
+    /// them.
+    fn bindings(&self) -> [(&'static str, &B::Buffer); 3] {
+        [
+            ("spheres", &self.spheres),
+            ("clusters", &self.clusters),
+            ("bounds", &self.bounds),
+        ]
+    }
+}
+
+/// SHEXP for sphere blockers: the log visibility of their clusters and its exp.
+pub struct SphereStage<B: Backend> {
+    log: B::Buffer,
+    stats: B::Buffer,
+    accumulate: AccumulateParams,
+    method: ExpMethod,
+}
+
+impl<B: Backend> SphereStage<B> {
+    fn new(
+        alloc: &mut Allocator<'_, B>,
+        scene: &Scene,
+        layout: &Layout,
+    ) -> Result<Self, BackendError> {
+        let order = scene.order as u32;
+        let n = scene.order * scene.order;
+        let accumulate = AccumulateParams {
+            order,
+            clusters: layout.shexp_clusters as u32,
+            min_sin: scene.culling.min_angle_deg.to_radians().sin() as f32,
+            lod_sin: scene.culling.lod_angle_deg.to_radians().sin() as f32,
+            self_margin: scene.culling.self_margin as f32,
+            horizon: scene.culling.horizon,
+            list_slots: scene.culling.list_slots as u32,
+            overlap: scene.culling.overlap,
+        };
+        let stage = Self {
+            log: alloc.zeroed("log", n * layout.vertices)?,
+            stats: alloc.zeroed("stats", 2 * layout.vertices)?,
+            accumulate,
+            method: scene.method,
+        };
+        for kernel in [Kernel::AccumulateLog(accumulate), stage.exp_kernel()] {
+            alloc.backend.prepare(&kernel)?;
+        }
+        Ok(stage)
+    }
+
+    fn exp_kernel(&self) -> Kernel {
+        Kernel::Exp {
+            order: self.accumulate.order,
+            method: self.method,
+        }
+    }
+
     fn accumulate_dispatch<'a>(
         &'a self,
+        set: &'a SphereSet<B>,
         skinning: &'a Skinning<B>,
         receivers: &'a Receivers<B>,
         vertices: u32,
@@ -611,13 +638,8 @@ impl<B: Backend> SphereStage<B> {
             Kernel::AccumulateLog(self.accumulate),
             &[
                 vertex_bindings(skinning, receivers).as_slice(),
-                &[
-                    ("spheres", &self.spheres),
-                    ("clusters", &self.clusters),
-                    ("bounds", &self.bounds),
-                    ("out_log", &self.log),
-                    ("out_stats", &self.stats),
-                ],
+                &set.bindings(),
+                &[("out_log", &self.log), ("out_stats", &self.stats)],
             ]
             .concat(),
             vertices,
@@ -635,6 +657,53 @@ impl<B: Backend> SphereStage<B> {
                 ("log_visibility", &self.log),
                 ("out_visibility", &receivers.visibility),
             ],
+            vertices,
+        )
+    }
+}
+
+/// The separated sun's visibility past every blocker's spheres, which shading reads in
+/// place of the SH visibility toward the sun.
+pub struct SunStage<B: Backend> {
+    visibility: B::Buffer,
+    kernel: Kernel,
+}
+
+impl<B: Backend> SunStage<B> {
+    fn new(
+        alloc: &mut Allocator<'_, B>,
+        scene: &Scene,
+        layout: &Layout,
+    ) -> Result<Self, BackendError> {
+        let kernel = Kernel::SunVisibility {
+            clusters: layout.clusters as u32,
+            self_margin: scene.culling.self_margin as f32,
+        };
+        alloc.backend.prepare(&kernel)?;
+        Ok(Self {
+            visibility: alloc.zeroed("sun_visibility", layout.vertices)?,
+            kernel,
+        })
+    }
+
+    fn dispatch<'a>(
+        &'a self,
+        set: &'a SphereSet<B>,
+        skinning: &'a Skinning<B>,
+        receivers: &'a Receivers<B>,
+        vertices: u32,
+    ) -> Result<Dispatch<'a, B::Buffer>, BackendError> {
+        Dispatch::new(
+            self.kernel,
+            &[
+                vertex_bindings(skinning, receivers).as_slice(),
+                &set.bindings(),
+                &[
+                    ("sun", &receivers.sun),
+                    ("out_sun_visibility", &self.visibility),
+                ],
+            ]
+            .concat(),
             vertices,
         )
     }
@@ -842,7 +911,9 @@ pub struct FramePipeline<B: Backend> {
     window: BandWindow,
     skinning: Skinning<B>,
     receivers: Receivers<B>,
+    sphere_set: Option<SphereSet<B>>,
     spheres: Option<SphereStage<B>>,
+    sun: Option<SunStage<B>>,
     fields: Option<FieldStage<B>>,
     sources: Option<SourceStage<B>>,
     buffer_bytes: usize,
@@ -875,15 +946,25 @@ impl<B: Backend> FramePipeline<B> {
         let data = HostData::new(scene);
         let layout = data.layout.clone();
         let mut alloc = Allocator { backend, bytes: 0 };
-        let with_spheres = layout.spheres > 0;
+        let sphere_set = if layout.spheres > 0 {
+            Some(SphereSet::new(&mut alloc, &data)?)
+        } else {
+            None
+        };
+        let with_spheres = layout.shexp_clusters > 0;
         let spheres = if with_spheres {
-            Some(SphereStage::new(&mut alloc, scene, &data)?)
+            Some(SphereStage::new(&mut alloc, scene, &layout)?)
+        } else {
+            None
+        };
+        let sun = if traces_sun(scene) && sphere_set.is_some() {
+            Some(SunStage::new(&mut alloc, scene, &layout)?)
         } else {
             None
         };
         let skinning = Skinning::new(&mut alloc, &data)?;
         let window = BandWindow::from_factors(&scene.shading.visibility_factors(order));
-        backend.prepare(&Self::shade_kernel_for(order, false, false, window))?;
+        backend.prepare(&Self::shade_kernel_for(order, false, false, false, window))?;
         let field_set = ShellSet::new(backend, scene, cache, order, "fields", |o| {
             (o.kind == BlockerKind::Field).then_some(None)
         })?;
@@ -904,6 +985,7 @@ impl<B: Backend> FramePipeline<B> {
         };
         let plan = Plan {
             spheres: with_spheres,
+            sun: sun.is_some(),
             fields: fields.is_some(),
             sources: sources.is_some(),
             transfer: fields.as_ref().is_some_and(|f| f.transfer.is_some()),
@@ -925,6 +1007,7 @@ impl<B: Backend> FramePipeline<B> {
             order,
             plan.sources,
             plan.transfer,
+            plan.sun,
             window,
         ))?;
         Ok(Self {
@@ -934,7 +1017,9 @@ impl<B: Backend> FramePipeline<B> {
             window,
             skinning,
             receivers,
+            sphere_set,
             spheres,
+            sun,
             fields,
             sources,
             buffer_bytes: alloc.bytes,
@@ -962,12 +1047,14 @@ impl<B: Backend> FramePipeline<B> {
         order: usize,
         local_lights: bool,
         transfer: bool,
+        sun_visibility: bool,
         window: BandWindow,
     ) -> Kernel {
         Kernel::Shade {
             order: order as u32,
             local_lights,
             transfer,
+            sun_visibility,
             window,
         }
     }
@@ -1083,9 +1170,10 @@ impl<B: Backend> FramePipeline<B> {
             }
             self.run(backend, Stage::Sources, passes)
         })?;
-        stage(Stage::Shade, &mut || {
-            self.run(backend, Stage::Shade, passes)
-        })
+        for step in [Stage::Sun, Stage::Shade] {
+            stage(step, &mut || self.run(backend, step, passes))?;
+        }
+        Ok(())
     }
 
     /// Stage times from the device's per-pass times of a frame's one submission, when they
@@ -1193,14 +1281,14 @@ impl<B: Backend> FramePipeline<B> {
             Stage::Animate | Stage::Raster => Vec::new(),
             Stage::Skin => {
                 let mut out = skinning.dispatches()?;
-                if let Some(s) = &self.spheres {
-                    out.extend(s.skin_dispatches(skinning, &self.layout)?);
+                if let Some(set) = &self.sphere_set {
+                    out.extend(set.skin_dispatches(skinning, &self.layout)?);
                 }
                 out
             }
-            Stage::Accumulate => match &self.spheres {
-                Some(s) => vec![s.accumulate_dispatch(skinning, receivers, v)?],
-                None => Vec::new(),
+            Stage::Accumulate => match (&self.spheres, &self.sphere_set) {
+                (Some(s), Some(set)) => vec![s.accumulate_dispatch(set, skinning, receivers, v)?],
+                _ => Vec::new(),
             },
             Stage::Exp => match &self.spheres {
                 Some(s) => vec![s.exp_dispatch(receivers, v)?],
@@ -1213,6 +1301,10 @@ impl<B: Backend> FramePipeline<B> {
             Stage::Sources => match &self.sources {
                 Some(s) => vec![s.dispatch(order, skinning, receivers, v)?],
                 None => Vec::new(),
+            },
+            Stage::Sun => match (&self.sun, &self.sphere_set) {
+                (Some(s), Some(set)) => vec![s.dispatch(set, skinning, receivers, v)?],
+                _ => Vec::new(),
             },
             Stage::Shade => vec![self.shade_dispatch(v)?],
         })
@@ -1238,11 +1330,15 @@ impl<B: Backend> FramePipeline<B> {
                 ("world_transfer", &t.world_transfer),
             ]);
         }
+        if let Some(s) = &self.sun {
+            named.push(("sun_visibility", &s.visibility));
+        }
         Dispatch::new(
             Self::shade_kernel_for(
                 self.order,
                 self.plan.sources,
                 self.plan.transfer,
+                self.plan.sun,
                 self.window,
             ),
             &named,

@@ -17,6 +17,8 @@ pub enum Stage {
     Fields,
     /// Local lights' source radiance fields gathered (SRF).
     Sources,
+    /// The separated sun's visibility past the blockers' spheres.
+    Sun,
     /// Per-vertex radiance.
     Shade,
     /// The raster pass.
@@ -25,13 +27,14 @@ pub enum Stage {
 
 impl Stage {
     /// Every stage in pipeline order (the discriminant is the position).
-    pub const ALL: [Stage; 8] = [
+    pub const ALL: [Stage; 9] = [
         Stage::Animate,
         Stage::Skin,
         Stage::Accumulate,
         Stage::Exp,
         Stage::Fields,
         Stage::Sources,
+        Stage::Sun,
         Stage::Shade,
         Stage::Raster,
     ];
@@ -45,6 +48,7 @@ impl Stage {
             Stage::Exp => "exp",
             Stage::Fields => "fields (psf)",
             Stage::Sources => "sources (srf)",
+            Stage::Sun => "sun",
             Stage::Shade => "shade",
             Stage::Raster => "raster",
         }

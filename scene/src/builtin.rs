@@ -138,15 +138,18 @@ pub fn walk_clip(period: f64) -> Clip {
 }
 
 /// The default sky as radiance per direction (z up): a blue gradient above the horizon, a
-/// dim warm ground below, and a bright sun lobe `20 exp(24 (cos - 1))` toward
-/// `normalize(-0.7, 0.35, 0.62)` (38 degrees up). The sun stands behind the default camera's
-/// left, so shadows fall toward the camera and to its right, where it sees them, and it gives
-/// about four fifths of a horizontal surface's light, so they are plain at exposure 1
-/// (the first sky, a weaker sun behind the camera, hid its shadows behind their casters).
+/// dim warm ground below, and a bright sun lobe `250 exp(300 (cos - 1))` toward
+/// `normalize(-0.7, 0.35, 0.62)` (38 degrees up; 3.3 degrees in standard deviation, 4 in
+/// mean spread once separated). The sun stands behind the default camera's left, so shadows
+/// fall toward the camera and to its right, where it sees them, and it gives seven eighths
+/// of a horizontal surface's light, so they are plain at exposure 1 (the first sky, a
+/// weaker sun behind the camera, hid its shadows behind their casters; the next, a lobe
+/// `20 exp(24 (cos - 1))` of the same power, 11.6 degrees in mean spread, washed the ring's
+/// and the walker's shadows out in its penumbra, in the ray-traced reference too).
 pub fn sky(direction: [f64; 3]) -> [f32; 3] {
     let sun = DVec3::new(-0.7, 0.35, 0.62).normalize();
     let d = DVec3::from(direction);
-    let lobe = 20.0 * (24.0 * (d.dot(sun) - 1.0)).exp();
+    let lobe = 250.0 * (300.0 * (d.dot(sun) - 1.0)).exp();
     let base = if d.z >= 0.0 {
         let t = d.z.sqrt();
         DVec3::new(0.45, 0.5, 0.58).lerp(DVec3::new(0.15, 0.25, 0.5), t) * 0.7

@@ -55,6 +55,9 @@
 //!                      # scene::VisibilityWindow for what it gains and costs)
 //! visibility_window_margin = 2.0  # bands past the order: width h = order + margin,
 //!                      # in [0.5, 16] (default 2)
+//! sun_shadows = "spheres"  # a separated sun's visibility: spheres (the fraction of its
+//!                      # disc every blocker's fitted spheres leave uncovered) | sh (the
+//!                      # SH visibility toward it) (default spheres; see scene::SunShadows)
 //!
 //! [[object]]           # one or more
 //! name = "walker"      # unique
@@ -132,8 +135,8 @@ use crate::builtin::{self, degrees_to_quat};
 use crate::sphere_file::{self, SphereFile};
 use crate::{
     circle_walk, Albedo, Animator, BakedFiles, BlockerKind, Camera, Culling, GltfRig, Light,
-    LightWindow, Object, Overlap, Rig, Scene, SceneError, Shading, SphereBlocker, VisibilityWindow,
-    WindowArgument,
+    LightWindow, Object, Overlap, Rig, Scene, SceneError, Shading, SphereBlocker, SunShadows,
+    VisibilityWindow, WindowArgument,
 };
 
 #[derive(Deserialize)]
@@ -157,6 +160,7 @@ struct SceneToml {
 struct ShadingToml {
     visibility_window: Option<String>,
     visibility_window_margin: Option<f64>,
+    sun_shadows: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -433,7 +437,18 @@ fn shading(raw: Option<&ShadingToml>, file: &str) -> Result<Shading, SceneError>
         .into(),
         reason,
     })?;
-    Ok(Shading { visibility_window })
+    let sun_shadows = match raw.sun_shadows.as_deref() {
+        None => SunShadows::default(),
+        Some(name) => SunShadows::parse(name).ok_or_else(|| SceneError {
+            file: file.into(),
+            key: "shading.sun_shadows".into(),
+            reason: format!("{name:?} is not spheres or sh"),
+        })?,
+    };
+    Ok(Shading {
+        visibility_window,
+        sun_shadows,
+    })
 }
 
 /// The visibility window's margin when a scene names a window and no margin.

@@ -518,12 +518,56 @@ impl Default for Culling {
     }
 }
 
-/// How the shade stage turns visibility into radiance (`[shading]`); by default no window.
+/// How the shade stage turns visibility into radiance (`[shading]`); by default no window,
+/// and the separated sun's shadows from the blockers' spheres.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Shading {
     /// A ringing window on each vertex's visibility before it weights the light (the
     /// separated sun excepted, which reads the visibility unwindowed); `None`: unwindowed.
     pub visibility_window: Option<VisibilityWindow>,
+    /// How the separated sun's visibility is found.
+    pub sun_shadows: SunShadows,
+}
+
+/// How a separated sun's visibility is found at each vertex (`[shading] sun_shadows`).
+///
+/// A sun a few degrees wide casts shadows far sharper than an order-4..6 visibility can
+/// hold: a small blocker's dent in the SH visibility toward the sun is about its solid angle
+/// times `n^2 / 4 pi`, so read from SH the sun's shadows are faint smudges. Measured on the
+/// default scene, frame 0, HYB order 4 (`prt render --frame 0 --reference [--sun-shadows
+/// sh]`, 1024 rays, full-light RMSE): under the built-in sky (its sun 4 degrees in mean
+/// spread) 5.016e-2 by the spheres against 7.941e-2 by SH, and under the first default sky's
+/// broad sun (11.6 degrees) 4.113e-2 against 4.638e-2.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SunShadows {
+    /// The fraction of the sun's disc that every blocker's fitted spheres (field blockers'
+    /// too) leave uncovered, per vertex (the runtime's `sun_visibility` kernel).
+    #[default]
+    Spheres,
+    /// The vertex's SH visibility evaluated toward the sun, clamped to `[0, 1]`.
+    Sh,
+}
+
+impl SunShadows {
+    /// Every choice with its name in scene files and on the command line.
+    pub const NAMED: [(&'static str, SunShadows); 2] =
+        [("spheres", SunShadows::Spheres), ("sh", SunShadows::Sh)];
+
+    /// The choice named `name`.
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::NAMED
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, s)| *s)
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        Self::NAMED
+            .iter()
+            .find(|(_, s)| *s == self)
+            .map_or("spheres", |(n, _)| n)
+    }
 }
 
 /// A ringing window on the visibility: band `l` of a vertex's order-`n` visibility scaled by

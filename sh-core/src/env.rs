@@ -213,6 +213,12 @@ pub struct Sun {
 }
 
 impl Sun {
+    /// The angular radius (radians) of the uniform disc whose mean angle from its center is
+    /// the sun's `spread` (`2/3` of the radius), the disc the sun's visibility is traced for.
+    pub fn disc_radius(&self) -> f64 {
+        1.5 * self.spread
+    }
+
     /// The irradiance it gives an unshadowed surface of unit `normal`: `E max(0, n . s)` per
     /// channel.
     pub fn irradiance_on(&self, normal: [f64; 3]) -> [f64; 3] {

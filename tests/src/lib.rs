@@ -68,6 +68,7 @@ macro_rules! physical_backend_tests {
                 crowds_keep_visibility_bounded,
                 far_clusters_by_proxy_keep_their_shadow,
                 separated_sun_matches_reference,
+                sharp_sun_shadows_come_from_the_spheres,
                 $($extra,)*
             ]
         );

@@ -57,6 +57,24 @@ pub fn parse_with_sun(header: &str, objects: &str) -> Scene {
     scene
 }
 
+/// A test scene under the built-in default sky with its sun separated, for the tests of a
+/// sharp sun's shadows: its sun is 4 degrees in mean spread, the high-sun sky's 14.
+pub fn parse_with_sharp_sun(header: &str, objects: &str) -> Scene {
+    let text =
+        format!("{header}\n{CAMERA}\n[light]\nsky = \"default\"\nsun = \"separate\"\n{objects}");
+    let scene = scene::parse(&text, "<test scene>", Path::new(".")).expect("a valid test scene");
+    let sun = scene
+        .light
+        .sun
+        .expect("the default sky has a sun to separate");
+    assert!(
+        sun.spread < 6f64.to_radians(),
+        "the default sky's sun is sharp: {} degrees",
+        sun.spread.to_degrees()
+    );
+    scene
+}
+
 /// A 4 m ground (48 x 48 cells) alone.
 pub const GROUND: &str = r#"
 [[object]]

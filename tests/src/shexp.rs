@@ -8,7 +8,7 @@ use scene::Scene;
 use sh_exp::methods::ExpMethod;
 use sh_exp::Overlap;
 
-use crate::scenes::{parse, parse_with_sun, Edit, BALL, GROUND};
+use crate::scenes::{parse, parse_with_sharp_sun, parse_with_sun, slab, Edit, BALL, GROUND};
 
 fn render<B: Backend>(backend: &B, scene: &Scene, frame: usize) -> (FramePipeline<B>, VertexData) {
     let pipeline = FramePipeline::new(backend, scene).expect("pipeline");
@@ -175,6 +175,69 @@ pub fn separated_sun_matches_reference<B: Backend>(backend: &B) {
         "clamped vertices: {sun_clamped} with the sun separated, {whole_clamped} without"
     );
 }
+
+/// Under a sharp sun (the default sky's), a ball (sphere blocker) and a slab (field blocker)
+/// cast their shadows on the ground as the ray-traced reference does only when the sun's
+/// visibility comes from the blockers' spheres (`sun_shadows = "spheres"`, the default):
+/// read from the order-4 SH visibility the umbrae are faint. Against the full light, relative
+/// RMSE and the darkest ground vertex (radiance over unshadowed) with each (measured: RMSE
+/// 0.029 by the spheres against 0.166 by SH; darkest 0.122 and 0.534, the reference 0.120).
+pub fn sharp_sun_shadows_come_from_the_spheres<B: Backend>(backend: &B) {
+    let header = "order = 4\nmethod = \"hyb\"\nframes = 1";
+    let objects = format!(
+        "{GROUND}{}{}",
+        BALL.edit(
+            "translate = [0.0, 0.0, 1.0]",
+            "translate = [-0.8, 0.6, 1.0]"
+        ),
+        slab(30.0)
+    );
+    let spheres = parse_with_sharp_sun(header, &objects);
+    let mut sh = spheres.clone();
+    sh.shading.sun_shadows = scene::SunShadows::Sh;
+    let reference = reference_frame(&spheres, 0, 2048, 5, Lights::ProjectedAndFull);
+    let ground = spheres.objects[0].mesh.positions.len();
+    let measure = |scene: &Scene| {
+        let (pipeline, v) = render(backend, scene, 0);
+        let stats = compare_full(&v.radiance, &reference).expect("a full-light reference");
+        let darkest = (0..ground)
+            .map(|k| v.radiance[k][0] as f64 / unshadowed(scene, v.normals[k], v.albedo[k])[0])
+            .fold(f64::INFINITY, f64::min);
+        (
+            pipeline.plan.sun,
+            stats.rmse / stats.mean_reference,
+            darkest,
+        )
+    };
+    let (traced, rmse, darkest) = measure(&spheres);
+    let (traced_sh, rmse_sh, darkest_sh) = measure(&sh);
+    let darkest_reference = (0..ground)
+        .map(|k| {
+            let n = spheres.objects[0].normals[k];
+            let normal = [n.x as f32, n.y as f32, n.z as f32];
+            reference.radiance[k][0] / unshadowed(&spheres, normal, [0.7; 3])[0]
+        })
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "sharp sun: relative rmse against the full light {rmse:.4} by the spheres, {rmse_sh:.4} \
+         by SH; darkest ground ratio {darkest:.3} and {darkest_sh:.3} (reference \
+         {darkest_reference:.3})"
+    );
+    assert!(traced && !traced_sh, "the plans: {traced}, {traced_sh}");
+    assert!(
+        rmse < SHARP_SUN_RMSE_BOUND && rmse < 0.3 * rmse_sh,
+        "relative rmse {rmse:.4} by the spheres, {rmse_sh:.4} by SH"
+    );
+    assert!(
+        (darkest - darkest_reference).abs() < 0.05 && darkest_sh > darkest + 0.3,
+        "darkest ratio {darkest:.3} by the spheres, {darkest_sh:.3} by SH, reference \
+         {darkest_reference:.3}"
+    );
+}
+
+/// Bound of the sharp sun's RMSE on the ground against the full light, relative to its mean
+/// reference radiance.
+pub const SHARP_SUN_RMSE_BOUND: f64 = 0.05;
 
 /// Bound of the separated sun's RMSE on the ground, relative to its mean reference radiance.
 pub const SUN_RMSE_BOUND: f64 = 0.05;

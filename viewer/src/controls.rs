@@ -28,6 +28,8 @@ pub enum Action {
     ToggleSpheres,
     /// The visibility window on or off (the scene's, else Hanning of width order + 2).
     ToggleVisibilityWindow,
+    /// A separated sun's shadows from the blockers' spheres or from SH.
+    ToggleSunShadows,
     /// Field blockers on or off.
     ToggleFields,
     /// Stage times with a device wait after every stage (device work per stage) or without.
@@ -132,6 +134,7 @@ pub const BINDINGS: &[Binding] = &[
         Action::ToggleVisibilityWindow,
         "visibility window",
     ),
+    bind(KeyName::Char('u'), Action::ToggleSunShadows, "sun shadows"),
     bind(KeyName::Char('s'), Action::ToggleSyncStages, "sync stages"),
     bind(KeyName::Char('r'), Action::Reference, "error vs reference"),
     bind(KeyName::Char('c'), Action::ResetCamera, "reset camera"),

@@ -180,6 +180,7 @@ struct Settings {
     fields: bool,
     sync_stages: bool,
     visibility_window: Option<VisibilityWindow>,
+    sun_shadows: scene::SunShadows,
 }
 
 impl Settings {
@@ -192,6 +193,7 @@ impl Settings {
             fields: true,
             sync_stages: false,
             visibility_window: scene.shading.visibility_window,
+            sun_shadows: scene.shading.sun_shadows,
         }
     }
 
@@ -201,6 +203,7 @@ impl Settings {
         scene.order = self.order;
         scene.method = self.exp;
         scene.shading.visibility_window = self.visibility_window;
+        scene.shading.sun_shadows = self.sun_shadows;
         match self.mode {
             MethodMode::SceneOwn => {}
             MethodMode::Psf => scene.use_psf(),
@@ -231,11 +234,13 @@ impl Settings {
             Some(w) => format!("{} +{}", w.window.name(), w.margin),
         };
         format!(
-            "blockers: {mode}; exp {}; order {}; spheres {}, fields {}; vis window {window}",
+            "blockers: {mode}; exp {}; order {}; spheres {}, fields {}; vis window {window}; \
+             sun shadows {}",
             self.exp.name(),
             self.order,
             on(self.spheres),
-            on(self.fields)
+            on(self.fields),
+            self.sun_shadows.name()
         )
     }
 }
@@ -427,6 +432,12 @@ impl App {
                         )),
                     }
             }
+            Action::ToggleSunShadows => {
+                settings.sun_shadows = match settings.sun_shadows {
+                    scene::SunShadows::Spheres => scene::SunShadows::Sh,
+                    scene::SunShadows::Sh => scene::SunShadows::Spheres,
+                }
+            }
             Action::ToggleSyncStages => settings.sync_stages = !settings.sync_stages,
             Action::Reference => {
                 r.message = format!(
@@ -601,6 +612,7 @@ fn overlay_lines(r: &Running, settings: &Settings, frames: usize) -> Vec<String>
     let mut stages = Vec::new();
     for (on, name) in [
         (plan.spheres, "spheres"),
+        (plan.sun, "sun"),
         (plan.fields, "fields"),
         (plan.sources, "sources"),
         (plan.transfer, "transfer"),

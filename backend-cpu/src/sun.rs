@@ -1,0 +1,288 @@
+//! The `sun_visibility` kernel: per vertex, the fraction of the sun's disc that the
+//! blockers' spheres leave uncovered (semantics: `kernel_contract::kernels`). Scalar only:
+//! a vertex tests a cluster's bound against the sun's cone and most spheres end there, so
+//! the kernel is a small part of a frame.
+
+use kernel_contract::kernels::{
+    SunLight, FLAG_BAKED_TRANSFER, FLAG_RECEIVER, FLAG_SELF_SHADOW, POINT_SUN,
+};
+use rayon::prelude::*;
+
+/// `phi - sin(phi) cos(phi)`: the area of a unit circle's segment beyond a chord that
+/// subtends `2 phi` at its center. Below 0.25 by its series (the difference cancels there;
+/// the series' first term left out is below `3e-7` of the sum).
+#[inline]
+pub(crate) fn segment(phi: f32) -> f32 {
+    if phi < 0.25 {
+        let p2 = phi * phi;
+        phi * p2 * (2.0 / 3.0 - p2 * (2.0 / 15.0 - p2 * (4.0 / 315.0)))
+    } else {
+        phi - phi.sin() * phi.cos()
+    }
+}
+
+/// The fraction of a sun's disc of angular radius `delta` inside a cap of half-angle `alpha`
+/// (given as `tan(alpha)`, which may be huge) whose axis lies `gamma` from the sun's
+/// center, `gap = gamma - alpha` (the contract's `coverage`: the cap's edge as its circle of
+/// curvature in the sun's tangent plane).
+#[inline]
+pub(crate) fn disc_coverage(delta: f32, tan_alpha: f32, gap: f32) -> f32 {
+    if gap >= delta {
+        return 0.0;
+    }
+    if gap <= -delta {
+        return 1.0;
+    }
+    // Capped so that its square stays finite (an edge this flat is a straight line).
+    let radius = tan_alpha.min(1e6);
+    let distance = gap + radius;
+    if radius <= delta && distance <= delta - radius {
+        let ratio = radius / delta;
+        return ratio * ratio;
+    }
+    // The common chord lies `x` from the sun's center; `distance^2 - radius^2` written as
+    // `gap (gap + 2 radius)`, which does not cancel for a huge radius.
+    let x = (gap * (gap + 2.0 * radius) + delta * delta) / (2.0 * distance);
+    let half_chord = ((delta - x) * (delta + x)).max(0.0).sqrt();
+    let phi_sun = half_chord.atan2(x);
+    let phi_cap = half_chord.atan2(distance - x);
+    let ratio = radius / delta;
+    ((segment(phi_sun) + ratio * ratio * segment(phi_cap)) * std::f32::consts::FRAC_1_PI)
+        .clamp(0.0, 1.0)
+}
+
+/// What `sun_visibility` reads besides its outputs.
+pub(crate) struct SunInputs<'a> {
+    pub points: &'a [f32],
+    pub normals: &'a [f32],
+    pub vertex_info: &'a [u32],
+    pub spheres: &'a [f32],
+    pub clusters: &'a [u32],
+    pub bounds: &'a [f32],
+    pub sun: SunLight,
+    pub self_margin: f32,
+}
+
+/// The kernel over every vertex.
+pub(crate) fn sun_visibility(inputs: &SunInputs<'_>, out: &mut [f32]) {
+    out.par_iter_mut()
+        .enumerate()
+        .for_each(|(i, v)| *v = vertex(inputs, i));
+}
+
+fn sub(a: &[f32], b: &[f32]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The angle between the unit `s` and `offset`, by `atan2` of the cross and dot products
+/// (no `acos` near 1).
+fn angle(s: [f32; 3], offset: [f32; 3]) -> f32 {
+    let c = [
+        s[1] * offset[2] - s[2] * offset[1],
+        s[2] * offset[0] - s[0] * offset[2],
+        s[0] * offset[1] - s[1] * offset[0],
+    ];
+    dot(c, c).sqrt().atan2(dot(s, offset))
+}
+
+/// One vertex's sun visibility.
+fn vertex(inputs: &SunInputs<'_>, i: usize) -> f32 {
+    let sun = &inputs.sun;
+    let [object, flags] = [inputs.vertex_info[2 * i], inputs.vertex_info[2 * i + 1]];
+    let s = sun.direction;
+    let p = &inputs.points[4 * i..][..3];
+    let normal = [
+        inputs.normals[4 * i],
+        inputs.normals[4 * i + 1],
+        inputs.normals[4 * i + 2],
+    ];
+    if flags & FLAG_RECEIVER == 0
+        || sun.irradiance.iter().all(|e| *e == 0.0)
+        || dot(normal, s) <= 0.0
+    {
+        return 1.0;
+    }
+    let delta = sun.angular_radius;
+    let (sin_delta, cos_delta) = delta.sin_cos();
+    // Whether a sphere's cap (of `r` at `dist`, offset `offset`) stays `delta` or more from
+    // `s`: `s . offset <= cos(asin(r / dist) + delta) dist`, without a trigonometric call.
+    let apart = |offset: [f32; 3], dist: f32, r: f32| {
+        dot(s, offset) <= ((dist - r) * (dist + r)).sqrt() * cos_delta - r * sin_delta
+    };
+    let own_spheres = flags & FLAG_SELF_SHADOW != 0 && flags & FLAG_BAKED_TRANSFER == 0;
+    let mut visible = 1.0f32;
+    for (cluster, b) in inputs
+        .clusters
+        .chunks_exact(4)
+        .zip(inputs.bounds.chunks_exact(4))
+    {
+        let (first, count) = (cluster[0] as usize, cluster[1] as usize);
+        let own = cluster[2] == object;
+        if own && !own_spheres {
+            continue;
+        }
+        let offset = sub(b, p);
+        let dist = dot(offset, offset).sqrt();
+        if dist > b[3] && apart(offset, dist, b[3]) {
+            continue;
+        }
+        for sphere in inputs.spheres[4 * first..4 * (first + count)].chunks_exact(4) {
+            let offset = sub(sphere, p);
+            let dist = dot(offset, offset).sqrt();
+            let r = sphere[3];
+            if own && dist < (1.0 + inputs.self_margin) * r {
+                continue;
+            }
+            if dist <= r {
+                return 0.0;
+            }
+            if apart(offset, dist, r) {
+                continue;
+            }
+            let leg = ((dist - r) * (dist + r)).sqrt();
+            let gap = angle(s, offset) - r.atan2(leg);
+            let covered = if delta < POINT_SUN {
+                if gap < 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            } else {
+                disc_coverage(delta, r / leg, gap)
+            };
+            visible *= 1.0 - covered;
+        }
+    }
+    visible
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sh_core::sampling::SplitMix64;
+
+    /// The exact fraction of a sun's disc (a cap of angular radius `delta` about z) inside
+    /// the cap of half-angle `alpha` whose axis lies `gamma` from z, by Monte Carlo over the
+    /// disc's solid angle (f64), and its standard error.
+    fn sampled_coverage(delta: f64, alpha: f64, gamma: f64, samples: usize) -> (f64, f64) {
+        let mut rng = SplitMix64::new(7);
+        let axis = [gamma.sin(), 0.0, gamma.cos()];
+        let inside = (0..samples)
+            .filter(|_| {
+                let z: f64 = 1.0 - rng.uniform() * (1.0 - delta.cos());
+                let phi = 2.0 * std::f64::consts::PI * rng.uniform();
+                let s = (1.0 - z * z).max(0.0).sqrt();
+                s * phi.cos() * axis[0] + z * axis[2] >= alpha.cos()
+            })
+            .count();
+        let p = inside as f64 / samples as f64;
+        (p, (p * (1.0 - p) / samples as f64).sqrt())
+    }
+
+    /// The coverage the kernel computes, from the angles (f32).
+    fn kernel_coverage(delta: f64, alpha: f64, gamma: f64) -> f64 {
+        disc_coverage(delta as f32, alpha.tan() as f32, (gamma - alpha) as f32) as f64
+    }
+
+    /// Against the exact fraction over suns of 1 to 17 degrees in radius, caps from far
+    /// smaller than the sun to a hemisphere, edges across the whole disc: within the
+    /// contract's 0.002 up to 4 degrees and 0.012 beyond (plus the sampling's noise).
+    #[test]
+    fn the_coverage_is_the_fraction_of_the_disc_within_its_stated_error() {
+        let mut worst = [0.0f64; 2];
+        for delta in [0.02f64, 0.07, 0.15, 0.3] {
+            for alpha in [0.005f64, 0.02, 0.07, 0.2, 0.5, 1.0, 1.4, 1.57] {
+                for k in 0..=12 {
+                    let gamma = alpha + (k as f64 / 6.0 - 1.0) * 1.2 * delta;
+                    if gamma < 0.0 {
+                        continue;
+                    }
+                    let (exact, error) = sampled_coverage(delta, alpha, gamma, 200_000);
+                    let got = kernel_coverage(delta, alpha, gamma);
+                    assert!((0.0..=1.0).contains(&got));
+                    let off = (got - exact).abs() - 4.0 * error;
+                    let w = &mut worst[usize::from(delta > 0.07)];
+                    *w = w.max(off);
+                }
+            }
+        }
+        assert!(worst[0] < 0.002 && worst[1] < 0.012, "{worst:?}");
+    }
+
+    /// No overlap is 0, a covered sun 1, a cap inside the disc its share of the area, and
+    /// the coverage grows as the cap's edge moves across the disc.
+    #[test]
+    fn the_coverage_has_its_limits_and_grows_across_the_disc() {
+        let delta = 0.05f32;
+        assert_eq!(disc_coverage(delta, 0.3f32.tan(), delta), 0.0);
+        assert_eq!(disc_coverage(delta, 0.3f32.tan(), -delta), 1.0);
+        assert!((disc_coverage(delta, 0.01, -0.005 - 0.01) - 0.04).abs() < 1e-6);
+        // A hemisphere's edge through the center covers half.
+        assert!((disc_coverage(delta, f32::INFINITY, 0.0) - 0.5).abs() < 1e-5);
+        let mut last = 0.0;
+        for k in (0..=100).rev() {
+            let gap = delta * (k as f32 / 50.0 - 1.0);
+            let c = disc_coverage(delta, 0.4f32.tan(), gap);
+            assert!(c >= last, "{gap}: {c} after {last}");
+            last = c;
+        }
+        assert_eq!(last, 1.0);
+    }
+
+    /// One receiver at the origin facing up, the sun straight up (radius 0.05), and one
+    /// sphere on the given cluster of `object` at `center`.
+    fn one_sphere(center: [f32; 3], radius: f32, object: u32, flags: u32) -> f32 {
+        let bounds = [center[0], center[1], center[2], radius];
+        let inputs = SunInputs {
+            points: &[0.0, 0.0, 0.0, 0.0],
+            normals: &[0.0, 0.0, 1.0, 0.0],
+            vertex_info: &[0, flags],
+            spheres: &[center[0], center[1], center[2], radius],
+            clusters: &[0, 1, object, 0],
+            bounds: &bounds,
+            sun: SunLight {
+                direction: [0.0, 0.0, 1.0],
+                angular_radius: 0.05,
+                irradiance: [1.0; 3],
+                ..Default::default()
+            },
+            self_margin: 0.1,
+        };
+        let mut out = [f32::NAN];
+        sun_visibility(&inputs, &mut out);
+        out[0]
+    }
+
+    #[test]
+    fn the_kernel_shadows_by_other_spheres_and_follows_the_self_shadow_rules() {
+        let receiver = FLAG_RECEIVER;
+        // Straight above, covering the sun; beside it, not; half across its edge, about half.
+        assert_eq!(one_sphere([0.0, 0.0, 2.0], 0.5, 1, receiver), 0.0);
+        assert_eq!(one_sphere([1.0, 0.0, 2.0], 0.5, 1, receiver), 1.0);
+        let edge = (0.5f32 / 2.0).asin();
+        let across = one_sphere([2.0 * edge.sin(), 0.0, 2.0 * edge.cos()], 0.5, 1, receiver);
+        let (exact, _) = sampled_coverage(0.05, edge as f64, edge as f64, 200_000);
+        assert!(
+            (across - (1.0 - exact as f32)).abs() < 0.005,
+            "{across} {exact}"
+        );
+        // Inside another object's sphere: no sun.
+        assert_eq!(one_sphere([5.0, 0.0, 0.0], 6.0, 1, receiver), 0.0);
+        // Own spheres: left out without self-shadowing, within the margin, and for baked
+        // transfer; beyond the margin they shadow.
+        let own = receiver | FLAG_SELF_SHADOW;
+        assert_eq!(one_sphere([0.0, 0.0, 2.0], 0.5, 0, receiver), 1.0);
+        assert_eq!(one_sphere([0.0, 0.0, 0.5], 0.5, 0, own), 1.0);
+        assert_eq!(one_sphere([0.0, 0.0, 2.0], 0.5, 0, own), 0.0);
+        assert_eq!(
+            one_sphere([0.0, 0.0, 2.0], 0.5, 0, own | FLAG_BAKED_TRANSFER),
+            1.0
+        );
+        // Not a receiver: 1.
+        assert_eq!(one_sphere([0.0, 0.0, 2.0], 0.5, 1, 0), 1.0);
+    }
+}
