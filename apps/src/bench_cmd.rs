@@ -753,6 +753,17 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
+/// The stages the default scene's table times, in its column order.
+const FRONT_STAGES: [Stage; 7] = [
+    Stage::Accumulate,
+    Stage::Exp,
+    Stage::Fields,
+    Stage::Sources,
+    Stage::Sun,
+    Stage::Shade,
+    Stage::Raster,
+];
+
 /// Every method and backend at order 4 on the default scene, the Pareto front marked.
 fn front_section(rows: &[Row], rays: usize) -> String {
     let mut doc = String::new();
@@ -760,14 +771,32 @@ fn front_section(rows: &[Row], rays: usize) -> String {
     let mut at4: Vec<&Row> = cells.iter().copied().filter(|r| r.order == 4).collect();
     at4.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
     let front = pareto(&at4);
+    let stage_names: Vec<&str> = FRONT_STAGES.iter().map(|s| s.name()).collect();
+    let columns = ["backend", "method", "frame ms"]
+        .into_iter()
+        .chain(stage_names)
+        .chain([
+            "rmse",
+            "rmse full light",
+            "max",
+            "clamped vertices",
+            "peak MB",
+            "buffers MB",
+            "Pareto",
+        ])
+        .collect::<Vec<_>>();
+    let alignment: Vec<&str> = (0..columns.len())
+        .map(|k| match k {
+            0 | 1 => "---",
+            k if k + 1 == columns.len() => "---",
+            _ => "---:",
+        })
+        .collect();
     let _ = writeln!(
         doc,
-        "## Default scene, order 4 (error against a {rays}-ray reference)\n\n\
-         | backend | method | frame ms | accumulate | exp | fields | sources | sun | shade \
-         | raster | rmse | rmse full light | max | clamped vertices | peak MB | buffers MB \
-         | Pareto |\n\
-         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
-         | ---: | ---: | ---: | ---: | --- |"
+        "## Default scene, order 4 (error against a {rays}-ray reference)\n\n| {} |\n| {} |",
+        columns.join(" | "),
+        alignment.join(" | ")
     );
     for r in &at4 {
         let on_front = front.iter().any(|f| std::ptr::eq(*f, *r));
@@ -777,17 +806,9 @@ fn front_section(rows: &[Row], rays: usize) -> String {
             r.backend,
             r.method,
             r.frame_ms,
-            [
-                Stage::Accumulate,
-                Stage::Exp,
-                Stage::Fields,
-                Stage::Sources,
-                Stage::Sun,
-                Stage::Shade,
-                Stage::Raster
-            ]
-            .map(|stage| format!("{:.2}", r.stages[stage] * 1e3))
-            .join(" | "),
+            FRONT_STAGES
+                .map(|stage| format!("{:.2}", r.stages[stage] * 1e3))
+                .join(" | "),
             r.rmse,
             r.rmse_full,
             r.max,
@@ -801,10 +822,12 @@ fn front_section(rows: &[Row], rays: usize) -> String {
         .iter()
         .find(|r| r.series == "default" && r.method == "reference" && r.order == 4)
     {
+        // Its frame time alone, the other cells empty.
         let _ = writeln!(
             doc,
-            "| cpu | reference (ray tracing, both lights) | {:.2} | | | | | | | | | | | | | |",
-            reference.frame_ms
+            "| cpu | reference (ray tracing, both lights) | {:.2} |{}",
+            reference.frame_ms,
+            " |".repeat(columns.len() - 3)
         );
     }
     doc

@@ -47,8 +47,23 @@
 //!     vertices at order 4). Its excess over a luminance threshold becomes a directional light,
 //!     shaded with the visibility evaluated toward it, `E clamp(V(s), 0, 1) max(0, n . s)` (a
 //!     baked receiver's transfer toward it in place of the cosine), and only the rest of the
-//!     image is projected: 79 clamped vertices, full-light RMSE 5.55e-2 to 4.64e-2. One
-//!     basis evaluation per dispatch and `n` multiply-adds per vertex.
+//!     image is projected: 79 clamped vertices, full-light RMSE 5.55e-2 to 4.64e-2 (under the
+//!     first default sky's 11.6-degree sun). One basis evaluation per dispatch and `n`
+//!     multiply-adds per vertex.
+//!   - *The sun's shadows from the spheres* (`SunStage`, `[shading] sun_shadows`, default
+//!     `spheres`): read from an order-4 visibility a sun a few degrees wide casts faint
+//!     smudges (a small blocker's dent is about its solid angle times `n^2 / 4 pi`), so the
+//!     sun's visibility is traced past every blocker's fitted spheres, field blockers' too
+//!     (`sun_visibility`: the product over spheres of the uncovered fraction of the sun's
+//!     disc, radius 1.5 times the separated sun's mean spread, the radius of a uniform disc
+//!     of that mean angle). The field blockers' spheres join the one `SphereSet`, after the
+//!     SHEXP clusters, so the sphere skinning runs once. Default scene, frame 0, HYB, orders
+//!     2..6, full-light RMSE against 1024 rays: 5.50 / 5.08 / 5.02 / 4.96 / 4.97e-2 by the
+//!     spheres, 9.88 / 8.59 / 7.94 / 7.26 / 6.66e-2 by SH, 12.09 / 9.78 / 8.92 / 7.48 /
+//!     6.92e-2 with the sun not separated; under the earlier broad sun, 4.11e-2 against
+//!     4.64e-2 at order 4. A cluster or sphere whose cap keeps the sun's radius from it costs
+//!     one dot product and a square root (the default scene's sun stage 1.42 to 0.36 ms per
+//!     frame with that test before the angles).
 //!   - *Rigged sphere sets*: fitted part by part (triangles to their heaviest bone, spheres in
 //!     proportion to each part's elongation, at least one), then bound to the bones with
 //!     sphere-fit's `bind`: one fit over a whole body put 26 of 32 spheres in the torso and none

@@ -585,8 +585,11 @@ impl SunShadows {
 ///
 /// What it gains (`prt render --frame 0 --reference --order O --visibility-window hanning`
 /// against `none`, HYB, 1024 rays; full-light RMSE): the default scene's clamped vertices at
-/// orders 2..6 66 / 54 / 79 / 55 / 25 -> 38 / 20 / 11 / 14 / 9 of 6515, its RMSE 6.739 / 5.298
-/// / 4.638 / 4.193 / 3.995e-2 -> 6.751 / 5.309 / 4.640 / 4.174 / 3.962e-2; the 1M-receiver
+/// orders 2..6 9 / 41 / 77 / 51 / 24 -> 3 / 14 / 15 / 15 / 10 of 6515, its RMSE 5.501 / 5.081
+/// / 5.016 / 4.964 / 4.967e-2 -> 5.504 / 5.063 / 4.996 / 4.940 / 4.936e-2 (under the earlier
+/// sky's 11.6-degree sun, with its shadows read from SH: 66 / 54 / 79 / 55 / 25 -> 38 / 20 /
+/// 11 / 14 / 9, RMSE 6.739 / 5.298 / 4.638 / 4.193 / 3.995e-2 -> 6.751 / 5.309 / 4.640 /
+/// 4.174 / 3.962e-2); the 1M-receiver
 /// plane at order 4 166,873 -> 0 clamped, RMSE 5.677 -> 5.790e-2 (256 rays); the robot with
 /// its sun separated 297 -> 49 clamped, 7.535 -> 7.578e-2; the crowd likewise 3253 -> 1053,
 /// 7.890 -> 7.784e-2. What it costs, on the conformance suite's compact shadows (relative
