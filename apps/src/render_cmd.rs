@@ -254,7 +254,7 @@ fn print_setup<B: Backend>(
     println!(
         "plan: shexp {} ({} spheres, overlap {}, level of detail {}), psf {} ({} fields, {:.2} MB), srf {} ({} local lights, {:.2} MB), sun visibility {}",
         if pipeline.plan.spheres { "on" } else { "off" },
-        layout.spheres,
+        layout.shexp_spheres,
         match scene.culling.overlap {
             scene::Overlap::Merge { tolerance } => {
                 format!("merge {tolerance}, {} slots", scene.culling.list_slots)

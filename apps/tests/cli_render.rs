@@ -19,13 +19,19 @@ fn render_writes_frames_and_a_stage_table() {
         "skin",
         "accumulate log",
         "exp",
+        "sun",
         "shade",
         "raster",
         "total",
     ] {
         assert!(out.contains(stage), "no '{stage}' in:\n{out}");
     }
-    assert!(out.contains("32 spheres"), "{out}");
+    // The walker's 32 spheres for SHEXP; for the sun, the crate's and ring's too.
+    assert!(out.contains("shexp on (32 spheres"), "{out}");
+    assert!(
+        out.contains("sun visibility past every blocker's spheres (64 of them)"),
+        "{out}"
+    );
     assert!(
         out.contains("psf on (2 fields") && out.contains("srf on (1 local lights"),
         "{out}"

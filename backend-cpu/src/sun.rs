@@ -257,6 +257,99 @@ mod tests {
         out[0]
     }
 
+    /// Extreme inputs stay a visibility: receivers on, inside and beside spheres of zero,
+    /// tiny and huge radii, coincident spheres, the sun at the horizon and below it, point
+    /// and widest suns; every value finite and in `[0, 1]`.
+    #[test]
+    fn extreme_configurations_stay_within_zero_and_one() {
+        let mut rng = SplitMix64::new(3);
+        let mut spheres = Vec::new();
+        for k in 0..300 {
+            let d = rng.direction();
+            let (distance, radius) = match k % 6 {
+                0 => (0.0, 0.5),
+                1 => (1.0, 1.0),
+                2 => (rng.range(0.0, 3.0), 0.0),
+                3 => (rng.range(0.0, 3.0), 1e-7),
+                4 => (1e3, 1e3 - 1e-3),
+                _ => (2.0, rng.range(0.01, 1.9)),
+            };
+            let center = d.map(|x| (x * distance) as f32);
+            spheres.extend([center[0], center[1], center[2], radius as f32]);
+        }
+        // One coincident stack of 50.
+        for _ in 0..50 {
+            spheres.extend([0.0f32, 0.0, 2.0, 0.5]);
+        }
+        let count = spheres.len() / 4;
+        let clusters: Vec<u32> = (0..count as u32)
+            .step_by(8)
+            .flat_map(|first| [first, (count as u32 - first).min(8), 1, 0])
+            .collect();
+        let mut bounds = Vec::new();
+        for c in clusters.chunks_exact(4) {
+            let members = &spheres[4 * c[0] as usize..4 * (c[0] + c[1]) as usize];
+            let mean =
+                [0, 1, 2].map(|a| members.chunks_exact(4).map(|s| s[a]).sum::<f32>() / c[1] as f32);
+            let reach = members
+                .chunks_exact(4)
+                .map(|s| dot(sub(s, &mean), sub(s, &mean)).sqrt() + s[3])
+                .fold(0.0f32, f32::max);
+            bounds.extend([mean[0], mean[1], mean[2], reach]);
+        }
+        let receivers = 64;
+        let points: Vec<f32> = (0..receivers)
+            .flat_map(|k| {
+                let p = if k % 4 == 0 {
+                    [0.0; 3]
+                } else {
+                    rng.direction()
+                };
+                [p[0] as f32, p[1] as f32, p[2] as f32, 0.0]
+            })
+            .collect();
+        let normals: Vec<f32> = (0..receivers)
+            .flat_map(|_| {
+                let n = rng.direction();
+                [n[0] as f32, n[1] as f32, n[2] as f32, 0.0]
+            })
+            .collect();
+        let info: Vec<u32> = (0..receivers).flat_map(|_| [0, FLAG_RECEIVER]).collect();
+        let horizon = [1.0f32, 0.0, 0.0];
+        for (direction, radius) in [
+            ([0.0f32, 0.0, 1.0], 0.0),
+            ([0.0, 0.0, 1.0], 0.05),
+            (horizon, 0.3),
+            ([0.0, 0.0, -1.0], std::f64::consts::FRAC_PI_6 as f32),
+            ([0.6, 0.0, 0.8], 1e-7),
+        ] {
+            let inputs = SunInputs {
+                points: &points,
+                normals: &normals,
+                vertex_info: &info,
+                spheres: &spheres,
+                clusters: &clusters,
+                bounds: &bounds,
+                sun: SunLight {
+                    direction,
+                    angular_radius: radius,
+                    irradiance: [1.0; 3],
+                    ..Default::default()
+                },
+                self_margin: 0.1,
+            };
+            let mut out = vec![f32::NAN; receivers];
+            sun_visibility(&inputs, &mut out);
+            assert!(
+                out.iter().all(|v| (0.0..=1.0).contains(v)),
+                "sun {direction:?}, radius {radius}: {out:?}"
+            );
+            // Some receivers are lit, some shadowed: the cases reach both ends.
+            assert!(out.contains(&1.0), "{out:?}");
+            assert!(out.contains(&0.0), "{out:?}");
+        }
+    }
+
     #[test]
     fn the_kernel_shadows_by_other_spheres_and_follows_the_self_shadow_rules() {
         let receiver = FLAG_RECEIVER;

@@ -21,6 +21,8 @@ pub struct Layout {
     pub clusters: usize,
     /// The first clusters, those of sphere blockers (SHEXP's, `accumulate_log`'s).
     pub shexp_clusters: usize,
+    /// The spheres of those clusters, the first ones.
+    pub shexp_spheres: usize,
     /// Bones of every object (a rigid object is one bone).
     pub bones: usize,
     /// First vertex of each object (and the total at the end).
@@ -102,6 +104,7 @@ impl HostData {
                 spheres: 0,
                 clusters: 0,
                 shexp_clusters: 0,
+                shexp_spheres: 0,
                 bones: 0,
                 vertex_offsets: Vec::new(),
             },
@@ -179,6 +182,7 @@ impl HostData {
             }
             if kind == BlockerKind::Spheres {
                 data.layout.shexp_clusters = data.clusters.len();
+                data.layout.shexp_spheres = data.rest_spheres.len();
             }
         }
         let layout = &mut data.layout;

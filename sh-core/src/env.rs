@@ -214,10 +214,17 @@ pub struct Sun {
 
 impl Sun {
     /// The angular radius (radians) of the uniform disc whose mean angle from its center is
-    /// the sun's `spread` (`2/3` of the radius), the disc the sun's visibility is traced for.
+    /// the sun's `spread` (`2/3` of the radius), the disc the sun's visibility is traced for;
+    /// at most [`Sun::MAX_DISC_RADIUS`].
     pub fn disc_radius(&self) -> f64 {
-        1.5 * self.spread
+        (1.5 * self.spread).min(Self::MAX_DISC_RADIUS)
     }
+
+    /// The widest disc a sun's visibility is traced for, 30 degrees: a wider bright region
+    /// (a low `sun_threshold` on a hazy sky) is no directional light, and the runtime's disc
+    /// coverage holds to 0.035 of the exact fraction up to here (0.12 at 40 degrees; a
+    /// Monte Carlo comparison outside the project).
+    pub const MAX_DISC_RADIUS: f64 = std::f64::consts::FRAC_PI_6;
 
     /// The irradiance it gives an unshadowed surface of unit `normal`: `E max(0, n . s)` per
     /// channel.
