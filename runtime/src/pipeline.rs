@@ -2,8 +2,9 @@
 //! the host, then on the backend the vertices and spheres are skinned, the sphere-tree
 //! clusters bounded, log visibility accumulated per receiver vertex with culling, `exp`
 //! taken by the scene's method (SHEXP), rigid blockers' occlusion fields multiplied in
-//! (PSF), local lights' source radiance fields gathered (SRF), the vertices shaded against
-//! the light and rasterised.
+//! (PSF), local lights' source radiance fields gathered (SRF), a separated sun's visibility
+//! traced past every blocker's spheres, the vertices shaded against the light and
+//! rasterised.
 //!
 //! State is grouped by stage: [`Skinning`] and [`Receivers`] always exist; the sphere,
 //! field and source stages exist only when the scene needs them (the [`Plan`]), each with
@@ -63,7 +64,14 @@
 //!     6.92e-2 with the sun not separated; under the earlier broad sun, 4.11e-2 against
 //!     4.64e-2 at order 4. A cluster or sphere whose cap keeps the sun's radius from it costs
 //!     one dot product and a square root (the default scene's sun stage 1.42 to 0.36 ms per
-//!     frame with that test before the angles).
+//!     frame with that test before the angles; 0.45 ms of an 8.7 ms frame on the CPU, 2.3 ms
+//!     of 57-70 ms on llvmpipe through wgpu and Vulkan, `prt render --frames 20
+//!     [--backend B --sync-stages]`). The disc's radius, swept as a multiple of the mean
+//!     spread (default scene, frame 0, order 4, full-light RMSE): 0.75 / 1.0 / 1.25 / 1.5 /
+//!     1.75 / 2.0 / 2.25 / 3.0 give 5.707 / 5.354 / 5.147 / 5.016 / 4.956 / 4.945 / 4.982 /
+//!     5.271e-2; 1.5 (the disc of the same mean angle, about twice the lobe's standard
+//!     deviation) is kept for its reason, the 1.4% a wider one gains being the blur hedging
+//!     the spheres' misfit of the meshes.
 //!   - *Rigged sphere sets*: fitted part by part (triangles to their heaviest bone, spheres in
 //!     proportion to each part's elongation, at least one), then bound to the bones with
 //!     sphere-fit's `bind`: one fit over a whole body put 26 of 32 spheres in the torso and none
