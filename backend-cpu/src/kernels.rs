@@ -231,18 +231,11 @@ fn run_accumulate_log(
     isa: Isa,
 ) -> Result<(), BackendError> {
     let clusters = params.clusters as usize;
-    let (spheres, records, bounds) = (
-        bound.input("spheres")?,
-        bound.input("clusters")?,
-        bound.input("bounds")?,
-    );
-    if records.len() < 4 * clusters || bounds.len() < 4 * clusters {
-        return Err(invalid(
-            bound.kernel,
-            format!("fewer than {clusters} clusters bound"),
-        ));
-    }
-    check_clusters(bound.kernel, records, spheres.len() / 4, clusters)?;
+    let ClusterInputs {
+        spheres,
+        records,
+        bounds,
+    } = cluster_inputs(bound, clusters)?;
     params.list_capacity()?;
     let n = num_coeffs(order);
     crate::accumulate::accumulate_log(
@@ -251,9 +244,9 @@ fn run_accumulate_log(
         order,
         [bound.floats("points")?, bound.floats("normals")?],
         bound.input("vertex_info")?,
-        floats(spheres),
-        &records[..4 * clusters],
-        floats(&bounds[..4 * clusters]),
+        spheres,
+        records,
+        bounds,
         &mut bound.output_floats("out_log")?[..n * items],
         &mut bound.output("out_stats")?[..2 * items],
     );
@@ -396,17 +389,19 @@ fn run_shade(
     Ok(())
 }
 
-/// The dispatch's [`SunLight`].
-fn sun_record(bound: &Bound<'_>) -> Result<SunLight, BackendError> {
-    Ok(bytemuck::cast_slice::<u32, SunLight>(&bound.input("sun")?[..SUN_LIGHT_WORDS])[0])
+/// The posed spheres, the first clusters' records and their bounds.
+struct ClusterInputs<'a> {
+    spheres: &'a [f32],
+    records: &'a [u32],
+    bounds: &'a [f32],
 }
 
-fn run_sun_visibility(
-    bound: &mut Bound<'_>,
+/// The [`ClusterInputs`] of `clusters` clusters, checked: as many records and bounds bound,
+/// and every cluster's spheres within the spheres.
+fn cluster_inputs<'a>(
+    bound: &Bound<'a>,
     clusters: usize,
-    self_margin: f32,
-    items: usize,
-) -> Result<(), BackendError> {
+) -> Result<ClusterInputs<'a>, BackendError> {
     let (spheres, records, bounds) = (
         bound.input("spheres")?,
         bound.input("clusters")?,
@@ -419,13 +414,36 @@ fn run_sun_visibility(
         ));
     }
     check_clusters(bound.kernel, records, spheres.len() / 4, clusters)?;
+    Ok(ClusterInputs {
+        spheres: floats(spheres),
+        records: &records[..4 * clusters],
+        bounds: floats(&bounds[..4 * clusters]),
+    })
+}
+
+/// The dispatch's [`SunLight`].
+fn sun_record(bound: &Bound<'_>) -> Result<SunLight, BackendError> {
+    Ok(bytemuck::cast_slice::<u32, SunLight>(&bound.input("sun")?[..SUN_LIGHT_WORDS])[0])
+}
+
+fn run_sun_visibility(
+    bound: &mut Bound<'_>,
+    clusters: usize,
+    self_margin: f32,
+    items: usize,
+) -> Result<(), BackendError> {
+    let ClusterInputs {
+        spheres,
+        records,
+        bounds,
+    } = cluster_inputs(bound, clusters)?;
     let inputs = crate::sun::SunInputs {
         points: bound.floats("points")?,
         normals: bound.floats("normals")?,
         vertex_info: bound.input("vertex_info")?,
-        spheres: floats(spheres),
-        clusters: &records[..4 * clusters],
-        bounds: floats(&bounds[..4 * clusters]),
+        spheres,
+        clusters: records,
+        bounds,
         sun: sun_record(bound)?,
         self_margin,
     };

@@ -594,14 +594,29 @@ impl<B: Backend> SphereSet<B> {
         ])
     }
 
-    /// The posed spheres, the clusters and their bounds, as the per-vertex kernels bind
-    /// them.
-    fn bindings(&self) -> [(&'static str, &B::Buffer); 3] {
-        [
-            ("spheres", &self.spheres),
-            ("clusters", &self.clusters),
-            ("bounds", &self.bounds),
-        ]
+    /// A per-vertex kernel over these spheres: the vertices' bindings, the posed spheres,
+    /// the clusters and their bounds, and `others` (the kernel's own).
+    fn vertex_dispatch<'a>(
+        &'a self,
+        kernel: Kernel,
+        (skinning, receivers): (&'a Skinning<B>, &'a Receivers<B>),
+        others: &[(&'static str, &'a B::Buffer)],
+        vertices: u32,
+    ) -> Result<Dispatch<'a, B::Buffer>, BackendError> {
+        Dispatch::new(
+            kernel,
+            &[
+                vertex_bindings(skinning, receivers).as_slice(),
+                &[
+                    ("spheres", &self.spheres),
+                    ("clusters", &self.clusters),
+                    ("bounds", &self.bounds),
+                ],
+                others,
+            ]
+            .concat(),
+            vertices,
+        )
     }
 }
 
@@ -657,14 +672,10 @@ impl<B: Backend> SphereStage<B> {
         receivers: &'a Receivers<B>,
         vertices: u32,
     ) -> Result<Dispatch<'a, B::Buffer>, BackendError> {
-        Dispatch::new(
+        set.vertex_dispatch(
             Kernel::AccumulateLog(self.accumulate),
-            &[
-                vertex_bindings(skinning, receivers).as_slice(),
-                &set.bindings(),
-                &[("out_log", &self.log), ("out_stats", &self.stats)],
-            ]
-            .concat(),
+            (skinning, receivers),
+            &[("out_log", &self.log), ("out_stats", &self.stats)],
             vertices,
         )
     }
@@ -716,17 +727,13 @@ impl<B: Backend> SunStage<B> {
         receivers: &'a Receivers<B>,
         vertices: u32,
     ) -> Result<Dispatch<'a, B::Buffer>, BackendError> {
-        Dispatch::new(
+        set.vertex_dispatch(
             self.kernel,
+            (skinning, receivers),
             &[
-                vertex_bindings(skinning, receivers).as_slice(),
-                &set.bindings(),
-                &[
-                    ("sun", &receivers.sun),
-                    ("out_sun_visibility", &self.visibility),
-                ],
-            ]
-            .concat(),
+                ("sun", &receivers.sun),
+                ("out_sun_visibility", &self.visibility),
+            ],
             vertices,
         )
     }
