@@ -108,10 +108,14 @@ fn vertex(inputs: &SunInputs<'_>, i: usize) -> f32 {
     }
     let delta = sun.angular_radius;
     let (sin_delta, cos_delta) = delta.sin_cos();
-    // Whether a sphere's cap (of `r` at `dist`, offset `offset`) stays `delta` or more from
-    // `s`: `s . offset <= cos(asin(r / dist) + delta) dist`, without a trigonometric call.
-    let apart = |offset: [f32; 3], dist: f32, r: f32| {
-        dot(s, offset) <= ((dist - r) * (dist + r)).sqrt() * cos_delta - r * sin_delta
+    // Whether a sphere's cap (of `r` at squared distance `d2`, offset `offset`) stays `delta`
+    // or more from `s`: `s . offset <= cos(asin(r / d) + delta) d`, that is `s . offset + r
+    // sin(delta) <= sqrt(d2 - r^2) cos(delta)`, squared where the left side is positive:
+    // no trigonometric call, no square root (most pairs end here).
+    let cos2_delta = cos_delta * cos_delta;
+    let apart = |offset: [f32; 3], d2: f32, r: f32| {
+        let near = dot(s, offset) + r * sin_delta;
+        near <= 0.0 || near * near <= (d2 - r * r) * cos2_delta
     };
     let own_spheres = flags & FLAG_SELF_SHADOW != 0 && flags & FLAG_BAKED_TRANSFER == 0;
     let mut visible = 1.0f32;
@@ -126,23 +130,25 @@ fn vertex(inputs: &SunInputs<'_>, i: usize) -> f32 {
             continue;
         }
         let offset = sub(b, p);
-        let dist = dot(offset, offset).sqrt();
-        if dist > b[3] && apart(offset, dist, b[3]) {
+        let d2 = dot(offset, offset);
+        if d2 > b[3] * b[3] && apart(offset, d2, b[3]) {
             continue;
         }
         for sphere in inputs.spheres[4 * first..4 * (first + count)].chunks_exact(4) {
             let offset = sub(sphere, p);
-            let dist = dot(offset, offset).sqrt();
+            let d2 = dot(offset, offset);
             let r = sphere[3];
-            if own && dist < (1.0 + inputs.self_margin) * r {
+            let margin = (1.0 + inputs.self_margin) * r;
+            if own && d2 < margin * margin {
                 continue;
             }
-            if dist <= r {
+            if d2 <= r * r {
                 return 0.0;
             }
-            if apart(offset, dist, r) {
+            if apart(offset, d2, r) {
                 continue;
             }
+            let dist = d2.sqrt();
             let leg = ((dist - r) * (dist + r)).sqrt();
             let gap = angle(s, offset) - r.atan2(leg);
             let covered = if delta < POINT_SUN {

@@ -787,10 +787,11 @@ fn angle_to(s: vec3<f32>, offset: vec3<f32>) -> f32 {
     return atan2(sqrt(dot(c, c)), dot(s, offset));
 }
 
-// Whether the cap of a sphere of radius `r` at `offset` (length `dist`) stays the sun's radius
-// or more from `s` (backend-cpu's sun.rs: `apart`).
-fn apart(s: vec3<f32>, offset: vec3<f32>, dist: f32, r: f32, sin_delta: f32, cos_delta: f32) -> bool {
-    return dot(s, offset) <= sqrt((dist - r) * (dist + r)) * cos_delta - r * sin_delta;
+// Whether the cap of a sphere of radius `r` at `offset` (squared length `d2`) stays the sun's
+// radius or more from `s`, without a square root (backend-cpu's sun.rs: `apart`).
+fn apart(s: vec3<f32>, offset: vec3<f32>, d2: f32, r: f32, sin_delta: f32, cos2_delta: f32) -> bool {
+    let near = dot(s, offset) + r * sin_delta;
+    return near <= 0.0 || near * near <= (d2 - r * r) * cos2_delta;
 }
 
 fn sun_visible(i: u32) -> f32 {
@@ -805,7 +806,7 @@ fn sun_visible(i: u32) -> f32 {
     }
     let delta = sun[0].angular_radius;
     let sin_delta = sin(delta);
-    let cos_delta = cos(delta);
+    let cos2_delta = cos(delta) * cos(delta);
     let own_spheres = (flags & FLAG_SELF_SHADOW) != 0u && (flags & FLAG_BAKED_TRANSFER) == 0u;
     var visible = 1.0;
     for (var c = 0u; c < params.clusters; c++) {
@@ -816,24 +817,26 @@ fn sun_visible(i: u32) -> f32 {
             continue;
         }
         let boffset = vec3<f32>(bounds[4u * c], bounds[4u * c + 1u], bounds[4u * c + 2u]) - p;
-        let bdist = sqrt(dot(boffset, boffset));
+        let bd2 = dot(boffset, boffset);
         let bradius = bounds[4u * c + 3u];
-        if bdist > bradius && apart(s, boffset, bdist, bradius, sin_delta, cos_delta) {
+        if bd2 > bradius * bradius && apart(s, boffset, bd2, bradius, sin_delta, cos2_delta) {
             continue;
         }
         for (var k = first; k < first + count; k++) {
             let offset = vec3<f32>(spheres[4u * k], spheres[4u * k + 1u], spheres[4u * k + 2u]) - p;
-            let dist = sqrt(dot(offset, offset));
+            let d2 = dot(offset, offset);
             let r = spheres[4u * k + 3u];
-            if own && dist < (1.0 + params.self_margin) * r {
+            let margin = (1.0 + params.self_margin) * r;
+            if own && d2 < margin * margin {
                 continue;
             }
-            if dist <= r {
+            if d2 <= r * r {
                 return 0.0;
             }
-            if apart(s, offset, dist, r, sin_delta, cos_delta) {
+            if apart(s, offset, d2, r, sin_delta, cos2_delta) {
                 continue;
             }
+            let dist = sqrt(d2);
             let leg = sqrt((dist - r) * (dist + r));
             let gap = angle_to(s, offset) - atan2(r, leg);
             var covered = 0.0;

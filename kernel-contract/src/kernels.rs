@@ -80,8 +80,9 @@
 //!   receiver's own and its object does not shadow itself, the vertex is shaded with baked
 //!   transfer ([`FLAG_BAKED_TRANSFER`]: its own occlusion is in it), or `d < (1 + self_margin)
 //!   r`; a cluster whose bound (not holding `p`) keeps its cap `delta` or more from `s` leaves
-//!   its spheres out, and so does such a sphere (both tested as `s . (c - p) <= sqrt(d^2 -
-//!   r^2) cos(delta) - r sin(delta)`). A vertex inside another sphere (`d < r`) gets 0. *coverage* is the
+//!   its spheres out, and so does such a sphere (both tested as `s . (c - p) + r sin(delta)
+//!   <= sqrt(d^2 - r^2) cos(delta)`, squared where the left side is positive; `delta` at most
+//!   90 degrees). A vertex inside another sphere (`d <= r`) gets 0. *coverage* is the
 //!   fraction of the sun's disc inside the sphere's cap (half-angle `alpha = asin(r/d)`,
 //!   axis at `gamma` from `s`), with the cap's edge taken as the circle of its curvature in
 //!   the sun's tangent plane: a disc of radius `R = min(tan(alpha), 1e6)` whose edge lies `t = gamma -
