@@ -71,7 +71,11 @@
 //!     1.75 / 2.0 / 2.25 / 3.0 give 5.707 / 5.354 / 5.147 / 5.016 / 4.956 / 4.945 / 4.982 /
 //!     5.271e-2; 1.5 (the disc of the same mean angle, about twice the lobe's standard
 //!     deviation) is kept for its reason, the 1.4% a wider one gains being the blur hedging
-//!     the spheres' misfit of the meshes.
+//!     the spheres' misfit of the meshes. *Known limit*: the product counts the part of the
+//!     disc two overlapping caps share twice, so denser sphere sets shade darker: the crate
+//!     and the ring fitted with 32 or 64 spheres instead of 16 give 5.266 / 5.734e-2 against
+//!     5.016e-2. The union of the caps over the disc (e.g. a fixed pattern of points on the
+//!     disc, a bit mask per sphere, OR-ed) would not; not done yet.
 //!   - *Rigged sphere sets*: fitted part by part (triangles to their heaviest bone, spheres in
 //!     proportion to each part's elongation, at least one), then bound to the bones with
 //!     sphere-fit's `bind`: one fit over a whole body put 26 of 32 spheres in the torso and none

@@ -541,7 +541,9 @@ pub struct Shading {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SunShadows {
     /// The fraction of the sun's disc that every blocker's fitted spheres (field blockers'
-    /// too) leave uncovered, per vertex (the runtime's `sun_visibility` kernel).
+    /// too) leave uncovered, per vertex (the runtime's `sun_visibility` kernel), the
+    /// spheres' coverages multiplied as if independent (so overlapping spheres shade a
+    /// little darker than their union: sets of 16 spheres per rigid blocker measured best).
     #[default]
     Spheres,
     /// The vertex's SH visibility evaluated toward the sun, clamped to `[0, 1]`.
