@@ -794,6 +794,40 @@ fn apart(s: vec3<f32>, offset: vec3<f32>, d2: f32, r: f32, sin_delta: f32, cos2_
     return near <= 0.0 || near * near <= (d2 - r * r) * cos2_delta;
 }
 
+// kernel_contract::kernels::sun_tangents.
+fn sun_tangents(s: vec3<f32>) -> array<vec3<f32>, 2> {
+    var a = vec3<f32>(0.0, 0.0, 1.0);
+    if abs(s.z) >= 0.9 {
+        a = vec3<f32>(1.0, 0.0, 0.0);
+    }
+    let t = vec3<f32>(s.y * a.z - s.z * a.y, s.z * a.x - s.x * a.z, s.x * a.y - s.y * a.x);
+    let t1 = t / sqrt(t.x * t.x + t.y * t.y + t.z * t.z);
+    let t2 = vec3<f32>(s.y * t1.z - s.z * t1.y, s.z * t1.x - s.x * t1.z, s.x * t1.y - s.y * t1.x);
+    return array<vec3<f32>, 2>(t1, t2);
+}
+
+// The disc's points (delta q_k) inside the circle of `radius` whose edge lies `gap` from the
+// disc's center toward `offset`, as a mask (backend-cpu's sun.rs: `Disc::mask`).
+fn disc_mask(tangents: array<vec3<f32>, 2>, delta: f32, offset: vec3<f32>, radius: f32, gap: f32) -> u32 {
+    var e = vec2<f32>(dot(offset, tangents[0]), dot(offset, tangents[1]));
+    let length = sqrt(e.x * e.x + e.y * e.y);
+    if length > 0.0 {
+        e = e / length;
+    } else {
+        e = vec2<f32>(1.0, 0.0);
+    }
+    let distance = gap + radius;
+    let offset_term = gap * (gap + 2.0 * radius);
+    var mask = 0u;
+    for (var k = 0u; k < SUN_DISC_SAMPLES; k++) {
+        let q = delta * SUN_DISC_POINTS[k];
+        if q.x * q.x + q.y * q.y - 2.0 * distance * (q.x * e.x + q.y * e.y) + offset_term < 0.0 {
+            mask |= 1u << k;
+        }
+    }
+    return mask;
+}
+
 fn sun_visible(i: u32) -> f32 {
     let object = vertex_info[2u * i];
     let flags = vertex_info[2u * i + 1u];
@@ -808,7 +842,14 @@ fn sun_visible(i: u32) -> f32 {
     let sin_delta = sin(delta);
     let cos2_delta = cos(delta) * cos(delta);
     let own_spheres = (flags & FLAG_SELF_SHADOW) != 0u && (flags & FLAG_BAKED_TRANSFER) == 0u;
+    let tangents = sun_tangents(s);
+    // The product of `1 - coverage`, and for the union the covering spheres' count, their
+    // coverages' sum, their masks' OR and their bit counts' sum.
     var visible = 1.0;
+    var covering = 0u;
+    var coverage_sum = 0.0;
+    var covered_union = 0u;
+    var bits = 0u;
     for (var c = 0u; c < params.clusters; c++) {
         let first = clusters[4u * c];
         let count = clusters[4u * c + 1u];
@@ -846,9 +887,20 @@ fn sun_visible(i: u32) -> f32 {
                 covered = disc_coverage(delta, r / leg, gap);
             }
             visible *= 1.0 - covered;
+            if covered > 0.0 && delta >= POINT_SUN {
+                let mask = disc_mask(tangents, delta, offset, min(r / leg, 1e6), gap);
+                covering += 1u;
+                coverage_sum += covered;
+                covered_union |= mask;
+                bits += countOneBits(mask);
+            }
         }
     }
-    return visible;
+    if covering < 2u || bits == 0u || visible == 0.0 {
+        return visible;
+    }
+    let share = f32(countOneBits(covered_union)) / f32(bits);
+    return 1.0 - min(coverage_sum * share, 1.0);
 }
 
 @compute @workgroup_size(64)

@@ -97,6 +97,20 @@ fn prelude(kernel: &Kernel, order: u32) -> String {
         s.push_str(&format!("const {name}: f32 = {value:?};\n"));
     }
     s.push_str(&kernel.wgsl_structs());
+    if matches!(kernel, Kernel::SunVisibility { .. }) {
+        let points: Vec<String> = kernel_contract::kernels::sun_disc_samples()
+            .iter()
+            .map(|[x, y]| format!("vec2<f32>({x:?}, {y:?})"))
+            .collect();
+        s.push_str(&format!(
+            "const SUN_DISC_SAMPLES: u32 = {}u;
+const SUN_DISC_POINTS = array<vec2<f32>, {}>({});
+",
+            points.len(),
+            points.len(),
+            points.join(", ")
+        ));
+    }
     // The order's generated functions under the names the kernels call.
     for name in ["sh_eval", "sh_product", "sh_square"] {
         let specific = format!("{name}_{order}");

@@ -92,8 +92,16 @@
 //!   subtends at the two centers (`g` by its series below 0.25, where the difference
 //!   cancels); clamped to `[0, 1]`. A point sun (`delta` below [`POINT_SUN`]) is covered or not:
 //!   `gamma < alpha`. (Within 0.002 of the exact fraction of the disc for suns up to 4
-//!   degrees in radius, 0.012 up to 17: the unit test's Monte Carlo comparison.) The product
-//!   treats the spheres' coverages as independent, as SHEXP's sum of logs does.
+//!   degrees in radius, 0.012 up to 17: the unit test's Monte Carlo comparison.) Where two
+//!   or more spheres cover part of the disc, their coverages are combined as a union, not a
+//!   product: each such cap also marks, as bit `k` of a mask, the disc's point `delta q_k`
+//!   ([`sun_disc_samples`], in the frame [`sun_tangents`]) that its circle holds (`|q|^2 - 2
+//!   D (q . e) + t (t + 2 R) < 0`, `e` the unit direction of the cap's axis in that frame,
+//!   `D = t + R`); with the masks' OR `M` and the sum of their bit counts `S`, the
+//!   visibility is `1 - min(1, (sum of coverages) |M| / S)` (the analytic coverages scaled by
+//!   the share of the disc they cover twice, which the points see); with one such sphere, no
+//!   bit set (`S = 0`) or a point sun it is the product of `1 - coverage`, and a covered
+//!   sun gives 0.
 //! - `shade`: `radiance_c = albedo_c / pi * L_c . (W V * H_n)`, `H_n` the clamped cosine lobe
 //!   rotated to `n`, `*` the SH product and `W V` the visibility with band `l` scaled by the
 //!   window's `w_l` ([`BandWindow`]; `w_0 = 1`); *light* is the R, G and B vectors one after
@@ -146,6 +154,42 @@ pub const CLAMP_TOLERANCE: f32 = 1e-2;
 /// `sun_visibility`: a sun of a smaller angular radius (radians) is a point, which a
 /// sphere covers or not.
 pub const POINT_SUN: f32 = 1e-6;
+
+/// Points on the sun's disc at which `sun_visibility` takes each sphere's cap as a bit mask.
+pub const SUN_DISC_SAMPLES: usize = 32;
+
+/// The [`SUN_DISC_SAMPLES`] points on the unit disc, a Vogel spiral (point `k` at radius
+/// `sqrt((k + 0.5) / K)`, angle `k` times the golden angle): bit `k` of a cap's mask.
+pub fn sun_disc_samples() -> [[f32; 2]; SUN_DISC_SAMPLES] {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    std::array::from_fn(|k| {
+        let radius = ((k as f64 + 0.5) / SUN_DISC_SAMPLES as f64).sqrt();
+        let angle = golden * k as f64;
+        [(radius * angle.cos()) as f32, (radius * angle.sin()) as f32]
+    })
+}
+
+/// The unit vectors `t_1`, `t_2` that, with the unit `s`, make a right-handed frame:
+/// `t_1 = normalize(s x a)`, `a` the z axis unless `|s_z| >= 0.9`, then the x axis; `t_2 = s x
+/// t_1`. (The frame `sun_visibility` lays the disc's points in.)
+pub fn sun_tangents(s: [f32; 3]) -> [[f32; 3]; 2] {
+    let a = if s[2].abs() < 0.9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    let cross = |u: [f32; 3], v: [f32; 3]| {
+        [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ]
+    };
+    let t = cross(s, a);
+    let length = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+    let t1 = t.map(|x| x / length);
+    [t1, cross(s, t1)]
+}
 
 /// `accumulate_log`'s option bit: skip spheres wholly below the tangent plane
 /// ([`AccumulateBlock::options`]).

@@ -59,23 +59,30 @@
 //!     disc, radius 1.5 times the separated sun's mean spread, the radius of a uniform disc
 //!     of that mean angle). The field blockers' spheres join the one `SphereSet`, after the
 //!     SHEXP clusters, so the sphere skinning runs once. Default scene, frame 0, HYB, orders
-//!     2..6, full-light RMSE against 1024 rays: 5.50 / 5.08 / 5.02 / 4.96 / 4.97e-2 by the
+//!     2..6, full-light RMSE against 1024 rays: 5.62 / 5.18 / 5.10 / 5.05 / 5.06e-2 by the
 //!     spheres, 9.88 / 8.59 / 7.94 / 7.26 / 6.66e-2 by SH, 12.09 / 9.78 / 8.92 / 7.48 /
 //!     6.92e-2 with the sun not separated; under the earlier broad sun, 4.11e-2 against
-//!     4.64e-2 at order 4. A cluster or sphere whose cap keeps the sun's radius from it costs
-//!     one dot product and a square root (the default scene's sun stage 1.42 to 0.36 ms per
+//!     4.64e-2 at order 4 (those with the spheres' coverages multiplied, before the union
+//!     below). A cluster or sphere whose cap keeps the sun's radius from it costs
+//!     a few multiply-adds, no square root (the default scene's sun stage 1.42 to 0.36 ms per
 //!     frame with that test before the angles; 0.45 ms of an 8.7 ms frame on the CPU, 2.3 ms
 //!     of 57-70 ms on llvmpipe through wgpu and Vulkan, `prt render --frames 20
 //!     [--backend B --sync-stages]`). The disc's radius, swept as a multiple of the mean
-//!     spread (default scene, frame 0, order 4, full-light RMSE): 0.75 / 1.0 / 1.25 / 1.5 /
+//!     spread (default scene, frame 0, order 4, full-light RMSE, coverages multiplied): 0.75 /
+//!     1.0 / 1.25 / 1.5 /
 //!     1.75 / 2.0 / 2.25 / 3.0 give 5.707 / 5.354 / 5.147 / 5.016 / 4.956 / 4.945 / 4.982 /
 //!     5.271e-2; 1.5 (the disc of the same mean angle, about twice the lobe's standard
 //!     deviation) is kept for its reason, the 1.4% a wider one gains being the blur hedging
-//!     the spheres' misfit of the meshes. *Known limit*: the product counts the part of the
-//!     disc two overlapping caps share twice, so denser sphere sets shade darker: the crate
-//!     and the ring fitted with 32 or 64 spheres instead of 16 give 5.266 / 5.734e-2 against
-//!     5.016e-2. The union of the caps over the disc (e.g. a fixed pattern of points on the
-//!     disc, a bit mask per sphere, OR-ed) would not; not done yet.
+//!     the spheres' misfit of the meshes. *Overlapping caps*: a product of uncovered
+//!     fractions counts the part of the disc two caps share twice, so denser sphere sets
+//!     shaded darker (the crate and the ring fitted with 16 / 32 / 64 spheres: 5.016 / 5.266 /
+//!     5.734e-2); where two or more spheres cover part of the disc their analytic coverages
+//!     are summed and scaled by the share of the disc they cover twice, which a mask of 32
+//!     points per cap sees (the contract's union), and the same sets give 5.102 / 5.108 /
+//!     5.051e-2: no longer a function of the sphere count, at 1.7% more error than the
+//!     product's darkening happened to hide at 16 (the spheres' rounded box corners let light
+//!     under the crate). The union costs nothing where one sphere covers the sun (the sun
+//!     stage 0.32 ms per frame).
 //!   - *Rigged sphere sets*: fitted part by part (triangles to their heaviest bone, spheres in
 //!     proportion to each part's elongation, at least one), then bound to the bones with
 //!     sphere-fit's `bind`: one fit over a whole body put 26 of 32 spheres in the torso and none

@@ -536,14 +536,15 @@ pub struct Shading {
 /// times `n^2 / 4 pi`, so read from SH the sun's shadows are faint smudges. Measured on the
 /// default scene, frame 0, HYB order 4 (`prt render --frame 0 --reference [--sun-shadows
 /// sh]`, 1024 rays, full-light RMSE): under the built-in sky (its sun 4 degrees in mean
-/// spread) 5.016e-2 by the spheres against 7.941e-2 by SH, and under the first default sky's
-/// broad sun (11.6 degrees) 4.113e-2 against 4.638e-2.
+/// spread) 5.102e-2 by the spheres against 7.941e-2 by SH, and under the first default sky's
+/// broad sun (11.6 degrees) 4.113e-2 against 4.638e-2 (the spheres' coverages then
+/// multiplied, not united).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SunShadows {
     /// The fraction of the sun's disc that every blocker's fitted spheres (field blockers'
-    /// too) leave uncovered, per vertex (the runtime's `sun_visibility` kernel), the
-    /// spheres' coverages multiplied as if independent (so overlapping spheres shade a
-    /// little darker than their union: sets of 16 spheres per rigid blocker measured best).
+    /// too) leave uncovered, per vertex (the runtime's `sun_visibility` kernel): one
+    /// sphere's exactly, overlapping ones' as their union (estimated on 32 points of the
+    /// disc), so denser sphere sets do not shade darker.
     #[default]
     Spheres,
     /// The vertex's SH visibility evaluated toward the sun, clamped to `[0, 1]`.
@@ -587,8 +588,8 @@ impl SunShadows {
 ///
 /// What it gains (`prt render --frame 0 --reference --order O --visibility-window hanning`
 /// against `none`, HYB, 1024 rays; full-light RMSE): the default scene's clamped vertices at
-/// orders 2..6 9 / 41 / 77 / 51 / 24 -> 3 / 14 / 15 / 15 / 10 of 6515, its RMSE 5.501 / 5.081
-/// / 5.016 / 4.964 / 4.967e-2 -> 5.504 / 5.063 / 4.996 / 4.940 / 4.936e-2 (under the earlier
+/// orders 2..6 9 / 41 / 77 / 51 / 24 -> 3 / 14 / 15 / 15 / 10 of 6515, its RMSE 5.618 / 5.179
+/// / 5.102 / 5.053 / 5.059e-2 -> 5.624 / 5.171 / 5.095 / 5.043 / 5.038e-2 (under the earlier
 /// sky's 11.6-degree sun, with its shadows read from SH: 66 / 54 / 79 / 55 / 25 -> 38 / 20 /
 /// 11 / 14 / 9, RMSE 6.739 / 5.298 / 4.638 / 4.193 / 3.995e-2 -> 6.751 / 5.309 / 4.640 /
 /// 4.174 / 3.962e-2); the 1M-receiver

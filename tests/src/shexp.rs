@@ -122,8 +122,8 @@ pub fn sphere_above_plane_matches_reference<B: Backend>(backend: &B) {
 /// reference under the same light (the rest of the sky by SH, the sun as the radiance it took
 /// from the image), the error against the sky image itself is lower than with the whole sky
 /// projected, the shadow is darker, and at most a twentieth as many vertices are clamped
-/// (measured: relative RMSE 0.033, against the full light 0.042 against 0.052, 0 clamped
-/// against 409).
+/// (measured: relative RMSE 0.014, against the full light 0.022 against 0.052, 0 clamped
+/// against 409; 0.033 and 0.042 with the sun's shadows read from SH).
 pub fn separated_sun_matches_reference<B: Backend>(backend: &B) {
     let header = "order = 4\nmethod = \"hyb\"\nframes = 1";
     let scene = parse_with_sun(header, &format!("{GROUND}{BALL}"));
@@ -181,7 +181,7 @@ pub fn separated_sun_matches_reference<B: Backend>(backend: &B) {
 /// visibility comes from the blockers' spheres (`sun_shadows = "spheres"`, the default):
 /// read from the order-4 SH visibility the umbrae are faint. Against the full light, relative
 /// RMSE and the darkest ground vertex (radiance over unshadowed) with each (measured: RMSE
-/// 0.029 by the spheres against 0.166 by SH; darkest 0.122 and 0.534, the reference 0.120).
+/// 0.030 by the spheres against 0.166 by SH; darkest 0.122 and 0.534, the reference 0.120).
 pub fn sharp_sun_shadows_come_from_the_spheres<B: Backend>(backend: &B) {
     let header = "order = 4\nmethod = \"hyb\"\nframes = 1";
     let objects = format!(
