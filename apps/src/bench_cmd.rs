@@ -753,16 +753,13 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-/// The stages the default scene's table times, in its column order.
-const FRONT_STAGES: [Stage; 7] = [
-    Stage::Accumulate,
-    Stage::Exp,
-    Stage::Fields,
-    Stage::Sources,
-    Stage::Sun,
-    Stage::Shade,
-    Stage::Raster,
-];
+/// The stages the default scene's table times, in its column order: all but the host's
+/// animation and the skinning.
+fn front_stages() -> impl Iterator<Item = Stage> {
+    Stage::ALL
+        .into_iter()
+        .filter(|s| !matches!(s, Stage::Animate | Stage::Skin))
+}
 
 /// Every method and backend at order 4 on the default scene, the Pareto front marked.
 fn front_section(rows: &[Row], rays: usize) -> String {
@@ -771,7 +768,7 @@ fn front_section(rows: &[Row], rays: usize) -> String {
     let mut at4: Vec<&Row> = cells.iter().copied().filter(|r| r.order == 4).collect();
     at4.sort_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms));
     let front = pareto(&at4);
-    let stage_names: Vec<&str> = FRONT_STAGES.iter().map(|s| s.name()).collect();
+    let stage_names: Vec<&str> = front_stages().map(Stage::name).collect();
     let columns = ["backend", "method", "frame ms"]
         .into_iter()
         .chain(stage_names)
@@ -806,8 +803,9 @@ fn front_section(rows: &[Row], rays: usize) -> String {
             r.backend,
             r.method,
             r.frame_ms,
-            FRONT_STAGES
+            front_stages()
                 .map(|stage| format!("{:.2}", r.stages[stage] * 1e3))
+                .collect::<Vec<_>>()
                 .join(" | "),
             r.rmse,
             r.rmse_full,

@@ -55,7 +55,7 @@ pub struct SceneArgs {
     /// How a separated sun's visibility is found (default: the scene's `[shading]
     /// sun_shadows`, spheres): spheres (the fraction of its disc every blocker's fitted
     /// spheres leave uncovered: sharp shadows) or sh (the SH visibility toward it).
-    #[arg(long, value_parser = ["spheres", "sh"])]
+    #[arg(long, value_parser = scene::SunShadows::NAMED.map(|(name, _)| name))]
     pub sun_shadows: Option<String>,
 }
 
@@ -111,9 +111,8 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene> {
     }
     set_visibility_window(&mut scene, args)?;
     if let Some(name) = &args.sun_shadows {
-        // clap admits only the names `SunShadows` parses.
         scene.shading.sun_shadows = scene::SunShadows::parse(name)
-            .ok_or_else(|| InputError(format!("--sun-shadows {name:?} is not spheres or sh")))?;
+            .map_err(|reason| InputError(format!("--sun-shadows {reason}")))?;
     }
     Ok(scene)
 }

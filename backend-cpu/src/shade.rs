@@ -338,7 +338,11 @@ fn group_lanes<const N: usize, const COEFFS: usize, M: LaneMath<N>>(
             let (zero, one) = (math.splat(0.0), math.splat(1.0));
             let cosine = math.max(normal[0] * s[0] + normal[1] * s[1] + normal[2] * s[2], zero);
             let visible = match inputs.sun_visibility {
-                Some(v) => math.load(Lanes(std::array::from_fn(|l| v[first + l]))),
+                Some(v) => {
+                    let mut visible = [zero];
+                    math.load_rows(&v[first..], 1, &mut visible);
+                    visible[0]
+                }
                 None => {
                     let mut visible = zero;
                     for (v, y) in visibility.iter().zip(&sun.basis[..n]) {

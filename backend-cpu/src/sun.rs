@@ -5,7 +5,7 @@
 
 use kernel_contract::kernels::{
     sun_disc_samples, sun_tangents, SunLight, FLAG_BAKED_TRANSFER, FLAG_RECEIVER, FLAG_SELF_SHADOW,
-    POINT_SUN, SUN_DISC_SAMPLES,
+    FLAT_EDGE_RADIUS, POINT_SUN, SUN_DISC_SAMPLES,
 };
 use rayon::prelude::*;
 
@@ -13,7 +13,7 @@ use rayon::prelude::*;
 /// subtends `2 phi` at its center. Below 0.25 by its series (the difference cancels there;
 /// the series' first term left out is below `3e-7` of the sum).
 #[inline]
-pub(crate) fn segment(phi: f32) -> f32 {
+fn segment(phi: f32) -> f32 {
     if phi < 0.25 {
         let p2 = phi * phi;
         phi * p2 * (2.0 / 3.0 - p2 * (2.0 / 15.0 - p2 * (4.0 / 315.0)))
@@ -27,15 +27,14 @@ pub(crate) fn segment(phi: f32) -> f32 {
 /// center, `gap = gamma - alpha` (the contract's `coverage`: the cap's edge as its circle of
 /// curvature in the sun's tangent plane).
 #[inline]
-pub(crate) fn disc_coverage(delta: f32, tan_alpha: f32, gap: f32) -> f32 {
+fn disc_coverage(delta: f32, tan_alpha: f32, gap: f32) -> f32 {
     if gap >= delta {
         return 0.0;
     }
     if gap <= -delta {
         return 1.0;
     }
-    // Capped so that its square stays finite (an edge this flat is a straight line).
-    let radius = tan_alpha.min(1e6);
+    let radius = tan_alpha.min(FLAT_EDGE_RADIUS);
     let distance = gap + radius;
     if radius <= delta && distance <= delta - radius {
         let ratio = radius / delta;
@@ -64,17 +63,24 @@ pub(crate) struct SunInputs<'a> {
     pub self_margin: f32,
 }
 
-/// The kernel over every vertex.
+/// The kernel over every vertex (every vertex sees 1 without a sun).
 pub(crate) fn sun_visibility(inputs: &SunInputs<'_>, out: &mut [f32]) {
+    if inputs.sun.irradiance.iter().all(|e| *e == 0.0) {
+        out.fill(1.0);
+        return;
+    }
     let disc = Disc::new(&inputs.sun);
     out.par_iter_mut()
         .enumerate()
         .for_each(|(i, v)| *v = vertex(inputs, &disc, i));
 }
 
-/// The sun's disc points in the world: `delta q_k` in the frame of [`sun_tangents`], as
+/// The sun's disc as every vertex uses it, made once per dispatch: its radius's sine and
+/// squared cosine, and its points `delta q_k` in the frame of [`sun_tangents`], as
 /// coordinates along its two tangents.
 struct Disc {
+    sin_delta: f32,
+    cos2_delta: f32,
     tangents: [[f32; 3]; 2],
     points: [[f32; 2]; SUN_DISC_SAMPLES],
 }
@@ -82,15 +88,29 @@ struct Disc {
 impl Disc {
     fn new(sun: &SunLight) -> Self {
         let delta = sun.angular_radius;
+        let (sin_delta, cos_delta) = delta.sin_cos();
         Self {
+            sin_delta,
+            cos2_delta: cos_delta * cos_delta,
             tangents: sun_tangents(sun.direction),
             points: sun_disc_samples().map(|q| q.map(|x| delta * x)),
         }
     }
 
-    /// The points inside the circle of radius `radius` whose edge lies `gap` from the
-    /// disc's center toward the axis `offset`, as a mask.
-    fn mask(&self, offset: [f32; 3], radius: f32, gap: f32) -> u32 {
+    /// Whether a sphere's cap (of `r` at squared distance `d2`, offset `offset`) stays
+    /// `delta` or more from `s`: `s . offset <= cos(asin(r / d) + delta) d`, that is `s .
+    /// offset + r sin(delta) <= sqrt(d2 - r^2) cos(delta)`, squared where the left side is
+    /// positive: no trigonometric call, no square root (most pairs end here).
+    #[inline]
+    fn apart(&self, s: [f32; 3], offset: [f32; 3], d2: f32, r: f32) -> bool {
+        let near = dot(s, offset) + r * self.sin_delta;
+        near <= 0.0 || near * near <= (d2 - r * r) * self.cos2_delta
+    }
+
+    /// The points inside the circle of radius `min(tan_alpha, FLAT_EDGE_RADIUS)` whose edge
+    /// lies `gap` from the disc's center toward the axis `offset`, as a mask.
+    fn mask(&self, offset: [f32; 3], tan_alpha: f32, gap: f32) -> u32 {
+        let radius = tan_alpha.min(FLAT_EDGE_RADIUS);
         let e = [dot(offset, self.tangents[0]), dot(offset, self.tangents[1])];
         let length = (e[0] * e[0] + e[1] * e[1]).sqrt();
         let e = if length > 0.0 {
@@ -141,23 +161,10 @@ fn vertex(inputs: &SunInputs<'_>, disc: &Disc, i: usize) -> f32 {
         inputs.normals[4 * i + 1],
         inputs.normals[4 * i + 2],
     ];
-    if flags & FLAG_RECEIVER == 0
-        || sun.irradiance.iter().all(|e| *e == 0.0)
-        || dot(normal, s) <= 0.0
-    {
+    if flags & FLAG_RECEIVER == 0 || dot(normal, s) <= 0.0 {
         return 1.0;
     }
     let delta = sun.angular_radius;
-    let (sin_delta, cos_delta) = delta.sin_cos();
-    // Whether a sphere's cap (of `r` at squared distance `d2`, offset `offset`) stays `delta`
-    // or more from `s`: `s . offset <= cos(asin(r / d) + delta) d`, that is `s . offset + r
-    // sin(delta) <= sqrt(d2 - r^2) cos(delta)`, squared where the left side is positive:
-    // no trigonometric call, no square root (most pairs end here).
-    let cos2_delta = cos_delta * cos_delta;
-    let apart = |offset: [f32; 3], d2: f32, r: f32| {
-        let near = dot(s, offset) + r * sin_delta;
-        near <= 0.0 || near * near <= (d2 - r * r) * cos2_delta
-    };
     let own_spheres = flags & FLAG_SELF_SHADOW != 0 && flags & FLAG_BAKED_TRANSFER == 0;
     // The product of `1 - coverage`, and for the union: the spheres that cover part of the
     // disc, their coverages' sum, their masks' OR and their bit counts' sum.
@@ -175,7 +182,7 @@ fn vertex(inputs: &SunInputs<'_>, disc: &Disc, i: usize) -> f32 {
         }
         let offset = sub(b, p);
         let d2 = dot(offset, offset);
-        if d2 > b[3] * b[3] && apart(offset, d2, b[3]) {
+        if d2 > b[3] * b[3] && disc.apart(s, offset, d2, b[3]) {
             continue;
         }
         for sphere in inputs.spheres[4 * first..4 * (first + count)].chunks_exact(4) {
@@ -189,12 +196,12 @@ fn vertex(inputs: &SunInputs<'_>, disc: &Disc, i: usize) -> f32 {
             if d2 <= r * r {
                 return 0.0;
             }
-            if apart(offset, d2, r) {
+            if disc.apart(s, offset, d2, r) {
                 continue;
             }
             let dist = d2.sqrt();
             let leg = ((dist - r) * (dist + r)).sqrt();
-            let gap = angle(s, offset) - r.atan2(leg);
+            let (tan_alpha, gap) = (r / leg, angle(s, offset) - r.atan2(leg));
             let covered = if delta < POINT_SUN {
                 if gap < 0.0 {
                     1.0
@@ -202,11 +209,11 @@ fn vertex(inputs: &SunInputs<'_>, disc: &Disc, i: usize) -> f32 {
                     0.0
                 }
             } else {
-                disc_coverage(delta, r / leg, gap)
+                disc_coverage(delta, tan_alpha, gap)
             };
             visible *= 1.0 - covered;
             if covered > 0.0 && delta >= POINT_SUN {
-                let mask = disc.mask(offset, (r / leg).min(1e6), gap);
+                let mask = disc.mask(offset, tan_alpha, gap);
                 covering += 1;
                 coverage_sum += covered;
                 union |= mask;

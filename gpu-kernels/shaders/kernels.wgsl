@@ -763,7 +763,7 @@ fn disc_coverage(delta: f32, tan_alpha: f32, gap: f32) -> f32 {
     if gap <= -delta {
         return 1.0;
     }
-    let radius = min(tan_alpha, 1e6);
+    let radius = min(tan_alpha, FLAT_EDGE_RADIUS);
     let distance = gap + radius;
     if radius <= delta && distance <= delta - radius {
         let ratio = radius / delta;
@@ -779,12 +779,7 @@ fn disc_coverage(delta: f32, tan_alpha: f32, gap: f32) -> f32 {
 
 // The angle between the unit `s` and `offset`.
 fn angle_to(s: vec3<f32>, offset: vec3<f32>) -> f32 {
-    let c = vec3<f32>(
-        s.y * offset.z - s.z * offset.y,
-        s.z * offset.x - s.x * offset.z,
-        s.x * offset.y - s.y * offset.x,
-    );
-    return atan2(sqrt(dot(c, c)), dot(s, offset));
+    return atan2(length(cross(s, offset)), dot(s, offset));
 }
 
 // Whether the cap of a sphere of radius `r` at `offset` (squared length `d2`) stays the sun's
@@ -800,19 +795,19 @@ fn sun_tangents(s: vec3<f32>) -> array<vec3<f32>, 2> {
     if abs(s.z) >= 0.9 {
         a = vec3<f32>(1.0, 0.0, 0.0);
     }
-    let t = vec3<f32>(s.y * a.z - s.z * a.y, s.z * a.x - s.x * a.z, s.x * a.y - s.y * a.x);
-    let t1 = t / sqrt(t.x * t.x + t.y * t.y + t.z * t.z);
-    let t2 = vec3<f32>(s.y * t1.z - s.z * t1.y, s.z * t1.x - s.x * t1.z, s.x * t1.y - s.y * t1.x);
-    return array<vec3<f32>, 2>(t1, t2);
+    let t1 = normalize(cross(s, a));
+    return array<vec3<f32>, 2>(t1, cross(s, t1));
 }
 
-// The disc's points (delta q_k) inside the circle of `radius` whose edge lies `gap` from the
-// disc's center toward `offset`, as a mask (backend-cpu's sun.rs: `Disc::mask`).
-fn disc_mask(tangents: array<vec3<f32>, 2>, delta: f32, offset: vec3<f32>, radius: f32, gap: f32) -> u32 {
+// The disc's points (delta q_k) inside the circle of radius `min(tan_alpha, FLAT_EDGE_RADIUS)`
+// whose edge lies `gap` from the disc's center toward `offset`, as a mask (backend-cpu's
+// sun.rs: `Disc::mask`).
+fn disc_mask(tangents: array<vec3<f32>, 2>, delta: f32, offset: vec3<f32>, tan_alpha: f32, gap: f32) -> u32 {
+    let radius = min(tan_alpha, FLAT_EDGE_RADIUS);
     var e = vec2<f32>(dot(offset, tangents[0]), dot(offset, tangents[1]));
-    let length = sqrt(e.x * e.x + e.y * e.y);
-    if length > 0.0 {
-        e = e / length;
+    let size = length(e);
+    if size > 0.0 {
+        e = e / size;
     } else {
         e = vec2<f32>(1.0, 0.0);
     }
@@ -879,16 +874,17 @@ fn sun_visible(i: u32) -> f32 {
             }
             let dist = sqrt(d2);
             let leg = sqrt((dist - r) * (dist + r));
+            let tan_alpha = r / leg;
             let gap = angle_to(s, offset) - atan2(r, leg);
             var covered = 0.0;
             if delta < POINT_SUN {
                 covered = select(0.0, 1.0, gap < 0.0);
             } else {
-                covered = disc_coverage(delta, r / leg, gap);
+                covered = disc_coverage(delta, tan_alpha, gap);
             }
             visible *= 1.0 - covered;
             if covered > 0.0 && delta >= POINT_SUN {
-                let mask = disc_mask(tangents, delta, offset, min(r / leg, 1e6), gap);
+                let mask = disc_mask(tangents, delta, offset, tan_alpha, gap);
                 covering += 1u;
                 coverage_sum += covered;
                 covered_union |= mask;

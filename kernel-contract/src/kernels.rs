@@ -85,7 +85,7 @@
 //!   90 degrees). A vertex inside another sphere (`d <= r`) gets 0. *coverage* is the
 //!   fraction of the sun's disc inside the sphere's cap (half-angle `alpha = asin(r/d)`,
 //!   axis at `gamma` from `s`), with the cap's edge taken as the circle of its curvature in
-//!   the sun's tangent plane: a disc of radius `R = min(tan(alpha), 1e6)` whose edge lies `t = gamma -
+//!   the sun's tangent plane: a disc of radius `R = min(tan(alpha), FLAT_EDGE_RADIUS)` whose edge lies `t = gamma -
 //!   alpha` from the sun's center; 0 for `t >= delta`, 1 for `t <= -delta`, `(R / delta)^2`
 //!   for a disc inside the sun's, else the lens `(g(phi_1) + (R / delta)^2 g(phi_2)) / pi`,
 //!   `g(phi) = phi - sin(phi) cos(phi)`, `phi_1`, `phi_2` the half-angles the common chord
@@ -155,6 +155,10 @@ pub const CLAMP_TOLERANCE: f32 = 1e-2;
 /// sphere covers or not.
 pub const POINT_SUN: f32 = 1e-6;
 
+/// `sun_visibility`: the largest radius a cap's edge circle is given in the sun's tangent
+/// plane (so that its square stays finite; an edge this flat is a straight line).
+pub const FLAT_EDGE_RADIUS: f32 = 1e6;
+
 /// Points on the sun's disc at which `sun_visibility` takes each sphere's cap as a bit mask.
 pub const SUN_DISC_SAMPLES: usize = 32;
 
@@ -213,9 +217,10 @@ pub const EXP_HYB: u32 = 1;
 pub const EXP_PS: u32 = 2;
 
 /// The f32 constants the WGSL kernels share with the host, as `(name, value)`.
-pub const SHARED_F32_CONSTANTS: [(&str, f32); 4] = [
+pub const SHARED_F32_CONSTANTS: [(&str, f32); 5] = [
     ("CLAMP_TOLERANCE", CLAMP_TOLERANCE),
     ("POINT_SUN", POINT_SUN),
+    ("FLAT_EDGE_RADIUS", FLAT_EDGE_RADIUS),
     ("BOUND_MARGIN", sh_exp::overlap::BOUND_MARGIN),
     ("MERGE_TEST_MARGIN", sh_exp::overlap::MERGE_TEST_MARGIN),
 ];

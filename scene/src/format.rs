@@ -439,10 +439,10 @@ fn shading(raw: Option<&ShadingToml>, file: &str) -> Result<Shading, SceneError>
     })?;
     let sun_shadows = match raw.sun_shadows.as_deref() {
         None => SunShadows::default(),
-        Some(name) => SunShadows::parse(name).ok_or_else(|| SceneError {
+        Some(name) => SunShadows::parse(name).map_err(|reason| SceneError {
             file: file.into(),
             key: "shading.sun_shadows".into(),
-            reason: format!("{name:?} is not spheres or sh"),
+            reason,
         })?,
     };
     Ok(Shading {

@@ -556,12 +556,16 @@ impl SunShadows {
     pub const NAMED: [(&'static str, SunShadows); 2] =
         [("spheres", SunShadows::Spheres), ("sh", SunShadows::Sh)];
 
-    /// The choice named `name`.
-    pub fn parse(name: &str) -> Option<Self> {
+    /// The choice named `name`, or why there is none (the names it could be).
+    pub fn parse(name: &str) -> Result<Self, String> {
         Self::NAMED
             .iter()
             .find(|(n, _)| *n == name)
             .map(|(_, s)| *s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Self::NAMED.iter().map(|(n, _)| *n).collect();
+                format!("{name:?} is not one of {}", names.join(", "))
+            })
     }
 
     /// Its name.
@@ -569,7 +573,8 @@ impl SunShadows {
         Self::NAMED
             .iter()
             .find(|(_, s)| *s == self)
-            .map_or("spheres", |(n, _)| n)
+            .expect("every choice is named")
+            .0
     }
 }
 

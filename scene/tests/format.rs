@@ -146,6 +146,10 @@ fn bad_scenes_name_the_file_and_key() {
             "shading.visibility_window_margin",
         ),
         (
+            format!("{MINIMAL}[shading]\nsun_shadows = \"rays\"\n"),
+            "shading.sun_shadows",
+        ),
+        (
             format!(
                 "{MINIMAL}[shading]\nvisibility_window = \"hanning\"\nvisibility_window_margin = 0.1\n"
             ),
