@@ -248,7 +248,7 @@ fn print_setup<B: Backend>(
     println!("light: {}", light_summary(&scene.light));
     println!(
         "shading: visibility window {}; sun shadows {}",
-        visibility_window_summary(&scene.shading, scene.order),
+        visibility_window_summary(scene),
         scene.shading.sun_shadows.name()
     );
     println!(
@@ -674,18 +674,23 @@ fn light_summary(light: &scene::Light) -> String {
     }
 }
 
-/// The visibility window as `render` prints it: the function, its width and the factors.
-fn visibility_window_summary(shading: &scene::Shading, order: usize) -> String {
-    match &shading.visibility_window {
-        None => "none".into(),
+/// The visibility window as `render` prints it: the function, its width and the factors
+/// (and `auto:` where the scene left the choice to the sun's separation).
+fn visibility_window_summary(scene: &scene::Scene) -> String {
+    let auto = match scene.shading.visibility_window {
+        scene::WindowChoice::Auto => "auto: ",
+        scene::WindowChoice::Fixed(_) => "",
+    };
+    match scene.visibility_window() {
+        None => format!("{auto}none"),
         Some(w) => {
-            let factors: Vec<String> = shading
-                .visibility_factors(order)
+            let factors: Vec<String> = scene
+                .visibility_factors(scene.order)
                 .iter()
                 .map(|f| format!("{f:.3}"))
                 .collect();
             format!(
-                "{} of width order + {} (band factors {})",
+                "{auto}{} of width order + {} (band factors {})",
                 w.window.name(),
                 w.margin,
                 factors.join(" ")

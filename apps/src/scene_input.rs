@@ -43,13 +43,14 @@ pub struct SceneArgs {
     #[arg(long, requires = "sun")]
     pub sun_threshold: Option<f64>,
     /// The ringing window on each vertex's visibility before it weights the light (default:
-    /// the scene's `[shading] visibility_window`, none): none, hanning, lanczos or cosine.
-    /// Fewer vertices clamped, blurrier compact shadows; the separated sun reads the
-    /// visibility unwindowed.
-    #[arg(long, value_parser = ["none", "hanning", "lanczos", "cosine"])]
+    /// the scene's `[shading] visibility_window`, auto): auto (hanning of margin 1 where the
+    /// light's sun is separated, else none), none, hanning, lanczos or cosine. Fewer
+    /// vertices clamped, blurrier compact shadows; the separated sun reads the visibility
+    /// unwindowed.
+    #[arg(long, value_parser = ["auto", "none", "hanning", "lanczos", "cosine"])]
     pub visibility_window: Option<String>,
-    /// The visibility window's width in bands past the order, in [0.5, 16] (default: the
-    /// scene's `[shading] visibility_window_margin`, 2).
+    /// The visibility window's width in bands past the order, in [0.5, 16], for a named
+    /// window (default: the scene's `[shading] visibility_window_margin`, 2).
     #[arg(long)]
     pub visibility_window_margin: Option<f64>,
     /// How a separated sun's visibility is found (default: the scene's `[shading]

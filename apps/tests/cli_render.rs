@@ -378,14 +378,21 @@ fn list_slots_are_checked_and_shown() {
     assert!(out.contains("overlap merge 0.1, 8 slots"), "{out}");
 }
 
-/// `--visibility-window` shows in the header and clamps fewer of the default scene's
-/// vertices than none (79 and 11 at order 4, measured); a bad margin, or a margin without a
-/// window, is refused with exit code 2.
+/// The visibility window shows in the header: `auto` (the default) windows the default
+/// scene, whose sun is separated, and clamps fewer of its vertices than none (5 and 77 at
+/// order 4, measured), and leaves the window off with the sun projected; a bad margin, or a
+/// margin without a named window, is refused with exit code 2.
 #[test]
 fn the_visibility_window_is_checked_shown_and_clamps_fewer_vertices() {
     let dir = temp_dir("render-visibility-window");
     let png = dir.join("frame.png");
-    let (code, none, err) = render_frame_0(&png, &[]);
+    let (code, auto, err) = render_frame_0(&png, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        auto.contains("shading: visibility window auto: hanning of width order + 1"),
+        "{auto}"
+    );
+    let (code, none, err) = render_frame_0(&png, &["--visibility-window", "none"]);
     assert_eq!(code, 0, "{err}");
     assert!(none.contains("shading: visibility window none"), "{none}");
     let (code, windowed, err) = render_frame_0(&png, &["--visibility-window", "hanning"]);
@@ -394,10 +401,18 @@ fn the_visibility_window_is_checked_shown_and_clamps_fewer_vertices() {
         windowed.contains("visibility window hanning of width order + 2"),
         "{windowed}"
     );
-    let (with, without) = (clamped_per_frame(&windowed), clamped_per_frame(&none));
+    for (name, out) in [("auto", &auto), ("hanning", &windowed)] {
+        let (with, without) = (clamped_per_frame(out), clamped_per_frame(&none));
+        assert!(
+            with * 3.0 < without,
+            "clamped: {with} {name}, {without} none"
+        );
+    }
+    let (code, projected, err) = render_frame_0(&png, &["--sun", "none"]);
+    assert_eq!(code, 0, "{err}");
     assert!(
-        with * 3.0 < without,
-        "clamped: {with} windowed, {without} none"
+        projected.contains("shading: visibility window auto: none"),
+        "{projected}"
     );
     let margin = "--visibility-window-margin";
     each_is_refused(
@@ -407,10 +422,14 @@ fn the_visibility_window_is_checked_shown_and_clamps_fewer_vertices() {
                 &["--visibility-window", "hanning", margin, "100"],
                 "--visibility-window-margin 100 is not in [0.5, 16] bands",
             ),
-            (&[margin, "3"], "the scene's visibility window is none"),
+            (&[margin, "3"], "the scene's visibility window is auto"),
+            (
+                &["--visibility-window", "auto", margin, "3"],
+                "applies to a named window, not auto",
+            ),
             (
                 &["--visibility-window", "none", margin, "3"],
-                "applies to a window, not none",
+                "applies to a named window, not none",
             ),
         ],
     );

@@ -1004,7 +1004,7 @@ impl<B: Backend> FramePipeline<B> {
             None
         };
         let skinning = Skinning::new(&mut alloc, &data)?;
-        let window = BandWindow::from_factors(&scene.shading.visibility_factors(order));
+        let window = BandWindow::from_factors(&scene.visibility_factors(order));
         backend.prepare(&Self::shade_kernel_for(order, false, false, false, window))?;
         let field_set = ShellSet::new(backend, scene, cache, order, "fields", |o| {
             (o.kind == BlockerKind::Field).then_some(None)

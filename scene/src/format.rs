@@ -49,10 +49,11 @@
 //!                      # and ring more in crowded skies (see sh_exp::overlap::MERGE_SLOTS)
 //!
 //! [shading]            # optional
-//! visibility_window = "none"  # ringing window on each vertex's visibility before it
-//!                      # weights the light: none | hanning | lanczos | cosine (default
-//!                      # none; the separated sun reads it unwindowed; see
-//!                      # scene::VisibilityWindow for what it gains and costs)
+//! visibility_window = "auto"  # ringing window on each vertex's visibility before it
+//!                      # weights the light: auto | none | hanning | lanczos | cosine
+//!                      # (default auto: hanning of margin 1 where the light's sun is
+//!                      # separated, else none; the separated sun reads the visibility
+//!                      # unwindowed; see scene::AUTO_VISIBILITY_WINDOW)
 //! visibility_window_margin = 2.0  # bands past the order: width h = order + margin,
 //!                      # in [0.5, 16] (default 2)
 //! sun_shadows = "spheres"  # a separated sun's visibility: spheres (the fraction of its
@@ -136,7 +137,7 @@ use crate::sphere_file::{self, SphereFile};
 use crate::{
     circle_walk, Albedo, Animator, BakedFiles, BlockerKind, Camera, Culling, GltfRig, Light,
     LightWindow, Object, Overlap, Rig, Scene, SceneError, Shading, SphereBlocker, SunShadows,
-    VisibilityWindow, WindowArgument,
+    VisibilityWindow, WindowArgument, WindowChoice,
 };
 
 #[derive(Deserialize)]
@@ -418,7 +419,7 @@ pub fn parse(text: &str, file: &str, folder: &Path) -> Result<Scene, SceneError>
     })
 }
 
-/// `[shading]`: the visibility window (a window name or `none`, and its margin).
+/// `[shading]`: the visibility window (a window name, `none` or `auto`, and its margin).
 fn shading(raw: Option<&ShadingToml>, file: &str) -> Result<Shading, SceneError> {
     let Some(raw) = raw else {
         return Ok(Shading::default());
@@ -426,7 +427,7 @@ fn shading(raw: Option<&ShadingToml>, file: &str) -> Result<Shading, SceneError>
     let visibility_window = VisibilityWindow::choose(
         raw.visibility_window.as_deref(),
         raw.visibility_window_margin,
-        None,
+        WindowChoice::Auto,
     )
     .map_err(|(argument, reason)| SceneError {
         file: file.into(),

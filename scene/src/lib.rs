@@ -518,13 +518,14 @@ impl Default for Culling {
     }
 }
 
-/// How the shade stage turns visibility into radiance (`[shading]`); by default no window,
-/// and the separated sun's shadows from the blockers' spheres.
+/// How the shade stage turns visibility into radiance (`[shading]`); by default the window
+/// [`WindowChoice::Auto`] picks, and the separated sun's shadows from the blockers' spheres.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Shading {
-    /// A ringing window on each vertex's visibility before it weights the light (the
-    /// separated sun excepted, which reads the visibility unwindowed); `None`: unwindowed.
-    pub visibility_window: Option<VisibilityWindow>,
+    /// The ringing window on each vertex's visibility before it weights the light and
+    /// local lights (the separated sun excepted, which reads the visibility unwindowed);
+    /// [`Scene::visibility_window`] resolves it.
+    pub visibility_window: WindowChoice,
     /// How the separated sun's visibility is found.
     pub sun_shadows: SunShadows,
 }
@@ -580,8 +581,10 @@ impl SunShadows {
 
 /// A ringing window on the visibility: band `l` of a vertex's order-`n` visibility scaled by
 /// `window.factor(l, n + margin)` (band 0 keeps its value, so an unblocked vertex is
-/// unchanged). Off by default: it trades the sharpness of compact shadows for fewer clamped
-/// vertices, and measured, the trade is not worth it by default.
+/// unchanged) where it weights the environment. It trades the sharpness of the
+/// environment's compact shadows for fewer clamped vertices: worth it where the sun is
+/// separated ([`AUTO_VISIBILITY_WINDOW`], on by [`WindowChoice::Auto`]), not where the sun's
+/// shadows come from the windowed SH.
 ///
 /// Why it exists: the shaded radiance `L . (V * H)` of an order-`n` visibility can exceed the
 /// unshadowed `L . H` where a blocker's cap lies low in a receiver's sky, even with the exact
@@ -631,44 +634,54 @@ impl VisibilityWindow {
     }
 
     /// The window a scene file's `[shading]` or the command line asks for, over `current`
-    /// (the scene's; `None` in a scene file): `name` a window, `none`, or absent (keep
-    /// `current`, with `margin` if given); `margin` absent keeps `current`'s, else
-    /// [`format::DEFAULT_VISIBILITY_WINDOW_MARGIN`]. An error names the argument at fault.
+    /// (the scene's; [`WindowChoice::Auto`] in a scene file): `name` a window, `none`,
+    /// `auto`, or absent (keep `current`, with `margin` if given); `margin` absent keeps
+    /// `current`'s, else [`format::DEFAULT_VISIBILITY_WINDOW_MARGIN`]. An error names the
+    /// argument at fault.
     pub fn choose(
         name: Option<&str>,
         margin: Option<f64>,
-        current: Option<VisibilityWindow>,
-    ) -> Result<Option<VisibilityWindow>, (WindowArgument, String)> {
+        current: WindowChoice,
+    ) -> Result<WindowChoice, (WindowArgument, String)> {
         if let Some(margin) = margin {
             Self::check_margin(margin).map_err(|e| (WindowArgument::Margin, e))?;
         }
+        let needs_window = |current: &str| {
+            (
+                WindowArgument::Margin,
+                format!(
+                    "needs a window: the scene's visibility window is {current} (name one: \
+                     hanning, lanczos or cosine)"
+                ),
+            )
+        };
         match (name, margin) {
             (None, None) => Ok(current),
             (None, Some(margin)) => match current {
-                Some(w) => Ok(Some(VisibilityWindow { margin, ..w })),
-                None => Err((
-                    WindowArgument::Margin,
-                    "needs a window: the scene's visibility window is none (name one: \
-                     hanning, lanczos or cosine)"
-                        .into(),
-                )),
+                WindowChoice::Fixed(Some(w)) => {
+                    Ok(WindowChoice::Fixed(Some(VisibilityWindow { margin, ..w })))
+                }
+                WindowChoice::Fixed(None) => Err(needs_window("none")),
+                WindowChoice::Auto => Err(needs_window("auto")),
             },
-            (Some("none"), None) => Ok(None),
-            (Some("none"), Some(_)) => Err((
+            (Some("none"), None) => Ok(WindowChoice::Fixed(None)),
+            (Some("auto"), None) => Ok(WindowChoice::Auto),
+            (Some(choice @ ("none" | "auto")), Some(_)) => Err((
                 WindowArgument::Margin,
-                "applies to a window, not none".into(),
+                format!("applies to a named window, not {choice}"),
             )),
-            (Some(name), margin) => Ok(Some(VisibilityWindow {
+            (Some(name), margin) => Ok(WindowChoice::Fixed(Some(VisibilityWindow {
                 window: name.parse().map_err(|_| {
                     (
                         WindowArgument::Window,
-                        format!("unknown window '{name}' (none, hanning, lanczos, cosine)"),
+                        format!("unknown window '{name}' (auto, none, hanning, lanczos, cosine)"),
                     )
                 })?,
-                margin: margin.unwrap_or(
-                    current.map_or(format::DEFAULT_VISIBILITY_WINDOW_MARGIN, |w| w.margin),
-                ),
-            })),
+                margin: margin.unwrap_or(match current {
+                    WindowChoice::Fixed(Some(w)) => w.margin,
+                    _ => format::DEFAULT_VISIBILITY_WINDOW_MARGIN,
+                }),
+            }))),
         }
     }
 }
@@ -682,10 +695,52 @@ pub enum WindowArgument {
     Margin,
 }
 
-impl Shading {
+/// Which visibility window a scene asks for (`[shading] visibility_window`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum WindowChoice {
+    /// [`AUTO_VISIBILITY_WINDOW`] where the light's sun is separated, none where it is not.
+    #[default]
+    Auto,
+    /// This window, or none.
+    Fixed(Option<VisibilityWindow>),
+}
+
+/// The window [`WindowChoice::Auto`] takes under a separated sun: Hanning of width `order +
+/// 1`. Then the sun's shadows do not come from the windowed SH (they are traced past the
+/// spheres, or read from the unwindowed visibility), so the window touches only the sky
+/// left after the sun and the local lights, and removes most of the ringing that the
+/// shading clamps at little cost in error. Measured (`prt render --frame 0 --reference
+/// --order O --visibility-window hanning --visibility-window-margin M`, full-light RMSE,
+/// clamped vertices): the default scene at orders 2..6 unwindowed 5.618 / 5.179 / 5.102 /
+/// 5.053 / 5.059e-2, 9 / 41 / 77 / 51 / 24 of 6515 clamped; margin 1: 5.630 / 5.171 / 5.097
+/// / 5.045 / 5.038e-2, 0 / 5 / 5 / 7 / 4 (margin 0.5: 0 / 4 / 4 / 3 / 2 at 5.637 / 5.172 /
+/// 5.100 / 5.047 / 5.039e-2; margin 2: 3 / 14 / 15 / 15 / 10 at 5.624 / 5.171 / 5.095 /
+/// 5.043 / 5.038e-2); the robot (`--scene assets/scenes/robot.toml`, 256 rays) unwindowed
+/// 8.587 / 8.443 / 8.476 / 8.509 / 8.490e-2, 167 / 104 / 141 / 148 / 55 of 5,160 clamped,
+/// margin 1: 8.636 / 8.456 / 8.466 / 8.478 / 8.456e-2, 60 / 2 / 11 / 4 / 0. Tried and not
+/// kept: the window on the sky alone, local lights weighted by the unwindowed visibility
+/// (so that a lamp's compact shadows stay sharp): on the default scene 3 / 35 / 76 / 46 / 20
+/// clamped at 5.637 / 5.185 / 5.118 / 5.075 / 5.076e-2, worse than either, so the lamp's term
+/// is where most of the remaining ringing was. With the sun in the SH, a window blurs the
+/// sun's compact shadows (see [`VisibilityWindow`]), so `Auto` leaves it off there.
+pub const AUTO_VISIBILITY_WINDOW: VisibilityWindow = VisibilityWindow {
+    window: sh_core::window::Window::Hanning,
+    margin: 1.0,
+};
+
+impl Scene {
+    /// The visibility window in force: the scene's choice, [`WindowChoice::Auto`] resolved
+    /// by whether the light's sun is separated.
+    pub fn visibility_window(&self) -> Option<VisibilityWindow> {
+        match self.shading.visibility_window {
+            WindowChoice::Fixed(window) => window,
+            WindowChoice::Auto => self.light.sun.is_some().then_some(AUTO_VISIBILITY_WINDOW),
+        }
+    }
+
     /// The visibility window's factor of each band `0..order` (all 1 without a window).
     pub fn visibility_factors(&self, order: usize) -> Vec<f64> {
-        match &self.visibility_window {
+        match self.visibility_window() {
             Some(w) => w.band_factors(order),
             None => vec![1.0; order],
         }

@@ -146,6 +146,12 @@ fn bad_scenes_name_the_file_and_key() {
             "shading.visibility_window_margin",
         ),
         (
+            format!(
+                "{MINIMAL}[shading]\nvisibility_window = \"auto\"\nvisibility_window_margin = 1.0\n"
+            ),
+            "shading.visibility_window_margin",
+        ),
+        (
             format!("{MINIMAL}[shading]\nsun_shadows = \"rays\"\n"),
             "shading.sun_shadows",
         ),
@@ -363,10 +369,38 @@ fn a_separated_sun_leaves_the_image_whole_and_takes_the_sky_s_peak() {
 }
 
 #[test]
-fn shading_takes_a_visibility_window_and_has_none_by_default() {
+fn shading_takes_a_visibility_window_and_by_default_windows_under_a_separated_sun() {
     let plain = parse(MINIMAL, "ok.toml", Path::new(".")).unwrap();
-    assert_eq!(plain.shading.visibility_window, None);
-    assert_eq!(plain.shading.visibility_factors(4), [1.0; 4]);
+    assert_eq!(plain.shading.visibility_window, scene::WindowChoice::Auto);
+    assert!(plain.light.sun.is_none());
+    assert_eq!(plain.visibility_window(), None);
+    assert_eq!(plain.visibility_factors(4), [1.0; 4]);
+    let mut separated = plain.clone();
+    assert!(separated.light.set_sun(Some(4.0)));
+    assert_eq!(
+        separated.visibility_window(),
+        Some(scene::AUTO_VISIBILITY_WINDOW)
+    );
+    // Hanning of width 4 + 1: (1 + cos(pi l / 5)) / 2.
+    let factors = separated.visibility_factors(4);
+    let expected = [
+        1.0,
+        0.9045084971874737,
+        0.6545084971874737,
+        0.3454915028125263,
+    ];
+    for (f, e) in factors.iter().zip(expected) {
+        assert!((f - e).abs() < 1e-12, "{factors:?}");
+    }
+    let off = parse(
+        &format!("{MINIMAL}[shading]\nvisibility_window = \"none\"\n"),
+        "ok.toml",
+        Path::new("."),
+    )
+    .unwrap();
+    let mut off_separated = off.clone();
+    assert!(off_separated.light.set_sun(Some(4.0)));
+    assert_eq!(off_separated.visibility_window(), None);
     let windowed = parse(
         &format!("{MINIMAL}[shading]\nvisibility_window = \"hanning\"\n"),
         "ok.toml",
@@ -374,7 +408,7 @@ fn shading_takes_a_visibility_window_and_has_none_by_default() {
     )
     .unwrap();
     // Hanning of width 4 + 2: (1 + cos(pi l / 6)) / 2.
-    let factors = windowed.shading.visibility_factors(4);
+    let factors = windowed.visibility_factors(4);
     let expected = [1.0, 0.9330127018922194, 0.75, 0.5];
     for (f, e) in factors.iter().zip(expected) {
         assert!((f - e).abs() < 1e-12, "{factors:?}");

@@ -108,10 +108,11 @@ pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
     let mixed = format!("{GROUND}{BALL}{}{LAMP}{ring}", tile("a", 0.6, 0.8, 20.0));
     // A visibility window at order 6: every band factor the GPU kernels read (1..=5).
     let mut windowed_order_6 = parse_with_sun("order = 6\nframes = 1", &mixed);
-    windowed_order_6.shading.visibility_window = Some(scene::VisibilityWindow {
-        window: sh_core::window::Window::Lanczos,
-        margin: 1.5,
-    });
+    windowed_order_6.shading.visibility_window =
+        scene::WindowChoice::Fixed(Some(scene::VisibilityWindow {
+            window: sh_core::window::Window::Lanczos,
+            margin: 1.5,
+        }));
     let reports = vec![
         compare_with_cpu(
             backend,

@@ -192,7 +192,7 @@ impl Settings {
             spheres: true,
             fields: true,
             sync_stages: false,
-            visibility_window: scene.shading.visibility_window,
+            visibility_window: scene.visibility_window(),
             sun_shadows: scene.shading.sun_shadows,
         }
     }
@@ -202,7 +202,7 @@ impl Settings {
         let mut scene = base.clone();
         scene.order = self.order;
         scene.method = self.exp;
-        scene.shading.visibility_window = self.visibility_window;
+        scene.shading.visibility_window = scene::WindowChoice::Fixed(self.visibility_window);
         scene.shading.sun_shadows = self.sun_shadows;
         match self.mode {
             MethodMode::SceneOwn => {}
@@ -421,16 +421,14 @@ impl App {
             Action::ToggleSpheres => settings.spheres = !settings.spheres,
             Action::ToggleFields => settings.fields = !settings.fields,
             Action::ToggleVisibilityWindow => {
-                settings.visibility_window =
-                    match settings.visibility_window {
-                        Some(_) => None,
-                        None => Some(self.base.shading.visibility_window.unwrap_or(
-                            VisibilityWindow {
-                                window: sh_core::window::Window::Hanning,
-                                margin: scene::format::DEFAULT_VISIBILITY_WINDOW_MARGIN,
-                            },
-                        )),
-                    }
+                settings.visibility_window = match settings.visibility_window {
+                    Some(_) => None,
+                    None => Some(
+                        self.base
+                            .visibility_window()
+                            .unwrap_or(scene::AUTO_VISIBILITY_WINDOW),
+                    ),
+                }
             }
             Action::ToggleSunShadows => {
                 settings.sun_shadows = match settings.sun_shadows {
