@@ -258,8 +258,9 @@ fn a_played_run_with_the_overlay_prints_its_frame_rate() {
 }
 
 /// Keys pressed by the run: method, order, exp, the sphere blockers, the visibility window
-/// and the sun's shadows switched while running (the pipeline set up again each time), then
-/// the frame traced against the reference.
+/// (on by default under the default scene's separated sun, so W turns it off) and the sun's
+/// shadows switched while running (the pipeline set up again each time), then the frame
+/// traced against the reference.
 #[test]
 fn scripted_keys_switch_settings_and_trace_the_reference() {
     let Some(server) = xvfb() else { return };
@@ -280,7 +281,7 @@ fn scripted_keys_switch_settings_and_trace_the_reference() {
     assert_eq!(code, 0, "{out}\n{err}");
     for expected in [
         "blockers: PSF (rigid), SHEXP (deforming); exp ps; order 5; spheres off, fields on; \
-         vis window hanning +2; sun shadows sh",
+         vis window none; sun shadows sh",
         "frame 10 against the reference (128 rays per vertex",
     ] {
         assert!(out.contains(expected), "'{expected}' in\n{out}");
