@@ -178,7 +178,7 @@ fn group_lanes<const ORDER: usize, const COEFFS: usize, M: LaneMath<LANES>>(
                 count[1] += 1;
                 continue;
             }
-            r.local_value(ORDER, p, inputs.samples, local);
+            r.local_value(p, inputs.samples, local);
             count[0] += 1;
             live |= 1 << l;
         }

@@ -4,8 +4,8 @@
 
 use field_bake::oof::{shell_lookup, ShellLayout};
 use kernel_contract::kernels::{
-    AccumulateParams, BandWindow, FieldRecord, SunLight, FIELD_RECORD_WORDS, FLAG_EMISSIVE,
-    SUN_LIGHT_WORDS,
+    sample_stride, AccumulateParams, BandWindow, FieldRecord, SunLight, FIELD_RECORD_WORDS,
+    FLAG_EMISSIVE, SUN_LIGHT_WORDS,
 };
 use kernel_contract::{BackendError, Kernel};
 use rayon::prelude::*;
@@ -617,13 +617,19 @@ fn check_records<'a>(
     if records.len() < FIELD_RECORD_WORDS * count {
         return Err(invalid(kernel, format!("fewer than {count} field records")));
     }
-    let n = num_coeffs(order);
+    if !samples.len().is_multiple_of(4) {
+        return Err(invalid(
+            kernel,
+            "the samples are not a whole number of four-word reads".into(),
+        ));
+    }
     let records: &[FieldRecord] = bytemuck::cast_slice(&records[..FIELD_RECORD_WORDS * count]);
     let decoded: Vec<Field> = records.iter().map(|r| Field::new(r, order)).collect();
     for f in &decoded {
         if f.layout.shells < 2
             || f.layout.face < 1
-            || f.record.ocv_offset as usize + f.texels(n) > samples.len()
+            || !f.record.ocv_offset.is_multiple_of(4)
+            || f.record.ocv_offset as usize + f.layout.values() > samples.len()
             || f.record.rotation_offset as usize + block_offset(order) > rotations.len()
         {
             return Err(invalid(
@@ -653,6 +659,7 @@ impl<'a> Field<'a> {
                 last: record.last_radius as f64,
                 shells: record.shells as usize,
                 face: record.face as usize,
+                stride: sample_stride(order),
             },
         }
     }
@@ -660,10 +667,6 @@ impl<'a> Field<'a> {
     /// The outermost shell's radius in the world.
     pub(crate) fn outer(&self) -> f32 {
         self.record.last_radius * self.record.world_scale
-    }
-
-    fn texels(&self, n: usize) -> usize {
-        self.layout.shells * 6 * self.layout.face * self.layout.face * n
     }
 
     /// Distance from `p` to the bound's center, and whether the bound is below the horizon.
@@ -677,15 +680,14 @@ impl<'a> Field<'a> {
     }
 
     /// The field at world point `p` in the object's frame (not turned), into `local[..n]`.
-    pub(crate) fn local_value(&self, order: usize, p: &[f32], samples: &[f32], local: &mut [f32]) {
-        let n = num_coeffs(order);
+    pub(crate) fn local_value(&self, p: &[f32], samples: &[f32], local: &mut [f32]) {
         let m = &self.record.world_to_object;
         let q: [f32; 3] = std::array::from_fn(|k| {
             m[4 * k] * p[0] + m[4 * k + 1] * p[1] + m[4 * k + 2] * p[2] + m[4 * k + 3]
         });
         shell_lookup(
             &self.layout,
-            &samples[self.record.ocv_offset as usize..][..self.texels(n)],
+            &samples[self.record.ocv_offset as usize..][..self.layout.values()],
             q,
             local,
         );
@@ -707,7 +709,7 @@ impl<'a> Field<'a> {
     ) {
         let n = num_coeffs(order);
         let mut local = [0.0f32; 64];
-        self.local_value(order, p, samples, &mut local);
+        self.local_value(p, samples, &mut local);
         apply_packed(
             order,
             self.rotation(rotations),
@@ -779,4 +781,45 @@ fn turn_transfer(
                 world,
             ),
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Field records are checked against the contract's sample layout: whole four-word
+    /// reads, each field's samples from a multiple of four words, within the binding.
+    #[test]
+    fn field_records_are_checked_against_the_sample_layout() {
+        let order = 3;
+        let kernel = Kernel::MultiplyFields {
+            order: order as u32,
+            blockers: 1,
+        };
+        let record = |ocv_offset: u32| {
+            let mut r: FieldRecord = bytemuck::Zeroable::zeroed();
+            (r.shells, r.face, r.ocv_offset) = (2, 1, ocv_offset);
+            r
+        };
+        // Two shells of six one-texel faces, 12 words a texel at order 3.
+        let values = 2 * 6 * sample_stride(order);
+        assert_eq!(values, 144);
+        let rotations = vec![0.0; block_offset(order)];
+        let check = |ocv_offset: u32, samples: usize| {
+            let words: Vec<u32> = bytemuck::cast_slice(&[record(ocv_offset)]).to_vec();
+            check_records(&kernel, order, 1, &words, &vec![0.0; samples], &rotations)
+                .map(|fields| fields.len())
+                .map_err(|e| e.to_string())
+        };
+        assert_eq!(check(4, values + 4), Ok(1));
+        assert_eq!(check(0, values), Ok(1));
+        for (offset, samples, why) in [
+            (2, values + 4, "a field record points outside its buffers"),
+            (8, values + 4, "a field record points outside its buffers"),
+            (0, values + 2, "not a whole number of four-word reads"),
+        ] {
+            let e = check(offset, samples).unwrap_err();
+            assert!(e.contains(why), "offset {offset}, {samples} samples: {e}");
+        }
+    }
 }

@@ -81,7 +81,7 @@ pub struct ShellField {
 }
 
 /// The geometry of a shell field's samples: geometric shells from `first` to `last` about
-/// `center`, each `6 x face x face` texels of `order^2` coefficients.
+/// `center`, each `6 x face x face` texels of `order^2` coefficients, `stride` values apart.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShellLayout {
     /// SH order.
@@ -96,6 +96,17 @@ pub struct ShellLayout {
     pub shells: usize,
     /// Texels along a cube face edge.
     pub face: usize,
+    /// Values from one texel's coefficients to the next's, at least `order^2` (a
+    /// [`ShellField`]'s own samples are packed; the runtime pads them for the GPU's
+    /// four-word reads).
+    pub stride: usize,
+}
+
+impl ShellLayout {
+    /// Values the samples take: `shells x 6 x face x face` texels of `stride`.
+    pub fn values(&self) -> usize {
+        self.shells * 6 * self.face * self.face * self.stride
+    }
 }
 
 /// The interpolated field at `p` (object frame) into `out[..order^2]`: linear in `ln r`
@@ -136,7 +147,8 @@ pub fn shell_lookup<T: Real>(layout: &ShellLayout, ocv: &[f32], p: [T; 3], out: 
             }
             let texel = ((shell * 6 + face) * size + jj) * size + ii;
             let weight = T::from_f64(weight);
-            for (o, c) in out[..n].iter_mut().zip(&ocv[texel * n..(texel + 1) * n]) {
+            let at = texel * layout.stride;
+            for (o, c) in out[..n].iter_mut().zip(&ocv[at..at + n]) {
                 *o += weight * T::from_f64(*c as f64);
             }
         }
@@ -348,6 +360,7 @@ impl ShellField {
             last: self.shell_radii[self.shell_radii.len() - 1],
             shells: self.shell_radii.len(),
             face: self.face,
+            stride: num_coeffs(self.order),
         }
     }
 

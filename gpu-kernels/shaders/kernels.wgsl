@@ -600,8 +600,22 @@ fn shell_lookup(r: u32, q: vec3<f32>) -> Sh {
                 continue;
             }
             let texel = ((shell * 6u + face) * size + jj[c]) * size + ii[c];
-            for (var m = 0u; m < N; m++) {
-                out[m] += weight * samples[base + texel * N + m];
+            // Whole vec4 reads (the contract's padded stride): on llvmpipe a load whose
+            // address differs between invocations runs as a loop over the lanes.
+            let at = (base + texel * SAMPLE_STRIDE) / 4u;
+            for (var q = 0u; q < N / 4u; q++) {
+                let s4 = samples[at + q];
+                out[4u * q] += weight * s4.x;
+                out[4u * q + 1u] += weight * s4.y;
+                out[4u * q + 2u] += weight * s4.z;
+                out[4u * q + 3u] += weight * s4.w;
+            }
+            if N % 4u != 0u {
+                let s4 = samples[at + N / 4u];
+                let tail = array<f32, 3>(s4.x, s4.y, s4.z);
+                for (var m = 4u * (N / 4u); m < N; m++) {
+                    out[m] += weight * tail[m % 4u];
+                }
             }
         }
     }
@@ -622,7 +636,7 @@ fn reach(r: u32, p: vec3<f32>, n: vec3<f32>) -> vec2<f32> {
 @group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
 @group(0) @binding(3) var<storage, read> visibility: array<f32>;
 @group(0) @binding(4) var<storage, read> records: array<FieldRecord>;
-@group(0) @binding(5) var<storage, read> samples: array<f32>;
+@group(0) @binding(5) var<storage, read> samples: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read> rotations: array<f32>;
 @group(0) @binding(7) var<storage, read_write> out_visibility: array<f32>;
 @group(0) @binding(8) var<storage, read_write> out_stats: array<u32>;
@@ -668,7 +682,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 @group(0) @binding(1) var<storage, read> normals: array<f32>;
 @group(0) @binding(2) var<storage, read> vertex_info: array<u32>;
 @group(0) @binding(3) var<storage, read> records: array<FieldRecord>;
-@group(0) @binding(4) var<storage, read> samples: array<f32>;
+@group(0) @binding(4) var<storage, read> samples: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> rotations: array<f32>;
 @group(0) @binding(6) var<storage, read_write> out_vertex_light: array<f32>;
 

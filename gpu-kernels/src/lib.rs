@@ -42,7 +42,16 @@
 //!   an `Rgba32Float` texture by `textureLoad` (32 fetches of four) took `multiply_fields`
 //!   from 10.2-11.3 to 6.4-6.9 ms and `gather_sources` from 6.5-7.1 to 4.9 ms: a texture
 //!   binding for the shell samples would save about a tenth of the llvmpipe frame, at the
-//!   price of an image resource in both backends; not done yet.
+//!   price of an image resource in both backends; not done. What is done instead: the
+//!   samples are read as `vec4<f32>`s, a quarter of the loads, each texel's coefficients
+//!   padded to the contract's `sample_stride` (a multiple of four words; orders 3 and 5 pad
+//!   9 to 12 and 25 to 28). Measured 2026-12-25 (`cargo bench -p conformance --bench
+//!   backends -- '(multiply_fields|gather_sources)/(wgpu|vulkan)-llvmpipe/(6515|68339)$'`,
+//!   the builds before and after alternated twice, criterion's medians): at 68,339 vertices
+//!   `multiply_fields` 40.3 / 44.2 -> 39.7 / 40.9 ms on wgpu and 50.5 / 54.7 -> 40.8 / 39.0
+//!   on Vulkan, `gather_sources` 34.2 / 35.8 -> 30.6 / 30.7 on wgpu and 39.2 / 37.6 -> 29.5 /
+//!   27.2 on Vulkan; at 6,515 within the noise (4-7 ms either way); a first run at 18,931,
+//!   `multiply_fields` on wgpu 14.3 / 19.3 -> 11.1 / 10.7 ms.
 
 /// Generated SH functions for orders 2..=6 (sh-codegen).
 const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");
@@ -85,8 +94,9 @@ fn prelude(kernel: &Kernel, order: u32) -> String {
     let clamped = sh_core::zonal::clamped_cosine(o);
     let mut s = format!(
         "// Composed by backend-wgpu from sh.wgsl (sh-codegen) and kernels.wgsl at order {order}.\n\
-         const ORDER: u32 = {order}u;\nconst N: u32 = {n}u;\n\
+         const ORDER: u32 = {order}u;\nconst N: u32 = {n}u;\nconst SAMPLE_STRIDE: u32 = {}u;\n\
          const ZONAL_TO_FULL = {};\nconst CLAMPED_COSINE = {};\n",
+        kernel_contract::kernels::sample_stride(o),
         array8(&sh_core::zonal::ZONAL_TO_FULL[..o]),
         array8(&clamped)
     );

@@ -49,6 +49,10 @@ fn element_of(module: &naga::Module, ty: naga::Handle<naga::Type>) -> Option<Ele
     match &module.types[base].inner {
         TypeInner::Scalar(s) if s.kind == ScalarKind::Float && s.width == 4 => Some(Element::F32),
         TypeInner::Scalar(s) if s.kind == ScalarKind::Uint && s.width == 4 => Some(Element::U32),
+        TypeInner::Vector {
+            size: naga::VectorSize::Quad,
+            scalar,
+        } if scalar.kind == ScalarKind::Float && scalar.width == 4 => Some(Element::F32x4),
         TypeInner::Struct { .. } => match module.types[base].name.as_deref() {
             Some("FieldRecord") => Some(Element::FieldRecord),
             Some("SunLight") => Some(Element::SunLight),

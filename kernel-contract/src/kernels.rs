@@ -14,8 +14,8 @@
 //! | `bound_clusters` | clusters | spheres (4 per record), clusters (4 u32), out_bounds (4) |
 //! | `accumulate_log` | vertices | points (4), normals (4), vertex_info (2 u32), spheres (4 per record), clusters (4 u32 per record), bounds (4 per record), out_log (n), out_stats (2 u32) |
 //! | `exp` | vertices | log_visibility (n), out_visibility (n) |
-//! | `multiply_fields` | vertices | points (4), normals (4), vertex_info (2 u32), visibility (n), records (FieldRecord per record), samples (indexed), rotations (indexed), out_visibility (n), out_stats (2 u32) |
-//! | `gather_sources` | vertices | points (4), normals (4), vertex_info (2 u32), records (FieldRecord per record), samples (indexed), rotations (indexed), out_vertex_light (3 n) |
+//! | `multiply_fields` | vertices | points (4), normals (4), vertex_info (2 u32), visibility (n), records (FieldRecord per record), samples (indexed, 4 f32 at a time), rotations (indexed), out_visibility (n), out_stats (2 u32) |
+//! | `gather_sources` | vertices | points (4), normals (4), vertex_info (2 u32), records (FieldRecord per record), samples (indexed, 4 f32 at a time), rotations (indexed), out_vertex_light (3 n) |
 //! | `turn_transfer` | vertices | transfer (n), transfer_rotation (1 u32), rotations (indexed), out_world_transfer (n) |
 //! | `sun_visibility` | vertices | points (4), normals (4), vertex_info (2 u32), spheres (4 per record), clusters (4 u32 per record), bounds (4 per record), sun (one SunLight), out_sun_visibility (1) |
 //! | `shade` | vertices | visibility (n), normals (4), albedo (4), light (3 n in all), sun (one SunLight), [vertex_light (3 n)], [emission (4)], [vertex_info (2 u32)], [world_transfer (n)], [sun_visibility (1)], out_radiance (4), out_clamped (1 u32) |
@@ -64,7 +64,8 @@
 //!   product). A blocker is skipped for its own vertices, beyond its outermost shell, and
 //!   when its bounding sphere lies below the horizon. Non-receivers copy their visibility.
 //!   Stats: blockers multiplied in, blockers culled (own objects not counted). Records are
-//!   [`FieldRecord`]s.
+//!   [`FieldRecord`]s; a field's texel `t` holds its `n` coefficients at `ocv_offset + t *
+//!   `[`sample_stride`]`(order)` of *samples*, the stride's padding words zero.
 //! - `gather_sources` (SRF): per vertex (emitters excepted), the sum over local lights of
 //!   their RGB radiance times their source radiance field, looked up and turned like an
 //!   occlusion field; skipped for the light's own vertices and when the light's bound lies
@@ -247,6 +248,9 @@ pub const SHARED_CONSTANTS: [(&str, u32); 13] = [
 pub enum Element {
     /// 32-bit floats.
     F32,
+    /// 32-bit floats read four at a time (WGSL `vec4<f32>`): the buffer holds a multiple of
+    /// four words.
+    F32x4,
     /// 32-bit unsigned integers.
     U32,
     /// Four bone indices (u32) then four weights (f32), bound as `u32`.
@@ -389,7 +393,7 @@ const MULTIPLY_FIELDS: &[Binding] = &[
     read("vertex_info", U32, PerItem(2)),
     read("visibility", F32, ShPerItem(1)),
     read("records", Element::FieldRecord, Records(FIELD_RECORD_WORDS)),
-    read("samples", F32, Indexed),
+    read("samples", Element::F32x4, Indexed),
     read("rotations", F32, Indexed),
     write("out_visibility", F32, ShPerItem(1)),
     write("out_stats", U32, PerItem(2)),
@@ -399,7 +403,7 @@ const GATHER_SOURCES: &[Binding] = &[
     read("normals", F32, PerItem(4)),
     read("vertex_info", U32, PerItem(2)),
     read("records", Element::FieldRecord, Records(FIELD_RECORD_WORDS)),
-    read("samples", F32, Indexed),
+    read("samples", Element::F32x4, Indexed),
     read("rotations", F32, Indexed),
     write("out_vertex_light", F32, ShPerItem(3)),
 ];
@@ -998,6 +1002,16 @@ impl<'a, T> Dispatch<'a, T> {
     }
 }
 
+/// Words between consecutive texels' samples of a shell field in the *samples* binding of
+/// `multiply_fields` and `gather_sources`: the order's `n = order^2` coefficients rounded up
+/// to a multiple of four, so that the GPU kernels read a sample as whole `vec4<f32>`s, a
+/// quarter of the loads (llvmpipe runs a load whose address differs between invocations as
+/// a loop over the SIMD lanes; the measurements are in gpu-kernels' crate doc). Every
+/// field's samples start at a multiple of four words.
+pub const fn sample_stride(order: usize) -> usize {
+    (order * order).next_multiple_of(4)
+}
+
 /// The bindings table of this module's documentation, from the binding lists.
 pub fn doc_table() -> String {
     let mut s = String::from(
@@ -1014,6 +1028,7 @@ pub fn doc_table() -> String {
                     _ => "",
                 };
                 let size = match (b.extent, b.element) {
+                    (Extent::Indexed, Element::F32x4) => "indexed, 4 f32 at a time".to_string(),
                     (_, Element::Influence) => "4 u32 + 4 f32".to_string(),
                     (_, Element::FieldRecord) => "FieldRecord per record".to_string(),
                     (_, Element::SunLight) => "one SunLight".to_string(),

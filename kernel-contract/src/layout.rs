@@ -262,7 +262,9 @@ gpu_struct! {
         pub shells: u32,
         /// Texels along a cube face's side.
         pub face: u32,
-        /// First float of the field's samples in the samples binding.
+        /// First word of the field's samples in the samples binding, a multiple of four
+        /// (texel `t` at `ocv_offset + t * sample_stride(order)`, see
+        /// [`crate::kernels::sample_stride`]).
         pub ocv_offset: u32,
         /// First float of the object's packed SH rotation in the rotations binding.
         pub rotation_offset: u32,

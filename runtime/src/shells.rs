@@ -3,11 +3,11 @@
 //! rotations (records: [`FieldRecord`]).
 
 use scene::{Object, Scene};
+use sh_core::num_coeffs;
 
 use crate::backend::Backend;
 use crate::fields::{FieldCache, Provenance};
-use crate::kernels::FieldRecord;
-use crate::kernels::FIELD_RECORD_WORDS;
+use crate::kernels::{sample_stride, FieldRecord, FIELD_RECORD_WORDS};
 use crate::RuntimeError;
 
 /// One member's static part: its object, where its samples sit, its light's radiance.
@@ -68,10 +68,16 @@ impl<B: Backend> ShellSet<B> {
                 offset: samples.len(),
                 radiance: radiance.unwrap_or([0.0; 3]),
             });
-            samples.extend_from_slice(&field.ocv);
+            // Each texel's coefficients padded with zeros to the contract's stride.
+            let (n, stride) = (num_coeffs(order), sample_stride(order));
+            for texel in field.ocv.chunks_exact(n) {
+                samples.extend_from_slice(texel);
+                samples.resize(samples.len() + stride - n, 0.0);
+            }
         }
         let count = members.len().max(1);
-        let data = backend.create_buffer(label, samples.len().max(1))?;
+        // At least one four-word read, so that an empty binding is still a valid one.
+        let data = backend.create_buffer(label, samples.len().max(4))?;
         if !samples.is_empty() {
             backend.write_buffer(&data, bytemuck::cast_slice(&samples))?;
         }
@@ -81,7 +87,7 @@ impl<B: Backend> ShellSet<B> {
             rotations: backend.create_buffer("field_rotations", rotation_words)?,
             data,
             bytes: 4 * samples.len(),
-            buffer_bytes: 4 * (samples.len().max(1) + FIELD_RECORD_WORDS * count + rotation_words),
+            buffer_bytes: 4 * (samples.len().max(4) + FIELD_RECORD_WORDS * count + rotation_words),
             provenance,
             members,
         })

@@ -143,6 +143,21 @@ pub fn psf_and_mixed_match_cpu<B: Backend>(backend: &B) {
             RADIANCE,
         ),
     ];
+    // Orders whose field samples are padded to the four-word stride (9 -> 12, 25 -> 28
+    // words a texel): the kernels' last, partial read of a sample.
+    let padded: Vec<_> = [3, 5]
+        .into_iter()
+        .map(|order| {
+            compare_with_cpu(
+                backend,
+                &format!("mixed_order_{order}"),
+                &parse_lit(&format!("order = {order}\nframes = 1"), 0.5, &mixed),
+                &[0],
+                RADIANCE,
+            )
+        })
+        .collect();
+    let reports: Vec<_> = reports.into_iter().chain(padded).collect();
     check(&reports);
 }
 
