@@ -581,10 +581,10 @@ impl SunShadows {
 
 /// A ringing window on the visibility: band `l` of a vertex's order-`n` visibility scaled by
 /// `window.factor(l, n + margin)` (band 0 keeps its value, so an unblocked vertex is
-/// unchanged) where it weights the environment. It trades the sharpness of the
-/// environment's compact shadows for fewer clamped vertices: worth it where the sun is
-/// separated ([`AUTO_VISIBILITY_WINDOW`], on by [`WindowChoice::Auto`]), not where the sun's
-/// shadows come from the windowed SH.
+/// unchanged) before it weights the light and local lights. It trades the sharpness of
+/// compact shadows read from the windowed SH for fewer clamped vertices: worth it where the
+/// sun is separated ([`AUTO_VISIBILITY_WINDOW`], on by [`WindowChoice::Auto`]), not where the
+/// sun's shadows come from the windowed SH.
 ///
 /// Why it exists: the shaded radiance `L . (V * H)` of an order-`n` visibility can exceed the
 /// unshadowed `L . H` where a blocker's cap lies low in a receiver's sky, even with the exact
@@ -716,7 +716,7 @@ pub enum WindowChoice {
 /// / 5.045 / 5.038e-2, 0 / 5 / 5 / 7 / 4 (margin 0.5: 0 / 4 / 4 / 3 / 2 at 5.637 / 5.172 /
 /// 5.100 / 5.047 / 5.039e-2; margin 2: 3 / 14 / 15 / 15 / 10 at 5.624 / 5.171 / 5.095 /
 /// 5.043 / 5.038e-2); the robot (`--scene assets/scenes/robot.toml`, 256 rays) unwindowed
-/// 8.587 / 8.443 / 8.476 / 8.509 / 8.490e-2, 167 / 104 / 141 / 148 / 55 of 5,160 clamped,
+/// 8.587 / 8.443 / 8.476 / 8.509 / 8.490e-2, 167 / 104 / 141 / 148 / 55 of 12,321 clamped,
 /// margin 1: 8.636 / 8.456 / 8.466 / 8.478 / 8.456e-2, 60 / 2 / 11 / 4 / 0. Tried and not
 /// kept: the window on the sky alone, local lights weighted by the unwindowed visibility
 /// (so that a lamp's compact shadows stay sharp): on the default scene 3 / 35 / 76 / 46 / 20
