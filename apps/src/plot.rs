@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use anyhow::{anyhow, Context, Result};
+use plotters::coord::combinators::WithKeyPoints;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -43,7 +44,8 @@ fn marker<DB: DrawingBackend, C: Clone + 'static>(
     }
 }
 
-/// `[lo, hi]` of positive values, widened by a factor for log axes.
+/// `[lo, hi]` of positive values, widened for log axes by a factor that grows with their
+/// spread (1.05 to 1.5), so that values close together are not squeezed into a line.
 fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     let (lo, hi) = values
         .filter(|v| *v > 0.0 && v.is_finite())
@@ -51,7 +53,48 @@ fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     if lo > hi {
         return 0.1..10.0;
     }
-    (lo / 1.5)..(hi * 1.5)
+    let pad = (hi / lo).powf(0.08).clamp(1.05, 1.5);
+    (lo / pad)..(hi * pad)
+}
+
+/// The ticks of a log axis over `range` and their labels: 1, 2 and 5 times each power of
+/// ten where it spans a decade or more; within a decade, where there may be none of those
+/// (and plotters' own log axis then draws no tick at all), up to 7 evenly spaced round
+/// values, labelled to the step's digits.
+fn log_ticks(range: &std::ops::Range<f64>) -> (Vec<f64>, impl Fn(&f64) -> String) {
+    let (lo, hi) = (range.start, range.end);
+    let mut ticks = Vec::new();
+    let mut decimals = None;
+    if hi >= 10.0 * lo {
+        let mut power = 10f64.powf(lo.log10().floor());
+        while power <= hi {
+            for m in [1.0, 2.0, 5.0] {
+                if (lo..=hi).contains(&(m * power)) {
+                    ticks.push(m * power);
+                }
+            }
+            power *= 10.0;
+        }
+    } else {
+        // The finest round step that leaves at most 7 ticks.
+        let magnitude = 10f64.powf(((hi - lo) / 10.0).log10().floor());
+        let step = [1.0, 2.0, 5.0, 10.0, 20.0, 50.0]
+            .iter()
+            .map(|m| m * magnitude)
+            .find(|step| (hi / step).floor() - (lo / step).ceil() < 7.0)
+            .unwrap_or(100.0 * magnitude);
+        let mut k = (lo / step).ceil();
+        while k * step <= hi {
+            ticks.push(k * step);
+            k += 1.0;
+        }
+        decimals = Some((-step.log10().floor()).max(0.0) as usize);
+    }
+    let label = move |v: &f64| match decimals {
+        Some(decimals) => format!("{v:.decimals$}"),
+        None => log_tick(v),
+    };
+    (ticks, label)
 }
 
 /// Tick labels of a log axis: 1, 2 and 5 times a power of ten, the rest left blank.
@@ -110,8 +153,10 @@ pub fn plots(rows: &[Row], folder: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-type LogChart<'a, 'b> =
-    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+/// A log axis with the ticks [`log_ticks`] chose.
+type LogAxis = WithKeyPoints<LogCoord<f64>>;
+
+type LogChart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogAxis, LogAxis>>;
 
 /// A log-log chart on a white canvas with its axes and captions.
 fn log_log_chart<'a, 'b>(
@@ -121,20 +166,24 @@ fn log_log_chart<'a, 'b>(
     (y, y_desc): (std::ops::Range<f64>, &str),
 ) -> Result<LogChart<'a, 'b>> {
     root.fill(&WHITE).map_err(plot_error)?;
+    let ((x_ticks, x_label), (y_ticks, y_label)) = (log_ticks(&x), log_ticks(&y));
     let mut chart = ChartBuilder::on(root)
         .caption(caption, ("sans-serif", 22))
         .margin(16)
         .x_label_area_size(56)
         .y_label_area_size(84)
-        .build_cartesian_2d(x.log_scale(), y.log_scale())
+        .build_cartesian_2d(
+            x.log_scale().with_key_points(x_ticks),
+            y.log_scale().with_key_points(y_ticks),
+        )
         .map_err(plot_error)?;
     chart
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
         .label_style(("sans-serif", 16))
-        .x_label_formatter(&log_tick)
-        .y_label_formatter(&log_tick)
+        .x_label_formatter(&x_label)
+        .y_label_formatter(&y_label)
         .axis_desc_style(("sans-serif", 18))
         .draw()
         .map_err(plot_error)?;
@@ -196,12 +245,17 @@ fn error_vs_time(cells: &[&Row]) -> Result<Vec<u8>> {
                         color,
                     )))
                     .map_err(plot_error)?;
+                // The order beside its marker, offset in pixels (an offset in data units
+                // moves with the axes' spans).
                 chart
-                    .draw_series(std::iter::once(Text::new(
-                        r.order.to_string(),
-                        (r.frame_ms * 1.03, r.rmse * 1.03),
-                        ("sans-serif", 13).into_font().color(&color),
-                    )))
+                    .draw_series(std::iter::once(
+                        EmptyElement::at((r.frame_ms, r.rmse))
+                            + Text::new(
+                                r.order.to_string(),
+                                (5, -18),
+                                ("sans-serif", 13).into_font().color(&color),
+                            ),
+                    ))
                     .map_err(plot_error)?;
             }
             let mut methods: Vec<&str> = cells.iter().map(|r| r.method.as_str()).collect();
@@ -295,5 +349,28 @@ mod tests {
         }
         let dark = buffer.iter().filter(|&&b| b < 128).count();
         assert!(dark > 100, "text left {dark} dark channel values");
+    }
+
+    /// A log axis within a decade (the default scene's RMSEs, 4.9e-2 to 5.7e-2) gets round
+    /// ticks with labels, where plotters' own log axis has none; one over decades keeps 1,
+    /// 2 and 5 times the powers of ten.
+    #[test]
+    fn every_log_axis_gets_labelled_ticks() {
+        let range = log_range([4.914e-2, 5.679e-2].into_iter());
+        let own: LogCoord<f64> = range.clone().log_scale().into();
+        assert!(own.key_points(12).is_empty(), "plotters now has ticks here");
+        let (ticks, label) = log_ticks(&range);
+        let labels: Vec<String> = ticks.iter().map(&label).collect();
+        assert!((3..=7).contains(&ticks.len()), "{labels:?}");
+        assert!(ticks.iter().all(|t| range.contains(t)), "{labels:?}");
+        assert!(labels.contains(&"0.050".to_string()), "{labels:?}");
+        let (ticks, label) = log_ticks(&log_range([2.0, 2000.0].into_iter()));
+        let labels: Vec<String> = ticks.iter().map(&label).collect();
+        assert_eq!(labels[..4], ["2", "5", "10", "20"], "{labels:?}");
+        assert_eq!(
+            labels.last().map(String::as_str),
+            Some("2000"),
+            "{labels:?}"
+        );
     }
 }
