@@ -51,7 +51,11 @@
 //!   `multiply_fields` 40.3 / 44.2 -> 39.7 / 40.9 ms on wgpu and 50.5 / 54.7 -> 40.8 / 39.0
 //!   on Vulkan, `gather_sources` 34.2 / 35.8 -> 30.6 / 30.7 on wgpu and 39.2 / 37.6 -> 29.5 /
 //!   27.2 on Vulkan; at 6,515 within the noise (4-7 ms either way); a first run at 18,931,
-//!   `multiply_fields` on wgpu 14.3 / 19.3 -> 11.1 / 10.7 ms.
+//!   `multiply_fields` on wgpu 14.3 / 19.3 -> 11.1 / 10.7 ms. Tried the same day and not
+//!   kept: `accumulate_log` reading its spheres and cluster bounds (already four words a
+//!   record) as `vec4<f32>`: at 68,339 vertices 54.5 / 56.0 -> 47.9 / 51.9 ms on wgpu but
+//!   51.2 / 50.3 -> 53.0 / 54.6 on Vulkan, at 6,515 within the noise (every invocation
+//!   reads the same cluster's bound at a step of that loop).
 
 /// Generated SH functions for orders 2..=6 (sh-codegen).
 const SH_WGSL: &str = include_str!("../shaders/sh.wgsl");
