@@ -1087,18 +1087,18 @@ fn crowd_section(rows: &[Row]) -> String {
          2007: 20 characters at 85 fps on a GeForce 8800 GTX). Milliseconds per frame by \
          stage; rmse against the ray-traced reference under the full light ({} rays per \
          receiver).\n\n\
-         | backend | method | order | frame ms | fps | skin | accumulate | exp | shade | raster \
-         | pairs | culled | rmse full | rmse projected | clamped | reference s |\n\
+         | backend | method | order | frame ms | fps | skin | accumulate | exp | sun | shade \
+         | raster | pairs | culled | rmse full | rmse projected | clamped | reference s |\n\
          | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
-         | ---: | ---: | ---: | ---: |",
+         | ---: | ---: | ---: | ---: | ---: |",
         first.size, first.vertices, first.reference_rays,
     );
     for r in crowd.iter().filter(|r| r.method != "reference") {
         let stage = |s: Stage| format!("{:.1}", r.stages[s] * 1e3);
         let _ = writeln!(
             doc,
-            "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {} | {} | {} | {} | {:.1}% | {:.3e} | \
-             {:.3e} | {} | {:.1} |",
+            "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {:.1}% | \
+             {:.3e} | {:.3e} | {} | {:.1} |",
             r.backend,
             r.method,
             r.order,
@@ -1107,6 +1107,7 @@ fn crowd_section(rows: &[Row]) -> String {
             stage(Stage::Skin),
             stage(Stage::Accumulate),
             stage(Stage::Exp),
+            stage(Stage::Sun),
             stage(Stage::Shade),
             stage(Stage::Raster),
             r.pairs,
