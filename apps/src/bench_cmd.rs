@@ -1067,6 +1067,14 @@ fn culling_section(rows: &[Row]) -> String {
     doc
 }
 
+/// The stages the crowd's table times, in its column order: all but the host's animation and
+/// the field stages (its robots block by their spheres).
+fn crowd_stages() -> impl Iterator<Item = Stage> {
+    Stage::ALL
+        .into_iter()
+        .filter(|s| !matches!(s, Stage::Animate | Stage::Fields | Stage::Sources))
+}
+
 fn crowd_section(rows: &[Row]) -> String {
     let mut doc = String::new();
     let crowd: Vec<&Row> = rows.iter().filter(|r| r.series == "crowd").collect();
@@ -1086,30 +1094,43 @@ fn crowd_section(rows: &[Row]) -> String {
          sphere set, self-shadowing and shadowing the ground and the others (the workload of Sloan et al. \
          2007: 20 characters at 85 fps on a GeForce 8800 GTX). Milliseconds per frame by \
          stage; rmse against the ray-traced reference under the full light ({} rays per \
-         receiver).\n\n\
-         | backend | method | order | frame ms | fps | skin | accumulate | exp | sun | shade \
-         | raster | pairs | culled | rmse full | rmse projected | clamped | reference s |\n\
-         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: \
-         | ---: | ---: | ---: | ---: | ---: |",
+         receiver).\n",
         first.size, first.vertices, first.reference_rays,
     );
+    let columns: Vec<&str> = ["backend", "method", "order", "frame ms", "fps"]
+        .into_iter()
+        .chain(crowd_stages().map(Stage::name))
+        .chain([
+            "pairs",
+            "culled",
+            "rmse full",
+            "rmse projected",
+            "clamped",
+            "reference s",
+        ])
+        .collect();
+    let alignment: Vec<&str> = (0..columns.len())
+        .map(|k| if k < 2 { "---" } else { "---:" })
+        .collect();
+    let _ = writeln!(
+        doc,
+        "| {} |\n| {} |",
+        columns.join(" | "),
+        alignment.join(" | ")
+    );
     for r in crowd.iter().filter(|r| r.method != "reference") {
-        let stage = |s: Stage| format!("{:.1}", r.stages[s] * 1e3);
         let _ = writeln!(
             doc,
-            "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {:.1}% | \
-             {:.3e} | {:.3e} | {} | {:.1} |",
+            "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {:.1}% | {:.3e} | {:.3e} | {} | {:.1} |",
             r.backend,
             r.method,
             r.order,
             r.frame_ms,
             1e3 / r.frame_ms.max(1e-9),
-            stage(Stage::Skin),
-            stage(Stage::Accumulate),
-            stage(Stage::Exp),
-            stage(Stage::Sun),
-            stage(Stage::Shade),
-            stage(Stage::Raster),
+            crowd_stages()
+                .map(|stage| format!("{:.1}", r.stages[stage] * 1e3))
+                .collect::<Vec<_>>()
+                .join(" | "),
             r.pairs,
             100.0 * r.culled as f64 / (r.pairs + r.culled).max(1) as f64,
             r.rmse_full,

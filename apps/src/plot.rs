@@ -64,16 +64,16 @@ fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
 fn log_ticks(range: &std::ops::Range<f64>) -> (Vec<f64>, impl Fn(&f64) -> String) {
     let (lo, hi) = (range.start, range.end);
     let mut ticks = Vec::new();
+    // Digits after the point: the step's within a decade, else each tick's own.
     let mut decimals = None;
     if hi >= 10.0 * lo {
-        let mut power = 10f64.powf(lo.log10().floor());
-        while power <= hi {
+        for k in lo.log10().floor() as i32..=hi.log10().ceil() as i32 {
             for m in [1.0, 2.0, 5.0] {
-                if (lo..=hi).contains(&(m * power)) {
-                    ticks.push(m * power);
+                let tick = m * 10f64.powi(k);
+                if (lo..=hi).contains(&tick) {
+                    ticks.push(tick);
                 }
             }
-            power *= 10.0;
         }
     } else {
         // The finest round step that leaves at most 7 ticks.
@@ -90,25 +90,11 @@ fn log_ticks(range: &std::ops::Range<f64>) -> (Vec<f64>, impl Fn(&f64) -> String
         }
         decimals = Some((-step.log10().floor()).max(0.0) as usize);
     }
-    let label = move |v: &f64| match decimals {
-        Some(decimals) => format!("{v:.decimals$}"),
-        None => log_tick(v),
+    let label = move |v: &f64| {
+        let decimals = decimals.unwrap_or((-v.log10().floor()).max(0.0) as usize);
+        format!("{v:.decimals$}")
     };
     (ticks, label)
-}
-
-/// Tick labels of a log axis: 1, 2 and 5 times a power of ten, the rest left blank.
-fn log_tick(v: &f64) -> String {
-    let power = v.log10().floor();
-    let mantissa = v / 10f64.powf(power);
-    if [1.0, 2.0, 5.0, 10.0]
-        .iter()
-        .any(|m| (mantissa - m).abs() < 1e-6 * m)
-    {
-        format!("{:.*}", (-power).max(0.0) as usize, v)
-    } else {
-        String::new()
-    }
 }
 
 fn save(buffer: Vec<u8>, path: &Path) -> Result<PathBuf> {

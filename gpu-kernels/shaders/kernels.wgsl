@@ -612,9 +612,8 @@ fn shell_lookup(r: u32, q: vec3<f32>) -> Sh {
             }
             if N % 4u != 0u {
                 let s4 = samples[at + N / 4u];
-                let tail = array<f32, 3>(s4.x, s4.y, s4.z);
                 for (var m = 4u * (N / 4u); m < N; m++) {
-                    out[m] += weight * tail[m % 4u];
+                    out[m] += weight * s4[m % 4u];
                 }
             }
         }
